@@ -1,0 +1,99 @@
+//! N copies of an env stepped together, with Gymnasium's auto-reset.
+//!
+//! When copy `i` finishes an episode, its last observation is kept in `final_obs` row `i` and
+//! the copy is reset at once, so `obs` row `i` already holds the next episode's first
+//! observation. Bootstrapping a truncated transition must use `final_obs`, never `obs`.
+
+use crate::api::{Env, EnvError, Step};
+use rayon::prelude::*;
+
+/// N envs with auto-reset.
+pub struct VecEnv {
+    envs: Vec<Box<dyn Env>>,
+    obs_dim: usize,
+    act_dim: usize,
+    threaded: bool,
+    /// Current observations `[n × obs_dim]`.
+    pub obs: Vec<f32>,
+    /// Final observations of the episodes that ended in the last step `[n × obs_dim]`
+    /// (rows of envs that did not finish hold a copy of their `obs` row).
+    pub final_obs: Vec<f32>,
+    /// Results of the last step, one per env.
+    pub steps: Vec<Step>,
+}
+
+impl VecEnv {
+    /// Wraps `envs` (all of the same id); `threaded` steps them on rayon's pool.
+    pub fn new(envs: Vec<Box<dyn Env>>, threaded: bool) -> Self {
+        assert!(!envs.is_empty(), "a vector env needs at least one env");
+        let obs_dim = envs[0].observation_space().dim();
+        let act_dim = envs[0].action_space().dim();
+        let n = envs.len();
+        Self {
+            envs,
+            obs_dim,
+            act_dim,
+            threaded,
+            obs: vec![0.0; n * obs_dim],
+            final_obs: vec![0.0; n * obs_dim],
+            steps: vec![Step::default(); n],
+        }
+    }
+
+    /// Number of envs.
+    pub fn len(&self) -> usize {
+        self.envs.len()
+    }
+    /// Whether there are no envs (never true).
+    pub fn is_empty(&self) -> bool {
+        self.envs.is_empty()
+    }
+    /// Observation length of one env.
+    pub fn obs_dim(&self) -> usize {
+        self.obs_dim
+    }
+    /// Action length of one env.
+    pub fn act_dim(&self) -> usize {
+        self.act_dim
+    }
+    /// The first env, for its spaces and id.
+    pub fn first(&self) -> &dyn Env {
+        self.envs[0].as_ref()
+    }
+
+    /// Resets every env, env `i` with `seed + i` (CleanRL's convention).
+    pub fn reset(&mut self, seed: u64) -> Result<(), EnvError> {
+        let d = self.obs_dim;
+        for (i, (env, obs)) in self.envs.iter_mut().zip(self.obs.chunks_exact_mut(d)).enumerate() {
+            env.reset(Some(seed.wrapping_add(i as u64)), obs)?;
+        }
+        self.final_obs.copy_from_slice(&self.obs);
+        Ok(())
+    }
+
+    /// Steps every env with its row of `actions` `[n × act_dim]`; finished envs auto-reset.
+    pub fn step(&mut self, actions: &[f32]) -> Result<&[Step], EnvError> {
+        assert_eq!(actions.len(), self.envs.len() * self.act_dim, "one action row per env");
+        let (d, a, parallel) = (self.obs_dim, self.act_dim, self.threaded && self.envs.len() > 1);
+        let work = |((env, act), ((obs, fin), out)): ((&mut Box<dyn Env>, &[f32]), ((&mut [f32], &mut [f32]), &mut Step))| {
+            let s = env.step(act, obs)?;
+            fin.copy_from_slice(obs);
+            if s.done() {
+                env.reset(None, obs)?;
+            }
+            *out = s;
+            Ok::<(), EnvError>(())
+        };
+        let items = self
+            .envs
+            .iter_mut()
+            .zip(actions.chunks_exact(a))
+            .zip(self.obs.chunks_exact_mut(d).zip(self.final_obs.chunks_exact_mut(d)).zip(self.steps.iter_mut()));
+        if parallel {
+            items.par_bridge().try_for_each(work)?;
+        } else {
+            items.into_iter().try_for_each(work)?;
+        }
+        Ok(&self.steps)
+    }
+}
