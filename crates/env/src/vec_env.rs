@@ -74,26 +74,41 @@ impl VecEnv {
     /// Steps every env with its row of `actions` `[n × act_dim]`; finished envs auto-reset.
     pub fn step(&mut self, actions: &[f32]) -> Result<&[Step], EnvError> {
         assert_eq!(actions.len(), self.envs.len() * self.act_dim, "one action row per env");
-        let (d, a, parallel) = (self.obs_dim, self.act_dim, self.threaded && self.envs.len() > 1);
-        let work = |((env, act), ((obs, fin), out)): ((&mut Box<dyn Env>, &[f32]), ((&mut [f32], &mut [f32]), &mut Step))| {
-            let s = env.step(act, obs)?;
-            fin.copy_from_slice(obs);
-            if s.done() {
-                env.reset(None, obs)?;
-            }
-            *out = s;
-            Ok::<(), EnvError>(())
-        };
+        let (d, a) = (self.obs_dim, self.act_dim);
+        let parallel = self.threaded && self.envs.len() > 1;
         let items = self
             .envs
             .iter_mut()
             .zip(actions.chunks_exact(a))
-            .zip(self.obs.chunks_exact_mut(d).zip(self.final_obs.chunks_exact_mut(d)).zip(self.steps.iter_mut()));
+            .zip(self.obs.chunks_exact_mut(d).zip(self.final_obs.chunks_exact_mut(d)))
+            .zip(self.steps.iter_mut())
+            .map(|(((env, act), (obs, fin)), out)| Slot { env, act, obs, fin, out });
         if parallel {
-            items.par_bridge().try_for_each(work)?;
+            items.par_bridge().try_for_each(Slot::step)?;
         } else {
-            items.into_iter().try_for_each(work)?;
+            items.into_iter().try_for_each(Slot::step)?;
         }
         Ok(&self.steps)
+    }
+}
+
+/// One env's share of a vector step.
+struct Slot<'a> {
+    env: &'a mut Box<dyn Env>,
+    act: &'a [f32],
+    obs: &'a mut [f32],
+    fin: &'a mut [f32],
+    out: &'a mut Step,
+}
+
+impl Slot<'_> {
+    fn step(self) -> Result<(), EnvError> {
+        let s = self.env.step(self.act, self.obs)?;
+        self.fin.copy_from_slice(self.obs);
+        if s.done() {
+            self.env.reset(None, self.obs)?;
+        }
+        *self.out = s;
+        Ok(())
     }
 }

@@ -54,10 +54,8 @@ impl std::error::Error for CheckpointError {}
 
 /// Encodes tensors as safetensors bytes (dtype F32, little-endian).
 pub fn encode(tensors: &TensorMap) -> Vec<u8> {
-    let bytes: Vec<(String, Vec<usize>, Vec<u8>)> = tensors
-        .iter()
-        .map(|(k, t)| (k.clone(), t.shape.clone(), t.data.iter().flat_map(|v| v.to_le_bytes()).collect()))
-        .collect();
+    let bytes: Vec<(String, Vec<usize>, Vec<u8>)> =
+        tensors.iter().map(|(k, t)| (k.clone(), t.shape.clone(), t.data.iter().flat_map(|v| v.to_le_bytes()).collect())).collect();
     let views = bytes.iter().map(|(k, shape, b)| {
         let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), b)
             .expect("shape and data length agree by construction");
@@ -72,11 +70,7 @@ pub fn decode(bytes: &[u8]) -> Result<TensorMap, CheckpointError> {
     let mut out = TensorMap::new();
     for (name, view) in st.iter() {
         if view.dtype() != safetensors::Dtype::F32 {
-            return Err(CheckpointError::Mismatch {
-                name: name.to_string(),
-                expected: "F32".into(),
-                found: format!("{:?}", view.dtype()),
-            });
+            return Err(CheckpointError::Mismatch { name: name.to_string(), expected: "F32".into(), found: format!("{:?}", view.dtype()) });
         }
         let data = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
         out.insert(name.to_string(), Tensor { shape: view.shape().to_vec(), data });
@@ -88,11 +82,7 @@ pub fn decode(bytes: &[u8]) -> Result<TensorMap, CheckpointError> {
 pub fn take(map: &TensorMap, name: &str, shape: &[usize]) -> Result<Vec<f32>, CheckpointError> {
     let t = map.get(name).ok_or_else(|| CheckpointError::Missing(name.to_string()))?;
     if t.shape != shape {
-        return Err(CheckpointError::Mismatch {
-            name: name.to_string(),
-            expected: format!("{shape:?}"),
-            found: format!("{:?}", t.shape),
-        });
+        return Err(CheckpointError::Mismatch { name: name.to_string(), expected: format!("{shape:?}"), found: format!("{:?}", t.shape) });
     }
     Ok(t.data.clone())
 }

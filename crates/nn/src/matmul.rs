@@ -23,11 +23,7 @@ pub fn threads() -> usize {
 fn parallelism(m: usize, n: usize, k: usize) -> gemm::Parallelism {
     let t = threads();
     // Small products lose more to synchronisation than they gain.
-    if t <= 1 || m * n * k < 64 * 64 * 64 {
-        gemm::Parallelism::None
-    } else {
-        gemm::Parallelism::Rayon(t)
-    }
+    if t <= 1 || m * n * k < 64 * 64 * 64 { gemm::Parallelism::None } else { gemm::Parallelism::Rayon(t) }
 }
 
 /// A strided view of a matrix: `elem(i, j) = data[i * rs + j * cs]`.
@@ -95,6 +91,11 @@ pub fn dy_w(b: usize, n: usize, k: usize, dy: &[f32], w: &[f32], out: &mut [f32]
     product(b, k, n, out, false, View { data: dy, rs: n, cs: 1 }, View { data: w, rs: k, cs: 1 });
 }
 
+/// `out[b×(k−c0)] = dy[b×n] · w[n×k][:, c0..]` (the input gradient of the columns `c0..k` only).
+pub fn dy_w_cols(b: usize, n: usize, k: usize, c0: usize, dy: &[f32], w: &[f32], out: &mut [f32]) {
+    product(b, k - c0, n, out, false, View { data: dy, rs: n, cs: 1 }, View { data: &w[c0..], rs: k, cs: 1 });
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -137,5 +138,8 @@ mod tests {
         let mut gx = vec![0.0; b * k];
         dy_w(b, n, k, &dy, &w, &mut gx);
         close(&gx, &naive(b, k, n, |i, p| dy[i * n + p], |p, j| w[p * k + j]));
+        let mut tail = vec![0.0; b * 2];
+        dy_w_cols(b, n, k, 3, &dy, &w, &mut tail);
+        close(&tail, &naive(b, 2, n, |i, p| dy[i * n + p], |p, j| w[p * k + 3 + j]));
     }
 }

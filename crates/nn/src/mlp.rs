@@ -185,7 +185,20 @@ impl Mlp {
     ///
     /// `d_out` is ∂L/∂output `[batch × out_dim]`. When given, `grads` (same layout as
     /// `params`) receives ∂L/∂params (overwritten) and `d_in` receives ∂L/∂input.
-    pub fn backward(&self, cache: &mut MlpCache, d_out: &[f32], mut grads: Option<&mut [f32]>, d_in: Option<&mut [f32]>) {
+    pub fn backward(&self, cache: &mut MlpCache, d_out: &[f32], grads: Option<&mut [f32]>, d_in: Option<&mut [f32]>) {
+        self.backward_from(cache, d_out, grads, d_in, 0)
+    }
+
+    /// As [`Mlp::backward`], but `d_in` receives only the input columns `first_col..in_dim`
+    /// `[batch × (in_dim − first_col)]`: a critic needs ∂Q/∂action, not ∂Q/∂observation.
+    pub fn backward_from(
+        &self,
+        cache: &mut MlpCache,
+        d_out: &[f32],
+        mut grads: Option<&mut [f32]>,
+        d_in: Option<&mut [f32]>,
+        first_col: usize,
+    ) {
         let batch = cache.batch;
         assert_eq!(d_out.len(), batch * self.out_dim(), "d_out has the wrong size");
         if let Some(g) = grads.as_deref() {
@@ -212,8 +225,9 @@ impl Mlp {
                 matmul::dy_w(batch, s.out, s.inp, dz, &self.params[s.w..s.b], &mut delta2[..batch * s.inp]);
                 std::mem::swap(delta, delta2);
             } else if let Some(d_in) = d_in {
-                assert_eq!(d_in.len(), batch * s.inp, "d_in has the wrong size");
-                matmul::dy_w(batch, s.out, s.inp, dz, &self.params[s.w..s.b], d_in);
+                let cols = s.inp - first_col;
+                assert_eq!(d_in.len(), batch * cols, "d_in has the wrong size");
+                matmul::dy_w_cols(batch, s.out, s.inp, first_col, dz, &self.params[s.w..s.b], d_in);
                 return;
             }
         }
@@ -300,10 +314,6 @@ impl MlpCache {
     /// The input of the output layer (the last hidden activation) `[batch × width]`.
     pub fn last_hidden(&self) -> &[f32] {
         let n = self.acts.len();
-        if n < 2 {
-            &self.input[..self.batch * self.in_width]
-        } else {
-            &self.acts[n - 2][..self.batch * self.hidden_width]
-        }
+        if n < 2 { &self.input[..self.batch * self.in_width] } else { &self.acts[n - 2][..self.batch * self.hidden_width] }
     }
 }

@@ -10,7 +10,7 @@
 /// `hidden` is the last layer's input `[batch × hidden]` and `delta` is ∂ℓ_b/∂z_b
 /// `[batch × out]` (the gradient at the pre-activation output).
 pub fn last_layer_grads(hidden: &[f32], delta: &[f32], batch: usize, out: &mut [f32]) {
-    assert!(batch > 0 && hidden.len() % batch == 0 && delta.len() % batch == 0, "inconsistent batch");
+    assert!(batch > 0 && hidden.len().is_multiple_of(batch) && delta.len().is_multiple_of(batch), "inconsistent batch");
     let h = hidden.len() / batch;
     let o = delta.len() / batch;
     let width = o * (h + 1);

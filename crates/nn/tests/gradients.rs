@@ -1,5 +1,8 @@
 //! Every analytic gradient of the engine against central finite differences.
 
+// Finite differences perturb parameters by index; index loops read best here.
+#![allow(clippy::needless_range_loop)]
+
 use crest_nn::{Activation, Init, Mlp, MlpCache, loss, per_sample};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -120,7 +123,9 @@ fn deterministic_policy_gradient_through_the_critic_matches_finite_differences()
         if let Some(g) = grads {
             let mut dx = vec![0.0; batch * (obs + act)];
             critic.backward(&mut cc, &dq, None, Some(&mut dx));
-            let da: Vec<f32> = (0..batch).flat_map(|b| dx[b * (obs + act) + obs..(b + 1) * (obs + act)].iter().map(|v| v * scale).collect::<Vec<_>>()).collect();
+            let da: Vec<f32> = (0..batch)
+                .flat_map(|b| dx[b * (obs + act) + obs..(b + 1) * (obs + act)].iter().map(|v| v * scale).collect::<Vec<_>>())
+                .collect();
             actor.backward(&mut ac, &da, Some(g), None);
         }
         l

@@ -1,1 +1,93 @@
-//! Run logs.
+//! `crest-runlog`: everything a run writes to disk.
+//!
+//! A run directory holds `config.toml`, `progress.csv` (the paper's columns, then extras),
+//! `episodes.csv`, `eval.csv`, `summary.json` and `checkpoints/*.safetensors`. CSV schemas are
+//! fixed when a file opens, rows are flushed as they are written, and files are created only
+//! inside a directory that was empty or absent, so nothing of an earlier run is overwritten.
+
+pub mod csv;
+pub mod progress_bar;
+
+use std::fs;
+use std::io;
+use std::path::{Path, PathBuf};
+
+pub use csv::CsvWriter;
+pub use progress_bar::ProgressBar;
+
+/// Why a run directory cannot be used.
+#[derive(Debug)]
+pub enum RunDirError {
+    /// The directory exists and holds files.
+    NotEmpty(PathBuf),
+    /// The path exists but is not a directory.
+    NotADirectory(PathBuf),
+    /// Creating or writing failed.
+    Io(PathBuf, io::Error),
+}
+
+impl std::fmt::Display for RunDirError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RunDirError::NotEmpty(p) => write!(f, "output directory {} is not empty (choose a new --out)", p.display()),
+            RunDirError::NotADirectory(p) => write!(f, "output path {} exists and is not a directory", p.display()),
+            RunDirError::Io(p, e) => write!(f, "cannot write {}: {e}", p.display()),
+        }
+    }
+}
+
+impl std::error::Error for RunDirError {}
+
+/// A run's output directory.
+#[derive(Debug, Clone)]
+pub struct RunDir {
+    root: PathBuf,
+}
+
+impl RunDir {
+    /// Creates `root` (and its parents), which must be absent or an empty directory.
+    pub fn create(root: &Path) -> Result<RunDir, RunDirError> {
+        if root.exists() {
+            if !root.is_dir() {
+                return Err(RunDirError::NotADirectory(root.to_path_buf()));
+            }
+            let mut entries = fs::read_dir(root).map_err(|e| RunDirError::Io(root.to_path_buf(), e))?;
+            if entries.next().is_some() {
+                return Err(RunDirError::NotEmpty(root.to_path_buf()));
+            }
+        }
+        fs::create_dir_all(root.join("checkpoints")).map_err(|e| RunDirError::Io(root.to_path_buf(), e))?;
+        Ok(RunDir { root: root.to_path_buf() })
+    }
+
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.root
+    }
+
+    /// A path inside the directory.
+    pub fn file(&self, name: &str) -> PathBuf {
+        self.root.join(name)
+    }
+
+    /// Writes `bytes` to `name` atomically (a temporary file, then a rename), so a reader or a
+    /// crash never sees half a file.
+    pub fn write_atomic(&self, name: &str, bytes: &[u8]) -> Result<(), RunDirError> {
+        let path = self.file(name);
+        let tmp = self.file(&format!("{name}.tmp"));
+        fs::write(&tmp, bytes).and_then(|_| fs::rename(&tmp, &path)).map_err(|e| RunDirError::Io(path, e))
+    }
+
+    /// Opens a CSV file with a fixed header.
+    pub fn csv(&self, name: &str, header: &[&str]) -> Result<CsvWriter, RunDirError> {
+        let path = self.file(name);
+        CsvWriter::create(&path, header).map_err(|e| RunDirError::Io(path, e))
+    }
+}
+
+/// Writes a JSON value as pretty text with a trailing newline.
+pub fn to_json<T: serde::Serialize>(value: &T) -> Vec<u8> {
+    let mut v = serde_json::to_vec_pretty(value).expect("plain data serialises");
+    v.push(b'\n');
+    v
+}

@@ -54,10 +54,7 @@ impl MountainCarContinuous {
             velocity: 0.0,
             steps: 0,
             rng: ChaCha8Rng::seed_from_u64(0),
-            obs_space: BoxSpace::new(
-                vec![MIN_POSITION as f32, -MAX_SPEED as f32],
-                vec![MAX_POSITION as f32, MAX_SPEED as f32],
-            ),
+            obs_space: BoxSpace::new(vec![MIN_POSITION as f32, -MAX_SPEED as f32], vec![MAX_POSITION as f32, MAX_SPEED as f32]),
             act_space: BoxSpace::uniform(1, -1.0, 1.0),
         }
     }

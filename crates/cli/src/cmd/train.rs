@@ -1,0 +1,174 @@
+//! `crest-rl train`: resolve the config, open the run directory, run the loop, write the summary.
+
+use crate::CliError;
+use crate::args::TrainArgs;
+use crest_algo::algo::{Ddpg, Td3};
+use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopParts, ProgressRow};
+use crest_algo::presets::Algo;
+use crest_algo::sampler::Uniform;
+use crest_algo::{Agent, rng_stream};
+use crest_env::VecEnv;
+use crest_nn::{TensorMap, checkpoint};
+use crest_runlog::csv::Cell;
+use crest_runlog::{CsvWriter, ProgressBar, RunDir};
+
+/// The paper's progress.csv columns, in its order, then ours.
+pub const PROGRESS_COLUMNS: [&str; 14] = [
+    "log_dir",
+    "frame_per_second",
+    "episode_reward",
+    "total_steps",
+    "total_episodes",
+    "total_time",
+    "target_q",
+    "actor_loss",
+    "critic_loss",
+    "success_rate",
+    "current_q1",
+    "reward",
+    "current_q2",
+    "updates",
+];
+/// episodes.csv columns.
+pub const EPISODE_COLUMNS: [&str; 6] = ["episode", "total_steps", "return", "length", "success", "termination"];
+
+pub fn run(a: TrainArgs) -> Result<(), CliError> {
+    let cfg = crate::spec::resolve(&a)?;
+    if a.threads == 0 {
+        return Err(CliError::input("--threads must be positive"));
+    }
+    crest_nn::matmul::set_threads(a.threads);
+    let init = match &a.load {
+        None => None,
+        Some(p) => {
+            let bytes = std::fs::read(p).map_err(|e| CliError::input(format!("cannot read --load {}: {e}", p.display())))?;
+            Some(checkpoint::decode(&bytes).map_err(|e| CliError::input(format!("--load {}: {e}", p.display())))?)
+        }
+    };
+    let mut envs = make_envs(&cfg.run.env, cfg.off_policy.num_envs, cfg.off_policy.threaded_envs || a.threads > 1)?;
+    let mut eval_env = if cfg.off_policy.eval_every > 0 { Some(make_envs(&cfg.run.env, 1, false)?) } else { None };
+    let obs_dim = envs.obs_dim();
+    let space = envs.first().action_space().clone();
+    let mut init_rng = rng_stream(cfg.run.seed, 0);
+    let mut agent: Box<dyn Agent> = match cfg.run.algo {
+        Algo::Ddpg => Box::new(Ddpg::new(cfg.ddpg.clone().expect("validated"), obs_dim, &space, &mut init_rng)),
+        Algo::Td3 => Box::new(Td3::new(cfg.td3.clone().expect("validated"), obs_dim, &space, &mut init_rng)),
+    };
+    if let Some(map) = &init {
+        agent.import(map).map_err(|e| CliError::input(format!("--load: {e}")))?;
+    }
+
+    // Everything is validated: only now is anything written.
+    let dir = RunDir::create(&a.out).map_err(|e| CliError::input(e.to_string()))?;
+    let io = |e: crest_runlog::RunDirError| CliError::runtime(e.to_string());
+    let toml_text = toml::to_string(&cfg).expect("configs serialise to TOML");
+    dir.write_atomic("config.toml", toml_text.as_bytes()).map_err(io)?;
+    let mut hooks = RunLog {
+        progress: dir.csv("progress.csv", &PROGRESS_COLUMNS).map_err(io)?,
+        episodes: dir.csv("episodes.csv", &EPISODE_COLUMNS).map_err(io)?,
+        eval: dir.csv("eval.csv", &["total_steps", "mean_return", "success_rate"]).map_err(io)?,
+        log_dir: cfg.run.env.clone(),
+        bar: ProgressBar::new(cfg.run.steps),
+        dir: dir.clone(),
+    };
+    let mut sampler = Uniform::default();
+    let parts = LoopParts { envs: &mut envs, eval_env: eval_env.as_mut(), sampler: &mut sampler, hooks: &mut hooks };
+    let result = off_policy::train(agent.as_mut(), parts, &cfg.off_policy, cfg.run.steps, cfg.run.seed);
+    hooks.bar.finish();
+    let s = result.map_err(|e| CliError::runtime(format!("{e} (the logs written so far are in {})", dir.path().display())))?;
+    let summary = serde_json::json!({
+        "algo": cfg.run.algo.name(),
+        "env": cfg.run.env,
+        "seed": cfg.run.seed,
+        "total_steps": s.total_steps,
+        "episodes": s.episodes,
+        "episode_reward": finite(s.episode_reward),
+        "success_rate": finite(s.success_rate),
+        "last10_reward": finite(s.last10_reward),
+        "updates": s.updates,
+        "wall_s": s.wall_s,
+        "steps_per_s": s.total_steps as f64 / s.wall_s.max(1e-9),
+    });
+    dir.write_atomic("summary.json", &crest_runlog::to_json(&summary)).map_err(io)?;
+    eprintln!(
+        "{} on {}: {} steps in {:.1} s ({:.0} steps/s), last-10 return {:.1}, run in {}",
+        cfg.run.algo.name(),
+        cfg.run.env,
+        s.total_steps,
+        s.wall_s,
+        s.total_steps as f64 / s.wall_s.max(1e-9),
+        s.last10_reward,
+        dir.path().display()
+    );
+    Ok(())
+}
+
+fn finite(v: f64) -> serde_json::Value {
+    if v.is_finite() { v.into() } else { serde_json::Value::Null }
+}
+
+/// `n` copies of env `id`.
+pub fn make_envs(id: &str, n: usize, threaded: bool) -> Result<VecEnv, CliError> {
+    let envs = (0..n).map(|_| crest_env::make(id)).collect::<Result<Vec<_>, _>>().map_err(|e| CliError::input(e.to_string()))?;
+    Ok(VecEnv::new(envs, threaded))
+}
+
+/// The loop's hooks, writing the run directory.
+struct RunLog {
+    dir: RunDir,
+    progress: CsvWriter,
+    episodes: CsvWriter,
+    eval: CsvWriter,
+    log_dir: String,
+    bar: ProgressBar,
+}
+
+impl Hooks for RunLog {
+    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), String> {
+        self.episodes
+            .row(&[
+                ep.episode.into(),
+                ep.total_steps.into(),
+                ep.ret.into(),
+                ep.length.into(),
+                ep.success.into(),
+                ep.termination.as_str().into(),
+            ])
+            .map_err(|e| format!("episodes.csv: {e}"))
+    }
+
+    fn on_progress(&mut self, r: &ProgressRow) -> Result<(), String> {
+        let u = r.update;
+        self.progress
+            .row(&[
+                self.log_dir.as_str().into(),
+                Cell::Int(r.frame_per_second as i64),
+                r.episode_reward.into(),
+                r.total_steps.into(),
+                r.total_episodes.into(),
+                r.total_time.into(),
+                u.map(|u| u.target_q).into(),
+                u.and_then(|u| u.actor_loss).into(),
+                u.map(|u| u.critic_loss).into(),
+                r.success_rate.into(),
+                u.map(|u| u.current_q1).into(),
+                u.map(|u| u.reward).into(),
+                u.and_then(|u| u.current_q2).into(),
+                r.updates.into(),
+            ])
+            .map_err(|e| format!("progress.csv: {e}"))
+    }
+
+    fn on_eval(&mut self, ev: &EvalRecord) -> Result<(), String> {
+        self.eval.row(&[ev.total_steps.into(), ev.mean_return.into(), ev.success_rate.into()]).map_err(|e| format!("eval.csv: {e}"))
+    }
+
+    fn on_checkpoint(&mut self, total_steps: u64, tensors: &TensorMap, last: bool) -> Result<(), String> {
+        let name = if last { "checkpoints/final.safetensors".to_string() } else { format!("checkpoints/step_{total_steps}.safetensors") };
+        self.dir.write_atomic(&name, &checkpoint::encode(tensors)).map_err(|e| e.to_string())
+    }
+
+    fn on_tick(&mut self, total_steps: u64, recent_return: f64) {
+        self.bar.update(total_steps, recent_return);
+    }
+}

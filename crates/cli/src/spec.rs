@@ -1,0 +1,219 @@
+//! "High" arguments: the fully resolved, validated [`TrainConfig`] of a run.
+//!
+//! Precedence, lowest first: the preset's values → the `--config` file → `--set key=value`
+//! → the explicit flags (`--algo`, `--env`, `--steps`, `--seed`). Unknown keys and wrong
+//! types are rejected with the key's name.
+
+use crate::CliError;
+use crate::args::TrainArgs;
+use crest_algo::algo::{DdpgConfig, Td3Config};
+use crest_algo::config::FieldDoc;
+use crest_algo::off_policy::LoopConfig;
+use crest_algo::presets::{self, Algo, RunSection, TrainConfig};
+use toml::Value;
+
+/// Every config section with its keys, for `train --help` and for resolving bare `--set` keys.
+const SECTIONS: [(&str, &[FieldDoc]); 4] =
+    [("run", RunSection::FIELDS), ("loop", LoopConfig::FIELDS), ("ddpg", DdpgConfig::FIELDS), ("td3", Td3Config::FIELDS)];
+
+/// The text `train --help` ends with: every config key and its doc line.
+pub fn config_help() -> String {
+    let mut s = String::from("Config keys (TOML sections; set with --config FILE or --set section.key=value):\n");
+    for (section, fields) in SECTIONS {
+        s.push_str(&format!("\n[{section}]\n"));
+        for f in fields {
+            s.push_str(&format!("  {:<20} {}\n", f.name, f.doc.trim()));
+        }
+    }
+    s
+}
+
+/// Resolves and validates the configuration of `crest-rl train`.
+pub fn resolve(a: &TrainArgs) -> Result<TrainConfig, CliError> {
+    let file: Option<Value> = match &a.config {
+        None => None,
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| CliError::input(format!("cannot read --config {}: {e}", p.display())))?;
+            Some(toml::from_str(&text).map_err(|e| CliError::input(format!("--config {}: {}", p.display(), one_line(&e.to_string()))))?)
+        }
+    };
+    let from_file =
+        |key: &str| file.as_ref().and_then(|f| f.get("run")).and_then(|r| r.get(key)).and_then(|v| v.as_str()).map(str::to_string);
+    let algo_name = a.algo.clone().or_else(|| from_file("algo")).unwrap_or_else(|| "td3".into());
+    let algo = Algo::parse(&algo_name).ok_or_else(|| {
+        CliError::input(format!("unknown algorithm `{algo_name}` (expected one of: {})", Algo::ALL.map(|(_, n)| n).join(", ")))
+    })?;
+    let env = a.env.clone().or_else(|| from_file("env")).unwrap_or_else(|| "Pendulum-v1".into());
+    crest_env::make(&env).map_err(|e| CliError::input(e.to_string()))?;
+    let preset_name = a.preset.clone().or_else(|| from_file("preset")).unwrap_or_else(|| presets::default_preset(&env).into());
+    let base = presets::preset(&preset_name, algo, &env)
+        .ok_or_else(|| CliError::input(format!("unknown preset `{preset_name}` (expected one of: {})", presets::PRESETS.join(", "))))?;
+
+    let mut tree = Value::try_from(&base).expect("configs serialise to TOML");
+    if let Some(f) = file {
+        merge(&mut tree, f, "")?;
+    }
+    for kv in &a.set {
+        apply_set(&mut tree, kv)?;
+    }
+    let run = tree.get_mut("run").and_then(Value::as_table_mut).expect("run section");
+    run.insert("algo".into(), Value::String(algo.name().into()));
+    run.insert("env".into(), Value::String(env));
+    run.insert("preset".into(), Value::String(preset_name));
+    if let Some(steps) = a.steps {
+        if steps <= 0 {
+            return Err(CliError::input(format!("--steps must be positive, got {steps}")));
+        }
+        run.insert("steps".into(), Value::Integer(steps));
+    }
+    if let Some(seed) = a.seed {
+        run.insert("seed".into(), Value::Integer(seed as i64));
+    }
+    let cfg: TrainConfig =
+        tree.try_into().map_err(|e: toml::de::Error| CliError::input(format!("invalid config: {}", one_line(&e.to_string()))))?;
+    validate(&cfg)?;
+    Ok(cfg)
+}
+
+fn one_line(s: &str) -> String {
+    s.split_whitespace().collect::<Vec<_>>().join(" ")
+}
+
+/// Deep-merges `over` into `base`; tables must exist in `base` (unknown sections are errors).
+fn merge(base: &mut Value, over: Value, path: &str) -> Result<(), CliError> {
+    match (base, over) {
+        (Value::Table(b), Value::Table(o)) => {
+            for (k, v) in o {
+                let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
+                match b.get_mut(&k) {
+                    Some(slot @ Value::Table(_)) => merge(slot, v, &p)?,
+                    Some(slot) => *slot = v,
+                    None if path.is_empty() => {
+                        let known: Vec<&str> = SECTIONS.iter().map(|(s, _)| *s).collect();
+                        return Err(CliError::input(if known.contains(&k.as_str()) {
+                            format!("config section [{k}] does not apply to this algorithm")
+                        } else {
+                            format!("unknown config section [{k}] (known: {})", known.join(", "))
+                        }));
+                    }
+                    None => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+            Ok(())
+        }
+        (slot, v) => {
+            *slot = v;
+            Ok(())
+        }
+    }
+}
+
+/// Applies one `key=value`; a bare key is looked up in the sections present.
+fn apply_set(tree: &mut Value, kv: &str) -> Result<(), CliError> {
+    let (key, raw) = kv.split_once('=').ok_or_else(|| CliError::input(format!("--set expects KEY=VALUE, got `{kv}`")))?;
+    let key = key.trim();
+    let (section, field) = match key.split_once('.') {
+        Some((s, f)) => (s.to_string(), f.to_string()),
+        None => {
+            let hits: Vec<&str> = SECTIONS
+                .iter()
+                .filter(|(s, fields)| tree.get(*s).is_some() && fields.iter().any(|f| f.name == key))
+                .map(|(s, _)| *s)
+                .collect();
+            match hits.as_slice() {
+                [s] => (s.to_string(), key.to_string()),
+                [] => return Err(CliError::input(format!("unknown config key `{key}` (see `crest-rl train --help`)"))),
+                many => {
+                    return Err(CliError::input(format!(
+                        "config key `{key}` is ambiguous: use one of {}",
+                        many.iter().map(|s| format!("{s}.{key}")).collect::<Vec<_>>().join(", ")
+                    )));
+                }
+            }
+        }
+    };
+    let table = tree
+        .get_mut(&section)
+        .and_then(Value::as_table_mut)
+        .ok_or_else(|| CliError::input(format!("unknown or inapplicable config section `{section}` in --set {key}")))?;
+    if !table.contains_key(&field) {
+        return Err(CliError::input(format!("unknown config key `{section}.{field}` (see `crest-rl train --help`)")));
+    }
+    let value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
+        .ok()
+        .and_then(|mut t| t.remove("v"))
+        .unwrap_or_else(|| Value::String(raw.to_string()));
+    table.insert(field, value);
+    Ok(())
+}
+
+fn validate(c: &TrainConfig) -> Result<(), CliError> {
+    let bad = |m: String| Err(CliError::input(m));
+    let l = &c.off_policy;
+    if c.run.steps == 0 {
+        return bad("run.steps must be positive".into());
+    }
+    for (name, v) in [("loop.buffer_size", l.buffer_size), ("loop.batch_size", l.batch_size), ("loop.num_envs", l.num_envs)] {
+        if v == 0 {
+            return bad(format!("{name} must be positive"));
+        }
+    }
+    if l.log_freq == 0 {
+        return bad("loop.log_freq must be positive".into());
+    }
+    if !(l.updates_per_step.is_finite() && l.updates_per_step >= 0.0) {
+        return bad(format!("loop.updates_per_step must be a non-negative number, got {}", l.updates_per_step));
+    }
+    if !(l.exploration_noise.is_finite() && l.exploration_noise >= 0.0) {
+        return bad(format!("loop.exploration_noise must be non-negative, got {}", l.exploration_noise));
+    }
+    if l.eval_every > 0 && l.eval_episodes == 0 {
+        return bad("loop.eval_episodes must be positive when loop.eval_every > 0".into());
+    }
+    let common = |sec: &str, gamma: f32, tau: f32, lrs: [f32; 2], hidden: &[usize], clip: f32| -> Result<(), CliError> {
+        if !(0.0..=1.0).contains(&gamma) {
+            return bad(format!("{sec}.gamma must lie in [0, 1], got {gamma}"));
+        }
+        if !(tau > 0.0 && tau <= 1.0) {
+            return bad(format!("{sec}.tau must lie in (0, 1], got {tau}"));
+        }
+        if lrs.iter().any(|lr| !(lr.is_finite() && *lr > 0.0)) {
+            return bad(format!("{sec} learning rates must be positive, got {lrs:?}"));
+        }
+        if hidden.is_empty() || hidden.contains(&0) {
+            return bad(format!("{sec}.hidden must list positive widths, got {hidden:?}"));
+        }
+        if !(clip.is_finite() && clip >= 0.0) {
+            return bad(format!("{sec}.max_grad_norm must be non-negative, got {clip}"));
+        }
+        Ok(())
+    };
+    match c.run.algo {
+        Algo::Ddpg => {
+            let d = c.ddpg.as_ref().ok_or_else(|| CliError::input("missing [ddpg] section"))?;
+            if c.td3.is_some() {
+                return bad("config section [td3] does not apply to algo ddpg".into());
+            }
+            common("ddpg", d.gamma, d.tau, [d.actor_lr, d.critic_lr], &d.hidden, d.max_grad_norm)?;
+            if d.actor_every == 0 {
+                return bad("ddpg.actor_every must be positive".into());
+            }
+        }
+        Algo::Td3 => {
+            let t = c.td3.as_ref().ok_or_else(|| CliError::input("missing [td3] section"))?;
+            if c.ddpg.is_some() {
+                return bad("config section [ddpg] does not apply to algo td3".into());
+            }
+            common("td3", t.gamma, t.tau, [t.actor_lr, t.critic_lr], &t.hidden, t.max_grad_norm)?;
+            if t.policy_delay == 0 {
+                return bad("td3.policy_delay must be positive".into());
+            }
+            if !(t.policy_noise >= 0.0 && t.noise_clip >= 0.0) {
+                return bad("td3.policy_noise and td3.noise_clip must be non-negative".into());
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,190 @@
+//! The command line from outside: smoke runs, determinism, the run directory, bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_crest-rl"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("crest-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the binary runs")
+}
+
+/// A tiny, fast TD3/DDPG configuration for smoke runs.
+const SMALL: [&str; 8] = ["--set", "learning_starts=200", "--set", "hidden=[16,16]", "--set", "batch_size=32", "--set", "log_freq=200"];
+
+fn train(algo: &str, seed: &str, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec!["train", "--algo", algo, "--env", "Pendulum-v1", "--steps", "1000", "--seed", seed, "--out", out.to_str().unwrap()];
+    args.extend_from_slice(&SMALL);
+    args.extend_from_slice(extra);
+    run(&args)
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+#[test]
+fn envs_lists_the_classic_ids_as_json() {
+    let out = run(&["envs", "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let pend = v.as_array().unwrap().iter().find(|e| e["id"] == "Pendulum-v1").unwrap();
+    assert_eq!((pend["obs_dim"].as_u64(), pend["action_dim"].as_u64()), (Some(3), Some(1)));
+    assert!(v.as_array().unwrap().iter().any(|e| e["id"] == "MountainCarContinuous-v0"));
+}
+
+#[test]
+fn a_training_run_writes_the_whole_run_directory() {
+    for algo in ["td3", "ddpg"] {
+        let d = tmp(&format!("smoke-{algo}"));
+        let out = train(algo, "3", &d, &[]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let progress = read(&d.join("progress.csv"));
+        assert!(progress.starts_with(
+            "log_dir,frame_per_second,episode_reward,total_steps,total_episodes,total_time,target_q,actor_loss,critic_loss,success_rate,current_q1,reward,"
+        ));
+        assert!(progress.lines().count() >= 3, "{progress}");
+        let episodes = read(&d.join("episodes.csv"));
+        assert!(episodes.starts_with("episode,total_steps,return,length,success,termination\n"));
+        assert_eq!(episodes.lines().count(), 1 + 5, "1000 steps are five 200-step episodes");
+        assert!(episodes.lines().nth(1).unwrap().ends_with(",200,0,max_step"));
+        let summary: serde_json::Value = serde_json::from_str(&read(&d.join("summary.json"))).unwrap();
+        for k in ["total_steps", "episodes", "episode_reward", "success_rate", "wall_s", "steps_per_s"] {
+            assert!(summary.get(k).is_some(), "summary lacks {k}");
+        }
+        assert_eq!(summary["total_steps"], 1000);
+        let cfg = read(&d.join("config.toml"));
+        assert!(cfg.contains(&format!("algo = \"{algo}\"")) && cfg.contains("preset = \"zoo\""), "{cfg}");
+        let ckpt = std::fs::read(d.join("checkpoints/final.safetensors")).unwrap();
+        assert!(ckpt.len() > 1000);
+
+        // The saved config reproduces the run, and the checkpoint loads.
+        let d2 = tmp(&format!("smoke-{algo}-again"));
+        let cfg_path = d.join("config.toml");
+        let ckpt_path = d.join("checkpoints/final.safetensors");
+        let out =
+            run(&["train", "--config", cfg_path.to_str().unwrap(), "--out", d2.to_str().unwrap(), "--load", ckpt_path.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert_eq!(read(&d2.join("config.toml")), cfg);
+        let _ = std::fs::remove_dir_all(&d);
+        let _ = std::fs::remove_dir_all(&d2);
+    }
+}
+
+/// Drops the wall-clock columns (frame_per_second, total_time) from progress.csv.
+fn without_clock(csv: &str) -> Vec<String> {
+    csv.lines()
+        .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 1 && *i != 5).map(|(_, c)| c).collect::<Vec<_>>().join(","))
+        .collect()
+}
+
+#[test]
+fn the_same_seed_gives_identical_logs_and_another_seed_does_not() {
+    let (a, b, c) = (tmp("det-a"), tmp("det-b"), tmp("det-c"));
+    for (d, seed) in [(&a, "7"), (&b, "7"), (&c, "8")] {
+        let out = train("td3", seed, d, &[]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    assert_eq!(std::fs::read(a.join("episodes.csv")).unwrap(), std::fs::read(b.join("episodes.csv")).unwrap());
+    assert_eq!(without_clock(&read(&a.join("progress.csv"))), without_clock(&read(&b.join("progress.csv"))));
+    assert_ne!(read(&a.join("episodes.csv")), read(&c.join("episodes.csv")));
+    for d in [a, b, c] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+/// Runs a bad command: exit code 2, one `error:` line, and nothing left in `out`.
+fn rejects(args: &[&str], out_dir: &Path, needle: &str) {
+    let out = run(args);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+    assert!(err.contains(needle), "{args:?}: `{err}` lacks `{needle}`");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!out_dir.exists() || std::fs::read_dir(out_dir).unwrap().next().is_none(), "{args:?} wrote into {}", out_dir.display());
+}
+
+#[test]
+fn bad_input_gets_one_clear_line_and_exit_code_2() {
+    let d = tmp("bad");
+    let o = d.to_str().unwrap();
+    let base = |extra: &[&'static str]| -> Vec<String> {
+        let mut v: Vec<String> = ["train", "--env", "Pendulum-v1", "--steps", "500", "--out", o].iter().map(|s| s.to_string()).collect();
+        v.extend(extra.iter().map(|s| s.to_string()));
+        v
+    };
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (base(&["--algo", "ppo2"]), "unknown algorithm `ppo2`"),
+        (
+            {
+                let mut v = base(&["--algo", "td3"]);
+                v[2] = "Pendulum-v9".into();
+                v
+            },
+            "unknown env id `Pendulum-v9`",
+        ),
+        (base(&["--algo", "td3", "--set", "gama=0.9"]), "unknown config key `gama`"),
+        (base(&["--algo", "td3", "--set", "td3.gama=0.9"]), "unknown config key `td3.gama`"),
+        (base(&["--algo", "td3", "--set", "batch_size=abc"]), "batch_size"),
+        (base(&["--algo", "td3", "--set", "gamma=1.5"]), "td3.gamma must lie in [0, 1]"),
+        (base(&["--algo", "td3", "--set", "actor_every=2"]), "unknown config key `actor_every`"),
+        (base(&["--algo", "td3", "--preset", "fast"]), "unknown preset `fast`"),
+        (base(&["--algo", "td3", "--threads", "0"]), "--threads must be positive"),
+    ];
+    for (args, needle) in &cases {
+        let a: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
+        rejects(&a, &d, needle);
+    }
+    rejects(&["train", "--algo", "td3", "--steps", "0", "--out", o], &d, "--steps must be positive");
+    rejects(&["train", "--algo", "td3", "--steps=-5", "--out", o], &d, "--steps must be positive");
+
+    // A config file with an unknown section, a mistyped value, or that is not TOML at all.
+    std::fs::create_dir_all(&d).unwrap();
+    let cfgdir = tmp("bad-cfg");
+    std::fs::create_dir_all(&cfgdir).unwrap();
+    for (text, needle) in [
+        ("[tdd3]\ngamma = 0.9\n", "unknown config section [tdd3]"),
+        ("[loop]\nbatch_size = \"big\"\n", "batch_size"),
+        ("not toml ][", "--config"),
+    ] {
+        let f = cfgdir.join("c.toml");
+        std::fs::write(&f, text).unwrap();
+        rejects(&["train", "--algo", "td3", "--config", f.to_str().unwrap(), "--out", o], &d, needle);
+    }
+    rejects(&["train", "--config", "/nonexistent/c.toml", "--out", o], &d, "cannot read --config");
+
+    // A corrupt checkpoint, and one of another architecture.
+    let f = cfgdir.join("bad.safetensors");
+    std::fs::write(&f, b"\x10\x00\x00\x00\x00\x00\x00\x00{not json}").unwrap();
+    rejects(&["train", "--algo", "td3", "--load", f.to_str().unwrap(), "--out", o], &d, "not a valid safetensors checkpoint");
+    let small = tmp("bad-small");
+    assert!(train("td3", "1", &small, &[]).status.success());
+    let ck = small.join("checkpoints/final.safetensors");
+    rejects(&["train", "--algo", "td3", "--env", "Pendulum-v1", "--load", ck.to_str().unwrap(), "--out", o], &d, "actor.0.weight");
+    rejects(
+        &["train", "--algo", "ddpg", "--env", "Pendulum-v1", "--set", "hidden=[16,16]", "--load", ck.to_str().unwrap(), "--out", o],
+        &d,
+        "critic",
+    );
+
+    // A non-empty --out is refused and left untouched.
+    let busy = tmp("busy");
+    std::fs::create_dir_all(&busy).unwrap();
+    std::fs::write(busy.join("keep.txt"), "mine").unwrap();
+    let out = train("td3", "1", &busy, &[]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("is not empty"));
+    assert_eq!(std::fs::read_dir(&busy).unwrap().count(), 1);
+    assert_eq!(read(&busy.join("keep.txt")), "mine");
+    for p in [d, cfgdir, small, busy] {
+        let _ = std::fs::remove_dir_all(p);
+    }
+}

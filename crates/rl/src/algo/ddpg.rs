@@ -1,0 +1,118 @@
+//! DDPG — Lillicrap et al. 2016, <https://arxiv.org/abs/1509.02971>.
+//!
+//! Reference implementations: CleanRL `ddpg_continuous_action.py`, Stable-Baselines3 `DDPG`,
+//! and the course trainer the paper built on (baselines.md).
+//! Differences from the original paper: Gaussian (not Ornstein-Uhlenbeck) exploration noise,
+//! applied by the shared loop; no weight decay on the critic; optional delayed actor
+//! (`actor_every`, CleanRL uses 2). Every loss is weighted per sample by `Batch::weight`.
+//! Logged: `critic_loss`, `actor_loss`, `target_q`, `current_q1`, `reward` (batch means).
+
+use crate::buffer::Batch;
+use crate::nets::{Actor, Critic, Trained};
+use crate::{Agent, UpdateStats, mean};
+use crest_env::BoxSpace;
+use crest_nn::{CheckpointError, TensorMap, loss};
+use rand_chacha::ChaCha8Rng;
+
+crate::config_struct! {
+    /// DDPG hyperparameters.
+    pub struct DdpgConfig {
+        /// Discount factor γ.
+        pub gamma: f32 = 0.99,
+        /// Polyak coefficient τ of the target networks (1.0 = hard copy).
+        pub tau: f32 = 0.005,
+        /// Adam learning rate of the actor.
+        pub actor_lr: f32 = 1e-3,
+        /// Adam learning rate of the critic.
+        pub critic_lr: f32 = 1e-3,
+        /// Hidden layer widths of actor and critic.
+        pub hidden: Vec<usize> = vec![400, 300],
+        /// Update the actor and the targets once every this many critic updates (1 = original DDPG).
+        pub actor_every: usize = 1,
+        /// Clip each gradient's L2 norm to this before the Adam step (0 = no clipping).
+        pub max_grad_norm: f32 = 0.0,
+    }
+}
+
+/// DDPG's networks and optimisers.
+pub struct Ddpg {
+    cfg: DdpgConfig,
+    actor: Trained<Actor>,
+    critic: Trained<Critic>,
+    updates: u64,
+    y: Vec<f32>,
+    d_q: Vec<f32>,
+    d_act: Vec<f32>,
+}
+
+impl Ddpg {
+    /// Fresh networks for the given spaces, initialised from `rng`.
+    pub fn new(cfg: DdpgConfig, obs_dim: usize, action_space: &BoxSpace, rng: &mut ChaCha8Rng) -> Self {
+        let actor = Actor::new(obs_dim, &cfg.hidden, action_space, rng);
+        let critic = Critic::new(obs_dim, action_space.dim(), &cfg.hidden, rng);
+        Self {
+            actor: Trained::new(actor, cfg.actor_lr),
+            critic: Trained::new(critic, cfg.critic_lr),
+            cfg,
+            updates: 0,
+            y: Vec::new(),
+            d_q: Vec::new(),
+            d_act: Vec::new(),
+        }
+    }
+}
+
+impl Agent for Ddpg {
+    fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
+        out.copy_from_slice(self.actor.online.forward(obs, n));
+    }
+
+    fn update(&mut self, b: &Batch, _rng: &mut ChaCha8Rng) -> UpdateStats {
+        let (n, cfg) = (b.size, &self.cfg);
+        // ALGO LOGIC: the TD target y = r + γ (1 − done) Q'(s', μ'(s')), without gradients.
+        let next_act = self.actor.target.forward(&b.next_obs, n);
+        let q_next = self.critic.target.forward(&b.next_obs, next_act, n);
+        self.y.clear();
+        self.y.extend((0..n).map(|i| b.rew[i] + cfg.gamma * (1.0 - b.done[i]) * q_next[i]));
+
+        // ALGO LOGIC: critic step on the weighted squared TD error.
+        let q = self.critic.online.forward(&b.obs, &b.act, n);
+        self.d_q.resize(n, 0.0);
+        let critic_loss = loss::weighted_mse(q, &self.y, &b.weight, &mut self.d_q);
+        let current_q1 = mean(q);
+        self.critic.online.backward(&self.d_q, &mut self.critic.grads);
+        self.critic.step(cfg.max_grad_norm);
+        self.updates += 1;
+
+        let mut stats =
+            UpdateStats { critic_loss, actor_loss: None, target_q: mean(&self.y), current_q1, current_q2: None, reward: mean(&b.rew) };
+        if !self.updates.is_multiple_of(cfg.actor_every.max(1) as u64) {
+            return stats;
+        }
+
+        // ALGO LOGIC: actor step on −Q(s, μ(s)), the gradient flowing through the critic.
+        let pi = self.actor.online.forward(&b.obs, n);
+        let act_len = pi.len();
+        let q_pi = self.critic.online.forward(&b.obs, pi, n);
+        stats.actor_loss = Some(loss::weighted_neg_mean(q_pi, &b.weight, &mut self.d_q));
+        self.d_act.resize(act_len, 0.0);
+        self.critic.online.backward_to_action(&self.d_q, &mut self.d_act);
+        self.actor.online.backward(&self.d_act, &mut self.actor.grads);
+        self.actor.step(cfg.max_grad_norm);
+
+        // ALGO LOGIC: Polyak-average both targets.
+        self.actor.soft_update(cfg.tau);
+        self.critic.soft_update(cfg.tau);
+        stats
+    }
+
+    fn export(&self, map: &mut TensorMap) {
+        self.actor.export("actor", map);
+        self.critic.export("critic", map);
+    }
+
+    fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
+        self.actor.import("actor", map)?;
+        self.critic.import("critic", map)
+    }
+}

@@ -1,0 +1,151 @@
+//! TD3 — Fujimoto et al. 2018, <https://arxiv.org/abs/1802.09477> (reference: sfujim/TD3,
+//! CleanRL `td3_continuous_action.py`).
+//!
+//! Differences from the reference: exploration and target-smoothing noise are scaled by the
+//! action half-range (as CleanRL), so asymmetric boxes work; every loss is weighted per sample
+//! by `Batch::weight`. Logged: `critic_loss` (Q1 + Q2 losses), `actor_loss`, `target_q`,
+//! `current_q1`, `current_q2`, `reward` (batch means).
+
+use crate::buffer::Batch;
+use crate::nets::{Actor, Critic, Trained};
+use crate::{Agent, UpdateStats, mean};
+use crest_env::BoxSpace;
+use crest_nn::{CheckpointError, TensorMap, loss};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+crate::config_struct! {
+    /// TD3 hyperparameters.
+    pub struct Td3Config {
+        /// Discount factor γ.
+        pub gamma: f32 = 0.99,
+        /// Polyak coefficient τ of the target networks (1.0 = hard copy).
+        pub tau: f32 = 0.005,
+        /// Adam learning rate of the actor.
+        pub actor_lr: f32 = 1e-3,
+        /// Adam learning rate of both critics.
+        pub critic_lr: f32 = 1e-3,
+        /// Hidden layer widths of actor and critics.
+        pub hidden: Vec<usize> = vec![400, 300],
+        /// Std of the target-policy smoothing noise, in units of the action half-range.
+        pub policy_noise: f32 = 0.2,
+        /// Clip of the smoothing noise, in units of the action half-range.
+        pub noise_clip: f32 = 0.5,
+        /// Update the actor and the targets once every this many critic updates.
+        pub policy_delay: usize = 2,
+        /// Clip each gradient's L2 norm to this before the Adam step (0 = no clipping).
+        pub max_grad_norm: f32 = 0.0,
+    }
+}
+
+/// TD3's networks and optimisers.
+pub struct Td3 {
+    cfg: Td3Config,
+    actor: Trained<Actor>,
+    q1: Trained<Critic>,
+    q2: Trained<Critic>,
+    space: BoxSpace,
+    updates: u64,
+    next_act: Vec<f32>,
+    y: Vec<f32>,
+    d_q: Vec<f32>,
+    d_act: Vec<f32>,
+}
+
+impl Td3 {
+    /// Fresh networks for the given spaces, initialised from `rng`.
+    pub fn new(cfg: Td3Config, obs_dim: usize, action_space: &BoxSpace, rng: &mut ChaCha8Rng) -> Self {
+        let a = action_space.dim();
+        Self {
+            actor: Trained::new(Actor::new(obs_dim, &cfg.hidden, action_space, rng), cfg.actor_lr),
+            q1: Trained::new(Critic::new(obs_dim, a, &cfg.hidden, rng), cfg.critic_lr),
+            q2: Trained::new(Critic::new(obs_dim, a, &cfg.hidden, rng), cfg.critic_lr),
+            space: action_space.clone(),
+            cfg,
+            updates: 0,
+            next_act: Vec::new(),
+            y: Vec::new(),
+            d_q: Vec::new(),
+            d_act: Vec::new(),
+        }
+    }
+}
+
+/// One critic's weighted MSE step towards `y`; returns (loss, mean Q).
+fn critic_step(c: &mut Trained<Critic>, b: &Batch, y: &[f32], d_q: &mut [f32], max_grad_norm: f32) -> (f32, f32) {
+    let q = c.online.forward(&b.obs, &b.act, b.size);
+    let mean_q = mean(q);
+    let l = loss::weighted_mse(q, y, &b.weight, d_q);
+    c.online.backward(d_q, &mut c.grads);
+    c.step(max_grad_norm);
+    (l, mean_q)
+}
+
+impl Agent for Td3 {
+    fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
+        out.copy_from_slice(self.actor.online.forward(obs, n));
+    }
+
+    fn update(&mut self, b: &Batch, rng: &mut ChaCha8Rng) -> UpdateStats {
+        let (n, cfg) = (b.size, &self.cfg);
+        let a = self.space.dim();
+        // ALGO LOGIC: target policy smoothing, a' = clip(μ'(s') + clip(ε, −c, c), low, high).
+        let scale = self.space.scale();
+        let noise = Normal::new(0.0f32, 1.0).expect("unit normal");
+        self.next_act.clear();
+        self.next_act.extend_from_slice(self.actor.target.forward(&b.next_obs, n));
+        for (k, v) in self.next_act.iter_mut().enumerate() {
+            let j = k % a;
+            let eps = (noise.sample(rng) * cfg.policy_noise * scale[j]).clamp(-cfg.noise_clip * scale[j], cfg.noise_clip * scale[j]);
+            *v = (*v + eps).clamp(self.space.low[j], self.space.high[j]);
+        }
+        // ALGO LOGIC: clipped double-Q target y = r + γ (1 − done) min(Q1'(s', a'), Q2'(s', a')).
+        let q1n = self.q1.target.forward(&b.next_obs, &self.next_act, n);
+        let q2n = self.q2.target.forward(&b.next_obs, &self.next_act, n);
+        self.y.clear();
+        self.y.extend((0..n).map(|i| b.rew[i] + cfg.gamma * (1.0 - b.done[i]) * q1n[i].min(q2n[i])));
+
+        // ALGO LOGIC: both critics regress on the same target.
+        self.d_q.resize(n, 0.0);
+        let (l1, mq1) = critic_step(&mut self.q1, b, &self.y, &mut self.d_q, cfg.max_grad_norm);
+        let (l2, mq2) = critic_step(&mut self.q2, b, &self.y, &mut self.d_q, cfg.max_grad_norm);
+        self.updates += 1;
+        let mut stats = UpdateStats {
+            critic_loss: l1 + l2,
+            actor_loss: None,
+            target_q: mean(&self.y),
+            current_q1: mq1,
+            current_q2: Some(mq2),
+            reward: mean(&b.rew),
+        };
+        if !self.updates.is_multiple_of(cfg.policy_delay.max(1) as u64) {
+            return stats;
+        }
+
+        // ALGO LOGIC: delayed actor step on −Q1(s, μ(s)), then Polyak on all three targets.
+        let pi = self.actor.online.forward(&b.obs, n);
+        let act_len = pi.len();
+        let q_pi = self.q1.online.forward(&b.obs, pi, n);
+        stats.actor_loss = Some(loss::weighted_neg_mean(q_pi, &b.weight, &mut self.d_q));
+        self.d_act.resize(act_len, 0.0);
+        self.q1.online.backward_to_action(&self.d_q, &mut self.d_act);
+        self.actor.online.backward(&self.d_act, &mut self.actor.grads);
+        self.actor.step(cfg.max_grad_norm);
+        self.actor.soft_update(cfg.tau);
+        self.q1.soft_update(cfg.tau);
+        self.q2.soft_update(cfg.tau);
+        stats
+    }
+
+    fn export(&self, map: &mut TensorMap) {
+        self.actor.export("actor", map);
+        self.q1.export("qf1", map);
+        self.q2.export("qf2", map);
+    }
+
+    fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
+        self.actor.import("actor", map)?;
+        self.q1.import("qf1", map)?;
+        self.q2.import("qf2", map)
+    }
+}

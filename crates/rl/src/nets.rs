@@ -1,0 +1,179 @@
+//! The deterministic actor and the Q-critic shared by DDPG and TD3, over `crest-nn` MLPs.
+
+use crest_env::BoxSpace;
+use crest_nn::{Activation, Adam, AdamConfig, CheckpointError, Init, Mlp, MlpCache, TensorMap, polyak};
+use rand::Rng;
+
+/// A deterministic policy `a = centre + scale · tanh(MLP(s))`, so any box of actions is covered.
+#[derive(Debug, Clone)]
+pub struct Actor {
+    /// The network (ReLU hidden layers, tanh output).
+    pub net: Mlp,
+    scale: Vec<f32>,
+    centre: Vec<f32>,
+    cache: MlpCache,
+    action: Vec<f32>,
+    d_pre: Vec<f32>,
+}
+
+impl Actor {
+    /// An actor `obs_dim → hidden… → action_space.dim()` with PyTorch's default init.
+    pub fn new(obs_dim: usize, hidden: &[usize], action_space: &BoxSpace, rng: &mut impl Rng) -> Self {
+        let sizes: Vec<usize> = std::iter::once(obs_dim).chain(hidden.iter().copied()).chain([action_space.dim()]).collect();
+        let net = Mlp::new(&sizes, Activation::Relu, Activation::Tanh, Init::PyTorch, rng);
+        Self {
+            cache: MlpCache::new(&net, 1),
+            net,
+            scale: action_space.scale(),
+            centre: action_space.centre(),
+            action: Vec::new(),
+            d_pre: Vec::new(),
+        }
+    }
+
+    /// Actions for `n` observations `[n × act_dim]`, in env units.
+    pub fn forward(&mut self, obs: &[f32], n: usize) -> &[f32] {
+        let t = self.net.forward(obs, n, &mut self.cache);
+        let a = self.scale.len();
+        self.action.resize(n * a, 0.0);
+        for (row, trow) in self.action.chunks_exact_mut(a).zip(t.chunks_exact(a)) {
+            for j in 0..a {
+                row[j] = self.centre[j] + self.scale[j] * trow[j];
+            }
+        }
+        &self.action
+    }
+
+    /// Back-propagates ∂L/∂action of the last `forward` into parameter gradients `grads`.
+    pub fn backward(&mut self, d_action: &[f32], grads: &mut [f32]) {
+        let a = self.scale.len();
+        self.d_pre.resize(d_action.len(), 0.0);
+        for (d, g) in self.d_pre.chunks_exact_mut(a).zip(d_action.chunks_exact(a)) {
+            for j in 0..a {
+                d[j] = g[j] * self.scale[j];
+            }
+        }
+        self.net.backward(&mut self.cache, &self.d_pre, Some(grads), None);
+    }
+}
+
+/// A Q-network `Q(s, a)` on the concatenation `[s, a]` (ReLU hidden layers, linear output).
+#[derive(Debug, Clone)]
+pub struct Critic {
+    /// The network.
+    pub net: Mlp,
+    obs_dim: usize,
+    act_dim: usize,
+    cache: MlpCache,
+    x: Vec<f32>,
+}
+
+impl Critic {
+    /// A critic `obs_dim + act_dim → hidden… → 1` with PyTorch's default init.
+    pub fn new(obs_dim: usize, act_dim: usize, hidden: &[usize], rng: &mut impl Rng) -> Self {
+        let sizes: Vec<usize> = std::iter::once(obs_dim + act_dim).chain(hidden.iter().copied()).chain([1]).collect();
+        let net = Mlp::new(&sizes, Activation::Relu, Activation::Identity, Init::PyTorch, rng);
+        Self { cache: MlpCache::new(&net, 1), net, obs_dim, act_dim, x: Vec::new() }
+    }
+
+    /// `Q(s_b, a_b)` for `n` pairs `[n]`.
+    pub fn forward(&mut self, obs: &[f32], act: &[f32], n: usize) -> &[f32] {
+        let (d, a) = (self.obs_dim, self.act_dim);
+        self.x.resize(n * (d + a), 0.0);
+        for (b, row) in self.x.chunks_exact_mut(d + a).enumerate() {
+            row[..d].copy_from_slice(&obs[b * d..(b + 1) * d]);
+            row[d..].copy_from_slice(&act[b * a..(b + 1) * a]);
+        }
+        self.net.forward(&self.x, n, &mut self.cache)
+    }
+
+    /// Back-propagates ∂L/∂Q of the last `forward` into parameter gradients `grads`.
+    pub fn backward(&mut self, d_q: &[f32], grads: &mut [f32]) {
+        self.net.backward(&mut self.cache, d_q, Some(grads), None);
+    }
+
+    /// Back-propagates ∂L/∂Q of the last `forward` to the actions: writes ∂L/∂a `[n × act_dim]`.
+    pub fn backward_to_action(&mut self, d_q: &[f32], d_act: &mut [f32]) {
+        self.net.backward_from(&mut self.cache, d_q, None, Some(d_act), self.obs_dim);
+    }
+
+    /// The last hidden activations of the last `forward` `[n × width]` (CREST embeddings use them).
+    pub fn last_hidden(&self) -> &[f32] {
+        self.cache.last_hidden()
+    }
+}
+
+/// A network with its optimiser, gradient buffer and Polyak-averaged target copy.
+#[derive(Debug, Clone)]
+pub struct Trained<N> {
+    /// The online network.
+    pub online: N,
+    /// The target network.
+    pub target: N,
+    /// Adam state of the online network.
+    pub opt: Adam,
+    /// Gradient buffer, same layout as the parameters.
+    pub grads: Vec<f32>,
+}
+
+/// Networks that expose their MLP.
+pub trait HasMlp {
+    /// The underlying network.
+    fn mlp(&self) -> &Mlp;
+    /// The underlying network, mutably.
+    fn mlp_mut(&mut self) -> &mut Mlp;
+}
+
+impl HasMlp for Actor {
+    fn mlp(&self) -> &Mlp {
+        &self.net
+    }
+    fn mlp_mut(&mut self) -> &mut Mlp {
+        &mut self.net
+    }
+}
+
+impl HasMlp for Critic {
+    fn mlp(&self) -> &Mlp {
+        &self.net
+    }
+    fn mlp_mut(&mut self) -> &mut Mlp {
+        &mut self.net
+    }
+}
+
+impl<N: HasMlp + Clone> Trained<N> {
+    /// Wraps `online`; the target starts as an exact copy.
+    pub fn new(online: N, lr: f32) -> Self {
+        let n = online.mlp().num_params();
+        Self { target: online.clone(), opt: Adam::new(AdamConfig::with_lr(lr), n), grads: vec![0.0; n], online }
+    }
+
+    /// One Adam step with the gradients in `grads`, after clipping their norm to `max_grad_norm` (if positive).
+    pub fn step(&mut self, max_grad_norm: f32) {
+        if max_grad_norm > 0.0 {
+            crest_nn::clip_grad_norm(&mut self.grads, max_grad_norm);
+        }
+        self.opt.step(&mut self.online.mlp_mut().params, &self.grads);
+    }
+
+    /// `target ← (1 − tau)·target + tau·online`.
+    pub fn soft_update(&mut self, tau: f32) {
+        polyak(&mut self.target.mlp_mut().params, &self.online.mlp().params, tau);
+    }
+
+    /// Adds online, target and optimiser tensors under `name`.
+    pub fn export(&self, name: &str, map: &mut TensorMap) {
+        self.online.mlp().export(name, map);
+        self.target.mlp().export(&format!("{name}_target"), map);
+        self.opt.export(self.online.mlp(), &format!("{name}_adam"), map);
+    }
+
+    /// Loads what [`Trained::export`] wrote.
+    pub fn import(&mut self, name: &str, map: &TensorMap) -> Result<(), CheckpointError> {
+        self.online.mlp_mut().import(name, map)?;
+        self.target.mlp_mut().import(&format!("{name}_target"), map)?;
+        let net = self.online.mlp().clone();
+        self.opt.import(&net, &format!("{name}_adam"), map)
+    }
+}

@@ -1,0 +1,360 @@
+//! The shared off-policy loop of DDPG, TD3 (and their coreset variants).
+//!
+//! collect (warm-up or noisy policy) → store → update → log, until the step budget is spent.
+//! This file is plumbing (CleanRL's `TRY NOT TO MODIFY`); the algorithms live in `algo/`.
+//! It does no IO: everything it reports goes through [`Hooks`].
+
+use crate::buffer::{Batch, ReplayBuffer};
+use crate::sampler::BatchSampler;
+use crate::{Agent, UpdateStats, rng_stream};
+use crest_env::{EnvError, VecEnv};
+use crest_nn::TensorMap;
+use rand::Rng;
+use rand_distr::{Distribution, Normal};
+use std::collections::VecDeque;
+use std::time::Instant;
+
+crate::config_struct! {
+    /// Settings of the off-policy loop, shared by every off-policy algorithm.
+    pub struct LoopConfig {
+        /// Replay buffer capacity [transitions] (allocated up to the step budget only).
+        pub buffer_size: usize = 1_000_000,
+        /// Transitions per training batch.
+        pub batch_size: usize = 256,
+        /// Env steps of uniform-random actions before the first update.
+        pub learning_starts: u64 = 10_000,
+        /// Std of the Gaussian exploration noise, in units of the action half-range.
+        pub exploration_noise: f32 = 0.1,
+        /// Gradient updates per env transition (1.0 = one update per step).
+        pub updates_per_step: f64 = 1.0,
+        /// Parallel env copies; each loop iteration collects one transition from each (env i is seeded seed + i).
+        pub num_envs: usize = 1,
+        /// Step the env copies on worker threads.
+        pub threaded_envs: bool = false,
+        /// Store time-limit truncations as terminal (no bootstrapping); false is correct, true is what the paper's code did.
+        pub timeout_as_terminal: bool = false,
+        /// Write a progress row at the first episode end after every this many env steps.
+        pub log_freq: u64 = 1000,
+        /// Evaluate the deterministic policy every this many env steps (0 = never).
+        pub eval_every: u64 = 0,
+        /// Episodes per evaluation.
+        pub eval_episodes: usize = 5,
+        /// Save a checkpoint every this many env steps, besides the final one (0 = final only).
+        pub checkpoint_every: u64 = 0,
+    }
+}
+
+/// One finished training episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeRecord {
+    /// 1-based episode number.
+    pub episode: u64,
+    /// Env steps so far, this episode's included.
+    pub total_steps: u64,
+    /// Undiscounted return.
+    pub ret: f64,
+    /// Length [steps].
+    pub length: u64,
+    /// Whether the task counted it a success.
+    pub success: bool,
+    /// Why it ended: an event name (`arrive_dest`, `out_of_road`, `max_step`, …) or `terminated`.
+    pub termination: String,
+}
+
+/// One row of `progress.csv` (the paper's columns; losses are `None` before training starts).
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProgressRow {
+    /// Env steps per second since the start [1/s].
+    pub frame_per_second: f64,
+    /// Mean return over the last ≤ 100 episodes.
+    pub episode_reward: f64,
+    /// Env steps so far.
+    pub total_steps: u64,
+    /// Episodes so far.
+    pub total_episodes: u64,
+    /// Wall time since the start [s].
+    pub total_time: f64,
+    /// Success rate over the last ≤ 100 episodes.
+    pub success_rate: f64,
+    /// Statistics of the latest update.
+    pub update: Option<UpdateStats>,
+    /// Gradient updates so far.
+    pub updates: u64,
+}
+
+/// One evaluation of the deterministic policy.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalRecord {
+    /// Env steps at evaluation time.
+    pub total_steps: u64,
+    /// Mean return.
+    pub mean_return: f64,
+    /// Success rate.
+    pub success_rate: f64,
+}
+
+/// What the loop reports; the CLI implements it with the run-log writers.
+pub trait Hooks {
+    /// An episode finished.
+    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), String>;
+    /// A progress row is due.
+    fn on_progress(&mut self, row: &ProgressRow) -> Result<(), String>;
+    /// An evaluation finished.
+    fn on_eval(&mut self, ev: &EvalRecord) -> Result<(), String>;
+    /// A checkpoint is due; `last` marks the final one.
+    fn on_checkpoint(&mut self, total_steps: u64, tensors: &TensorMap, last: bool) -> Result<(), String>;
+    /// Called once per loop iteration with the env steps so far (for a progress bar).
+    fn on_tick(&mut self, _total_steps: u64, _recent_return: f64) {}
+}
+
+/// Why a run stopped early.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LoopError {
+    /// The env failed.
+    Env(EnvError),
+    /// A hook (log writer) failed.
+    Hook(String),
+    /// A loss or action became NaN or infinite.
+    Diverged(String),
+}
+
+impl std::fmt::Display for LoopError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            LoopError::Env(e) => write!(f, "{e}"),
+            LoopError::Hook(e) => write!(f, "writing the run log failed: {e}"),
+            LoopError::Diverged(e) => write!(f, "training diverged: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for LoopError {}
+
+impl From<EnvError> for LoopError {
+    fn from(e: EnvError) -> Self {
+        LoopError::Env(e)
+    }
+}
+
+/// Totals of a finished run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSummary {
+    /// Env steps taken.
+    pub total_steps: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Mean return over the last ≤ 100 episodes.
+    pub episode_reward: f64,
+    /// Success rate over the last ≤ 100 episodes.
+    pub success_rate: f64,
+    /// Mean return over the last ≤ 10 episodes.
+    pub last10_reward: f64,
+    /// Gradient updates.
+    pub updates: u64,
+    /// Wall time [s].
+    pub wall_s: f64,
+}
+
+/// Why an episode ended, as one word for `episodes.csv`.
+pub fn termination_reason(events: crest_env::EventSet, terminated: bool) -> String {
+    match events.iter().next() {
+        Some(e) => e.name().to_string(),
+        None if terminated => "terminated".into(),
+        None => "truncated".into(),
+    }
+}
+
+/// Recent-episode statistics (the paper's deques of length 100).
+#[derive(Debug, Default)]
+struct Recent {
+    returns: VecDeque<f64>,
+    successes: VecDeque<f64>,
+}
+
+impl Recent {
+    fn push(&mut self, ret: f64, success: bool) {
+        if self.returns.len() == 100 {
+            self.returns.pop_front();
+            self.successes.pop_front();
+        }
+        self.returns.push_back(ret);
+        self.successes.push_back(success as u8 as f64);
+    }
+    fn mean(v: &VecDeque<f64>, last: usize) -> f64 {
+        let n = v.len().min(last);
+        if n == 0 { f64::NAN } else { v.iter().rev().take(n).sum::<f64>() / n as f64 }
+    }
+}
+
+/// Everything the loop needs besides the agent.
+pub struct LoopParts<'a> {
+    /// Training envs (`cfg.num_envs` copies).
+    pub envs: &'a mut VecEnv,
+    /// A separate env for evaluation, if evaluations are on.
+    pub eval_env: Option<&'a mut VecEnv>,
+    /// How batches are drawn.
+    pub sampler: &'a mut dyn BatchSampler,
+    /// Where results go.
+    pub hooks: &'a mut dyn Hooks,
+}
+
+/// Runs `steps` env steps of off-policy training of `agent`, seeded by `seed`.
+pub fn train(agent: &mut dyn Agent, parts: LoopParts, cfg: &LoopConfig, steps: u64, seed: u64) -> Result<RunSummary, LoopError> {
+    let LoopParts { envs, mut eval_env, sampler, hooks } = parts;
+    let start = Instant::now();
+    let (n, d, a) = (envs.len(), envs.obs_dim(), envs.act_dim());
+    let space = envs.first().action_space().clone();
+    let (scale, low, high) = (space.scale(), space.low.clone(), space.high.clone());
+    let mut explore_rng = rng_stream(seed, 1);
+    let mut sample_rng = rng_stream(seed, 2);
+    let mut update_rng = rng_stream(seed, 3);
+    let noise = Normal::new(0.0f32, 1.0).expect("unit normal");
+
+    let mut buffer = ReplayBuffer::new(cfg.buffer_size.min(steps as usize + n).max(1), d, a);
+    let mut batch = Batch::default();
+    envs.reset(seed)?;
+    let mut obs = envs.obs.clone();
+    let mut actions = vec![0.0f32; n * a];
+    let mut ep_return = vec![0.0f64; n];
+    let mut ep_len = vec![0u64; n];
+    let mut recent = Recent::default();
+    let (mut t, mut episodes, mut updates, mut log_count) = (0u64, 0u64, 0u64, 0u64);
+    let mut update_credit = 0.0f64;
+    let mut last_stats: Option<UpdateStats> = None;
+    let (mut next_eval, mut next_ckpt) = (cfg.eval_every, cfg.checkpoint_every);
+
+    while t < steps {
+        // TRY NOT TO MODIFY: uniform-random warm-up, then the policy plus clipped Gaussian noise.
+        if t < cfg.learning_starts {
+            for (k, v) in actions.iter_mut().enumerate() {
+                *v = explore_rng.random_range(low[k % a]..=high[k % a]);
+            }
+        } else {
+            agent.act(&obs, n, &mut actions);
+            for (k, v) in actions.iter_mut().enumerate() {
+                let j = k % a;
+                *v = (*v + noise.sample(&mut explore_rng) * cfg.exploration_noise * scale[j]).clamp(low[j], high[j]);
+            }
+            if let Some(k) = actions.iter().position(|v| !v.is_finite()) {
+                return Err(LoopError::Diverged(format!("the policy produced a non-finite action at step {t} (coordinate {k})")));
+            }
+        }
+        envs.step(&actions)?;
+        for i in 0..n {
+            let s = envs.steps[i];
+            t += 1;
+            // TRY NOT TO MODIFY: CRUCIAL step easy to overlook — the next observation of a
+            // finished episode is `final_obs`; `obs` already holds the next episode's start.
+            let terminal = s.terminated || (s.truncated && cfg.timeout_as_terminal);
+            buffer.push(
+                &obs[i * d..(i + 1) * d],
+                &actions[i * a..(i + 1) * a],
+                s.reward as f32,
+                &envs.final_obs[i * d..(i + 1) * d],
+                terminal,
+            );
+            ep_return[i] += s.reward;
+            ep_len[i] += 1;
+            if s.done() {
+                episodes += 1;
+                let success = s.info.events.is_success();
+                recent.push(ep_return[i], success);
+                let ep = EpisodeRecord {
+                    episode: episodes,
+                    total_steps: t,
+                    ret: ep_return[i],
+                    length: ep_len[i],
+                    success,
+                    termination: termination_reason(s.info.events, s.terminated),
+                };
+                hooks.on_episode(&ep).map_err(LoopError::Hook)?;
+                ep_return[i] = 0.0;
+                ep_len[i] = 0;
+                // The paper's rule: a row at an episode end once more than `log_freq` steps passed.
+                if t.saturating_sub(log_count * cfg.log_freq) > cfg.log_freq {
+                    log_count = t / cfg.log_freq.max(1);
+                    let elapsed = start.elapsed().as_secs_f64();
+                    let row = ProgressRow {
+                        frame_per_second: t as f64 / elapsed.max(1e-9),
+                        episode_reward: Recent::mean(&recent.returns, 100),
+                        total_steps: t,
+                        total_episodes: episodes,
+                        total_time: elapsed,
+                        success_rate: Recent::mean(&recent.successes, 100),
+                        update: last_stats,
+                        updates,
+                    };
+                    hooks.on_progress(&row).map_err(LoopError::Hook)?;
+                }
+            }
+        }
+        obs.copy_from_slice(&envs.obs);
+
+        // ALGO LOGIC: gradient updates, once past the warm-up.
+        if t >= cfg.learning_starts && buffer.len() >= cfg.batch_size.min(buffer.len()).max(1) {
+            update_credit += cfg.updates_per_step * n as f64;
+            while update_credit >= 1.0 {
+                update_credit -= 1.0;
+                sampler.sample(&buffer, cfg.batch_size, &mut sample_rng, &mut batch);
+                let stats = agent.update(&batch, &mut update_rng);
+                if !stats.is_finite() {
+                    return Err(LoopError::Diverged(format!("a loss became non-finite at update {updates}: {stats:?}")));
+                }
+                last_stats = Some(stats);
+                updates += 1;
+            }
+        }
+
+        if cfg.eval_every > 0 && t >= next_eval {
+            next_eval += cfg.eval_every;
+            if let Some(ev) = eval_env.as_deref_mut() {
+                let (mean_return, success_rate) = evaluate(agent, ev, cfg.eval_episodes, seed.wrapping_add(1_000_003).wrapping_add(t))?;
+                hooks.on_eval(&EvalRecord { total_steps: t, mean_return, success_rate }).map_err(LoopError::Hook)?;
+            }
+        }
+        if cfg.checkpoint_every > 0 && t >= next_ckpt && t < steps {
+            next_ckpt += cfg.checkpoint_every;
+            let mut map = TensorMap::new();
+            agent.export(&mut map);
+            hooks.on_checkpoint(t, &map, false).map_err(LoopError::Hook)?;
+        }
+        hooks.on_tick(t, Recent::mean(&recent.returns, 10));
+    }
+
+    let mut map = TensorMap::new();
+    agent.export(&mut map);
+    hooks.on_checkpoint(t, &map, true).map_err(LoopError::Hook)?;
+    Ok(RunSummary {
+        total_steps: t,
+        episodes,
+        episode_reward: Recent::mean(&recent.returns, 100),
+        success_rate: Recent::mean(&recent.successes, 100),
+        last10_reward: Recent::mean(&recent.returns, 10),
+        updates,
+        wall_s: start.elapsed().as_secs_f64(),
+    })
+}
+
+/// Runs `episodes` episodes of the deterministic policy; returns (mean return, success rate).
+pub fn evaluate(agent: &mut dyn Agent, env: &mut VecEnv, episodes: usize, seed: u64) -> Result<(f64, f64), LoopError> {
+    let (d, a) = (env.obs_dim(), env.act_dim());
+    assert_eq!(env.len(), 1, "evaluation uses one env");
+    let (mut total, mut successes) = (0.0, 0usize);
+    let mut action = vec![0.0f32; a];
+    env.reset(seed)?;
+    for _ in 0..episodes {
+        let mut ret = 0.0;
+        loop {
+            let obs = env.obs[..d].to_vec();
+            agent.act(&obs, 1, &mut action);
+            let s = env.step(&action)?[0];
+            ret += s.reward;
+            if s.done() {
+                successes += s.info.events.is_success() as usize;
+                break;
+            }
+        }
+        total += ret;
+    }
+    Ok((total / episodes.max(1) as f64, successes as f64 / episodes.max(1) as f64))
+}

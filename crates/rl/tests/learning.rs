@@ -1,0 +1,70 @@
+//! Small learning runs on Pendulum-v1 with seeds known to work.
+//!
+//! A random policy scores about −1200 per episode on Pendulum-v1 and a policy that never
+//! learned to swing up scores below −700; a working learner reaches about −200 within 8,000 steps
+//! of these settings. The threshold −400 over the last 10 episodes cannot be met by chance.
+
+use crest_algo::algo::{Ddpg, DdpgConfig, Td3, Td3Config};
+use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopConfig, LoopParts, ProgressRow};
+use crest_algo::sampler::Uniform;
+use crest_algo::{Agent, rng_stream};
+use crest_env::VecEnv;
+use crest_nn::TensorMap;
+
+#[derive(Default)]
+struct Quiet {
+    episodes: Vec<EpisodeRecord>,
+    progress_rows: usize,
+}
+
+impl Hooks for Quiet {
+    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), String> {
+        self.episodes.push(ep.clone());
+        Ok(())
+    }
+    fn on_progress(&mut self, _: &ProgressRow) -> Result<(), String> {
+        self.progress_rows += 1;
+        Ok(())
+    }
+    fn on_eval(&mut self, _: &EvalRecord) -> Result<(), String> {
+        Ok(())
+    }
+    fn on_checkpoint(&mut self, _: u64, _: &TensorMap, _: bool) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+fn small_loop() -> LoopConfig {
+    LoopConfig { learning_starts: 1000, batch_size: 128, buffer_size: 200_000, ..LoopConfig::default() }
+}
+
+fn run(agent: &mut dyn Agent, seed: u64) -> f64 {
+    let mut envs = VecEnv::new(vec![crest_env::make("Pendulum-v1").unwrap()], false);
+    let mut hooks = Quiet::default();
+    let mut sampler = Uniform::default();
+    let parts = LoopParts { envs: &mut envs, eval_env: None, sampler: &mut sampler, hooks: &mut hooks };
+    let s = off_policy::train(agent, parts, &small_loop(), 8000, seed).unwrap();
+    assert_eq!(hooks.episodes.len(), 40);
+    assert!(hooks.progress_rows >= 6);
+    let first10: f64 = hooks.episodes[..10].iter().map(|e| e.ret).sum::<f64>() / 10.0;
+    assert!(first10 < -700.0, "the warm-up episodes are random: {first10}");
+    s.last10_reward
+}
+
+#[test]
+fn td3_learns_pendulum_in_8000_steps() {
+    let space = crest_env::make("Pendulum-v1").unwrap().action_space().clone();
+    let cfg = Td3Config { gamma: 0.98, hidden: vec![64, 64], ..Td3Config::default() };
+    let mut agent = Td3::new(cfg, 3, &space, &mut rng_stream(0, 0));
+    let last10 = run(&mut agent, 0);
+    assert!(last10 > -400.0, "TD3 last-10 return {last10}");
+}
+
+#[test]
+fn ddpg_learns_pendulum_in_8000_steps() {
+    let space = crest_env::make("Pendulum-v1").unwrap().action_space().clone();
+    let cfg = DdpgConfig { gamma: 0.98, hidden: vec![64, 64], ..DdpgConfig::default() };
+    let mut agent = Ddpg::new(cfg, 3, &space, &mut rng_stream(0, 0));
+    let last10 = run(&mut agent, 0);
+    assert!(last10 > -400.0, "DDPG last-10 return {last10}");
+}

@@ -1,0 +1,9 @@
+//! `crest-sim`: a fast clone of the MetaDrive driving simulator, as a plain library.
+//!
+//! It is a deterministic function of (map config, scenario seed, controls).
+//! It knows nothing of reinforcement learning, tensors, files or pixels:
+//! the `crest-env` crate wraps it as an RL task.
+
+pub mod geom;
+pub mod road;
+pub mod vehicle;

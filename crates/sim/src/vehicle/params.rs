@@ -1,0 +1,183 @@
+//! Vehicle classes and their physical parameters (spec §3.3, MetaDrive 0.4.3
+//! `metadrive/component/vehicle/vehicle_type.py` and `metadrive/component/pg_space.py`).
+
+use rand::Rng;
+
+/// The MetaDrive vehicle classes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum VehicleClass {
+    /// `DefaultVehicle` ("default"): the ego car.
+    Default,
+    /// `SVehicle` ("s"): small traffic car.
+    S,
+    /// `MVehicle` ("m"): medium traffic car.
+    M,
+    /// `LVehicle` ("l"): large traffic car.
+    L,
+    /// `XLVehicle` ("xl"): truck.
+    XL,
+    /// `StaticDefaultVehicle`: the default car with fixed (non-random) forces.
+    StaticDefault,
+}
+
+/// A closed range `[lo, hi]` of a uniformly sampled parameter.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ParamRange {
+    /// Lower bound.
+    pub lo: f64,
+    /// Upper bound.
+    pub hi: f64,
+}
+
+impl ParamRange {
+    const fn new(lo: f64, hi: f64) -> Self {
+        Self { lo, hi }
+    }
+    /// Midpoint of the range.
+    pub fn mid(self) -> f64 {
+        0.5 * (self.lo + self.hi)
+    }
+    /// Uniform sample (a constant when `lo == hi`).
+    pub fn sample<R: Rng + ?Sized>(self, rng: &mut R) -> f64 {
+        if self.hi > self.lo { rng.random_range(self.lo..=self.hi) } else { self.lo }
+    }
+}
+
+/// Physical parameters of one vehicle. Geometry is in the body frame: x forward, y left.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct VehicleParams {
+    /// Chassis length (bounding box) [m].
+    pub length: f64,
+    /// Chassis width (bounding box) [m].
+    pub width: f64,
+    /// Chassis height [m].
+    pub height: f64,
+    /// Mass [kg].
+    pub mass: f64,
+    /// Front axle ahead of the centre of mass [m].
+    pub front_wheelbase: f64,
+    /// Rear axle behind the centre of mass [m].
+    pub rear_wheelbase: f64,
+    /// Lateral distance from the centre line to each wheel [m].
+    pub half_track: f64,
+    /// Tyre radius [m] (kept for completeness; it does not enter the planar model).
+    pub tire_radius: f64,
+    /// Height of the chassis node above the wheel axles' attachment, MetaDrive
+    /// `CHASSIS_TO_WHEEL_AXIS` [m] (0.2; 0.3 for XL). Sets the centre-of-mass height.
+    pub chassis_to_wheel_axis: f64,
+    /// Engine force per wheel at full throttle [N] (all four wheels drive).
+    pub max_engine_force: f64,
+    /// Brake per wheel at full brake, as given to Bullet's `setBrake`: an impulse limit per
+    /// 0.02 s physics substep [N s] (MetaDrive calls it a force).
+    pub max_brake_force: f64,
+    /// Tyre friction coefficient (Bullet `frictionSlip`) [-].
+    pub wheel_friction: f64,
+    /// Front-wheel angle at full steering [deg].
+    pub max_steering_deg: f64,
+    /// Engine cut-off speed [km/h]: no engine force while faster than this.
+    pub max_speed_km_h: f64,
+}
+
+impl VehicleParams {
+    /// Wheelbase, front to rear axle [m].
+    pub fn wheelbase(&self) -> f64 {
+        self.front_wheelbase + self.rear_wheelbase
+    }
+    /// Front-wheel angle at full steering [rad].
+    pub fn max_steering_rad(&self) -> f64 {
+        self.max_steering_deg.to_radians()
+    }
+}
+
+impl VehicleClass {
+    /// All classes, in the order of the table in spec §3.3.
+    pub const ALL: [VehicleClass; 6] =
+        [VehicleClass::Default, VehicleClass::S, VehicleClass::M, VehicleClass::L, VehicleClass::XL, VehicleClass::StaticDefault];
+
+    /// MetaDrive's config key for the class ("default", "s", "m", "l", "xl", "static_default").
+    pub fn key(self) -> &'static str {
+        match self {
+            VehicleClass::Default => "default",
+            VehicleClass::S => "s",
+            VehicleClass::M => "m",
+            VehicleClass::L => "l",
+            VehicleClass::XL => "xl",
+            VehicleClass::StaticDefault => "static_default",
+        }
+    }
+
+    /// The class for a config key (inverse of [`VehicleClass::key`]).
+    pub fn from_key(key: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.key() == key)
+    }
+
+    /// Range of `max_engine_force` per wheel [N].
+    pub fn engine_force_range(self) -> ParamRange {
+        match self {
+            VehicleClass::Default => ParamRange::new(750.0, 850.0),
+            VehicleClass::S => ParamRange::new(350.0, 550.0),
+            VehicleClass::M => ParamRange::new(650.0, 850.0),
+            VehicleClass::L => ParamRange::new(450.0, 650.0),
+            VehicleClass::XL => ParamRange::new(500.0, 700.0),
+            VehicleClass::StaticDefault => ParamRange::new(800.0, 800.0),
+        }
+    }
+
+    /// Range of `max_brake_force` per wheel [N s per substep, see `VehicleParams`].
+    pub fn brake_force_range(self) -> ParamRange {
+        match self {
+            VehicleClass::Default => ParamRange::new(80.0, 180.0),
+            VehicleClass::S => ParamRange::new(35.0, 80.0),
+            VehicleClass::M => ParamRange::new(60.0, 150.0),
+            VehicleClass::L => ParamRange::new(60.0, 120.0),
+            VehicleClass::XL => ParamRange::new(50.0, 100.0),
+            VehicleClass::StaticDefault => ParamRange::new(150.0, 150.0),
+        }
+    }
+
+    /// Parameters with the random forces at the midpoints of their ranges
+    /// (Default: 800 N engine, 130 brake).
+    pub fn nominal_params(self) -> VehicleParams {
+        self.params_with(self.engine_force_range().mid(), self.brake_force_range().mid())
+    }
+
+    /// Per-vehicle parameter sampling as MetaDrive's `sample_parameters` does it: engine and
+    /// brake force uniform in the class ranges, everything else constant. (MetaDrive draws
+    /// float32 values from its own seeded numpy RNG; the values are not reproduced bit-exactly.)
+    pub fn sample_params<R: Rng + ?Sized>(self, rng: &mut R) -> VehicleParams {
+        let engine = self.engine_force_range().sample(rng);
+        let brake = self.brake_force_range().sample(rng);
+        self.params_with(engine, brake)
+    }
+
+    /// Parameters of this class with the given engine force [N] and brake [N s per substep].
+    pub fn params_with(self, max_engine_force: f64, max_brake_force: f64) -> VehicleParams {
+        // (length, width, height, mass, front, rear, half track, tyre r, chassis-to-axis,
+        //  friction, max steering [deg])
+        let (length, width, height, mass, front, rear, half_track, tire_radius, c2w, mu, steer) = match self {
+            VehicleClass::Default | VehicleClass::StaticDefault => {
+                (4.515, 1.852, 1.19, 1100.0, 1.05234, 1.4166, 0.815, 0.313, 0.2, 0.9, 40.0)
+            }
+            VehicleClass::S => (4.3, 1.7, 1.7, 800.0, 1.385, 1.11, 0.7, 0.376, 0.2, 0.9, 50.0),
+            VehicleClass::M => (4.6, 1.85, 1.37, 1200.0, 1.285, 1.203, 0.803, 0.39, 0.2, 0.75, 45.0),
+            VehicleClass::L => (4.87, 2.046, 1.85, 1300.0, 1.5301, 1.218261, 0.75, 0.429, 0.2, 0.8, 40.0),
+            VehicleClass::XL => (5.74, 2.3, 2.8, 1600.0, 1.726, 1.075, 0.931, 0.37, 0.3, 0.7, 35.0),
+        };
+        VehicleParams {
+            length,
+            width,
+            height,
+            mass,
+            front_wheelbase: front,
+            rear_wheelbase: rear,
+            half_track,
+            tire_radius,
+            chassis_to_wheel_axis: c2w,
+            max_engine_force,
+            max_brake_force,
+            wheel_friction: mu,
+            max_steering_deg: steer,
+            max_speed_km_h: 80.0,
+        }
+    }
+}
