@@ -119,6 +119,84 @@ impl Aabb {
     }
 }
 
+/// An oriented rectangle: a vehicle's or an object's footprint.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Obb {
+    /// Centre [m].
+    pub center: Vec2,
+    /// Heading of the long axis [rad].
+    pub heading: f64,
+    /// Half of the length, along the heading [m].
+    pub half_length: f64,
+    /// Half of the width, across the heading [m].
+    pub half_width: f64,
+}
+
+impl Obb {
+    /// A rectangle of `length × width` [m] centred at `center`, long axis at `heading` [rad].
+    pub fn new(center: Vec2, heading: f64, length: f64, width: f64) -> Self {
+        Self { center, heading, half_length: length / 2.0, half_width: width / 2.0 }
+    }
+
+    /// The four corners, counter-clockwise from front-left [m].
+    pub fn corners(&self) -> [Vec2; 4] {
+        let f = Vec2::from_heading(self.heading);
+        let l = f.perp();
+        let (a, b) = (f * self.half_length, l * self.half_width);
+        let c = self.center;
+        [c + a + b, c - a + b, c - a - b, c + a - b]
+    }
+
+    /// Whether the two rectangles overlap (touching counts), by the separating-axis test.
+    pub fn overlaps(&self, o: &Obb) -> bool {
+        let d = o.center - self.center;
+        let r = self.half_length.hypot(self.half_width) + o.half_length.hypot(o.half_width);
+        if d.dot(d) > r * r {
+            return false;
+        }
+        let axes = [
+            Vec2::from_heading(self.heading),
+            Vec2::from_heading(self.heading).perp(),
+            Vec2::from_heading(o.heading),
+            Vec2::from_heading(o.heading).perp(),
+        ];
+        axes.iter().all(|ax| {
+            let extent = |b: &Obb| {
+                let f = Vec2::from_heading(b.heading);
+                b.half_length * f.dot(*ax).abs() + b.half_width * f.perp().dot(*ax).abs()
+            };
+            d.dot(*ax).abs() <= extent(self) + extent(o)
+        })
+    }
+
+    /// Distance [m] along the unit direction `dir` from `origin` to the rectangle's boundary,
+    /// if the ray hits it within `max` [m] (0 when `origin` is inside). Slab test in the box frame.
+    pub fn ray_hit(&self, origin: Vec2, dir: Vec2, max: f64) -> Option<f64> {
+        let f = Vec2::from_heading(self.heading);
+        let l = f.perp();
+        let p = origin - self.center;
+        let (ox, oy) = (p.dot(f), p.dot(l));
+        let (dx, dy) = (dir.dot(f), dir.dot(l));
+        let (mut t0, mut t1) = (0.0f64, max);
+        for (o, d, h) in [(ox, dx, self.half_length), (oy, dy, self.half_width)] {
+            if d.abs() < 1e-12 {
+                if o.abs() > h {
+                    return None;
+                }
+            } else {
+                let (a, b) = ((-h - o) / d, (h - o) / d);
+                let (a, b) = if a < b { (a, b) } else { (b, a) };
+                t0 = t0.max(a);
+                t1 = t1.min(b);
+                if t0 > t1 {
+                    return None;
+                }
+            }
+        }
+        Some(t0)
+    }
+}
+
 /// Wraps an angle [rad] into [-pi, pi).
 pub fn wrap_angle(a: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
@@ -137,6 +215,26 @@ mod tests {
             assert!((-std::f64::consts::PI..std::f64::consts::PI).contains(&w));
             assert!(((a - w) / std::f64::consts::TAU).fract().abs() < 1e-9 || ((a - w) / std::f64::consts::TAU).fract().abs() > 1.0 - 1e-9);
         }
+    }
+
+    #[test]
+    fn obb_overlap_and_ray_hits() {
+        let a = Obb::new(Vec2::new(0.0, 0.0), 0.0, 4.0, 2.0);
+        assert!(a.overlaps(&Obb::new(Vec2::new(3.9, 0.0), 0.0, 4.0, 2.0)));
+        assert!(!a.overlaps(&Obb::new(Vec2::new(4.1, 0.0), 0.0, 4.0, 2.0)));
+        // Rotated 45°: its corner reaches sqrt(2)·1 = 1.414 m from its centre along x.
+        let r = Obb::new(Vec2::new(3.3, 0.0), std::f64::consts::FRAC_PI_4, 2.0, 2.0);
+        assert!(a.overlaps(&r));
+        let r = Obb::new(Vec2::new(3.5, 0.0), std::f64::consts::FRAC_PI_4, 2.0, 2.0);
+        assert!(!a.overlaps(&r));
+        // A ray along +x from (-10, 0.5) hits the back face at x = -2.
+        let t = a.ray_hit(Vec2::new(-10.0, 0.5), Vec2::new(1.0, 0.0), 50.0).unwrap();
+        assert!((t - 8.0).abs() < 1e-12);
+        assert!(a.ray_hit(Vec2::new(-10.0, 1.5), Vec2::new(1.0, 0.0), 50.0).is_none());
+        assert!(a.ray_hit(Vec2::new(-10.0, 0.5), Vec2::new(1.0, 0.0), 7.0).is_none());
+        assert_eq!(a.ray_hit(Vec2::new(0.5, 0.5), Vec2::new(0.0, 1.0), 50.0), Some(0.0));
+        let c = a.corners();
+        assert_eq!(c[0], Vec2::new(2.0, 1.0));
     }
 
     #[test]
