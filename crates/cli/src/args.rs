@@ -28,7 +28,7 @@ pub enum Command {
 /// `crest-rl train`.
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
-    /// Algorithm: ddpg or td3 (default: the --config file's, else td3).
+    /// Algorithm: ddpg, ddpg-s or td3 (default: the --config file's, else td3).
     #[arg(long)]
     pub algo: Option<String>,
     /// Env id, see `crest-rl envs` (default: the --config file's, else Pendulum-v1).
@@ -52,6 +52,9 @@ pub struct TrainArgs {
     /// Override one config key, e.g. `--set loop.batch_size=64` or `--set gamma=0.95` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
+    /// Batch sampler: uniform or crest (CREST coresets; `--algo ddpg --sampler crest` = ddpg-s).
+    #[arg(long)]
+    pub sampler: Option<String>,
     /// Start from the networks and optimiser state of this checkpoint (.safetensors).
     #[arg(long)]
     pub load: Option<PathBuf>,

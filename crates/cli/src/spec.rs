@@ -8,13 +8,20 @@ use crate::CliError;
 use crate::args::TrainArgs;
 use crest_algo::algo::{DdpgConfig, Td3Config};
 use crest_algo::config::FieldDoc;
+use crest_algo::crest::SamplerConfig;
 use crest_algo::off_policy::LoopConfig;
 use crest_algo::presets::{self, Algo, RunSection, TrainConfig};
+use crest_algo::sampler::SamplerKind;
 use toml::Value;
 
 /// Every config section with its keys, for `train --help` and for resolving bare `--set` keys.
-const SECTIONS: [(&str, &[FieldDoc]); 4] =
-    [("run", RunSection::FIELDS), ("loop", LoopConfig::FIELDS), ("ddpg", DdpgConfig::FIELDS), ("td3", Td3Config::FIELDS)];
+const SECTIONS: [(&str, &[FieldDoc]); 5] = [
+    ("run", RunSection::FIELDS),
+    ("loop", LoopConfig::FIELDS),
+    ("ddpg", DdpgConfig::FIELDS),
+    ("td3", Td3Config::FIELDS),
+    ("sampler", SamplerConfig::FIELDS),
+];
 
 /// The text `train --help` ends with: every config key and its doc line.
 pub fn config_help() -> String {
@@ -68,6 +75,10 @@ pub fn resolve(a: &TrainArgs) -> Result<TrainConfig, CliError> {
     }
     if let Some(seed) = a.seed {
         run.insert("seed".into(), Value::Integer(seed as i64));
+    }
+    if let Some(kind) = &a.sampler {
+        let table = tree.get_mut("sampler").and_then(Value::as_table_mut).expect("sampler section");
+        table.insert("kind".into(), Value::String(kind.clone()));
     }
     let cfg: TrainConfig =
         tree.try_into().map_err(|e: toml::de::Error| CliError::input(format!("invalid config: {}", one_line(&e.to_string()))))?;
@@ -191,7 +202,7 @@ fn validate(c: &TrainConfig) -> Result<(), CliError> {
         Ok(())
     };
     match c.run.algo {
-        Algo::Ddpg => {
+        Algo::Ddpg | Algo::DdpgS => {
             let d = c.ddpg.as_ref().ok_or_else(|| CliError::input("missing [ddpg] section"))?;
             if c.td3.is_some() {
                 return bad("config section [td3] does not apply to algo ddpg".into());
@@ -214,6 +225,14 @@ fn validate(c: &TrainConfig) -> Result<(), CliError> {
                 return bad("td3.policy_noise and td3.noise_clip must be non-negative".into());
             }
         }
+    }
+    c.sampler.validate().map_err(CliError::input)?;
+    if c.run.algo == Algo::DdpgS && c.sampler.kind != SamplerKind::Crest {
+        return bad("algo ddpg-s needs sampler.kind = \"crest\" (use --algo ddpg for uniform batches)".into());
+    }
+    c.sampler.validate().map_err(CliError::input)?;
+    if c.run.algo == Algo::DdpgS && c.sampler.kind != SamplerKind::Crest {
+        return bad("algo ddpg-s needs sampler.kind = \"crest\" (use --algo ddpg for uniform batches)".into());
     }
     Ok(())
 }

@@ -135,6 +135,33 @@ impl FromIterator<Event> for EventSet {
 pub struct Info {
     /// The events of this step.
     pub events: EventSet,
+    /// MetaDrive's numeric `info` keys, for the driving envs (`None` for the others).
+    pub drive: Option<DriveInfo>,
+}
+
+/// The numeric keys of MetaDrive's step `info` (spec §5.4) that [`EventSet`] does not hold.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DriveInfo {
+    /// Scenario seed of the episode (`env_seed`).
+    pub env_seed: u64,
+    /// Travelled length along the reference lanes / route length (`route_completion`) [-].
+    pub route_completion: f64,
+    /// Ego speed (`velocity`) [m/s].
+    pub velocity: f64,
+    /// Last normalised steering command in [−1, 1] (`steering`) [-].
+    pub steering: f64,
+    /// Last normalised throttle (> 0) / brake (< 0) command in [−1, 1] (`acceleration`) [-].
+    pub acceleration: f64,
+    /// SafeRL cost of the step (`cost`) [-].
+    pub cost: f64,
+    /// The dense reward before any terminal replacement (`step_reward`) [-].
+    pub step_reward: f64,
+    /// Undiscounted return of the episode so far, this step included (`episode_reward`) [-].
+    pub episode_reward: f64,
+    /// Steps taken in the episode, this one included (`episode_length`) [steps].
+    pub episode_length: u64,
+    /// Any crash flag (`crash`: vehicle, object, building, human or sidewalk).
+    pub crash: bool,
 }
 
 /// The outcome of one [`Env::step`].

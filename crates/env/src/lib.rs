@@ -5,14 +5,16 @@
 //! - [`vec_env`]: [`VecEnv`], N copies with auto-reset that keeps the final observation;
 //! - [`check`]: the env checker run on every shipped env;
 //! - [`classic`]: Pendulum-v1 and MountainCarContinuous-v0 with Gymnasium's exact dynamics;
-//! - [`make`] and [`registry`]: envs by id.
+//! - [`drive`]: the MetaDrive task on `crest-sim` (`MetaDrive-v0`, `MetaDrive-Tut-*`);
+//! - [`make`], [`make_with`] and [`registry`]: envs by id.
 
 pub mod api;
 pub mod check;
 pub mod classic;
+pub mod drive;
 pub mod vec_env;
 
-pub use api::{BoxSpace, Env, EnvError, Event, EventSet, Info, Step};
+pub use api::{BoxSpace, DriveInfo, Env, EnvError, Event, EventSet, Info, Step};
 pub use vec_env::VecEnv;
 
 /// What `crest-rl envs` lists about an env id.
@@ -33,10 +35,11 @@ pub struct EnvSpec {
 /// The built-in env ids, in the order `crest-rl envs` lists them.
 pub fn registry() -> Vec<EnvSpec> {
     let mut out = Vec::new();
-    for (id, summary) in [
+    let classic = [
         ("Pendulum-v1", "Gymnasium's inverted-pendulum swing-up (exact port)"),
         ("MountainCarContinuous-v0", "Gymnasium's continuous mountain car (exact port)"),
-    ] {
+    ];
+    for (id, summary) in classic.into_iter().chain(drive::DRIVE_IDS) {
         let env = make(id).expect("registered ids construct");
         out.push(EnvSpec {
             id,
@@ -51,9 +54,23 @@ pub fn registry() -> Vec<EnvSpec> {
 
 /// Builds the env registered as `id`.
 pub fn make(id: &str) -> Result<Box<dyn Env>, EnvError> {
-    match id {
-        "Pendulum-v1" => Ok(Box::new(classic::Pendulum::new())),
-        "MountainCarContinuous-v0" => Ok(Box::new(classic::MountainCarContinuous::new())),
-        _ => Err(EnvError::UnknownId(id.to_string())),
+    make_with(id, std::iter::empty())
+}
+
+/// Builds the env registered as `id` with `key=value` config overrides (the CLI's
+/// `--set key=value`; see [`drive::DriveConfig::set`]). Envs without a config reject any
+/// override with [`EnvError::Config`].
+pub fn make_with<'a>(id: &str, overrides: impl IntoIterator<Item = (&'a str, &'a str)>) -> Result<Box<dyn Env>, EnvError> {
+    if drive::DriveConfig::preset(id).is_some() {
+        return Ok(Box::new(drive::DriveEnv::from_id(id, overrides)?));
     }
+    let env: Box<dyn Env> = match id {
+        "Pendulum-v1" => Box::new(classic::Pendulum::new()),
+        "MountainCarContinuous-v0" => Box::new(classic::MountainCarContinuous::new()),
+        _ => return Err(EnvError::UnknownId(id.to_string())),
+    };
+    if let Some((k, _)) = overrides.into_iter().next() {
+        return Err(EnvError::Config(format!("{id} has no config keys (got `{k}`)")));
+    }
+    Ok(env)
 }

@@ -3,7 +3,8 @@
 //! The networks in RL for control are small MLPs, whose training step is bound by a handful
 //! of small matrix products; framework overhead decides the speed. This crate is the whole
 //! engine: [`Mlp`] with a hand-written backward pass, [`Adam`], [`polyak`], [`clip_grad_norm`],
-//! losses with per-sample weights, per-sample last-layer gradients ([`per_sample`]), and
+//! losses with per-sample weights, Gaussian and tanh-squashed Gaussian policies
+//! ([`distributions`]), per-sample last-layer gradients ([`per_sample`]), and
 //! safetensors checkpoints ([`checkpoint`]). It is the only crate that names the
 //! matrix-multiply backend (`gemm`, in [`matmul`]).
 //!
@@ -18,11 +19,13 @@
 //! ```
 
 pub mod checkpoint;
+pub mod distributions;
 pub mod loss;
 pub mod matmul;
 pub mod mlp;
 pub mod optim;
 pub mod per_sample;
+mod simd;
 
 pub use checkpoint::{CheckpointError, Tensor, TensorMap};
 pub use mlp::{Activation, Init, Mlp, MlpCache};

@@ -22,8 +22,13 @@ pub fn threads() -> usize {
 
 fn parallelism(m: usize, n: usize, k: usize) -> gemm::Parallelism {
     let t = threads();
-    // Small products lose more to synchronisation than they gain.
-    if t <= 1 || m * n * k < 64 * 64 * 64 { gemm::Parallelism::None } else { gemm::Parallelism::Rayon(t) }
+    // Small products lose more to synchronisation than they gain, and a product that already
+    // runs on a pool thread (e.g. one of the twin critics) leaves the other threads to its sibling.
+    if t <= 1 || m * n * k < 64 * 64 * 64 || rayon::current_thread_index().is_some() {
+        gemm::Parallelism::None
+    } else {
+        gemm::Parallelism::Rayon(t)
+    }
 }
 
 /// A strided view of a matrix: `elem(i, j) = data[i * rs + j * cs]`.

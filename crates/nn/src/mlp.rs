@@ -9,7 +9,7 @@
 //! - input: `[batch × in_dim]`, row-major;
 //! - output: `[batch × out_dim]`, row-major.
 
-use crate::matmul;
+use crate::{matmul, simd};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -25,12 +25,15 @@ pub enum Activation {
 }
 
 impl Activation {
-    /// Applies the activation in place.
-    fn apply(self, y: &mut [f32]) {
+    /// Adds the bias `b` to every row of `y` and applies the activation, in place.
+    fn bias_apply(self, y: &mut [f32], b: &[f32]) {
         match self {
-            Activation::Identity => {}
-            Activation::Relu => y.iter_mut().for_each(|v| *v = v.max(0.0)),
-            Activation::Tanh => y.iter_mut().for_each(|v| *v = v.tanh()),
+            Activation::Identity => simd::bias_add(y, b),
+            Activation::Relu => simd::bias_relu(y, b),
+            Activation::Tanh => {
+                simd::bias_add(y, b);
+                y.iter_mut().for_each(|v| *v = v.tanh());
+            }
         }
     }
 
@@ -38,12 +41,8 @@ impl Activation {
     fn backprop(self, y: &[f32], d: &mut [f32]) {
         match self {
             Activation::Identity => {}
-            Activation::Relu => d.iter_mut().zip(y).for_each(|(d, &y)| {
-                if y <= 0.0 {
-                    *d = 0.0
-                }
-            }),
-            Activation::Tanh => d.iter_mut().zip(y).for_each(|(d, &y)| *d *= 1.0 - y * y),
+            Activation::Relu => simd::relu_backward(y, d),
+            Activation::Tanh => simd::tanh_backward(y, d),
         }
     }
 }
@@ -171,12 +170,8 @@ impl Mlp {
             let inp: &[f32] = if l == 0 { &cache.input[..batch * s.inp] } else { &prev[l - 1][..batch * s.inp] };
             let y = &mut rest[0][..batch * s.out];
             matmul::x_wt(batch, s.inp, s.out, inp, &self.params[s.w..s.b], y);
-            let bias = &self.params[s.b..s.b + s.out];
             let act = if l == last { self.out_act } else { self.hidden_act };
-            for row in y.chunks_exact_mut(s.out) {
-                row.iter_mut().zip(bias).for_each(|(v, b)| *v += b);
-                act.apply(row);
-            }
+            act.bias_apply(y, &self.params[s.b..s.b + s.out]);
         }
         cache.output()
     }
@@ -215,11 +210,7 @@ impl Mlp {
             let inp: &[f32] = if l == 0 { &input[..batch * s.inp] } else { &acts[l - 1][..batch * s.inp] };
             if let Some(g) = grads.as_deref_mut() {
                 matmul::dyt_x(batch, s.out, s.inp, dz, inp, &mut g[s.w..s.b], false);
-                let gb = &mut g[s.b..s.b + s.out];
-                gb.fill(0.0);
-                for row in dz.chunks_exact(s.out) {
-                    gb.iter_mut().zip(row).for_each(|(g, d)| *g += d);
-                }
+                simd::column_sums(dz, &mut g[s.b..s.b + s.out]);
             }
             if l > 0 {
                 matmul::dy_w(batch, s.out, s.inp, dz, &self.params[s.w..s.b], &mut delta2[..batch * s.inp]);

@@ -81,22 +81,10 @@ fn adam_kernel(k: &Kernel, p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32
     }
 }
 
-fn run_adam(k: &Kernel, p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
-    #[cfg(target_arch = "x86_64")]
-    if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
-        // SAFETY: the CPU supports the features `adam_avx2` was compiled for.
-        unsafe { adam_avx2(k, p, g, m, v) };
-        return;
+crate::simd::multiversion! {
+    fn run_adam(k: &Kernel, p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
+        adam_kernel(k, p, g, m, v)
     }
-    adam_kernel(k, p, g, m, v)
-}
-
-/// The same loop, compiled for 8-wide vectors. Rust never fuses `a * b + c` on its own,
-/// so the results are bit-identical to the portable loop.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn adam_avx2(k: &Kernel, p: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32]) {
-    adam_kernel(k, p, g, m, v)
 }
 
 /// Scales `grads` so that their L2 norm is at most `max_norm`, as `torch.nn.utils.clip_grad_norm_`.
@@ -114,7 +102,7 @@ pub fn clip_grad_norm(grads: &mut [f32], max_norm: f32) -> f32 {
 /// Polyak averaging: `target ← (1 − tau)·target + tau·source`.
 pub fn polyak(target: &mut [f32], source: &[f32], tau: f32) {
     assert_eq!(target.len(), source.len(), "networks differ in size");
-    target.iter_mut().zip(source).for_each(|(t, &s)| *t += tau * (s - *t));
+    crate::simd::lerp(target, source, tau);
 }
 
 #[cfg(test)]

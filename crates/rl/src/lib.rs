@@ -1,7 +1,9 @@
 //! `crest-algo`: the reinforcement-learning algorithms of crest-rl.
 //!
-//! - [`algo`]: DDPG and TD3, one readable file each, implementing [`Agent`];
+//! - [`algo`]: DDPG, TD3 and SAC, one readable file each, implementing [`Agent`];
 //! - [`off_policy`]: the shared loop (warm-up, exploration, replay, updates, logging hooks);
+//! - [`on_policy`]: the PPO loop (rollouts, GAE, epochs of minibatches), same hooks;
+//! - [`rollout`]: the rollout buffer, GAE(λ) and running observation statistics;
 //! - [`buffer`]: the struct-of-arrays replay ring and weighted [`buffer::Batch`]es;
 //! - [`sampler`]: how batches are drawn ([`sampler::Uniform`]; coreset samplers plug in here);
 //! - [`presets`]: the `paper`, `zoo` and `cleanrl` settings.
@@ -11,9 +13,13 @@
 pub mod algo;
 pub mod buffer;
 pub mod config;
+pub mod crest;
 pub mod nets;
+pub mod nets_gaussian;
 pub mod off_policy;
+pub mod on_policy;
 pub mod presets;
+pub mod rollout;
 pub mod sampler;
 
 use buffer::Batch;
@@ -57,6 +63,14 @@ pub trait Agent {
     fn export(&self, map: &mut TensorMap);
     /// Restores what [`Agent::export`] wrote.
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError>;
+    /// Per-sample last-layer gradient embeddings of `batch` for coreset selection, written to
+    /// `out` `[batch.size × dim]`; returns `dim`, or `None` if the agent has none.
+    ///
+    /// `paper_variant` adds the DDPG-S code's side effect, `−h_c(s, π(s))`, to the critic block
+    /// (crest.md §1.3).
+    fn embed(&mut self, _batch: &Batch, _paper_variant: bool, _out: &mut Vec<f32>) -> Option<usize> {
+        None
+    }
 }
 
 /// Stream `k` of the run seeded by `seed`: independent, reproducible RNGs per component

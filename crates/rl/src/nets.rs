@@ -44,6 +44,21 @@ impl Actor {
         &self.action
     }
 
+    /// The last hidden activations `h_a(s)` of the last `forward` `[n × width]`.
+    pub fn last_hidden(&self) -> &[f32] {
+        self.cache.last_hidden()
+    }
+
+    /// The tanh outputs `t = tanh(z)` of the last `forward` `[n × act_dim]` (before scaling).
+    pub fn squashed(&self) -> &[f32] {
+        self.cache.output()
+    }
+
+    /// Half-range of each action coordinate (`a = centre + scale · t`).
+    pub fn scale(&self) -> &[f32] {
+        &self.scale
+    }
+
     /// Back-propagates ∂L/∂action of the last `forward` into parameter gradients `grads`.
     pub fn backward(&mut self, d_action: &[f32], grads: &mut [f32]) {
         let a = self.scale.len();
@@ -85,6 +100,11 @@ impl Critic {
             row[d..].copy_from_slice(&act[b * a..(b + 1) * a]);
         }
         self.net.forward(&self.x, n, &mut self.cache)
+    }
+
+    /// `Q` of the last `forward` `[n]`.
+    pub fn output(&self) -> &[f32] {
+        self.cache.output()
     }
 
     /// Back-propagates ∂L/∂Q of the last `forward` into parameter gradients `grads`.
@@ -176,4 +196,77 @@ impl<N: HasMlp + Clone> Trained<N> {
         let net = self.online.mlp().clone();
         self.opt.import(&net, &format!("{name}_adam"), map)
     }
+}
+
+/// Scratch space of [`last_layer_embedding`].
+#[derive(Debug, Clone, Default)]
+pub struct EmbedScratch {
+    y: Vec<f32>,
+    q: Vec<f32>,
+    h_sa: Vec<f32>,
+    d_q: Vec<f32>,
+    d_act: Vec<f32>,
+}
+
+/// The per-sample last-layer gradients of the DDPG losses, for every transition of `b`
+/// (crest.md §1.3), written to `out` `[n × (H_c + act_dim·H_a)]`; returns the width.
+///
+/// - critic block: `∂(Q − y)²/∂w_c = 2 (Q(s,a) − y) h_c(s,a)`, with `y = r + γ(1 − d) Q'(s', μ'(s'))`;
+///   `paper_variant` subtracts `h_c(s, π(s))`, as the paper's code ends up storing;
+/// - actor block: `∂(−Q(s, π(s)))/∂W_a = −[∂Q/∂a ⊙ m (1 − tanh² z)] h_a(s)ᵀ`, row-major.
+///
+/// Biases are left out, as in the paper's code. The networks' caches are overwritten.
+#[allow(clippy::too_many_arguments)]
+pub fn last_layer_embedding(
+    actor: &mut Actor,
+    actor_target: &mut Actor,
+    critic: &mut Critic,
+    critic_target: &mut Critic,
+    b: &crate::buffer::Batch,
+    gamma: f32,
+    paper_variant: bool,
+    scratch: &mut EmbedScratch,
+    out: &mut Vec<f32>,
+) -> usize {
+    let n = b.size;
+    let a = critic.act_dim;
+    let next_act = actor_target.forward(&b.next_obs, n);
+    let q_next = critic_target.forward(&b.next_obs, next_act, n);
+    scratch.y.clear();
+    scratch.y.extend((0..n).map(|i| b.rew[i] + gamma * (1.0 - b.done[i]) * q_next[i]));
+    scratch.q.clear();
+    scratch.q.extend_from_slice(critic.forward(&b.obs, &b.act, n));
+    scratch.h_sa.clear();
+    scratch.h_sa.extend_from_slice(critic.last_hidden());
+    let hc = scratch.h_sa.len() / n.max(1);
+
+    let pi = actor.forward(&b.obs, n);
+    critic.forward(&b.obs, pi, n);
+    scratch.d_q.clear();
+    scratch.d_q.resize(n, 1.0);
+    scratch.d_act.resize(n * a, 0.0);
+    let h_spi_width = critic.last_hidden().len() / n.max(1);
+    debug_assert_eq!(h_spi_width, hc);
+    // ∂Q/∂a at (s, π(s)); the backward pass leaves the cached activations h_c(s, π(s)) intact.
+    critic.backward_to_action(&scratch.d_q, &mut scratch.d_act);
+    let h_spi = critic.last_hidden();
+    let (h_a, t, scale) = (actor.last_hidden(), actor.squashed(), actor.scale());
+    let ha = h_a.len() / n.max(1);
+    let width = hc + a * ha;
+    out.clear();
+    out.resize(n * width, 0.0);
+    for i in 0..n {
+        let row = &mut out[i * width..(i + 1) * width];
+        let g = 2.0 * (scratch.q[i] - scratch.y[i]);
+        for (k, r) in row[..hc].iter_mut().enumerate() {
+            *r = g * scratch.h_sa[i * hc + k] - if paper_variant { h_spi[i * hc + k] } else { 0.0 };
+        }
+        for j in 0..a {
+            let tj = t[i * a + j];
+            let delta = -scratch.d_act[i * a + j] * scale[j] * (1.0 - tj * tj);
+            let dst = &mut row[hc + j * ha..hc + (j + 1) * ha];
+            dst.iter_mut().zip(&h_a[i * ha..(i + 1) * ha]).for_each(|(d, &h)| *d = delta * h);
+        }
+    }
+    width
 }

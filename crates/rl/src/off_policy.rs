@@ -5,7 +5,7 @@
 //! It does no IO: everything it reports goes through [`Hooks`].
 
 use crate::buffer::{Batch, ReplayBuffer};
-use crate::sampler::BatchSampler;
+use crate::sampler::{BatchSampler, SamplerStats};
 use crate::{Agent, UpdateStats, rng_stream};
 use crest_env::{EnvError, VecEnv};
 use crest_nn::TensorMap;
@@ -80,6 +80,8 @@ pub struct ProgressRow {
     pub update: Option<UpdateStats>,
     /// Gradient updates so far.
     pub updates: u64,
+    /// The batch sampler's statistics (coreset samplers only).
+    pub sampler: Option<SamplerStats>,
 }
 
 /// One evaluation of the deterministic policy.
@@ -116,6 +118,8 @@ pub enum LoopError {
     Hook(String),
     /// A loss or action became NaN or infinite.
     Diverged(String),
+    /// The batch sampler failed (e.g. coreset selection on non-finite embeddings).
+    Sampler(String),
 }
 
 impl std::fmt::Display for LoopError {
@@ -124,6 +128,7 @@ impl std::fmt::Display for LoopError {
             LoopError::Env(e) => write!(f, "{e}"),
             LoopError::Hook(e) => write!(f, "writing the run log failed: {e}"),
             LoopError::Diverged(e) => write!(f, "training diverged: {e}"),
+            LoopError::Sampler(e) => write!(f, "batch sampler failed: {e}"),
         }
     }
 }
@@ -153,6 +158,8 @@ pub struct RunSummary {
     pub updates: u64,
     /// Wall time [s].
     pub wall_s: f64,
+    /// The batch sampler's final statistics (coreset samplers only).
+    pub sampler: Option<SamplerStats>,
 }
 
 /// Why an episode ended, as one word for `episodes.csv`.
@@ -166,13 +173,13 @@ pub fn termination_reason(events: crest_env::EventSet, terminated: bool) -> Stri
 
 /// Recent-episode statistics (the paper's deques of length 100).
 #[derive(Debug, Default)]
-struct Recent {
-    returns: VecDeque<f64>,
-    successes: VecDeque<f64>,
+pub(crate) struct Recent {
+    pub(crate) returns: VecDeque<f64>,
+    pub(crate) successes: VecDeque<f64>,
 }
 
 impl Recent {
-    fn push(&mut self, ret: f64, success: bool) {
+    pub(crate) fn push(&mut self, ret: f64, success: bool) {
         if self.returns.len() == 100 {
             self.returns.pop_front();
             self.successes.pop_front();
@@ -180,7 +187,7 @@ impl Recent {
         self.returns.push_back(ret);
         self.successes.push_back(success as u8 as f64);
     }
-    fn mean(v: &VecDeque<f64>, last: usize) -> f64 {
+    pub(crate) fn mean(v: &VecDeque<f64>, last: usize) -> f64 {
         let n = v.len().min(last);
         if n == 0 { f64::NAN } else { v.iter().rev().take(n).sum::<f64>() / n as f64 }
     }
@@ -283,6 +290,7 @@ pub fn train(agent: &mut dyn Agent, parts: LoopParts, cfg: &LoopConfig, steps: u
                         success_rate: Recent::mean(&recent.successes, 100),
                         update: last_stats,
                         updates,
+                        sampler: sampler.stats(),
                     };
                     hooks.on_progress(&row).map_err(LoopError::Hook)?;
                 }
@@ -295,6 +303,7 @@ pub fn train(agent: &mut dyn Agent, parts: LoopParts, cfg: &LoopConfig, steps: u
             update_credit += cfg.updates_per_step * n as f64;
             while update_credit >= 1.0 {
                 update_credit -= 1.0;
+                sampler.prepare(&buffer, agent, &mut sample_rng).map_err(LoopError::Sampler)?;
                 sampler.sample(&buffer, cfg.batch_size, &mut sample_rng, &mut batch);
                 let stats = agent.update(&batch, &mut update_rng);
                 if !stats.is_finite() {
@@ -332,6 +341,7 @@ pub fn train(agent: &mut dyn Agent, parts: LoopParts, cfg: &LoopConfig, steps: u
         last10_reward: Recent::mean(&recent.returns, 10),
         updates,
         wall_s: start.elapsed().as_secs_f64(),
+        sampler: sampler.stats(),
     })
 }
 

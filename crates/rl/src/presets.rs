@@ -10,7 +10,9 @@
 //! Without `--preset`, Pendulum-v1 and MountainCarContinuous-v0 use `zoo`, MetaDrive ids `paper`.
 
 use crate::algo::{DdpgConfig, Td3Config};
+use crate::crest::SamplerConfig;
 use crate::off_policy::LoopConfig;
+use crate::sampler::SamplerKind;
 use serde::{Deserialize, Serialize};
 
 /// The algorithms `crest-rl train --algo` accepts.
@@ -19,13 +21,15 @@ use serde::{Deserialize, Serialize};
 pub enum Algo {
     /// Deep Deterministic Policy Gradient.
     Ddpg,
+    /// DDPG trained on CREST coresets (the paper's DDPG-S): DDPG with `sampler.kind = "crest"`.
+    DdpgS,
     /// Twin Delayed DDPG.
     Td3,
 }
 
 impl Algo {
     /// Every algorithm with its CLI name.
-    pub const ALL: [(Algo, &'static str); 2] = [(Algo::Ddpg, "ddpg"), (Algo::Td3, "td3")];
+    pub const ALL: [(Algo, &'static str); 3] = [(Algo::Ddpg, "ddpg"), (Algo::DdpgS, "ddpg-s"), (Algo::Td3, "td3")];
 
     /// Parses a CLI name.
     pub fn parse(name: &str) -> Option<Algo> {
@@ -37,8 +41,8 @@ impl Algo {
     }
 }
 
-/// The names `--preset` accepts.
-pub const PRESETS: [&str; 3] = ["paper", "zoo", "cleanrl"];
+/// The names `--preset` accepts (`ddpg-s` = `paper` with the CREST sampler, for any algorithm).
+pub const PRESETS: [&str; 4] = ["paper", "zoo", "cleanrl", "ddpg-s"];
 
 /// The preset used when none is given: `zoo` for the classic-control ids, `paper` otherwise.
 pub fn default_preset(env_id: &str) -> &'static str {
@@ -79,13 +83,16 @@ pub struct TrainConfig {
     /// TD3 settings (present when `run.algo = "td3"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub td3: Option<Td3Config>,
+    /// The batch sampler (uniform, or CREST coresets).
+    #[serde(default)]
+    pub sampler: SamplerConfig,
 }
 
 /// The configuration `preset` gives `algo` on `env`; `None` for an unknown preset.
 pub fn preset(name: &str, algo: Algo, env: &str) -> Option<TrainConfig> {
     let run = RunSection { algo, env: env.to_string(), preset: name.to_string(), ..RunSection::default() };
     let (lp, gamma, lr, hidden, delay_ddpg) = match name {
-        "paper" => (
+        "paper" | "ddpg-s" => (
             LoopConfig {
                 buffer_size: 1_000_000,
                 batch_size: 256,
@@ -114,9 +121,11 @@ pub fn preset(name: &str, algo: Algo, env: &str) -> Option<TrainConfig> {
         ),
         _ => return None,
     };
-    let mut cfg = TrainConfig { run, off_policy: lp, ddpg: None, td3: None };
+    let crest = name == "ddpg-s" || algo == Algo::DdpgS;
+    let sampler = SamplerConfig { kind: if crest { SamplerKind::Crest } else { SamplerKind::Uniform }, ..SamplerConfig::default() };
+    let mut cfg = TrainConfig { run, off_policy: lp, ddpg: None, td3: None, sampler };
     match algo {
-        Algo::Ddpg => {
+        Algo::Ddpg | Algo::DdpgS => {
             cfg.ddpg = Some(DdpgConfig { gamma, actor_lr: lr, critic_lr: lr, hidden, actor_every: delay_ddpg, ..DdpgConfig::default() })
         }
         Algo::Td3 => cfg.td3 = Some(Td3Config { gamma, actor_lr: lr, critic_lr: lr, hidden, ..Td3Config::default() }),
@@ -144,6 +153,15 @@ mod tests {
         let c = preset("cleanrl", Algo::Td3, "Pendulum-v1").unwrap().td3.unwrap();
         assert_eq!((c.actor_lr, c.policy_noise, c.noise_clip, c.policy_delay), (3e-4, 0.2, 0.5, 2));
         assert!(preset("nope", Algo::Td3, "Pendulum-v1").is_none());
+        // crest.md §1.6: every 2,500 updates, 15 sets of 2,000, 64 per set, sparse kNN exp(−d/768), raw weights.
+        let s = preset("paper", Algo::DdpgS, "MetaDrive-Tut-Hard-v0").unwrap().sampler;
+        assert_eq!(
+            (s.kind, s.refresh_every, s.num_sets, s.set_size, s.coreset_size, s.sparse_k),
+            (SamplerKind::Crest, 2500, 15, 2000, 64, 128)
+        );
+        assert!(s.paper_embedding && s.new_per_batch == 0);
+        assert_eq!(preset("ddpg-s", Algo::Td3, "Pendulum-v1").unwrap().sampler.kind, SamplerKind::Crest);
+        assert_eq!(preset("paper", Algo::Ddpg, "Pendulum-v1").unwrap().sampler.kind, SamplerKind::Uniform);
         assert_eq!(default_preset("Pendulum-v1"), "zoo");
         assert_eq!(default_preset("MetaDrive-Tut-Hard-v0"), "paper");
     }

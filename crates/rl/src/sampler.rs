@@ -1,16 +1,42 @@
 //! Batch samplers: how the off-policy loop draws a training batch from the replay buffer.
 //!
-//! A sampler fills a [`Batch`], weights included, so that the coreset variant of any
-//! off-policy algorithm differs from the original by the sampler alone.
+//! A sampler fills a [`Batch`], weights included, so the coreset variant of any off-policy
+//! algorithm differs from the original by the sampler alone (`--sampler crest`).
 
+use crate::Agent;
 use crate::buffer::{Batch, ReplayBuffer};
+use crate::crest::CrestSampler;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+/// What a sampler reports for `progress.csv` and `summary.json`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SamplerStats {
+    /// Wall time spent selecting coresets so far [s].
+    pub selection_s: f64,
+    /// Mean loss weight of the last batch.
+    pub mean_weight: f64,
+    /// Distinct transitions trained on since the last refresh.
+    pub distinct_since_refresh: u64,
+    /// Coreset refreshes so far.
+    pub refreshes: u64,
+}
 
 /// Draws training batches.
 pub trait BatchSampler {
-    /// Fills `batch` with `batch_size` transitions from `buffer`.
+    /// Called before every update with the agent, so a sampler can refresh its state (e.g.
+    /// select coresets on the agent's gradient embeddings). The default does nothing.
+    fn prepare(&mut self, _buffer: &ReplayBuffer, _agent: &mut dyn Agent, _rng: &mut ChaCha8Rng) -> Result<(), String> {
+        Ok(())
+    }
+    /// Fills `batch` with a batch of transitions from `buffer` (`batch_size` of them for
+    /// uniform sampling; a coreset sampler uses its coreset size).
     fn sample(&mut self, buffer: &ReplayBuffer, batch_size: usize, rng: &mut ChaCha8Rng, batch: &mut Batch);
+    /// Statistics so far; `None` for samplers with nothing to report.
+    fn stats(&self) -> Option<SamplerStats> {
+        None
+    }
 }
 
 /// Uniform sampling with replacement, every weight 1 (SB3's and CleanRL's default).
@@ -24,5 +50,24 @@ impl BatchSampler for Uniform {
         self.index.clear();
         self.index.extend((0..batch_size).map(|_| rng.random_range(0..buffer.len())));
         buffer.gather(&self.index, batch);
+    }
+}
+
+/// Which sampler a run uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SamplerKind {
+    /// Uniform batches of `loop.batch_size`, weight 1.
+    Uniform,
+    /// CREST coresets refreshed every `refresh_every` updates (DDPG-S); with `selector = "random"`
+    /// the same schedule with random subsets, the control for the effect of selection.
+    Crest,
+}
+
+/// Builds the sampler `cfg` describes.
+pub fn make(cfg: &crate::crest::SamplerConfig) -> Box<dyn BatchSampler> {
+    match cfg.kind {
+        SamplerKind::Uniform => Box::new(Uniform::default()),
+        SamplerKind::Crest => Box::new(CrestSampler::new(cfg.clone())),
     }
 }

@@ -5,8 +5,9 @@
 //! of these settings. The threshold −400 over the last 10 episodes cannot be met by chance.
 
 use crest_algo::algo::{Ddpg, DdpgConfig, Td3, Td3Config};
+use crest_algo::crest::{CrestSampler, SamplerConfig};
 use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopConfig, LoopParts, ProgressRow};
-use crest_algo::sampler::Uniform;
+use crest_algo::sampler::{BatchSampler, SamplerKind, Uniform};
 use crest_algo::{Agent, rng_stream};
 use crest_env::VecEnv;
 use crest_nn::TensorMap;
@@ -39,12 +40,15 @@ fn small_loop() -> LoopConfig {
 }
 
 fn run(agent: &mut dyn Agent, seed: u64) -> f64 {
+    run_with(agent, &mut Uniform::default(), 8000, seed)
+}
+
+fn run_with(agent: &mut dyn Agent, sampler: &mut dyn BatchSampler, steps: u64, seed: u64) -> f64 {
     let mut envs = VecEnv::new(vec![crest_env::make("Pendulum-v1").unwrap()], false);
     let mut hooks = Quiet::default();
-    let mut sampler = Uniform::default();
-    let parts = LoopParts { envs: &mut envs, eval_env: None, sampler: &mut sampler, hooks: &mut hooks };
-    let s = off_policy::train(agent, parts, &small_loop(), 8000, seed).unwrap();
-    assert_eq!(hooks.episodes.len(), 40);
+    let parts = LoopParts { envs: &mut envs, eval_env: None, sampler, hooks: &mut hooks };
+    let s = off_policy::train(agent, parts, &small_loop(), steps, seed).unwrap();
+    assert_eq!(hooks.episodes.len() as u64, steps / 200);
     assert!(hooks.progress_rows >= 6);
     let first10: f64 = hooks.episodes[..10].iter().map(|e| e.ret).sum::<f64>() / 10.0;
     assert!(first10 < -700.0, "the warm-up episodes are random: {first10}");
@@ -67,4 +71,18 @@ fn ddpg_learns_pendulum_in_8000_steps() {
     let mut agent = Ddpg::new(cfg, 3, &space, &mut rng_stream(0, 0));
     let last10 = run(&mut agent, 0);
     assert!(last10 > -400.0, "DDPG last-10 return {last10}");
+}
+
+/// DDPG-S: DDPG on CREST coresets (the paper's recipe, refreshed every 1,000 updates instead of
+/// 2,500 to fit the short budget).
+#[test]
+fn ddpg_s_learns_pendulum_in_12000_steps() {
+    let space = crest_env::make("Pendulum-v1").unwrap().action_space().clone();
+    let cfg = DdpgConfig { gamma: 0.98, hidden: vec![64, 64], ..DdpgConfig::default() };
+    let mut agent = Ddpg::new(cfg, 3, &space, &mut rng_stream(0, 0));
+    let mut sampler = CrestSampler::new(SamplerConfig { kind: SamplerKind::Crest, refresh_every: 1000, ..SamplerConfig::default() });
+    let last10 = run_with(&mut agent, &mut sampler, 12_000, 0);
+    assert!(last10 > -400.0, "DDPG-S last-10 return {last10}");
+    let st = sampler.stats().unwrap();
+    assert_eq!(st.refreshes, 12, "train calls 1, 1001, …, 11001 of 11,001");
 }

@@ -5,5 +5,9 @@
 //! the `crest-env` crate wraps it as an RL task.
 
 pub mod geom;
+pub mod navigation;
 pub mod road;
+pub mod sensors;
+pub mod traffic;
 pub mod vehicle;
+pub mod world;

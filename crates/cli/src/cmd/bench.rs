@@ -12,10 +12,9 @@ use std::time::Instant;
 /// The DDPG update of spec/nn.md: actor 259→h→h→2 (tanh), critic 261→h→h→1, Adam on both,
 /// Polyak on both targets, one random batch reused.
 pub fn update(a: BenchUpdateArgs) -> Result<(), CliError> {
-    if a.hidden == 0 || a.batch == 0 || a.threads == 0 || a.iters == 0 {
-        return Err(CliError::input("--hidden, --batch, --threads and --iters must be positive"));
+    if a.hidden == 0 || a.batch == 0 || a.iters == 0 {
+        return Err(CliError::input("--hidden, --batch and --iters must be positive"));
     }
-    crest_nn::matmul::set_threads(a.threads);
     let (obs_dim, act_dim) = (259, 2);
     let mut rng = rng_stream(0, 0);
     let cfg = DdpgConfig { hidden: vec![a.hidden, a.hidden], actor_lr: 1e-4, critic_lr: 1e-4, ..DdpgConfig::default() };

@@ -5,7 +5,6 @@ use crate::args::TrainArgs;
 use crest_algo::algo::{Ddpg, Td3};
 use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopParts, ProgressRow};
 use crest_algo::presets::Algo;
-use crest_algo::sampler::Uniform;
 use crest_algo::{Agent, rng_stream};
 use crest_env::VecEnv;
 use crest_nn::{TensorMap, checkpoint};
@@ -13,7 +12,7 @@ use crest_runlog::csv::Cell;
 use crest_runlog::{CsvWriter, ProgressBar, RunDir};
 
 /// The paper's progress.csv columns, in its order, then ours.
-pub const PROGRESS_COLUMNS: [&str; 14] = [
+pub const PROGRESS_COLUMNS: [&str; 17] = [
     "log_dir",
     "frame_per_second",
     "episode_reward",
@@ -28,16 +27,15 @@ pub const PROGRESS_COLUMNS: [&str; 14] = [
     "reward",
     "current_q2",
     "updates",
+    "selection_share",
+    "mean_weight",
+    "distinct_since_refresh",
 ];
 /// episodes.csv columns.
 pub const EPISODE_COLUMNS: [&str; 6] = ["episode", "total_steps", "return", "length", "success", "termination"];
 
 pub fn run(a: TrainArgs) -> Result<(), CliError> {
     let cfg = crate::spec::resolve(&a)?;
-    if a.threads == 0 {
-        return Err(CliError::input("--threads must be positive"));
-    }
-    crest_nn::matmul::set_threads(a.threads);
     let init = match &a.load {
         None => None,
         Some(p) => {
@@ -51,7 +49,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
     let space = envs.first().action_space().clone();
     let mut init_rng = rng_stream(cfg.run.seed, 0);
     let mut agent: Box<dyn Agent> = match cfg.run.algo {
-        Algo::Ddpg => Box::new(Ddpg::new(cfg.ddpg.clone().expect("validated"), obs_dim, &space, &mut init_rng)),
+        Algo::Ddpg | Algo::DdpgS => Box::new(Ddpg::new(cfg.ddpg.clone().expect("validated"), obs_dim, &space, &mut init_rng)),
         Algo::Td3 => Box::new(Td3::new(cfg.td3.clone().expect("validated"), obs_dim, &space, &mut init_rng)),
     };
     if let Some(map) = &init {
@@ -71,8 +69,8 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         bar: ProgressBar::new(cfg.run.steps),
         dir: dir.clone(),
     };
-    let mut sampler = Uniform::default();
-    let parts = LoopParts { envs: &mut envs, eval_env: eval_env.as_mut(), sampler: &mut sampler, hooks: &mut hooks };
+    let mut sampler = crest_algo::sampler::make(&cfg.sampler);
+    let parts = LoopParts { envs: &mut envs, eval_env: eval_env.as_mut(), sampler: sampler.as_mut(), hooks: &mut hooks };
     let result = off_policy::train(agent.as_mut(), parts, &cfg.off_policy, cfg.run.steps, cfg.run.seed);
     hooks.bar.finish();
     let s = result.map_err(|e| CliError::runtime(format!("{e} (the logs written so far are in {})", dir.path().display())))?;
@@ -88,6 +86,9 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         "updates": s.updates,
         "wall_s": s.wall_s,
         "steps_per_s": s.total_steps as f64 / s.wall_s.max(1e-9),
+        "selection_s": s.sampler.map(|x| x.selection_s),
+        "selection_share": s.sampler.map(|x| x.selection_s / s.wall_s.max(1e-9)),
+        "coreset_refreshes": s.sampler.map(|x| x.refreshes),
     });
     dir.write_atomic("summary.json", &crest_runlog::to_json(&summary)).map_err(io)?;
     eprintln!(
@@ -155,6 +156,9 @@ impl Hooks for RunLog {
                 u.map(|u| u.reward).into(),
                 u.and_then(|u| u.current_q2).into(),
                 r.updates.into(),
+                r.sampler.map(|s| s.selection_s / r.total_time.max(1e-9)).into(),
+                r.sampler.map(|s| s.mean_weight).into(),
+                r.sampler.map(|s| s.distinct_since_refresh).into(),
             ])
             .map_err(|e| format!("progress.csv: {e}"))
     }

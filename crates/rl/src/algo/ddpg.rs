@@ -8,7 +8,7 @@
 //! Logged: `critic_loss`, `actor_loss`, `target_q`, `current_q1`, `reward` (batch means).
 
 use crate::buffer::Batch;
-use crate::nets::{Actor, Critic, Trained};
+use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding};
 use crate::{Agent, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::{CheckpointError, TensorMap, loss};
@@ -43,6 +43,7 @@ pub struct Ddpg {
     y: Vec<f32>,
     d_q: Vec<f32>,
     d_act: Vec<f32>,
+    embed: EmbedScratch,
 }
 
 impl Ddpg {
@@ -58,6 +59,7 @@ impl Ddpg {
             y: Vec::new(),
             d_q: Vec::new(),
             d_act: Vec::new(),
+            embed: EmbedScratch::default(),
         }
     }
 }
@@ -109,6 +111,12 @@ impl Agent for Ddpg {
     fn export(&self, map: &mut TensorMap) {
         self.actor.export("actor", map);
         self.critic.export("critic", map);
+    }
+
+    fn embed(&mut self, b: &Batch, paper_variant: bool, out: &mut Vec<f32>) -> Option<usize> {
+        let (a, c) = (&mut self.actor, &mut self.critic);
+        let g = self.cfg.gamma;
+        Some(last_layer_embedding(&mut a.online, &mut a.target, &mut c.online, &mut c.target, b, g, paper_variant, &mut self.embed, out))
     }
 
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {

@@ -7,7 +7,7 @@
 //! `current_q1`, `current_q2`, `reward` (batch means).
 
 use crate::buffer::Batch;
-use crate::nets::{Actor, Critic, Trained};
+use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding};
 use crate::{Agent, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::{CheckpointError, TensorMap, loss};
@@ -49,7 +49,9 @@ pub struct Td3 {
     next_act: Vec<f32>,
     y: Vec<f32>,
     d_q: Vec<f32>,
+    d_q2: Vec<f32>,
     d_act: Vec<f32>,
+    embed: EmbedScratch,
 }
 
 impl Td3 {
@@ -66,7 +68,9 @@ impl Td3 {
             next_act: Vec::new(),
             y: Vec::new(),
             d_q: Vec::new(),
+            d_q2: Vec::new(),
             d_act: Vec::new(),
+            embed: EmbedScratch::default(),
         }
     }
 }
@@ -100,15 +104,19 @@ impl Agent for Td3 {
             *v = (*v + eps).clamp(self.space.low[j], self.space.high[j]);
         }
         // ALGO LOGIC: clipped double-Q target y = r + γ (1 − done) min(Q1'(s', a'), Q2'(s', a')).
-        let q1n = self.q1.target.forward(&b.next_obs, &self.next_act, n);
-        let q2n = self.q2.target.forward(&b.next_obs, &self.next_act, n);
+        // The twin critics are independent, so each pair of passes runs on two threads when the
+        // pool has them (`rayon::join` runs both closures in turn on one thread).
+        let (q1t, q2t, next_act) = (&mut self.q1.target, &mut self.q2.target, &self.next_act);
+        rayon::join(|| q1t.forward(&b.next_obs, next_act, n).len(), || q2t.forward(&b.next_obs, next_act, n).len());
+        let (q1n, q2n) = (self.q1.target.output(), self.q2.target.output());
         self.y.clear();
         self.y.extend((0..n).map(|i| b.rew[i] + cfg.gamma * (1.0 - b.done[i]) * q1n[i].min(q2n[i])));
 
         // ALGO LOGIC: both critics regress on the same target.
         self.d_q.resize(n, 0.0);
-        let (l1, mq1) = critic_step(&mut self.q1, b, &self.y, &mut self.d_q, cfg.max_grad_norm);
-        let (l2, mq2) = critic_step(&mut self.q2, b, &self.y, &mut self.d_q, cfg.max_grad_norm);
+        self.d_q2.resize(n, 0.0);
+        let (q1, q2, y, d1, d2, clip) = (&mut self.q1, &mut self.q2, &self.y, &mut self.d_q, &mut self.d_q2, cfg.max_grad_norm);
+        let ((l1, mq1), (l2, mq2)) = rayon::join(|| critic_step(q1, b, y, d1, clip), || critic_step(q2, b, y, d2, clip));
         self.updates += 1;
         let mut stats = UpdateStats {
             critic_loss: l1 + l2,
@@ -141,6 +149,12 @@ impl Agent for Td3 {
         self.actor.export("actor", map);
         self.q1.export("qf1", map);
         self.q2.export("qf2", map);
+    }
+
+    fn embed(&mut self, b: &Batch, paper_variant: bool, out: &mut Vec<f32>) -> Option<usize> {
+        let (a, c) = (&mut self.actor, &mut self.q1);
+        let g = self.cfg.gamma;
+        Some(last_layer_embedding(&mut a.online, &mut a.target, &mut c.online, &mut c.target, b, g, paper_variant, &mut self.embed, out))
     }
 
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {

@@ -1,0 +1,352 @@
+//! The one matrix product of the crate: the Gram matrix `G = X·Xᵀ` of `n` row-major points.
+//!
+//! **Choice (documented per the issue):** the crate carries its own kernel instead of taking a
+//! product callback, so it stays standalone (only `crest-nn` may name `gemm`). It is a
+//! register-blocked product: the micro-kernel keeps an `MR × NR` tile of `G` in registers over
+//! the whole inner dimension, broadcasting one value of each of `MR` contiguous rows of `X`
+//! (read in place, no packing) and multiplying it by `NR / lanes` vectors of a packed panel
+//! holding, for every `k`, the values of `NR` consecutive rows. Column panels are packed one
+//! block at a time into a reused buffer that stays in L2 while every row panel sweeps it; the
+//! `MR` source rows stay in L1 across the block. Only tiles that touch the upper triangle are
+//! computed (the product is symmetric), which halves the work.
+//!
+//! Three micro-kernels, picked at run time:
+//! - AVX-512F, 8 × 48 (24 zmm accumulators);
+//! - AVX2 + FMA, 6 × 16 (12 ymm accumulators);
+//! - portable, 4 × 8, plain loops that the compiler auto-vectorises for the baseline target.
+//!
+//! Every entry is the sum over `k = 0..d` in ascending order. The two FMA paths therefore give
+//! **bit-identical** results; the portable path rounds the product separately (no FMA), so it
+//! may differ in the last bits.
+
+/// Which micro-kernel computes the product.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum KernelPath {
+    /// AVX-512F, 8 × 48 register tile (x86-64 only).
+    Avx512,
+    /// AVX2 + FMA, 6 × 16 register tile (x86-64 only).
+    Avx2,
+    /// Portable 4 × 8 tile, auto-vectorised for the compile target.
+    Portable,
+}
+
+impl KernelPath {
+    /// The fastest path this CPU supports.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return Self::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma") {
+                return Self::Avx2;
+            }
+        }
+        Self::Portable
+    }
+
+    /// Whether this CPU can run the path.
+    pub fn available(self) -> bool {
+        match self {
+            Self::Portable => true,
+            #[cfg(target_arch = "x86_64")]
+            Self::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            #[cfg(target_arch = "x86_64")]
+            Self::Avx2 => std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => false,
+        }
+    }
+
+    /// `(MR, NR)`: rows and columns of the register tile.
+    fn tile(self) -> (usize, usize) {
+        match self {
+            Self::Avx512 => (AVX512_MR, 16 * AVX512_NV),
+            Self::Avx2 => (6, 16),
+            Self::Portable => (4, 8),
+        }
+    }
+}
+
+/// AVX-512 tile: rows.
+const AVX512_MR: usize = 8;
+/// AVX-512 tile: zmm vectors per row (16 columns each).
+const AVX512_NV: usize = 3;
+/// Column panels per column block (the packed block is `JB · NR · d` floats).
+const JB: usize = 8;
+
+/// Packs `rows ≤ panels·w` consecutive rows of `src` (row-major, `d` wide) into the panels of
+/// `out`: `out[p][k][r] = src[p·w + r][k]`, zero-padded past `rows`.
+fn pack_block(src: &[f32], rows: usize, d: usize, w: usize, out: &mut [f32]) {
+    for (p, panel) in out.chunks_exact_mut(w * d).enumerate() {
+        let have = w.min(rows.saturating_sub(p * w));
+        if have < w {
+            panel.fill(0.0);
+        }
+        let rows_src = &src[p * w * d..(p * w + have) * d];
+        // Sequential writes; the `have` source lines stay in L1 while `k` advances.
+        for (k, dst) in panel.chunks_exact_mut(w).enumerate() {
+            for (r, v) in dst[..have].iter_mut().enumerate() {
+                *v = rows_src[r * d + k];
+            }
+        }
+    }
+}
+
+/// Writes the upper triangle (diagonal included) of `G = X·Xᵀ` into `out` (n × n, row-major).
+/// Entries below the diagonal are left as they are, except inside tiles that straddle the
+/// diagonal, where correct lower values are written too.
+///
+/// Loop order: column block (packed once) → row panel → column panel; the micro-kernel runs
+/// over the whole inner dimension, so every tile is written exactly once.
+///
+/// Panics if `x.len() < n·d` or `out.len() < n·n` (internal; callers check shapes).
+pub(crate) fn gram_upper(x: &[f32], n: usize, d: usize, out: &mut [f32], path: KernelPath) {
+    assert!(x.len() >= n * d && out.len() >= n * n, "gram_upper: slice too short");
+    if n == 0 {
+        return;
+    }
+    if d == 0 {
+        for i in 0..n {
+            out[i * n + i..(i + 1) * n].fill(0.0);
+        }
+        return;
+    }
+    let path = if path.available() { path } else { KernelPath::Portable };
+    let (mr, nr) = path.tile();
+    // The last, partial row panel, zero-padded to `mr` rows.
+    let full_rows = n / mr * mr;
+    let mut a_tail = vec![0.0f32; mr * d];
+    a_tail[..(n - full_rows) * d].copy_from_slice(&x[full_rows * d..n * d]);
+    let ncp = n.div_ceil(nr);
+    let mut bbuf = vec![0.0f32; JB.min(ncp) * nr * d];
+    let mut tile = [0.0f32; 8 * 48];
+    for jb in (0..ncp).step_by(JB) {
+        let jb_end = (jb + JB).min(ncp);
+        let j_first = jb * nr;
+        let block_cols = (jb_end * nr).min(n) - j_first;
+        let bblock = &mut bbuf[..(jb_end - jb) * nr * d];
+        pack_block(&x[j_first * d..], block_cols, d, nr, bblock);
+        let last_col = j_first + block_cols - 1;
+        for ip in 0..=last_col / mr {
+            let i0 = ip * mr;
+            let rows = mr.min(n - i0);
+            let ap = if rows == mr { &x[i0 * d..(i0 + mr) * d] } else { &a_tail[..] };
+            // Column panels of this block whose last column is ≥ i0 (touch the upper triangle).
+            for jp in jb.max(i0 / nr)..jb_end {
+                let j0 = jp * nr;
+                let cols = nr.min(n - j0);
+                let bp = &bblock[(jp - jb) * nr * d..(jp - jb + 1) * nr * d];
+                if rows == mr && cols == nr {
+                    micro(path, d, ap, bp, &mut out[i0 * n + j0..], n);
+                } else {
+                    // Edge tile: through a full-size buffer.
+                    let t = &mut tile[..mr * nr];
+                    micro(path, d, ap, bp, t, nr);
+                    for r in 0..rows {
+                        out[(i0 + r) * n + j0..(i0 + r) * n + j0 + cols].copy_from_slice(&t[r * nr..r * nr + cols]);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Full symmetric `G = X·Xᵀ` (n × n, row-major): the upper triangle mirrored down.
+pub fn gram(x: &[f32], n: usize, d: usize) -> Vec<f32> {
+    let mut out = vec![0.0f32; n * n];
+    gram_upper(x, n, d, &mut out, KernelPath::detect());
+    mirror_upper(&mut out, n);
+    out
+}
+
+/// Copies the strict upper triangle onto the lower one, 16 × 16 blocks at a time through a
+/// local buffer (contiguous reads and writes of whole cache lines).
+pub(crate) fn mirror_upper(m: &mut [f32], n: usize) {
+    const B: usize = 16;
+    let mut blk = [[0.0f32; B]; B];
+    for ib in (0..n).step_by(B) {
+        let ie = (ib + B).min(n);
+        for jb in (ib..n).step_by(B) {
+            let je = (jb + B).min(n);
+            for (r, i) in (ib..ie).enumerate() {
+                blk[r][..je - jb].copy_from_slice(&m[i * n + jb..i * n + je]);
+            }
+            for (c, j) in (jb..je).enumerate() {
+                let row = &mut m[j * n + ib..j * n + ie];
+                if jb > ib {
+                    for (v, src) in row.iter_mut().zip(&blk) {
+                        *v = src[c];
+                    }
+                } else {
+                    // Diagonal block: only columns i < j.
+                    for (r, (v, src)) in row.iter_mut().zip(&blk).enumerate() {
+                        if ib + r < j {
+                            *v = src[c];
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Dispatches one `MR × NR` tile over `kc` steps:
+/// `c[r·ldc + col] = Σ_k a[r·kc + k] · b[k·NR + col]` (`a`: `MR` contiguous rows of `kc`).
+fn micro(path: KernelPath, kc: usize, a: &[f32], b: &[f32], c: &mut [f32], ldc: usize) {
+    let (mr, nr) = path.tile();
+    assert!(a.len() >= kc * mr && b.len() >= kc * nr && c.len() >= (mr - 1) * ldc + nr && ldc >= nr, "micro: bad slices");
+    match path {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `gram_upper` only picks this path when the CPU has AVX-512F; the assert above
+        // keeps every access inside `a`, `b` and `c`.
+        KernelPath::Avx512 => unsafe { x86::micro_avx512::<AVX512_MR, AVX512_NV>(kc, a.as_ptr(), b.as_ptr(), c.as_mut_ptr(), ldc) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: as above, with AVX2+FMA and a 6 × 16 tile.
+        KernelPath::Avx2 => unsafe { x86::micro_avx2(kc, a.as_ptr(), b.as_ptr(), c.as_mut_ptr(), ldc) },
+        _ => micro_portable(kc, a, b, c, ldc),
+    }
+}
+
+/// Portable 4 × 8 micro-kernel; the fixed-size accumulator auto-vectorises.
+fn micro_portable(kc: usize, a: &[f32], b: &[f32], c: &mut [f32], ldc: usize) {
+    const MR: usize = 4;
+    const NR: usize = 8;
+    let mut acc = [[0.0f32; NR]; MR];
+    let rows: [&[f32]; MR] = std::array::from_fn(|r| &a[r * kc..(r + 1) * kc]);
+    for (k, bk) in b.chunks_exact(NR).take(kc).enumerate() {
+        for (row, src) in acc.iter_mut().zip(&rows) {
+            let av = src[k];
+            for (x, &bv) in row.iter_mut().zip(bk) {
+                *x += av * bv;
+            }
+        }
+    }
+    for (r, row) in acc.iter().enumerate() {
+        c[r * ldc..r * ldc + NR].copy_from_slice(row);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod x86 {
+    use std::arch::x86_64::*;
+
+    /// AVX-512F micro-kernel: an `MR × 16·NV` tile in `MR · NV` zmm accumulators.
+    ///
+    /// # Safety
+    /// The CPU must support AVX-512F; `a` must be valid for `MR` rows of `kc` floats, `b` for
+    /// `kc·16·NV` floats, `c` for rows `r·ldc .. r·ldc + 16·NV`, `r < MR`.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn micro_avx512<const MR: usize, const NV: usize>(kc: usize, a: *const f32, b: *const f32, c: *mut f32, ldc: usize) {
+        let mut acc = [[_mm512_setzero_ps(); NV]; MR];
+        for k in 0..kc {
+            // SAFETY: k < kc, so the reads stay inside the operands (function contract).
+            unsafe {
+                let bk = b.add(k * 16 * NV);
+                let mut bv = [_mm512_setzero_ps(); NV];
+                for (v, x) in bv.iter_mut().enumerate() {
+                    *x = _mm512_loadu_ps(bk.add(16 * v));
+                }
+                for (r, row) in acc.iter_mut().enumerate() {
+                    let av = _mm512_set1_ps(*a.add(r * kc + k));
+                    for (x, &bx) in row.iter_mut().zip(&bv) {
+                        *x = _mm512_fmadd_ps(av, bx, *x);
+                    }
+                }
+            }
+        }
+        for (r, row) in acc.iter().enumerate() {
+            for (v, &x) in row.iter().enumerate() {
+                // SAFETY: row r of the tile is inside `c` (function contract).
+                unsafe { _mm512_storeu_ps(c.add(r * ldc + 16 * v), x) };
+            }
+        }
+    }
+
+    /// AVX2+FMA 6 × 16 micro-kernel.
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA; `a` must be valid for 6 rows of `kc` floats, `b` for
+    /// `kc·16` floats, `c` for rows `r·ldc .. r·ldc + 16`, `r < 6`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn micro_avx2(kc: usize, a: *const f32, b: *const f32, c: *mut f32, ldc: usize) {
+        let mut lo = [_mm256_setzero_ps(); 6];
+        let mut hi = [_mm256_setzero_ps(); 6];
+        for k in 0..kc {
+            // SAFETY: k < kc, so the reads stay inside the operands (function contract).
+            unsafe {
+                let bk = b.add(k * 16);
+                let b0 = _mm256_loadu_ps(bk);
+                let b1 = _mm256_loadu_ps(bk.add(8));
+                for r in 0..6 {
+                    let av = _mm256_set1_ps(*a.add(r * kc + k));
+                    lo[r] = _mm256_fmadd_ps(av, b0, lo[r]);
+                    hi[r] = _mm256_fmadd_ps(av, b1, hi[r]);
+                }
+            }
+        }
+        for r in 0..6 {
+            // SAFETY: the tile rows are inside `c` (function contract).
+            unsafe {
+                _mm256_storeu_ps(c.add(r * ldc), lo[r]);
+                _mm256_storeu_ps(c.add(r * ldc + 8), hi[r]);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    fn naive(x: &[f32], n: usize, d: usize) -> Vec<f64> {
+        let mut g = vec![0.0; n * n];
+        for i in 0..n {
+            for j in 0..n {
+                g[i * n + j] = (0..d).map(|k| x[i * d + k] as f64 * x[j * d + k] as f64).sum();
+            }
+        }
+        g
+    }
+
+    /// Every available path, on awkward sizes (edges of every tile shape), against a naive
+    /// f64 loop. Source: crest.md §5 (the GEMM trick needs an exact `XᵀX`).
+    #[test]
+    fn all_paths_match_naive_loop() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        for &(n, d) in &[(1, 1), (3, 5), (13, 7), (33, 17), (50, 64), (71, 3), (37, 800), (13, 769)] {
+            let x: Vec<f32> = (0..n * d).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let want = naive(&x, n, d);
+            for path in [KernelPath::Avx512, KernelPath::Avx2, KernelPath::Portable] {
+                if !path.available() {
+                    continue;
+                }
+                let mut out = vec![f32::NAN; n * n];
+                gram_upper(&x, n, d, &mut out, path);
+                mirror_upper(&mut out, n);
+                for (k, (&g, &w)) in out.iter().zip(&want).enumerate() {
+                    assert!((g as f64 - w).abs() < 1e-4 * (1.0 + w.abs()), "{path:?} n={n} d={d} at {k}: {g} vs {w}");
+                }
+            }
+        }
+    }
+
+    /// The two FMA paths accumulate in the same order, so they agree bit for bit.
+    #[test]
+    fn fma_paths_bit_identical() {
+        if !(KernelPath::Avx512.available() && KernelPath::Avx2.available()) {
+            return;
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(8);
+        let (n, d) = (45, 33);
+        let x: Vec<f32> = (0..n * d).map(|_| rng.random_range(-1.0..1.0)).collect();
+        let mut a = vec![0.0; n * n];
+        let mut b = vec![0.0; n * n];
+        gram_upper(&x, n, d, &mut a, KernelPath::Avx512);
+        gram_upper(&x, n, d, &mut b, KernelPath::Avx2);
+        mirror_upper(&mut a, n);
+        mirror_upper(&mut b, n);
+        assert!(a.iter().zip(&b).all(|(p, q)| p.to_bits() == q.to_bits()));
+    }
+}

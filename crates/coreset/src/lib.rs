@@ -1,0 +1,341 @@
+//! `crest-coreset`: weighted coreset selection by facility location, as in CREST (Yang, Kang,
+//! Mirzasoleiman, ICML 2023), CRAIG and the DDPG-S / ACS paper (crest.md §1.4, §2.3, §6.1).
+//!
+//! Pure math: a feature matrix (row-major `f32`, `n × dim`) and a budget in, ordered indices,
+//! per-element weights and the objective value out. No RL types, no IO, no global RNG (the only
+//! randomness, stochastic greedy's sampling and the diversity selector's random start, comes
+//! from the caller's `rng`), no threads.
+//!
+//! Pipeline of [`select`]:
+//! 1. squared Euclidean distances `‖x‖² + ‖y‖² − 2xᵀy` (clamped at 0) through the crate's own
+//!    packed AVX-512 / AVX2 / portable Gram kernel ([`gram`], [`distance`]);
+//! 2. a similarity kernel on the plain distance `d` ([`Kernel`]), dense or kNN-sparse
+//!    ([`Similarity`]);
+//! 3. a selector: facility location `f(S) = Σ_i max_{j∈S} s_ij` maximised by lazy / naive /
+//!    stochastic greedy ([`facility`]), or the paper's §3 max-diversity greedy ([`diversity`]);
+//! 4. cluster-count weights ([`weights`]).
+//!
+//! ```
+//! use crest_coreset::{SelectConfig, select};
+//! use rand::SeedableRng;
+//! let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(0);
+//! let x: Vec<f32> = (0..40 * 3).map(|v| ((v * 37) % 11) as f32).collect();
+//! let sel = select(&x, 40, 3, 4, &SelectConfig::acs(), &mut rng).unwrap();
+//! assert_eq!(sel.indices.len(), 4);
+//! assert_eq!(sel.weights.len(), 4);
+//! ```
+
+pub mod distance;
+pub mod diversity;
+pub mod facility;
+pub mod gram;
+pub mod similarity;
+pub mod weights;
+
+use std::fmt;
+
+use rand::Rng;
+
+pub use diversity::{DiversityStart, max_diversity_greedy};
+pub use facility::{FacilityLocation, GreedyOutput, Optimizer, maximize};
+pub use similarity::{Kernel, Similarity, SparseSim};
+pub use weights::{WeightMode, cluster_weights};
+
+/// Why a selection could not run.
+#[derive(Clone, Debug, PartialEq)]
+pub enum SelectError {
+    /// The set has no points (`n == 0`).
+    EmptySet,
+    /// The feature dimension is 0.
+    ZeroDim,
+    /// The feature slice does not hold `n × dim` values.
+    ShapeMismatch {
+        /// Length of the slice given.
+        len: usize,
+        /// Number of points claimed.
+        n: usize,
+        /// Dimension claimed.
+        dim: usize,
+    },
+    /// `n` is too large to index (u32) or to hold the `n × n` matrix.
+    TooLarge {
+        /// Number of points claimed.
+        n: usize,
+    },
+    /// A feature is NaN or infinite.
+    NonFinite {
+        /// Point index.
+        row: usize,
+        /// Feature index.
+        col: usize,
+    },
+    /// A squared norm overflowed f32 (features too large for the GEMM trick).
+    Overflow {
+        /// Point index.
+        row: usize,
+    },
+    /// The budget is 0.
+    ZeroBudget,
+    /// The budget exceeds the number of points.
+    BudgetTooLarge {
+        /// Requested budget.
+        budget: usize,
+        /// Number of points.
+        n: usize,
+    },
+    /// `sparse_k` is `Some(0)` (K counts the point itself, so it must be ≥ 1).
+    InvalidSparseK,
+    /// Stochastic greedy's ε is not in (0, 1).
+    InvalidEpsilon {
+        /// The ε given.
+        epsilon: f64,
+    },
+    /// [`Kernel::Exp`]'s scale is not finite and positive.
+    InvalidKernelScale {
+        /// The scale given.
+        scale: f32,
+    },
+    /// [`DiversityStart::Index`] is out of range.
+    InvalidStart {
+        /// The index given.
+        index: usize,
+        /// Number of points.
+        n: usize,
+    },
+}
+
+impl fmt::Display for SelectError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::EmptySet => write!(f, "coreset selection needs at least one point (n = 0)"),
+            Self::ZeroDim => write!(f, "feature dimension is 0"),
+            Self::ShapeMismatch { len, n, dim } => write!(f, "feature slice has {len} values, expected n × dim = {n} × {dim}"),
+            Self::TooLarge { n } => write!(f, "n = {n} points is too many (indices are u32 and the n × n matrix must fit in memory)"),
+            Self::NonFinite { row, col } => write!(f, "feature ({row}, {col}) is NaN or infinite"),
+            Self::Overflow { row } => write!(f, "squared norm of point {row} overflows f32; rescale the features"),
+            Self::ZeroBudget => write!(f, "budget must be at least 1"),
+            Self::BudgetTooLarge { budget, n } => write!(f, "budget {budget} exceeds the number of points {n}"),
+            Self::InvalidSparseK => write!(f, "sparse_k must be at least 1 (it counts the point itself)"),
+            Self::InvalidEpsilon { epsilon } => write!(f, "stochastic greedy epsilon {epsilon} is not in (0, 1)"),
+            Self::InvalidKernelScale { scale } => write!(f, "kernel scale {scale} is not finite and positive"),
+            Self::InvalidStart { index, n } => write!(f, "diversity start index {index} is out of range for {n} points"),
+        }
+    }
+}
+
+impl std::error::Error for SelectError {}
+
+/// Which rule picks the coreset.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Selector {
+    /// Facility location (representativeness, k-medoid-like). **What the CREST and DDPG-S code
+    /// run** (crest.md §1.4, §2.3).
+    FacilityLocation,
+    /// The DDPG-S paper's §3 text: greedy maximisation of the average distance to the chosen
+    /// points (crest.md §1.9 item 1). Ignores the optimiser; the kernel is used for the weights
+    /// and the reported `gain` only.
+    MaxDiversity {
+        /// How the first element is chosen.
+        start: DiversityStart,
+    },
+}
+
+/// Everything [`select`] needs besides the data and the budget.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SelectConfig {
+    /// Similarity kernel. Paper default (CREST and DDPG-S): [`Kernel::SubmodlibExp`].
+    pub kernel: Kernel,
+    /// `None`: dense `n × n` similarities (CREST's `mode="dense"`); `Some(K)`: keep each
+    /// point's K most similar points, itself included (DDPG-S: submodlib sparse, K = 128).
+    pub sparse_k: Option<usize>,
+    /// Facility-location maximiser. Paper default: [`Optimizer::Lazy`].
+    pub optimizer: Optimizer,
+    /// Weight post-processing. DDPG-S: [`WeightMode::Raw`]; CREST's trainer: [`WeightMode::MeanOne`].
+    pub weights: WeightMode,
+    /// Selection rule. Paper code: [`Selector::FacilityLocation`].
+    pub selector: Selector,
+}
+
+impl SelectConfig {
+    /// DDPG-S / ACS as run by its code (crest.md §1.4, §6.3): `exp(−d/D)`, sparse K = 128, lazy
+    /// greedy, raw cluster counts, facility location.
+    pub fn acs() -> Self {
+        Self {
+            kernel: Kernel::SubmodlibExp,
+            sparse_k: Some(128),
+            optimizer: Optimizer::Lazy,
+            weights: WeightMode::Raw,
+            selector: Selector::FacilityLocation,
+        }
+    }
+
+    /// CREST per-class selection (crest.md §2.3–2.5, §6.2): dense `exp(−d/C)`, lazy greedy,
+    /// weights normalised to mean 1 (CREST normalises over the union of its mini-batch coresets;
+    /// for one call that is this).
+    pub fn crest() -> Self {
+        Self { sparse_k: None, weights: WeightMode::MeanOne, ..Self::acs() }
+    }
+
+    /// CRAIG (crest.md §3): dense `max d − d`, lazy greedy, raw counts.
+    pub fn craig() -> Self {
+        Self { kernel: Kernel::CraigMaxMinus, sparse_k: None, ..Self::acs() }
+    }
+}
+
+impl Default for SelectConfig {
+    /// [`SelectConfig::acs`].
+    fn default() -> Self {
+        Self::acs()
+    }
+}
+
+/// A selected coreset.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Selection {
+    /// Selected point indices, in selection order.
+    pub indices: Vec<usize>,
+    /// One weight per selected point (cluster counts, see [`cluster_weights`]).
+    pub weights: Vec<f32>,
+    /// Facility-location value `f(S) = Σ_i max_{j∈S} s_ij` of the selection under the configured
+    /// kernel (also for [`Selector::MaxDiversity`], so selectors can be compared).
+    pub gain: f64,
+    /// Marginal-gain evaluations the optimiser made (0 for the diversity selector).
+    pub evaluations: usize,
+}
+
+/// Selects `budget` of the `n` points in `features` (row-major `n × dim`) and weights them.
+///
+/// Errors (never panics) on an empty set, a zero dimension, a slice of the wrong length, NaN or
+/// infinite features, a budget of 0 or above `n`, and invalid knobs. Deterministic for a given
+/// `rng` state on a given CPU path (see [`gram`] for the one cross-CPU caveat).
+pub fn select(
+    features: &[f32],
+    n: usize,
+    dim: usize,
+    budget: usize,
+    cfg: &SelectConfig,
+    rng: &mut impl Rng,
+) -> Result<Selection, SelectError> {
+    distance::validate(features, n, dim)?;
+    if budget == 0 {
+        return Err(SelectError::ZeroBudget);
+    }
+    if budget > n {
+        return Err(SelectError::BudgetTooLarge { budget, n });
+    }
+    cfg.kernel.validate()?;
+    cfg.optimizer.validate()?;
+    if cfg.sparse_k == Some(0) {
+        return Err(SelectError::InvalidSparseK);
+    }
+    if let Selector::MaxDiversity { start: DiversityStart::Index(index) } = cfg.selector
+        && index >= n
+    {
+        return Err(SelectError::InvalidStart { index, n });
+    }
+    let sq = distance::squared_distances(features, n, dim)?;
+    let diverse = match cfg.selector {
+        Selector::MaxDiversity { start } => Some(max_diversity_greedy(&sq, n, budget, start, rng)?),
+        Selector::FacilityLocation => None,
+    };
+    let sim = Similarity::from_squared_distances(sq, n, dim, cfg.kernel, cfg.sparse_k)?;
+    let (indices, gain, evaluations) = match diverse {
+        Some(order) => {
+            let mut fl = FacilityLocation::new(&sim);
+            order.iter().for_each(|&j| fl.insert(j));
+            (order, fl.value(), 0)
+        }
+        None => {
+            let out = maximize(&sim, budget, cfg.optimizer, rng)?;
+            (out.order, out.value, out.evaluations)
+        }
+    };
+    let weights = cluster_weights(&sim, &indices, cfg.weights);
+    Ok(Selection { indices, weights, gain, evaluations })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn data(seed: u64, n: usize, d: usize) -> Vec<f32> {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        (0..n * d).map(|_| rng.random_range(-1.0f32..1.0)).collect()
+    }
+
+    /// Dense exp kernel: every point has positive similarity to every medoid, so the raw
+    /// weights are cluster sizes summing to the set size n. Source: crest.md §2.4 ("always true
+    /// in dense mode") and §1.4 step 5 (Σγ ≤ 2000, equality when nobody is skipped).
+    #[test]
+    fn dense_weights_sum_to_n() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        for seed in 0..3 {
+            let (n, d, k) = (150 + 50 * seed as usize, 10, 12);
+            let x = data(seed, n, d);
+            for cfg in [SelectConfig::crest(), SelectConfig { weights: WeightMode::Raw, ..SelectConfig::crest() }] {
+                let s = select(&x, n, d, k, &cfg, &mut rng).unwrap();
+                let total: f64 = s.weights.iter().map(|&w| w as f64).sum();
+                let want = if cfg.weights == WeightMode::Raw { n as f64 } else { k as f64 };
+                assert!((total - want).abs() < 1e-3, "{total} vs {want}");
+                assert!(s.weights.iter().all(|&w| w > 0.0));
+            }
+        }
+    }
+
+    /// The ACS configuration end to end: K = 128 on 2000 × 768 would be the paper; here a
+    /// smaller set. Lazy and naive agree through `select`, the selection is distinct indices,
+    /// raw weights are ≥ 1 and sum to at most n.
+    #[test]
+    fn acs_end_to_end() {
+        let (n, d, k) = (400, 24, 16);
+        let x = data(4, n, d);
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let a = select(&x, n, d, k, &SelectConfig::acs(), &mut rng).unwrap();
+        let b = select(&x, n, d, k, &SelectConfig { optimizer: Optimizer::Naive, ..SelectConfig::acs() }, &mut rng).unwrap();
+        assert_eq!(a.indices, b.indices);
+        assert_eq!(a.weights, b.weights);
+        let mut s = a.indices.clone();
+        s.sort_unstable();
+        s.dedup();
+        assert_eq!(s.len(), k);
+        assert!(a.weights.iter().all(|&w| w >= 1.0));
+        assert!(a.weights.iter().map(|&w| w as f64).sum::<f64>() <= n as f64 + k as f64);
+    }
+
+    /// The diversity selector through `select`: the gain is the facility-location value of its
+    /// set, which facility location itself should not lose to.
+    #[test]
+    fn diversity_selector_through_select() {
+        let (n, d, k) = (120, 6, 8);
+        let x = data(5, n, d);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let cfg = SelectConfig { selector: Selector::MaxDiversity { start: DiversityStart::Index(0) }, ..SelectConfig::craig() };
+        let div = select(&x, n, d, k, &cfg, &mut rng).unwrap();
+        assert_eq!(div.indices[0], 0);
+        assert_eq!(div.evaluations, 0);
+        let fl = select(&x, n, d, k, &SelectConfig::craig(), &mut rng).unwrap();
+        assert!(fl.gain >= div.gain);
+    }
+
+    #[test]
+    fn bad_input_is_an_error_not_a_panic() {
+        let mut rng = ChaCha8Rng::seed_from_u64(0);
+        let cfg = SelectConfig::acs();
+        assert_eq!(select(&[], 0, 4, 1, &cfg, &mut rng), Err(SelectError::EmptySet));
+        assert_eq!(select(&[0.0; 8], 2, 4, 3, &cfg, &mut rng), Err(SelectError::BudgetTooLarge { budget: 3, n: 2 }));
+        assert_eq!(select(&[0.0; 8], 2, 4, 0, &cfg, &mut rng), Err(SelectError::ZeroBudget));
+        assert_eq!(select(&[0.0, f32::NAN], 2, 1, 1, &cfg, &mut rng), Err(SelectError::NonFinite { row: 1, col: 0 }));
+        assert_eq!(select(&[0.0, f32::INFINITY], 1, 2, 1, &cfg, &mut rng), Err(SelectError::NonFinite { row: 0, col: 1 }));
+        assert_eq!(select(&[0.0; 3], 2, 2, 1, &cfg, &mut rng), Err(SelectError::ShapeMismatch { len: 3, n: 2, dim: 2 }));
+        assert_eq!(select(&[0.0; 4], 2, 2, 1, &SelectConfig { sparse_k: Some(0), ..cfg }, &mut rng), Err(SelectError::InvalidSparseK));
+        let bad_start = SelectConfig { selector: Selector::MaxDiversity { start: DiversityStart::Index(2) }, ..cfg };
+        assert_eq!(select(&[0.0; 4], 2, 2, 1, &bad_start, &mut rng), Err(SelectError::InvalidStart { index: 2, n: 2 }));
+        let msg = SelectError::BudgetTooLarge { budget: 3, n: 2 }.to_string();
+        assert!(msg.contains("budget 3") && msg.contains('2'));
+        // Single point, budget 1: trivially itself with weight 1.
+        let one = select(&[1.0, 2.0], 1, 2, 1, &cfg, &mut rng).unwrap();
+        assert_eq!((one.indices, one.weights), (vec![0], vec![1.0]));
+    }
+}

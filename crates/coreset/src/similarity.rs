@@ -1,0 +1,308 @@
+//! Similarity kernels and the dense / kNN-sparse similarity matrices facility location runs on.
+
+use crate::SelectError;
+
+/// How a Euclidean distance `d` (plain, **not** squared) becomes a similarity `s`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Kernel {
+    /// submodlib's `euclidean_similarity`: `s = exp(−d / D)` with `D` the feature dimension
+    /// (768 in DDPG-S, #classes in CREST). **The default** of both CREST and DDPG-S
+    /// (crest.md §1.4, §2.3). Nearly flat when distances are much smaller than `D` (§5).
+    SubmodlibExp,
+    /// `s = exp(−d / scale)` with an explicit scale (more contrast than `SubmodlibExp` when
+    /// distances are small, crest.md §5 "kernel-scale caveat"). `scale` must be finite and > 0.
+    Exp {
+        /// The length scale replacing `D`.
+        scale: f32,
+    },
+    /// CRAIG / apricot: `s = max d − d`, with the maximum over all pairs of the set
+    /// (crest.md §3, §6.1 step 2).
+    CraigMaxMinus,
+}
+
+impl Kernel {
+    /// Checks the kernel's parameters.
+    pub fn validate(self) -> Result<(), SelectError> {
+        match self {
+            Self::Exp { scale } if !(scale.is_finite() && scale > 0.0) => Err(SelectError::InvalidKernelScale { scale }),
+            _ => Ok(()),
+        }
+    }
+
+    /// The value the kernel maps `d` to, given the dimension and the set's maximum distance.
+    #[inline]
+    pub fn eval(self, d: f32, dim: usize, max_d: f32) -> f32 {
+        match self {
+            Self::SubmodlibExp => (-d * (1.0 / dim as f32)).exp(),
+            Self::Exp { scale } => (-d / scale).exp(),
+            Self::CraigMaxMinus => max_d - d,
+        }
+    }
+}
+
+/// A kNN-sparse similarity matrix: row `i` keeps the similarities to its `K` nearest points
+/// (itself included), every other entry is 0. Stored both by row (`i → its neighbours j`) and
+/// by column (`j → the rows i that keep j`), each list in ascending index order for the column
+/// side.
+#[derive(Clone, Debug)]
+pub struct SparseSim {
+    /// Number of points.
+    pub n: usize,
+    /// Row `i`'s entries are `row_idx/row_val[row_ptr[i]..row_ptr[i+1]]` (self first).
+    pub row_ptr: Vec<usize>,
+    /// Column index of each row entry.
+    pub row_idx: Vec<u32>,
+    /// Similarity of each row entry.
+    pub row_val: Vec<f32>,
+    /// Column `j`'s entries are `col_idx/col_val[col_ptr[j]..col_ptr[j+1]]`, rows ascending.
+    pub col_ptr: Vec<usize>,
+    /// Row index of each column entry.
+    pub col_idx: Vec<u32>,
+    /// Similarity of each column entry.
+    pub col_val: Vec<f32>,
+}
+
+/// The similarity matrix `s_ij` (row `i` = the point being represented, column `j` = the
+/// candidate representative).
+#[derive(Clone, Debug)]
+pub enum Similarity {
+    /// All `n²` entries, row-major. Symmetric (both kernels are symmetric in `d`), so column
+    /// `j` equals row `j`, which the optimisers use for contiguous access.
+    Dense {
+        /// Number of points.
+        n: usize,
+        /// `s[i·n + j]`.
+        s: Vec<f32>,
+    },
+    /// Top-`K` per row (crest.md §1.4: submodlib sparse mode, `num_neighbors = 128`).
+    Sparse(SparseSim),
+}
+
+impl Similarity {
+    /// Number of points.
+    pub fn n(&self) -> usize {
+        match self {
+            Self::Dense { n, .. } => *n,
+            Self::Sparse(s) => s.n,
+        }
+    }
+
+    /// `s_ij` (0 outside a sparse row's kept entries). O(1) dense, O(K) sparse.
+    pub fn get(&self, i: usize, j: usize) -> f32 {
+        match self {
+            Self::Dense { n, s } => s[i * n + j],
+            Self::Sparse(sp) => {
+                let r = sp.row_ptr[i]..sp.row_ptr[i + 1];
+                sp.row_idx[r.clone()].iter().position(|&c| c as usize == j).map_or(0.0, |p| sp.row_val[r.start + p])
+            }
+        }
+    }
+
+    /// Builds the matrix from squared distances (n × n, symmetric, diagonal 0), consuming them.
+    ///
+    /// `sparse_k = None` keeps every entry; `Some(K)` keeps, per row, the point itself plus its
+    /// `K − 1` nearest others (ties broken by the smaller index), like submodlib's per-row
+    /// top-K heap; `K ≥ n` keeps everything (still stored sparse). The top-K similarities are
+    /// the K smallest distances for every kernel here (all decrease with `d`).
+    pub fn from_squared_distances(
+        sq: Vec<f32>,
+        n: usize,
+        dim: usize,
+        kernel: Kernel,
+        sparse_k: Option<usize>,
+    ) -> Result<Self, SelectError> {
+        kernel.validate()?;
+        if sq.len() != n * n {
+            return Err(SelectError::ShapeMismatch { len: sq.len(), n, dim: n });
+        }
+        if n == 0 {
+            return Err(SelectError::EmptySet);
+        }
+        let max_d = match kernel {
+            Kernel::CraigMaxMinus => sq.iter().fold(0.0f32, |m, &v| m.max(v)).sqrt(),
+            _ => 0.0,
+        };
+        match sparse_k {
+            None => {
+                let mut s = sq;
+                s.iter_mut().for_each(|v| *v = kernel.eval(v.sqrt(), dim, max_d));
+                Ok(Self::Dense { n, s })
+            }
+            Some(0) => Err(SelectError::InvalidSparseK),
+            Some(k) => Ok(Self::Sparse(knn_sparse(&sq, n, dim, kernel, max_d, k.min(n)))),
+        }
+    }
+}
+
+/// Sort key of a candidate: squared distance bits (monotone for non-negative floats), then index.
+#[inline]
+fn key(d: f32, j: usize) -> u64 {
+    ((d.to_bits() as u64) << 32) | j as u64
+}
+
+fn knn_sparse(sq: &[f32], n: usize, dim: usize, kernel: Kernel, max_d: f32, k: usize) -> SparseSim {
+    let others = k - 1;
+    let mut row_ptr = Vec::with_capacity(n + 1);
+    let mut row_idx: Vec<u32> = Vec::with_capacity(n * k);
+    let mut row_val: Vec<f32> = Vec::with_capacity(n * k);
+    row_ptr.push(0);
+    let mut idx: Vec<u32> = Vec::with_capacity(n + 1);
+    let mut sample: Vec<u32> = Vec::with_capacity(n);
+    let mut cand: Vec<u64> = Vec::with_capacity(n);
+    for i in 0..n {
+        let row = &sq[i * n..(i + 1) * n];
+        row_idx.push(i as u32);
+        row_val.push(kernel.eval(0.0, dim, max_d));
+        if others > 0 {
+            select_nearest(row, i, others, &mut idx, &mut sample, &mut cand);
+            for &c in &cand[..others] {
+                let j = (c & 0xffff_ffff) as usize;
+                row_idx.push(j as u32);
+                row_val.push(kernel.eval(row[j].sqrt(), dim, max_d));
+            }
+        }
+        row_ptr.push(row_idx.len());
+    }
+    // Column side by counting sort; rows are visited in ascending order, so each column list
+    // ends up sorted by row.
+    let mut col_ptr = vec![0usize; n + 1];
+    for &j in &row_idx {
+        col_ptr[j as usize + 1] += 1;
+    }
+    for j in 0..n {
+        col_ptr[j + 1] += col_ptr[j];
+    }
+    let mut fill = col_ptr.clone();
+    let mut col_idx = vec![0u32; row_idx.len()];
+    let mut col_val = vec![0.0f32; row_idx.len()];
+    for i in 0..n {
+        for e in row_ptr[i]..row_ptr[i + 1] {
+            let j = row_idx[e] as usize;
+            col_idx[fill[j]] = i as u32;
+            col_val[fill[j]] = row_val[e];
+            fill[j] += 1;
+        }
+    }
+    SparseSim { n, row_ptr, row_idx, row_val, col_ptr, col_idx, col_val }
+}
+
+/// Leaves in `cand[..m]` the keys of the `m` nearest points `j ≠ i` of `row` (exact, ties by
+/// index). A strided sample gives a distance threshold that keeps ~1.5·m candidates in one
+/// branch-free linear pass; the exact selection then runs on those only. Falls back to all
+/// points if the threshold keeps too few.
+fn select_nearest(row: &[f32], i: usize, m: usize, idx: &mut Vec<u32>, sample: &mut Vec<u32>, cand: &mut Vec<u64>) {
+    let n = row.len();
+    cand.clear();
+    let others = n - 1;
+    if m < others && others >= 512 {
+        const STEP: usize = 8;
+        sample.clear();
+        sample.extend((0..n).step_by(STEP).filter(|&j| j != i).map(|j| row[j].to_bits()));
+        // Expected sample rank of the m-th nearest, with margin.
+        let r = ((m as f64 * sample.len() as f64 / others as f64) * 1.5) as usize + 4;
+        if r < sample.len() {
+            // Non-negative f32 order = bit-pattern order.
+            let (_, &mut t, _) = sample.select_nth_unstable(r);
+            idx.clear();
+            idx.resize(n + 1, 0);
+            let mut c = 0;
+            for (j, &v) in row.iter().enumerate() {
+                idx[c] = j as u32;
+                c += (v.to_bits() <= t) as usize;
+            }
+            // Distances ≤ t, self excluded, as exact keys.
+            cand.extend(idx[..c].iter().filter(|&&j| j as usize != i).map(|&j| key(row[j as usize], j as usize)));
+            if cand.len() > m {
+                cand.select_nth_unstable(m - 1);
+                return;
+            } else if cand.len() == m {
+                return;
+            }
+            cand.clear();
+        }
+    }
+    cand.extend(row.iter().enumerate().filter(|&(j, _)| j != i).map(|(j, &v)| key(v, j)));
+    if m < cand.len() {
+        cand.select_nth_unstable(m - 1);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::distance::squared_distances;
+    use rand::{Rng, SeedableRng};
+
+    /// submodlib `euclidean_similarity` on its own test features (helper.cpp `main`:
+    /// (4.5,13.5), (5,13.5), (5.5,13.5)): d = 0.5 and 1.0, D = 2, so s = e^(−0.25), e^(−0.5).
+    /// CRAIG: max d − d = 1 − d. Source: crest.md §1.4 (kernel), §3 (CRAIG similarity).
+    #[test]
+    fn kernel_values_by_hand() {
+        let x = [4.5f32, 13.5, 5.0, 13.5, 5.5, 13.5];
+        let sq = squared_distances(&x, 3, 2).unwrap();
+        let s = Similarity::from_squared_distances(sq.clone(), 3, 2, Kernel::SubmodlibExp, None).unwrap();
+        let want =
+            [[1.0, (-0.25f64).exp(), (-0.5f64).exp()], [(-0.25f64).exp(), 1.0, (-0.25f64).exp()], [(-0.5f64).exp(), (-0.25f64).exp(), 1.0]];
+        for (i, row) in want.iter().enumerate() {
+            for (j, &w) in row.iter().enumerate() {
+                assert!((s.get(i, j) as f64 - w).abs() < 1e-6, "exp ({i},{j})");
+            }
+        }
+        let c = Similarity::from_squared_distances(sq.clone(), 3, 2, Kernel::CraigMaxMinus, None).unwrap();
+        let want_c = [[1.0, 0.5, 0.0], [0.5, 1.0, 0.5], [0.0, 0.5, 1.0]];
+        for (i, row) in want_c.iter().enumerate() {
+            for (j, &w) in row.iter().enumerate() {
+                assert!((c.get(i, j) as f64 - w).abs() < 1e-6, "craig ({i},{j})");
+            }
+        }
+        let e = Similarity::from_squared_distances(sq, 3, 2, Kernel::Exp { scale: 0.5 }, None).unwrap();
+        assert!((e.get(0, 2) as f64 - (-2.0f64).exp()).abs() < 1e-6);
+    }
+
+    /// Sparse kNN keeps self plus the K − 1 nearest others, exactly (against a full sort),
+    /// with consistent row and column views. Source: crest.md §1.4 ("row i keeps only its 128
+    /// largest similarities (its own entry s_ii = 1 included)").
+    #[test]
+    fn sparse_knn_keeps_self_and_k_neighbours() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        for &(n, d, k) in &[(600, 8, 128), (1000, 4, 17), (50, 3, 128), (700, 2, 1)] {
+            // Coarse values make distance ties common.
+            let x: Vec<f32> = (0..n * d).map(|_| rng.random_range(0..6) as f32).collect();
+            let sq = squared_distances(&x, n, d).unwrap();
+            let sim = Similarity::from_squared_distances(sq.clone(), n, d, Kernel::SubmodlibExp, Some(k)).unwrap();
+            let Similarity::Sparse(s) = &sim else { unreachable!() };
+            let kk = k.min(n);
+            for i in 0..n {
+                let r = s.row_ptr[i]..s.row_ptr[i + 1];
+                assert_eq!(r.len(), kk);
+                assert_eq!(s.row_idx[r.start] as usize, i, "self first");
+                assert_eq!(s.row_val[r.start], 1.0);
+                let mut got: Vec<usize> = s.row_idx[r.start + 1..r.end].iter().map(|&j| j as usize).collect();
+                got.sort_unstable();
+                let mut all: Vec<(u32, usize)> = (0..n).filter(|&j| j != i).map(|j| (sq[i * n + j].to_bits(), j)).collect();
+                all.sort_unstable();
+                let mut want: Vec<usize> = all[..kk - 1].iter().map(|&(_, j)| j).collect();
+                want.sort_unstable();
+                assert_eq!(got, want, "row {i}");
+            }
+            for j in 0..n {
+                let c = s.col_ptr[j]..s.col_ptr[j + 1];
+                assert!(s.col_idx[c.clone()].windows(2).all(|w| w[0] < w[1]));
+                for e in c {
+                    let i = s.col_idx[e] as usize;
+                    assert_eq!(sim.get(i, j).to_bits(), s.col_val[e].to_bits());
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn bad_kernel_parameters() {
+        let sq = vec![0.0; 4];
+        assert_eq!(
+            Similarity::from_squared_distances(sq.clone(), 2, 1, Kernel::Exp { scale: 0.0 }, None).unwrap_err(),
+            SelectError::InvalidKernelScale { scale: 0.0 }
+        );
+        assert_eq!(Similarity::from_squared_distances(sq, 2, 1, Kernel::SubmodlibExp, Some(0)).unwrap_err(), SelectError::InvalidSparseK);
+    }
+}

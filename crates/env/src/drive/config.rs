@@ -1,0 +1,643 @@
+//! `DriveConfig`: MetaDriveEnv's configuration keys (spec §2), with MetaDrive's names,
+//! defaults and units, and the course's `MetaDrive-Tut-*` presets (spec §1.1).
+//!
+//! Two ways in, both strict about unknown keys as MetaDrive is:
+//! * serde (`#[serde(deny_unknown_fields)]`, missing keys take their default), e.g. from a TOML
+//!   or JSON config file;
+//! * [`DriveConfig::set`]`(key, value)` with a dotted key and a textual value, as the CLI's
+//!   `--set key=value` gives them (`vehicle_config.lidar.num_lasers=120`, `map=SCX`,
+//!   `horizon=none`).
+//!
+//! Keys MetaDrive accepts that this clone cannot honour yet (side / lane-line detectors,
+//! `num_others`, `random_agent_model`, `enable_reverse`, non-default vehicle models) parse, and
+//! [`DriveConfig::validate`] rejects them with [`EnvError::Config`].
+
+use crate::api::EnvError;
+use serde::{Deserialize, Serialize};
+use std::fmt;
+
+/// Sets one field from a dotted key remainder (`None` = the field itself) and a textual value.
+trait ConfigField {
+    fn set_field(&mut self, rest: Option<&str>, value: &str) -> Result<(), String>;
+}
+
+/// Leaf values: parsed from text, no sub-keys.
+trait Leaf: Sized {
+    fn parse(value: &str) -> Result<Self, String>;
+}
+
+macro_rules! leaf_field {
+    ($($t:ty),*) => {$(
+        impl ConfigField for $t {
+            fn set_field(&mut self, rest: Option<&str>, value: &str) -> Result<(), String> {
+                if let Some(r) = rest {
+                    return Err(format!("has no sub-key `{r}`"));
+                }
+                *self = <$t as Leaf>::parse(value)?;
+                Ok(())
+            }
+        }
+    )*};
+}
+
+impl Leaf for bool {
+    fn parse(v: &str) -> Result<Self, String> {
+        match v.trim() {
+            "true" | "True" | "1" => Ok(true),
+            "false" | "False" | "0" => Ok(false),
+            o => Err(format!("expected true or false, got `{o}`")),
+        }
+    }
+}
+impl Leaf for f64 {
+    fn parse(v: &str) -> Result<Self, String> {
+        match v.trim().parse::<f64>() {
+            Ok(x) if x.is_finite() => Ok(x),
+            _ => Err(format!("expected a finite number, got `{v}`")),
+        }
+    }
+}
+impl Leaf for u64 {
+    fn parse(v: &str) -> Result<Self, String> {
+        v.trim().parse().map_err(|_| format!("expected a non-negative integer, got `{v}`"))
+    }
+}
+impl Leaf for usize {
+    fn parse(v: &str) -> Result<Self, String> {
+        v.trim().parse().map_err(|_| format!("expected a non-negative integer, got `{v}`"))
+    }
+}
+impl Leaf for String {
+    fn parse(v: &str) -> Result<Self, String> {
+        Ok(v.trim().trim_matches('"').to_string())
+    }
+}
+impl<T: Leaf> Leaf for Option<T> {
+    fn parse(v: &str) -> Result<Self, String> {
+        match v.trim() {
+            "none" | "None" | "null" | "" => Ok(None),
+            o => T::parse(o).map(Some),
+        }
+    }
+}
+leaf_field!(bool, f64, u64, usize, String, Option<usize>, MapArg, TrafficMode, HorizonAs);
+
+/// Defines a config struct once: fields with docs and serde attributes, `Default`, the list of
+/// keys, and the dotted-key setter.
+macro_rules! config_struct {
+    (
+        $(#[$smeta:meta])*
+        pub struct $name:ident {
+            $( $(#[$fmeta:meta])* $field:ident : $ty:ty = $default:expr ),* $(,)?
+        }
+    ) => {
+        $(#[$smeta])*
+        #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+        #[serde(deny_unknown_fields, default)]
+        pub struct $name {
+            $( $(#[$fmeta])* pub $field: $ty, )*
+        }
+
+        impl Default for $name {
+            fn default() -> Self {
+                Self { $( $field: $default, )* }
+            }
+        }
+
+        impl $name {
+            /// The keys of this level, as MetaDrive names them.
+            pub const KEYS: &'static [&'static str] = &[$(stringify!($field)),*];
+
+            fn set_dotted(&mut self, key: &str, value: &str) -> Result<(), String> {
+                let (head, rest) = match key.split_once('.') {
+                    Some((h, r)) => (h, Some(r)),
+                    None => (key, None),
+                };
+                match head {
+                    $( stringify!($field) => self.$field.set_field(rest, value).map_err(|e| format!("`{key}`: {e}")), )*
+                    _ => Err(format!("unknown key `{key}` (known here: {})", Self::KEYS.join(", "))),
+                }
+            }
+        }
+
+        impl ConfigField for $name {
+            fn set_field(&mut self, rest: Option<&str>, value: &str) -> Result<(), String> {
+                match rest {
+                    Some(r) => self.set_dotted(r, value),
+                    None => Err("is a section; set one of its keys (e.g. `section.key=value`)".into()),
+                }
+            }
+        }
+    };
+}
+
+/// MetaDrive's `map` key: a block count or a block-ID string.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum MapArg {
+    /// That many random BIG blocks after the first block (`map = 3`).
+    Blocks(usize),
+    /// A block-ID sequence after the first block (`map = "SCX"`).
+    Sequence(String),
+}
+
+impl Leaf for MapArg {
+    fn parse(v: &str) -> Result<Self, String> {
+        let v = v.trim().trim_matches('"');
+        Ok(match v.parse::<usize>() {
+            Ok(n) => MapArg::Blocks(n),
+            Err(_) => MapArg::Sequence(v.to_string()),
+        })
+    }
+}
+
+/// MetaDrive's `traffic_mode` (spec §7.1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TrafficMode {
+    /// Vehicles are parked until the ego comes near, then drive once (default).
+    Trigger,
+    /// Vehicles drive from the start and respawn at their spawn points when done.
+    Respawn,
+    /// Trigger, then respawn.
+    Hybrid,
+}
+
+impl Leaf for TrafficMode {
+    fn parse(v: &str) -> Result<Self, String> {
+        match v.trim().trim_matches('"') {
+            "trigger" => Ok(Self::Trigger),
+            "respawn" => Ok(Self::Respawn),
+            "hybrid" => Ok(Self::Hybrid),
+            o => Err(format!("expected trigger, respawn or hybrid, got `{o}`")),
+        }
+    }
+}
+
+/// How reaching `horizon` ends the episode (spec §5.3 `max_step`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum HorizonAs {
+    /// md-0.4.1.2 (the course's version): the horizon sets `terminated` (`done`), never `truncated`.
+    Terminated,
+    /// md-0.4.3: the horizon sets `truncated`, not `terminated`.
+    Truncated,
+}
+
+impl Leaf for HorizonAs {
+    fn parse(v: &str) -> Result<Self, String> {
+        match v.trim().trim_matches('"') {
+            "terminated" => Ok(Self::Terminated),
+            "truncated" => Ok(Self::Truncated),
+            o => Err(format!("expected terminated or truncated, got `{o}`")),
+        }
+    }
+}
+
+config_struct! {
+    /// `map_config` (spec §2.1).
+    pub struct MapKeys {
+        /// Lane width [m].
+        lane_width: f64 = 3.5,
+        /// Lanes per direction [count].
+        lane_num: usize = 3,
+        /// Length of the first block (`FirstPGBlock`) [m].
+        exit_length: f64 = 50.0,
+    }
+}
+
+config_struct! {
+    /// `vehicle_config.lidar` (spec §2.3, §4.3).
+    pub struct LidarKeys {
+        /// Number of rays [count]; the observation has 19 + this many values.
+        num_lasers: usize = 240,
+        /// Ray length [m]; hit distances are divided by it.
+        distance: f64 = 50.0,
+        /// Nearest detected vehicles described in the observation [count] (only 0 supported).
+        num_others: usize = 0,
+        /// Standard deviation of Gaussian noise added to each normalised ray value [-].
+        gaussian_noise: f64 = 0.0,
+        /// Probability that a ray value is replaced by 0 [-].
+        dropout_prob: f64 = 0.0,
+        /// Also describe the others' navigation (only false supported).
+        add_others_navi: bool = false,
+    }
+}
+
+config_struct! {
+    /// `vehicle_config.side_detector` / `lane_line_detector` (spec §4.4; only 0 rays supported).
+    pub struct DetectorKeys {
+        /// Number of rays [count].
+        num_lasers: usize = 0,
+        /// Ray length [m].
+        distance: f64 = 50.0,
+    }
+}
+
+config_struct! {
+    /// `vehicle_config`: the ego vehicle's parts used by this env (spec §2.3).
+    pub struct VehicleKeys {
+        /// Vehicle class key (only "default" supported for the ego).
+        vehicle_model: String = "default".to_string(),
+        /// Lidar.
+        lidar: LidarKeys = LidarKeys::default(),
+        /// Side detector (disabled).
+        side_detector: DetectorKeys = DetectorKeys::default(),
+        /// Lane-line detector (disabled; MetaDrive's default distance is 20 m).
+        lane_line_detector: DetectorKeys = DetectorKeys { num_lasers: 0, distance: 20.0 },
+        /// Spawn position along the spawn lane [m].
+        spawn_longitude: f64 = 5.0,
+        /// Spawn offset across the spawn lane, + right [m].
+        spawn_lateral: f64 = 0.0,
+        /// Spawn lane of road (">", ">>") when `random_spawn_lane_index` is false [lane index, 0 = leftmost].
+        spawn_lane_index: usize = 0,
+        /// Allow reversing with a negative throttle (only false supported).
+        enable_reverse: bool = false,
+    }
+}
+
+config_struct! {
+    /// The MetaDriveEnv configuration (spec §2), md-0.4.3 defaults, plus `horizon_as`.
+    ///
+    /// `environment_num` (≤ 0.4.1.x) is accepted as an alias of `num_scenarios`, the top-level
+    /// `lane_width` / `lane_num` as aliases of `map_config.*`, and `truncate_as_terminate=true`
+    /// (0.4.3) as `horizon_as=terminated`.
+    pub struct DriveConfig {
+        /// Number of scenarios: seeds `[start_seed, start_seed + num_scenarios)` [count].
+        #[serde(alias = "environment_num")]
+        num_scenarios: u64 = 1,
+        /// First scenario seed.
+        start_seed: u64 = 0,
+        /// Episode step limit [env steps of 0.1 s]; `None` = no limit (md-0.4.3 default).
+        horizon: Option<usize> = None,
+        /// Whether the horizon terminates (0.4.1.2) or truncates (0.4.3) the episode.
+        horizon_as: HorizonAs = HorizonAs::Truncated,
+        /// Block count or block string after the first block.
+        map: MapArg = MapArg::Blocks(3),
+        /// Lane width, lane count, first-block length.
+        map_config: MapKeys = MapKeys::default(),
+        /// Draw the lane width per scenario from U[3.0, 4.5) m.
+        random_lane_width: bool = false,
+        /// Draw the lane count per scenario from {2, 3}.
+        random_lane_num: bool = false,
+        /// Cache generated maps per seed.
+        store_map: bool = true,
+        /// Fraction of 10 m lane slots that get a traffic vehicle, in [0, 1] [-] (spec §7.2).
+        traffic_density: f64 = 0.1,
+        /// Traffic behaviour.
+        traffic_mode: TrafficMode = TrafficMode::Trigger,
+        /// If false, traffic is seeded with the scenario seed (deterministic per scenario).
+        random_traffic: bool = false,
+        /// Also spawn traffic on opposite-direction lanes.
+        need_inverse_traffic: bool = false,
+        /// Probability per block of a static obstacle scene [-] (only 0 supported).
+        accident_prob: f64 = 0.0,
+        /// Static obstacles do not move.
+        static_traffic_object: bool = true,
+        /// Spawn the ego on a uniformly random lane of the spawn road.
+        random_spawn_lane_index: bool = true,
+        /// Random ego vehicle class (adds 2 observation values; not supported).
+        random_agent_model: bool = false,
+        /// Ego vehicle parts.
+        vehicle_config: VehicleKeys = VehicleKeys::default(),
+        /// Reward per metre of progress along the reference lane [1/m].
+        driving_reward: f64 = 1.0,
+        /// Reward per step at the vehicle's top speed (scaled by speed / max speed) [-].
+        speed_reward: f64 = 0.1,
+        /// Scale the progress reward by the lateral factor `clip(1 − 2|d|/w, 0, 1)`.
+        use_lateral_reward: bool = false,
+        /// Terminal reward on arriving at the destination [-].
+        success_reward: f64 = 10.0,
+        /// Terminal penalty for leaving the road [-].
+        out_of_road_penalty: f64 = 5.0,
+        /// Terminal penalty for hitting a vehicle [-].
+        crash_vehicle_penalty: f64 = 5.0,
+        /// Terminal penalty for hitting an object [-].
+        crash_object_penalty: f64 = 5.0,
+        /// Terminal penalty for hitting a sidewalk (0.4.3) [-].
+        crash_sidewalk_penalty: f64 = 0.0,
+        /// Cost of hitting a vehicle [-].
+        crash_vehicle_cost: f64 = 1.0,
+        /// Cost of hitting an object [-].
+        crash_object_cost: f64 = 1.0,
+        /// Cost of leaving the road [-].
+        out_of_road_cost: f64 = 1.0,
+        /// Out of road = outside the reference road's lateral range (replaces the line test).
+        out_of_route_done: bool = false,
+        /// Leaving the road ends the episode.
+        out_of_road_done: bool = true,
+        /// Touching a solid line or a sidewalk counts as out of road.
+        on_continuous_line_done: bool = true,
+        /// Touching a broken line counts as out of road.
+        on_broken_line_done: bool = false,
+        /// Hitting a vehicle ends the episode.
+        crash_vehicle_done: bool = true,
+        /// Hitting an object ends the episode.
+        crash_object_done: bool = true,
+        /// Hitting a pedestrian ends the episode.
+        crash_human_done: bool = true,
+    }
+}
+
+impl fmt::Display for DriveConfig {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "seeds {}..{} map {:?} horizon {:?} ({:?}) traffic {} lanes {}×{} m",
+            self.start_seed,
+            self.start_seed + self.num_scenarios,
+            self.map,
+            self.horizon,
+            self.horizon_as,
+            self.traffic_density,
+            self.map_config.lane_num,
+            self.map_config.lane_width
+        )
+    }
+}
+
+/// The drive env ids, in the order `crest-rl envs` lists them, with one line each.
+pub const DRIVE_IDS: [(&str, &str); 10] = [
+    ("MetaDrive-v0", "MetaDriveEnv defaults (3 random blocks, traffic 0.1), horizon 1000 truncates (md-0.4.3/HEAD)"),
+    ("MetaDrive-Tut-Easy-v0", "course env: one Straight block, seed 1000, horizon 200 (CS260R-23F)"),
+    ("MetaDrive-Tut-Hard-v0", "course env: 20 scenarios from seed 1000, horizon 1000 (CS260R-23F)"),
+    ("MetaDrive-Tut-Test-v0", "course env: 50 scenarios from seed 1000, horizon 1000 (CS260R-23F)"),
+    ("MetaDrive-Tut-1Env-v0", "course env: 1 scenario from seed 0, horizon 1000 (CS260R-23F)"),
+    ("MetaDrive-Tut-5Env-v0", "course env: 5 scenarios from seed 0, horizon 1000 (CS260R-23F)"),
+    ("MetaDrive-Tut-10Env-v0", "course env: 10 scenarios from seed 0, horizon 1000 (CS260R-23F)"),
+    ("MetaDrive-Tut-20Env-v0", "course env: 20 scenarios from seed 0, horizon 1000 (CS260R-23F)"),
+    ("MetaDrive-Tut-50Env-v0", "course env: 50 scenarios from seed 0, horizon 1000 (CS260R-23F)"),
+    ("MetaDrive-Tut-100Env-v0", "course env: 100 scenarios from seed 0, horizon 1000 (CS260R-23F)"),
+];
+
+impl DriveConfig {
+    /// The preset of a registered drive id (spec §1.1; `MetaDrive-v0` = defaults with md-HEAD's
+    /// `horizon = 1000`, truncating); `None` for other ids. The Tut ids use the course's
+    /// md-0.4.1.2 semantics: the horizon terminates.
+    pub fn preset(id: &str) -> Option<Self> {
+        let d = Self::default();
+        let tut = |start_seed: u64, n: u64, horizon: usize| Self {
+            start_seed,
+            num_scenarios: n,
+            horizon: Some(horizon),
+            horizon_as: HorizonAs::Terminated,
+            ..Self::default()
+        };
+        Some(match id {
+            "MetaDrive-v0" => Self { horizon: Some(1000), ..d },
+            "MetaDrive-Tut-Easy-v0" => Self { map: MapArg::Sequence("S".into()), ..tut(1000, 1, 200) },
+            "MetaDrive-Tut-Hard-v0" => tut(1000, 20, 1000),
+            "MetaDrive-Tut-Test-v0" => tut(1000, 50, 1000),
+            "MetaDrive-Tut-1Env-v0" => tut(0, 1, 1000),
+            "MetaDrive-Tut-5Env-v0" => tut(0, 5, 1000),
+            "MetaDrive-Tut-10Env-v0" => tut(0, 10, 1000),
+            "MetaDrive-Tut-20Env-v0" => tut(0, 20, 1000),
+            "MetaDrive-Tut-50Env-v0" => tut(0, 50, 1000),
+            "MetaDrive-Tut-100Env-v0" => tut(0, 100, 1000),
+            _ => return None,
+        })
+    }
+
+    /// Sets one key from text, e.g. `set("vehicle_config.lidar.num_lasers", "120")`;
+    /// unknown keys and unparsable values are [`EnvError::Config`] errors.
+    pub fn set(&mut self, key: &str, value: &str) -> Result<(), EnvError> {
+        let key = key.trim();
+        let r = match key {
+            "environment_num" => self.set_dotted("num_scenarios", value),
+            "lane_width" | "lane_num" | "exit_length" => self.set_dotted(&format!("map_config.{key}"), value),
+            "truncate_as_terminate" => <bool as Leaf>::parse(value).map(|t| {
+                self.horizon_as = if t { HorizonAs::Terminated } else { HorizonAs::Truncated };
+            }),
+            _ => self.set_dotted(key, value),
+        };
+        r.map_err(EnvError::Config)
+    }
+
+    /// Applies `key=value` overrides in order (see [`DriveConfig::set`]), then validates.
+    pub fn with_overrides<'a>(mut self, overrides: impl IntoIterator<Item = (&'a str, &'a str)>) -> Result<Self, EnvError> {
+        for (k, v) in overrides {
+            self.set(k, v)?;
+        }
+        self.validate()?;
+        Ok(self)
+    }
+
+    /// Observation length: 6 ego + 3 line stand-ins + 10 navigation + lidar rays (spec §4).
+    pub fn obs_dim(&self) -> usize {
+        19 + self.vehicle_config.lidar.num_lasers
+    }
+
+    /// Scenario seed for a `reset(Some(seed))` (spec §2.4): a seed inside
+    /// `[start_seed, start_seed + num_scenarios)` is used as is (MetaDrive's rule); any other
+    /// seed (Gymnasium-style small seeds, e.g. a vector env's `seed + i`) maps to
+    /// `start_seed + seed mod num_scenarios`.
+    pub fn scenario_for_seed(&self, seed: u64) -> u64 {
+        let n = self.num_scenarios.max(1);
+        if seed >= self.start_seed && seed - self.start_seed < n { seed } else { self.start_seed + seed % n }
+    }
+
+    /// Checks ranges and rejects keys this clone cannot honour yet.
+    pub fn validate(&self) -> Result<(), EnvError> {
+        let bad = |m: String| Err(EnvError::Config(m));
+        let v = &self.vehicle_config;
+        if self.num_scenarios == 0 {
+            return bad("num_scenarios must be ≥ 1".into());
+        }
+        if self.start_seed.checked_add(self.num_scenarios).is_none() {
+            return bad("start_seed + num_scenarios overflows".into());
+        }
+        if self.horizon == Some(0) {
+            return bad("horizon must be ≥ 1 (or none)".into());
+        }
+        if let MapArg::Sequence(s) = &self.map
+            && let Some(c) = s.chars().find(|c| crest_sim::road::BlockType::from_id(*c).is_none())
+        {
+            return bad(format!("map: unknown block id {c:?} in {s:?}"));
+        }
+        let floats = [
+            ("driving_reward", self.driving_reward),
+            ("speed_reward", self.speed_reward),
+            ("success_reward", self.success_reward),
+            ("out_of_road_penalty", self.out_of_road_penalty),
+            ("crash_vehicle_penalty", self.crash_vehicle_penalty),
+            ("crash_object_penalty", self.crash_object_penalty),
+            ("crash_sidewalk_penalty", self.crash_sidewalk_penalty),
+            ("crash_vehicle_cost", self.crash_vehicle_cost),
+            ("crash_object_cost", self.crash_object_cost),
+            ("out_of_road_cost", self.out_of_road_cost),
+            ("vehicle_config.spawn_longitude", v.spawn_longitude),
+            ("vehicle_config.spawn_lateral", v.spawn_lateral),
+        ];
+        if let Some((k, x)) = floats.iter().find(|(_, x)| !x.is_finite()) {
+            return bad(format!("{k} must be finite, got {x}"));
+        }
+        let m = &self.map_config;
+        if !(1..=5).contains(&m.lane_num) {
+            return bad(format!("map_config.lane_num must be in 1..=5, got {}", m.lane_num));
+        }
+        if !(m.lane_width > 0.0 && m.lane_width <= 10.0) {
+            return bad(format!("map_config.lane_width must be in (0, 10] m, got {}", m.lane_width));
+        }
+        if m.exit_length <= crest_sim::road::block::ENTRANCE_LENGTH {
+            return bad(format!("map_config.exit_length must exceed 10 m, got {}", m.exit_length));
+        }
+        if !(0.0..=1.0).contains(&self.traffic_density) {
+            return bad(format!("traffic_density must be in [0, 1], got {}", self.traffic_density));
+        }
+        if !(0.0..=1.0).contains(&self.accident_prob) {
+            return bad(format!("accident_prob must be in [0, 1], got {}", self.accident_prob));
+        }
+        if v.lidar.distance.is_nan() || v.lidar.distance <= 0.0 {
+            return bad("vehicle_config.lidar.distance must be > 0".into());
+        }
+        if !(0.0..=f64::MAX).contains(&v.lidar.gaussian_noise) || !(0.0..=1.0).contains(&v.lidar.dropout_prob) {
+            return bad("vehicle_config.lidar: gaussian_noise must be ≥ 0 and dropout_prob in [0, 1]".into());
+        }
+        if v.lidar.num_lasers > 4096 {
+            return bad("vehicle_config.lidar.num_lasers must be ≤ 4096".into());
+        }
+        if v.spawn_lane_index >= m.lane_num && !self.random_spawn_lane_index && !self.random_lane_num {
+            return bad(format!("vehicle_config.spawn_lane_index {} ≥ lane_num {}", v.spawn_lane_index, m.lane_num));
+        }
+        let unsupported = [
+            (v.lidar.num_others > 0, "vehicle_config.lidar.num_others > 0"),
+            (v.lidar.add_others_navi, "vehicle_config.lidar.add_others_navi"),
+            (v.side_detector.num_lasers > 0, "vehicle_config.side_detector.num_lasers > 0"),
+            (v.lane_line_detector.num_lasers > 0, "vehicle_config.lane_line_detector.num_lasers > 0"),
+            (v.enable_reverse, "vehicle_config.enable_reverse"),
+            (v.vehicle_model != "default", "vehicle_config.vehicle_model other than \"default\""),
+            (self.random_agent_model, "random_agent_model"),
+            (self.accident_prob > 0.0, "accident_prob > 0 (static obstacles)"),
+        ];
+        if let Some((_, what)) = unsupported.iter().find(|(on, _)| *on) {
+            return bad(format!("{what} is not supported by this clone yet"));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_metadrive_0_4_3() {
+        // spec §2.1–§2.3.
+        let c = DriveConfig::default();
+        assert_eq!((c.start_seed, c.num_scenarios, c.horizon), (0, 1, None));
+        assert_eq!(c.map, MapArg::Blocks(3));
+        assert_eq!((c.map_config.lane_width, c.map_config.lane_num, c.map_config.exit_length), (3.5, 3, 50.0));
+        assert_eq!((c.traffic_density, c.traffic_mode, c.random_traffic), (0.1, TrafficMode::Trigger, false));
+        assert!(c.random_spawn_lane_index && !c.random_lane_width && !c.random_lane_num);
+        // spec §2.2.
+        assert_eq!((c.success_reward, c.out_of_road_penalty, c.crash_vehicle_penalty, c.crash_object_penalty), (10.0, 5.0, 5.0, 5.0));
+        assert_eq!((c.driving_reward, c.speed_reward, c.use_lateral_reward, c.crash_sidewalk_penalty), (1.0, 0.1, false, 0.0));
+        assert!(c.out_of_road_done && c.on_continuous_line_done && !c.on_broken_line_done && !c.out_of_route_done);
+        assert!(c.crash_vehicle_done && c.crash_object_done && c.crash_human_done);
+        assert_eq!((c.vehicle_config.lidar.num_lasers, c.vehicle_config.lidar.distance), (240, 50.0));
+        assert_eq!((c.vehicle_config.spawn_longitude, c.vehicle_config.lane_line_detector.distance), (5.0, 20.0));
+        assert_eq!(c.obs_dim(), 259);
+        c.validate().unwrap();
+    }
+
+    #[test]
+    fn tut_presets_match_spec_1_1() {
+        let p = |id: &str| DriveConfig::preset(id).unwrap();
+        let e = p("MetaDrive-Tut-Easy-v0");
+        assert_eq!((e.map.clone(), e.num_scenarios, e.horizon, e.start_seed), (MapArg::Sequence("S".into()), 1, Some(200), 1000));
+        let h = p("MetaDrive-Tut-Hard-v0");
+        assert_eq!((h.start_seed, h.num_scenarios, h.horizon, h.map.clone()), (1000, 20, Some(1000), MapArg::Blocks(3)));
+        assert_eq!(h.horizon_as, HorizonAs::Terminated);
+        let t = p("MetaDrive-Tut-Test-v0");
+        assert_eq!((t.start_seed, t.num_scenarios, t.horizon), (1000, 50, Some(1000)));
+        for n in [1u64, 5, 10, 20, 50, 100] {
+            let c = p(&format!("MetaDrive-Tut-{n}Env-v0"));
+            assert_eq!((c.start_seed, c.num_scenarios, c.horizon, c.horizon_as), (0, n, Some(1000), HorizonAs::Terminated));
+        }
+        let g = p("MetaDrive-v0");
+        assert_eq!((g.horizon, g.horizon_as), (Some(1000), HorizonAs::Truncated));
+        for (id, _) in DRIVE_IDS {
+            p(id).validate().unwrap();
+        }
+        assert!(DriveConfig::preset("MetaDrive-Tut-2Env-v0").is_none());
+    }
+
+    #[test]
+    fn set_parses_dotted_keys_and_aliases() {
+        let mut c = DriveConfig::default();
+        c.set("environment_num", "20").unwrap();
+        c.set("vehicle_config.lidar.num_lasers", "120").unwrap();
+        c.set("map", "SCX").unwrap();
+        c.set("horizon", "500").unwrap();
+        c.set("lane_width", "4").unwrap();
+        c.set("traffic_mode", "respawn").unwrap();
+        c.set("truncate_as_terminate", "true").unwrap();
+        c.set("use_lateral_reward", "True").unwrap();
+        assert_eq!((c.num_scenarios, c.vehicle_config.lidar.num_lasers, c.horizon), (20, 120, Some(500)));
+        assert_eq!((c.map.clone(), c.map_config.lane_width, c.traffic_mode), (MapArg::Sequence("SCX".into()), 4.0, TrafficMode::Respawn));
+        assert_eq!(c.horizon_as, HorizonAs::Terminated);
+        assert!(c.use_lateral_reward);
+        c.set("map", "5").unwrap();
+        c.set("horizon", "none").unwrap();
+        assert_eq!((c.map.clone(), c.horizon), (MapArg::Blocks(5), None));
+        assert_eq!(c.obs_dim(), 139);
+        for (k, v) in [
+            ("no_such_key", "1"),
+            ("vehicle_config.lidar.nope", "1"),
+            ("vehicle_config", "1"),
+            ("horizon.x", "1"),
+            ("traffic_density", "abc"),
+            ("traffic_density", "nan"),
+            ("num_scenarios", "-1"),
+            ("out_of_road_done", "yes"),
+        ] {
+            assert!(matches!(c.set(k, v), Err(EnvError::Config(_))), "{k}={v} accepted");
+        }
+    }
+
+    #[test]
+    fn validate_rejects_bad_and_unsupported() {
+        let ok = DriveConfig::default();
+        for (k, v) in [
+            ("num_scenarios", "0"),
+            ("horizon", "0"),
+            ("map", "SZ"),
+            ("lane_num", "9"),
+            ("lane_width", "0"),
+            ("accident_prob", "2"),
+            ("vehicle_config.lidar.num_others", "4"),
+            ("vehicle_config.side_detector.num_lasers", "120"),
+            ("random_agent_model", "true"),
+            ("vehicle_config.vehicle_model", "xl"),
+        ] {
+            assert!(ok.clone().with_overrides([(k, v)]).is_err(), "{k}={v} passed validation");
+        }
+    }
+
+    #[test]
+    fn scenario_selection_spec_2_4() {
+        let h = DriveConfig::preset("MetaDrive-Tut-Hard-v0").unwrap();
+        assert_eq!(h.scenario_for_seed(1007), 1007);
+        assert_eq!(h.scenario_for_seed(3), 1003);
+        assert_eq!(h.scenario_for_seed(1020), 1000);
+        let e = DriveConfig::preset("MetaDrive-Tut-Easy-v0").unwrap();
+        assert!((0..50).all(|s| e.scenario_for_seed(s) == 1000));
+    }
+
+    #[test]
+    fn serde_rejects_unknown_keys_and_fills_defaults() {
+        let c: DriveConfig = serde_json::from_str(
+            r#"{"environment_num": 20, "start_seed": 1000, "map": "S",
+            "vehicle_config": {"lidar": {"num_lasers": 72}}}"#,
+        )
+        .unwrap();
+        assert_eq!((c.num_scenarios, c.start_seed, c.map.clone()), (20, 1000, MapArg::Sequence("S".into())));
+        assert_eq!((c.vehicle_config.lidar.num_lasers, c.vehicle_config.lidar.distance), (72, 50.0));
+        let c: DriveConfig = serde_json::from_str(r#"{"map": 4, "horizon_as": "terminated"}"#).unwrap();
+        assert_eq!((c.map, c.horizon_as), (MapArg::Blocks(4), HorizonAs::Terminated));
+        assert!(serde_json::from_str::<DriveConfig>(r#"{"mapp": 3}"#).is_err());
+        assert!(serde_json::from_str::<DriveConfig>(r#"{"vehicle_config": {"lidar": {"lasers": 3}}}"#).is_err());
+        let back: DriveConfig = serde_json::from_str(&serde_json::to_string(&DriveConfig::default()).unwrap()).unwrap();
+        assert_eq!(back, DriveConfig::default());
+    }
+}

@@ -1,0 +1,349 @@
+//! The MetaDrive driving task on `crest-sim`: `MetaDrive-v0` and the course's
+//! `MetaDrive-Tut-*` ids (spec §1.1, §2, §4, §5).
+//!
+//! * [`config`]: [`DriveConfig`], MetaDrive's keys and the id presets;
+//! * [`reward`]: reward, cost, termination (§5) as functions of named quantities;
+//! * [`obs`]: the 259-value `LidarStateObservation` (§4);
+//! * [`events`]: footprint-vs-line / sidewalk contact tests behind `out_of_road` (§5.3);
+//! * [`DriveEnv`]: the [`Env`] tying them to the simulator.
+//!
+//! One step (0.1 s), in MetaDrive's order:
+//!
+//! ```text
+//!   validate + clip action ─► world step: traffic IDM, ego (5 × 0.02 s) ─► navigation update
+//!     ─► events (arrive_dest, out_of_road, crash_*, max_step) ─► reward / cost / done
+//!     ─► lidar scan ─► observation
+//! ```
+
+pub mod config;
+pub mod events;
+pub mod obs;
+pub mod reward;
+
+pub use config::{DRIVE_IDS, DriveConfig, HorizonAs, MapArg, TrafficMode};
+pub use reward::RewardTerms;
+
+use crate::api::{BoxSpace, DriveInfo, Env, EnvError, Event, EventSet, Info, Step, validate_action};
+use crest_sim::geom::Obb;
+use crest_sim::navigation::Navigation;
+use crest_sim::road::{Map, MapConfig, MapSpec, generate};
+use crest_sim::sensors::lidar::{Lidar, LidarConfig, add_noise};
+use crest_sim::traffic::{TrafficConfig, TrafficMode as SimTrafficMode};
+use crest_sim::vehicle::{Vehicle, VehicleClass};
+use crest_sim::world::{Contacts as SimContacts, EgoConfig, World, WorldConfig};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
+use std::sync::Arc;
+
+/// Most maps kept by `store_map` [count]; beyond it the cache is cleared.
+const MAP_CACHE_LIMIT: usize = 4096;
+
+/// One episode's state: the simulator world plus the ego's navigation.
+#[derive(Debug, Clone)]
+struct Episode {
+    scenario: u64,
+    world: World,
+    nav: Navigation,
+    /// Traffic footprints, the lidar's targets (reused buffer).
+    boxes: Vec<Obb>,
+    episode_reward: f64,
+    last_action: [f64; 2],
+    last_heading: f64,
+}
+
+/// The MetaDrive task (single agent, lidar-state observation, continuous 2-d action).
+pub struct DriveEnv {
+    id: String,
+    cfg: DriveConfig,
+    world_cfg: WorldConfig,
+    obs_space: BoxSpace,
+    act_space: BoxSpace,
+    /// Draws the scenario of an unseeded reset; re-seeded by `reset(Some(seed))`.
+    rng: ChaCha8Rng,
+    /// Lidar noise (only with `gaussian_noise` / `dropout_prob` > 0).
+    noise_rng: ChaCha8Rng,
+    lidar: Lidar,
+    lidar_buf: Vec<f32>,
+    maps: HashMap<u64, Arc<Map>>,
+    ep: Option<Episode>,
+}
+
+impl std::fmt::Debug for DriveEnv {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("DriveEnv").field("id", &self.id).field("cfg", &self.cfg).finish_non_exhaustive()
+    }
+}
+
+impl DriveEnv {
+    /// The env registered as `id` (one of [`DRIVE_IDS`]) with `key=value` overrides applied
+    /// (see [`DriveConfig::set`]).
+    pub fn from_id<'a>(id: &str, overrides: impl IntoIterator<Item = (&'a str, &'a str)>) -> Result<Self, EnvError> {
+        let cfg = DriveConfig::preset(id).ok_or_else(|| EnvError::UnknownId(id.to_string()))?.with_overrides(overrides)?;
+        Self::new(id, cfg)
+    }
+
+    /// An env named `id` with configuration `cfg` (validated). Nothing is generated until the
+    /// first `reset`.
+    pub fn new(id: &str, cfg: DriveConfig) -> Result<Self, EnvError> {
+        cfg.validate()?;
+        let map = match &cfg.map {
+            MapArg::Blocks(n) => MapSpec::Blocks(*n),
+            MapArg::Sequence(s) => MapSpec::Sequence(s.clone()),
+        };
+        let map_cfg = MapConfig {
+            map,
+            lane_width: cfg.map_config.lane_width,
+            lane_num: cfg.map_config.lane_num,
+            exit_length: cfg.map_config.exit_length,
+            random_lane_width: cfg.random_lane_width,
+            random_lane_num: cfg.random_lane_num,
+        };
+        let traffic = TrafficConfig {
+            density: cfg.traffic_density,
+            mode: match cfg.traffic_mode {
+                TrafficMode::Trigger => SimTrafficMode::Trigger,
+                TrafficMode::Respawn => SimTrafficMode::Respawn,
+                TrafficMode::Hybrid => SimTrafficMode::Hybrid,
+            },
+            need_inverse_traffic: cfg.need_inverse_traffic,
+            random_params: true,
+        };
+        let v = &cfg.vehicle_config;
+        let ego = EgoConfig {
+            class: VehicleClass::Default,
+            random_params: true,
+            random_spawn_lane: cfg.random_spawn_lane_index,
+            spawn_lane_index: v.spawn_lane_index,
+            spawn_longitude: v.spawn_longitude,
+            spawn_lateral: v.spawn_lateral,
+        };
+        let world_cfg = WorldConfig { map: map_cfg, traffic, ego };
+        let l = &cfg.vehicle_config.lidar;
+        let lidar = Lidar::new(LidarConfig { num_lasers: l.num_lasers, distance: l.distance, start_phase_offset: 0.0 });
+        Ok(Self {
+            id: id.to_string(),
+            obs_space: BoxSpace::uniform(cfg.obs_dim(), 0.0, 1.0),
+            act_space: BoxSpace::uniform(2, -1.0, 1.0),
+            rng: ChaCha8Rng::seed_from_u64(0),
+            noise_rng: ChaCha8Rng::seed_from_u64(0),
+            lidar_buf: vec![1.0; l.num_lasers],
+            lidar,
+            maps: HashMap::new(),
+            ep: None,
+            world_cfg,
+            cfg,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &DriveConfig {
+        &self.cfg
+    }
+
+    /// The current episode's map (`None` before the first reset).
+    pub fn map(&self) -> Option<&Map> {
+        self.ep.as_ref().map(|e| e.world.map())
+    }
+
+    /// The ego vehicle (`None` before the first reset).
+    pub fn ego(&self) -> Option<&Vehicle> {
+        self.ep.as_ref().map(|e| e.world.ego())
+    }
+
+    /// The simulator world: map, ego, traffic (`None` before the first reset).
+    pub fn world(&self) -> Option<&World> {
+        self.ep.as_ref().map(|e| &e.world)
+    }
+
+    /// The ego's navigation (`None` before the first reset).
+    pub fn navigation(&self) -> Option<&Navigation> {
+        self.ep.as_ref().map(|e| &e.nav)
+    }
+
+    /// Scenario seed of the current episode (`None` before the first reset).
+    pub fn scenario(&self) -> Option<u64> {
+        self.ep.as_ref().map(|e| e.scenario)
+    }
+
+    fn map_for(&mut self, scenario: u64) -> Result<Arc<Map>, EnvError> {
+        if let Some(m) = self.maps.get(&scenario) {
+            return Ok(m.clone());
+        }
+        let m =
+            Arc::new(generate(scenario, &self.world_cfg.map).map_err(|e| EnvError::Runtime(format!("map of scenario {scenario}: {e}")))?);
+        if self.cfg.store_map {
+            if self.maps.len() >= MAP_CACHE_LIMIT {
+                self.maps.clear();
+            }
+            self.maps.insert(scenario, m.clone());
+        }
+        Ok(m)
+    }
+
+    /// Writes the observation of the current state.
+    fn observe(&mut self, obs: &mut [f32]) {
+        let Some(ep) = &self.ep else { return };
+        let ego = ep.world.ego();
+        let (pos, heading) = (ego.position(), ego.heading());
+        self.lidar.scan(pos, heading, &ep.boxes, &mut self.lidar_buf);
+        let l = &self.cfg.vehicle_config.lidar;
+        if l.gaussian_noise > 0.0 || l.dropout_prob > 0.0 {
+            add_noise(&mut self.lidar_buf, l.gaussian_noise, l.dropout_prob, &mut self.noise_rng);
+        }
+        let parts = obs::ObsParts {
+            road: ep.nav.ego_road_obs(ep.world.map(), pos, heading),
+            navi: ep.nav.navi_obs(),
+            speed_km_h: ego.speed_km_h(),
+            max_speed_km_h: ego.params().max_speed_km_h,
+            steering: ego.steering(),
+            last_action: ep.last_action,
+            heading,
+            last_heading: ep.last_heading,
+            lidar: &self.lidar_buf,
+        };
+        obs::write_obs(&parts, obs);
+    }
+
+    fn check_obs_len(&self, obs: &[f32]) -> Result<(), EnvError> {
+        if obs.len() != self.obs_space.dim() {
+            return Err(EnvError::Runtime(format!("observation buffer has {} values, expected {}", obs.len(), self.obs_space.dim())));
+        }
+        Ok(())
+    }
+}
+
+/// This step's events (spec §5.3) from the state after the step: vehicle / object crashes
+/// from the world, lines and sidewalks from [`events::contacts`], the rest from the navigation.
+fn step_events(ep: &Episode, crash: &SimContacts, cfg: &DriveConfig) -> EventSet {
+    let map = ep.world.map();
+    let fp = ep.world.ego_obb();
+    let pos = fp.center;
+    let mut ev = EventSet::EMPTY;
+    if ep.nav.arrived(map, pos) {
+        ev.insert(Event::ArriveDest);
+    }
+    let contacts = events::contacts(&map.network, &fp);
+    let mut out = !ep.nav.on_lane();
+    if cfg.out_of_route_done {
+        let (l, r) = ep.nav.dist_to_left_right(map, pos);
+        out |= l < 0.0 || r < 0.0;
+    } else if cfg.on_continuous_line_done {
+        out |= contacts.continuous();
+    }
+    if cfg.on_broken_line_done {
+        out |= contacts.broken;
+    }
+    if out {
+        ev.insert(Event::OutOfRoad);
+    }
+    if contacts.sidewalk {
+        ev.insert(Event::CrashSidewalk);
+    }
+    if crash.crash_vehicle {
+        ev.insert(Event::CrashVehicle);
+    }
+    if crash.crash_object {
+        ev.insert(Event::CrashObject);
+    }
+    if cfg.horizon.is_some_and(|h| ep.world.steps() >= h as u64) {
+        ev.insert(Event::MaxStep);
+    }
+    ev
+}
+
+impl Env for DriveEnv {
+    fn id(&self) -> &str {
+        &self.id
+    }
+    fn observation_space(&self) -> &BoxSpace {
+        &self.obs_space
+    }
+    fn action_space(&self) -> &BoxSpace {
+        &self.act_space
+    }
+    /// The horizon; `usize::MAX` without one.
+    fn max_episode_steps(&self) -> usize {
+        self.cfg.horizon.unwrap_or(usize::MAX)
+    }
+
+    fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<Info, EnvError> {
+        self.check_obs_len(obs)?;
+        let scenario = match seed {
+            Some(s) => {
+                self.rng = ChaCha8Rng::seed_from_u64(s);
+                self.noise_rng = ChaCha8Rng::seed_from_u64(s);
+                self.noise_rng.set_stream(1);
+                self.cfg.scenario_for_seed(s)
+            }
+            None => self.cfg.start_seed + self.rng.random_range(0..self.cfg.num_scenarios),
+        };
+        let map = self.map_for(scenario)?;
+        let traffic_seed = if self.cfg.random_traffic { self.rng.random() } else { scenario };
+        let world =
+            World::from_map(map, traffic_seed, &self.world_cfg).map_err(|e| EnvError::Runtime(format!("scenario {scenario}: {e}")))?;
+        let ego = world.ego();
+        let nav = Navigation::new(world.map(), ego.position(), ego.heading());
+        let last_heading = ego.heading();
+        let mut boxes = self.ep.take().map(|e| e.boxes).unwrap_or_default();
+        boxes.clear();
+        boxes.reserve(world.traffic().all_cars().len());
+        boxes.extend(world.traffic_obbs());
+        self.ep = Some(Episode { scenario, world, nav, boxes, episode_reward: 0.0, last_action: [0.0, 0.0], last_heading });
+        self.observe(obs);
+        let ep = self.ep.as_ref().expect("episode just set");
+        let drive = DriveInfo {
+            env_seed: scenario,
+            route_completion: ep.nav.route_completion(),
+            velocity: ep.world.ego().speed(),
+            ..DriveInfo::default()
+        };
+        Ok(Info { events: EventSet::EMPTY, drive: Some(drive) })
+    }
+
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Result<Step, EnvError> {
+        validate_action(action, 2)?;
+        self.check_obs_len(obs)?;
+        let cfg = &self.cfg;
+        let Some(ep) = self.ep.as_mut() else {
+            return Err(EnvError::Runtime("step() before reset()".into()));
+        };
+        let a = [(action[0] as f64).clamp(-1.0, 1.0), (action[1] as f64).clamp(-1.0, 1.0)];
+        let (last_pos, last_heading) = (ep.world.ego().position(), ep.world.ego().heading());
+        let crash = ep.world.step(a);
+        let ego = ep.world.ego();
+        let (pos, heading) = (ego.position(), ego.heading());
+        ep.boxes.clear();
+        ep.boxes.extend(ep.world.traffic_obbs());
+        let map = ep.world.map();
+        ep.nav.update(map, pos, heading);
+        ep.last_action = a;
+        ep.last_heading = last_heading;
+
+        let events = step_events(ep, &crash, cfg);
+        let (map, ego) = (ep.world.map(), ep.world.ego());
+        let lane = map.network.lane(ep.nav.reward_lane(map));
+        let (s_now, d_now) = lane.local_coordinates(pos);
+        let (s_last, _) = lane.local_coordinates(last_pos);
+        let f_lat = reward::lateral_factor(d_now, ep.nav.current_lane_width(map), cfg.use_lateral_reward);
+        let r = reward::reward(s_now - s_last, ego.speed_km_h(), ego.params().max_speed_km_h, f_lat, ep.nav.reward_sign(map), events, cfg);
+        let (terminated, truncated) = reward::done(events, cfg);
+        ep.episode_reward += r.total;
+        let crash =
+            [Event::CrashVehicle, Event::CrashObject, Event::CrashBuilding, Event::CrashSidewalk].iter().any(|&e| events.contains(e));
+        let drive = DriveInfo {
+            env_seed: ep.scenario,
+            route_completion: ep.nav.route_completion(),
+            velocity: ego.speed(),
+            steering: ego.steering(),
+            acceleration: ego.throttle_brake(),
+            cost: r.cost,
+            step_reward: r.dense,
+            episode_reward: ep.episode_reward,
+            episode_length: ep.world.steps(),
+            crash,
+        };
+        self.observe(obs);
+        Ok(Step { reward: r.total, terminated, truncated, info: Info { events, drive: Some(drive) } })
+    }
+}

@@ -1,0 +1,597 @@
+//! `LidarStateObservation` (spec §4): 9 ego values, 10 navigation values, then the lidar,
+//! every value in [0, 1].
+//!
+//! ```text
+//!  idx  0 1      2        3      4        5  6        7         8           9..=13  14..=18  19..
+//!       d_left   heading  speed  steering last action yaw rate  lat. offset ckpt 1  ckpt 2   lidar
+//!       d_right  diff                     (steer, throttle)     in lane
+//! ```
+//!
+//! [`write_obs`] assembles it from what the sim reports after a step ([`ObsParts`]): the
+//! road-derived ego values and the navigation part from `crest_sim::navigation::Navigation`,
+//! speed / steering / yaw rate from the vehicle, the env's last action, and the lidar scan.
+//! It writes into a caller buffer and never allocates.
+//!
+//! The unit tests also hold an independent re-derivation of every index from lane geometry
+//! (`reference`), checked on hand-built situations and against `Navigation` on generated maps.
+
+use crest_sim::navigation::EgoRoadObs;
+
+/// `BaseMap.MAX_LANE_WIDTH` [m]: normaliser of the lateral values.
+pub const MAX_LANE_WIDTH: f64 = 4.5;
+/// `BaseMap.MAX_LANE_NUM` [count].
+pub const MAX_LANE_NUM: f64 = 3.0;
+/// Normaliser of the distances to the road borders, `(MAX_LANE_NUM + 1)·MAX_LANE_WIDTH` = 18 [m].
+pub const BORDER_NORM: f64 = (MAX_LANE_NUM + 1.0) * MAX_LANE_WIDTH;
+/// `BaseVehicle.MAX_STEERING` [deg]: divides the *normalised* steering (the §4.1 quirk).
+pub const MAX_STEERING_NORM: f64 = 60.0;
+/// Yaw-rate normaliser: heading change per env step [rad] at which idx 7 saturates.
+pub const YAW_NORM: f64 = 0.1;
+/// `NAVI_POINT_DIST` [m]: checkpoint vectors are clipped to this length and divided by it.
+pub const NAVI_POINT_DIST: f64 = 50.0;
+/// Largest Curve-block radius [m] (`BlockParameterSpace.CURVE` radius max).
+pub const CURVE_MAX_RADIUS: f64 = 60.0;
+/// Largest Curve-block angle [deg] (`BlockParameterSpace.CURVE` angle max).
+pub const CURVE_MAX_ANGLE_DEG: f64 = 135.0;
+/// Ego-state values before the navigation part [count].
+pub const EGO_DIM: usize = 9;
+/// Navigation values: two checkpoints × 5 [count].
+pub const NAVI_DIM: usize = 10;
+
+/// What the observation is made of, read from the sim after a step.
+#[derive(Debug, Clone, Copy)]
+pub struct ObsParts<'a> {
+    /// idx 0, 1, 2, 8 from the navigation (`Navigation::ego_road_obs`), already in [0, 1].
+    pub road: EgoRoadObs,
+    /// idx 9–18 from the navigation (`Navigation::navi_obs`), already in [0, 1].
+    pub navi: &'a [f32; NAVI_DIM],
+    /// Ego speed [km/h].
+    pub speed_km_h: f64,
+    /// Ego class top speed (80) [km/h].
+    pub max_speed_km_h: f64,
+    /// Last normalised steering command in [−1, 1] (`vehicle.steering`) [-].
+    pub steering: f64,
+    /// The clipped action applied this step, `[steering, throttle]` (`[0, 0]` at reset) [-].
+    pub last_action: [f64; 2],
+    /// Ego heading after the step [rad].
+    pub heading: f64,
+    /// Ego heading before the step (= `heading` at reset) [rad].
+    pub last_heading: f64,
+    /// Lidar values, hit distance / ray length, ray 0 straight ahead, counter-clockwise [-].
+    pub lidar: &'a [f32],
+}
+
+#[inline]
+fn clip01(x: f64) -> f32 {
+    // NaN maps to 0 so that a degenerate input never leaves [0, 1].
+    if x >= 1.0 {
+        1.0
+    } else if x > 0.0 {
+        x as f32
+    } else {
+        0.0
+    }
+}
+
+#[inline]
+fn clip01_f32(x: f32) -> f32 {
+    if x >= 1.0 {
+        1.0
+    } else if x > 0.0 {
+        x
+    } else {
+        0.0
+    }
+}
+
+/// Speed value, idx 3 (§4.1): `clip01((speed_km_h + 1) / (max_speed_km_h + 1))`.
+pub fn speed_value(speed_km_h: f64, max_speed_km_h: f64) -> f32 {
+    clip01((speed_km_h + 1.0) / (max_speed_km_h + 1.0))
+}
+
+/// Steering value, idx 4 (§4.1 quirk): `clip01((steering / 60 + 1) / 2)` of the *normalised*
+/// steering, so it stays within 0.5 ± 0.0083.
+pub fn steering_value(steering: f64) -> f32 {
+    clip01((steering / MAX_STEERING_NORM + 1.0) / 2.0)
+}
+
+/// Action value, idx 5–6 (§4.1): `clip01((a + 1) / 2)`.
+pub fn action_value(a: f64) -> f32 {
+    clip01((a + 1.0) / 2.0)
+}
+
+/// Yaw-rate value, idx 7 (§4.1): `β = arccos(clip(cos(θ − θ_before), 0, 1))`, `clip01(β / 0.1)`
+/// (unsigned; saturates at 0.1 rad per step).
+pub fn yaw_value(heading: f64, last_heading: f64) -> f32 {
+    let cos_beta = (heading - last_heading).cos();
+    clip01(cos_beta.clamp(0.0, 1.0).acos() / YAW_NORM)
+}
+
+/// Writes the observation (§4): idx 0–8 ego, 9–18 navigation, then the lidar clipped to
+/// [0, 1] (NaN → 0). `out.len()` should be `19 + lidar.len()`; a shorter buffer gets the
+/// prefix that fits, a longer one keeps its tail.
+pub fn write_obs(p: &ObsParts, out: &mut [f32]) {
+    let mut head = [0f32; EGO_DIM + NAVI_DIM];
+    head[0] = clip01_f32(p.road.left);
+    head[1] = clip01_f32(p.road.right);
+    head[2] = clip01_f32(p.road.heading_diff);
+    head[3] = speed_value(p.speed_km_h, p.max_speed_km_h);
+    head[4] = steering_value(p.steering);
+    head[5] = action_value(p.last_action[0]);
+    head[6] = action_value(p.last_action[1]);
+    head[7] = yaw_value(p.heading, p.last_heading);
+    head[8] = clip01_f32(p.road.lane_offset);
+    for (h, &v) in head[EGO_DIM..].iter_mut().zip(p.navi) {
+        *h = clip01_f32(v);
+    }
+    let k = out.len().min(head.len());
+    out[..k].copy_from_slice(&head[..k]);
+    if out.len() > head.len() {
+        for (o, &v) in out[head.len()..].iter_mut().zip(p.lidar) {
+            *o = clip01_f32(v);
+        }
+    }
+}
+
+/// An independent re-derivation of the observation from lane geometry (tests only).
+#[cfg(test)]
+pub(crate) mod reference {
+    use super::*;
+    use crest_sim::geom::Vec2;
+    use crest_sim::road::{Lane, LaneShape};
+
+    /// What the observation is made of, read from the sim after a step.
+    #[derive(Debug, Clone, Copy)]
+    pub struct ObsInput<'a> {
+        /// Ego position as reported [m].
+        pub position: Vec2,
+        /// Ego heading [rad].
+        pub heading: f64,
+        /// Ego heading before this step (= `heading` at reset) [rad].
+        pub last_heading: f64,
+        /// Ego speed [km/h].
+        pub speed_km_h: f64,
+        /// Ego class top speed (80) [km/h].
+        pub max_speed_km_h: f64,
+        /// Last normalised steering command in [−1, 1] (`vehicle.steering`) [-].
+        pub steering: f64,
+        /// The clipped action applied this step, `[steering, throttle]` (`[0, 0]` at reset) [-].
+        pub last_action: [f64; 2],
+        /// The ego's current lane (`vehicle.lane`): idx 8 and the width `w` [m] of §4.1/§4.2.
+        pub lane: &'a Lane,
+        /// `current_ref_lanes[0]`: the leftmost lane of the current reference road.
+        pub ref_first: &'a Lane,
+        /// `current_ref_lanes[-1]`: the rightmost lane of the current reference road.
+        pub ref_last: &'a Lane,
+        /// Lanes of the current reference road, `n` of §4 [count].
+        pub ref_lane_num: usize,
+        /// Lane 0 of the checkpoint roads: the current reference road, then the next route road
+        /// (again the current one on the last road).
+        pub checkpoints: [&'a Lane; 2],
+        /// Lidar ray values, hit distance / ray length, ray 0 straight ahead, counter-clockwise [-].
+        pub lidar: &'a [f32],
+    }
+
+    /// `heading_diff` (§4.1 idx 2): `0.5 + 0.5·clip(cos∠(heading, n_right), −1, 1)`, with `n_right`
+    /// the right normal of a straight lane, or for an arc the radial direction at `position`
+    /// pointing right of travel (outwards on a left turn, inwards on a right turn).
+    pub fn heading_diff(lane: &Lane, position: Vec2, heading: f64) -> f64 {
+        let lateral = match lane.shape {
+            LaneShape::Straight { start, end, .. } => {
+                let v = end - start;
+                Vec2::new(v.y, -v.x)
+            }
+            LaneShape::Circular { center, dir, .. } => {
+                if dir > 0.0 {
+                    position - center
+                } else {
+                    center - position
+                }
+            }
+        };
+        let n = lateral.norm();
+        if n < 1e-6 {
+            return 0.0;
+        }
+        let cos = Vec2::from_heading(heading).dot(lateral) / n;
+        cos.clamp(-1.0, 1.0) / 2.0 + 0.5
+    }
+
+    /// Writes the ego part (§4.1, idx 0–8) into `out[..9]`.
+    pub fn write_ego(inp: &ObsInput, out: &mut [f32]) {
+        let w = inp.lane.width;
+        let n = inp.ref_lane_num as f64;
+        let (_, lat_ref) = inp.ref_first.local_coordinates(inp.position);
+        let d_left = lat_ref + w / 2.0;
+        let d_right = n * w - d_left;
+        out[0] = clip01(d_left / BORDER_NORM);
+        out[1] = clip01(d_right / BORDER_NORM);
+        out[2] = clip01(heading_diff(inp.ref_last, inp.position, inp.heading));
+        out[3] = clip01((inp.speed_km_h + 1.0) / (inp.max_speed_km_h + 1.0));
+        out[4] = clip01((inp.steering / MAX_STEERING_NORM + 1.0) / 2.0);
+        out[5] = clip01((inp.last_action[0] + 1.0) / 2.0);
+        out[6] = clip01((inp.last_action[1] + 1.0) / 2.0);
+        let cos_beta = Vec2::from_heading(inp.heading).dot(Vec2::from_heading(inp.last_heading));
+        let beta = cos_beta.clamp(0.0, 1.0).acos();
+        out[7] = clip01(beta / YAW_NORM);
+        let (_, lat) = inp.lane.local_coordinates(inp.position);
+        out[8] = clip01((lat * 2.0 / MAX_LANE_WIDTH + 1.0) / 2.0);
+    }
+
+    /// Writes the navigation part (§4.2) into `out[..10]`.
+    pub fn write_navi(inp: &ObsInput, out: &mut [f32]) {
+        let w = inp.lane.width;
+        let n = inp.ref_lane_num as f64;
+        let fwd = Vec2::from_heading(inp.heading);
+        let left = fwd.perp();
+        for (k, lane) in inp.checkpoints.iter().enumerate() {
+            let p = lane.position(lane.length, (n / 2.0 - 0.5) * w);
+            let mut d = p - inp.position;
+            let norm = d.norm();
+            if norm > NAVI_POINT_DIST {
+                d = d * (NAVI_POINT_DIST / norm);
+            }
+            let (x_f, y_l) = (d.dot(fwd), d.dot(left));
+            let (bend, dir, angle_deg) = match lane.shape {
+                LaneShape::Circular { radius, angle, dir, .. } => (radius / (CURVE_MAX_RADIUS + n * w), -dir, angle.to_degrees()),
+                LaneShape::Straight { .. } => (0.0, 0.0, 0.0),
+            };
+            let o = &mut out[5 * k..5 * k + 5];
+            o[0] = clip01((x_f / NAVI_POINT_DIST + 1.0) / 2.0);
+            o[1] = clip01((y_l / NAVI_POINT_DIST + 1.0) / 2.0);
+            o[2] = clip01(bend);
+            o[3] = clip01((dir + 1.0) / 2.0);
+            o[4] = clip01((angle_deg / CURVE_MAX_ANGLE_DEG + 1.0) / 2.0);
+        }
+    }
+
+    /// Writes the whole observation: ego (9), navigation (10), then `inp.lidar` clipped to [0, 1]
+    /// (NaN → 0). `out.len()` must be `19 + inp.lidar.len()`; otherwise only the common prefix of
+    /// the lidar part is written.
+    pub fn write_obs_ref(inp: &ObsInput, out: &mut [f32]) {
+        if out.len() < EGO_DIM + NAVI_DIM {
+            return;
+        }
+        write_ego(inp, &mut out[..EGO_DIM]);
+        write_navi(inp, &mut out[EGO_DIM..EGO_DIM + NAVI_DIM]);
+        for (o, &v) in out[EGO_DIM + NAVI_DIM..].iter_mut().zip(inp.lidar) {
+            *o = clip01(v as f64);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::reference::*;
+    use super::*;
+    use crest_sim::geom::Vec2;
+    use crest_sim::road::Lane;
+    use std::f64::consts::{FRAC_PI_2, PI};
+
+    const W: f64 = 3.5;
+
+    /// Lane `k` (0 = leftmost) of a 3-lane road along +x, 100 m, lane 2 centred on y = 0.
+    fn road_lane(k: usize) -> Lane {
+        let y = (2 - k) as f64 * W;
+        Lane::straight(Vec2::new(0.0, y), Vec2::new(100.0, y), W)
+    }
+
+    struct Scene {
+        lanes: [Lane; 3],
+        lidar: Vec<f32>,
+    }
+
+    fn scene() -> Scene {
+        Scene { lanes: [road_lane(0), road_lane(1), road_lane(2)], lidar: vec![1.0; 240] }
+    }
+
+    fn input(s: &Scene, lane: usize, pos: Vec2) -> ObsInput<'_> {
+        ObsInput {
+            position: pos,
+            heading: 0.0,
+            last_heading: 0.0,
+            speed_km_h: 0.0,
+            max_speed_km_h: 80.0,
+            steering: 0.0,
+            last_action: [0.0, 0.0],
+            lane: &s.lanes[lane],
+            ref_first: &s.lanes[0],
+            ref_last: &s.lanes[2],
+            ref_lane_num: 3,
+            checkpoints: [&s.lanes[0], &s.lanes[0]],
+            lidar: &s.lidar,
+        }
+    }
+
+    fn obs(inp: &ObsInput) -> Vec<f32> {
+        let mut o = vec![f32::NAN; 19 + inp.lidar.len()];
+        write_obs_ref(inp, &mut o);
+        o
+    }
+
+    fn close(a: f32, b: f64) -> bool {
+        (a as f64 - b).abs() < 1e-6
+    }
+
+    #[test]
+    fn idx0_1_border_distances_spec_4_1() {
+        // §4.1 [measured]: spawn on lane 2 of 3 (w 3.5): idx0 = 8.75/18, idx1 = 1.75/18.
+        let s = scene();
+        let o = obs(&input(&s, 2, Vec2::new(5.0, 0.0)));
+        assert!(close(o[0], 8.75 / 18.0) && close(o[1], 1.75 / 18.0), "{} {}", o[0], o[1]);
+        // On lane 0, 1 m left of its centre: d_left = −1 + 1.75, d_right = 10.5 − 0.75.
+        let o = obs(&input(&s, 0, Vec2::new(5.0, 2.0 * W + 1.0)));
+        assert!(close(o[0], 0.75 / 18.0) && close(o[1], 9.75 / 18.0));
+        // Beyond the left border: clipped to 0; far right beyond 18 m: d_left clipped to 1.
+        let o = obs(&input(&s, 0, Vec2::new(5.0, 2.0 * W + 3.0)));
+        assert_eq!(o[0], 0.0);
+        let o = obs(&input(&s, 2, Vec2::new(5.0, -20.0)));
+        assert_eq!((o[0], o[1]), (1.0, 0.0));
+    }
+
+    #[test]
+    fn idx2_heading_diff_spec_4_1() {
+        // §4.1: aligned = 0.5; equivalent to 0.5 + 0.5·sin(φ_lane − θ_v).
+        let s = scene();
+        let mut inp = input(&s, 2, Vec2::new(5.0, 0.0));
+        assert!(close(obs(&inp)[2], 0.5));
+        for th in [0.3, -0.7, 1.2, FRAC_PI_2, -FRAC_PI_2, 2.5] {
+            inp.heading = th;
+            assert!(close(obs(&inp)[2], 0.5 + 0.5 * (0.0 - th).sin()), "θ {th}");
+        }
+        // Arcs: left turn (CCW) around the origin, ego on the lane heading along it.
+        let arc = Lane::circular(Vec2::new(0.0, 0.0), 20.0, -FRAC_PI_2, FRAC_PI_2, false, W);
+        let p = arc.position(10.0, 0.0);
+        let h = arc.heading_at(10.0);
+        assert!((heading_diff(&arc, p, h) - 0.5).abs() < 1e-12);
+        // Turned towards the outside (right of travel on a left turn) → > 0.5.
+        assert!((heading_diff(&arc, p, h - 0.4) - (0.5 + 0.5 * 0.4f64.sin())).abs() < 1e-12);
+        // Right turn (CW): right of travel points to the centre.
+        let cw = Lane::arc_from(Vec2::new(0.0, 0.0), 0.0, 30.0, 1.0, true, W);
+        let p = cw.position(12.0, 0.5);
+        let h = cw.heading_at(12.0);
+        assert!((heading_diff(&cw, p, h - 0.3) - (0.5 + 0.5 * 0.3f64.sin())).abs() < 1e-9);
+    }
+
+    #[test]
+    fn idx3_speed_spec_4_1() {
+        // §4.1: (v_kmh + 1)/81; rest → 0.0123; clipped at 1.
+        let s = scene();
+        let mut inp = input(&s, 2, Vec2::new(5.0, 0.0));
+        assert!(close(obs(&inp)[3], 1.0 / 81.0));
+        inp.speed_km_h = 40.0;
+        assert!(close(obs(&inp)[3], 41.0 / 81.0));
+        inp.speed_km_h = 95.0;
+        assert_eq!(obs(&inp)[3], 1.0);
+    }
+
+    #[test]
+    fn idx4_steering_quirk_spec_4_1() {
+        // §4.1 [measured]: 0.5083 after steering +1 (normalised steering divided by 60).
+        let s = scene();
+        let mut inp = input(&s, 2, Vec2::new(5.0, 0.0));
+        assert!(close(obs(&inp)[4], 0.5));
+        inp.steering = 1.0;
+        assert!(close(obs(&inp)[4], 0.5 + 0.5 / 60.0));
+        assert!((obs(&inp)[4] - 0.5083).abs() < 1e-4);
+        inp.steering = -1.0;
+        assert!(close(obs(&inp)[4], 0.5 - 0.5 / 60.0));
+    }
+
+    #[test]
+    fn idx5_6_last_action_spec_4_1() {
+        // §4.1: (a + 1)/2; 0.5 at reset.
+        let s = scene();
+        let mut inp = input(&s, 2, Vec2::new(5.0, 0.0));
+        let o = obs(&inp);
+        assert_eq!((o[5], o[6]), (0.5, 0.5));
+        inp.last_action = [-1.0, 0.6];
+        let o = obs(&inp);
+        assert!(close(o[5], 0.0) && close(o[6], 0.8));
+    }
+
+    #[test]
+    fn idx7_yaw_rate_spec_4_1() {
+        // §4.1: β = arccos(clip(cos Δθ, 0, 1)) / 0.1, unsigned, saturating at 1.
+        let s = scene();
+        let mut inp = input(&s, 2, Vec2::new(5.0, 0.0));
+        assert_eq!(obs(&inp)[7], 0.0);
+        inp.heading = 0.05;
+        assert!((obs(&inp)[7] - 0.5).abs() < 1e-5);
+        inp.heading = -0.05;
+        assert!((obs(&inp)[7] - 0.5).abs() < 1e-5);
+        inp.heading = 0.2;
+        assert_eq!(obs(&inp)[7], 1.0);
+        // Wrap-around: −π+0.01 → π−0.01 is a 0.02 rad turn.
+        inp.last_heading = PI - 0.01;
+        inp.heading = -PI + 0.01;
+        assert!((obs(&inp)[7] - 0.2).abs() < 1e-5);
+    }
+
+    #[test]
+    fn idx8_lateral_in_current_lane_spec_4_1() {
+        // §4.1: clip01((2d/4.5 + 1)/2), centred = 0.5, d positive to the right.
+        let s = scene();
+        let o = obs(&input(&s, 1, Vec2::new(5.0, W)));
+        assert!(close(o[8], 0.5));
+        let o = obs(&input(&s, 1, Vec2::new(5.0, W - 1.0)));
+        assert!(close(o[8], (2.0 / 4.5 + 1.0) / 2.0));
+        let o = obs(&input(&s, 1, Vec2::new(5.0, W + 3.0)));
+        assert_eq!(o[8], 0.0);
+    }
+
+    #[test]
+    fn idx9_18_navigation_straight_spec_4_2() {
+        // §4.2 [measured]: spawn on lane 2, checkpoint 3.5 m left and 5 m ahead → 0.55, 0.535.
+        let short: Vec<Lane> =
+            (0..3).map(|k| Lane::straight(Vec2::new(0.0, (2 - k) as f64 * W), Vec2::new(10.0, (2 - k) as f64 * W), W)).collect();
+        let s = scene();
+        let mut inp = input(&s, 2, Vec2::new(5.0, 0.0));
+        inp.checkpoints = [&short[0], &s.lanes[0]];
+        let o = obs(&inp);
+        assert!(close(o[9], 0.55) && close(o[10], 0.535), "{} {}", o[9], o[10]);
+        // Straight: bend 0, direction 0.5, angle 0.5.
+        assert_eq!((o[11], o[12], o[13]), (0.0, 0.5, 0.5));
+        // Checkpoint 2: (100, 3.5) is 95 m ahead → clipped to 50 m: x_f = 50·95/|Δ|.
+        let (dx, dy) = (95.0f64, 3.5f64);
+        let k = 50.0 / dx.hypot(dy);
+        assert!(close(o[14], (dx * k / 50.0 + 1.0) / 2.0) && close(o[15], (dy * k / 50.0 + 1.0) / 2.0));
+        assert_eq!((o[16], o[17], o[18]), (0.0, 0.5, 0.5));
+        // In the ego frame: heading +90° makes "ahead" the world +y axis.
+        inp.heading = FRAC_PI_2;
+        let o = obs(&inp);
+        assert!(close(o[9], (3.5 / 50.0 + 1.0) / 2.0) && close(o[10], (-5.0 / 50.0 + 1.0) / 2.0));
+    }
+
+    #[test]
+    fn idx9_18_navigation_arcs_spec_4_2() {
+        // §4.2: arc → bend R/(60 + n·w); dir: clockwise → 1.0, counter-clockwise → 0.0;
+        // angle (deg/135 + 1)/2.
+        let s = scene();
+        let right = Lane::arc_from(Vec2::new(100.0, 2.0 * W), 0.0, 40.0, 90f64.to_radians(), true, W);
+        let left = Lane::arc_from(Vec2::new(100.0, 2.0 * W), 0.0, 30.0, 45f64.to_radians(), false, W);
+        let mut inp = input(&s, 2, Vec2::new(5.0, 0.0));
+        inp.checkpoints = [&right, &left];
+        let o = obs(&inp);
+        assert!(close(o[11], 40.0 / (60.0 + 3.0 * W)) && close(o[12], 1.0) && close(o[13], (90.0 / 135.0 + 1.0) / 2.0));
+        assert!(close(o[16], 30.0 / (60.0 + 3.0 * W)) && close(o[17], 0.0) && close(o[18], (45.0 / 135.0 + 1.0) / 2.0));
+        // The checkpoint is the lane group's lateral centre at the arc's end: (n/2 − 0.5)·w
+        // right of lane 0 → for the right turn ending heading −y at x = 140: (140 − 3.5, …).
+        let p = right.position(right.length, W);
+        assert!((p.x - (140.0 - W)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn idx19_lidar_copy_and_clip_spec_4_3() {
+        // §4.3: value = hit distance / 50, 1.0 = no hit; index 0 ahead. Copied, clipped to [0, 1].
+        let mut s = scene();
+        s.lidar[0] = 0.25;
+        s.lidar[5] = 1.5;
+        s.lidar[6] = -0.1;
+        s.lidar[7] = f32::NAN;
+        let o = obs(&input(&s, 2, Vec2::new(5.0, 0.0)));
+        assert_eq!(o.len(), 259);
+        assert_eq!((o[19], o[24], o[25], o[26], o[27], o[258]), (0.25, 1.0, 0.0, 0.0, 1.0, 1.0));
+        assert!(o.iter().all(|v| (0.0..=1.0).contains(v)));
+    }
+
+    fn parts<'a>(navi: &'a [f32; 10], lidar: &'a [f32]) -> ObsParts<'a> {
+        ObsParts {
+            road: EgoRoadObs { left: 0.4861, right: 0.0972, heading_diff: 0.5, lane_offset: 0.5 },
+            navi,
+            speed_km_h: 0.0,
+            max_speed_km_h: 80.0,
+            steering: 0.0,
+            last_action: [0.0, 0.0],
+            heading: 0.3,
+            last_heading: 0.3,
+            lidar,
+        }
+    }
+
+    #[test]
+    fn write_obs_order_and_values_spec_4() {
+        // §4: 9 ego values, 10 navigation values, then the lidar; all in [0, 1].
+        let navi = [0.55, 0.535, 0.0, 0.5, 0.5, 0.6, 0.5, 0.2, 1.0, 0.9];
+        let mut lidar = vec![1.0f32; 240];
+        lidar[3] = 0.3;
+        lidar[4] = 2.0;
+        let mut p = parts(&navi, &lidar);
+        let mut o = vec![f32::NAN; 259];
+        write_obs(&p, &mut o);
+        assert_eq!(&o[..9], &[0.4861, 0.0972, 0.5, 1.0 / 81.0, 0.5, 0.5, 0.5, 0.0, 0.5]);
+        assert_eq!(&o[9..19], &navi);
+        assert_eq!((o[22], o[23], o[258]), (0.3, 1.0, 1.0));
+        // idx 3–7 from the vehicle and the action.
+        p.speed_km_h = 40.0;
+        p.steering = 1.0;
+        p.last_action = [1.0, -0.5];
+        p.heading = 0.35;
+        write_obs(&p, &mut o);
+        assert!(close(o[3], 41.0 / 81.0) && close(o[4], 0.5 + 0.5 / 60.0) && close(o[5], 1.0) && close(o[6], 0.25));
+        assert!((o[7] - 0.5).abs() < 1e-4);
+        // Out-of-range or NaN inputs are clipped into [0, 1].
+        p.road.left = f32::NAN;
+        p.road.right = 3.0;
+        p.speed_km_h = f64::NAN;
+        write_obs(&p, &mut o);
+        assert_eq!((o[0], o[1], o[3]), (0.0, 1.0, 0.0));
+        // A short buffer gets the prefix.
+        let mut short = [9.0f32; 5];
+        write_obs(&p, &mut short);
+        assert_eq!(short[4], o[4]);
+    }
+    #[test]
+    fn navigation_matches_reference_on_generated_maps_spec_4_1_4_2() {
+        // Every index 0–18 of the production path (Navigation + vehicle values) equals the
+        // independent re-derivation from lane geometry, along lane-keeping drives.
+        use crest_sim::navigation::Navigation;
+        use crest_sim::road::{MapConfig, generate};
+        use crest_sim::vehicle::{Vehicle, VehicleClass};
+        let lidar = vec![1.0f32; 240];
+        let mut checked = 0;
+        for seed in [1000u64, 1001, 1003, 1005, 1007, 1009, 1014, 1018] {
+            let map = generate(seed, &MapConfig::default()).unwrap();
+            let net = &map.network;
+            let spawn = net.road(map.spawn_road());
+            let lane0 = *net.lane(spawn.lane_id(1));
+            let mut ego = Vehicle::new(VehicleClass::Default.nominal_params(), lane0.position(5.0, 0.0), lane0.heading_at(5.0));
+            let mut nav = Navigation::new(&map, ego.position(), ego.heading());
+            let mut last_action = [0.0, 0.0];
+            let mut last_heading = ego.heading();
+            for _ in 0..400 {
+                let (pos, h) = (ego.position(), ego.heading());
+                let road = nav.current_ref_road();
+                let lanes = net.road_lanes(road);
+                let next = nav.next_ref_road().map_or(&lanes[0], |r| &net.road_lanes(r)[0]);
+                let inp = ObsInput {
+                    position: pos,
+                    heading: h,
+                    last_heading,
+                    speed_km_h: ego.speed_km_h(),
+                    max_speed_km_h: 80.0,
+                    steering: ego.steering(),
+                    last_action,
+                    lane: net.lane(nav.current_lane()),
+                    ref_first: &lanes[0],
+                    ref_last: &lanes[lanes.len() - 1],
+                    ref_lane_num: lanes.len(),
+                    checkpoints: [&lanes[0], next],
+                    lidar: &lidar,
+                };
+                let mut want = vec![0.0f32; 259];
+                write_obs_ref(&inp, &mut want);
+                let parts = ObsParts {
+                    road: nav.ego_road_obs(&map, pos, h),
+                    navi: nav.navi_obs(),
+                    speed_km_h: ego.speed_km_h(),
+                    max_speed_km_h: 80.0,
+                    steering: ego.steering(),
+                    last_action,
+                    heading: h,
+                    last_heading,
+                    lidar: &lidar,
+                };
+                let mut got = vec![0.0f32; 259];
+                write_obs(&parts, &mut got);
+                for i in 0..259 {
+                    assert!((got[i] - want[i]).abs() < 1e-5, "seed {seed} idx {i}: {} vs {}", got[i], want[i]);
+                }
+                checked += 1;
+                // Drive: follow the reward lane at ≤ 30 km/h.
+                let l = net.lane(nav.reward_lane(&map));
+                let (s, r) = l.local_coordinates(pos);
+                let err = crest_sim::geom::wrap_angle(l.heading_at(s + 3.0) - h);
+                let a = [(2.0 * err + 0.3 * r).clamp(-1.0, 1.0), if ego.speed_km_h() < 30.0 { 0.5 } else { 0.0 }];
+                last_heading = h;
+                ego.step(a);
+                last_action = a;
+                nav.update(&map, ego.position(), ego.heading());
+                if !nav.on_lane() || nav.arrived(&map, ego.position()) {
+                    break;
+                }
+            }
+        }
+        assert!(checked > 1000, "{checked}");
+    }
+}

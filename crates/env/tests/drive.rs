@@ -1,0 +1,267 @@
+//! The MetaDrive task end to end: every registered drive id passes the env checker, stepping
+//! does not allocate, and the events / rewards of scripted drives follow spec §5.
+
+use crest_env::drive::{DRIVE_IDS, DriveConfig, DriveEnv, HorizonAs};
+use crest_env::{Env, Event, check::check_env, make, make_with, registry};
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+
+/// Counts allocations made by the current thread.
+struct Counting;
+
+thread_local! {
+    static ALLOCS: Cell<usize> = const { Cell::new(0) };
+}
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
+        ALLOCS.with(|c| c.set(c.get() + 1));
+        unsafe { System.realloc(p, l, n) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+fn allocs() -> usize {
+    ALLOCS.with(|c| c.get())
+}
+
+/// A lane-keeping driver: steer towards the centre line of the reward lane (the current lane
+/// if it is on the reference road, else lane 0 of it), throttle up to `kmh`.
+fn keep_lane(env: &DriveEnv, kmh: f64) -> [f32; 2] {
+    let (map, ego, nav) = (env.map().unwrap(), env.ego().unwrap(), env.navigation().unwrap());
+    let lane = map.network.lane(nav.reward_lane(map));
+    let (s, r) = lane.local_coordinates(ego.position());
+    let err = crest_sim::geom::wrap_angle(lane.heading_at(s + 3.0) - ego.heading());
+    // r > 0 is right of the lane: steer left (positive).
+    let throttle = if ego.speed_km_h() < kmh { 0.5 } else { 0.0 };
+    [(2.0 * err + 0.3 * r).clamp(-1.0, 1.0) as f32, throttle]
+}
+
+#[test]
+fn every_drive_id_passes_check_env() {
+    for (id, _) in DRIVE_IDS {
+        let mut env = make(id).unwrap();
+        assert_eq!(env.observation_space().dim(), 259, "{id}");
+        assert_eq!(env.action_space().dim(), 2, "{id}");
+        if let Err(p) = check_env(env.as_mut(), 7, 300) {
+            panic!("{id}: {p:?}");
+        }
+    }
+    let ids: Vec<&str> = registry().iter().map(|s| s.id).collect();
+    for (id, _) in DRIVE_IDS {
+        assert!(ids.contains(&id), "{id} not registered");
+    }
+}
+
+#[test]
+fn step_does_not_allocate() {
+    let mut env = make("MetaDrive-Tut-Hard-v0").unwrap();
+    let mut obs = vec![0.0f32; 259];
+    env.reset(Some(3), &mut obs).unwrap();
+    let before = allocs();
+    let mut n = 0;
+    for t in 0..200 {
+        let a = [((t as f32) * 0.05).sin() * 0.2, 0.6];
+        let s = env.step(&a, &mut obs).unwrap();
+        n += 1;
+        if s.done() {
+            break;
+        }
+    }
+    assert_eq!(allocs() - before, 0, "{n} steps allocated");
+}
+
+#[test]
+fn overrides_and_bad_input() {
+    let env = make_with("MetaDrive-Tut-Hard-v0", [("vehicle_config.lidar.num_lasers", "72"), ("traffic_density", "0.2")]).unwrap();
+    assert_eq!(env.observation_space().dim(), 91);
+    assert!(make_with("MetaDrive-v0", [("no_such_key", "1")]).is_err());
+    assert!(make_with("Pendulum-v1", [("horizon", "3")]).is_err());
+    let mut env = make("MetaDrive-v0").unwrap();
+    let mut obs = vec![0.0; 259];
+    assert!(env.step(&[0.0, 0.0], &mut obs).is_err(), "step before reset");
+    env.reset(Some(0), &mut obs).unwrap();
+    assert!(env.step(&[f32::NAN, 0.0], &mut obs).is_err());
+    assert!(env.step(&[0.0, f32::INFINITY], &mut obs).is_err());
+    assert!(env.step(&[0.0], &mut obs).is_err());
+    assert!(env.reset(Some(0), &mut [0.0; 10]).is_err(), "wrong obs buffer");
+    // Out-of-range actions are clipped: same result as ±1.
+    let mut a = DriveEnv::from_id("MetaDrive-Tut-Easy-v0", []).unwrap();
+    let mut b = DriveEnv::from_id("MetaDrive-Tut-Easy-v0", []).unwrap();
+    let (mut oa, mut ob) = (vec![0.0; 259], vec![0.0; 259]);
+    a.reset(Some(1), &mut oa).unwrap();
+    b.reset(Some(1), &mut ob).unwrap();
+    for _ in 0..10 {
+        let sa = a.step(&[5.0, 3.0], &mut oa).unwrap();
+        let sb = b.step(&[1.0, 1.0], &mut ob).unwrap();
+        assert_eq!((sa, &oa), (sb, &ob));
+    }
+}
+
+#[test]
+fn scenario_selection_spec_2_4() {
+    let mut env = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", []).unwrap();
+    let mut obs = vec![0.0; 259];
+    let info = env.reset(Some(1005), &mut obs).unwrap();
+    assert_eq!((env.scenario(), info.drive.unwrap().env_seed), (Some(1005), 1005));
+    env.reset(Some(3), &mut obs).unwrap();
+    assert_eq!(env.scenario(), Some(1003));
+    // Unseeded resets draw uniformly from the 20 scenarios, from the env's seeded stream.
+    let mut seen = std::collections::BTreeSet::new();
+    let mut draws = Vec::new();
+    for _ in 0..200 {
+        env.reset(None, &mut obs).unwrap();
+        seen.insert(env.scenario().unwrap());
+        draws.push(env.scenario().unwrap());
+    }
+    assert!(seen.len() == 20 && seen.iter().all(|s| (1000..1020).contains(s)), "{seen:?}");
+    env.reset(Some(3), &mut obs).unwrap();
+    let again: Vec<u64> = (0..200).map(|_| env.reset(None, &mut obs).map(|_| env.scenario().unwrap()).unwrap()).collect();
+    assert_eq!(draws, again);
+}
+
+#[test]
+fn driving_forward_earns_progress_reward_spec_5_1() {
+    let mut env = DriveEnv::from_id("MetaDrive-Tut-Easy-v0", []).unwrap();
+    let mut obs = vec![0.0; 259];
+    env.reset(Some(0), &mut obs).unwrap();
+    // At rest the observation matches §4.1: speed (0+1)/81, steering/actions 0.5, yaw 0.
+    assert!((obs[3] - 1.0 / 81.0).abs() < 1e-6 && obs[4] == 0.5 && obs[5] == 0.5 && obs[6] == 0.5 && obs[7] == 0.0);
+    assert!(obs[19..].iter().all(|&v| v == 1.0), "free road: lidar sees nothing");
+    let mut total = 0.0;
+    for _ in 0..30 {
+        let p0 = env.ego().unwrap().position();
+        let s = env.step(&[0.0, 1.0], &mut obs).unwrap();
+        let p1 = env.ego().unwrap().position();
+        let d = env.drive_info_check(s);
+        // §5.1 on a straight along +x: Δs = Δx, speed term 0.1·v/80.
+        let expect = (p1.x - p0.x) + 0.1 * env.ego().unwrap().speed_km_h() / 80.0;
+        assert!((s.reward - expect).abs() < 1e-9, "{} vs {expect}", s.reward);
+        assert_eq!(d.step_reward, s.reward);
+        assert!(!s.done() && s.info.events.is_empty());
+        total += s.reward;
+    }
+    assert!(total > 5.0, "{total}");
+    assert!(obs[3] > 0.3 && obs[6] == 1.0);
+}
+
+trait InfoCheck {
+    fn drive_info_check(&self, s: crest_env::Step) -> crest_env::DriveInfo;
+}
+impl InfoCheck for DriveEnv {
+    fn drive_info_check(&self, s: crest_env::Step) -> crest_env::DriveInfo {
+        let d = s.info.drive.expect("drive info");
+        assert_eq!(d.env_seed, self.scenario().unwrap());
+        assert!((d.velocity - self.ego().unwrap().speed()).abs() < 1e-12);
+        d
+    }
+}
+
+#[test]
+fn leaving_the_road_terminates_with_penalty_spec_5_2() {
+    let mut env = DriveEnv::from_id("MetaDrive-Tut-Easy-v0", []).unwrap();
+    let mut obs = vec![0.0; 259];
+    env.reset(Some(0), &mut obs).unwrap();
+    let mut last = None;
+    for _ in 0..200 {
+        let s = env.step(&[-1.0, 0.8], &mut obs).unwrap();
+        if s.done() {
+            last = Some(s);
+            break;
+        }
+    }
+    let s = last.expect("a hard right turn leaves the road");
+    assert!(s.info.events.contains(Event::OutOfRoad) && s.terminated && !s.truncated);
+    assert_eq!(s.reward, -5.0);
+    assert_eq!(s.info.drive.unwrap().cost, 1.0);
+}
+
+#[test]
+fn lane_keeping_arrives_on_free_roads_spec_5_3() {
+    for id in ["MetaDrive-Tut-Easy-v0", "MetaDrive-Tut-Hard-v0"] {
+        let mut env = DriveEnv::from_id(id, [("traffic_density", "0")]).unwrap();
+        let mut obs = vec![0.0; 259];
+        let mut arrived = 0;
+        let episodes = if id.contains("Easy") { 3 } else { 20 };
+        for ep in 0..episodes {
+            env.reset(Some(1000 + ep), &mut obs).unwrap();
+            for _ in 0..1000 {
+                let a = keep_lane(&env, 30.0);
+                let s = env.step(&a, &mut obs).unwrap();
+                if s.done() {
+                    if s.info.events.contains(Event::ArriveDest) {
+                        assert_eq!(s.reward, 10.0);
+                        assert!(s.terminated);
+                        assert!(s.info.drive.unwrap().route_completion > 0.9);
+                        arrived += 1;
+                    }
+                    break;
+                }
+            }
+        }
+        // A slow lane keeper reaches the end of most maps.
+        assert!(arrived * 4 >= episodes * 3, "{id}: arrived {arrived} of {episodes}");
+    }
+}
+
+#[test]
+fn traffic_is_seen_and_crashes_end_episodes_spec_4_3_5_2() {
+    let mut env = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", []).unwrap();
+    let mut obs = vec![0.0; 259];
+    let (mut crashes, mut seen) = (0, false);
+    for ep in 0..20 {
+        env.reset(Some(1000 + ep), &mut obs).unwrap();
+        for _ in 0..1000 {
+            let a = keep_lane(&env, 40.0);
+            let s = env.step(&a, &mut obs).unwrap();
+            seen |= obs[19..].iter().any(|&v| v < 1.0);
+            if s.done() {
+                let e = s.info.events;
+                if e.contains(Event::CrashVehicle) {
+                    crashes += 1;
+                    assert!(s.terminated && s.info.drive.unwrap().crash);
+                    // §5.2: arrive_dest (+10) first, then out_of_road or crash_vehicle (−5 each).
+                    let expect = if e.contains(Event::ArriveDest) { 10.0 } else { -5.0 };
+                    assert_eq!(s.reward, expect);
+                    assert_eq!(s.info.drive.unwrap().cost, 1.0);
+                }
+                break;
+            }
+        }
+    }
+    assert!(seen, "the lidar never saw a traffic car");
+    assert!(crashes > 0, "a blind lane keeper never hit traffic");
+}
+
+#[test]
+fn horizon_semantics_spec_5_3() {
+    let run = |horizon_as: HorizonAs| {
+        let cfg = DriveConfig { horizon: Some(20), horizon_as, ..DriveConfig::preset("MetaDrive-Tut-Easy-v0").unwrap() };
+        let mut env = DriveEnv::new("t", cfg).unwrap();
+        let mut obs = vec![0.0; 259];
+        env.reset(Some(0), &mut obs).unwrap();
+        for t in 1..=20 {
+            let s = env.step(&[0.0, 0.0], &mut obs).unwrap();
+            if t < 20 {
+                assert!(!s.done());
+            } else {
+                assert!(s.info.events.contains(Event::MaxStep));
+                return (s.terminated, s.truncated);
+            }
+        }
+        unreachable!()
+    };
+    assert_eq!(run(HorizonAs::Truncated), (false, true));
+    assert_eq!(run(HorizonAs::Terminated), (true, false));
+    assert_eq!(make("MetaDrive-Tut-Hard-v0").unwrap().max_episode_steps(), 1000);
+    assert_eq!(make("MetaDrive-Tut-Easy-v0").unwrap().max_episode_steps(), 200);
+}

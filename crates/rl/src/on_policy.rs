@@ -1,0 +1,415 @@
+//! The shared on-policy loop (PPO and its relatives).
+//!
+//! collect `n_steps` from every env with the current stochastic policy → GAE(λ) →
+//! `n_epochs` passes of shuffled minibatch updates → log, until the step budget is spent.
+//! This file is plumbing (CleanRL's `TRY NOT TO MODIFY`); the algorithm lives in `algo/ppo.rs`.
+//! It does no IO: it reports through the same [`Hooks`] as the off-policy loop, with the same
+//! [`EpisodeRecord`]s, [`ProgressRow`]s (the paper's rule: a row at an episode end once more
+//! than `log_freq` steps passed) and [`RunSummary`]. A run does whole rollouts, so it stops
+//! at the first rollout end at or past the budget (SB3's `learn`).
+
+use crate::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopError, ProgressRow, Recent, RunSummary};
+use crate::rollout::{RolloutBuffer, explained_variance};
+use crate::{Agent, UpdateStats, mean, rng_stream};
+use crest_env::VecEnv;
+use crest_nn::{CheckpointError, TensorMap};
+use rand::seq::SliceRandom;
+use rand_chacha::ChaCha8Rng;
+use std::time::Instant;
+
+crate::config_struct! {
+    /// Settings of the on-policy loop, shared by every on-policy algorithm.
+    pub struct OnPolicyConfig {
+        /// Parallel env copies (env i is seeded seed + i); a rollout holds n_steps × num_envs transitions.
+        pub num_envs: usize = 1,
+        /// Step the env copies on worker threads.
+        pub threaded_envs: bool = false,
+        /// Treat time-limit truncations as terminal (no bootstrapping); false is correct (SB3).
+        pub timeout_as_terminal: bool = false,
+        /// Write a progress row at the first episode end after every this many env steps.
+        pub log_freq: u64 = 1000,
+        /// Evaluate the deterministic policy every this many env steps, at rollout ends (0 = never).
+        pub eval_every: u64 = 0,
+        /// Episodes per evaluation.
+        pub eval_episodes: usize = 5,
+        /// Save a checkpoint every this many env steps, at rollout ends, besides the final one (0 = final only).
+        pub checkpoint_every: u64 = 0,
+    }
+}
+
+/// The rollout and update schedule an on-policy agent asks for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OnPolicySchedule {
+    /// Steps per env per rollout.
+    pub n_steps: usize,
+    /// Discount factor γ.
+    pub gamma: f32,
+    /// GAE λ.
+    pub gae_lambda: f32,
+    /// Passes over each rollout.
+    pub n_epochs: usize,
+    /// Transitions per minibatch (the last minibatch of a pass may be smaller, as SB3).
+    pub batch_size: usize,
+}
+
+/// One minibatch of a rollout, gathered in shuffled order.
+#[derive(Debug, Clone, Default)]
+pub struct Minibatch {
+    /// Rows.
+    pub size: usize,
+    /// Observations (as stored: normalised when normalisation is on) `[size × obs_dim]`.
+    pub obs: Vec<f32>,
+    /// Actions as sampled (unclipped) `[size × act_dim]`.
+    pub actions: Vec<f32>,
+    /// Log-probabilities under the policy that collected the rollout `[size]`.
+    pub old_log_probs: Vec<f32>,
+    /// Values at collection time `[size]`.
+    pub old_values: Vec<f32>,
+    /// GAE advantages (not normalised) `[size]`.
+    pub advantages: Vec<f32>,
+    /// Value targets `[size]`.
+    pub returns: Vec<f32>,
+}
+
+impl Minibatch {
+    /// Fills this minibatch with the rows `idx` of `buf`.
+    pub fn gather(&mut self, buf: &RolloutBuffer, idx: &[usize]) {
+        let (d, a) = (buf.obs_dim, buf.act_dim);
+        self.size = idx.len();
+        self.obs.clear();
+        self.actions.clear();
+        for &k in idx {
+            self.obs.extend_from_slice(&buf.obs[k * d..(k + 1) * d]);
+            self.actions.extend_from_slice(&buf.actions[k * a..(k + 1) * a]);
+        }
+        let pick = |v: &mut Vec<f32>, src: &[f32]| {
+            v.clear();
+            v.extend(idx.iter().map(|&k| src[k]));
+        };
+        pick(&mut self.old_log_probs, &buf.log_probs);
+        pick(&mut self.old_values, &buf.values);
+        pick(&mut self.advantages, &buf.advantages);
+        pick(&mut self.returns, &buf.returns);
+    }
+}
+
+/// Statistics of one minibatch update (PPO's logged quantities).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OnPolicyStats {
+    /// Total loss `policy + ent_coef·entropy_loss + vf_coef·value`.
+    pub loss: f32,
+    /// Clipped-surrogate policy loss.
+    pub policy_loss: f32,
+    /// Value loss.
+    pub value_loss: f32,
+    /// Mean policy entropy [nats].
+    pub entropy: f32,
+    /// Estimate of KL(old ‖ new), mean of `(r − 1) − log r` (Schulman's k3, CleanRL).
+    pub approx_kl: f32,
+    /// Fraction of samples whose ratio left `[1 − clip, 1 + clip]`.
+    pub clip_fraction: f32,
+    /// Joint gradient norm before clipping.
+    pub grad_norm: f32,
+}
+
+impl OnPolicyStats {
+    /// Whether every statistic is finite.
+    pub fn is_finite(&self) -> bool {
+        [self.loss, self.policy_loss, self.value_loss, self.entropy, self.approx_kl, self.grad_norm].iter().all(|v| v.is_finite())
+    }
+}
+
+/// What one rollout-and-update iteration did (means over its minibatches and rollout).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct IterationStats {
+    /// 1-based iteration number.
+    pub iteration: u64,
+    /// Env steps so far.
+    pub total_steps: u64,
+    /// Minibatch means of the update statistics.
+    pub update: OnPolicyStats,
+    /// `1 − Var(R − V)/Var(R)` of the rollout's value estimates.
+    pub explained_variance: f32,
+    /// Mean value estimate of the rollout.
+    pub mean_value: f32,
+    /// Mean value target (GAE return) of the rollout.
+    pub mean_return: f32,
+    /// Mean reward of the rollout.
+    pub mean_reward: f32,
+}
+
+impl IterationStats {
+    /// The off-policy columns of `progress.csv`: `critic_loss` = value loss, `actor_loss` = policy
+    /// loss, `target_q` = mean GAE return, `current_q1` = mean value, `reward` = mean reward.
+    pub fn as_update_stats(&self) -> UpdateStats {
+        UpdateStats {
+            critic_loss: self.update.value_loss,
+            actor_loss: Some(self.update.policy_loss),
+            target_q: self.mean_return,
+            current_q1: self.mean_value,
+            current_q2: None,
+            reward: self.mean_reward,
+        }
+    }
+}
+
+/// An on-policy learner: a stochastic policy with a value function, and a minibatch update rule.
+pub trait OnPolicyAgent {
+    /// The rollout and update schedule.
+    fn schedule(&self) -> OnPolicySchedule;
+    /// Writes the policy's view of `n` raw observations into `out` (same length); `update`
+    /// also adds them to the running statistics. The identity when normalisation is off.
+    fn normalize_obs(&mut self, raw: &[f32], n: usize, update: bool, out: &mut [f32]);
+    /// Samples actions for `n` (normalised) observations: writes the unclipped actions
+    /// `[n × act_dim]`, their log-probabilities `[n]` and the values `[n]`.
+    fn sample(&mut self, obs: &[f32], n: usize, rng: &mut ChaCha8Rng, actions: &mut [f32], log_probs: &mut [f32], values: &mut [f32]);
+    /// Values of `n` (normalised) observations into `out` `[n]`.
+    fn values(&mut self, obs: &[f32], n: usize, out: &mut [f32]);
+    /// Deterministic actions (the mean, clipped to the action box) for `n` raw observations.
+    fn act(&mut self, raw_obs: &[f32], n: usize, out: &mut [f32]);
+    /// One gradient step on a minibatch.
+    fn update(&mut self, mb: &Minibatch) -> OnPolicyStats;
+    /// Adds every parameter, optimiser and normalisation tensor to `map`.
+    fn export(&self, map: &mut TensorMap);
+    /// Restores what [`OnPolicyAgent::export`] wrote.
+    fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError>;
+}
+
+/// Lets [`off_policy::evaluate`] run an on-policy agent's deterministic policy; never updated.
+struct Deterministic<'a>(&'a mut dyn OnPolicyAgent);
+
+impl Agent for Deterministic<'_> {
+    fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
+        self.0.act(obs, n, out)
+    }
+    fn update(&mut self, _: &crate::buffer::Batch, _: &mut ChaCha8Rng) -> UpdateStats {
+        // Evaluation never trains; a no-op keeps the adapter total.
+        UpdateStats { critic_loss: 0.0, actor_loss: None, target_q: 0.0, current_q1: 0.0, current_q2: None, reward: 0.0 }
+    }
+    fn export(&self, map: &mut TensorMap) {
+        self.0.export(map)
+    }
+    fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
+        self.0.import(map)
+    }
+}
+
+/// Runs `episodes` episodes of the agent's deterministic policy; returns (mean return, success rate).
+pub fn evaluate(agent: &mut dyn OnPolicyAgent, env: &mut VecEnv, episodes: usize, seed: u64) -> Result<(f64, f64), LoopError> {
+    off_policy::evaluate(&mut Deterministic(agent), env, episodes, seed)
+}
+
+/// Everything the loop needs besides the agent.
+pub struct OnPolicyParts<'a> {
+    /// Training envs (`cfg.num_envs` copies).
+    pub envs: &'a mut VecEnv,
+    /// A separate single env for evaluation, if evaluations are on.
+    pub eval_env: Option<&'a mut VecEnv>,
+    /// Where results go.
+    pub hooks: &'a mut dyn Hooks,
+    /// Called after every iteration's updates with its statistics (PPO's own columns), if given.
+    pub on_iteration: Option<&'a mut dyn FnMut(&IterationStats)>,
+}
+
+/// Runs on-policy training of `agent` for at least `steps` env steps (whole rollouts), seeded by `seed`.
+///
+/// RNG streams: 1 samples actions, 2 shuffles minibatches (0 is the caller's network init).
+pub fn train(
+    agent: &mut dyn OnPolicyAgent,
+    parts: OnPolicyParts,
+    cfg: &OnPolicyConfig,
+    steps: u64,
+    seed: u64,
+) -> Result<RunSummary, LoopError> {
+    let OnPolicyParts { envs, mut eval_env, hooks, mut on_iteration } = parts;
+    let start = Instant::now();
+    let (n, d, a) = (envs.len(), envs.obs_dim(), envs.act_dim());
+    let space = envs.first().action_space().clone();
+    let sched = agent.schedule();
+    let (n_steps, batch_size) = (sched.n_steps.max(1), sched.batch_size.max(1));
+    let mut explore_rng = rng_stream(seed, 1);
+    let mut shuffle_rng = rng_stream(seed, 2);
+
+    let mut buf = RolloutBuffer::new(n_steps, n, d, a);
+    let mut mb = Minibatch::default();
+    let mut order: Vec<usize> = Vec::with_capacity(n_steps * n);
+    envs.reset(seed)?;
+    let mut obs = vec![0.0f32; n * d];
+    agent.normalize_obs(&envs.obs, n, true, &mut obs);
+    let mut clipped = vec![0.0f32; n * a];
+    let (mut fin_rows, mut fin_obs, mut fin_values) = (Vec::new(), Vec::new(), Vec::new());
+    let mut last_values = vec![0.0f32; n];
+    let mut ep_return = vec![0.0f64; n];
+    let mut ep_len = vec![0u64; n];
+    let mut recent = Recent::default();
+    let (mut t, mut episodes, mut updates, mut log_count, mut iteration) = (0u64, 0u64, 0u64, 0u64, 0u64);
+    let mut last_stats: Option<UpdateStats> = None;
+    let (mut next_eval, mut next_ckpt) = (cfg.eval_every, cfg.checkpoint_every);
+
+    while t < steps {
+        // TRY NOT TO MODIFY: collect n_steps × n_envs transitions with the current policy.
+        buf.clear();
+        while let Some(step) = buf.next_step() {
+            let (lo, hi) = (step * n, (step + 1) * n);
+            buf.obs[lo * d..hi * d].copy_from_slice(&obs);
+            agent.sample(&obs, n, &mut explore_rng, &mut buf.actions[lo * a..hi * a], &mut buf.log_probs[lo..hi], &mut buf.values[lo..hi]);
+            let acts = &buf.actions[lo * a..hi * a];
+            if let Some(k) = acts.iter().position(|v| !v.is_finite()) {
+                return Err(LoopError::Diverged(format!("the policy produced a non-finite action at step {t} (coordinate {k})")));
+            }
+            for (k, (c, &v)) in clipped.iter_mut().zip(acts).enumerate() {
+                *c = v.clamp(space.low[k % a], space.high[k % a]);
+            }
+            envs.step(&clipped)?;
+            fin_rows.clear();
+            fin_obs.clear();
+            for i in 0..n {
+                let s = envs.steps[i];
+                t += 1;
+                buf.rewards[lo + i] = s.reward as f32;
+                buf.dones[lo + i] = s.done() as u8 as f32;
+                // TRY NOT TO MODIFY: CRUCIAL step easy to overlook — a time-out is bootstrapped
+                // from V(final_obs); `obs` already holds the next episode's start.
+                if s.truncated && !s.terminated && !cfg.timeout_as_terminal {
+                    fin_rows.push(i);
+                    fin_obs.extend_from_slice(&envs.final_obs[i * d..(i + 1) * d]);
+                }
+                ep_return[i] += s.reward;
+                ep_len[i] += 1;
+                if s.done() {
+                    episodes += 1;
+                    let success = s.info.events.is_success();
+                    recent.push(ep_return[i], success);
+                    let ep = EpisodeRecord {
+                        episode: episodes,
+                        total_steps: t,
+                        ret: ep_return[i],
+                        length: ep_len[i],
+                        success,
+                        termination: off_policy::termination_reason(s.info.events, s.terminated),
+                    };
+                    hooks.on_episode(&ep).map_err(LoopError::Hook)?;
+                    ep_return[i] = 0.0;
+                    ep_len[i] = 0;
+                    // The paper's rule: a row at an episode end once more than `log_freq` steps passed.
+                    if t.saturating_sub(log_count * cfg.log_freq) > cfg.log_freq {
+                        log_count = t / cfg.log_freq.max(1);
+                        let elapsed = start.elapsed().as_secs_f64();
+                        let row = ProgressRow {
+                            frame_per_second: t as f64 / elapsed.max(1e-9),
+                            episode_reward: Recent::mean(&recent.returns, 100),
+                            total_steps: t,
+                            total_episodes: episodes,
+                            total_time: elapsed,
+                            success_rate: Recent::mean(&recent.successes, 100),
+                            update: last_stats,
+                            updates,
+                            sampler: None,
+                        };
+                        hooks.on_progress(&row).map_err(LoopError::Hook)?;
+                    }
+                }
+            }
+            if !fin_rows.is_empty() {
+                let m = fin_rows.len();
+                let mut normed = vec![0.0f32; m * d];
+                agent.normalize_obs(&fin_obs, m, false, &mut normed);
+                fin_values.resize(m, 0.0);
+                agent.values(&normed, m, &mut fin_values);
+                for (&i, &v) in fin_rows.iter().zip(&fin_values) {
+                    buf.bootstrap[lo + i] = v;
+                }
+            }
+            agent.normalize_obs(&envs.obs, n, true, &mut obs);
+            hooks.on_tick(t, Recent::mean(&recent.returns, 10));
+        }
+
+        // ALGO LOGIC: advantages and returns, then n_epochs passes of shuffled minibatches.
+        agent.values(&obs, n, &mut last_values);
+        buf.compute_gae(&last_values, sched.gamma, sched.gae_lambda);
+        let rows = buf.rows();
+        let (mut sum, mut count) = (OnPolicyStats::default(), 0usize);
+        for _ in 0..sched.n_epochs {
+            order.clear();
+            order.extend(0..rows);
+            order.shuffle(&mut shuffle_rng);
+            for idx in order.chunks(batch_size) {
+                mb.gather(&buf, idx);
+                let s = agent.update(&mb);
+                if !s.is_finite() {
+                    return Err(LoopError::Diverged(format!("a loss became non-finite at update {updates}: {s:?}")));
+                }
+                updates += 1;
+                count += 1;
+                for (acc, v) in [
+                    (&mut sum.loss, s.loss),
+                    (&mut sum.policy_loss, s.policy_loss),
+                    (&mut sum.value_loss, s.value_loss),
+                    (&mut sum.entropy, s.entropy),
+                    (&mut sum.approx_kl, s.approx_kl),
+                    (&mut sum.clip_fraction, s.clip_fraction),
+                    (&mut sum.grad_norm, s.grad_norm),
+                ] {
+                    *acc += v;
+                }
+            }
+        }
+        iteration += 1;
+        let c = count.max(1) as f32;
+        let it = IterationStats {
+            iteration,
+            total_steps: t,
+            update: OnPolicyStats {
+                loss: sum.loss / c,
+                policy_loss: sum.policy_loss / c,
+                value_loss: sum.value_loss / c,
+                entropy: sum.entropy / c,
+                approx_kl: sum.approx_kl / c,
+                clip_fraction: sum.clip_fraction / c,
+                grad_norm: sum.grad_norm / c,
+            },
+            explained_variance: explained_variance(&buf.values[..rows], &buf.returns[..rows]),
+            mean_value: mean(&buf.values[..rows]),
+            mean_return: mean(&buf.returns[..rows]),
+            mean_reward: mean(&buf.rewards[..rows]),
+        };
+        if count > 0 {
+            last_stats = Some(it.as_update_stats());
+        }
+        if let Some(f) = on_iteration.as_deref_mut() {
+            f(&it);
+        }
+
+        if cfg.eval_every > 0 && t >= next_eval {
+            while next_eval <= t {
+                next_eval += cfg.eval_every;
+            }
+            if let Some(ev) = eval_env.as_deref_mut() {
+                let (mean_return, success_rate) = evaluate(agent, ev, cfg.eval_episodes, seed.wrapping_add(1_000_003).wrapping_add(t))?;
+                hooks.on_eval(&EvalRecord { total_steps: t, mean_return, success_rate }).map_err(LoopError::Hook)?;
+            }
+        }
+        if cfg.checkpoint_every > 0 && t >= next_ckpt && t < steps {
+            while next_ckpt <= t {
+                next_ckpt += cfg.checkpoint_every;
+            }
+            let mut map = TensorMap::new();
+            agent.export(&mut map);
+            hooks.on_checkpoint(t, &map, false).map_err(LoopError::Hook)?;
+        }
+    }
+
+    let mut map = TensorMap::new();
+    agent.export(&mut map);
+    hooks.on_checkpoint(t, &map, true).map_err(LoopError::Hook)?;
+    Ok(RunSummary {
+        total_steps: t,
+        episodes,
+        episode_reward: Recent::mean(&recent.returns, 100),
+        success_rate: Recent::mean(&recent.successes, 100),
+        last10_reward: Recent::mean(&recent.returns, 10),
+        updates,
+        wall_s: start.elapsed().as_secs_f64(),
+        sampler: None,
+    })
+}

@@ -1,0 +1,127 @@
+//! SAC: the actor-loss gradient against finite differences, a checkpoint round trip, and a small
+//! learning run on Pendulum-v1 with a seed known to work (see learning.rs for the threshold).
+
+use crest_algo::algo::{Sac, SacConfig};
+use crest_algo::buffer::Batch;
+use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopConfig, LoopParts, ProgressRow};
+use crest_algo::sampler::Uniform;
+use crest_algo::{Agent, rng_stream};
+use crest_env::{BoxSpace, VecEnv};
+use crest_nn::TensorMap;
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+/// `(1/B) Σ w_b (α log π(a_b|s_b) − min(Q1, Q2)(s_b, a_b))` at fixed noise, differentiated through
+/// the squashed sample, its log-prob (log-det included), the log-std bound and both critics.
+#[test]
+fn actor_loss_gradient_matches_finite_differences() {
+    const H: f32 = 1e-3;
+    let space = BoxSpace::new(vec![-2.0, 0.0], vec![2.0, 1.0]);
+    let (obs_dim, n) = (3, 6);
+    let cfg = SacConfig { hidden: vec![8], alpha: 0.3, ..SacConfig::default() };
+    let mut sac = Sac::new(cfg, obs_dim, &space, &mut rng_stream(7, 0));
+    let mut rng = rng_stream(7, 9);
+    let obs: Vec<f32> = (0..n * obs_dim).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let weight: Vec<f32> = (0..n).map(|_| rng.random_range(0.5..2.0)).collect();
+    let eps: Vec<f32> = (0..n * 2).map(|_| StandardNormal.sample(&mut rng)).collect();
+
+    let base = sac.actor_loss(&obs, &weight, &eps) as f64;
+    let grads = sac.actor_grads().to_vec();
+    let (mut checked, mut kinks) = (0, 0);
+    for (i, &g) in grads.iter().enumerate() {
+        let p = sac.actor().net.params[i];
+        let mut at = |v: f32| {
+            sac.actor_mut().net.params[i] = v;
+            sac.actor_loss(&obs, &weight, &eps) as f64
+        };
+        let (up, down) = (at(p + H), at(p - H));
+        sac.actor_mut().net.params[i] = p;
+        // A ReLU kink or a min(Q1, Q2) switch within ±H makes the one-sided slopes disagree.
+        if ((up - base) - (base - down)).abs() > 1e-2 * H as f64 + 1e-6 {
+            kinks += 1;
+            continue;
+        }
+        let (a, num) = (g as f64, (up - down) / (2.0 * H as f64));
+        assert!((a - num).abs() <= 2e-3 + 2e-2 * a.abs().max(num.abs()), "param {i}: analytic {a} vs numeric {num}");
+        checked += 1;
+    }
+    assert!(kinks * 10 <= grads.len(), "{kinks} of {} coordinates sit on kinks", grads.len());
+    assert!(grads.iter().any(|g| g.abs() > 1e-3), "the gradient is not trivially zero");
+    assert!(checked > 0);
+}
+
+#[test]
+fn update_is_finite_and_checkpoints_round_trip() {
+    let space = BoxSpace::new(vec![-1.0], vec![1.0]);
+    let cfg = SacConfig { hidden: vec![16, 16], ..SacConfig::default() };
+    let mut sac = Sac::new(cfg.clone(), 2, &space, &mut rng_stream(1, 0));
+    let mut rng = rng_stream(1, 3);
+    let n = 32;
+    let batch = Batch {
+        size: n,
+        obs: (0..2 * n).map(|_| rng.random_range(-1.0..1.0)).collect(),
+        act: (0..n).map(|_| rng.random_range(-1.0..1.0)).collect(),
+        rew: (0..n).map(|_| rng.random_range(-1.0..0.0)).collect(),
+        next_obs: (0..2 * n).map(|_| rng.random_range(-1.0..1.0)).collect(),
+        done: (0..n).map(|i| (i % 7 == 0) as u8 as f32).collect(),
+        weight: vec![1.0; n],
+        index: (0..n).collect(),
+    };
+    let alpha0 = sac.alpha();
+    for _ in 0..5 {
+        let s = sac.update(&batch, &mut rng);
+        assert!(s.is_finite() && s.actor_loss.is_some(), "{s:?}");
+    }
+    assert_ne!(sac.alpha(), alpha0, "α is learned");
+    let mut map = TensorMap::new();
+    sac.export(&mut map);
+    let mut other = Sac::new(cfg, 2, &space, &mut rng_stream(2, 0));
+    other.import(&map).unwrap();
+    let (mut a, mut b) = (vec![0.0f32; 4], vec![0.0f32; 4]);
+    let probe = [0.1, 0.2, -0.3, 0.4, 0.5, -0.6, 0.7, 0.8];
+    sac.act(&probe, 4, &mut a);
+    other.act(&probe, 4, &mut b);
+    assert_eq!(a, b);
+    assert_eq!(sac.alpha(), other.alpha());
+    assert!(a.iter().all(|v| v.abs() <= 1.0));
+    map.remove("log_alpha");
+    assert!(other.import(&map).is_err(), "a checkpoint without log α is refused");
+}
+
+#[derive(Default)]
+struct Quiet {
+    episodes: Vec<EpisodeRecord>,
+}
+
+impl Hooks for Quiet {
+    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), String> {
+        self.episodes.push(ep.clone());
+        Ok(())
+    }
+    fn on_progress(&mut self, _: &ProgressRow) -> Result<(), String> {
+        Ok(())
+    }
+    fn on_eval(&mut self, _: &EvalRecord) -> Result<(), String> {
+        Ok(())
+    }
+    fn on_checkpoint(&mut self, _: u64, _: &TensorMap, _: bool) -> Result<(), String> {
+        Ok(())
+    }
+}
+
+#[test]
+fn sac_learns_pendulum_in_8000_steps() {
+    let space = crest_env::make("Pendulum-v1").unwrap().action_space().clone();
+    let cfg = SacConfig { gamma: 0.98, hidden: vec![64, 64], actor_lr: 1e-3, critic_lr: 1e-3, alpha_lr: 1e-3, ..SacConfig::default() };
+    let mut agent = Sac::new(cfg, 3, &space, &mut rng_stream(0, 0));
+    let mut envs = VecEnv::new(vec![crest_env::make("Pendulum-v1").unwrap()], false);
+    let mut hooks = Quiet::default();
+    let mut sampler = Uniform::default();
+    let parts = LoopParts { envs: &mut envs, eval_env: None, sampler: &mut sampler, hooks: &mut hooks };
+    let lc = LoopConfig { learning_starts: 1000, batch_size: 128, buffer_size: 200_000, ..LoopConfig::default() };
+    let s = off_policy::train(&mut agent, parts, &lc, 8000, 0).unwrap();
+    assert_eq!(hooks.episodes.len(), 40);
+    let first10: f64 = hooks.episodes[..10].iter().map(|e| e.ret).sum::<f64>() / 10.0;
+    assert!(first10 < -700.0, "the warm-up episodes are random: {first10}");
+    assert!(s.last10_reward > -400.0, "SAC last-10 return {}", s.last10_reward);
+}

@@ -1,0 +1,27 @@
+//! 2-D range sensors of MetaDrive's `LidarStateObservation` (spec §4.3, §4.4).
+//!
+//! * [`lidar`]: 240 rays (default) against oriented boxes (vehicles, objects), obs idx 19–258;
+//! * [`road_lines`]: the static road geometry the detectors see (lane lines, sidewalks) and
+//!   the generic ray caster over it;
+//! * [`side_detector`]: rays against solid lines and sidewalks (replaces obs idx 0–1 when on);
+//! * [`lane_line_detector`]: also broken lines (replaces obs idx 8 when on).
+//!
+//! All scans write hit distance / range into a caller-provided `&mut [f32]` (1.0 = no hit)
+//! and do not allocate in steady state.
+
+pub mod lane_line_detector;
+pub mod lidar;
+pub mod road_lines;
+pub mod side_detector;
+
+pub use lane_line_detector::LaneLineDetector;
+pub use lidar::{Lidar, LidarConfig};
+pub use road_lines::{DetectorConfig, DistanceDetector, LineKind, RoadLines};
+pub use side_detector::SideDetector;
+
+/// Unit ray directions relative to the sensor heading: ray `i` at `offset + i*2*pi/n` [rad],
+/// counter-clockwise (MetaDrive `_get_lidar_range`), as `(cos, sin)` pairs.
+pub(crate) fn ray_table(n: usize, offset: f64) -> Vec<(f64, f64)> {
+    let step = if n > 0 { std::f64::consts::TAU / n as f64 } else { 0.0 };
+    (0..n).map(|i| (offset + i as f64 * step).sin_cos()).map(|(s, c)| (c, s)).collect()
+}

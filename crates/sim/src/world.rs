@@ -1,0 +1,373 @@
+//! One driving scenario: the map, the ego vehicle, the traffic and the ego's contacts.
+//!
+//! ```text
+//!   World::new(seed, cfg)        map = generate(seed); ego on road (">", ">>"), lane
+//!                                randint(lane_num) (or cfg.ego.spawn_lane_index), 5 m in;
+//!                                traffic spawned per block (parked in trigger mode)
+//!   World::step([steer, thr])    1. traffic triggers + IDM decisions (pre-step state)
+//!                                2. ego physics (0.1 s), traffic physics
+//!                                3. traffic lane bookkeeping / removal
+//!                                4. ego lane, Contacts (raw geometric facts)
+//! ```
+//!
+//! [`Contacts`] reports facts only; the env decides termination (MetaDrive's defaults:
+//! `out_of_road = !on_lane || on_solid_line || crash_sidewalk`, see [`Contacts::out_of_road`]).
+//! Contacts are tested once per env step on the final poses (MetaDrive tests Bullet
+//! contacts after the 5 substeps).
+
+use crate::geom::{Obb, Vec2, wrap_angle};
+use crate::road::{LaneId, LineType, Map, MapConfig, MapError, RoadNetwork, generate};
+use crate::traffic::{EgoView, Traffic, TrafficConfig, TrafficError};
+use crate::vehicle::{Vehicle, VehicleClass};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::fmt;
+use std::sync::Arc;
+
+/// Half thickness of a painted line's collision box [m] (LANE_LINE_WIDTH 0.15 / 4).
+pub const LINE_HALF_WIDTH: f64 = 0.0375;
+
+/// Ego vehicle configuration (`vehicle_config`, `random_spawn_lane_index`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EgoConfig {
+    /// Vehicle class of the ego (MetaDrive: "default").
+    pub class: VehicleClass,
+    /// Sample engine / brake forces from the class ranges per scenario (MetaDrive: yes);
+    /// false uses the range midpoints.
+    pub random_params: bool,
+    /// Draw the spawn lane uniformly from the spawn road's lanes (default true).
+    pub random_spawn_lane: bool,
+    /// Spawn lane when `random_spawn_lane` is false (0 = leftmost; default 0).
+    pub spawn_lane_index: usize,
+    /// Spawn longitude on the spawn lane [m] (default 5).
+    pub spawn_longitude: f64,
+    /// Spawn lateral offset (+ right) [m] (default 0).
+    pub spawn_lateral: f64,
+}
+
+impl Default for EgoConfig {
+    /// MetaDriveEnv defaults.
+    fn default() -> Self {
+        Self {
+            class: VehicleClass::Default,
+            random_params: true,
+            random_spawn_lane: true,
+            spawn_lane_index: 0,
+            spawn_longitude: 5.0,
+            spawn_lateral: 0.0,
+        }
+    }
+}
+
+/// Everything that defines a scenario besides its seed.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct WorldConfig {
+    /// Map generation.
+    pub map: MapConfig,
+    /// Traffic.
+    pub traffic: TrafficConfig,
+    /// Ego vehicle.
+    pub ego: EgoConfig,
+}
+
+impl WorldConfig {
+    /// The `MetaDrive-Tut-Hard-v0` world (3 random blocks, 3 lanes × 3.5 m, density 0.1,
+    /// trigger traffic, random spawn lane) — i.e. the MetaDriveEnv defaults.
+    pub fn tut_hard() -> Self {
+        Self::default()
+    }
+}
+
+/// Why a world could not be built.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SimError {
+    /// Map generation failed.
+    Map(MapError),
+    /// Traffic configuration is invalid.
+    Traffic(TrafficError),
+    /// Ego configuration is invalid.
+    BadConfig(&'static str),
+}
+
+impl fmt::Display for SimError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Map(e) => write!(f, "map: {e}"),
+            Self::Traffic(e) => write!(f, "traffic: {e}"),
+            Self::BadConfig(m) => write!(f, "bad config: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for SimError {}
+
+impl From<MapError> for SimError {
+    fn from(e: MapError) -> Self {
+        Self::Map(e)
+    }
+}
+
+impl From<TrafficError> for SimError {
+    fn from(e: TrafficError) -> Self {
+        Self::Traffic(e)
+    }
+}
+
+/// Raw geometric facts about the ego after a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Contacts {
+    /// The ego footprint overlaps at least one traffic car's footprint.
+    pub crash_vehicle: bool,
+    /// Number of traffic cars overlapped.
+    pub crashed_vehicles: u32,
+    /// The ego overlaps a static object (always false: no objects are placed yet).
+    pub crash_object: bool,
+    /// The ego footprint overlaps a sidewalk band (beyond a `Side` road edge).
+    pub crash_sidewalk: bool,
+    /// The ego centre is on some lane surface, of any direction (MetaDrive `on_lane`).
+    pub on_lane: bool,
+    /// The footprint touches a continuous line: solid white, solid yellow or a road edge.
+    pub on_solid_line: bool,
+    /// The footprint touches a solid yellow (centre) line.
+    pub on_yellow_line: bool,
+    /// The footprint touches a broken line.
+    pub on_broken_line: bool,
+}
+
+impl Contacts {
+    /// MetaDrive's default `out_of_road` (`on_continuous_line_done`): off every lane, or on
+    /// a continuous line, or on a sidewalk.
+    pub fn out_of_road(&self) -> bool {
+        !self.on_lane || self.on_solid_line || self.crash_sidewalk
+    }
+    /// Any crash flag (vehicle, object, sidewalk).
+    pub fn crash(&self) -> bool {
+        self.crash_vehicle || self.crash_object || self.crash_sidewalk
+    }
+}
+
+/// One scenario: map, ego, traffic, step counter.
+#[derive(Debug, Clone)]
+pub struct World {
+    map: Arc<Map>,
+    ego: Vehicle,
+    ego_lane: Option<LaneId>,
+    spawn_lane: LaneId,
+    traffic: Traffic,
+    steps: u64,
+    on_route: Vec<bool>,
+    contacts: Contacts,
+}
+
+impl World {
+    /// Generates the map of `scenario_seed` and builds the scenario (ego spawn, traffic) from
+    /// the same seed (MetaDrive with `random_traffic = False`).
+    pub fn new(scenario_seed: u64, cfg: &WorldConfig) -> Result<World, SimError> {
+        let map = Arc::new(generate(scenario_seed, &cfg.map)?);
+        Self::from_map(map, scenario_seed, cfg)
+    }
+
+    /// Builds the scenario on an already generated (e.g. cached) map. Ego spawn lane and
+    /// parameters come from `map.seed`; traffic from `traffic_seed` (pass `map.seed` to
+    /// reproduce [`World::new`], another value for MetaDrive's `random_traffic = True`).
+    /// `cfg.map` is ignored.
+    pub fn from_map(map: Arc<Map>, traffic_seed: u64, cfg: &WorldConfig) -> Result<World, SimError> {
+        let e = &cfg.ego;
+        if !(e.spawn_longitude.is_finite() && e.spawn_lateral.is_finite()) {
+            return Err(SimError::BadConfig("spawn longitude / lateral must be finite"));
+        }
+        let net = &map.network;
+        let spawn_road = map.spawn_road();
+        let n = net.road(spawn_road).lane_count();
+        let mut ego_rng = ChaCha8Rng::seed_from_u64(map.seed);
+        ego_rng.set_stream(2);
+        let k = if e.random_spawn_lane { ego_rng.random_range(0..n) } else { e.spawn_lane_index };
+        if k >= n {
+            return Err(SimError::BadConfig("spawn_lane_index >= lane count"));
+        }
+        let spawn_lane = net.road(spawn_road).lane_id(k);
+        let params = if e.random_params { e.class.sample_params(&mut ego_rng) } else { e.class.nominal_params() };
+        let lane = net.lane(spawn_lane);
+        let ego = Vehicle::new(params, lane.position(e.spawn_longitude, e.spawn_lateral), lane.heading_at(e.spawn_longitude));
+        let mut traffic_rng = ChaCha8Rng::seed_from_u64(traffic_seed);
+        traffic_rng.set_stream(3);
+        let traffic = Traffic::new(&map, &cfg.traffic, &mut traffic_rng)?;
+        let mut on_route = vec![false; net.roads().len()];
+        for r in &map.route.roads {
+            on_route[r.0 as usize] = true;
+        }
+        let mut w = World { map, ego, ego_lane: Some(spawn_lane), spawn_lane, traffic, steps: 0, on_route, contacts: Contacts::default() };
+        w.ego_lane = w.locate_ego();
+        w.contacts = w.compute_contacts();
+        Ok(w)
+    }
+
+    /// Advances the scenario by one env step (0.1 s) with the ego action
+    /// `[steering, throttle_brake]` (clipped to [-1, 1]) and returns this step's contacts.
+    /// Does not allocate.
+    pub fn step(&mut self, action: [f64; 2]) -> Contacts {
+        let view = EgoView { position: self.ego.position(), velocity: self.ego.velocity(), lane: self.ego_lane };
+        let map = Arc::clone(&self.map);
+        self.traffic.step(&map.network, &view);
+        self.ego.step(action);
+        self.ego_lane = self.locate_ego();
+        self.steps += 1;
+        self.contacts = self.compute_contacts();
+        self.contacts
+    }
+
+    /// The map.
+    pub fn map(&self) -> &Map {
+        &self.map
+    }
+
+    /// The shared map (to cache and reuse with [`World::from_map`]).
+    pub fn map_arc(&self) -> &Arc<Map> {
+        &self.map
+    }
+
+    /// The road network of the map.
+    pub fn network(&self) -> &RoadNetwork {
+        &self.map.network
+    }
+
+    /// The ego vehicle.
+    pub fn ego(&self) -> &Vehicle {
+        &self.ego
+    }
+
+    /// The ego footprint (`length × width` at its reported pose) [m, rad].
+    pub fn ego_obb(&self) -> Obb {
+        let p = self.ego.params();
+        Obb::new(self.ego.position(), self.ego.heading(), p.length, p.width)
+    }
+
+    /// The ego's current lane: among lanes whose surface contains the ego centre, those of
+    /// the previous lane's road first, then route roads, then any, each by smallest heading
+    /// difference; if none contains it, the closest lane. An approximation of MetaDrive's
+    /// navigation-based `vehicle.lane` that does not need the navigation module.
+    pub fn ego_lane(&self) -> Option<LaneId> {
+        self.ego_lane
+    }
+
+    /// The lane the ego spawned on.
+    pub fn spawn_lane(&self) -> LaneId {
+        self.spawn_lane
+    }
+
+    /// The traffic.
+    pub fn traffic(&self) -> &Traffic {
+        &self.traffic
+    }
+
+    /// Footprints of the traffic cars present in the world [m, rad].
+    pub fn traffic_obbs(&self) -> impl Iterator<Item = Obb> + '_ {
+        self.traffic.obbs()
+    }
+
+    /// Env steps taken since construction.
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+
+    /// Contacts of the last step (of the spawn pose before the first step).
+    pub fn contacts(&self) -> Contacts {
+        self.contacts
+    }
+
+    fn locate_ego(&self) -> Option<LaneId> {
+        let net = &self.map.network;
+        let p = self.ego.position();
+        let h = self.ego.heading();
+        let prev_road = self.ego_lane.map(|l| net.lane_road(l));
+        let mut best: Option<(u8, f64, LaneId)> = None;
+        net.for_each_lane_at(p, |id, s, _| {
+            let road = net.lane_road(id);
+            let rank = if Some(road) == prev_road {
+                0
+            } else if self.on_route[road.0 as usize] {
+                1
+            } else {
+                2
+            };
+            let dh = wrap_angle(net.lane(id).heading_at(s) - h).abs();
+            if best.is_none_or(|(br, bd, _)| (rank, dh) < (br, bd)) {
+                best = Some((rank, dh, id));
+            }
+        });
+        best.map(|b| b.2).or_else(|| net.closest_lane(p).map(|(l, _)| l))
+    }
+
+    fn compute_contacts(&self) -> Contacts {
+        let net = &self.map.network;
+        let obb = self.ego_obb();
+        let mut c = Contacts::default();
+        for o in self.traffic.obbs() {
+            if obb.overlaps(&o) {
+                c.crashed_vehicles += 1;
+            }
+        }
+        c.crash_vehicle = c.crashed_vehicles > 0;
+        c.on_lane = net.on_road(obb.center);
+        // Lanes under the centre or a corner (at most 16, deduplicated).
+        let corners = obb.corners();
+        let mut lanes = [LaneId(0); 16];
+        let mut n = 0;
+        for p in [obb.center, corners[0], corners[1], corners[2], corners[3]] {
+            net.for_each_lane_at(p, |id, _, _| {
+                if n < lanes.len() && !lanes[..n].contains(&id) {
+                    lanes[n] = id;
+                    n += 1;
+                }
+            });
+            if net.on_sidewalk(p) {
+                c.crash_sidewalk = true;
+            }
+        }
+        for &id in &lanes[..n] {
+            let lane = net.lane(id);
+            let (mut smin, mut smax, mut rmin, mut rmax) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
+            for q in corners {
+                let (s, r) = lane.local_coordinates(q);
+                smin = smin.min(s);
+                smax = smax.max(s);
+                rmin = rmin.min(r);
+                rmax = rmax.max(r);
+            }
+            if smax < 0.0 || smin > lane.length {
+                continue;
+            }
+            let half = 0.5 * lane.width_at(lane.local_coordinates(obb.center).0.clamp(0.0, lane.length));
+            for (side, line) in [(-half, lane.lines[0]), (half, lane.lines[1])] {
+                if line == LineType::None || rmin > side + LINE_HALF_WIDTH || rmax < side - LINE_HALF_WIDTH {
+                    continue;
+                }
+                if line.is_solid() {
+                    c.on_solid_line = true;
+                    if line.is_yellow() {
+                        c.on_yellow_line = true;
+                    }
+                } else {
+                    c.on_broken_line = true;
+                }
+            }
+            // Sidewalk band beyond a road edge: r in [w/2 + gap, w/2 + gap + width].
+            if lane.lines[1] == LineType::Side {
+                use crate::road::network::{SIDEWALK_GAP, SIDEWALK_WIDTH};
+                let inner = half + SIDEWALK_GAP;
+                if rmax >= inner && rmin <= inner + SIDEWALK_WIDTH && smin >= 0.0 - 1e-9 && smax <= lane.length + 1e-9 {
+                    c.crash_sidewalk = true;
+                }
+            }
+        }
+        c
+    }
+
+    /// Position of the ego [m] (shortcut for `ego().position()`).
+    pub fn ego_position(&self) -> Vec2 {
+        self.ego.position()
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,133 @@
+use super::*;
+use crate::road::{MapSpec, Node, RoadKey};
+use crate::traffic::CarState;
+
+fn hard(seed: u64) -> World {
+    World::new(seed, &WorldConfig::tut_hard()).unwrap()
+}
+
+#[test]
+fn ego_spawn_follows_spec() {
+    let mut lanes = [0usize; 3];
+    for seed in 1000..1060u64 {
+        let w = hard(seed);
+        let net = w.network();
+        let idx = net.lane_index(w.spawn_lane());
+        assert_eq!((idx.from, idx.to), (Node::first(0), Node::first(1)));
+        lanes[idx.id] += 1;
+        // 5 m into the lane, centred, heading +x; lane i at y = (n-1-i) w.
+        let p = w.ego().position();
+        assert!((p.x - 5.0).abs() < 1e-9 && (p.y - (2 - idx.id) as f64 * 3.5).abs() < 1e-9);
+        assert_eq!(w.ego_lane(), Some(w.spawn_lane()));
+        let c = w.contacts();
+        assert!(c.on_lane && !c.out_of_road() && !c.crash(), "seed {seed}: {c:?}");
+    }
+    assert!(lanes.iter().all(|&k| k > 5), "spawn lanes {lanes:?}");
+    let cfg =
+        WorldConfig { ego: EgoConfig { random_spawn_lane: false, spawn_lane_index: 1, ..EgoConfig::default() }, ..WorldConfig::default() };
+    let w = World::new(7, &cfg).unwrap();
+    assert_eq!(w.network().lane_index(w.spawn_lane()).id, 1);
+    let bad =
+        WorldConfig { ego: EgoConfig { random_spawn_lane: false, spawn_lane_index: 3, ..EgoConfig::default() }, ..WorldConfig::default() };
+    assert!(matches!(World::new(7, &bad), Err(SimError::BadConfig(_))));
+    let bad = WorldConfig { map: MapConfig { map: MapSpec::Sequence("Q".into()), ..MapConfig::default() }, ..WorldConfig::default() };
+    assert!(matches!(World::new(7, &bad), Err(SimError::Map(_))));
+}
+
+#[test]
+fn crash_with_a_traffic_car() {
+    let mut w = hard(1000);
+    let car = w.traffic().cars().next().unwrap().obb();
+    // Put the ego just behind the car, same heading: 0.1 m gap, then overlapping.
+    let len = w.ego().params().length;
+    let dir = Vec2::from_heading(car.heading);
+    let behind = car.center - dir * (car.half_length + len / 2.0 + 0.1);
+    w.ego.reset(behind, car.heading);
+    assert!(!w.compute_contacts().crash_vehicle);
+    w.ego.reset(behind + dir * 0.2, car.heading);
+    let c = w.compute_contacts();
+    assert!(c.crash_vehicle && c.crashed_vehicles == 1 && c.crash());
+}
+
+#[test]
+fn lines_sidewalk_and_off_road() {
+    let mut w = World::new(
+        3,
+        &WorldConfig { map: MapConfig { map: MapSpec::Sequence("S".into()), ..MapConfig::default() }, ..WorldConfig::default() },
+    )
+    .unwrap();
+    let half_w = w.ego().params().width / 2.0;
+    // On (>>, >>>) at x = 30: lane 2 centred at y = 0, road edge at y = -1.75, centre line at y = 8.75.
+    let at = |w: &mut World, y: f64| {
+        w.ego.reset(Vec2::new(30.0, y), 0.0);
+        w.compute_contacts()
+    };
+    let c = at(&mut w, 0.0);
+    assert!(c.on_lane && !c.on_solid_line && !c.on_broken_line && !c.crash_sidewalk);
+    // Straddling the broken line between lanes 1 and 2 (y = 1.75).
+    let c = at(&mut w, 1.75);
+    assert!(c.on_broken_line && !c.on_solid_line);
+    // Body touching the road edge (centre still on the lane).
+    let c = at(&mut w, -1.75 + half_w - 0.01);
+    assert!(c.on_lane && c.on_solid_line && !c.on_yellow_line && c.out_of_road());
+    let c = at(&mut w, -1.75 + half_w + 0.05);
+    assert!(!c.on_solid_line);
+    // Body reaching the sidewalk band (starts 0.2 m beyond the edge).
+    let c = at(&mut w, -1.75 - 0.2 - half_w + 0.05);
+    assert!(c.crash_sidewalk && !c.on_lane);
+    // Touching the yellow centre line.
+    let c = at(&mut w, 8.75 - half_w + 0.01);
+    assert!(c.on_yellow_line && c.on_solid_line);
+    // Far away: off every lane.
+    let c = at(&mut w, -40.0);
+    assert!(!c.on_lane && c.out_of_road() && !c.crash_sidewalk);
+}
+
+#[test]
+fn driving_straight_triggers_the_first_block() {
+    let cfg = WorldConfig { map: MapConfig { map: MapSpec::Sequence("SS".into()), ..MapConfig::default() }, ..WorldConfig::default() };
+    let mut w = World::new(12, &cfg).unwrap();
+    assert_eq!(w.traffic().triggered_blocks(), 0);
+    let exit = w.network().road_id(RoadKey::new(Node::first(1), Node::first(2))).unwrap();
+    let mut steps = 0;
+    while w.traffic().triggered_blocks() == 0 {
+        let c = w.step([0.0, 1.0]);
+        assert!(!c.out_of_road());
+        steps += 1;
+        assert!(steps < 100);
+    }
+    // Triggered in the step after the ego's lane reached (>>, >>>).
+    assert_eq!(w.network().lane_road(w.ego_lane().unwrap()), exit);
+    assert!(w.traffic().all_cars().iter().filter(|c| c.block() == 2).all(|c| c.state() == CarState::Parked));
+    assert_eq!(w.steps(), steps);
+}
+
+#[test]
+fn deterministic_world() {
+    let run = |seed: u64| {
+        let mut w = hard(seed);
+        let mut rng = ChaCha8Rng::seed_from_u64(99);
+        let mut trace = Vec::new();
+        for _ in 0..300 {
+            let a = [rng.random_range(-0.3..0.3), rng.random_range(0.0..1.0)];
+            let c = w.step(a);
+            trace.push((w.ego().position(), c, w.traffic_obbs().map(|o| o.center).collect::<Vec<_>>()));
+        }
+        trace
+    };
+    assert_eq!(run(1005), run(1005));
+    assert_ne!(run(1005), run(1006));
+}
+
+#[test]
+fn from_map_reuses_a_cached_map() {
+    let cfg = WorldConfig::tut_hard();
+    let a = hard(1010);
+    let b = World::from_map(Arc::clone(a.map_arc()), 1010, &cfg).unwrap();
+    assert_eq!(a.ego().position(), b.ego().position());
+    let pa: Vec<Obb> = a.traffic_obbs().collect();
+    let pb: Vec<Obb> = b.traffic_obbs().collect();
+    assert_eq!(pa, pb);
+    let c = World::from_map(Arc::clone(a.map_arc()), 77, &cfg).unwrap();
+    assert_ne!(pa, c.traffic_obbs().collect::<Vec<_>>());
+}
