@@ -6,26 +6,31 @@
 
 use crate::CliError;
 use crate::args::TrainArgs;
-use crest_algo::algo::{DdpgConfig, Td3Config};
+use crest_algo::algo::{DdpgConfig, PpoConfig, SacConfig, Td3Config};
 use crest_algo::config::FieldDoc;
 use crest_algo::crest::SamplerConfig;
 use crest_algo::off_policy::LoopConfig;
+use crest_algo::on_policy::OnPolicyConfig;
 use crest_algo::presets::{self, Algo, RunSection, TrainConfig};
 use crest_algo::sampler::SamplerKind;
 use toml::Value;
 
 /// Every config section with its keys, for `train --help` and for resolving bare `--set` keys.
-const SECTIONS: [(&str, &[FieldDoc]); 5] = [
+const SECTIONS: [(&str, &[FieldDoc]); 8] = [
     ("run", RunSection::FIELDS),
     ("loop", LoopConfig::FIELDS),
+    ("on_policy", OnPolicyConfig::FIELDS),
     ("ddpg", DdpgConfig::FIELDS),
     ("td3", Td3Config::FIELDS),
+    ("sac", SacConfig::FIELDS),
+    ("ppo", PpoConfig::FIELDS),
     ("sampler", SamplerConfig::FIELDS),
 ];
 
 /// The text `train --help` ends with: every config key and its doc line.
 pub fn config_help() -> String {
     let mut s = String::from("Config keys (TOML sections; set with --config FILE or --set section.key=value):\n");
+    s.push_str("\n[env]\n  <key>                the env's own config keys, e.g. MetaDrive's traffic_density, map, horizon\n");
     for (section, fields) in SECTIONS {
         s.push_str(&format!("\n[{section}]\n"));
         for f in fields {
@@ -77,8 +82,19 @@ pub fn resolve(a: &TrainArgs) -> Result<TrainConfig, CliError> {
         run.insert("seed".into(), Value::Integer(seed as i64));
     }
     if let Some(kind) = &a.sampler {
-        let table = tree.get_mut("sampler").and_then(Value::as_table_mut).expect("sampler section");
+        let table = tree
+            .get_mut("sampler")
+            .and_then(Value::as_table_mut)
+            .ok_or_else(|| CliError::input(format!("--sampler applies to off-policy algorithms, not {}", algo.name())))?;
         table.insert("kind".into(), Value::String(kind.clone()));
+    }
+    // Env keys are text for the env to parse (`--set env.traffic_density=0.2` or a TOML number).
+    if let Some(env) = tree.get_mut("env").and_then(Value::as_table_mut) {
+        for (_, v) in env.iter_mut() {
+            if !v.is_str() {
+                *v = Value::String(v.to_string());
+            }
+        }
     }
     let cfg: TrainConfig =
         tree.try_into().map_err(|e: toml::de::Error| CliError::input(format!("invalid config: {}", one_line(&e.to_string()))))?;
@@ -145,6 +161,11 @@ fn apply_set(tree: &mut Value, kv: &str) -> Result<(), CliError> {
             }
         }
     };
+    if section == "env" {
+        let env = tree.get_mut("env").and_then(Value::as_table_mut).expect("env section");
+        env.insert(field, Value::String(raw.trim().to_string()));
+        return Ok(());
+    }
     let table = tree
         .get_mut(&section)
         .and_then(Value::as_table_mut)
@@ -162,28 +183,37 @@ fn apply_set(tree: &mut Value, kv: &str) -> Result<(), CliError> {
 
 fn validate(c: &TrainConfig) -> Result<(), CliError> {
     let bad = |m: String| Err(CliError::input(m));
-    let l = &c.off_policy;
     if c.run.steps == 0 {
         return bad("run.steps must be positive".into());
     }
-    for (name, v) in [("loop.buffer_size", l.buffer_size), ("loop.batch_size", l.batch_size), ("loop.num_envs", l.num_envs)] {
-        if v == 0 {
-            return bad(format!("{name} must be positive"));
+    if let Some(l) = &c.off_policy {
+        for (name, v) in [("loop.buffer_size", l.buffer_size), ("loop.batch_size", l.batch_size), ("loop.num_envs", l.num_envs)] {
+            if v == 0 {
+                return bad(format!("{name} must be positive"));
+            }
+        }
+        if l.log_freq == 0 {
+            return bad("loop.log_freq must be positive".into());
+        }
+        if !(l.updates_per_step.is_finite() && l.updates_per_step >= 0.0) {
+            return bad(format!("loop.updates_per_step must be a non-negative number, got {}", l.updates_per_step));
+        }
+        if !(l.exploration_noise.is_finite() && l.exploration_noise >= 0.0) {
+            return bad(format!("loop.exploration_noise must be non-negative, got {}", l.exploration_noise));
+        }
+        if l.eval_every > 0 && l.eval_episodes == 0 {
+            return bad("loop.eval_episodes must be positive when loop.eval_every > 0".into());
         }
     }
-    if l.log_freq == 0 {
-        return bad("loop.log_freq must be positive".into());
+    if let Some(o) = &c.on_policy {
+        if o.num_envs == 0 || o.log_freq == 0 {
+            return bad("on_policy.num_envs and on_policy.log_freq must be positive".into());
+        }
+        if o.eval_every > 0 && o.eval_episodes == 0 {
+            return bad("on_policy.eval_episodes must be positive when on_policy.eval_every > 0".into());
+        }
     }
-    if !(l.updates_per_step.is_finite() && l.updates_per_step >= 0.0) {
-        return bad(format!("loop.updates_per_step must be a non-negative number, got {}", l.updates_per_step));
-    }
-    if !(l.exploration_noise.is_finite() && l.exploration_noise >= 0.0) {
-        return bad(format!("loop.exploration_noise must be non-negative, got {}", l.exploration_noise));
-    }
-    if l.eval_every > 0 && l.eval_episodes == 0 {
-        return bad("loop.eval_episodes must be positive when loop.eval_every > 0".into());
-    }
-    let common = |sec: &str, gamma: f32, tau: f32, lrs: [f32; 2], hidden: &[usize], clip: f32| -> Result<(), CliError> {
+    let common = |sec: &str, gamma: f32, tau: f32, lrs: &[f32], hidden: &[usize], clip: f32| -> Result<(), CliError> {
         if !(0.0..=1.0).contains(&gamma) {
             return bad(format!("{sec}.gamma must lie in [0, 1], got {gamma}"));
         }
@@ -201,38 +231,35 @@ fn validate(c: &TrainConfig) -> Result<(), CliError> {
         }
         Ok(())
     };
-    match c.run.algo {
-        Algo::Ddpg | Algo::DdpgS => {
-            let d = c.ddpg.as_ref().ok_or_else(|| CliError::input("missing [ddpg] section"))?;
-            if c.td3.is_some() {
-                return bad("config section [td3] does not apply to algo ddpg".into());
-            }
-            common("ddpg", d.gamma, d.tau, [d.actor_lr, d.critic_lr], &d.hidden, d.max_grad_norm)?;
-            if d.actor_every == 0 {
-                return bad("ddpg.actor_every must be positive".into());
-            }
-        }
-        Algo::Td3 => {
-            let t = c.td3.as_ref().ok_or_else(|| CliError::input("missing [td3] section"))?;
-            if c.ddpg.is_some() {
-                return bad("config section [ddpg] does not apply to algo td3".into());
-            }
-            common("td3", t.gamma, t.tau, [t.actor_lr, t.critic_lr], &t.hidden, t.max_grad_norm)?;
-            if t.policy_delay == 0 {
-                return bad("td3.policy_delay must be positive".into());
-            }
-            if !(t.policy_noise >= 0.0 && t.noise_clip >= 0.0) {
-                return bad("td3.policy_noise and td3.noise_clip must be non-negative".into());
-            }
+    if let Some(d) = &c.ddpg {
+        common("ddpg", d.gamma, d.tau, &[d.actor_lr, d.critic_lr], &d.hidden, d.max_grad_norm)?;
+        if d.actor_every == 0 {
+            return bad("ddpg.actor_every must be positive".into());
         }
     }
-    c.sampler.validate().map_err(CliError::input)?;
-    if c.run.algo == Algo::DdpgS && c.sampler.kind != SamplerKind::Crest {
-        return bad("algo ddpg-s needs sampler.kind = \"crest\" (use --algo ddpg for uniform batches)".into());
+    if let Some(t) = &c.td3 {
+        common("td3", t.gamma, t.tau, &[t.actor_lr, t.critic_lr], &t.hidden, t.max_grad_norm)?;
+        if t.policy_delay == 0 {
+            return bad("td3.policy_delay must be positive".into());
+        }
+        if !(t.policy_noise >= 0.0 && t.noise_clip >= 0.0) {
+            return bad("td3.policy_noise and td3.noise_clip must be non-negative".into());
+        }
     }
-    c.sampler.validate().map_err(CliError::input)?;
-    if c.run.algo == Algo::DdpgS && c.sampler.kind != SamplerKind::Crest {
-        return bad("algo ddpg-s needs sampler.kind = \"crest\" (use --algo ddpg for uniform batches)".into());
+    if let Some(x) = &c.sac {
+        common("sac", x.gamma, x.tau, &[x.actor_lr, x.critic_lr, x.alpha_lr], &x.hidden, x.max_grad_norm)?;
+        if x.policy_frequency == 0 || x.target_update_interval == 0 {
+            return bad("sac.policy_frequency and sac.target_update_interval must be positive".into());
+        }
+        if !(x.alpha.is_finite() && x.alpha > 0.0) || x.log_std_min >= x.log_std_max {
+            return bad("sac.alpha must be positive and sac.log_std_min below sac.log_std_max".into());
+        }
+    }
+    if let Some(sampler) = &c.sampler {
+        sampler.validate().map_err(CliError::input)?;
+        if c.run.algo == Algo::DdpgS && sampler.kind != SamplerKind::Crest {
+            return bad("algo ddpg-s needs sampler.kind = \"crest\" (use --algo ddpg for uniform batches)".into());
+        }
     }
     Ok(())
 }

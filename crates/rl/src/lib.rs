@@ -57,6 +57,11 @@ impl UpdateStats {
 pub trait Agent {
     /// Deterministic actions for `n` observations `[n × obs_dim]`, written to `out` `[n × act_dim]`.
     fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]);
+    /// Exploration actions of a stochastic policy (SAC samples π); returns `false` when the agent
+    /// has none, and the loop then adds Gaussian noise to [`Agent::act`] instead.
+    fn explore(&mut self, _obs: &[f32], _n: usize, _rng: &mut ChaCha8Rng, _out: &mut [f32]) -> bool {
+        false
+    }
     /// One gradient update on `batch` (losses weighted by `batch.weight`).
     fn update(&mut self, batch: &Batch, rng: &mut ChaCha8Rng) -> UpdateStats;
     /// Adds every parameter and optimiser tensor to `map`.

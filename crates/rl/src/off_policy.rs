@@ -236,15 +236,17 @@ pub fn train(agent: &mut dyn Agent, parts: LoopParts, cfg: &LoopConfig, steps: u
             for (k, v) in actions.iter_mut().enumerate() {
                 *v = explore_rng.random_range(low[k % a]..=high[k % a]);
             }
-        } else {
+        } else if !agent.explore(&obs, n, &mut explore_rng, &mut actions) {
             agent.act(&obs, n, &mut actions);
             for (k, v) in actions.iter_mut().enumerate() {
                 let j = k % a;
                 *v = (*v + noise.sample(&mut explore_rng) * cfg.exploration_noise * scale[j]).clamp(low[j], high[j]);
             }
-            if let Some(k) = actions.iter().position(|v| !v.is_finite()) {
-                return Err(LoopError::Diverged(format!("the policy produced a non-finite action at step {t} (coordinate {k})")));
-            }
+        }
+        if t >= cfg.learning_starts
+            && let Some(k) = actions.iter().position(|v| !v.is_finite())
+        {
+            return Err(LoopError::Diverged(format!("the policy produced a non-finite action at step {t} (coordinate {k})")));
         }
         envs.step(&actions)?;
         for i in 0..n {

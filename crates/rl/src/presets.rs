@@ -7,13 +7,19 @@
 //! - `cleanrl`: CleanRL's defaults: 256-256, lr 3e-4, buffer 1e6, 25k warm-up, noise 0.1,
 //!   policy delay 2 (its DDPG also delays the actor by 2).
 //!
+//! - `ddpg-s`: `paper` with the CREST sampler, for any off-policy algorithm.
+//!
+//! SAC and PPO have their own references per preset (see [`preset`]): PPO's `paper` is the
+//! course's settings, `zoo` RL Zoo's Pendulum PPO, `cleanrl` SB3/CleanRL defaults.
 //! Without `--preset`, Pendulum-v1 and MountainCarContinuous-v0 use `zoo`, MetaDrive ids `paper`.
 
-use crate::algo::{DdpgConfig, Td3Config};
+use crate::algo::{DdpgConfig, PpoConfig, SacConfig, Td3Config};
 use crate::crest::SamplerConfig;
 use crate::off_policy::LoopConfig;
+use crate::on_policy::OnPolicyConfig;
 use crate::sampler::SamplerKind;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 
 /// The algorithms `crest-rl train --algo` accepts.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -25,11 +31,16 @@ pub enum Algo {
     DdpgS,
     /// Twin Delayed DDPG.
     Td3,
+    /// Soft Actor-Critic.
+    Sac,
+    /// Proximal Policy Optimization (on-policy).
+    Ppo,
 }
 
 impl Algo {
     /// Every algorithm with its CLI name.
-    pub const ALL: [(Algo, &'static str); 3] = [(Algo::Ddpg, "ddpg"), (Algo::DdpgS, "ddpg-s"), (Algo::Td3, "td3")];
+    pub const ALL: [(Algo, &'static str); 5] =
+        [(Algo::Ddpg, "ddpg"), (Algo::DdpgS, "ddpg-s"), (Algo::Td3, "td3"), (Algo::Sac, "sac"), (Algo::Ppo, "ppo")];
 
     /// Parses a CLI name.
     pub fn parse(name: &str) -> Option<Algo> {
@@ -69,28 +80,67 @@ crate::config_struct! {
 }
 
 /// A fully resolved training configuration, as written to `config.toml`.
+///
+/// Exactly the sections that apply to `run.algo` are present: `[loop]` and `[sampler]` for the
+/// off-policy algorithms, `[on_policy]` for PPO, and the algorithm's own section.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrainConfig {
     /// What to run.
     pub run: RunSection,
-    /// The off-policy loop.
-    #[serde(rename = "loop")]
-    pub off_policy: LoopConfig,
+    /// The env's own config keys (MetaDrive's, e.g. `traffic_density`), as text.
+    #[serde(default)]
+    pub env: BTreeMap<String, String>,
+    /// The off-policy loop (DDPG, DDPG-S, TD3, SAC).
+    #[serde(rename = "loop", default, skip_serializing_if = "Option::is_none")]
+    pub off_policy: Option<LoopConfig>,
+    /// The on-policy loop (PPO).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub on_policy: Option<OnPolicyConfig>,
     /// DDPG settings (present when `run.algo = "ddpg"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub ddpg: Option<DdpgConfig>,
     /// TD3 settings (present when `run.algo = "td3"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub td3: Option<Td3Config>,
-    /// The batch sampler (uniform, or CREST coresets).
-    #[serde(default)]
-    pub sampler: SamplerConfig,
+    /// SAC settings (present when `run.algo = "sac"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sac: Option<SacConfig>,
+    /// PPO settings (present when `run.algo = "ppo"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ppo: Option<PpoConfig>,
+    /// The batch sampler of the off-policy algorithms (uniform, or CREST coresets).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sampler: Option<SamplerConfig>,
 }
 
 /// The configuration `preset` gives `algo` on `env`; `None` for an unknown preset.
 pub fn preset(name: &str, algo: Algo, env: &str) -> Option<TrainConfig> {
+    if !PRESETS.contains(&name) {
+        return None;
+    }
     let run = RunSection { algo, env: env.to_string(), preset: name.to_string(), ..RunSection::default() };
+    let mut cfg = TrainConfig {
+        run,
+        env: BTreeMap::new(),
+        off_policy: None,
+        on_policy: None,
+        ddpg: None,
+        td3: None,
+        sac: None,
+        ppo: None,
+        sampler: None,
+    };
+    if algo == Algo::Ppo {
+        let (ppo, on) = match name {
+            "paper" | "ddpg-s" => crate::algo::ppo::paper_settings(),
+            "zoo" => crate::algo::ppo::pendulum_settings(),
+            _ => (PpoConfig { normalize_obs: true, ..PpoConfig::default() }, OnPolicyConfig::default()),
+        };
+        cfg.ppo = Some(ppo);
+        cfg.on_policy = Some(OnPolicyConfig { timeout_as_terminal: name == "paper", ..on });
+        return Some(cfg);
+    }
     let (lp, gamma, lr, hidden, delay_ddpg) = match name {
         "paper" | "ddpg-s" => (
             LoopConfig {
@@ -112,23 +162,42 @@ pub fn preset(name: &str, algo: Algo, env: &str) -> Option<TrainConfig> {
             vec![400, 300],
             1,
         ),
-        "cleanrl" => (
+        _ => (
             LoopConfig { buffer_size: 1_000_000, batch_size: 256, learning_starts: 25_000, ..LoopConfig::default() },
             0.99,
             3e-4,
             vec![256, 256],
             2,
         ),
-        _ => return None,
     };
     let crest = name == "ddpg-s" || algo == Algo::DdpgS;
-    let sampler = SamplerConfig { kind: if crest { SamplerKind::Crest } else { SamplerKind::Uniform }, ..SamplerConfig::default() };
-    let mut cfg = TrainConfig { run, off_policy: lp, ddpg: None, td3: None, sampler };
+    cfg.sampler = Some(SamplerConfig { kind: if crest { SamplerKind::Crest } else { SamplerKind::Uniform }, ..SamplerConfig::default() });
+    cfg.off_policy = Some(lp);
     match algo {
         Algo::Ddpg | Algo::DdpgS => {
             cfg.ddpg = Some(DdpgConfig { gamma, actor_lr: lr, critic_lr: lr, hidden, actor_every: delay_ddpg, ..DdpgConfig::default() })
         }
         Algo::Td3 => cfg.td3 = Some(Td3Config { gamma, actor_lr: lr, critic_lr: lr, hidden, ..Td3Config::default() }),
+        Algo::Sac => {
+            // SAC's own references: RL Zoo's Pendulum SAC (lr 1e-3, 256-256, γ 0.99, 100 warm-up
+            // steps), CleanRL's defaults (policy lr 3e-4, Q lr 1e-3, 5k warm-up, policy every 2),
+            // and the paper's off-policy settings (lr 5e-5, 256-256, 10k warm-up) for `paper`.
+            let sac = SacConfig::default();
+            let (sac, lp) = match name {
+                "zoo" => (
+                    SacConfig { actor_lr: 1e-3, critic_lr: 1e-3, alpha_lr: 1e-3, ..sac },
+                    LoopConfig { learning_starts: 100, ..cfg.off_policy.clone().expect("set above") },
+                ),
+                "cleanrl" => (
+                    SacConfig { actor_lr: 3e-4, critic_lr: 1e-3, alpha_lr: 1e-3, policy_frequency: 2, ..sac },
+                    LoopConfig { learning_starts: 5_000, ..cfg.off_policy.clone().expect("set above") },
+                ),
+                _ => (SacConfig { actor_lr: lr, critic_lr: lr, alpha_lr: lr, ..sac }, cfg.off_policy.clone().expect("set above")),
+            };
+            cfg.sac = Some(sac);
+            cfg.off_policy = Some(lp);
+        }
+        Algo::Ppo => unreachable!("handled above"),
     }
     Some(cfg)
 }
@@ -143,25 +212,32 @@ mod tests {
         let p = preset("paper", Algo::Ddpg, "MetaDrive-Tut-Hard-v0").unwrap();
         let d = p.ddpg.unwrap();
         assert_eq!((d.gamma, d.tau, d.actor_lr, d.critic_lr, d.hidden.clone()), (0.99, 0.005, 5e-5, 5e-5, vec![256, 256]));
-        assert_eq!((p.off_policy.batch_size, p.off_policy.learning_starts, p.off_policy.exploration_noise), (256, 10_000, 0.1));
-        assert!(p.off_policy.timeout_as_terminal);
+        let l = p.off_policy.unwrap();
+        assert_eq!((l.batch_size, l.learning_starts, l.exploration_noise), (256, 10_000, 0.1));
+        assert!(l.timeout_as_terminal);
         let z = preset("zoo", Algo::Td3, "Pendulum-v1").unwrap();
         let t = z.td3.unwrap();
         assert_eq!((t.gamma, t.actor_lr, t.hidden.clone()), (0.98, 1e-3, vec![400, 300]));
-        assert_eq!((z.off_policy.buffer_size, z.off_policy.learning_starts), (200_000, 10_000));
-        assert!(!z.off_policy.timeout_as_terminal);
+        let zl = z.off_policy.unwrap();
+        assert_eq!((zl.buffer_size, zl.learning_starts), (200_000, 10_000));
+        assert!(!zl.timeout_as_terminal);
         let c = preset("cleanrl", Algo::Td3, "Pendulum-v1").unwrap().td3.unwrap();
         assert_eq!((c.actor_lr, c.policy_noise, c.noise_clip, c.policy_delay), (3e-4, 0.2, 0.5, 2));
         assert!(preset("nope", Algo::Td3, "Pendulum-v1").is_none());
         // crest.md §1.6: every 2,500 updates, 15 sets of 2,000, 64 per set, sparse kNN exp(−d/768), raw weights.
-        let s = preset("paper", Algo::DdpgS, "MetaDrive-Tut-Hard-v0").unwrap().sampler;
+        let s = preset("paper", Algo::DdpgS, "MetaDrive-Tut-Hard-v0").unwrap().sampler.unwrap();
         assert_eq!(
             (s.kind, s.refresh_every, s.num_sets, s.set_size, s.coreset_size, s.sparse_k),
             (SamplerKind::Crest, 2500, 15, 2000, 64, 128)
         );
         assert!(s.paper_embedding && s.new_per_batch == 0);
-        assert_eq!(preset("ddpg-s", Algo::Td3, "Pendulum-v1").unwrap().sampler.kind, SamplerKind::Crest);
-        assert_eq!(preset("paper", Algo::Ddpg, "Pendulum-v1").unwrap().sampler.kind, SamplerKind::Uniform);
+        assert_eq!(preset("ddpg-s", Algo::Td3, "Pendulum-v1").unwrap().sampler.unwrap().kind, SamplerKind::Crest);
+        assert_eq!(preset("paper", Algo::Ddpg, "Pendulum-v1").unwrap().sampler.unwrap().kind, SamplerKind::Uniform);
+        // baselines.md: the course's PPO, 10 envs × 2,000 steps, lr 5e-5, minibatch 256.
+        let p = preset("paper", Algo::Ppo, "MetaDrive-Tut-Hard-v0").unwrap();
+        assert!(p.off_policy.is_none() && p.sampler.is_none());
+        let (pp, on) = (p.ppo.unwrap(), p.on_policy.unwrap());
+        assert_eq!((on.num_envs, pp.n_steps, pp.lr, pp.batch_size, pp.n_epochs), (10, 2000, 5e-5, 256, 10));
         assert_eq!(default_preset("Pendulum-v1"), "zoo");
         assert_eq!(default_preset("MetaDrive-Tut-Hard-v0"), "paper");
     }

@@ -2,8 +2,9 @@
 
 use crate::CliError;
 use crate::args::TrainArgs;
-use crest_algo::algo::{Ddpg, Td3};
+use crest_algo::algo::{Ddpg, Ppo, Sac, Td3};
 use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopParts, ProgressRow};
+use crest_algo::on_policy::{self, OnPolicyAgent, OnPolicyParts};
 use crest_algo::presets::Algo;
 use crest_algo::{Agent, rng_stream};
 use crest_env::VecEnv;
@@ -43,17 +44,32 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             Some(checkpoint::decode(&bytes).map_err(|e| CliError::input(format!("--load {}: {e}", p.display())))?)
         }
     };
-    let mut envs = make_envs(&cfg.run.env, cfg.off_policy.num_envs, cfg.off_policy.threaded_envs || a.threads > 1)?;
-    let mut eval_env = if cfg.off_policy.eval_every > 0 { Some(make_envs(&cfg.run.env, 1, false)?) } else { None };
+    let env_keys: Vec<(&str, &str)> = cfg.env.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+    let (num_envs, threaded, eval_every) = match (&cfg.off_policy, &cfg.on_policy) {
+        (Some(l), _) => (l.num_envs, l.threaded_envs, l.eval_every),
+        (None, Some(o)) => (o.num_envs, o.threaded_envs, o.eval_every),
+        (None, None) => unreachable!("every preset has a loop section"),
+    };
+    let mut envs = make_envs(&cfg.run.env, &env_keys, num_envs, threaded || a.threads > 1)?;
+    let mut eval_env = if eval_every > 0 { Some(make_envs(&cfg.run.env, &env_keys, 1, false)?) } else { None };
     let obs_dim = envs.obs_dim();
     let space = envs.first().action_space().clone();
     let mut init_rng = rng_stream(cfg.run.seed, 0);
-    let mut agent: Box<dyn Agent> = match cfg.run.algo {
-        Algo::Ddpg | Algo::DdpgS => Box::new(Ddpg::new(cfg.ddpg.clone().expect("validated"), obs_dim, &space, &mut init_rng)),
-        Algo::Td3 => Box::new(Td3::new(cfg.td3.clone().expect("validated"), obs_dim, &space, &mut init_rng)),
+    let mut learner = match cfg.run.algo {
+        Algo::Ddpg | Algo::DdpgS => Learner::Off(Box::new(Ddpg::new(cfg.ddpg.clone().expect("validated"), obs_dim, &space, &mut init_rng))),
+        Algo::Td3 => Learner::Off(Box::new(Td3::new(cfg.td3.clone().expect("validated"), obs_dim, &space, &mut init_rng))),
+        Algo::Sac => Learner::Off(Box::new(Sac::new(cfg.sac.clone().expect("validated"), obs_dim, &space, &mut init_rng))),
+        Algo::Ppo => Learner::On(Box::new(
+            Ppo::new(cfg.ppo.clone().expect("validated"), obs_dim, &space, &mut init_rng)
+                .map_err(|e| CliError::input(format!("invalid [ppo] config: {e}")))?,
+        )),
     };
     if let Some(map) = &init {
-        agent.import(map).map_err(|e| CliError::input(format!("--load: {e}")))?;
+        let r = match &mut learner {
+            Learner::Off(agent) => agent.import(map),
+            Learner::On(agent) => agent.import(map),
+        };
+        r.map_err(|e| CliError::input(format!("--load: {e}")))?;
     }
 
     // Everything is validated: only now is anything written.
@@ -69,9 +85,17 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         bar: ProgressBar::new(cfg.run.steps),
         dir: dir.clone(),
     };
-    let mut sampler = crest_algo::sampler::make(&cfg.sampler);
-    let parts = LoopParts { envs: &mut envs, eval_env: eval_env.as_mut(), sampler: sampler.as_mut(), hooks: &mut hooks };
-    let result = off_policy::train(agent.as_mut(), parts, &cfg.off_policy, cfg.run.steps, cfg.run.seed);
+    let result = match &mut learner {
+        Learner::Off(agent) => {
+            let mut sampler = crest_algo::sampler::make(cfg.sampler.as_ref().expect("off-policy configs have a sampler"));
+            let parts = LoopParts { envs: &mut envs, eval_env: eval_env.as_mut(), sampler: sampler.as_mut(), hooks: &mut hooks };
+            off_policy::train(agent.as_mut(), parts, cfg.off_policy.as_ref().expect("validated"), cfg.run.steps, cfg.run.seed)
+        }
+        Learner::On(agent) => {
+            let parts = OnPolicyParts { envs: &mut envs, eval_env: eval_env.as_mut(), hooks: &mut hooks, on_iteration: None };
+            on_policy::train(agent.as_mut(), parts, cfg.on_policy.as_ref().expect("validated"), cfg.run.steps, cfg.run.seed)
+        }
+    };
     hooks.bar.finish();
     let s = result.map_err(|e| CliError::runtime(format!("{e} (the logs written so far are in {})", dir.path().display())))?;
     let summary = serde_json::json!({
@@ -108,10 +132,21 @@ fn finite(v: f64) -> serde_json::Value {
     if v.is_finite() { v.into() } else { serde_json::Value::Null }
 }
 
-/// `n` copies of env `id`.
-pub fn make_envs(id: &str, n: usize, threaded: bool) -> Result<VecEnv, CliError> {
-    let envs = (0..n).map(|_| crest_env::make(id)).collect::<Result<Vec<_>, _>>().map_err(|e| CliError::input(e.to_string()))?;
+/// `n` copies of env `id` with the env config keys `keys`.
+pub fn make_envs(id: &str, keys: &[(&str, &str)], n: usize, threaded: bool) -> Result<VecEnv, CliError> {
+    let envs = (0..n)
+        .map(|_| crest_env::make_with(id, keys.iter().copied()))
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(|e| CliError::input(e.to_string()))?;
     Ok(VecEnv::new(envs, threaded))
+}
+
+/// The agent of a run, by loop kind.
+enum Learner {
+    /// DDPG, DDPG-S, TD3, SAC.
+    Off(Box<dyn Agent>),
+    /// PPO.
+    On(Box<dyn OnPolicyAgent>),
 }
 
 /// The loop's hooks, writing the run directory.

@@ -8,8 +8,8 @@
 //! targets updated every step, α starts at 1.0 (SB3's `"auto"`; CleanRL's `log_alpha = 0` agrees).
 //!
 //! Differences from the references:
-//! - exploration: [`Agent::act`] is the deterministic `tanh(μ)`; the shared loop adds its Gaussian
-//!   noise to it. SB3/CleanRL sample π instead; [`Sac::explore`] does that, for a loop that asks;
+//! - none in exploration: the shared loop asks [`Agent::explore`], which samples π as SB3 and
+//!   CleanRL do; [`Agent::act`] is the deterministic `tanh(μ)` used for evaluation;
 //! - log-std bounded as CleanRL, `−5 + 3.5(tanh(raw) + 1)` in [−5, 2] (SB3 clips to [−20, 2]);
 //! - α loss SB3's `−log α·(log π + H̄)` (CleanRL's `−α·(log π + H̄)` scales the same gradient by α);
 //! - log π is that of the action in [−1, 1] (SB3); CleanRL's `log(scale·(1 − a²) + 1e-6)` lowers
@@ -197,6 +197,11 @@ fn critic_step(c: &mut Trained<Critic>, b: &Batch, y: &[f32], d_q: &mut [f32], m
 impl Agent for Sac {
     fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
         out.copy_from_slice(self.actor.deterministic(obs, n));
+    }
+
+    fn explore(&mut self, obs: &[f32], n: usize, rng: &mut ChaCha8Rng, out: &mut [f32]) -> bool {
+        Sac::explore(self, obs, n, rng, out);
+        true
     }
 
     fn update(&mut self, b: &Batch, rng: &mut ChaCha8Rng) -> UpdateStats {
