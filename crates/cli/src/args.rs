@@ -23,6 +23,157 @@ pub enum Command {
     /// Benchmarks.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Print, per scenario seed of a driving env, its blocks, lanes, route length, traffic and spawn lane.
+    Maps(MapsArgs),
+    /// Replay an action CSV (columns steering,throttle) open-loop in a driving env and write the ego's states.
+    Trace(TraceArgs),
+    /// Draw a driving scenario top-down (.png), or animate one episode of a policy (.gif with --episode).
+    Render(RenderArgs),
+    /// Run deterministic episodes of a trained run (held-out scenarios by default) or of the expert.
+    Eval(EvalArgs),
+    /// Reproduce the paper's comparison over several seeds: runs, results.md, plots.
+    Reproduce(ReproduceArgs),
+    /// Plot learning curves of run directories (grouped by name without -s<seed>) and paper-schema CSVs.
+    Plot(PlotArgs),
+}
+
+/// `crest-rl reproduce`.
+#[derive(Debug, clap::Args)]
+pub struct ReproduceArgs {
+    /// paper (DDPG, DDPG-S, TD3 100k steps; PPO 1M), paper-ablation (the appendix's DDPG-S variants and a no-selection control), or quick (a demo in minutes).
+    #[arg(long, default_value = "paper")]
+    pub preset: String,
+    /// Seeds per algorithm (0, 1, …).
+    #[arg(long, default_value_t = 3)]
+    pub seeds: u64,
+    /// Runs at a time (default: the number of cores).
+    #[arg(long, default_value_t = std::thread::available_parallelism().map_or(1, |n| n.get()))]
+    pub jobs: usize,
+    /// Output directory (runs/, logs/, results.md, plots); finished runs in it are reused.
+    #[arg(long, default_value = "runs/reproduce")]
+    pub out: PathBuf,
+    /// Directory of logs in the paper's CSV schema to overlay, e.g. ../shared/reference/paper-logs.
+    #[arg(long)]
+    pub reference: Option<PathBuf>,
+    /// Env id.
+    #[arg(long, default_value = "MetaDrive-Tut-Hard-v0")]
+    pub env: String,
+}
+
+/// `crest-rl plot`.
+#[derive(Debug, clap::Args)]
+pub struct PlotArgs {
+    /// Run directories (with progress.csv) and/or CSV files in the paper's schema.
+    pub runs: Vec<PathBuf>,
+    /// Output directory for curves_{reward,success}.{svg,png}.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Title of the figures.
+    #[arg(long, default_value = "learning curves")]
+    pub title: String,
+}
+
+/// `crest-rl eval`.
+#[derive(Debug, clap::Args)]
+pub struct EvalArgs {
+    /// A run directory written by `crest-rl train` (its config.toml and checkpoints/final.safetensors).
+    #[arg(long)]
+    pub run: Option<PathBuf>,
+    /// A checkpoint other than the run's final one.
+    #[arg(long)]
+    pub checkpoint: Option<PathBuf>,
+    /// Drive with the scripted expert instead of a trained run (needs --env).
+    #[arg(long)]
+    pub expert: bool,
+    /// Env id (default for a run: MetaDrive-Tut-Test-v0 for the course's training ids, else the run's env).
+    #[arg(long)]
+    pub env: Option<String>,
+    /// Episodes to run; episode k resets with seed + k.
+    #[arg(long, default_value_t = 20)]
+    pub episodes: usize,
+    /// Seed of the first episode.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print one JSON object (success_rate, mean_return, std_return, terminations).
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// A scripted policy for the ego.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum PolicyKind {
+    /// The scripted expert: IDM speed control and lane keeping along the route.
+    Expert,
+    /// Uniform random actions.
+    Random,
+    /// No steering, no throttle.
+    Idle,
+}
+
+/// `crest-rl render`.
+#[derive(Debug, clap::Args)]
+pub struct RenderArgs {
+    /// Driving env id.
+    #[arg(long)]
+    pub env: String,
+    /// Scenario seed passed to reset.
+    #[arg(long)]
+    pub seed: u64,
+    /// Output file (must not exist): .png for a picture, .gif with --episode.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Animate a whole episode instead of drawing the first frame.
+    #[arg(long)]
+    pub episode: bool,
+    /// Who drives the ego in an --episode.
+    #[arg(long, value_enum, default_value = "expert")]
+    pub policy: PolicyKind,
+    /// Long side of the picture [px].
+    #[arg(long, default_value_t = 1000)]
+    pub long_side: u32,
+    /// Keep one frame in this many env steps (each step is 0.1 s).
+    #[arg(long, default_value_t = 2)]
+    pub frame_every: u64,
+    /// Override an env config key (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+}
+
+/// `crest-rl maps`.
+#[derive(Debug, clap::Args)]
+pub struct MapsArgs {
+    /// Driving env id (e.g. MetaDrive-Tut-Hard-v0).
+    #[arg(long)]
+    pub env: String,
+    /// Scenario seeds, `A..B` inclusive (e.g. 1000..1019) or one seed.
+    #[arg(long)]
+    pub seeds: String,
+    /// Override an env config key, e.g. `--set traffic_density=0.2` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Print JSON: an array of objects with seed, blocks, lane_num, lane_width, route_length, traffic, spawn_lane.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `crest-rl trace`.
+#[derive(Debug, clap::Args)]
+pub struct TraceArgs {
+    /// Driving env id.
+    #[arg(long)]
+    pub env: String,
+    /// Scenario seed passed to reset.
+    #[arg(long)]
+    pub seed: u64,
+    /// CSV of actions with columns `steering,throttle`, one row per step.
+    #[arg(long)]
+    pub actions: PathBuf,
+    /// Output CSV (must not exist): step, x [m], y [m], heading [rad], speed_km_h, reward, terminated, truncated, one column per event.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Override an env config key, e.g. `--set out_of_road_done=false` to continue off the road (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 /// `crest-rl train`.
@@ -76,6 +227,25 @@ pub struct EnvsArgs {
 pub enum BenchCommand {
     /// Time one DDPG update (obs 259, action 2, as spec/nn.md) and print the median µs.
     Update(BenchUpdateArgs),
+    /// Env steps per second with random actions, resets included, on one thread.
+    Sim(BenchSimArgs),
+}
+
+/// `crest-rl bench sim`.
+#[derive(Debug, clap::Args)]
+pub struct BenchSimArgs {
+    /// Env id.
+    #[arg(long, default_value = "MetaDrive-Tut-Hard-v0")]
+    pub env: String,
+    /// Env steps to time.
+    #[arg(long, default_value_t = 20_000)]
+    pub steps: u64,
+    /// Seed of the first reset and of the random actions.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Print one JSON object (key `steps_per_s`).
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `crest-rl bench update`.

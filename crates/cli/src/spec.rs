@@ -263,3 +263,12 @@ fn validate(c: &TrainConfig) -> Result<(), CliError> {
     }
     Ok(())
 }
+
+/// Reads a run's fully resolved `config.toml`.
+pub fn from_file(path: &std::path::Path) -> Result<TrainConfig, CliError> {
+    let text = std::fs::read_to_string(path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
+    let cfg: TrainConfig =
+        toml::from_str(&text).map_err(|e| CliError::input(format!("{}: {}", path.display(), one_line(&e.to_string()))))?;
+    validate(&cfg)?;
+    Ok(cfg)
+}

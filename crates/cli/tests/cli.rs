@@ -188,3 +188,144 @@ fn bad_input_gets_one_clear_line_and_exit_code_2() {
         let _ = std::fs::remove_dir_all(p);
     }
 }
+
+#[test]
+fn maps_lists_scenarios_and_their_statistics_match_metadrive_on_average() {
+    let out = run(&["maps", "--env", "MetaDrive-Tut-Hard-v0", "--seeds", "1000..1019", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v.as_array().unwrap();
+    assert_eq!(rows.len(), 20);
+    assert_eq!(rows[0]["seed"], 1000);
+    for k in ["blocks", "lane_num", "lane_width", "route_length", "traffic", "spawn_lane"] {
+        assert!(rows[0].get(k).is_some(), "maps lacks {k}");
+    }
+    // metadrive.md §1.1: real MetaDrive 0.4.3 averages 373.9 m of route and 9.3 cars on these seeds.
+    let route = rows.iter().map(|r| r["route_length"].as_f64().unwrap()).sum::<f64>() / 20.0;
+    let traffic = rows.iter().map(|r| r["traffic"].as_f64().unwrap()).sum::<f64>() / 20.0;
+    assert!((route / 373.9 - 1.0).abs() < 0.15, "route length {route}");
+    assert!((traffic / 9.3 - 1.0).abs() < 0.15, "traffic {traffic}");
+    assert!(rows.iter().all(|r| r["blocks"].as_str().unwrap().starts_with('I') && r["blocks"].as_str().unwrap().len() == 4));
+}
+
+#[test]
+fn trace_replays_actions_and_stops_or_continues_as_the_done_switches_say() {
+    let d = tmp("trace");
+    std::fs::create_dir_all(&d).unwrap();
+    let actions = d.join("a.csv");
+    // Full throttle while steering hard right: the car leaves the road within a few seconds.
+    let mut text = String::from("steering,throttle\n");
+    (0..300).for_each(|_| text.push_str("-1.0,1.0\n"));
+    std::fs::write(&actions, text).unwrap();
+    let (a, o1, o2) = (actions.to_str().unwrap(), d.join("t1.csv"), d.join("t2.csv"));
+    let out = run(&["trace", "--env", "MetaDrive-Tut-Hard-v0", "--seed", "1000", "--actions", a, "--out", o1.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let t1 = read(&o1);
+    assert!(t1.starts_with("step,x,y,heading,speed_km_h,reward,terminated,truncated,"));
+    let last = t1.lines().last().unwrap();
+    assert!(t1.lines().count() < 301 && last.contains(",1,0,"), "the episode ends off the road: {last}");
+    let o2s = o2.to_str().unwrap();
+    let out = run(&[
+        "trace",
+        "--env",
+        "MetaDrive-Tut-Hard-v0",
+        "--seed",
+        "1000",
+        "--actions",
+        a,
+        "--out",
+        o2s,
+        "--set",
+        "out_of_road_done=false",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(read(&o2).lines().count(), 1 + 1 + 300, "with out_of_road_done=false the trace runs all 300 actions");
+    let o5 = d.join("t5.csv");
+    let out = run(&[
+        "trace",
+        "--env",
+        "MetaDrive-Tut-Hard-v0",
+        "--seed",
+        "1",
+        "--actions",
+        a,
+        "--out",
+        o5.to_str().unwrap(),
+        "--set",
+        "no_such_key=1",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    // Bad action files: a non-number and a missing column.
+    std::fs::write(&actions, "steering,throttle\n0.1,abc\n").unwrap();
+    let out = run(&["trace", "--env", "MetaDrive-Tut-Hard-v0", "--seed", "1", "--actions", a, "--out", d.join("t3.csv").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not a number"));
+    std::fs::write(&actions, "steer,throttle\n0.1,0.2\n").unwrap();
+    let out = run(&["trace", "--env", "MetaDrive-Tut-Hard-v0", "--seed", "1", "--actions", a, "--out", d.join("t4.csv").to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no `steering` column"));
+    let out = run(&["maps", "--env", "Pendulum-v1", "--seeds", "1..2"]);
+    assert_eq!(out.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn bench_sim_reports_steps_per_second_as_json() {
+    let out = run(&["bench", "sim", "--env", "MetaDrive-Tut-Hard-v0", "--steps", "2000", "--json"]);
+    assert!(out.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["steps_per_s"].as_f64().unwrap() > 0.0);
+    assert_eq!(v["steps"], 2000);
+}
+
+#[test]
+fn render_draws_a_png_and_animates_an_expert_episode_as_a_gif() {
+    let d = tmp("render");
+    std::fs::create_dir_all(&d).unwrap();
+    let (png, gif) = (d.join("m.png"), d.join("run.gif"));
+    let out = run(&["render", "--env", "MetaDrive-Tut-Hard-v0", "--seed", "1003", "--out", png.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(&std::fs::read(&png).unwrap()[..8], b"\x89PNG\r\n\x1a\n");
+    let out = run(&[
+        "render",
+        "--env",
+        "MetaDrive-Tut-Hard-v0",
+        "--seed",
+        "1003",
+        "--episode",
+        "--long-side",
+        "300",
+        "--out",
+        gif.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(&std::fs::read(&gif).unwrap()[..6], b"GIF89a");
+    // An existing output file is never overwritten, and a picture must be a .png.
+    assert_eq!(run(&["render", "--env", "MetaDrive-Tut-Hard-v0", "--seed", "1003", "--out", png.to_str().unwrap()]).status.code(), Some(2));
+    let other = d.join("x.gif");
+    assert_eq!(run(&["render", "--env", "MetaDrive-Tut-Hard-v0", "--seed", "1", "--out", other.to_str().unwrap()]).status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn eval_runs_a_trained_run_and_the_expert() {
+    let d = tmp("eval");
+    assert!(train("td3", "2", &d, &[]).status.success());
+    let out = run(&["eval", "--run", d.to_str().unwrap(), "--episodes", "3", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!((v["env"].as_str(), v["episodes"].as_u64()), (Some("Pendulum-v1"), Some(3)));
+    assert_eq!(v["terminations"]["max_step"], 3);
+    let out = run(&["eval", "--expert", "--env", "MetaDrive-Tut-Hard-v0", "--episodes", "4", "--seed", "1000", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(v["success_rate"].as_f64().unwrap() > 0.0, "{v}");
+    // Bad input: neither source, a missing run, a corrupt checkpoint.
+    assert_eq!(run(&["eval", "--episodes", "1"]).status.code(), Some(2));
+    assert_eq!(run(&["eval", "--run", "/nonexistent/run"]).status.code(), Some(2));
+    let bad = d.join("bad.safetensors");
+    std::fs::write(&bad, b"nope").unwrap();
+    let out = run(&["eval", "--run", d.to_str().unwrap(), "--checkpoint", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&d);
+}

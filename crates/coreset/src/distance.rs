@@ -1,7 +1,7 @@
 //! Pairwise Euclidean distances through the Gram matrix: `‖x‖² + ‖y‖² − 2xᵀy`, clamped at 0.
 
 use crate::SelectError;
-use crate::gram::{KernelPath, gram_upper, mirror_upper};
+use crate::gram::{GramScratch, KernelPath, gram_upper_into, mirror_upper, squared_norms};
 
 /// Checks the shape and values of a feature matrix (row-major `n × dim`).
 pub fn validate(features: &[f32], n: usize, dim: usize) -> Result<(), SelectError> {
@@ -19,7 +19,10 @@ pub fn validate(features: &[f32], n: usize, dim: usize) -> Result<(), SelectErro
     if features.len() != expected {
         return Err(SelectError::ShapeMismatch { len: features.len(), n, dim });
     }
-    if let Some(p) = features.iter().position(|v| !v.is_finite()) {
+    // Branch-free scan per chunk (vectorises); the exact position only on failure.
+    const CHUNK: usize = 4096;
+    if let Some(c) = features.chunks(CHUNK).position(|c| c.iter().fold(false, |bad, v| bad | !v.is_finite())) {
+        let p = c * CHUNK + features[c * CHUNK..].iter().position(|v| !v.is_finite()).unwrap_or(0);
         return Err(SelectError::NonFinite { row: p / dim, col: p % dim });
     }
     Ok(())
@@ -31,31 +34,47 @@ pub fn validate(features: &[f32], n: usize, dim: usize) -> Result<(), SelectErro
 /// ([`crate::gram`]). Using the Gram diagonal as the norms makes exact duplicates come out at
 /// exactly 0. The matrix is exactly symmetric (the lower half is a copy of the upper half).
 pub fn squared_distances(features: &[f32], n: usize, dim: usize) -> Result<Vec<f32>, SelectError> {
-    validate(features, n, dim)?;
     squared_distances_with(features, n, dim, KernelPath::detect())
 }
 
 /// [`squared_distances`] on a chosen micro-kernel path (for tests and comparisons).
 pub fn squared_distances_with(features: &[f32], n: usize, dim: usize, path: KernelPath) -> Result<Vec<f32>, SelectError> {
     validate(features, n, dim)?;
-    let mut m = vec![0.0f32; n * n];
-    gram_upper(features, n, dim, &mut m, path);
-    let norms: Vec<f32> = (0..n).map(|i| m[i * n + i]).collect();
+    let mut m = Vec::new();
+    squared_distances_into(features, n, dim, path, &mut DistScratch::default(), &mut m)?;
+    Ok(m)
+}
+
+/// Reusable buffers for [`squared_distances_into`].
+#[derive(Clone, Debug, Default)]
+pub(crate) struct DistScratch {
+    gram: GramScratch,
+    norms: Vec<f32>,
+}
+
+/// The body of [`squared_distances_with`] into a reused buffer (`out` is resized to `n × n`;
+/// its old contents are overwritten, so a reused buffer is not cleared first). The features
+/// must already be validated.
+pub(crate) fn squared_distances_into(
+    features: &[f32],
+    n: usize,
+    dim: usize,
+    path: KernelPath,
+    scratch: &mut DistScratch,
+    out: &mut Vec<f32>,
+) -> Result<(), SelectError> {
+    let norms = &mut scratch.norms;
+    norms.resize(n, 0.0);
+    squared_norms(features, n, dim, path, norms);
     if let Some(row) = norms.iter().position(|v| !v.is_finite()) {
         return Err(SelectError::Overflow { row });
     }
-    for i in 0..n {
-        let ni = norms[i];
-        let row = &mut m[i * n + i + 1..(i + 1) * n];
-        for (v, &nj) in row.iter_mut().zip(&norms[i + 1..]) {
-            let s = ni + nj - 2.0 * *v;
-            // Also maps a NaN (∞ − ∞ cannot happen with finite norms) to 0.
-            *v = if s > 0.0 { s } else { 0.0 };
-        }
-        m[i * n + i] = 0.0;
-    }
-    mirror_upper(&mut m, n);
-    Ok(m)
+    out.resize(n * n, 0.0);
+    // The distance epilogue runs on each tile as it is produced; then the upper half is copied
+    // down (exactly symmetric).
+    gram_upper_into(features, n, dim, out, path, &mut scratch.gram, Some(norms));
+    mirror_upper(out, n);
+    Ok(())
 }
 
 /// Euclidean distances (n × n): the square root of [`squared_distances`].

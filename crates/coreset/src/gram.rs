@@ -72,6 +72,8 @@ impl KernelPath {
 const AVX512_MR: usize = 8;
 /// AVX-512 tile: zmm vectors per row (16 columns each).
 const AVX512_NV: usize = 3;
+/// AVX-512 kernel: how many `k` steps ahead the packed panel is prefetched.
+const PF: usize = 8;
 /// Column panels per column block (the packed block is `JB · NR · d` floats).
 const JB: usize = 8;
 
@@ -84,13 +86,27 @@ fn pack_block(src: &[f32], rows: usize, d: usize, w: usize, out: &mut [f32]) {
             panel.fill(0.0);
         }
         let rows_src = &src[p * w * d..(p * w + have) * d];
-        // Sequential writes; the `have` source lines stay in L1 while `k` advances.
-        for (k, dst) in panel.chunks_exact_mut(w).enumerate() {
-            for (r, v) in dst[..have].iter_mut().enumerate() {
-                *v = rows_src[r * d + k];
+        // 16 values of `k` at a time: one source line per row, and the destination rows of
+        // those 16 steps (16·w floats) stay in L1.
+        const KB: usize = 16;
+        for (kb, dst) in panel.chunks_mut(KB * w).enumerate() {
+            let k0 = kb * KB;
+            let kn = dst.len() / w;
+            for (r, src_row) in rows_src.chunks_exact(d).enumerate() {
+                for (t, &v) in src_row[k0..k0 + kn].iter().enumerate() {
+                    dst[t * w + r] = v;
+                }
             }
         }
     }
+}
+
+/// Reusable buffers of the Gram driver (the packed column block and the padded last row
+/// panel), so repeated products allocate nothing.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct GramScratch {
+    a_tail: Vec<f32>,
+    bbuf: Vec<f32>,
 }
 
 /// Writes the upper triangle (diagonal included) of `G = X·Xᵀ` into `out` (n × n, row-major).
@@ -102,7 +118,25 @@ fn pack_block(src: &[f32], rows: usize, d: usize, w: usize, out: &mut [f32]) {
 ///
 /// Panics if `x.len() < n·d` or `out.len() < n·n` (internal; callers check shapes).
 pub(crate) fn gram_upper(x: &[f32], n: usize, d: usize, out: &mut [f32], path: KernelPath) {
+    gram_upper_into(x, n, d, out, path, &mut GramScratch::default(), None);
+}
+
+/// [`gram_upper`] with reused buffers and an optional fused epilogue: with `norms = Some(ν)`
+/// (`ν_i = G_ii`, from [`squared_norms`] on the same path) every tile is turned into squared
+/// distances `max(0, (ν_i + ν_j) − 2 G_ij)` while it is still in L1, diagonal set to 0, so no
+/// separate pass over the matrix is needed. The values are bit-identical to converting the
+/// finished Gram matrix afterwards.
+pub(crate) fn gram_upper_into(
+    x: &[f32],
+    n: usize,
+    d: usize,
+    out: &mut [f32],
+    path: KernelPath,
+    scratch: &mut GramScratch,
+    norms: Option<&[f32]>,
+) {
     assert!(x.len() >= n * d && out.len() >= n * n, "gram_upper: slice too short");
+    assert!(norms.is_none_or(|v| v.len() >= n), "gram_upper: norms too short");
     if n == 0 {
         return;
     }
@@ -116,10 +150,16 @@ pub(crate) fn gram_upper(x: &[f32], n: usize, d: usize, out: &mut [f32], path: K
     let (mr, nr) = path.tile();
     // The last, partial row panel, zero-padded to `mr` rows.
     let full_rows = n / mr * mr;
-    let mut a_tail = vec![0.0f32; mr * d];
+    let a_tail = &mut scratch.a_tail;
+    a_tail.clear();
+    a_tail.resize(mr * d, 0.0);
     a_tail[..(n - full_rows) * d].copy_from_slice(&x[full_rows * d..n * d]);
     let ncp = n.div_ceil(nr);
-    let mut bbuf = vec![0.0f32; JB.min(ncp) * nr * d];
+    let bbuf = &mut scratch.bbuf;
+    let blen = JB.min(ncp) * nr * d;
+    if bbuf.len() < blen {
+        bbuf.resize(blen, 0.0);
+    }
     let mut tile = [0.0f32; 8 * 48];
     for jb in (0..ncp).step_by(JB) {
         let jb_end = (jb + JB).min(ncp);
@@ -147,8 +187,66 @@ pub(crate) fn gram_upper(x: &[f32], n: usize, d: usize, out: &mut [f32], path: K
                         out[(i0 + r) * n + j0..(i0 + r) * n + j0 + cols].copy_from_slice(&t[r * nr..r * nr + cols]);
                     }
                 }
+                if let Some(nu) = norms {
+                    to_squared_distances(out, n, nu, i0..i0 + rows, j0..j0 + cols);
+                }
             }
         }
+    }
+}
+
+/// The epilogue of [`gram_upper_into`]: `g ↦ max(0, (ν_i + ν_j) − 2g)` on one tile, diagonal 0.
+/// The comparison form also maps a NaN to 0 (∞ − ∞ cannot happen with finite norms).
+#[inline]
+fn to_squared_distances(out: &mut [f32], n: usize, nu: &[f32], rows: std::ops::Range<usize>, cols: std::ops::Range<usize>) {
+    let nj = &nu[cols.clone()];
+    for i in rows {
+        let ni = nu[i];
+        let row = &mut out[i * n + cols.start..i * n + cols.end];
+        for (v, &nj) in row.iter_mut().zip(nj) {
+            let s = ni + nj - 2.0 * *v;
+            *v = if s > 0.0 { s } else { 0.0 };
+        }
+        if cols.contains(&i) {
+            out[i * n + i] = 0.0;
+        }
+    }
+}
+
+/// Squared norms `ν_i = Σ_k x_ik²`, accumulated exactly like the Gram diagonal on `path`
+/// (ascending `k`, one FMA chain per row on the FMA paths, multiply-then-add on the portable
+/// one), so `ν_i` is bit-identical to `G_ii`. Eight rows run interleaved to hide the latency.
+///
+/// Panics if `x.len() < n·d` or `out.len() < n` (internal; callers check shapes).
+pub(crate) fn squared_norms(x: &[f32], n: usize, d: usize, path: KernelPath, out: &mut [f32]) {
+    assert!(x.len() >= n * d && out.len() >= n, "squared_norms: slice too short");
+    let path = if path.available() { path } else { KernelPath::Portable };
+    match path {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: both FMA paths are only used when the CPU has FMA (`available` above).
+        KernelPath::Avx512 | KernelPath::Avx2 => unsafe { x86::norms_fma(x, n, d, out) },
+        _ => norms_generic(x, n, d, out, |acc, v| acc + v * v),
+    }
+}
+
+/// The row-interleaved norm loop with a given accumulation step.
+#[inline(always)]
+fn norms_generic(x: &[f32], n: usize, d: usize, out: &mut [f32], step: impl Fn(f32, f32) -> f32) {
+    const R: usize = 8;
+    let full = n / R * R;
+    for i0 in (0..full).step_by(R) {
+        let rows: [&[f32]; R] = std::array::from_fn(|r| &x[(i0 + r) * d..(i0 + r + 1) * d]);
+        let mut acc = [0.0f32; R];
+        #[allow(clippy::needless_range_loop)] // k indexes eight rows at once.
+        for k in 0..d {
+            for r in 0..R {
+                acc[r] = step(acc[r], rows[r][k]);
+            }
+        }
+        out[i0..i0 + R].copy_from_slice(&acc);
+    }
+    for i in full..n {
+        out[i] = x[i * d..(i + 1) * d].iter().fold(0.0f32, |acc, &v| step(acc, v));
     }
 }
 
@@ -170,7 +268,12 @@ pub(crate) fn mirror_upper(m: &mut [f32], n: usize) {
         for jb in (ib..n).step_by(B) {
             let je = (jb + B).min(n);
             for (r, i) in (ib..ie).enumerate() {
-                blk[r][..je - jb].copy_from_slice(&m[i * n + jb..i * n + je]);
+                if je - jb == B {
+                    // Fixed length: an inlined 64-byte copy rather than a `memcpy` call.
+                    blk[r].copy_from_slice(&m[i * n + jb..i * n + jb + B]);
+                } else {
+                    blk[r][..je - jb].copy_from_slice(&m[i * n + jb..i * n + je]);
+                }
             }
             for (c, j) in (jb..je).enumerate() {
                 let row = &mut m[j * n + ib..j * n + ie];
@@ -231,6 +334,17 @@ fn micro_portable(kc: usize, a: &[f32], b: &[f32], c: &mut [f32], ldc: usize) {
 mod x86 {
     use std::arch::x86_64::*;
 
+    use super::PF;
+
+    /// [`super::squared_norms`] with hardware FMA (`f32::mul_add` compiles to `vfmadd`).
+    ///
+    /// # Safety
+    /// The CPU must support FMA.
+    #[target_feature(enable = "fma")]
+    pub(super) unsafe fn norms_fma(x: &[f32], n: usize, d: usize, out: &mut [f32]) {
+        super::norms_generic(x, n, d, out, |acc, v| v.mul_add(v, acc));
+    }
+
     /// AVX-512F micro-kernel: an `MR × 16·NV` tile in `MR · NV` zmm accumulators.
     ///
     /// # Safety
@@ -243,6 +357,11 @@ mod x86 {
             // SAFETY: k < kc, so the reads stay inside the operands (function contract).
             unsafe {
                 let bk = b.add(k * 16 * NV);
+                // The packed panel streams from L2: fetch the row PF steps ahead into L1
+                // (a hint; past the end of `b` it is harmless and never faults).
+                for v in (0..NV).filter(|_| PF > 0) {
+                    _mm_prefetch::<_MM_HINT_T0>(bk.wrapping_add((PF * NV + v) * 16).cast());
+                }
                 let mut bv = [_mm512_setzero_ps(); NV];
                 for (v, x) in bv.iter_mut().enumerate() {
                     *x = _mm512_loadu_ps(bk.add(16 * v));
@@ -327,6 +446,38 @@ mod tests {
                 mirror_upper(&mut out, n);
                 for (k, (&g, &w)) in out.iter().zip(&want).enumerate() {
                     assert!((g as f64 - w).abs() < 1e-4 * (1.0 + w.abs()), "{path:?} n={n} d={d} at {k}: {g} vs {w}");
+                }
+            }
+        }
+    }
+
+    /// The separately computed norms are bit-identical to the Gram diagonal on every path (the
+    /// fused distance epilogue relies on it), and the fused epilogue equals converting the
+    /// finished Gram matrix afterwards.
+    #[test]
+    fn norms_match_diagonal_and_fused_epilogue_matches() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        for &(n, d) in &[(1, 1), (9, 3), (17, 800), (61, 33)] {
+            let x: Vec<f32> = (0..n * d).map(|_| rng.random_range(-1.0..1.0)).collect();
+            for path in [KernelPath::Avx512, KernelPath::Avx2, KernelPath::Portable] {
+                if !path.available() {
+                    continue;
+                }
+                let mut g = vec![0.0; n * n];
+                gram_upper(&x, n, d, &mut g, path);
+                let mut nu = vec![0.0; n];
+                squared_norms(&x, n, d, path, &mut nu);
+                for i in 0..n {
+                    assert_eq!(nu[i].to_bits(), g[i * n + i].to_bits(), "{path:?} n={n} d={d} row {i}");
+                }
+                let mut fused = vec![f32::NAN; n * n];
+                gram_upper_into(&x, n, d, &mut fused, path, &mut GramScratch::default(), Some(&nu));
+                for i in 0..n {
+                    for j in i..n {
+                        let s = nu[i] + nu[j] - 2.0 * g[i * n + j];
+                        let want = if i != j && s > 0.0 { s } else { 0.0 };
+                        assert_eq!(fused[i * n + j].to_bits(), want.to_bits(), "{path:?} ({i},{j})");
+                    }
                 }
             }
         }

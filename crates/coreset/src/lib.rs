@@ -208,6 +208,9 @@ pub struct Selection {
 /// Errors (never panics) on an empty set, a zero dimension, a slice of the wrong length, NaN or
 /// infinite features, a budget of 0 or above `n`, and invalid knobs. Deterministic for a given
 /// `rng` state on a given CPU path (see [`gram`] for the one cross-CPU caveat).
+///
+/// Convenience wrapper around [`Workspace::select`] with a fresh workspace; callers that select
+/// repeatedly should keep a [`Workspace`] so the `n × n` buffers are allocated once.
 pub fn select(
     features: &[f32],
     n: usize,
@@ -216,41 +219,98 @@ pub fn select(
     cfg: &SelectConfig,
     rng: &mut impl Rng,
 ) -> Result<Selection, SelectError> {
-    distance::validate(features, n, dim)?;
-    if budget == 0 {
-        return Err(SelectError::ZeroBudget);
+    Workspace::new().select(features, n, dim, budget, cfg, rng)
+}
+
+/// Reusable buffers for repeated selections: the `n × n` distance matrix, the Gram kernel's
+/// packed block, the kNN scratch and the sparse similarity lists. Keeping one across calls
+/// means nothing large is allocated or page-faulted per selection. The results are identical
+/// to [`select`]'s.
+#[derive(Clone, Debug, Default)]
+pub struct Workspace {
+    dist: distance::DistScratch,
+    sq: Vec<f32>,
+    knn: similarity::KnnScratch,
+    sparse: Option<SparseSim>,
+}
+
+impl Workspace {
+    /// An empty workspace; its buffers grow on first use and are then reused.
+    pub fn new() -> Self {
+        Self::default()
     }
-    if budget > n {
-        return Err(SelectError::BudgetTooLarge { budget, n });
+
+    /// [`select`] on this workspace's buffers: same arguments, errors and results.
+    pub fn select(
+        &mut self,
+        features: &[f32],
+        n: usize,
+        dim: usize,
+        budget: usize,
+        cfg: &SelectConfig,
+        rng: &mut impl Rng,
+    ) -> Result<Selection, SelectError> {
+        distance::validate(features, n, dim)?;
+        if budget == 0 {
+            return Err(SelectError::ZeroBudget);
+        }
+        if budget > n {
+            return Err(SelectError::BudgetTooLarge { budget, n });
+        }
+        cfg.kernel.validate()?;
+        cfg.optimizer.validate()?;
+        if cfg.sparse_k == Some(0) {
+            return Err(SelectError::InvalidSparseK);
+        }
+        if let Selector::MaxDiversity { start: DiversityStart::Index(index) } = cfg.selector
+            && index >= n
+        {
+            return Err(SelectError::InvalidStart { index, n });
+        }
+        distance::squared_distances_into(features, n, dim, gram::KernelPath::detect(), &mut self.dist, &mut self.sq)?;
+        let diverse = match cfg.selector {
+            Selector::MaxDiversity { start } => Some(max_diversity_greedy(&self.sq, n, budget, start, rng)?),
+            Selector::FacilityLocation => None,
+        };
+        let sim = match cfg.sparse_k {
+            Some(k) => {
+                let mut sp = self.sparse.take().unwrap_or_else(SparseSim::empty);
+                similarity::sparse_into(&self.sq, n, dim, cfg.kernel, k, &mut sp, &mut self.knn);
+                Similarity::Sparse(sp)
+            }
+            None => Similarity::from_squared_distances(std::mem::take(&mut self.sq), n, dim, cfg.kernel, None)?,
+        };
+        let out = run_selector(&sim, diverse, budget, cfg, rng);
+        // Hand the buffers back for the next call (the dense one now holds similarities; it is
+        // overwritten before it is read again).
+        match sim {
+            Similarity::Sparse(sp) => self.sparse = Some(sp),
+            Similarity::Dense { s, .. } => self.sq = s,
+        }
+        out
     }
-    cfg.kernel.validate()?;
-    cfg.optimizer.validate()?;
-    if cfg.sparse_k == Some(0) {
-        return Err(SelectError::InvalidSparseK);
-    }
-    if let Selector::MaxDiversity { start: DiversityStart::Index(index) } = cfg.selector
-        && index >= n
-    {
-        return Err(SelectError::InvalidStart { index, n });
-    }
-    let sq = distance::squared_distances(features, n, dim)?;
-    let diverse = match cfg.selector {
-        Selector::MaxDiversity { start } => Some(max_diversity_greedy(&sq, n, budget, start, rng)?),
-        Selector::FacilityLocation => None,
-    };
-    let sim = Similarity::from_squared_distances(sq, n, dim, cfg.kernel, cfg.sparse_k)?;
+}
+
+/// Steps 3–4 of the pipeline on a built similarity matrix.
+fn run_selector(
+    sim: &Similarity,
+    diverse: Option<Vec<usize>>,
+    budget: usize,
+    cfg: &SelectConfig,
+    rng: &mut impl Rng,
+) -> Result<Selection, SelectError> {
     let (indices, gain, evaluations) = match diverse {
         Some(order) => {
-            let mut fl = FacilityLocation::new(&sim);
+            let mut fl = FacilityLocation::new(sim);
             order.iter().for_each(|&j| fl.insert(j));
             (order, fl.value(), 0)
         }
         None => {
-            let out = maximize(&sim, budget, cfg.optimizer, rng)?;
+            let out = maximize(sim, budget, cfg.optimizer, rng)?;
             (out.order, out.value, out.evaluations)
         }
     };
-    let weights = cluster_weights(&sim, &indices, cfg.weights);
+    let weights = cluster_weights(sim, &indices, cfg.weights);
     Ok(Selection { indices, weights, gain, evaluations })
 }
 
@@ -317,6 +377,61 @@ mod tests {
         assert_eq!(div.evaluations, 0);
         let fl = select(&x, n, d, k, &SelectConfig::craig(), &mut rng).unwrap();
         assert!(fl.gain >= div.gain);
+    }
+
+    /// Regression: selections on a fixed data set, captured from the implementation before the
+    /// fused-epilogue / workspace rewrite (indices, weights and the gain's bits). The same
+    /// workspace is reused across sizes and configurations, which must not change anything.
+    #[test]
+    fn fixed_data_selections_unchanged() {
+        let mut rng = ChaCha8Rng::seed_from_u64(42);
+        let (n, d) = (700usize, 40usize);
+        let x: Vec<f32> = (0..n * d).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+        type Want = (&'static str, SelectConfig, [usize; 12], [f32; 12], u64);
+        let cases: [Want; 4] = [
+            (
+                "acs",
+                SelectConfig::acs(),
+                [615, 99, 6, 30, 584, 10, 43, 642, 425, 560, 315, 640],
+                [78.0, 93.0, 47.0, 59.0, 52.0, 62.0, 55.0, 49.0, 70.0, 43.0, 46.0, 46.0],
+                4648785401032474624,
+            ),
+            (
+                "acs16",
+                SelectConfig { sparse_k: Some(16), ..SelectConfig::acs() },
+                [425, 99, 10, 615, 642, 30, 43, 6, 584, 560, 227, 391],
+                [55.0, 64.0, 49.0, 61.0, 42.0, 51.0, 39.0, 38.0, 44.0, 38.0, 39.0, 34.0],
+                4647553348833116160,
+            ),
+            (
+                "crest",
+                SelectConfig::crest(),
+                [615, 99, 10, 30, 642, 425, 43, 584, 560, 6, 315, 640],
+                [1.3371428, 1.5942857, 1.0628572, 1.0114286, 0.84, 1.2, 0.94285715, 0.8914286, 0.73714286, 0.8057143, 0.7885714, 0.7885714],
+                4648785401032474624,
+            ),
+            (
+                "craig",
+                SelectConfig::craig(),
+                [615, 99, 10, 30, 642, 425, 43, 584, 560, 6, 315, 640],
+                [78.0, 93.0, 62.0, 59.0, 49.0, 70.0, 55.0, 52.0, 43.0, 47.0, 46.0, 46.0],
+                4657154341522112512,
+            ),
+        ];
+        let mut ws = Workspace::new();
+        for (name, cfg, idx, w, gain) in cases {
+            // A different, larger selection first, so the workspace holds stale, bigger buffers.
+            let other = data(9, 900, 7);
+            ws.select(&other, 900, 7, 5, &cfg, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+            for s in [
+                ws.select(&x, n, d, 12, &cfg, &mut ChaCha8Rng::seed_from_u64(0)).unwrap(),
+                select(&x, n, d, 12, &cfg, &mut ChaCha8Rng::seed_from_u64(0)).unwrap(),
+            ] {
+                assert_eq!(s.indices, idx, "{name}");
+                assert_eq!(s.weights, w, "{name}");
+                assert_eq!(s.gain.to_bits(), gain, "{name}");
+            }
+        }
     }
 
     #[test]

@@ -118,10 +118,7 @@ impl Similarity {
         if n == 0 {
             return Err(SelectError::EmptySet);
         }
-        let max_d = match kernel {
-            Kernel::CraigMaxMinus => sq.iter().fold(0.0f32, |m, &v| m.max(v)).sqrt(),
-            _ => 0.0,
-        };
+        let max_d = max_distance(&sq, kernel);
         match sparse_k {
             None => {
                 let mut s = sq;
@@ -134,6 +131,23 @@ impl Similarity {
     }
 }
 
+/// The set's maximum distance, for [`Kernel::CraigMaxMinus`] (0 for the other kernels, which
+/// ignore it).
+fn max_distance(sq: &[f32], kernel: Kernel) -> f32 {
+    match kernel {
+        Kernel::CraigMaxMinus => sq.iter().fold(0.0f32, |m, &v| m.max(v)).sqrt(),
+        _ => 0.0,
+    }
+}
+
+/// [`Similarity::from_squared_distances`] with `sparse_k = Some(k)`, into reused buffers:
+/// `sq` must hold `n × n` squared distances (symmetric, diagonal 0), `n ≥ 1`, `k ≥ 1`, and the
+/// kernel must be valid (internal; [`crate::Workspace`] checks all of it).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn sparse_into(sq: &[f32], n: usize, dim: usize, kernel: Kernel, k: usize, out: &mut SparseSim, scratch: &mut KnnScratch) {
+    knn_sparse_into(sq, n, dim, kernel, max_distance(sq, kernel), k.min(n), out, scratch);
+}
+
 /// Sort key of a candidate: squared distance bits (monotone for non-negative floats), then index.
 #[inline]
 fn key(d: f32, j: usize) -> u64 {
@@ -141,20 +155,66 @@ fn key(d: f32, j: usize) -> u64 {
 }
 
 fn knn_sparse(sq: &[f32], n: usize, dim: usize, kernel: Kernel, max_d: f32, k: usize) -> SparseSim {
+    let mut out = SparseSim::empty();
+    knn_sparse_into(sq, n, dim, kernel, max_d, k, &mut out, &mut KnnScratch::default());
+    out
+}
+
+/// Reusable buffers of the kNN sparsification.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct KnnScratch {
+    idx: Vec<u32>,
+    sample: Vec<u32>,
+    cand: Vec<u64>,
+    fill: Vec<usize>,
+}
+
+impl SparseSim {
+    /// A matrix over no points, whose buffers [`knn_sparse_into`] fills (and reuses).
+    pub(crate) fn empty() -> Self {
+        Self {
+            n: 0,
+            row_ptr: Vec::new(),
+            row_idx: Vec::new(),
+            row_val: Vec::new(),
+            col_ptr: Vec::new(),
+            col_idx: Vec::new(),
+            col_val: Vec::new(),
+        }
+    }
+}
+
+/// The kNN sparsification of `sq` (`n × n`, symmetric, diagonal 0) with `1 ≤ k ≤ n` into
+/// `out`, reusing its buffers and `scratch`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn knn_sparse_into(
+    sq: &[f32],
+    n: usize,
+    dim: usize,
+    kernel: Kernel,
+    max_d: f32,
+    k: usize,
+    out: &mut SparseSim,
+    scratch: &mut KnnScratch,
+) {
     let others = k - 1;
-    let mut row_ptr = Vec::with_capacity(n + 1);
-    let mut row_idx: Vec<u32> = Vec::with_capacity(n * k);
-    let mut row_val: Vec<f32> = Vec::with_capacity(n * k);
+    let SparseSim { n: out_n, row_ptr, row_idx, row_val, col_ptr, col_idx, col_val } = out;
+    *out_n = n;
+    row_ptr.clear();
+    row_idx.clear();
+    row_val.clear();
+    row_ptr.reserve(n + 1);
+    row_idx.reserve(n * k);
+    row_val.reserve(n * k);
     row_ptr.push(0);
-    let mut idx: Vec<u32> = Vec::with_capacity(n + 1);
-    let mut sample: Vec<u32> = Vec::with_capacity(n);
-    let mut cand: Vec<u64> = Vec::with_capacity(n);
+    let KnnScratch { idx, sample, cand, fill } = scratch;
+    let self_val = kernel.eval(0.0, dim, max_d);
     for i in 0..n {
         let row = &sq[i * n..(i + 1) * n];
         row_idx.push(i as u32);
-        row_val.push(kernel.eval(0.0, dim, max_d));
+        row_val.push(self_val);
         if others > 0 {
-            select_nearest(row, i, others, &mut idx, &mut sample, &mut cand);
+            select_nearest(row, i, others, idx, sample, cand);
             for &c in &cand[..others] {
                 let j = (c & 0xffff_ffff) as usize;
                 row_idx.push(j as u32);
@@ -165,16 +225,20 @@ fn knn_sparse(sq: &[f32], n: usize, dim: usize, kernel: Kernel, max_d: f32, k: u
     }
     // Column side by counting sort; rows are visited in ascending order, so each column list
     // ends up sorted by row.
-    let mut col_ptr = vec![0usize; n + 1];
-    for &j in &row_idx {
+    col_ptr.clear();
+    col_ptr.resize(n + 1, 0);
+    for &j in row_idx.iter() {
         col_ptr[j as usize + 1] += 1;
     }
     for j in 0..n {
         col_ptr[j + 1] += col_ptr[j];
     }
-    let mut fill = col_ptr.clone();
-    let mut col_idx = vec![0u32; row_idx.len()];
-    let mut col_val = vec![0.0f32; row_idx.len()];
+    fill.clear();
+    fill.extend_from_slice(col_ptr);
+    col_idx.clear();
+    col_idx.resize(row_idx.len(), 0);
+    col_val.clear();
+    col_val.resize(row_idx.len(), 0.0);
     for i in 0..n {
         for e in row_ptr[i]..row_ptr[i + 1] {
             let j = row_idx[e] as usize;
@@ -183,7 +247,55 @@ fn knn_sparse(sq: &[f32], n: usize, dim: usize, kernel: Kernel, max_d: f32, k: u
             fill[j] += 1;
         }
     }
-    SparseSim { n, row_ptr, row_idx, row_val, col_ptr, col_idx, col_val }
+}
+
+/// Writes into `idx` the indices `j` (ascending) with `row[j].to_bits() ≤ t`; returns their
+/// count. `idx` must hold at least `row.len() + 16` entries.
+fn filter_le(row: &[f32], t: u32, idx: &mut [u32]) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: AVX-512F is present; `idx` is long enough (checked inside).
+        return unsafe { filter_le_avx512(row, t, idx) };
+    }
+    let mut c = 0;
+    for (j, &v) in row.iter().enumerate() {
+        idx[c] = j as u32;
+        c += (v.to_bits() <= t) as usize;
+    }
+    c
+}
+
+/// [`filter_le`] with AVX-512 compress stores, 16 entries a step.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn filter_le_avx512(row: &[f32], t: u32, idx: &mut [u32]) -> usize {
+    use std::arch::x86_64::*;
+    assert!(idx.len() >= row.len() + 16 && row.len() <= u32::MAX as usize, "filter_le: idx too short");
+    let tv = _mm512_set1_epi32(t as i32);
+    let step = _mm512_set1_epi32(16);
+    let mut jv = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    let mut c = 0;
+    let mut chunks = row.chunks_exact(16);
+    for ch in &mut chunks {
+        // SAFETY: `ch` holds 16 floats; at most 16 indices are stored at `c ≤ j < row.len()`,
+        // inside `idx` (asserted above).
+        unsafe {
+            let v = _mm512_loadu_si512(ch.as_ptr().cast());
+            let m = _mm512_cmple_epu32_mask(v, tv);
+            _mm512_mask_compressstoreu_epi32(idx.as_mut_ptr().add(c).cast(), m, jv);
+            c += m.count_ones() as usize;
+        }
+        jv = _mm512_add_epi32(jv, step);
+    }
+    let base = row.len() - chunks.remainder().len();
+    for (j, &v) in chunks.remainder().iter().enumerate() {
+        idx[c] = (base + j) as u32;
+        c += (v.to_bits() <= t) as usize;
+    }
+    c
 }
 
 /// Leaves in `cand[..m]` the keys of the `m` nearest points `j ≠ i` of `row` (exact, ties by
@@ -203,13 +315,10 @@ fn select_nearest(row: &[f32], i: usize, m: usize, idx: &mut Vec<u32>, sample: &
         if r < sample.len() {
             // Non-negative f32 order = bit-pattern order.
             let (_, &mut t, _) = sample.select_nth_unstable(r);
-            idx.clear();
-            idx.resize(n + 1, 0);
-            let mut c = 0;
-            for (j, &v) in row.iter().enumerate() {
-                idx[c] = j as u32;
-                c += (v.to_bits() <= t) as usize;
+            if idx.len() < n + 16 {
+                idx.resize(n + 16, 0);
             }
+            let c = filter_le(row, t, idx);
             // Distances ≤ t, self excluded, as exact keys.
             cand.extend(idx[..c].iter().filter(|&&j| j as usize != i).map(|&j| key(row[j as usize], j as usize)));
             if cand.len() > m {

@@ -6,7 +6,9 @@
 //! inside a directory that was empty or absent, so nothing of an earlier run is overwritten.
 
 pub mod csv;
+pub mod plot;
 pub mod progress_bar;
+pub mod results;
 
 use std::fs;
 use std::io;

@@ -4,6 +4,7 @@
 //! It knows nothing of reinforcement learning, tensors, files or pixels:
 //! the `crest-env` crate wraps it as an RL task.
 
+pub mod expert;
 pub mod geom;
 pub mod navigation;
 pub mod road;

@@ -1,8 +1,13 @@
 //! One module per subcommand.
 
 mod bench;
+pub mod drive;
 mod envs;
-mod train;
+mod eval;
+mod plot;
+mod render;
+mod reproduce;
+pub mod train;
 
 use crate::CliError;
 use crate::args::{BenchCommand, Cli, Command};
@@ -24,5 +29,12 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Train(a) => train::run(a),
         Command::Envs(a) => envs::run(a),
         Command::Bench(BenchCommand::Update(a)) => bench::update(a),
+        Command::Bench(BenchCommand::Sim(a)) => drive::bench_sim(a),
+        Command::Maps(a) => drive::maps(a),
+        Command::Trace(a) => drive::trace(a),
+        Command::Render(a) => render::run(a),
+        Command::Eval(a) => eval::run(a),
+        Command::Reproduce(a) => reproduce::run(a),
+        Command::Plot(a) => plot::run(a),
     }
 }

@@ -5,9 +5,9 @@ use crate::args::TrainArgs;
 use crest_algo::algo::{Ddpg, Ppo, Sac, Td3};
 use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopParts, ProgressRow};
 use crest_algo::on_policy::{self, OnPolicyAgent, OnPolicyParts};
-use crest_algo::presets::Algo;
+use crest_algo::presets::{Algo, TrainConfig};
 use crest_algo::{Agent, rng_stream};
-use crest_env::VecEnv;
+use crest_env::{BoxSpace, VecEnv};
 use crest_nn::{TensorMap, checkpoint};
 use crest_runlog::csv::Cell;
 use crest_runlog::{CsvWriter, ProgressBar, RunDir};
@@ -52,24 +52,9 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
     };
     let mut envs = make_envs(&cfg.run.env, &env_keys, num_envs, threaded || a.threads > 1)?;
     let mut eval_env = if eval_every > 0 { Some(make_envs(&cfg.run.env, &env_keys, 1, false)?) } else { None };
-    let obs_dim = envs.obs_dim();
-    let space = envs.first().action_space().clone();
-    let mut init_rng = rng_stream(cfg.run.seed, 0);
-    let mut learner = match cfg.run.algo {
-        Algo::Ddpg | Algo::DdpgS => Learner::Off(Box::new(Ddpg::new(cfg.ddpg.clone().expect("validated"), obs_dim, &space, &mut init_rng))),
-        Algo::Td3 => Learner::Off(Box::new(Td3::new(cfg.td3.clone().expect("validated"), obs_dim, &space, &mut init_rng))),
-        Algo::Sac => Learner::Off(Box::new(Sac::new(cfg.sac.clone().expect("validated"), obs_dim, &space, &mut init_rng))),
-        Algo::Ppo => Learner::On(Box::new(
-            Ppo::new(cfg.ppo.clone().expect("validated"), obs_dim, &space, &mut init_rng)
-                .map_err(|e| CliError::input(format!("invalid [ppo] config: {e}")))?,
-        )),
-    };
+    let mut learner = Learner::build(&cfg, envs.obs_dim(), envs.first().action_space())?;
     if let Some(map) = &init {
-        let r = match &mut learner {
-            Learner::Off(agent) => agent.import(map),
-            Learner::On(agent) => agent.import(map),
-        };
-        r.map_err(|e| CliError::input(format!("--load: {e}")))?;
+        learner.import(map).map_err(|e| CliError::input(format!("--load: {e}")))?;
     }
 
     // Everything is validated: only now is anything written.
@@ -142,11 +127,43 @@ pub fn make_envs(id: &str, keys: &[(&str, &str)], n: usize, threaded: bool) -> R
 }
 
 /// The agent of a run, by loop kind.
-enum Learner {
+pub enum Learner {
     /// DDPG, DDPG-S, TD3, SAC.
     Off(Box<dyn Agent>),
     /// PPO.
     On(Box<dyn OnPolicyAgent>),
+}
+
+impl Learner {
+    /// Fresh networks for `cfg`'s algorithm, initialised from RNG stream 0 of the run seed.
+    pub fn build(cfg: &TrainConfig, obs_dim: usize, space: &BoxSpace) -> Result<Learner, CliError> {
+        let mut rng = rng_stream(cfg.run.seed, 0);
+        Ok(match cfg.run.algo {
+            Algo::Ddpg | Algo::DdpgS => Learner::Off(Box::new(Ddpg::new(cfg.ddpg.clone().expect("validated"), obs_dim, space, &mut rng))),
+            Algo::Td3 => Learner::Off(Box::new(Td3::new(cfg.td3.clone().expect("validated"), obs_dim, space, &mut rng))),
+            Algo::Sac => Learner::Off(Box::new(Sac::new(cfg.sac.clone().expect("validated"), obs_dim, space, &mut rng))),
+            Algo::Ppo => Learner::On(Box::new(
+                Ppo::new(cfg.ppo.clone().expect("validated"), obs_dim, space, &mut rng)
+                    .map_err(|e| CliError::input(format!("invalid [ppo] config: {e}")))?,
+            )),
+        })
+    }
+
+    /// Loads parameters and optimiser state saved by a run.
+    pub fn import(&mut self, map: &TensorMap) -> Result<(), crest_nn::CheckpointError> {
+        match self {
+            Learner::Off(agent) => agent.import(map),
+            Learner::On(agent) => agent.import(map),
+        }
+    }
+
+    /// Deterministic actions for `n` observations.
+    pub fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
+        match self {
+            Learner::Off(agent) => agent.act(obs, n, out),
+            Learner::On(agent) => agent.act(obs, n, out),
+        }
+    }
 }
 
 /// The loop's hooks, writing the run directory.

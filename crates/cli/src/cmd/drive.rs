@@ -1,0 +1,173 @@
+//! Commands that inspect the built-in driving simulator: `maps`, `trace`, `bench sim`.
+
+use crate::CliError;
+use crate::args::{BenchSimArgs, MapsArgs, TraceArgs};
+use crest_algo::rng_stream;
+use crest_env::drive::DriveEnv;
+use crest_env::{Env, Event};
+use crest_runlog::csv::Cell;
+use rand::Rng;
+use std::time::Instant;
+
+/// Parses `A..B` (inclusive, as in "seeds 1000..1019"), `A..=B`, or a single seed.
+pub fn parse_seeds(text: &str) -> Result<std::ops::RangeInclusive<u64>, CliError> {
+    let bad = || CliError::input(format!("--seeds expects A..B (inclusive) or a single seed, got `{text}`"));
+    let (a, b) = match text.split_once("..") {
+        Some((a, b)) => (a, b.trim_start_matches('=')),
+        None => (text, text),
+    };
+    let (a, b): (u64, u64) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
+    if a > b {
+        return Err(bad());
+    }
+    Ok(a..=b)
+}
+
+/// The driving env `id` with `key=value` overrides, or a clear error for other ids.
+pub fn drive_env(id: &str, set: &[String]) -> Result<DriveEnv, CliError> {
+    let pairs: Vec<(&str, &str)> = set
+        .iter()
+        .map(|kv| kv.split_once('=').ok_or_else(|| CliError::input(format!("--set expects KEY=VALUE, got `{kv}`"))))
+        .collect::<Result<_, _>>()?;
+    if crest_env::drive::DriveConfig::preset(id).is_none() {
+        return Err(CliError::input(format!("`{id}` is not a driving env (see `crest-rl envs`)")));
+    }
+    DriveEnv::from_id(id, pairs).map_err(|e| CliError::input(e.to_string()))
+}
+
+/// `crest-rl maps`: per scenario seed, the map and traffic MetaDrive would build.
+pub fn maps(a: MapsArgs) -> Result<(), CliError> {
+    let mut env = drive_env(&a.env, &a.set)?;
+    let mut obs = vec![0.0f32; env.observation_space().dim()];
+    let mut rows = Vec::new();
+    for seed in parse_seeds(&a.seeds)? {
+        env.reset(Some(seed), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
+        let w = env.world().expect("reset builds a world");
+        let m = w.map();
+        let spawn = w.network().lane_index(w.spawn_lane());
+        rows.push(serde_json::json!({
+            "seed": env.scenario().unwrap_or(seed),
+            "blocks": m.block_string(),
+            "lane_num": m.lane_num,
+            "lane_width": m.lane_width,
+            "route_length": m.route.length,
+            "traffic": w.traffic().all_cars().len(),
+            "spawn_lane": format!("{}->{}:{}", spawn.from, spawn.to, spawn.id),
+        }));
+    }
+    if a.json {
+        println!("{}", serde_json::Value::Array(rows));
+    } else {
+        println!(
+            "{:>8} {:<12} {:>8} {:>10} {:>16} {:>8}  spawn_lane",
+            "seed", "blocks", "lane_num", "lane_width", "route_length_m", "traffic"
+        );
+        for r in &rows {
+            println!(
+                "{:>8} {:<12} {:>8} {:>10.2} {:>16.1} {:>8}  {}",
+                r["seed"].as_u64().unwrap_or(0),
+                r["blocks"].as_str().unwrap_or(""),
+                r["lane_num"].as_u64().unwrap_or(0),
+                r["lane_width"].as_f64().unwrap_or(0.0),
+                r["route_length"].as_f64().unwrap_or(0.0),
+                r["traffic"].as_u64().unwrap_or(0),
+                r["spawn_lane"].as_str().unwrap_or("")
+            );
+        }
+    }
+    Ok(())
+}
+
+/// `crest-rl trace`: replays an action CSV open-loop and writes the ego's state per step.
+pub fn trace(a: TraceArgs) -> Result<(), CliError> {
+    let mut env = drive_env(&a.env, &a.set)?;
+    let text =
+        std::fs::read_to_string(&a.actions).map_err(|e| CliError::input(format!("cannot read --actions {}: {e}", a.actions.display())))?;
+    let actions = parse_actions(&text).map_err(|e| CliError::input(format!("--actions {}: {e}", a.actions.display())))?;
+    if a.out.exists() {
+        return Err(CliError::input(format!("--out {} exists; choose a new file", a.out.display())));
+    }
+    let mut obs = vec![0.0f32; env.observation_space().dim()];
+    env.reset(Some(a.seed), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
+    let mut header = vec!["step", "x", "y", "heading", "speed_km_h", "reward", "terminated", "truncated"];
+    header.extend(Event::ALL.iter().map(|e| e.name()));
+    let mut w = crest_runlog::CsvWriter::create(&a.out, &header).map_err(|e| CliError::runtime(format!("{}: {e}", a.out.display())))?;
+    let write =
+        |w: &mut crest_runlog::CsvWriter, cells: &[Cell]| w.row(cells).map_err(|e| CliError::runtime(format!("{}: {e}", a.out.display())));
+    let ego_row = |env: &DriveEnv, step: u64, s: Option<crest_env::Step>| -> Vec<Cell> {
+        let v = env.ego().expect("reset builds a world");
+        let p = v.position();
+        let mut row = vec![step.into(), p.x.into(), p.y.into(), v.heading().into(), v.speed_km_h().into()];
+        row.push(s.map(|s| s.reward).into());
+        row.push(s.map(|s| s.terminated).into());
+        row.push(s.map(|s| s.truncated).into());
+        row.extend(Event::ALL.iter().map(|e| s.map(|s| s.info.events.contains(*e)).into()));
+        row
+    };
+    write(&mut w, &ego_row(&env, 0, None))?;
+    for (k, act) in actions.iter().enumerate() {
+        let s = env.step(act, &mut obs).map_err(|e| CliError::input(format!("--actions row {}: {e}", k + 1)))?;
+        write(&mut w, &ego_row(&env, k as u64 + 1, Some(s)))?;
+        if s.done() {
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// Reads a CSV with a `steering,throttle` header into actions.
+fn parse_actions(text: &str) -> Result<Vec<[f32; 2]>, String> {
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+    let header: Vec<&str> = lines.next().ok_or("empty file")?.split(',').map(str::trim).collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).ok_or(format!("no `{name}` column (header: {})", header.join(",")));
+    let (si, ti) = (col("steering")?, col("throttle")?);
+    lines
+        .enumerate()
+        .map(|(k, l)| {
+            let f: Vec<&str> = l.split(',').map(str::trim).collect();
+            let num = |i: usize| -> Result<f32, String> {
+                let v: f32 = f
+                    .get(i)
+                    .ok_or(format!("row {} is short", k + 1))?
+                    .parse()
+                    .map_err(|_| format!("row {}: `{}` is not a number", k + 1, f[i]))?;
+                if v.is_finite() { Ok(v) } else { Err(format!("row {}: {v} is not finite", k + 1)) }
+            };
+            Ok([num(si)?, num(ti)?])
+        })
+        .collect()
+}
+
+/// `crest-rl bench sim`: env steps per second with uniform random actions, resets included.
+pub fn bench_sim(a: BenchSimArgs) -> Result<(), CliError> {
+    if a.steps == 0 {
+        return Err(CliError::input("--steps must be positive"));
+    }
+    let mut env = crest_env::make(&a.env).map_err(|e| CliError::input(e.to_string()))?;
+    let (d, k) = (env.observation_space().dim(), env.action_space().dim());
+    let space = env.action_space().clone();
+    let mut obs = vec![0.0f32; d];
+    let mut act = vec![0.0f32; k];
+    let mut rng = rng_stream(a.seed, 1);
+    env.reset(Some(a.seed), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
+    let (mut episodes, start) = (0u64, Instant::now());
+    for _ in 0..a.steps {
+        act.iter_mut().zip(space.low.iter().zip(&space.high)).for_each(|(v, (l, h))| *v = rng.random_range(*l..=*h));
+        let s = env.step(&act, &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
+        if s.done() {
+            episodes += 1;
+            env.reset(None, &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
+        }
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let sps = a.steps as f64 / wall.max(1e-9);
+    if a.json {
+        println!("{}", serde_json::json!({"env": a.env, "steps": a.steps, "episodes": episodes, "wall_s": wall, "steps_per_s": sps}));
+    } else {
+        println!(
+            "{}: {} random-action steps ({episodes} episodes, resets included) in {wall:.3} s = {sps:.0} steps/s on one thread",
+            a.env, a.steps
+        );
+    }
+    Ok(())
+}
