@@ -192,8 +192,11 @@ pub struct TrainArgs {
     #[arg(long)]
     pub seed: Option<u64>,
     /// Output directory; must be absent or empty.
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, required_unless_present = "resume")]
+    pub out: Option<PathBuf>,
+    /// Continue the killed run in this directory exactly, from its latest checkpoint (needs `loop.checkpoint_every > 0`, the default).
+    #[arg(long, conflicts_with_all = ["out", "config", "preset", "set", "load", "algo", "env", "steps", "seed", "sampler"])]
+    pub resume: Option<PathBuf>,
     /// A TOML config (e.g. a run's config.toml); its keys override the preset.
     #[arg(long)]
     pub config: Option<PathBuf>,

@@ -56,7 +56,10 @@ pub fn resolve(a: &TrainArgs) -> Result<TrainConfig, CliError> {
         CliError::input(format!("unknown algorithm `{algo_name}` (expected one of: {})", Algo::ALL.map(|(_, n)| n).join(", ")))
     })?;
     let env = a.env.clone().or_else(|| from_file("env")).unwrap_or_else(|| "Pendulum-v1".into());
-    crest_env::make(&env).map_err(|e| CliError::input(e.to_string()))?;
+    if !crest_bridge::is_bridge_id(&env) {
+        // Bridged ids start a worker process; they are checked when the run opens its envs.
+        crest_env::make(&env).map_err(|e| CliError::input(e.to_string()))?;
+    }
     let preset_name = a.preset.clone().or_else(|| from_file("preset")).unwrap_or_else(|| presets::default_preset(&env).into());
     let base = presets::preset(&preset_name, algo, &env)
         .ok_or_else(|| CliError::input(format!("unknown preset `{preset_name}` (expected one of: {})", presets::PRESETS.join(", "))))?;

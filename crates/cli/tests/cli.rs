@@ -79,10 +79,10 @@ fn a_training_run_writes_the_whole_run_directory() {
     }
 }
 
-/// Drops the wall-clock columns (frame_per_second, total_time) from progress.csv.
+/// Drops the wall-clock columns (frame_per_second, total_time, selection_share) from progress.csv.
 fn without_clock(csv: &str) -> Vec<String> {
     csv.lines()
-        .map(|l| l.split(',').enumerate().filter(|(i, _)| *i != 1 && *i != 5).map(|(_, c)| c).collect::<Vec<_>>().join(","))
+        .map(|l| l.split(',').enumerate().filter(|(i, _)| ![1, 5, 14].contains(i)).map(|(_, c)| c).collect::<Vec<_>>().join(","))
         .collect()
 }
 
@@ -327,5 +327,120 @@ fn eval_runs_a_trained_run_and_the_expert() {
     std::fs::write(&bad, b"nope").unwrap();
     let out = run(&["eval", "--run", d.to_str().unwrap(), "--checkpoint", bad.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// issue 5 §5: a run killed midway and resumed with `--resume` ends exactly as the uninterrupted run.
+fn killed_and_resumed_equals_uninterrupted(name: &str, args: &[&str]) {
+    let (a, b) = (tmp(&format!("{name}-whole")), tmp(&format!("{name}-killed")));
+    let with_out = |d: &Path| {
+        let mut v: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+        v.extend(["--out".to_string(), d.to_str().unwrap().to_string()]);
+        v
+    };
+    let whole = bin().args(with_out(&a)).output().unwrap();
+    assert!(whole.status.success(), "{}", String::from_utf8_lossy(&whole.stderr));
+    let mut child = bin().args(with_out(&b)).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().unwrap();
+    let has_step = || {
+        std::fs::read_dir(b.join("checkpoints"))
+            .map(|d| d.filter_map(|e| e.ok()).any(|e| e.file_name().to_string_lossy().starts_with("step_")))
+            .unwrap_or(false)
+    };
+    while !has_step() {
+        if child.try_wait().unwrap().is_some() {
+            panic!("the run finished before it could be killed; lengthen it");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!b.join("summary.json").exists(), "killed before the end");
+    let out = run(&["train", "--resume", b.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(read(&a.join("episodes.csv")), read(&b.join("episodes.csv")));
+    assert_eq!(without_clock(&read(&a.join("progress.csv"))), without_clock(&read(&b.join("progress.csv"))));
+    assert_eq!(
+        std::fs::read(a.join("checkpoints/final.safetensors")).unwrap(),
+        std::fs::read(b.join("checkpoints/final.safetensors")).unwrap()
+    );
+    // A finished run cannot be resumed again.
+    assert_eq!(run(&["train", "--resume", b.to_str().unwrap()]).status.code(), Some(2));
+    for d in [a, b] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn a_killed_td3_run_resumes_exactly() {
+    killed_and_resumed_equals_uninterrupted(
+        "resume-td3",
+        &[
+            "train",
+            "--algo",
+            "td3",
+            "--env",
+            "Pendulum-v1",
+            "--steps",
+            "8000",
+            "--seed",
+            "4",
+            "--set",
+            "learning_starts=500",
+            "--set",
+            "hidden=[32,32]",
+            "--set",
+            "batch_size=64",
+            "--set",
+            "checkpoint_every=1500",
+            "--set",
+            "log_freq=400",
+        ],
+    );
+}
+
+#[test]
+fn a_killed_ddpg_s_run_on_the_driving_env_resumes_exactly() {
+    // The coreset sampler's state and the driving env (saved at an episode start) come back too.
+    killed_and_resumed_equals_uninterrupted(
+        "resume-ddpg-s",
+        &[
+            "train",
+            "--algo",
+            "ddpg-s",
+            "--env",
+            "MetaDrive-Tut-Hard-v0",
+            "--steps",
+            "4000",
+            "--seed",
+            "1",
+            "--set",
+            "learning_starts=500",
+            "--set",
+            "hidden=[32,32]",
+            "--set",
+            "checkpoint_every=1000",
+            "--set",
+            "refresh_every=500",
+            "--set",
+            "set_size=300",
+            "--set",
+            "num_sets=3",
+            "--set",
+            "log_freq=300",
+        ],
+    );
+}
+
+#[test]
+fn resume_refuses_what_it_cannot_continue() {
+    let d = tmp("resume-bad");
+    // checkpoint_every = 0 writes no resume checkpoint.
+    let out = train("td3", "1", &d, &["--set", "checkpoint_every=0"]);
+    assert!(out.status.success());
+    std::fs::remove_file(d.join("summary.json")).unwrap();
+    let out = run(&["train", "--resume", d.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no resume checkpoint"));
+    assert_eq!(run(&["train", "--resume", "/nonexistent/run"]).status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -238,4 +238,13 @@ pub trait Env: Send {
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<Info, EnvError>;
     /// Applies `action`, writes the next observation into `obs`, and reports the transition.
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Result<Step, EnvError>;
+    /// The env's whole state as bytes, so a run can be resumed exactly; `None` when it cannot be
+    /// saved at this moment (a driving episode is saved only at its first step) or at all.
+    fn snapshot(&self) -> Option<Vec<u8>> {
+        None
+    }
+    /// Restores a [`Env::snapshot`] and writes the current observation into `obs`.
+    fn restore(&mut self, _state: &[u8], _obs: &mut [f32]) -> Result<(), EnvError> {
+        Err(EnvError::Runtime(format!("{} cannot restore a snapshot", self.id())))
+    }
 }

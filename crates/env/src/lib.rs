@@ -12,6 +12,7 @@ pub mod api;
 pub mod check;
 pub mod classic;
 pub mod drive;
+pub mod snapshot;
 pub mod vec_env;
 
 pub use api::{BoxSpace, DriveInfo, Env, EnvError, Event, EventSet, Info, Step};

@@ -71,6 +71,24 @@ impl VecEnv {
         Ok(())
     }
 
+    /// Every env's [`Env::snapshot`], or `None` unless all of them can be saved now.
+    pub fn snapshot(&self) -> Option<Vec<Vec<u8>>> {
+        self.envs.iter().map(|e| e.snapshot()).collect()
+    }
+
+    /// Restores every env from `states` (one per env) and refreshes `obs` and `final_obs`.
+    pub fn restore(&mut self, states: &[Vec<u8>]) -> Result<(), EnvError> {
+        if states.len() != self.envs.len() {
+            return Err(EnvError::Runtime(format!("{} env states for {} envs", states.len(), self.envs.len())));
+        }
+        let d = self.obs_dim;
+        for ((env, st), obs) in self.envs.iter_mut().zip(states).zip(self.obs.chunks_exact_mut(d)) {
+            env.restore(st, obs)?;
+        }
+        self.final_obs.copy_from_slice(&self.obs);
+        Ok(())
+    }
+
     /// Steps every env with its row of `actions` `[n × act_dim]`; finished envs auto-reset.
     pub fn step(&mut self, actions: &[f32]) -> Result<&[Step], EnvError> {
         assert_eq!(actions.len(), self.envs.len() * self.act_dim, "one action row per env");

@@ -112,6 +112,43 @@ impl ReplayBuffer {
     }
 }
 
+impl ReplayBuffer {
+    /// Adds the stored transitions, the write head and the length to `map` under `replay.*`.
+    pub fn export(&self, map: &mut crest_nn::TensorMap) {
+        let (n, d, a) = (self.len, self.obs_dim, self.act_dim);
+        let mut put = |name: &str, width: usize, v: &[f32]| {
+            map.insert(format!("replay.{name}"), crest_nn::Tensor { shape: vec![n, width], data: v[..n * width].to_vec() });
+        };
+        put("obs", d, &self.obs);
+        put("act", a, &self.act);
+        put("rew", 1, &self.rew);
+        put("next_obs", d, &self.next_obs);
+        put("done", 1, &self.done);
+        crate::resume::put_u64s(map, "replay.counters", &[self.len as u64, self.head as u64]);
+    }
+
+    /// Restores what [`ReplayBuffer::export`] wrote into a buffer of the same capacity and widths.
+    pub fn import(&mut self, map: &crest_nn::TensorMap) -> Result<(), crest_nn::CheckpointError> {
+        let c = crate::resume::get_u64s(map, "replay.counters", 2)?;
+        let (n, head) = (c[0] as usize, c[1] as usize);
+        if n > self.capacity || head >= self.capacity.max(1) {
+            return Err(crest_nn::CheckpointError::Corrupt(format!(
+                "replay buffer of {n} transitions does not fit capacity {}",
+                self.capacity
+            )));
+        }
+        let (d, a) = (self.obs_dim, self.act_dim);
+        let take = |name: &str, width: usize| crest_nn::checkpoint::take(map, &format!("replay.{name}"), &[n, width]);
+        self.obs[..n * d].copy_from_slice(&take("obs", d)?);
+        self.act[..n * a].copy_from_slice(&take("act", a)?);
+        self.rew[..n].copy_from_slice(&take("rew", 1)?);
+        self.next_obs[..n * d].copy_from_slice(&take("next_obs", d)?);
+        self.done[..n].copy_from_slice(&take("done", 1)?);
+        (self.len, self.head) = (n, head);
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

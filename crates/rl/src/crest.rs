@@ -6,9 +6,21 @@
 //! location (`crest-coreset`), and snapshot each coreset's transitions with their cluster-count
 //! weights. Each update then trains on one coreset (§1.5). Every unusual choice of the paper's
 //! code is a knob whose default is the paper's value.
+//!
+//! With `adaptive = true`, CREST's re-selection rule (§2.6) is added to the schedule:
+//! - at each selection, [`QuadraticModel`] models the critic's TD loss on the union of the
+//!   coresets, weights rescaled to mean 1 (CREST §2.5, whatever `weights` says, so that `L₀`
+//!   estimates a mean per-sample loss), towards TD targets computed once at the selection;
+//! - every `check_every` updates after it, `L_true` = the *unweighted* TD loss on the distinct
+//!   indices of the current random sets (as CREST; note §2.6's inconsistency: `L₀` is the
+//!   weighted coreset loss), towards the same targets unless `check_current_targets`, is compared
+//!   with `L̂` at the critic's current parameters; if `|L_true − L̂| > adaptive_threshold · L_true`,
+//!   the sampler re-selects at once;
+//! - every selection restarts the `refresh_every` clock, so selections are never further apart.
 
 use crate::Agent;
 use crate::buffer::{Batch, ReplayBuffer};
+use crate::crest_model::{QuadraticModel, model_is_off};
 use crate::sampler::{BatchSampler, SamplerKind, SamplerStats};
 use crest_coreset::{DiversityStart, Kernel, Optimizer, SelectConfig, Selector, WeightMode};
 use rand::Rng;
@@ -104,6 +116,22 @@ crate::config_struct! {
         pub choice: ChoiceKind = ChoiceKind::Random,
         /// Transitions added since the last refresh mixed into every batch with weight 1 (0 = the paper: new data waits for the next refresh).
         pub new_per_batch: usize = 0,
+        /// CREST's adaptive re-selection (crest.md §2.6): also re-select when the quadratic model of the critic loss fails a check (false = the fixed schedule).
+        pub adaptive: bool = false,
+        /// Re-select when |L_true − L̂| > adaptive_threshold · L_true (CREST's check_thresh_factor).
+        pub adaptive_threshold: f64 = 0.1,
+        /// Updates between model checks after a selection (CREST's T).
+        pub check_every: u64 = 100,
+        /// Distinct random-set transitions the check evaluates L_true on (0 = all of them).
+        pub check_size: usize = 0,
+        /// Rademacher probes of the Hutchinson Hessian-diagonal estimate (0 = a first-order model).
+        pub hessian_probes: usize = 8,
+        /// Parameter step ε of the central gradient differences in the Hessian-diagonal estimate.
+        pub hessian_step: f32 = 1e-3,
+        /// Curvature c = AdaHessian's magnitude √mean(ĥ²) as CREST's code (false = the signed Hutchinson diagonal mean(ĥ)).
+        pub hessian_rms: bool = false,
+        /// Recompute the check's TD targets with the current target networks (false = targets held at the selection's).
+        pub check_current_targets: bool = false,
     }
 }
 
@@ -152,6 +180,17 @@ impl SamplerConfig {
         if !(self.epsilon > 0.0 && self.epsilon < 1.0) {
             return Err(format!("sampler.epsilon must lie in (0, 1), got {}", self.epsilon));
         }
+        if self.adaptive {
+            if self.check_every == 0 {
+                return Err("sampler.check_every must be positive".into());
+            }
+            if !(self.adaptive_threshold.is_finite() && self.adaptive_threshold > 0.0) {
+                return Err(format!("sampler.adaptive_threshold must be positive, got {}", self.adaptive_threshold));
+            }
+            if !(self.hessian_step.is_finite() && self.hessian_step > 0.0) {
+                return Err(format!("sampler.hessian_step must be positive, got {}", self.hessian_step));
+            }
+        }
         Ok(())
     }
 }
@@ -161,6 +200,7 @@ pub struct CrestSampler {
     cfg: SamplerConfig,
     coresets: Vec<Batch>,
     prepared: u64,
+    last_refresh: u64,
     next: usize,
     union_order: Vec<(usize, usize)>,
     refresh_len: usize,
@@ -177,6 +217,12 @@ pub struct CrestSampler {
     union_w: Vec<f32>,
     extra: Vec<usize>,
     extra_batch: Batch,
+    // The adaptive rule's model and check data.
+    model: QuadraticModel,
+    model_batch: Batch,
+    model_y: Vec<f32>,
+    check_batch: Batch,
+    check_y: Vec<f32>,
 }
 
 impl CrestSampler {
@@ -201,6 +247,12 @@ impl CrestSampler {
             union_w: Vec::new(),
             extra: Vec::new(),
             extra_batch: Batch::default(),
+            model: QuadraticModel::default(),
+            model_batch: Batch::default(),
+            model_y: Vec::new(),
+            check_batch: Batch::default(),
+            check_y: Vec::new(),
+            last_refresh: 0,
         }
     }
 
@@ -259,16 +311,74 @@ impl CrestSampler {
         self.refresh_len = buffer.len();
         self.used.clear();
         self.stats.refreshes += 1;
+        if self.cfg.adaptive {
+            self.build_model(buffer, agent, rng)?;
+        }
         Ok(())
+    }
+
+    /// The adaptive rule's state after a selection: the check set (distinct indices of the random
+    /// sets, weight 1), the coreset union with mean-one weights, their fixed TD targets, and the
+    /// quadratic model of the coreset loss.
+    fn build_model(&mut self, buffer: &ReplayBuffer, agent: &mut dyn Agent, rng: &mut ChaCha8Rng) -> Result<(), String> {
+        const NO_LOSS: &str = "this algorithm exposes no critic loss for the adaptive crest sampler";
+        self.unique.clear();
+        self.unique.extend_from_slice(&self.all);
+        self.unique.sort_unstable();
+        self.unique.dedup();
+        let m = self.cfg.check_size;
+        if m > 0 && m < self.unique.len() {
+            self.unique.partial_shuffle(rng, m);
+            self.unique.truncate(m);
+        }
+        buffer.gather(&self.unique, &mut self.check_batch);
+
+        self.model_batch.clone_from(&self.coresets[0]);
+        for c in &self.coresets[1..] {
+            append(&mut self.model_batch, c);
+        }
+        let sum: f64 = self.model_batch.weight.iter().map(|&w| w as f64).sum();
+        let scale = if sum > 0.0 { (self.model_batch.size as f64 / sum) as f32 } else { 1.0 };
+        self.model_batch.weight.iter_mut().for_each(|w| *w *= scale);
+
+        if !agent.td_targets(&self.check_batch, &mut self.check_y) || !agent.td_targets(&self.model_batch, &mut self.model_y) {
+            return Err(NO_LOSS.into());
+        }
+        let c = &self.cfg;
+        self.model = QuadraticModel::build(agent, &self.model_batch, &self.model_y, c.hessian_probes, c.hessian_step, c.hessian_rms, rng)
+            .ok_or("the quadratic model of the crest sampler failed (no critic loss, or a non-finite one)")?;
+        Ok(())
+    }
+
+    /// CREST's check: whether the quadratic model mispredicts the random sets' loss at the
+    /// critic's current parameters by more than the threshold (recorded in the stats).
+    fn model_is_off(&mut self, agent: &mut dyn Agent) -> Result<bool, String> {
+        const NO_LOSS: &str = "this algorithm exposes no critic loss for the adaptive crest sampler";
+        if self.cfg.check_current_targets && !agent.td_targets(&self.check_batch, &mut self.check_y) {
+            return Err(NO_LOSS.into());
+        }
+        let l_hat = agent.critic_params().and_then(|p| self.model.predict(p)).ok_or(NO_LOSS)?;
+        let l_true = agent.critic_loss(&self.check_batch, &self.check_y, None).ok_or(NO_LOSS)? as f64;
+        self.stats.last_model_error = (l_true - l_hat).abs() / l_true;
+        Ok(model_is_off(l_true, l_hat, self.cfg.adaptive_threshold))
     }
 }
 
 impl BatchSampler for CrestSampler {
     fn prepare(&mut self, buffer: &ReplayBuffer, agent: &mut dyn Agent, rng: &mut ChaCha8Rng) -> Result<(), String> {
-        // The paper's trigger: train calls 1, 1 + refresh_every, 1 + 2·refresh_every, …
-        if self.prepared.is_multiple_of(self.cfg.refresh_every) {
-            let t = Instant::now();
+        // The paper's trigger: train calls 1, 1 + refresh_every, 1 + 2·refresh_every, … (without
+        // adaptive re-selections; each one restarts this clock).
+        let t = Instant::now();
+        let since = self.prepared - self.last_refresh;
+        let scheduled = self.stats.refreshes == 0 || since >= self.cfg.refresh_every;
+        let checked = !scheduled && self.cfg.adaptive && since.is_multiple_of(self.cfg.check_every.max(1));
+        let adaptive = checked && self.model_is_off(agent)?;
+        if scheduled || adaptive {
             self.refresh(buffer, agent, rng)?;
+            self.last_refresh = self.prepared;
+            self.stats.adaptive_refreshes += adaptive as u64;
+        }
+        if scheduled || checked {
             self.stats.selection_s += t.elapsed().as_secs_f64();
         }
         self.prepared += 1;
@@ -318,6 +428,15 @@ impl BatchSampler for CrestSampler {
     fn stats(&self) -> Option<SamplerStats> {
         Some(self.stats)
     }
+
+    fn export(&self, map: &mut crest_nn::TensorMap) -> Result<(), String> {
+        self.export_state(map);
+        Ok(())
+    }
+
+    fn import(&mut self, map: &crest_nn::TensorMap) -> Result<(), String> {
+        self.import_state(map)
+    }
 }
 
 /// Appends the transitions of `extra` to `batch`.
@@ -330,4 +449,110 @@ fn append(batch: &mut Batch, extra: &Batch) {
     batch.done.extend_from_slice(&extra.done);
     batch.weight.extend_from_slice(&extra.weight);
     batch.index.extend_from_slice(&extra.index);
+}
+
+/// Resume checkpoints: everything that decides the sampler's future batches.
+impl CrestSampler {
+    fn batch_export(map: &mut crest_nn::TensorMap, name: &str, b: &Batch) {
+        let put = |map: &mut crest_nn::TensorMap, k: &str, v: &[f32]| {
+            map.insert(format!("{name}.{k}"), crest_nn::Tensor { shape: vec![v.len()], data: v.to_vec() });
+        };
+        put(map, "obs", &b.obs);
+        put(map, "act", &b.act);
+        put(map, "rew", &b.rew);
+        put(map, "next_obs", &b.next_obs);
+        put(map, "done", &b.done);
+        put(map, "weight", &b.weight);
+        resume::put_u64s(map, &format!("{name}.index"), &b.index.iter().map(|&i| i as u64).collect::<Vec<_>>());
+    }
+
+    fn batch_import(map: &crest_nn::TensorMap, name: &str) -> Result<Batch, String> {
+        let get = |k: &str| map.get(&format!("{name}.{k}")).map(|t| t.data.clone()).ok_or(format!("checkpoint lacks `{name}.{k}`"));
+        let index: Vec<usize> = resume::get_bytes(map, &format!("{name}.index"))
+            .map_err(|e| e.to_string())?
+            .chunks_exact(8)
+            .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")) as usize)
+            .collect();
+        let b = Batch {
+            size: index.len(),
+            obs: get("obs")?,
+            act: get("act")?,
+            rew: get("rew")?,
+            next_obs: get("next_obs")?,
+            done: get("done")?,
+            weight: get("weight")?,
+            index,
+        };
+        if b.rew.len() != b.size || b.weight.len() != b.size || b.done.len() != b.size {
+            return Err(format!("checkpoint batch `{name}` is inconsistent"));
+        }
+        Ok(b)
+    }
+}
+
+use crate::resume;
+
+impl CrestSampler {
+    /// Adds the sampler's state to a resume checkpoint under `sampler.*`.
+    pub fn export_state(&self, map: &mut crest_nn::TensorMap) {
+        let s = &self.stats;
+        let mut used: Vec<u64> = self.used.iter().map(|&i| i as u64).collect();
+        used.sort_unstable();
+        resume::put_u64s(
+            map,
+            "sampler.counters",
+            &[
+                self.coresets.len() as u64,
+                self.prepared,
+                self.last_refresh,
+                self.next as u64,
+                self.refresh_len as u64,
+                s.refreshes,
+                s.adaptive_refreshes,
+                s.distinct_since_refresh,
+            ],
+        );
+        resume::put_f64s(map, "sampler.floats", &[s.selection_s, s.mean_weight, s.last_model_error, self.model.l0]);
+        resume::put_u64s(map, "sampler.used", &used);
+        resume::put_u64s(map, "sampler.union_order", &self.union_order.iter().flat_map(|&(a, b)| [a as u64, b as u64]).collect::<Vec<_>>());
+        for (k, c) in self.coresets.iter().enumerate() {
+            Self::batch_export(map, &format!("sampler.coreset.{k}"), c);
+        }
+        Self::batch_export(map, "sampler.model_batch", &self.model_batch);
+        Self::batch_export(map, "sampler.check_batch", &self.check_batch);
+        for (k, v) in [
+            ("model_y", &self.model_y),
+            ("check_y", &self.check_y),
+            ("theta0", &self.model.theta0),
+            ("g", &self.model.g),
+            ("c", &self.model.c),
+        ] {
+            map.insert(format!("sampler.{k}"), crest_nn::Tensor { shape: vec![v.len()], data: v.clone() });
+        }
+    }
+
+    /// Restores what [`CrestSampler::export_state`] wrote.
+    pub fn import_state(&mut self, map: &crest_nn::TensorMap) -> Result<(), String> {
+        let e = |e: crest_nn::CheckpointError| e.to_string();
+        let c = resume::get_u64s(map, "sampler.counters", 8).map_err(e)?;
+        let f = resume::get_f64s(map, "sampler.floats").map_err(e)?;
+        if f.len() != 4 {
+            return Err("checkpoint sampler state is inconsistent".into());
+        }
+        self.coresets = (0..c[0]).map(|k| Self::batch_import(map, &format!("sampler.coreset.{k}"))).collect::<Result<_, _>>()?;
+        (self.prepared, self.last_refresh, self.next, self.refresh_len) = (c[1], c[2], c[3] as usize, c[4] as usize);
+        (self.stats.refreshes, self.stats.adaptive_refreshes, self.stats.distinct_since_refresh) = (c[5], c[6], c[7]);
+        (self.stats.selection_s, self.stats.mean_weight, self.stats.last_model_error, self.model.l0) = (f[0], f[1], f[2], f[3]);
+        let used = resume::get_bytes(map, "sampler.used").map_err(e)?;
+        self.used = used.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")) as usize).collect();
+        let order = resume::get_bytes(map, "sampler.union_order").map_err(e)?;
+        let pairs: Vec<usize> = order.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")) as usize).collect();
+        self.union_order = pairs.chunks_exact(2).map(|p| (p[0], p[1])).collect();
+        self.model_batch = Self::batch_import(map, "sampler.model_batch")?;
+        self.check_batch = Self::batch_import(map, "sampler.check_batch")?;
+        let vec = |k: &str| map.get(&format!("sampler.{k}")).map(|t| t.data.clone()).ok_or(format!("checkpoint lacks `sampler.{k}`"));
+        (self.model_y, self.check_y) = (vec("model_y")?, vec("check_y")?);
+        (self.model.theta0, self.model.g, self.model.c) = (vec("theta0")?, vec("g")?, vec("c")?);
+        Ok(())
+    }
 }

@@ -14,11 +14,13 @@ pub mod algo;
 pub mod buffer;
 pub mod config;
 pub mod crest;
+pub mod crest_model;
 pub mod nets;
 pub mod nets_gaussian;
 pub mod off_policy;
 pub mod on_policy;
 pub mod presets;
+pub mod resume;
 pub mod rollout;
 pub mod sampler;
 
@@ -45,6 +47,32 @@ pub struct UpdateStats {
 }
 
 impl UpdateStats {
+    /// The statistics as numbers, `NaN` for an absent value (for resume checkpoints).
+    pub fn to_f64s(&self) -> Vec<f64> {
+        let o = |v: Option<f32>| v.map_or(f64::NAN, f64::from);
+        vec![
+            self.critic_loss as f64,
+            o(self.actor_loss),
+            self.target_q as f64,
+            self.current_q1 as f64,
+            o(self.current_q2),
+            self.reward as f64,
+        ]
+    }
+
+    /// Inverse of [`UpdateStats::to_f64s`]; `None` unless there are exactly six values.
+    pub fn from_f64s(v: &[f64]) -> Option<Self> {
+        let o = |x: f64| (!x.is_nan()).then_some(x as f32);
+        (v.len() == 6).then(|| UpdateStats {
+            critic_loss: v[0] as f32,
+            actor_loss: o(v[1]),
+            target_q: v[2] as f32,
+            current_q1: v[3] as f32,
+            current_q2: o(v[4]),
+            reward: v[5] as f32,
+        })
+    }
+
     /// Whether every statistic is finite.
     pub fn is_finite(&self) -> bool {
         [self.critic_loss, self.actor_loss.unwrap_or(0.0), self.target_q, self.current_q1, self.current_q2.unwrap_or(0.0)]
@@ -74,6 +102,25 @@ pub trait Agent {
     /// `paper_variant` adds the DDPG-S code's side effect, `−h_c(s, π(s))`, to the critic block
     /// (crest.md §1.3).
     fn embed(&mut self, _batch: &Batch, _paper_variant: bool, _out: &mut Vec<f32>) -> Option<usize> {
+        None
+    }
+
+    // CREST's quadratic loss model (crest.md §2.6) reads the critic through the three methods
+    // below. "The critic" is DDPG's critic, or the first critic of TD3 and SAC.
+
+    /// The critic's flat parameters, to read and perturb; `None` if the agent exposes none.
+    fn critic_params(&mut self) -> Option<&mut [f32]> {
+        None
+    }
+    /// The TD targets of `batch` under the current target networks, without exploration or
+    /// smoothing noise, written to `y` `[batch.size]`; `false` if the agent has none.
+    fn td_targets(&mut self, _batch: &Batch, _y: &mut Vec<f32>) -> bool {
+        false
+    }
+    /// The critic's weighted TD loss `(1/B) Σ_b w_b (Q(s_b, a_b) − y_b)²` at its current
+    /// parameters, with the targets `y` held fixed; when `grad` is given, ∂L/∂(critic params) is
+    /// written into it (resized). `None` if the agent has no such loss or `y` has the wrong length.
+    fn critic_loss(&mut self, _batch: &Batch, _y: &[f32], _grad: Option<&mut Vec<f32>>) -> Option<f32> {
         None
     }
 }

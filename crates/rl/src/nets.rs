@@ -270,3 +270,21 @@ pub fn last_layer_embedding(
     }
     width
 }
+
+/// The weighted TD loss `(1/B) Σ_b w_b (Q(s_b, a_b) − y_b)²` of `critic` on `b`, targets `y` held
+/// fixed; writes ∂L/∂params into `grad` (resized) when given. `None` if `y` or the weights do not
+/// match the batch (or the batch is empty). The critic's cache is overwritten; `d_q` is scratch.
+pub fn td_loss(critic: &mut Critic, b: &crate::buffer::Batch, y: &[f32], d_q: &mut Vec<f32>, grad: Option<&mut Vec<f32>>) -> Option<f32> {
+    let n = b.size;
+    let shapes_ok = b.obs.len() == n * critic.obs_dim && b.act.len() == n * critic.act_dim && b.weight.len() == n;
+    if n == 0 || y.len() != n || !shapes_ok {
+        return None;
+    }
+    d_q.resize(n, 0.0);
+    let l = crest_nn::loss::weighted_mse(critic.forward(&b.obs, &b.act, n), y, &b.weight, d_q);
+    if let Some(g) = grad {
+        g.resize(critic.net.num_params(), 0.0);
+        critic.backward(d_q, g);
+    }
+    Some(l)
+}

@@ -126,6 +126,14 @@ impl SquashedGaussianActor {
     /// Back-propagates `∂L/∂action` (env units, `[n × act_dim]`) and `∂L/∂logp` `[n]` of the last
     /// sample, noise held fixed, into parameter gradients `grads` (overwritten).
     pub fn backward(&mut self, d_action: &[f32], d_logp: &[f32], grads: &mut [f32]) {
+        self.output_grad(d_action, d_logp);
+        self.net.backward(&mut self.cache, &self.d_out, Some(grads), None);
+    }
+
+    /// As [`Self::backward`], but stops at the network's output: `∂L/∂output` `[n × 2·act_dim]`,
+    /// rows `[∂L/∂mean, ∂L/∂raw log-std]` (the output layer is linear, so these are also the
+    /// per-sample deltas of its weights).
+    pub fn output_grad(&mut self, d_action: &[f32], d_logp: &[f32]) -> &[f32] {
         let a = self.act_dim;
         let len = self.squashed.len();
         self.d_squashed.resize(len, 0.0);
@@ -141,7 +149,12 @@ impl SquashedGaussianActor {
             row[..a].copy_from_slice(&self.d_mean[b * a..(b + 1) * a]);
             row[a..].copy_from_slice(&self.d_log_std[b * a..(b + 1) * a]);
         }
-        self.net.backward(&mut self.cache, &self.d_out, Some(grads), None);
+        &self.d_out
+    }
+
+    /// The last hidden activations `h_a(s)` of the last forward pass `[n × width]`.
+    pub fn last_hidden(&self) -> &[f32] {
+        self.cache.last_hidden()
     }
 }
 

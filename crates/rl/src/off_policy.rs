@@ -6,7 +6,7 @@
 
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::sampler::{BatchSampler, SamplerStats};
-use crate::{Agent, UpdateStats, rng_stream};
+use crate::{Agent, UpdateStats, resume, rng_stream};
 use crest_env::{EnvError, VecEnv};
 use crest_nn::TensorMap;
 use rand::Rng;
@@ -39,8 +39,8 @@ crate::config_struct! {
         pub eval_every: u64 = 0,
         /// Episodes per evaluation.
         pub eval_episodes: usize = 5,
-        /// Save a checkpoint every this many env steps, besides the final one (0 = final only).
-        pub checkpoint_every: u64 = 0,
+        /// Write a resume checkpoint (agent, replay buffer, RNGs, counters) about every this many env steps; only the newest is kept (0 = final checkpoint only, no resume).
+        pub checkpoint_every: u64 = 25_000,
     }
 }
 
@@ -120,6 +120,8 @@ pub enum LoopError {
     Diverged(String),
     /// The batch sampler failed (e.g. coreset selection on non-finite embeddings).
     Sampler(String),
+    /// A resume checkpoint could not be used.
+    Resume(String),
 }
 
 impl std::fmt::Display for LoopError {
@@ -129,6 +131,7 @@ impl std::fmt::Display for LoopError {
             LoopError::Hook(e) => write!(f, "writing the run log failed: {e}"),
             LoopError::Diverged(e) => write!(f, "training diverged: {e}"),
             LoopError::Sampler(e) => write!(f, "batch sampler failed: {e}"),
+            LoopError::Resume(e) => write!(f, "cannot resume: {e}"),
         }
     }
 }
@@ -207,8 +210,45 @@ pub struct LoopParts<'a> {
 
 /// Runs `steps` env steps of off-policy training of `agent`, seeded by `seed`.
 pub fn train(agent: &mut dyn Agent, parts: LoopParts, cfg: &LoopConfig, steps: u64, seed: u64) -> Result<RunSummary, LoopError> {
+    train_from(agent, parts, cfg, steps, seed, None)
+}
+
+/// Rows of each log file a resume checkpoint covers (the CLI truncates the files to them).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LoggedRows {
+    /// Rows of `episodes.csv`.
+    pub episodes: u64,
+    /// Rows of `progress.csv`.
+    pub progress: u64,
+    /// Rows of `eval.csv`.
+    pub eval: u64,
+}
+
+/// The log rows a resume checkpoint written by [`train_from`] covers.
+pub fn logged_rows(resume: &TensorMap) -> Result<LoggedRows, crest_nn::CheckpointError> {
+    let c = resume::get_u64s(resume, "loop.counters", COUNTERS)?;
+    Ok(LoggedRows { episodes: c[1], progress: c[6], eval: c[7] })
+}
+
+/// Number of `u64` counters in a resume checkpoint.
+const COUNTERS: usize = 8;
+
+/// As [`train`], continuing exactly from a resume checkpoint when `resume` is given.
+///
+/// With `checkpoint_every > 0`, a resume checkpoint (agent, replay buffer, sampler, RNG states,
+/// counters, env states) is written at the first iteration after each `checkpoint_every` steps
+/// at which every env can be saved (a driving env only at an episode's first step).
+pub fn train_from(
+    agent: &mut dyn Agent,
+    parts: LoopParts,
+    cfg: &LoopConfig,
+    steps: u64,
+    seed: u64,
+    resume: Option<&TensorMap>,
+) -> Result<RunSummary, LoopError> {
     let LoopParts { envs, mut eval_env, sampler, hooks } = parts;
     let start = Instant::now();
+    let mut elapsed_before = 0.0f64;
     let (n, d, a) = (envs.len(), envs.obs_dim(), envs.act_dim());
     let space = envs.first().action_space().clone();
     let (scale, low, high) = (space.scale(), space.low.clone(), space.high.clone());
@@ -219,7 +259,9 @@ pub fn train(agent: &mut dyn Agent, parts: LoopParts, cfg: &LoopConfig, steps: u
 
     let mut buffer = ReplayBuffer::new(cfg.buffer_size.min(steps as usize + n).max(1), d, a);
     let mut batch = Batch::default();
-    envs.reset(seed)?;
+    if resume.is_none() {
+        envs.reset(seed)?;
+    }
     let mut obs = envs.obs.clone();
     let mut actions = vec![0.0f32; n * a];
     let mut ep_return = vec![0.0f64; n];
@@ -229,6 +271,35 @@ pub fn train(agent: &mut dyn Agent, parts: LoopParts, cfg: &LoopConfig, steps: u
     let mut update_credit = 0.0f64;
     let mut last_stats: Option<UpdateStats> = None;
     let (mut next_eval, mut next_ckpt) = (cfg.eval_every, cfg.checkpoint_every);
+    let (mut progress_rows, mut eval_rows) = (0u64, 0u64);
+    if let Some(m) = resume {
+        let bad = |e: crest_nn::CheckpointError| LoopError::Resume(e.to_string());
+        let c = resume::get_u64s(m, "loop.counters", COUNTERS).map_err(bad)?;
+        (t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows) =
+            (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
+        let f = resume::get_f64s(m, "loop.floats").map_err(bad)?;
+        if f.len() != 2 + n {
+            return Err(LoopError::Resume(format!("the checkpoint was written with {} envs, this run has {n}", f.len().saturating_sub(2))));
+        }
+        (update_credit, elapsed_before) = (f[0], f[1]);
+        ep_return.copy_from_slice(&f[2..]);
+        ep_len = resume::get_u64s(m, "loop.ep_len", n).map_err(bad)?;
+        let rets = resume::get_f64s(m, "loop.recent_returns").map_err(bad)?;
+        let succ = resume::get_f64s(m, "loop.recent_successes").map_err(bad)?;
+        recent.returns = rets.into();
+        recent.successes = succ.into();
+        let ls = resume::get_f64s(m, "loop.last_stats").map_err(bad)?;
+        last_stats = UpdateStats::from_f64s(&ls);
+        explore_rng = resume::get_rng(m, "loop.rng.explore").map_err(bad)?;
+        sample_rng = resume::get_rng(m, "loop.rng.sample").map_err(bad)?;
+        update_rng = resume::get_rng(m, "loop.rng.update").map_err(bad)?;
+        let states: Vec<Vec<u8>> = (0..n).map(|i| resume::get_bytes(m, &format!("env.{i}"))).collect::<Result<_, _>>().map_err(bad)?;
+        envs.restore(&states)?;
+        obs.copy_from_slice(&envs.obs);
+        agent.import(m).map_err(bad)?;
+        buffer.import(m).map_err(bad)?;
+        sampler.import(m).map_err(LoopError::Resume)?;
+    }
 
     while t < steps {
         // TRY NOT TO MODIFY: uniform-random warm-up, then the policy plus clipped Gaussian noise.
@@ -282,7 +353,7 @@ pub fn train(agent: &mut dyn Agent, parts: LoopParts, cfg: &LoopConfig, steps: u
                 // The paper's rule: a row at an episode end once more than `log_freq` steps passed.
                 if t.saturating_sub(log_count * cfg.log_freq) > cfg.log_freq {
                     log_count = t / cfg.log_freq.max(1);
-                    let elapsed = start.elapsed().as_secs_f64();
+                    let elapsed = elapsed_before + start.elapsed().as_secs_f64();
                     let row = ProgressRow {
                         frame_per_second: t as f64 / elapsed.max(1e-9),
                         episode_reward: Recent::mean(&recent.returns, 100),
@@ -295,6 +366,7 @@ pub fn train(agent: &mut dyn Agent, parts: LoopParts, cfg: &LoopConfig, steps: u
                         sampler: sampler.stats(),
                     };
                     hooks.on_progress(&row).map_err(LoopError::Hook)?;
+                    progress_rows += 1;
                 }
             }
         }
@@ -321,13 +393,36 @@ pub fn train(agent: &mut dyn Agent, parts: LoopParts, cfg: &LoopConfig, steps: u
             if let Some(ev) = eval_env.as_deref_mut() {
                 let (mean_return, success_rate) = evaluate(agent, ev, cfg.eval_episodes, seed.wrapping_add(1_000_003).wrapping_add(t))?;
                 hooks.on_eval(&EvalRecord { total_steps: t, mean_return, success_rate }).map_err(LoopError::Hook)?;
+                eval_rows += 1;
             }
         }
-        if cfg.checkpoint_every > 0 && t >= next_ckpt && t < steps {
-            next_ckpt += cfg.checkpoint_every;
-            let mut map = TensorMap::new();
-            agent.export(&mut map);
-            hooks.on_checkpoint(t, &map, false).map_err(LoopError::Hook)?;
+        if cfg.checkpoint_every > 0
+            && t >= next_ckpt
+            && t < steps
+            && let Some(states) = envs.snapshot()
+        {
+            while next_ckpt <= t {
+                next_ckpt += cfg.checkpoint_every;
+            }
+            let mut m = TensorMap::new();
+            agent.export(&mut m);
+            buffer.export(&mut m);
+            sampler.export(&mut m).map_err(LoopError::Resume)?;
+            for (i, st) in states.iter().enumerate() {
+                resume::put_bytes(&mut m, &format!("env.{i}"), st);
+            }
+            resume::put_u64s(&mut m, "loop.counters", &[t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows]);
+            let elapsed = elapsed_before + start.elapsed().as_secs_f64();
+            let floats: Vec<f64> = [update_credit, elapsed].into_iter().chain(ep_return.iter().copied()).collect();
+            resume::put_f64s(&mut m, "loop.floats", &floats);
+            resume::put_u64s(&mut m, "loop.ep_len", &ep_len);
+            resume::put_f64s(&mut m, "loop.recent_returns", &recent.returns.iter().copied().collect::<Vec<_>>());
+            resume::put_f64s(&mut m, "loop.recent_successes", &recent.successes.iter().copied().collect::<Vec<_>>());
+            resume::put_f64s(&mut m, "loop.last_stats", &last_stats.map(|s| s.to_f64s()).unwrap_or_default());
+            resume::put_rng(&mut m, "loop.rng.explore", &explore_rng);
+            resume::put_rng(&mut m, "loop.rng.sample", &sample_rng);
+            resume::put_rng(&mut m, "loop.rng.update", &update_rng);
+            hooks.on_checkpoint(t, &m, false).map_err(LoopError::Hook)?;
         }
         hooks.on_tick(t, Recent::mean(&recent.returns, 10));
     }
@@ -342,7 +437,7 @@ pub fn train(agent: &mut dyn Agent, parts: LoopParts, cfg: &LoopConfig, steps: u
         success_rate: Recent::mean(&recent.successes, 100),
         last10_reward: Recent::mean(&recent.returns, 10),
         updates,
-        wall_s: start.elapsed().as_secs_f64(),
+        wall_s: elapsed_before + start.elapsed().as_secs_f64(),
         sampler: sampler.stats(),
     })
 }

@@ -13,14 +13,18 @@ use serde::{Deserialize, Serialize};
 /// What a sampler reports for `progress.csv` and `summary.json`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct SamplerStats {
-    /// Wall time spent selecting coresets so far [s].
+    /// Wall time spent selecting coresets (and, when adaptive, building and checking their loss model) so far [s].
     pub selection_s: f64,
     /// Mean loss weight of the last batch.
     pub mean_weight: f64,
     /// Distinct transitions trained on since the last refresh.
     pub distinct_since_refresh: u64,
-    /// Coreset refreshes so far.
+    /// Coreset refreshes so far (scheduled and adaptive).
     pub refreshes: u64,
+    /// Refreshes triggered by CREST's loss-model check (`adaptive = true`), included in `refreshes`.
+    pub adaptive_refreshes: u64,
+    /// Relative error `|L_true − L̂| / L_true` of the last loss-model check (0 before any).
+    pub last_model_error: f64,
 }
 
 /// Draws training batches.
@@ -36,6 +40,14 @@ pub trait BatchSampler {
     /// Statistics so far; `None` for samplers with nothing to report.
     fn stats(&self) -> Option<SamplerStats> {
         None
+    }
+    /// Adds the sampler's state to a resume checkpoint (nothing for stateless samplers).
+    fn export(&self, _map: &mut crest_nn::TensorMap) -> Result<(), String> {
+        Ok(())
+    }
+    /// Restores what [`BatchSampler::export`] wrote.
+    fn import(&mut self, _map: &crest_nn::TensorMap) -> Result<(), String> {
+        Ok(())
     }
 }
 

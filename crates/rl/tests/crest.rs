@@ -227,3 +227,213 @@ fn agents_expose_embeddings_of_the_documented_width() {
     assert_eq!(agent.embed(&b, true, &mut out), Some(16 + 16));
     assert_eq!(out.len(), 5 * 32);
 }
+
+// ---- CREST's adaptive re-selection (crest.md §2.6) ----
+
+use crest_algo::UpdateStats;
+use crest_algo::crest_model::{QuadraticModel, hutchinson_diagonal};
+use crest_nn::{CheckpointError, TensorMap};
+
+/// On a separable quartic the Hessian is diagonal, so one Rademacher probe gives the diagonal up
+/// to the central difference's `O(ε²)` term: `((θ+ε)³ − (θ−ε)³)/2ε = 3θ² + ε²`.
+#[test]
+fn hutchinson_is_exact_on_a_diagonal_hessian() {
+    let p = 20;
+    let mut rng = rng_stream(11, 9);
+    let a: Vec<f32> = (0..p).map(|_| rng.random_range(0.5..2.0)).collect();
+    let b: Vec<f32> = (0..p).map(|_| rng.random_range(-1.0..1.0)).collect();
+    let theta: Vec<f32> = (0..p).map(|_| rng.random_range(-1.0..1.0)).collect();
+    // L = Σ a θ⁴/4 + b θ²/2, ∇L = a θ³ + b θ, diag ∇²L = 3 a θ² + b.
+    let grad = |x: &[f32], g: &mut Vec<f32>| {
+        g.clear();
+        g.extend((0..p).map(|k| a[k] * x[k].powi(3) + b[k] * x[k]));
+        Some(())
+    };
+    let (step, mut c) = (1e-2f32, Vec::new());
+    hutchinson_diagonal(&theta, 1, step, false, &mut rng_stream(12, 9), grad, &mut c).unwrap();
+    for k in 0..p {
+        let exact = 3.0 * a[k] * theta[k] * theta[k] + b[k];
+        assert!((c[k] - exact).abs() < 1e-3 + a[k] * step * step * 2.0, "coordinate {k}: {} vs {exact}", c[k]);
+    }
+    hutchinson_diagonal(&theta, 0, step, false, &mut rng_stream(12, 9), grad, &mut c).unwrap();
+    assert!(c.iter().all(|&v| v == 0.0), "no probes: a first-order model");
+}
+
+/// On a small DDPG critic the estimate (many probes) approaches the exact diagonal, taken as
+/// central differences of the analytic gradient one coordinate at a time (FD of the gradient);
+/// the model's `L₀` and `g` are the critic loss and its gradient (checked against FD of the loss).
+#[test]
+fn hutchinson_approaches_the_exact_diagonal_of_a_critic_loss() {
+    let space = BoxSpace::uniform(1, -2.0, 2.0);
+    let mut agent = Ddpg::new(DdpgConfig { hidden: vec![4, 4], ..DdpgConfig::default() }, 3, &space, &mut rng_stream(3, 0));
+    let mut b = random_batch(16, 3, 1, 13);
+    b.weight = (0..16).map(|i| 0.5 + (i % 3) as f32).collect();
+    let mut y = Vec::new();
+    assert!(agent.td_targets(&b, &mut y));
+    // A small step keeps ReLU kinks out of the differences at this point.
+    let step = 1e-4f32;
+    let model = QuadraticModel::build(&mut agent, &b, &y, 20_000, step, false, &mut rng_stream(14, 9)).unwrap();
+    let theta = agent.critic_params().unwrap().to_vec();
+    assert_eq!(theta, model.theta0, "the parameters are restored");
+    assert_eq!(model.l0 as f32, agent.critic_loss(&b, &y, None).unwrap());
+
+    let p = theta.len();
+    let (mut g_up, mut g_down) = (Vec::new(), Vec::new());
+    let mut exact = vec![0.0f32; p];
+    for k in 0..p {
+        let at = |agent: &mut Ddpg, v: f32, g: &mut Vec<f32>| {
+            agent.critic_params().unwrap()[k] = v;
+            agent.critic_loss(&b, &y, Some(g)).unwrap()
+        };
+        let up = at(&mut agent, theta[k] + step, &mut g_up);
+        let down = at(&mut agent, theta[k] - step, &mut g_down);
+        agent.critic_params().unwrap()[k] = theta[k];
+        exact[k] = (g_up[k] - g_down[k]) / (2.0 * step);
+        let fd = (up - down) / (2.0 * step);
+        assert!((model.g[k] - fd).abs() < 1e-3 + 1e-2 * fd.abs(), "gradient {k}: {} vs {fd}", model.g[k]);
+    }
+    let err: f32 = model.c.iter().zip(&exact).map(|(c, e)| (c - e).powi(2)).sum::<f32>().sqrt();
+    let norm: f32 = exact.iter().map(|e| e * e).sum::<f32>().sqrt();
+    assert!(norm > 1e-3, "the diagonal is not trivially zero");
+    assert!(err < 0.1 * norm, "‖ĉ − diag‖ = {err} vs ‖diag‖ = {norm}");
+}
+
+/// A stand-in agent whose critic loss is the same function of its parameters for every sample
+/// (so the weighted coreset loss and the unweighted random-set loss agree), and whose update
+/// moves every parameter by `drift`.
+struct Toy {
+    theta: Vec<f32>,
+    quartic: bool,
+    drift: f32,
+}
+
+impl Toy {
+    /// `f(θ) = 1 + Σ_k (1 + k)(θ_k − 1)²/2`, or `1 + Σ_k (θ_k − 1)⁴` when quartic; returns (f, ∇f).
+    fn f(&self) -> (f32, Vec<f32>) {
+        let mut l = 1.0;
+        let mut g = Vec::new();
+        for (k, &t) in self.theta.iter().enumerate() {
+            let d = t - 1.0;
+            if self.quartic {
+                l += d.powi(4);
+                g.push(4.0 * d.powi(3));
+            } else {
+                l += (1.0 + k as f32) * d * d / 2.0;
+                g.push((1.0 + k as f32) * d);
+            }
+        }
+        (l, g)
+    }
+}
+
+impl Agent for Toy {
+    fn act(&mut self, _obs: &[f32], _n: usize, out: &mut [f32]) {
+        out.fill(0.0);
+    }
+    fn update(&mut self, _batch: &Batch, _rng: &mut rand_chacha::ChaCha8Rng) -> UpdateStats {
+        self.theta.iter_mut().for_each(|t| *t += self.drift);
+        UpdateStats { critic_loss: 0.0, actor_loss: None, target_q: 0.0, current_q1: 0.0, current_q2: None, reward: 0.0 }
+    }
+    fn export(&self, _map: &mut TensorMap) {}
+    fn import(&mut self, _map: &TensorMap) -> Result<(), CheckpointError> {
+        Ok(())
+    }
+    fn critic_params(&mut self) -> Option<&mut [f32]> {
+        Some(&mut self.theta)
+    }
+    fn td_targets(&mut self, batch: &Batch, y: &mut Vec<f32>) -> bool {
+        y.clear();
+        y.resize(batch.size, 0.0);
+        true
+    }
+    fn critic_loss(&mut self, batch: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
+        if y.len() != batch.size {
+            return None;
+        }
+        let mean_w = batch.weight.iter().sum::<f32>() / batch.size as f32;
+        let (l, g) = self.f();
+        if let Some(out) = grad {
+            out.clear();
+            out.extend(g.iter().map(|v| v * mean_w));
+        }
+        Some(l * mean_w)
+    }
+}
+
+fn run_toy(quartic: bool, adaptive: bool, refresh_every: u64, updates: usize) -> crest_algo::sampler::SamplerStats {
+    let buf = filled_buffer(500);
+    let mut agent = Toy { theta: vec![0.0; 6], quartic, drift: 0.1 };
+    let cfg = SamplerConfig {
+        kind: SamplerKind::Crest,
+        selector: SelectorKind::Random,
+        refresh_every,
+        num_sets: 3,
+        set_size: 50,
+        coreset_size: 8,
+        adaptive,
+        check_every: 5,
+        ..SamplerConfig::default()
+    };
+    cfg.validate().unwrap();
+    let mut s = CrestSampler::new(cfg);
+    let (mut rng, mut batch) = (rng_stream(15, 2), Batch::default());
+    for _ in 0..updates {
+        s.prepare(&buf, &mut agent, &mut rng).unwrap();
+        s.sample(&buf, 64, &mut rng, &mut batch);
+        agent.update(&batch, &mut rng);
+    }
+    s.stats().unwrap()
+}
+
+/// The check re-selects when the quadratic model mispredicts the loss (a quartic far from its
+/// minimum) and never when the model is exact (a quadratic), where only the schedule refreshes.
+#[test]
+fn adaptive_reselection_triggers_only_when_the_loss_model_is_off() {
+    let exact = run_toy(false, true, 25, 60);
+    assert_eq!((exact.refreshes, exact.adaptive_refreshes), (3, 0), "updates 1, 26, 51: {exact:?}");
+    assert!(exact.last_model_error < 1e-4, "{exact:?}");
+
+    let off = run_toy(true, true, 1000, 60);
+    assert!(off.adaptive_refreshes >= 3, "{off:?}");
+    assert_eq!(off.refreshes, 1 + off.adaptive_refreshes);
+
+    let fixed = run_toy(true, false, 1000, 60);
+    assert_eq!((fixed.refreshes, fixed.adaptive_refreshes), (1, 0), "adaptive = false keeps the paper's schedule");
+}
+
+#[test]
+fn the_adaptive_sampler_needs_a_critic_loss_and_valid_knobs() {
+    struct NoLoss(Ddpg);
+    impl Agent for NoLoss {
+        fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
+            self.0.act(obs, n, out)
+        }
+        fn update(&mut self, batch: &Batch, rng: &mut rand_chacha::ChaCha8Rng) -> UpdateStats {
+            self.0.update(batch, rng)
+        }
+        fn export(&self, map: &mut TensorMap) {
+            self.0.export(map)
+        }
+        fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
+            self.0.import(map)
+        }
+    }
+    let buf = filled_buffer(300);
+    let cfg = SamplerConfig {
+        kind: SamplerKind::Crest,
+        selector: SelectorKind::Random,
+        num_sets: 2,
+        set_size: 50,
+        coreset_size: 8,
+        adaptive: true,
+        ..SamplerConfig::default()
+    };
+    let mut s = CrestSampler::new(cfg.clone());
+    let err = s.prepare(&buf, &mut NoLoss(small_agent()), &mut rng_stream(1, 2)).unwrap_err();
+    assert!(err.contains("critic loss"), "{err}");
+    assert!(SamplerConfig { check_every: 0, ..cfg.clone() }.validate().is_err());
+    assert!(SamplerConfig { adaptive_threshold: -1.0, ..cfg.clone() }.validate().is_err());
+    assert!(SamplerConfig { hessian_step: 0.0, ..cfg }.validate().is_err());
+    let mut agent = small_agent();
+    assert_eq!(agent.critic_loss(&random_batch(4, 3, 1, 1), &[0.0; 3], None), None, "targets of the wrong length");
+}

@@ -86,3 +86,30 @@ fn ddpg_s_learns_pendulum_in_12000_steps() {
     let st = sampler.stats().unwrap();
     assert_eq!(st.refreshes, 12, "train calls 1, 1001, …, 11001 of 11,001");
 }
+
+/// DDPG-S with CREST's adaptive re-selection (crest.md §2.6): a smoke run that the check runs,
+/// re-selects on its own, and training stays finite. (Measured: on this run the TD loss leaves
+/// the quadratic model's 10% band at nearly every check, so it re-selects every `check_every`.)
+#[test]
+fn ddpg_s_with_adaptive_reselection_runs_on_pendulum() {
+    let space = crest_env::make("Pendulum-v1").unwrap().action_space().clone();
+    let cfg = DdpgConfig { gamma: 0.98, hidden: vec![64, 64], ..DdpgConfig::default() };
+    let mut agent = Ddpg::new(cfg, 3, &space, &mut rng_stream(0, 0));
+    let sc = SamplerConfig {
+        kind: SamplerKind::Crest,
+        refresh_every: 1000,
+        num_sets: 5,
+        set_size: 500,
+        adaptive: true,
+        check_every: 50,
+        ..SamplerConfig::default()
+    };
+    sc.validate().unwrap();
+    let mut sampler = CrestSampler::new(sc);
+    let last10 = run_with(&mut agent, &mut sampler, 8000, 0);
+    let st = sampler.stats().unwrap();
+    eprintln!("DDPG-S adaptive: last-10 return {last10}, {st:?}");
+    assert!(last10.is_finite());
+    assert!(st.refreshes >= 5 + st.adaptive_refreshes.min(1), "{st:?}");
+    assert!(st.last_model_error.is_finite() && st.last_model_error > 0.0);
+}

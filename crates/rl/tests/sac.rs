@@ -3,8 +3,9 @@
 
 use crest_algo::algo::{Sac, SacConfig};
 use crest_algo::buffer::Batch;
+use crest_algo::crest::{CrestSampler, SamplerConfig};
 use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopConfig, LoopParts, ProgressRow};
-use crest_algo::sampler::Uniform;
+use crest_algo::sampler::{BatchSampler, SamplerKind, Uniform};
 use crest_algo::{Agent, rng_stream};
 use crest_env::{BoxSpace, VecEnv};
 use crest_nn::TensorMap;
@@ -124,4 +125,111 @@ fn sac_learns_pendulum_in_8000_steps() {
     let first10: f64 = hooks.episodes[..10].iter().map(|e| e.ret).sum::<f64>() / 10.0;
     assert!(first10 < -700.0, "the warm-up episodes are random: {first10}");
     assert!(s.last10_reward > -400.0, "SAC last-10 return {}", s.last10_reward);
+}
+
+/// Transition `i` of `b` as a batch of one.
+fn one(b: &Batch, i: usize, obs: usize, act: usize) -> Batch {
+    Batch {
+        size: 1,
+        obs: b.obs[i * obs..(i + 1) * obs].to_vec(),
+        act: b.act[i * act..(i + 1) * act].to_vec(),
+        rew: vec![b.rew[i]],
+        next_obs: b.next_obs[i * obs..(i + 1) * obs].to_vec(),
+        done: vec![b.done[i]],
+        weight: vec![1.0],
+        index: vec![i],
+    }
+}
+
+/// `Agent::embed` for SAC: the critic block is ∂(Q1(s,a) − y)²/∂w_c1 with the soft target at zero
+/// noise held fixed, the policy block ∂(α log π(ã|s) − min Q(s, ã))/∂W_μ at ε = 0; both checked
+/// per sample against central differences of those losses (coordinates on a kink skipped).
+#[test]
+fn embeddings_match_finite_differences_of_the_per_sample_losses() {
+    const H: f32 = 1e-3;
+    let space = BoxSpace::new(vec![-2.0, 0.0], vec![2.0, 1.0]);
+    let (obs, act, n, width_h) = (3, 2, 5, 6);
+    let cfg = SacConfig { hidden: vec![8, width_h], alpha: 0.3, ..SacConfig::default() };
+    let mut sac = Sac::new(cfg, obs, &space, &mut rng_stream(8, 0));
+    let mut rng = rng_stream(8, 9);
+    let mut r = |k: usize, lo: f32, hi: f32| (0..k).map(|_| rng.random_range(lo..hi)).collect::<Vec<f32>>();
+    let b = Batch {
+        size: n,
+        obs: r(n * obs, -1.0, 1.0),
+        act: r(n * act, 0.0, 1.0),
+        rew: r(n, -1.0, 0.0),
+        next_obs: r(n * obs, -1.0, 1.0),
+        done: (0..n).map(|i| (i == 3) as u8 as f32).collect(),
+        weight: vec![1.0; n],
+        index: (0..n).collect(),
+    };
+    let mut out = Vec::new();
+    let width = sac.embed(&b, false, &mut out).unwrap();
+    assert_eq!(width, width_h + act * width_h);
+    let mut y = Vec::new();
+    assert!(sac.td_targets(&b, &mut y));
+
+    // Central difference of `loss` in parameter `p` of `params`; None on a kink.
+    fn slope(sac: &mut Sac, actor: bool, p: usize, loss: &mut dyn FnMut(&mut Sac) -> f64) -> Option<f64> {
+        fn param(sac: &mut Sac, actor: bool, p: usize) -> &mut f32 {
+            if actor { &mut sac.actor_mut().net.params[p] } else { &mut sac.critic_params().unwrap()[p] }
+        }
+        let orig = *param(sac, actor, p);
+        let base = loss(sac);
+        *param(sac, actor, p) = orig + H;
+        let up = loss(sac);
+        *param(sac, actor, p) = orig - H;
+        let down = loss(sac);
+        *param(sac, actor, p) = orig;
+        (((up - base) - (base - down)).abs() <= 1e-2 * H as f64 + 1e-6).then_some((up - down) / (2.0 * H as f64))
+    }
+    let critic_w = sac.critic_params().unwrap().len() - (width_h + 1);
+    let actor_w = sac.actor().net.layers().last().unwrap().w;
+    let (mut checked, mut kinks) = (0, 0);
+    for i in 0..n {
+        let bi = one(&b, i, obs, act);
+        let yi = [y[i]];
+        let mut critic_loss = |s: &mut Sac| s.critic_loss(&bi, &yi, None).unwrap() as f64;
+        let mut actor_loss = |s: &mut Sac| s.actor_loss(&bi.obs, &[1.0], &[0.0; 2]) as f64;
+        let blocks = [(false, critic_w, 0, width_h), (true, actor_w, width_h, act * width_h)];
+        for (actor, w0, col, len) in blocks {
+            for k in 0..len {
+                let loss: &mut dyn FnMut(&mut Sac) -> f64 = if actor { &mut actor_loss } else { &mut critic_loss };
+                let Some(fd) = slope(&mut sac, actor, w0 + k, loss) else {
+                    kinks += 1;
+                    continue;
+                };
+                let got = out[i * width + col + k] as f64;
+                assert!((got - fd).abs() < 2e-3 + 2e-2 * fd.abs(), "sample {i}, actor {actor}, weight {k}: {got} vs {fd}");
+                checked += 1;
+            }
+        }
+    }
+    assert!(kinks * 10 <= checked, "{kinks} kinks, {checked} checked");
+    assert!(out.iter().any(|v| v.abs() > 1e-3));
+
+    // The paper's variant changes the critic block only (and only where Q1 ≤ Q2 at (s, ã)).
+    let mut paper = Vec::new();
+    sac.embed(&b, true, &mut paper);
+    for i in 0..n {
+        assert_eq!(paper[i * width + width_h..(i + 1) * width], out[i * width + width_h..(i + 1) * width]);
+    }
+}
+
+/// `--algo sac --sampler crest`: SAC on CREST coresets (the paper's recipe, refreshed every 1,000
+/// updates, as DDPG-S in learning.rs) learns Pendulum in 12,000 steps.
+#[test]
+fn sac_on_crest_coresets_learns_pendulum_in_12000_steps() {
+    let space = crest_env::make("Pendulum-v1").unwrap().action_space().clone();
+    let cfg = SacConfig { gamma: 0.98, hidden: vec![64, 64], actor_lr: 1e-3, critic_lr: 1e-3, alpha_lr: 1e-3, ..SacConfig::default() };
+    let mut agent = Sac::new(cfg, 3, &space, &mut rng_stream(0, 0));
+    let mut envs = VecEnv::new(vec![crest_env::make("Pendulum-v1").unwrap()], false);
+    let mut hooks = Quiet::default();
+    let mut sampler = CrestSampler::new(SamplerConfig { kind: SamplerKind::Crest, refresh_every: 1000, ..SamplerConfig::default() });
+    let parts = LoopParts { envs: &mut envs, eval_env: None, sampler: &mut sampler, hooks: &mut hooks };
+    let lc = LoopConfig { learning_starts: 1000, batch_size: 128, buffer_size: 200_000, ..LoopConfig::default() };
+    let s = off_policy::train(&mut agent, parts, &lc, 12_000, 0).unwrap();
+    let st = sampler.stats().unwrap();
+    assert_eq!(st.refreshes, 12, "train calls 1, 1001, …, 11001 of 11,001");
+    assert!(s.last10_reward > -400.0, "SAC on coresets: last-10 return {}", s.last10_reward);
 }

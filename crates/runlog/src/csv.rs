@@ -67,6 +67,35 @@ impl CsvWriter {
         Ok(w)
     }
 
+    /// Reopens `path` to continue a run: checks the header, keeps the first `rows` data rows
+    /// (dropping any written after the checkpoint being resumed), and appends from there.
+    pub fn resume(path: &Path, header: &[&str], rows: u64) -> io::Result<Self> {
+        let text = std::fs::read_to_string(path)?;
+        let mut lines = text.lines();
+        let want = header.join(",");
+        if lines.next() != Some(want.as_str()) {
+            return Err(io::Error::new(io::ErrorKind::InvalidData, format!("{} does not start with the header `{want}`", path.display())));
+        }
+        let kept: Vec<&str> = lines.take(rows as usize).collect();
+        if (kept.len() as u64) < rows {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidData,
+                format!("{} has {} rows, the checkpoint expects {rows}", path.display(), kept.len()),
+            ));
+        }
+        let mut body = want;
+        body.push('\n');
+        kept.iter().for_each(|l| {
+            body.push_str(l);
+            body.push('\n');
+        });
+        let tmp = path.with_extension("csv.tmp");
+        std::fs::write(&tmp, body)?;
+        std::fs::rename(&tmp, path)?;
+        let file = File::options().append(true).open(path)?;
+        Ok(CsvWriter { out: BufWriter::new(file), columns: header.len(), line: String::new() })
+    }
+
     /// Appends one row (exactly one cell per column) and flushes it.
     pub fn row(&mut self, cells: &[Cell]) -> io::Result<()> {
         assert_eq!(cells.len(), self.columns, "row width differs from the header");
@@ -118,6 +147,12 @@ mod tests {
         w.row(&[0.5f64.into(), f64::NAN.into(), None::<f64>.into()]).unwrap();
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "a,b,c\n1,,\"x,y\"\n0.5,nan,\n");
         assert!(CsvWriter::create(&p, &["a"]).is_err());
+        drop(w);
+        let mut r = CsvWriter::resume(&p, &["a", "b", "c"], 1).unwrap();
+        r.row(&[Cell::Int(2), Cell::Int(3), Cell::Int(4)]).unwrap();
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "a,b,c\n1,,\"x,y\"\n2,3,4\n");
+        assert!(CsvWriter::resume(&p, &["x"], 0).is_err(), "a different header is refused");
+        assert!(CsvWriter::resume(&p, &["a", "b", "c"], 9).is_err(), "missing rows are refused");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

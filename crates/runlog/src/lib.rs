@@ -80,6 +80,14 @@ impl RunDir {
         fs::write(&tmp, bytes).and_then(|_| fs::rename(&tmp, &path)).map_err(|e| RunDirError::Io(path, e))
     }
 
+    /// Reuses the directory of an earlier run, to resume it.
+    pub fn open_existing(root: &Path) -> Result<RunDir, RunDirError> {
+        if !root.is_dir() {
+            return Err(RunDirError::NotADirectory(root.to_path_buf()));
+        }
+        Ok(RunDir { root: root.to_path_buf() })
+    }
+
     /// Opens a CSV file with a fixed header.
     pub fn csv(&self, name: &str, header: &[&str]) -> Result<CsvWriter, RunDirError> {
         let path = self.file(name);

@@ -143,7 +143,7 @@ pub fn bench_sim(a: BenchSimArgs) -> Result<(), CliError> {
     if a.steps == 0 {
         return Err(CliError::input("--steps must be positive"));
     }
-    let mut env = crest_env::make(&a.env).map_err(|e| CliError::input(e.to_string()))?;
+    let mut env = crate::cmd::train::open_env(&a.env, &[])?;
     let (d, k) = (env.observation_space().dim(), env.action_space().dim());
     let space = env.action_space().clone();
     let mut obs = vec![0.0f32; d];

@@ -43,7 +43,7 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
     } else if matches!(driver, Driver::Expert(_)) {
         return Err(CliError::input(format!("the expert drives only driving envs, not {env_id}")));
     } else {
-        EvalEnv::Other(crest_env::make_with(&env_id, keys.iter().copied()).map_err(|e| CliError::input(e.to_string()))?)
+        EvalEnv::Other(crate::cmd::train::open_env(&env_id, &keys)?)
     };
     let (d, k) = (env.get().observation_space().dim(), env.get().action_space().dim());
     let (mut obs, mut act) = (vec![0.0f32; d], vec![0.0f32; k]);

@@ -94,7 +94,9 @@ pub fn run(a: ReproduceArgs) -> Result<(), CliError> {
         return Err(CliError::input("--seeds and --jobs must be positive"));
     }
     let jobs = plan(&a.preset)?;
-    crest_env::make(&a.env).map_err(|e| CliError::input(e.to_string()))?;
+    if !crest_bridge::is_bridge_id(&a.env) {
+        crest_env::make(&a.env).map_err(|e| CliError::input(e.to_string()))?;
+    }
     let refs = match &a.reference {
         Some(d) => reference_groups(d, reference_prefix(&a.env))?,
         None => vec![],

@@ -11,6 +11,7 @@ use crest_env::{BoxSpace, VecEnv};
 use crest_nn::{TensorMap, checkpoint};
 use crest_runlog::csv::Cell;
 use crest_runlog::{CsvWriter, ProgressBar, RunDir};
+use std::path::{Path, PathBuf};
 
 /// The paper's progress.csv columns, in its order, then ours.
 pub const PROGRESS_COLUMNS: [&str; 17] = [
@@ -32,11 +33,29 @@ pub const PROGRESS_COLUMNS: [&str; 17] = [
     "mean_weight",
     "distinct_since_refresh",
 ];
+/// eval.csv columns.
+pub const EVAL_COLUMNS: [&str; 3] = ["total_steps", "mean_return", "success_rate"];
 /// episodes.csv columns.
 pub const EPISODE_COLUMNS: [&str; 6] = ["episode", "total_steps", "return", "length", "success", "termination"];
 
 pub fn run(a: TrainArgs) -> Result<(), CliError> {
-    let cfg = crate::spec::resolve(&a)?;
+    let (cfg, resume) = match &a.resume {
+        Some(dir) => {
+            let cfg = crate::spec::from_file(&dir.join("config.toml"))?;
+            if dir.join("summary.json").exists() {
+                return Err(CliError::input(format!("{} holds a finished run (summary.json exists)", dir.display())));
+            }
+            if cfg.off_policy.is_none() {
+                return Err(CliError::input(format!("--resume supports the off-policy algorithms, not {}", cfg.run.algo.name())));
+            }
+            let (step, path) = latest_checkpoint(dir)?;
+            let bytes = std::fs::read(&path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
+            let map = checkpoint::decode(&bytes).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
+            eprintln!("resuming {} from step {step}", dir.display());
+            (cfg, Some((dir.clone(), map)))
+        }
+        None => (crate::spec::resolve(&a)?, None),
+    };
     let init = match &a.load {
         None => None,
         Some(p) => {
@@ -58,23 +77,42 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
     }
 
     // Everything is validated: only now is anything written.
-    let dir = RunDir::create(&a.out).map_err(|e| CliError::input(e.to_string()))?;
     let io = |e: crest_runlog::RunDirError| CliError::runtime(e.to_string());
-    let toml_text = toml::to_string(&cfg).expect("configs serialise to TOML");
-    dir.write_atomic("config.toml", toml_text.as_bytes()).map_err(io)?;
-    let mut hooks = RunLog {
-        progress: dir.csv("progress.csv", &PROGRESS_COLUMNS).map_err(io)?,
-        episodes: dir.csv("episodes.csv", &EPISODE_COLUMNS).map_err(io)?,
-        eval: dir.csv("eval.csv", &["total_steps", "mean_return", "success_rate"]).map_err(io)?,
-        log_dir: cfg.run.env.clone(),
-        bar: ProgressBar::new(cfg.run.steps),
-        dir: dir.clone(),
+    let (dir, [progress, episodes, eval]) = match &resume {
+        None => {
+            let dir = RunDir::create(a.out.as_ref().expect("clap requires --out without --resume"))
+                .map_err(|e| CliError::input(e.to_string()))?;
+            let toml_text = toml::to_string(&cfg).expect("configs serialise to TOML");
+            dir.write_atomic("config.toml", toml_text.as_bytes()).map_err(io)?;
+            let files = [
+                dir.csv("progress.csv", &PROGRESS_COLUMNS).map_err(io)?,
+                dir.csv("episodes.csv", &EPISODE_COLUMNS).map_err(io)?,
+                dir.csv("eval.csv", &EVAL_COLUMNS).map_err(io)?,
+            ];
+            (dir, files)
+        }
+        Some((path, map)) => {
+            let dir = RunDir::open_existing(path).map_err(|e| CliError::input(e.to_string()))?;
+            let rows = off_policy::logged_rows(map).map_err(|e| CliError::input(format!("not a resume checkpoint: {e}")))?;
+            let reopen = |name: &str, header: &[&str], n: u64| {
+                CsvWriter::resume(&dir.file(name), header, n).map_err(|e| CliError::input(format!("cannot resume {name}: {e}")))
+            };
+            let files = [
+                reopen("progress.csv", &PROGRESS_COLUMNS, rows.progress)?,
+                reopen("episodes.csv", &EPISODE_COLUMNS, rows.episodes)?,
+                reopen("eval.csv", &EVAL_COLUMNS, rows.eval)?,
+            ];
+            (dir, files)
+        }
     };
+    let mut hooks =
+        RunLog { progress, episodes, eval, log_dir: cfg.run.env.clone(), bar: ProgressBar::new(cfg.run.steps), dir: dir.clone() };
     let result = match &mut learner {
         Learner::Off(agent) => {
             let mut sampler = crest_algo::sampler::make(cfg.sampler.as_ref().expect("off-policy configs have a sampler"));
             let parts = LoopParts { envs: &mut envs, eval_env: eval_env.as_mut(), sampler: sampler.as_mut(), hooks: &mut hooks };
-            off_policy::train(agent.as_mut(), parts, cfg.off_policy.as_ref().expect("validated"), cfg.run.steps, cfg.run.seed)
+            let lp = cfg.off_policy.as_ref().expect("validated");
+            off_policy::train_from(agent.as_mut(), parts, lp, cfg.run.steps, cfg.run.seed, resume.as_ref().map(|(_, m)| m))
         }
         Learner::On(agent) => {
             let parts = OnPolicyParts { envs: &mut envs, eval_env: eval_env.as_mut(), hooks: &mut hooks, on_iteration: None };
@@ -117,12 +155,23 @@ fn finite(v: f64) -> serde_json::Value {
     if v.is_finite() { v.into() } else { serde_json::Value::Null }
 }
 
+/// Env `id` with the env config keys `keys`: built in, or through the Python bridge for
+/// `gym:<id>` and `metadrive:<id>`.
+pub fn open_env(id: &str, keys: &[(&str, &str)]) -> Result<Box<dyn crest_env::Env>, CliError> {
+    let r = if crest_bridge::is_bridge_id(id) {
+        crest_bridge::make(id, keys.iter().copied())
+    } else {
+        crest_env::make_with(id, keys.iter().copied())
+    };
+    r.map_err(|e| CliError::input(e.to_string()))
+}
+
 /// `n` copies of env `id` with the env config keys `keys`.
 pub fn make_envs(id: &str, keys: &[(&str, &str)], n: usize, threaded: bool) -> Result<VecEnv, CliError> {
-    let envs = (0..n)
-        .map(|_| crest_env::make_with(id, keys.iter().copied()))
-        .collect::<Result<Vec<_>, _>>()
-        .map_err(|e| CliError::input(e.to_string()))?;
+    if crest_bridge::is_bridge_id(id) {
+        return crest_bridge::make_vec(id, keys.iter().copied(), n, threaded).map_err(|e| CliError::input(e.to_string()));
+    }
+    let envs = (0..n).map(|_| open_env(id, keys)).collect::<Result<Vec<_>, _>>()?;
     Ok(VecEnv::new(envs, threaded))
 }
 
@@ -221,10 +270,46 @@ impl Hooks for RunLog {
 
     fn on_checkpoint(&mut self, total_steps: u64, tensors: &TensorMap, last: bool) -> Result<(), String> {
         let name = if last { "checkpoints/final.safetensors".to_string() } else { format!("checkpoints/step_{total_steps}.safetensors") };
-        self.dir.write_atomic(&name, &checkpoint::encode(tensors)).map_err(|e| e.to_string())
+        self.dir.write_atomic(&name, &checkpoint::encode(tensors)).map_err(|e| e.to_string())?;
+        if !last {
+            // Keep only the newest resume checkpoint: with the replay buffer inside, they are large.
+            if let Ok((_, older)) = latest_checkpoint_before(self.dir.path(), total_steps) {
+                let _ = std::fs::remove_file(older);
+            }
+        }
+        Ok(())
     }
 
     fn on_tick(&mut self, total_steps: u64, recent_return: f64) {
         self.bar.update(total_steps, recent_return);
     }
+}
+
+/// `step_<N>.safetensors` files of a run, by step.
+fn step_checkpoints(dir: &Path) -> Vec<(u64, PathBuf)> {
+    let Ok(rd) = std::fs::read_dir(dir.join("checkpoints")) else { return vec![] };
+    let mut v: Vec<(u64, PathBuf)> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter_map(|p| {
+            let n = p.file_name()?.to_str()?.strip_prefix("step_")?.strip_suffix(".safetensors")?.parse().ok()?;
+            Some((n, p))
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// The newest resume checkpoint of a run.
+fn latest_checkpoint(dir: &Path) -> Result<(u64, PathBuf), CliError> {
+    step_checkpoints(dir).pop().ok_or_else(|| {
+        CliError::input(format!(
+            "{} has no resume checkpoint (checkpoints/step_*.safetensors; written every loop.checkpoint_every steps)",
+            dir.display()
+        ))
+    })
+}
+
+/// The newest resume checkpoint older than `step`.
+fn latest_checkpoint_before(dir: &Path, step: u64) -> Result<(u64, PathBuf), ()> {
+    step_checkpoints(dir).into_iter().rev().find(|(n, _)| *n < step).ok_or(())
 }

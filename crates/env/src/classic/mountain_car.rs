@@ -116,4 +116,19 @@ impl Env for MountainCarContinuous {
         }
         Ok(Step { reward, terminated, truncated, info })
     }
+
+    fn snapshot(&self) -> Option<Vec<u8>> {
+        let mut w = crate::snapshot::Writer::default();
+        w.f64(self.position).f64(self.velocity).u64(self.steps as u64).rng(&self.rng);
+        Some(w.0)
+    }
+
+    fn restore(&mut self, state: &[u8], obs: &mut [f32]) -> Result<(), EnvError> {
+        let mut r = crate::snapshot::Reader(state);
+        (self.position, self.velocity, self.steps, self.rng) = (r.f64()?, r.f64()?, r.u64()? as usize, r.rng()?);
+        r.finish()?;
+        obs[0] = self.position as f32;
+        obs[1] = self.velocity as f32;
+        Ok(())
+    }
 }

@@ -111,4 +111,18 @@ impl Env for Pendulum {
         }
         Ok(Step { reward: -cost, terminated: false, truncated, info })
     }
+
+    fn snapshot(&self) -> Option<Vec<u8>> {
+        let mut w = crate::snapshot::Writer::default();
+        w.f64(self.theta).f64(self.theta_dot).u64(self.steps as u64).rng(&self.rng);
+        Some(w.0)
+    }
+
+    fn restore(&mut self, state: &[u8], obs: &mut [f32]) -> Result<(), EnvError> {
+        let mut r = crate::snapshot::Reader(state);
+        (self.theta, self.theta_dot, self.steps, self.rng) = (r.f64()?, r.f64()?, r.u64()? as usize, r.rng()?);
+        r.finish()?;
+        self.write_obs(obs);
+        Ok(())
+    }
 }

@@ -43,6 +43,7 @@ const MAP_CACHE_LIMIT: usize = 4096;
 #[derive(Debug, Clone)]
 struct Episode {
     scenario: u64,
+    traffic_seed: u64,
     world: World,
     nav: Navigation,
     /// Traffic footprints, the lidar's targets (reused buffer).
@@ -278,27 +279,30 @@ impl Env for DriveEnv {
             }
             None => self.cfg.start_seed + self.rng.random_range(0..self.cfg.num_scenarios),
         };
-        let map = self.map_for(scenario)?;
         let traffic_seed = if self.cfg.random_traffic { self.rng.random() } else { scenario };
-        let world =
-            World::from_map(map, traffic_seed, &self.world_cfg).map_err(|e| EnvError::Runtime(format!("scenario {scenario}: {e}")))?;
-        let ego = world.ego();
-        let nav = Navigation::new(world.map(), ego.position(), ego.heading());
-        let last_heading = ego.heading();
-        let mut boxes = self.ep.take().map(|e| e.boxes).unwrap_or_default();
-        boxes.clear();
-        boxes.reserve(world.traffic().all_cars().len());
-        boxes.extend(world.traffic_obbs());
-        self.ep = Some(Episode { scenario, world, nav, boxes, episode_reward: 0.0, last_action: [0.0, 0.0], last_heading });
-        self.observe(obs);
-        let ep = self.ep.as_ref().expect("episode just set");
-        let drive = DriveInfo {
-            env_seed: scenario,
-            route_completion: ep.nav.route_completion(),
-            velocity: ep.world.ego().speed(),
-            ..DriveInfo::default()
-        };
-        Ok(Info { events: EventSet::EMPTY, drive: Some(drive) })
+        self.start_episode(scenario, traffic_seed, obs)
+    }
+
+    fn snapshot(&self) -> Option<Vec<u8>> {
+        // A world mid-episode is not serialisable; at its first step it is a function of
+        // (scenario, traffic seed), so that is all a snapshot needs.
+        let ep = self.ep.as_ref()?;
+        if ep.world.steps() != 0 {
+            return None;
+        }
+        let mut w = crate::snapshot::Writer::default();
+        w.u64(ep.scenario).u64(ep.traffic_seed).rng(&self.rng).rng(&self.noise_rng);
+        Some(w.0)
+    }
+
+    fn restore(&mut self, state: &[u8], obs: &mut [f32]) -> Result<(), EnvError> {
+        let mut r = crate::snapshot::Reader(state);
+        let (scenario, traffic_seed, rng, noise_rng) = (r.u64()?, r.u64()?, r.rng()?, r.rng()?);
+        r.finish()?;
+        self.check_obs_len(obs)?;
+        self.start_episode(scenario, traffic_seed, obs)?;
+        (self.rng, self.noise_rng) = (rng, noise_rng);
+        Ok(())
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Result<Step, EnvError> {
@@ -345,5 +349,31 @@ impl Env for DriveEnv {
         };
         self.observe(obs);
         Ok(Step { reward: r.total, terminated, truncated, info: Info { events, drive: Some(drive) } })
+    }
+}
+
+impl DriveEnv {
+    /// Builds scenario `scenario`'s world with traffic seeded by `traffic_seed` and writes the first observation.
+    fn start_episode(&mut self, scenario: u64, traffic_seed: u64, obs: &mut [f32]) -> Result<Info, EnvError> {
+        let map = self.map_for(scenario)?;
+        let world =
+            World::from_map(map, traffic_seed, &self.world_cfg).map_err(|e| EnvError::Runtime(format!("scenario {scenario}: {e}")))?;
+        let ego = world.ego();
+        let nav = Navigation::new(world.map(), ego.position(), ego.heading());
+        let last_heading = ego.heading();
+        let mut boxes = self.ep.take().map(|e| e.boxes).unwrap_or_default();
+        boxes.clear();
+        boxes.reserve(world.traffic().all_cars().len());
+        boxes.extend(world.traffic_obbs());
+        self.ep = Some(Episode { scenario, traffic_seed, world, nav, boxes, episode_reward: 0.0, last_action: [0.0, 0.0], last_heading });
+        self.observe(obs);
+        let ep = self.ep.as_ref().expect("episode just set");
+        let drive = DriveInfo {
+            env_seed: scenario,
+            route_completion: ep.nav.route_completion(),
+            velocity: ep.world.ego().speed(),
+            ..DriveInfo::default()
+        };
+        Ok(Info { events: EventSet::EMPTY, drive: Some(drive) })
     }
 }

@@ -8,7 +8,7 @@
 //! Logged: `critic_loss`, `actor_loss`, `target_q`, `current_q1`, `reward` (batch means).
 
 use crate::buffer::Batch;
-use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding};
+use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding, td_loss};
 use crate::{Agent, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::{CheckpointError, TensorMap, loss};
@@ -64,18 +64,28 @@ impl Ddpg {
     }
 }
 
+impl Ddpg {
+    /// `y = r + γ (1 − done) Q'(s', μ'(s'))` for every transition of `b`, written to `y`.
+    fn td_target(&mut self, b: &Batch, y: &mut Vec<f32>) {
+        let n = b.size;
+        let next_act = self.actor.target.forward(&b.next_obs, n);
+        let q_next = self.critic.target.forward(&b.next_obs, next_act, n);
+        y.clear();
+        y.extend((0..n).map(|i| b.rew[i] + self.cfg.gamma * (1.0 - b.done[i]) * q_next[i]));
+    }
+}
+
 impl Agent for Ddpg {
     fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
         out.copy_from_slice(self.actor.online.forward(obs, n));
     }
 
     fn update(&mut self, b: &Batch, _rng: &mut ChaCha8Rng) -> UpdateStats {
-        let (n, cfg) = (b.size, &self.cfg);
         // ALGO LOGIC: the TD target y = r + γ (1 − done) Q'(s', μ'(s')), without gradients.
-        let next_act = self.actor.target.forward(&b.next_obs, n);
-        let q_next = self.critic.target.forward(&b.next_obs, next_act, n);
-        self.y.clear();
-        self.y.extend((0..n).map(|i| b.rew[i] + cfg.gamma * (1.0 - b.done[i]) * q_next[i]));
+        let mut y = std::mem::take(&mut self.y);
+        self.td_target(b, &mut y);
+        self.y = y;
+        let (n, cfg) = (b.size, &self.cfg);
 
         // ALGO LOGIC: critic step on the weighted squared TD error.
         let q = self.critic.online.forward(&b.obs, &b.act, n);
@@ -109,6 +119,7 @@ impl Agent for Ddpg {
     }
 
     fn export(&self, map: &mut TensorMap) {
+        crate::resume::put_u64s(map, "ddpg.updates", &[self.updates]);
         self.actor.export("actor", map);
         self.critic.export("critic", map);
     }
@@ -119,7 +130,23 @@ impl Agent for Ddpg {
         Some(last_layer_embedding(&mut a.online, &mut a.target, &mut c.online, &mut c.target, b, g, paper_variant, &mut self.embed, out))
     }
 
+    fn critic_params(&mut self) -> Option<&mut [f32]> {
+        Some(&mut self.critic.online.net.params)
+    }
+
+    fn td_targets(&mut self, b: &Batch, y: &mut Vec<f32>) -> bool {
+        self.td_target(b, y);
+        true
+    }
+
+    fn critic_loss(&mut self, b: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
+        td_loss(&mut self.critic.online, b, y, &mut self.d_q, grad)
+    }
+
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
+        if map.contains_key("ddpg.updates") {
+            self.updates = crate::resume::get_u64s(map, "ddpg.updates", 1)?[0];
+        }
         self.actor.import("actor", map)?;
         self.critic.import("critic", map)
     }

@@ -22,7 +22,7 @@
 //! log π through [`Sac::alpha`] and [`Sac::mean_log_prob`].
 
 use crate::buffer::Batch;
-use crate::nets::{Critic, Trained};
+use crate::nets::{Critic, Trained, td_loss};
 use crate::nets_gaussian::SquashedGaussianActor;
 use crate::{Agent, UpdateStats, mean};
 use crest_env::BoxSpace;
@@ -80,6 +80,10 @@ struct Scratch {
     d_act: Vec<f32>,
     d_act2: Vec<f32>,
     d_logp: Vec<f32>,
+    zeros: Vec<f32>,
+    d_mu: Vec<f32>,
+    q: Vec<f32>,
+    h_sa: Vec<f32>,
 }
 
 /// SAC's networks, optimisers and temperature.
@@ -184,6 +188,31 @@ impl Sac {
     }
 }
 
+impl Sac {
+    /// The soft targets `y = r + γ(1 − done)(min_i Q_i'(s', a') − α log π(a'|s'))` of `b`, written to
+    /// `y`, with `a' ~ π(·|s')` drawn from `rng`, or at zero noise (`a' = tanh μ(s')`) without one.
+    fn soft_targets(&mut self, b: &Batch, rng: Option<&mut ChaCha8Rng>, y: &mut Vec<f32>) {
+        let (n, alpha, gamma) = (b.size, self.alpha(), self.cfg.gamma);
+        let s = &mut self.s;
+        let (na, nl) = match rng {
+            Some(rng) => self.actor.sample(&b.next_obs, n, rng),
+            None => {
+                s.zeros.clear();
+                s.zeros.resize(n * self.actor.act_dim(), 0.0);
+                self.actor.sample_with_noise(&b.next_obs, n, &s.zeros)
+            }
+        };
+        s.next_act.clear();
+        s.next_act.extend_from_slice(na);
+        s.next_logp.clear();
+        s.next_logp.extend_from_slice(nl);
+        let q1n = self.q1.target.forward(&b.next_obs, &s.next_act, n);
+        let q2n = self.q2.target.forward(&b.next_obs, &s.next_act, n);
+        y.clear();
+        y.extend((0..n).map(|i| b.rew[i] + gamma * (1.0 - b.done[i]) * (q1n[i].min(q2n[i]) - alpha * s.next_logp[i])));
+    }
+}
+
 /// One critic's weighted MSE step towards `y`; returns (loss, mean Q).
 fn critic_step(c: &mut Trained<Critic>, b: &Batch, y: &[f32], d_q: &mut [f32], max_grad_norm: f32) -> (f32, f32) {
     let q = c.online.forward(&b.obs, &b.act, b.size);
@@ -205,21 +234,15 @@ impl Agent for Sac {
     }
 
     fn update(&mut self, b: &Batch, rng: &mut ChaCha8Rng) -> UpdateStats {
-        let (n, alpha) = (b.size, self.alpha());
-        let SacConfig { gamma, tau, max_grad_norm, autotune, policy_frequency, target_update_interval, .. } = self.cfg;
+        let n = b.size;
+        let SacConfig { tau, max_grad_norm, autotune, policy_frequency, target_update_interval, .. } = self.cfg;
         // ALGO LOGIC: soft target y = r + γ(1 − done)(min_i Q_i'(s', a') − α log π(a'|s')), a' ~ π(·|s').
-        let s = &mut self.s;
-        let (na, nl) = self.actor.sample(&b.next_obs, n, rng);
-        s.next_act.clear();
-        s.next_act.extend_from_slice(na);
-        s.next_logp.clear();
-        s.next_logp.extend_from_slice(nl);
-        let q1n = self.q1.target.forward(&b.next_obs, &s.next_act, n);
-        let q2n = self.q2.target.forward(&b.next_obs, &s.next_act, n);
-        s.y.clear();
-        s.y.extend((0..n).map(|i| b.rew[i] + gamma * (1.0 - b.done[i]) * (q1n[i].min(q2n[i]) - alpha * s.next_logp[i])));
+        let mut y = std::mem::take(&mut self.s.y);
+        self.soft_targets(b, Some(rng), &mut y);
+        self.s.y = y;
 
         // ALGO LOGIC: both critics regress on the same target.
+        let s = &mut self.s;
         s.d_q.resize(n, 0.0);
         let (l1, mq1) = critic_step(&mut self.q1, b, &s.y, &mut s.d_q, max_grad_norm);
         let (l2, mq2) = critic_step(&mut self.q2, b, &s.y, &mut s.d_q, max_grad_norm);
@@ -268,6 +291,7 @@ impl Agent for Sac {
     }
 
     fn export(&self, map: &mut TensorMap) {
+        crate::resume::put_u64s(map, "sac.updates", &[self.updates]);
         self.actor.net.export("actor", map);
         self.actor_opt.export(&self.actor.net, "actor_adam", map);
         self.q1.export("qf1", map);
@@ -279,7 +303,91 @@ impl Agent for Sac {
         map.insert("log_alpha_adam.step".into(), scalar(self.alpha_opt.t as f32));
     }
 
+    /// Per-sample last-layer gradients of SAC's two losses at zero policy noise (`ε = 0`, the
+    /// sample `ã = tanh μ(s)` in env units; the trait gives no RNG, and ε = 0 makes the embedding
+    /// a function of the transition), `[n × (H_c + A·H_a)]`:
+    /// - critic block: `∂(Q1(s,a) − y)²/∂w_c1 = 2 (Q1(s,a) − y) h_c1(s,a)`, with the soft target
+    ///   `y` of the update at ε = 0 for `a'`; `paper_variant` adds what the actor backward would
+    ///   accumulate on Q1's head, `−h_c1(s, ã)` where `Q1(s, ã) ≤ Q2(s, ã)` (else 0), the
+    ///   analogue of DDPG-S's side effect (crest.md §1.3);
+    /// - policy block: `∂(α log π(ã|s) − min_i Q_i(s, ã))/∂W_μ`, the mean head's rows of the last
+    ///   layer weight (row-major, biases and the log-std head left out):
+    ///   `[∂L/∂μ_j] h_a(s)ᵀ` with `∂L/∂μ_j = −∂min Q/∂a_j · m_j (1 − ã_j²) + α · 2ã_j(1 − ã_j²)/(1 − ã_j² + 1e-6)`
+    ///   in terms of the squashed `ã_j ∈ [−1, 1]` and the half-range `m_j`.
+    fn embed(&mut self, b: &Batch, paper_variant: bool, out: &mut Vec<f32>) -> Option<usize> {
+        let (n, a, alpha) = (b.size, self.actor.act_dim(), self.alpha());
+        let mut y = std::mem::take(&mut self.s.y);
+        self.soft_targets(b, None, &mut y);
+        let s = &mut self.s;
+        s.q.clear();
+        s.q.extend_from_slice(self.q1.online.forward(&b.obs, &b.act, n));
+        s.h_sa.clear();
+        s.h_sa.extend_from_slice(self.q1.online.last_hidden());
+        let hc = s.h_sa.len() / n.max(1);
+
+        // ALGO LOGIC: the actor loss per sample at ε = 0, back to the actions and log π.
+        s.zeros.clear();
+        s.zeros.resize(n * a, 0.0);
+        let (pi, _) = self.actor.sample_with_noise(&b.obs, n, &s.zeros);
+        s.pi.clear();
+        s.pi.extend_from_slice(pi);
+        s.q_pi.clear();
+        s.q_pi.extend_from_slice(self.q1.online.forward(&b.obs, &s.pi, n));
+        let q2 = self.q2.online.forward(&b.obs, &s.pi, n);
+        s.d_q.clear();
+        s.d_q.extend((0..n).map(|i| if s.q_pi[i] <= q2[i] { -1.0 } else { 0.0 }));
+        s.d_q2.clear();
+        s.d_q2.extend(s.d_q.iter().map(|&d| -1.0 - d));
+        s.d_act.resize(n * a, 0.0);
+        s.d_act2.resize(n * a, 0.0);
+        self.q1.online.backward_to_action(&s.d_q, &mut s.d_act);
+        self.q2.online.backward_to_action(&s.d_q2, &mut s.d_act2);
+        s.d_act.iter_mut().zip(&s.d_act2).for_each(|(x, y)| *x += y);
+        s.d_logp.clear();
+        s.d_logp.resize(n, alpha);
+        let d_out = self.actor.output_grad(&s.d_act, &s.d_logp);
+        s.d_mu.clear();
+        s.d_mu.extend(d_out.chunks_exact(2 * a).flat_map(|row| &row[..a]));
+        let (h_a, h_spi) = (self.actor.last_hidden(), self.q1.online.last_hidden());
+        let ha = h_a.len() / n.max(1);
+        let width = hc + a * ha;
+        out.clear();
+        out.resize(n * width, 0.0);
+        for i in 0..n {
+            let row = &mut out[i * width..(i + 1) * width];
+            let g = 2.0 * (s.q[i] - y[i]);
+            for (k, r) in row[..hc].iter_mut().enumerate() {
+                *r = g * s.h_sa[i * hc + k] + if paper_variant { s.d_q[i] * h_spi[i * hc + k] } else { 0.0 };
+            }
+            for j in 0..a {
+                let delta = s.d_mu[i * a + j];
+                let dst = &mut row[hc + j * ha..hc + (j + 1) * ha];
+                dst.iter_mut().zip(&h_a[i * ha..(i + 1) * ha]).for_each(|(d, &h)| *d = delta * h);
+            }
+        }
+        self.s.y = y;
+        Some(width)
+    }
+
+    fn critic_params(&mut self) -> Option<&mut [f32]> {
+        Some(&mut self.q1.online.net.params)
+    }
+
+    /// The soft target at zero policy noise, `a' = tanh μ(s')` (see [`Agent::embed`] for `Sac`).
+    fn td_targets(&mut self, b: &Batch, y: &mut Vec<f32>) -> bool {
+        self.soft_targets(b, None, y);
+        true
+    }
+
+    /// The first critic's TD loss.
+    fn critic_loss(&mut self, b: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
+        td_loss(&mut self.q1.online, b, y, &mut self.s.d_q, grad)
+    }
+
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
+        if map.contains_key("sac.updates") {
+            self.updates = crate::resume::get_u64s(map, "sac.updates", 1)?[0];
+        }
         self.actor.net.import("actor", map)?;
         self.actor_opt.import(&self.actor.net, "actor_adam", map)?;
         self.q1.import("qf1", map)?;

@@ -7,7 +7,7 @@
 //! `current_q1`, `current_q2`, `reward` (batch means).
 
 use crate::buffer::Batch;
-use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding};
+use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding, td_loss};
 use crate::{Agent, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::{CheckpointError, TensorMap, loss};
@@ -146,6 +146,7 @@ impl Agent for Td3 {
     }
 
     fn export(&self, map: &mut TensorMap) {
+        crate::resume::put_u64s(map, "td3.updates", &[self.updates]);
         self.actor.export("actor", map);
         self.q1.export("qf1", map);
         self.q2.export("qf2", map);
@@ -157,7 +158,32 @@ impl Agent for Td3 {
         Some(last_layer_embedding(&mut a.online, &mut a.target, &mut c.online, &mut c.target, b, g, paper_variant, &mut self.embed, out))
     }
 
+    fn critic_params(&mut self) -> Option<&mut [f32]> {
+        Some(&mut self.q1.online.net.params)
+    }
+
+    /// The clipped double-Q target without the smoothing noise:
+    /// `y = r + γ (1 − done) min(Q1'(s', μ'(s')), Q2'(s', μ'(s')))`.
+    fn td_targets(&mut self, b: &Batch, y: &mut Vec<f32>) -> bool {
+        let n = b.size;
+        self.next_act.clear();
+        self.next_act.extend_from_slice(self.actor.target.forward(&b.next_obs, n));
+        let q1n = self.q1.target.forward(&b.next_obs, &self.next_act, n);
+        let q2n = self.q2.target.forward(&b.next_obs, &self.next_act, n);
+        y.clear();
+        y.extend((0..n).map(|i| b.rew[i] + self.cfg.gamma * (1.0 - b.done[i]) * q1n[i].min(q2n[i])));
+        true
+    }
+
+    /// The first critic's TD loss.
+    fn critic_loss(&mut self, b: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
+        td_loss(&mut self.q1.online, b, y, &mut self.d_q, grad)
+    }
+
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
+        if map.contains_key("td3.updates") {
+            self.updates = crate::resume::get_u64s(map, "td3.updates", 1)?[0];
+        }
         self.actor.import("actor", map)?;
         self.q1.import("qf1", map)?;
         self.q2.import("qf2", map)
