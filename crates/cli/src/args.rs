@@ -35,6 +35,8 @@ pub enum Command {
     Reproduce(ReproduceArgs),
     /// Plot learning curves of run directories (grouped by name without -s<seed>) and paper-schema CSVs.
     Plot(PlotArgs),
+    /// Compare the clone with real MetaDrive on the same scenarios and write a Markdown report.
+    Fidelity(crate::cmd::fidelity::FidelityArgs),
 }
 
 /// `crest-rl reproduce`.

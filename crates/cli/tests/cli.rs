@@ -343,7 +343,13 @@ fn killed_and_resumed_equals_uninterrupted(name: &str, args: &[&str]) {
     let mut child = bin().args(with_out(&b)).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::null()).spawn().unwrap();
     let has_step = || {
         std::fs::read_dir(b.join("checkpoints"))
-            .map(|d| d.filter_map(|e| e.ok()).any(|e| e.file_name().to_string_lossy().starts_with("step_")))
+            .map(|d| {
+                d.filter_map(|e| e.ok()).any(|e| {
+                    // A finished checkpoint, not the temporary file it is written to first.
+                    let n = e.file_name().to_string_lossy().to_string();
+                    n.starts_with("step_") && n.ends_with(".safetensors")
+                })
+            })
             .unwrap_or(false)
     };
     while !has_step() {

@@ -57,7 +57,9 @@ pub const PRESETS: [&str; 4] = ["paper", "zoo", "cleanrl", "ddpg-s"];
 
 /// The preset used when none is given: `zoo` for the classic-control ids, `paper` otherwise.
 pub fn default_preset(env_id: &str) -> &'static str {
-    match env_id {
+    // Bridged ids (`gym:Pendulum-v1`, `metadrive:…`) follow the env they name.
+    let id = env_id.split_once(':').map_or(env_id, |(_, id)| id);
+    match id {
         "Pendulum-v1" | "MountainCarContinuous-v0" => "zoo",
         _ => "paper",
     }
@@ -240,5 +242,7 @@ mod tests {
         assert_eq!((on.num_envs, pp.n_steps, pp.lr, pp.batch_size, pp.n_epochs), (10, 2000, 5e-5, 256, 10));
         assert_eq!(default_preset("Pendulum-v1"), "zoo");
         assert_eq!(default_preset("MetaDrive-Tut-Hard-v0"), "paper");
+        assert_eq!(default_preset("gym:Pendulum-v1"), "zoo");
+        assert_eq!(default_preset("metadrive:MetaDrive-Tut-Hard-v0"), "paper");
     }
 }

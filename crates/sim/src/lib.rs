@@ -6,6 +6,7 @@
 
 pub mod expert;
 pub mod geom;
+pub mod import;
 pub mod navigation;
 pub mod road;
 pub mod sensors;

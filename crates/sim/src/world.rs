@@ -18,7 +18,7 @@
 use crate::geom::{Obb, Vec2, wrap_angle};
 use crate::road::{LaneId, LineType, Map, MapConfig, MapError, RoadNetwork, generate};
 use crate::traffic::{EgoView, Traffic, TrafficConfig, TrafficError};
-use crate::vehicle::{Vehicle, VehicleClass};
+use crate::vehicle::{Vehicle, VehicleClass, VehicleParams};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::fmt;
@@ -57,6 +57,19 @@ impl Default for EgoConfig {
             spawn_lateral: 0.0,
         }
     }
+}
+
+/// The ego's start state for [`World::from_parts`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct EgoSpawn {
+    /// Spawn lane.
+    pub lane: LaneId,
+    /// Position [m].
+    pub position: Vec2,
+    /// Heading [rad].
+    pub heading: f64,
+    /// Vehicle parameters.
+    pub params: VehicleParams,
 }
 
 /// Everything that defines a scenario besides its seed.
@@ -188,18 +201,32 @@ impl World {
         let spawn_lane = net.road(spawn_road).lane_id(k);
         let params = if e.random_params { e.class.sample_params(&mut ego_rng) } else { e.class.nominal_params() };
         let lane = net.lane(spawn_lane);
-        let ego = Vehicle::new(params, lane.position(e.spawn_longitude, e.spawn_lateral), lane.heading_at(e.spawn_longitude));
+        let ego = EgoSpawn {
+            lane: spawn_lane,
+            position: lane.position(e.spawn_longitude, e.spawn_lateral),
+            heading: lane.heading_at(e.spawn_longitude),
+            params,
+        };
         let mut traffic_rng = ChaCha8Rng::seed_from_u64(traffic_seed);
         traffic_rng.set_stream(3);
         let traffic = Traffic::new(&map, &cfg.traffic, &mut traffic_rng)?;
-        let mut on_route = vec![false; net.roads().len()];
+        Ok(Self::from_parts(map, &ego, traffic))
+    }
+
+    /// Builds a scenario from explicit parts: a map, the ego's start state and traffic built
+    /// for that map (e.g. an imported MetaDrive scenario, see [`crate::import`]).
+    pub fn from_parts(map: Arc<Map>, ego: &EgoSpawn, traffic: Traffic) -> World {
+        let mut on_route = vec![false; map.network.roads().len()];
         for r in &map.route.roads {
             on_route[r.0 as usize] = true;
         }
-        let mut w = World { map, ego, ego_lane: Some(spawn_lane), spawn_lane, traffic, steps: 0, on_route, contacts: Contacts::default() };
+        let vehicle = Vehicle::new(ego.params, ego.position, ego.heading);
+        let spawn_lane = ego.lane;
+        let mut w =
+            World { map, ego: vehicle, ego_lane: Some(spawn_lane), spawn_lane, traffic, steps: 0, on_route, contacts: Contacts::default() };
         w.ego_lane = w.locate_ego();
         w.contacts = w.compute_contacts();
-        Ok(w)
+        w
     }
 
     /// Advances the scenario by one env step (0.1 s) with the ego action

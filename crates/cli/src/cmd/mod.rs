@@ -4,6 +4,7 @@ mod bench;
 pub mod drive;
 mod envs;
 mod eval;
+pub mod fidelity;
 mod plot;
 mod render;
 mod reproduce;
@@ -36,5 +37,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Eval(a) => eval::run(a),
         Command::Reproduce(a) => reproduce::run(a),
         Command::Plot(a) => plot::run(a),
+        Command::Fidelity(a) => fidelity::run(a),
     }
 }

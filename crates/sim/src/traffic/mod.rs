@@ -40,7 +40,7 @@ pub mod idm;
 
 use crate::geom::{Obb, Vec2, wrap_angle};
 use crate::road::{BlockType, LaneId, Map, Node, RoadId, RoadKey, RoadNetwork, Socket};
-use crate::vehicle::{Vehicle, VehicleClass};
+use crate::vehicle::{Vehicle, VehicleClass, VehicleParams};
 use idm::Pid;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -306,6 +306,23 @@ struct Trigger {
     cars: (u32, u32),
 }
 
+/// One traffic car given explicitly, for [`Traffic::from_cars`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CarSpec {
+    /// Block whose trigger activates it (0: active from the start).
+    pub block: u16,
+    /// Spawn lane.
+    pub lane: LaneId,
+    /// Longitudinal position on the lane [m].
+    pub longitude: f64,
+    /// Lateral position on the lane, + right [m].
+    pub lateral: f64,
+    /// Vehicle class.
+    pub class: VehicleClass,
+    /// Vehicle parameters.
+    pub params: VehicleParams,
+}
+
 /// All traffic cars of one scenario.
 #[derive(Debug, Clone)]
 pub struct Traffic {
@@ -515,6 +532,20 @@ fn find_front_back(
 impl Traffic {
     /// Spawns the traffic of `map` for `cfg`, drawing everything from `rng`.
     pub fn new(map: &Map, cfg: &TrafficConfig, rng: &mut ChaCha8Rng) -> Result<Self, TrafficError> {
+        Self::build(map, cfg, rng, None)
+    }
+
+    /// Traffic with the given cars instead of sampled ones (e.g. MetaDrive's initial states,
+    /// see [`crate::import`]): each car is placed at rest on its lane at `(longitude,
+    /// lateral)` with its class and parameters; destinations, lane-change timers and the
+    /// trigger grouping (per `block`, trigger / hybrid mode) follow [`Traffic::new`], drawn
+    /// from `rng`. In respawn mode every car is active from the start. `cfg.density` only
+    /// matters for respawn recycling.
+    pub fn from_cars(map: &Map, cfg: &TrafficConfig, rng: &mut ChaCha8Rng, cars: &[CarSpec]) -> Result<Self, TrafficError> {
+        Self::build(map, cfg, rng, Some(cars))
+    }
+
+    fn build(map: &Map, cfg: &TrafficConfig, rng: &mut ChaCha8Rng, given: Option<&[CarSpec]>) -> Result<Self, TrafficError> {
         if !(cfg.density.is_finite() && (0.0..=1.0).contains(&cfg.density)) {
             return Err(TrafficError::BadDensity(cfg.density));
         }
@@ -581,39 +612,65 @@ impl Traffic {
                 t.respawn_routes.push((a, t.respawn_route_ids.len() as u32));
             }
         }
-        if cfg.density.abs() < MIN_DENSITY || dests.is_empty() {
+        if (given.is_none() && cfg.density.abs() < MIN_DENSITY) || dests.is_empty() {
             reserve(&mut t);
             return Ok(t);
         }
 
-        let mut spawn = |t: &mut Traffic, lane: LaneId, long: f64, block: u16, state: CarState| {
-            let class = sample_class(&mut t.rng);
-            let params = if cfg.random_params { class.sample_params(&mut t.rng) } else { class.nominal_params() };
-            let l = net.lane(lane);
-            let road = net.lane_road(lane);
-            let cands = dest_candidates(net.road(road).key.from);
-            let d = cands[t.rng.random_range(0..cands.len())];
-            let route = route_for(t, road, d);
-            let timer = t.rng.random_range(0..idm::LANE_CHANGE_FREQ);
-            t.cars.push(TrafficCar {
-                vehicle: Vehicle::new(params, l.position(long, 0.0), l.heading_at(long)),
-                class,
-                state,
-                block,
-                lane,
-                lane_s: long,
-                lane_r: 0.0,
-                target: lane,
-                route,
-                route_pos: 0,
-                heading_pid: Pid::HEADING,
-                lateral_pid: Pid::LATERAL,
-                target_speed_kmh: idm::NORMAL_SPEED_KMH,
-                overtake_timer: timer,
-                action: [0.0; 2],
-            });
-        };
+        let mut spawn_with =
+            |t: &mut Traffic, lane: LaneId, long: f64, lat: f64, block: u16, state: CarState, cp: Option<(VehicleClass, VehicleParams)>| {
+                let (class, params) = match cp {
+                    Some(cp) => cp,
+                    None => {
+                        let class = sample_class(&mut t.rng);
+                        (class, if cfg.random_params { class.sample_params(&mut t.rng) } else { class.nominal_params() })
+                    }
+                };
+                let l = net.lane(lane);
+                let road = net.lane_road(lane);
+                let cands = dest_candidates(net.road(road).key.from);
+                let d = cands[t.rng.random_range(0..cands.len())];
+                let route = route_for(t, road, d);
+                let timer = t.rng.random_range(0..idm::LANE_CHANGE_FREQ);
+                t.cars.push(TrafficCar {
+                    vehicle: Vehicle::new(params, l.position(long, lat), l.heading_at(long)),
+                    class,
+                    state,
+                    block,
+                    lane,
+                    lane_s: long,
+                    lane_r: lat,
+                    target: lane,
+                    route,
+                    route_pos: 0,
+                    heading_pid: Pid::HEADING,
+                    lateral_pid: Pid::LATERAL,
+                    target_speed_kmh: idm::NORMAL_SPEED_KMH,
+                    overtake_timer: timer,
+                    action: [0.0; 2],
+                });
+            };
 
+        if let Some(cars) = given {
+            let trigger = cfg.mode != TrafficMode::Respawn;
+            if trigger {
+                for bi in 1..map.blocks.len() {
+                    let a = t.cars.len() as u32;
+                    for c in cars.iter().filter(|c| c.block as usize == bi) {
+                        spawn_with(&mut t, c.lane, c.longitude, c.lateral, c.block, CarState::Parked, Some((c.class, c.params)));
+                    }
+                    let road = pre_block_socket(map, bi).and_then(|s| net.road_id(s.positive));
+                    t.triggers.push(Trigger { road, cars: (a, t.cars.len() as u32) });
+                }
+            }
+            for c in cars.iter().filter(|c| !trigger || c.block == 0 || c.block as usize >= map.blocks.len()) {
+                spawn_with(&mut t, c.lane, c.longitude, c.lateral, c.block, CarState::Active, Some((c.class, c.params)));
+            }
+            reserve(&mut t);
+            return Ok(t);
+        }
+        let mut spawn =
+            |t: &mut Traffic, lane: LaneId, long: f64, block: u16, state: CarState| spawn_with(t, lane, long, 0.0, block, state, None);
         match cfg.mode {
             TrafficMode::Trigger | TrafficMode::Hybrid => {
                 for bi in 1..map.blocks.len() {
