@@ -60,6 +60,9 @@ pub struct ReproduceArgs {
     /// Env id.
     #[arg(long, default_value = "MetaDrive-Tut-Hard-v0")]
     pub env: String,
+    /// Start no runs: write results.md and the plots from the runs already finished in --out.
+    #[arg(long)]
+    pub report_only: bool,
 }
 
 /// `crest-rl plot`.

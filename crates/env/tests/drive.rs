@@ -265,3 +265,143 @@ fn horizon_semantics_spec_5_3() {
     assert_eq!(make("MetaDrive-Tut-Hard-v0").unwrap().max_episode_steps(), 1000);
     assert_eq!(make("MetaDrive-Tut-Easy-v0").unwrap().max_episode_steps(), 200);
 }
+
+/// Side detector, lane-line detector and nearest-vehicle options (spec §4.3, §4.4).
+const SENSORS: [(&str, &str); 3] = [
+    ("vehicle_config.side_detector.num_lasers", "30"),
+    ("vehicle_config.lane_line_detector.num_lasers", "12"),
+    ("vehicle_config.lidar.num_others", "4"),
+];
+
+#[test]
+fn sensor_options_set_obs_length_spec_4() {
+    let cases: [(&[(&str, &str)], usize); 5] = [
+        (&SENSORS[..1], 259 - 2 + 30),
+        (&SENSORS[1..2], 259 - 1 + 12),
+        (&SENSORS[2..], 259 + 16),
+        (&SENSORS, 259 - 3 + 30 + 12 + 16),
+        (&[("vehicle_config.lidar.num_others", "4"), ("vehicle_config.lidar.num_lasers", "0")], 19),
+    ];
+    for (kv, dim) in cases {
+        let mut env = make_with("MetaDrive-Tut-Hard-v0", kv.iter().copied()).unwrap();
+        assert_eq!(env.observation_space().dim(), dim, "{kv:?}");
+        let mut obs = vec![f32::NAN; dim];
+        env.reset(Some(2), &mut obs).unwrap();
+        env.step(&[0.1, 0.5], &mut obs).unwrap();
+        assert!(obs.iter().all(|v| (0.0..=1.0).contains(v)), "{kv:?}");
+    }
+}
+
+/// Ego on the rightmost lane (centred on y = 0) of the straight first block: road edge at
+/// y = −1.75, broken line at y = 1.75, yellow centre line at y = 8.75 (lines are boxes of
+/// half-width 0.0375 m).
+fn easy_rightmost(extra: &[(&str, &str)], longitude: &str) -> (DriveEnv, Vec<f32>) {
+    let mut kv =
+        vec![("random_spawn_lane_index", "false"), ("vehicle_config.spawn_lane_index", "2"), ("vehicle_config.spawn_longitude", longitude)];
+    kv.extend_from_slice(extra);
+    let mut env = DriveEnv::from_id("MetaDrive-Tut-Easy-v0", kv).unwrap();
+    let mut obs = vec![f32::NAN; env.observation_space().dim()];
+    env.reset(Some(0), &mut obs).unwrap();
+    let p = env.ego().unwrap().position();
+    assert!(p.y.abs() < 1e-9 && env.ego().unwrap().heading().abs() < 1e-9, "{p:?}");
+    (env, obs)
+}
+
+#[test]
+fn side_detector_sees_road_edge_and_centre_line_spec_4_4() {
+    // 4 rays from heading + 90°, counter-clockwise: left, back, right, forward; range 50 m.
+    // Solid lines and sidewalks only: left → centre line, right → road edge.
+    let (_, obs) = easy_rightmost(&[("vehicle_config.side_detector.num_lasers", "4")], "6.5");
+    assert_eq!(obs.len(), 259 - 2 + 4);
+    assert!((obs[0] - (8.75 - 0.0375) / 50.0).abs() < 1e-6, "left {}", obs[0]);
+    assert!((obs[2] - (1.75 - 0.0375) / 50.0).abs() < 1e-6, "right {}", obs[2]);
+    assert_eq!(obs[1], 1.0, "nothing behind on the lane's centre line");
+    // Then heading diff 0.5 and speed (0 + 1)/81 as in the default layout, shifted by 2.
+    assert!(obs[4] == 0.5 && (obs[5] - 1.0 / 81.0).abs() < 1e-6);
+}
+
+#[test]
+fn lane_line_detector_sees_broken_dashes_spec_4_4() {
+    // Range 20 m; its 4 points replace idx 8. Broken dashes cover s in [6, 7.5] (3 m period):
+    // at s = 6.5 the left ray hits the broken line, at s = 5 it passes a gap and reaches the
+    // centre line.
+    let kv = [("vehicle_config.lane_line_detector.num_lasers", "4"), ("vehicle_config.lane_line_detector.distance", "20")];
+    let (_, obs) = easy_rightmost(&kv, "6.5");
+    assert_eq!(obs.len(), 259 - 1 + 4);
+    assert!((obs[8] - (1.75 - 0.0375) / 20.0).abs() < 1e-6, "left {}", obs[8]);
+    assert!((obs[10] - (1.75 - 0.0375) / 20.0).abs() < 1e-6, "right {}", obs[10]);
+    let (_, obs) = easy_rightmost(&kv, "5");
+    assert!((obs[8] - (8.75 - 0.0375) / 20.0).abs() < 1e-6, "left through a gap {}", obs[8]);
+    assert_eq!(obs.len(), 262);
+}
+
+#[test]
+fn num_others_describes_the_nearest_cars_spec_4_3() {
+    // 4 values per car between the navigation (idx 9–18) and the lidar: relative position
+    // (forward, left) / 50 and relative velocity / 80 km/h, each (x + 1) / 2; missing → 0.
+    let mut env = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", [("vehicle_config.lidar.num_others", "2")]).unwrap();
+    let mut obs = vec![0.0; 267];
+    let mut checked = 0;
+    for seed in 1000..1010 {
+        env.reset(Some(seed), &mut obs).unwrap();
+        for t in 0..150 {
+            let w = env.world().unwrap();
+            let ego = w.ego();
+            let (fwd, left) =
+                (crest_sim::geom::Vec2::from_heading(ego.heading()), crest_sim::geom::Vec2::from_heading(ego.heading()).perp());
+            let mut cars: Vec<(f64, [f64; 4])> = w
+                .traffic()
+                .cars()
+                .filter(|c| {
+                    // Detected: some point of its body within 50 m (sampled on a fine grid).
+                    let b = c.obb();
+                    let (f, l) = (crest_sim::geom::Vec2::from_heading(b.heading), crest_sim::geom::Vec2::from_heading(b.heading).perp());
+                    (0..=20).any(|i| {
+                        (0..=20).any(|j| {
+                            let p = b.center + f * (b.half_length * (i as f64 / 10.0 - 1.0)) + l * (b.half_width * (j as f64 / 10.0 - 1.0));
+                            (p - ego.position()).norm() <= 50.0
+                        })
+                    })
+                })
+                .map(|c| {
+                    let d = c.position() - ego.position();
+                    let v = (c.velocity() - ego.velocity()) * 3.6;
+                    let n = |x: f64, s: f64| ((x / s + 1.0) / 2.0).clamp(0.0, 1.0);
+                    (d.norm(), [n(d.dot(fwd), 50.0), n(d.dot(left), 50.0), n(v.dot(fwd), 80.0), n(v.dot(left), 80.0)])
+                })
+                .collect();
+            cars.sort_by(|a, b| a.0.total_cmp(&b.0));
+            for k in 0..2 {
+                let want = cars.get(k).map_or([0.0; 4], |c| c.1);
+                for i in 0..4 {
+                    let got = obs[19 + 4 * k + i] as f64;
+                    assert!((got - want[i]).abs() < 2e-3, "seed {seed} t {t} car {k} value {i}: {got} vs {}", want[i]);
+                }
+            }
+            checked += cars.len().min(2);
+            let a = keep_lane(&env, 40.0);
+            if env.step(&a, &mut obs).unwrap().done() {
+                break;
+            }
+        }
+    }
+    assert!(checked > 100, "{checked}");
+}
+
+#[test]
+fn sensor_options_pass_check_env_and_do_not_allocate() {
+    let mut env = make_with("MetaDrive-Tut-Hard-v0", SENSORS).unwrap();
+    if let Err(p) = check_env(env.as_mut(), 7, 300) {
+        panic!("{p:?}");
+    }
+    let mut obs = vec![0.0f32; env.observation_space().dim()];
+    env.reset(Some(3), &mut obs).unwrap();
+    let before = allocs();
+    for t in 0..200 {
+        let a = [((t as f32) * 0.05).sin() * 0.2, 0.6];
+        if env.step(&a, &mut obs).unwrap().done() {
+            break;
+        }
+    }
+    assert_eq!(allocs() - before, 0, "stepping with the detectors and num_others allocated");
+}

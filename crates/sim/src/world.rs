@@ -13,10 +13,11 @@
 //! [`Contacts`] reports facts only; the env decides termination (MetaDrive's defaults:
 //! `out_of_road = !on_lane || on_solid_line || crash_sidewalk`, see [`Contacts::out_of_road`]).
 //! Contacts are tested once per env step on the final poses (MetaDrive tests Bullet
-//! contacts after the 5 substeps).
+//! contacts after the 5 substeps); lines and sidewalks by [`crate::road::contacts`], the
+//! same exact test the env uses.
 
 use crate::geom::{Obb, Vec2, wrap_angle};
-use crate::road::{LaneId, LineType, Map, MapConfig, MapError, RoadNetwork, generate};
+use crate::road::{LaneId, Map, MapConfig, MapError, RoadNetwork, generate, line_contacts};
 use crate::traffic::{EgoView, Traffic, TrafficConfig, TrafficError};
 use crate::vehicle::{Vehicle, VehicleClass, VehicleParams};
 use rand::{Rng, SeedableRng};
@@ -25,7 +26,7 @@ use std::fmt;
 use std::sync::Arc;
 
 /// Half thickness of a painted line's collision box [m] (LANE_LINE_WIDTH 0.15 / 4).
-pub const LINE_HALF_WIDTH: f64 = 0.0375;
+pub const LINE_HALF_WIDTH: f64 = crate::road::contacts::LINE_HALF_WIDTH;
 
 /// Ego vehicle configuration (`vehicle_config`, `random_spawn_lane_index`).
 #[derive(Debug, Clone, PartialEq)]
@@ -336,57 +337,13 @@ impl World {
         }
         c.crash_vehicle = c.crashed_vehicles > 0;
         c.on_lane = net.on_road(obb.center);
-        // Lanes under the centre or a corner (at most 16, deduplicated).
-        let corners = obb.corners();
-        let mut lanes = [LaneId(0); 16];
-        let mut n = 0;
-        for p in [obb.center, corners[0], corners[1], corners[2], corners[3]] {
-            net.for_each_lane_at(p, |id, _, _| {
-                if n < lanes.len() && !lanes[..n].contains(&id) {
-                    lanes[n] = id;
-                    n += 1;
-                }
-            });
-            if net.on_sidewalk(p) {
-                c.crash_sidewalk = true;
-            }
-        }
-        for &id in &lanes[..n] {
-            let lane = net.lane(id);
-            let (mut smin, mut smax, mut rmin, mut rmax) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
-            for q in corners {
-                let (s, r) = lane.local_coordinates(q);
-                smin = smin.min(s);
-                smax = smax.max(s);
-                rmin = rmin.min(r);
-                rmax = rmax.max(r);
-            }
-            if smax < 0.0 || smin > lane.length {
-                continue;
-            }
-            let half = 0.5 * lane.width_at(lane.local_coordinates(obb.center).0.clamp(0.0, lane.length));
-            for (side, line) in [(-half, lane.lines[0]), (half, lane.lines[1])] {
-                if line == LineType::None || rmin > side + LINE_HALF_WIDTH || rmax < side - LINE_HALF_WIDTH {
-                    continue;
-                }
-                if line.is_solid() {
-                    c.on_solid_line = true;
-                    if line.is_yellow() {
-                        c.on_yellow_line = true;
-                    }
-                } else {
-                    c.on_broken_line = true;
-                }
-            }
-            // Sidewalk band beyond a road edge: r in [w/2 + gap, w/2 + gap + width].
-            if lane.lines[1] == LineType::Side {
-                use crate::road::network::{SIDEWALK_GAP, SIDEWALK_WIDTH};
-                let inner = half + SIDEWALK_GAP;
-                if rmax >= inner && rmin <= inner + SIDEWALK_WIDTH && smin >= 0.0 - 1e-9 && smax <= lane.length + 1e-9 {
-                    c.crash_sidewalk = true;
-                }
-            }
-        }
+        // Lines and sidewalks: the exact test shared with the env, each band clipped to its
+        // lane's [0, length] (a lane's lines do not extend beyond its ends).
+        let l = line_contacts(net, &obb);
+        c.on_solid_line = l.solid_yellow || l.solid_white;
+        c.on_yellow_line = l.solid_yellow;
+        c.on_broken_line = l.broken;
+        c.crash_sidewalk = l.sidewalk;
         c
     }
 

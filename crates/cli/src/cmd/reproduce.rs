@@ -110,7 +110,7 @@ pub fn run(a: ReproduceArgs) -> Result<(), CliError> {
     for (j, job) in jobs.iter().enumerate() {
         for seed in 0..a.seeds {
             let dir = runs.join(format!("{}-s{seed}", job.key));
-            if dir.join("summary.json").exists() {
+            if dir.join("summary.json").exists() || a.report_only {
                 continue;
             }
             if dir.exists() && std::fs::read_dir(&dir).map(|mut d| d.next().is_some()).unwrap_or(true) {
@@ -120,13 +120,12 @@ pub fn run(a: ReproduceArgs) -> Result<(), CliError> {
         }
     }
     let total = todo.len();
-    eprintln!(
-        "reproduce {}: {} runs to do ({} already done), {} at a time",
-        a.preset,
-        total,
-        jobs.len() * a.seeds as usize - total,
-        a.jobs
-    );
+    if a.report_only {
+        eprintln!("reproduce {}: report only, from the runs already finished in {}", a.preset, a.out.display());
+    } else {
+        let done = jobs.len() * a.seeds as usize - total;
+        eprintln!("reproduce {}: {total} runs to do ({done} already done), {} at a time", a.preset, a.jobs);
+    }
     let start = Instant::now();
     let mut running: Vec<(Task, Child, Instant)> = Vec::new();
     let (mut done, mut failed) = (0usize, Vec::new());

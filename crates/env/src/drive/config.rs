@@ -8,9 +8,9 @@
 //!   `--set key=value` gives them (`vehicle_config.lidar.num_lasers=120`, `map=SCX`,
 //!   `horizon=none`).
 //!
-//! Keys MetaDrive accepts that this clone cannot honour yet (side / lane-line detectors,
-//! `num_others`, `random_agent_model`, `enable_reverse`, non-default vehicle models) parse, and
-//! [`DriveConfig::validate`] rejects them with [`EnvError::Config`].
+//! Keys MetaDrive accepts that this clone cannot honour yet (`add_others_navi`,
+//! `random_agent_model`, `enable_reverse`, non-default vehicle models, static obstacles)
+//! parse, and [`DriveConfig::validate`] rejects them with [`EnvError::Config`].
 
 use crate::api::EnvError;
 use serde::{Deserialize, Serialize};
@@ -209,11 +209,13 @@ config_struct! {
 config_struct! {
     /// `vehicle_config.lidar` (spec §2.3, §4.3).
     pub struct LidarKeys {
-        /// Number of rays [count]; the observation has 19 + this many values.
+        /// Number of rays [count]; the observation has 19 + this many values (plus
+        /// `4 · num_others`); 0 turns the lidar and the nearest-vehicle values off.
         num_lasers: usize = 240,
         /// Ray length [m]; hit distances are divided by it.
         distance: f64 = 50.0,
-        /// Nearest detected vehicles described in the observation [count] (only 0 supported).
+        /// Nearest detected vehicles described in the observation, 4 values each between the
+        /// navigation and the lidar (spec §4.3) [count]; ignored when `num_lasers` is 0.
         num_others: usize = 0,
         /// Standard deviation of Gaussian noise added to each normalised ray value [-].
         gaussian_noise: f64 = 0.0,
@@ -225,11 +227,12 @@ config_struct! {
 }
 
 config_struct! {
-    /// `vehicle_config.side_detector` / `lane_line_detector` (spec §4.4; only 0 rays supported).
+    /// `vehicle_config.side_detector` / `lane_line_detector` (spec §4.4).
     pub struct DetectorKeys {
-        /// Number of rays [count].
+        /// Number of rays [count]; 0 (default) = off. When on, its points replace obs idx 0–1
+        /// (side detector) or idx 8 (lane-line detector).
         num_lasers: usize = 0,
-        /// Ray length [m].
+        /// Ray length [m] (> 0 when the detector is on); hit distances are divided by it.
         distance: f64 = 50.0,
     }
 }
@@ -241,9 +244,9 @@ config_struct! {
         vehicle_model: String = "default".to_string(),
         /// Lidar.
         lidar: LidarKeys = LidarKeys::default(),
-        /// Side detector (disabled).
+        /// Side detector: rays against solid lines and sidewalks (off by default, 50 m).
         side_detector: DetectorKeys = DetectorKeys::default(),
-        /// Lane-line detector (disabled; MetaDrive's default distance is 20 m).
+        /// Lane-line detector: also broken lines (off by default; MetaDrive's default distance is 20 m).
         lane_line_detector: DetectorKeys = DetectorKeys { num_lasers: 0, distance: 20.0 },
         /// Spawn position along the spawn lane [m].
         spawn_longitude: f64 = 5.0,
@@ -422,9 +425,12 @@ impl DriveConfig {
         Ok(self)
     }
 
-    /// Observation length: 6 ego + 3 line stand-ins + 10 navigation + lidar rays (spec §4).
+    /// Observation length [count] (spec §4): 6 ego + side part (2 or side-detector rays) +
+    /// lane part (1 or lane-line-detector rays) + 10 navigation + (if the lidar is on)
+    /// `4 · num_others` + lidar rays.
     pub fn obs_dim(&self) -> usize {
-        19 + self.vehicle_config.lidar.num_lasers
+        let v = &self.vehicle_config;
+        super::obs::obs_len(v.side_detector.num_lasers, v.lane_line_detector.num_lasers, v.lidar.num_lasers, v.lidar.num_others)
     }
 
     /// Scenario seed for a `reset(Some(seed))` (spec §2.4): a seed inside
@@ -496,14 +502,22 @@ impl DriveConfig {
         if v.lidar.num_lasers > 4096 {
             return bad("vehicle_config.lidar.num_lasers must be ≤ 4096".into());
         }
+        if v.lidar.num_others > 1024 {
+            return bad("vehicle_config.lidar.num_others must be ≤ 1024".into());
+        }
+        for (name, d) in [("side_detector", &v.side_detector), ("lane_line_detector", &v.lane_line_detector)] {
+            if d.num_lasers > 4096 {
+                return bad(format!("vehicle_config.{name}.num_lasers must be ≤ 4096"));
+            }
+            if !(d.distance.is_finite() && d.distance >= 0.0) || (d.num_lasers > 0 && d.distance <= 0.0) {
+                return bad(format!("vehicle_config.{name}.distance must be finite, ≥ 0, and > 0 when num_lasers > 0, got {}", d.distance));
+            }
+        }
         if v.spawn_lane_index >= m.lane_num && !self.random_spawn_lane_index && !self.random_lane_num {
             return bad(format!("vehicle_config.spawn_lane_index {} ≥ lane_num {}", v.spawn_lane_index, m.lane_num));
         }
         let unsupported = [
-            (v.lidar.num_others > 0, "vehicle_config.lidar.num_others > 0"),
             (v.lidar.add_others_navi, "vehicle_config.lidar.add_others_navi"),
-            (v.side_detector.num_lasers > 0, "vehicle_config.side_detector.num_lasers > 0"),
-            (v.lane_line_detector.num_lasers > 0, "vehicle_config.lane_line_detector.num_lasers > 0"),
             (v.enable_reverse, "vehicle_config.enable_reverse"),
             (v.vehicle_model != "default", "vehicle_config.vehicle_model other than \"default\""),
             (self.random_agent_model, "random_agent_model"),
@@ -605,13 +619,33 @@ mod tests {
             ("lane_num", "9"),
             ("lane_width", "0"),
             ("accident_prob", "2"),
-            ("vehicle_config.lidar.num_others", "4"),
-            ("vehicle_config.side_detector.num_lasers", "120"),
+            ("vehicle_config.lidar.add_others_navi", "true"),
+            ("vehicle_config.side_detector.distance", "-1"),
+            ("vehicle_config.lidar.num_others", "5000"),
             ("random_agent_model", "true"),
             ("vehicle_config.vehicle_model", "xl"),
         ] {
             assert!(ok.clone().with_overrides([(k, v)]).is_err(), "{k}={v} passed validation");
         }
+        // A detector that is on needs a positive range.
+        let zero = [("vehicle_config.lane_line_detector.num_lasers", "4"), ("vehicle_config.lane_line_detector.distance", "0")];
+        assert!(ok.clone().with_overrides(zero).is_err());
+        assert!(ok.clone().with_overrides([zero[1]]).is_ok(), "range 0 is fine while the detector is off");
+    }
+
+    #[test]
+    fn detectors_and_num_others_set_obs_dim_spec_4() {
+        // §4: side points replace 2 values, lane-line points 1, 4 per nearest vehicle.
+        let with = |kv: &[(&str, &str)]| DriveConfig::default().with_overrides(kv.iter().copied()).unwrap();
+        let c = with(&[("vehicle_config.side_detector.num_lasers", "120")]);
+        assert_eq!((c.obs_dim(), c.vehicle_config.side_detector.distance), (259 - 2 + 120, 50.0));
+        let c = with(&[("vehicle_config.lane_line_detector.num_lasers", "20"), ("vehicle_config.lane_line_detector.distance", "10")]);
+        assert_eq!((c.obs_dim(), c.vehicle_config.lane_line_detector.distance), (259 - 1 + 20, 10.0));
+        assert_eq!(with(&[("vehicle_config.lidar.num_others", "4")]).obs_dim(), 275);
+        // Without lidar there are no nearest-vehicle values either (MetaDrive).
+        assert_eq!(with(&[("vehicle_config.lidar.num_others", "4"), ("vehicle_config.lidar.num_lasers", "0")]).obs_dim(), 19);
+        let d = DriveConfig::default().vehicle_config;
+        assert_eq!((d.side_detector.num_lasers, d.lane_line_detector.num_lasers, d.lidar.num_others), (0, 0, 0));
     }
 
     #[test]

@@ -3,7 +3,8 @@
 //!
 //! * [`config`]: [`DriveConfig`], MetaDrive's keys and the id presets;
 //! * [`reward`]: reward, cost, termination (§5) as functions of named quantities;
-//! * [`obs`]: the 259-value `LidarStateObservation` (§4);
+//! * [`obs`]: the `LidarStateObservation` (§4; 259 values by default, plus the optional side
+//!   / lane-line detectors and nearest-vehicle features);
 //! * [`events`]: footprint-vs-line / sidewalk contact tests behind `out_of_road` (§5.3);
 //! * [`DriveEnv`]: the [`Env`] tying them to the simulator.
 //!
@@ -12,7 +13,8 @@
 //! ```text
 //!   validate + clip action ─► world step: traffic IDM, ego (5 × 0.02 s) ─► navigation update
 //!     ─► events (arrive_dest, out_of_road, crash_*, max_step) ─► reward / cost / done
-//!     ─► lidar scan ─► observation
+//!     ─► lidar scan, detector scans (road lines built once per map), nearest vehicles
+//!     ─► observation
 //! ```
 
 pub mod config;
@@ -28,6 +30,7 @@ use crest_sim::geom::Obb;
 use crest_sim::navigation::Navigation;
 use crest_sim::road::{Map, MapConfig, MapSpec, generate};
 use crest_sim::sensors::lidar::{Lidar, LidarConfig, add_noise};
+use crest_sim::sensors::{LaneLineDetector, RoadLines, SideDetector};
 use crest_sim::traffic::{TrafficConfig, TrafficMode as SimTrafficMode};
 use crest_sim::vehicle::{Vehicle, VehicleClass};
 use crest_sim::world::{Contacts as SimContacts, EgoConfig, World, WorldConfig};
@@ -39,12 +42,22 @@ use std::sync::Arc;
 /// Most maps kept by `store_map` [count]; beyond it the cache is cleared.
 const MAP_CACHE_LIMIT: usize = 4096;
 
+/// A generated map and the detectors' view of it (built once per map; empty while both
+/// detectors are off).
+#[derive(Debug, Clone)]
+struct MapEntry {
+    map: Arc<Map>,
+    lines: Arc<RoadLines>,
+}
+
 /// One episode's state: the simulator world plus the ego's navigation.
 #[derive(Debug, Clone)]
 struct Episode {
     scenario: u64,
     traffic_seed: u64,
     world: World,
+    /// Lane lines and sidewalks of the map, for the side / lane-line detectors.
+    lines: Arc<RoadLines>,
     nav: Navigation,
     /// Traffic footprints, the lidar's targets (reused buffer).
     boxes: Vec<Obb>,
@@ -66,7 +79,16 @@ pub struct DriveEnv {
     noise_rng: ChaCha8Rng,
     lidar: Lidar,
     lidar_buf: Vec<f32>,
-    maps: HashMap<u64, Arc<Map>>,
+    side: SideDetector,
+    /// Side-detector points (empty when off).
+    side_buf: Vec<f32>,
+    lane_line: LaneLineDetector,
+    /// Lane-line-detector points (empty when off).
+    lane_buf: Vec<f32>,
+    /// Nearest-vehicle features, 4 per vehicle (empty when off).
+    others_buf: Vec<f32>,
+    others_scratch: Vec<obs::Other>,
+    maps: HashMap<u64, MapEntry>,
     ep: Option<Episode>,
 }
 
@@ -122,6 +144,10 @@ impl DriveEnv {
         let world_cfg = WorldConfig { map: map_cfg, traffic, ego };
         let l = &cfg.vehicle_config.lidar;
         let lidar = Lidar::new(LidarConfig { num_lasers: l.num_lasers, distance: l.distance, start_phase_offset: 0.0 });
+        let (sd, ld) = (&v.side_detector, &v.lane_line_detector);
+        let side = SideDetector::new(sd.num_lasers, sd.distance);
+        let lane_line = LaneLineDetector::new(ld.num_lasers, ld.distance);
+        let num_others = if l.num_lasers > 0 { l.num_others } else { 0 };
         Ok(Self {
             id: id.to_string(),
             obs_space: BoxSpace::uniform(cfg.obs_dim(), 0.0, 1.0),
@@ -130,6 +156,12 @@ impl DriveEnv {
             noise_rng: ChaCha8Rng::seed_from_u64(0),
             lidar_buf: vec![1.0; l.num_lasers],
             lidar,
+            side_buf: vec![1.0; if side.available() { side.num_lasers() } else { 0 }],
+            side,
+            lane_buf: vec![1.0; if lane_line.available() { lane_line.num_lasers() } else { 0 }],
+            lane_line,
+            others_buf: vec![0.0; obs::OTHER_DIM * num_others],
+            others_scratch: Vec::with_capacity(num_others),
             maps: HashMap::new(),
             ep: None,
             world_cfg,
@@ -167,12 +199,15 @@ impl DriveEnv {
         self.ep.as_ref().map(|e| e.scenario)
     }
 
-    fn map_for(&mut self, scenario: u64) -> Result<Arc<Map>, EnvError> {
+    fn map_for(&mut self, scenario: u64) -> Result<MapEntry, EnvError> {
         if let Some(m) = self.maps.get(&scenario) {
             return Ok(m.clone());
         }
-        let m =
+        let map =
             Arc::new(generate(scenario, &self.world_cfg.map).map_err(|e| EnvError::Runtime(format!("map of scenario {scenario}: {e}")))?);
+        let detectors = self.side.available() || self.lane_line.available();
+        let lines = Arc::new(if detectors { RoadLines::new(&map.network) } else { RoadLines::default() });
+        let m = MapEntry { map, lines };
         if self.cfg.store_map {
             if self.maps.len() >= MAP_CACHE_LIMIT {
                 self.maps.clear();
@@ -192,6 +227,23 @@ impl DriveEnv {
         if l.gaussian_noise > 0.0 || l.dropout_prob > 0.0 {
             add_noise(&mut self.lidar_buf, l.gaussian_noise, l.dropout_prob, &mut self.noise_rng);
         }
+        if !self.side_buf.is_empty() {
+            self.side.scan(&ep.lines, pos, heading, &mut self.side_buf);
+        }
+        if !self.lane_buf.is_empty() {
+            self.lane_line.scan(&ep.lines, pos, heading, &mut self.lane_buf);
+        }
+        if !self.others_buf.is_empty() {
+            let me = obs::OthersEgo {
+                position: pos,
+                heading,
+                velocity_km_h: ego.velocity() * 3.6,
+                max_speed_km_h: ego.params().max_speed_km_h,
+                distance: l.distance,
+            };
+            let cars = ep.world.traffic().cars().map(|c| (c.obb(), c.velocity() * 3.6));
+            obs::write_others(&me, cars, &mut self.others_scratch, &mut self.others_buf);
+        }
         let parts = obs::ObsParts {
             road: ep.nav.ego_road_obs(ep.world.map(), pos, heading),
             navi: ep.nav.navi_obs(),
@@ -201,6 +253,9 @@ impl DriveEnv {
             last_action: ep.last_action,
             heading,
             last_heading: ep.last_heading,
+            side: &self.side_buf,
+            lane_line: &self.lane_buf,
+            others: &self.others_buf,
             lidar: &self.lidar_buf,
         };
         obs::write_obs(&parts, obs);
@@ -355,7 +410,7 @@ impl Env for DriveEnv {
 impl DriveEnv {
     /// Builds scenario `scenario`'s world with traffic seeded by `traffic_seed` and writes the first observation.
     fn start_episode(&mut self, scenario: u64, traffic_seed: u64, obs: &mut [f32]) -> Result<Info, EnvError> {
-        let map = self.map_for(scenario)?;
+        let MapEntry { map, lines } = self.map_for(scenario)?;
         let world =
             World::from_map(map, traffic_seed, &self.world_cfg).map_err(|e| EnvError::Runtime(format!("scenario {scenario}: {e}")))?;
         let ego = world.ego();
@@ -365,7 +420,8 @@ impl DriveEnv {
         boxes.clear();
         boxes.reserve(world.traffic().all_cars().len());
         boxes.extend(world.traffic_obbs());
-        self.ep = Some(Episode { scenario, traffic_seed, world, nav, boxes, episode_reward: 0.0, last_action: [0.0, 0.0], last_heading });
+        self.ep =
+            Some(Episode { scenario, traffic_seed, world, lines, nav, boxes, episode_reward: 0.0, last_action: [0.0, 0.0], last_heading });
         self.observe(obs);
         let ep = self.ep.as_ref().expect("episode just set");
         let drive = DriveInfo {

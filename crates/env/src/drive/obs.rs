@@ -1,20 +1,30 @@
-//! `LidarStateObservation` (spec §4): 9 ego values, 10 navigation values, then the lidar,
-//! every value in [0, 1].
+//! `LidarStateObservation` (spec §4): ego values, 10 navigation values, the nearest
+//! vehicles, then the lidar, every value in [0, 1].
 //!
 //! ```text
+//!  default (259):
 //!  idx  0 1      2        3      4        5  6        7         8           9..=13  14..=18  19..
 //!       d_left   heading  speed  steering last action yaw rate  lat. offset ckpt 1  ckpt 2   lidar
 //!       d_right  diff                     (steer, throttle)     in lane
+//!
+//!  general: [side | 6 ego values (idx 2–7 above) | lane | navi 10 | others 4·k | lidar]
+//!    side   = d_left, d_right (2)      or the side-detector points (side_detector.num_lasers)
+//!    lane   = lateral offset (1)       or the lane-line-detector points (lane_line_detector.num_lasers)
+//!    others = k = lidar.num_others nearest vehicles × (x_fwd, y_left, vx_fwd, vy_left),
+//!             only when the lidar is on (lidar.num_lasers > 0), see [`write_others`]
 //! ```
 //!
 //! [`write_obs`] assembles it from what the sim reports after a step ([`ObsParts`]): the
 //! road-derived ego values and the navigation part from `crest_sim::navigation::Navigation`,
-//! speed / steering / yaw rate from the vehicle, the env's last action, and the lidar scan.
-//! It writes into a caller buffer and never allocates.
+//! speed / steering / yaw rate from the vehicle, the env's last action, the detector scans,
+//! the nearest-vehicle features and the lidar scan. It writes into a caller buffer and never
+//! allocates.
 //!
-//! The unit tests also hold an independent re-derivation of every index from lane geometry
-//! (`reference`), checked on hand-built situations and against `Navigation` on generated maps.
+//! The unit tests also hold an independent re-derivation of every default index from lane
+//! geometry (`reference`), checked on hand-built situations and against `Navigation` on
+//! generated maps.
 
+use crest_sim::geom::{Obb, Vec2};
 use crest_sim::navigation::EgoRoadObs;
 
 /// `BaseMap.MAX_LANE_WIDTH` [m]: normaliser of the lateral values.
@@ -37,6 +47,9 @@ pub const CURVE_MAX_ANGLE_DEG: f64 = 135.0;
 pub const EGO_DIM: usize = 9;
 /// Navigation values: two checkpoints × 5 [count].
 pub const NAVI_DIM: usize = 10;
+/// Values per nearest vehicle (`num_others`): relative position (forward, left) and relative
+/// velocity (forward, left) [count].
+pub const OTHER_DIM: usize = 4;
 
 /// What the observation is made of, read from the sim after a step.
 #[derive(Debug, Clone, Copy)]
@@ -57,6 +70,15 @@ pub struct ObsParts<'a> {
     pub heading: f64,
     /// Ego heading before the step (= `heading` at reset) [rad].
     pub last_heading: f64,
+    /// Side-detector values, hit distance / range, ray 0 to the left, counter-clockwise [-];
+    /// they replace idx 0–1 (`road.left`, `road.right`) unless empty (detector off).
+    pub side: &'a [f32],
+    /// Lane-line-detector values, hit distance / range [-]; they replace the lateral offset
+    /// (`road.lane_offset`, idx 8) unless empty (detector off).
+    pub lane_line: &'a [f32],
+    /// Nearest-vehicle features, [`OTHER_DIM`] per vehicle, already in [0, 1] (see
+    /// [`write_others`]); placed between the navigation and the lidar [-].
+    pub others: &'a [f32],
     /// Lidar values, hit distance / ray length, ray 0 straight ahead, counter-clockwise [-].
     pub lidar: &'a [f32],
 }
@@ -107,29 +129,138 @@ pub fn yaw_value(heading: f64, last_heading: f64) -> f32 {
     clip01(cos_beta.clamp(0.0, 1.0).acos() / YAW_NORM)
 }
 
-/// Writes the observation (§4): idx 0–8 ego, 9–18 navigation, then the lidar clipped to
-/// [0, 1] (NaN → 0). `out.len()` should be `19 + lidar.len()`; a shorter buffer gets the
-/// prefix that fits, a longer one keeps its tail.
-pub fn write_obs(p: &ObsParts, out: &mut [f32]) {
-    let mut head = [0f32; EGO_DIM + NAVI_DIM];
-    head[0] = clip01_f32(p.road.left);
-    head[1] = clip01_f32(p.road.right);
-    head[2] = clip01_f32(p.road.heading_diff);
-    head[3] = speed_value(p.speed_km_h, p.max_speed_km_h);
-    head[4] = steering_value(p.steering);
-    head[5] = action_value(p.last_action[0]);
-    head[6] = action_value(p.last_action[1]);
-    head[7] = yaw_value(p.heading, p.last_heading);
-    head[8] = clip01_f32(p.road.lane_offset);
-    for (h, &v) in head[EGO_DIM..].iter_mut().zip(p.navi) {
-        *h = clip01_f32(v);
-    }
-    let k = out.len().min(head.len());
-    out[..k].copy_from_slice(&head[..k]);
-    if out.len() > head.len() {
-        for (o, &v) in out[head.len()..].iter_mut().zip(p.lidar) {
+/// Sequential writer into an observation buffer: values past its end are dropped.
+struct Cursor<'a> {
+    out: &'a mut [f32],
+    at: usize,
+}
+
+impl Cursor<'_> {
+    #[inline]
+    fn push(&mut self, v: f32) {
+        if let Some(o) = self.out.get_mut(self.at) {
             *o = clip01_f32(v);
         }
+        self.at += 1;
+    }
+    #[inline]
+    fn extend(&mut self, vs: &[f32]) {
+        for &v in vs {
+            self.push(v);
+        }
+    }
+}
+
+/// Observation length [count] (spec §4): side part (2 or `side_lasers`), 6 ego values, lane
+/// part (1 or `lane_line_lasers`), 10 navigation values, then, if `lidar_lasers > 0`,
+/// `4 · num_others` nearest-vehicle values and the `lidar_lasers` rays.
+pub fn obs_len(side_lasers: usize, lane_line_lasers: usize, lidar_lasers: usize, num_others: usize) -> usize {
+    let side = if side_lasers == 0 { 2 } else { side_lasers };
+    let lane = if lane_line_lasers == 0 { 1 } else { lane_line_lasers };
+    let lidar = if lidar_lasers == 0 { 0 } else { lidar_lasers + OTHER_DIM * num_others };
+    6 + side + lane + NAVI_DIM + lidar
+}
+
+/// Writes the observation (§4) in MetaDrive's order: side part (idx 0–1 or the side-detector
+/// points), heading diff, speed, steering, last action, yaw rate, lane part (lateral offset or
+/// the lane-line-detector points), navigation, nearest vehicles, lidar; every value clipped to
+/// [0, 1] (NaN → 0). `out.len()` should be the sum of the parts' lengths (see [`obs_len`]); a
+/// shorter buffer gets the prefix that fits, a longer one keeps its tail.
+pub fn write_obs(p: &ObsParts, out: &mut [f32]) {
+    let mut c = Cursor { out, at: 0 };
+    if p.side.is_empty() {
+        c.push(p.road.left);
+        c.push(p.road.right);
+    } else {
+        c.extend(p.side);
+    }
+    c.push(p.road.heading_diff);
+    c.push(speed_value(p.speed_km_h, p.max_speed_km_h));
+    c.push(steering_value(p.steering));
+    c.push(action_value(p.last_action[0]));
+    c.push(action_value(p.last_action[1]));
+    c.push(yaw_value(p.heading, p.last_heading));
+    if p.lane_line.is_empty() {
+        c.push(p.road.lane_offset);
+    } else {
+        c.extend(p.lane_line);
+    }
+    c.extend(p.navi);
+    c.extend(p.others);
+    c.extend(p.lidar);
+}
+
+/// The ego as the nearest-vehicle features see it.
+#[derive(Debug, Clone, Copy)]
+pub struct OthersEgo {
+    /// Position [m].
+    pub position: Vec2,
+    /// Heading [rad].
+    pub heading: f64,
+    /// World-frame velocity [km/h].
+    pub velocity_km_h: Vec2,
+    /// Class top speed [km/h] (velocity normaliser).
+    pub max_speed_km_h: f64,
+    /// Lidar range [m]: vehicles whose body comes within it are detected (MetaDrive's
+    /// broad-phase cylinder), and the position normaliser.
+    pub distance: f64,
+}
+
+/// A candidate for the nearest-vehicle features.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Other {
+    /// Centre distance to the ego [m] (sort key).
+    pub dist: f64,
+    /// The four normalised features [-].
+    pub features: [f32; OTHER_DIM],
+}
+
+/// Nearest-vehicle features (MetaDrive `Lidar.get_surrounding_vehicles_info`, spec §4.3,
+/// `add_others_navi = False`): of the vehicles whose footprint comes within `ego.distance`
+/// of the ego centre, the `out.len() / 4` nearest by centre distance, each as
+/// `clip01((x_f / distance + 1) / 2)`, `clip01((y_l / distance + 1) / 2)`,
+/// `clip01((vx_f / max_speed_km_h + 1) / 2)`, `clip01((vy_l / max_speed_km_h + 1) / 2)`, with
+/// `(x_f, y_l)` the other's centre and `(vx_f, vy_l)` its velocity minus the ego's [km/h], in
+/// the ego frame (forward, left); missing vehicles are four zeros. `cars` yields each other
+/// vehicle's footprint [m, rad] and world velocity [km/h]. `scratch` is a reusable buffer
+/// (no allocation once its capacity reaches `out.len() / 4`).
+pub fn write_others(ego: &OthersEgo, cars: impl Iterator<Item = (Obb, Vec2)>, scratch: &mut Vec<Other>, out: &mut [f32]) {
+    let k = out.len() / OTHER_DIM;
+    out.fill(0.0);
+    scratch.clear();
+    if k == 0 || !(ego.distance > 0.0 && ego.max_speed_km_h > 0.0) {
+        return;
+    }
+    let fwd = Vec2::from_heading(ego.heading);
+    let left = fwd.perp();
+    for (b, vel) in cars {
+        let d = b.center - ego.position;
+        let dist = d.norm();
+        // Footprint distance from the ego centre (0 inside): the broad-phase overlap test.
+        let (sn, cs) = b.heading.sin_cos();
+        let (lx, ly) = (d.x * cs + d.y * sn, -d.x * sn + d.y * cs);
+        let gap = ((lx.abs() - b.half_length).max(0.0)).hypot((ly.abs() - b.half_width).max(0.0));
+        if gap.is_nan() || gap > ego.distance {
+            continue;
+        }
+        let pos = scratch.partition_point(|o| o.dist <= dist);
+        if pos >= k {
+            continue;
+        }
+        let rv = vel - ego.velocity_km_h;
+        let features = [
+            clip01((d.dot(fwd) / ego.distance + 1.0) / 2.0),
+            clip01((d.dot(left) / ego.distance + 1.0) / 2.0),
+            clip01((rv.dot(fwd) / ego.max_speed_km_h + 1.0) / 2.0),
+            clip01((rv.dot(left) / ego.max_speed_km_h + 1.0) / 2.0),
+        ];
+        if scratch.len() == k {
+            scratch.pop();
+        }
+        scratch.insert(pos, Other { dist, features });
+    }
+    for (o, c) in out.chunks_exact_mut(OTHER_DIM).zip(scratch.iter()) {
+        o.copy_from_slice(&c.features);
     }
 }
 
@@ -485,6 +616,9 @@ mod tests {
             last_action: [0.0, 0.0],
             heading: 0.3,
             last_heading: 0.3,
+            side: &[],
+            lane_line: &[],
+            others: &[],
             lidar,
         }
     }
@@ -521,6 +655,73 @@ mod tests {
         write_obs(&p, &mut short);
         assert_eq!(short[4], o[4]);
     }
+    #[test]
+    fn detector_and_others_layout_spec_4_4() {
+        // §4.4: side points replace idx 0–1, lane-line points replace idx 8; §4.3: the
+        // nearest-vehicle values sit between the navigation and the lidar.
+        let navi = [0.55, 0.535, 0.0, 0.5, 0.5, 0.6, 0.5, 0.2, 1.0, 0.9];
+        let lidar = [0.25f32; 6];
+        let side = [0.1f32, 0.2, 0.3];
+        let lane = [0.7f32, 0.8];
+        let others = [0.9f32, 0.6, 0.5, 2.0];
+        let mut p = parts(&navi, &lidar);
+        p.side = &side;
+        p.lane_line = &lane;
+        p.others = &others;
+        let n = obs_len(3, 2, 6, 1);
+        assert_eq!(n, 3 + 6 + 2 + 10 + 4 + 6);
+        let mut o = vec![f32::NAN; n];
+        write_obs(&p, &mut o);
+        assert_eq!(&o[..3], &side);
+        assert_eq!(&o[3..9], &[0.5, 1.0 / 81.0, 0.5, 0.5, 0.5, 0.0]);
+        assert_eq!(&o[9..11], &lane);
+        assert_eq!(&o[11..21], &navi);
+        assert_eq!(&o[21..25], &[0.9, 0.6, 0.5, 1.0]);
+        assert_eq!(&o[25..], &lidar);
+        // Defaults: 259; no lidar → no others either (MetaDrive's observation_space).
+        assert_eq!(obs_len(0, 0, 240, 0), 259);
+        assert_eq!(obs_len(0, 0, 0, 4), 19);
+        assert_eq!(obs_len(0, 0, 240, 4), 275);
+    }
+
+    #[test]
+    fn nearest_vehicle_features_spec_4_3() {
+        // Ego at the origin heading +y (90°) at 36 km/h; lidar range 50 m, top speed 80 km/h.
+        let ego = OthersEgo {
+            position: Vec2::new(0.0, 0.0),
+            heading: FRAC_PI_2,
+            velocity_km_h: Vec2::new(0.0, 36.0),
+            max_speed_km_h: 80.0,
+            distance: 50.0,
+        };
+        let car = |x: f64, y: f64| Obb::new(Vec2::new(x, y), FRAC_PI_2, 4.0, 2.0);
+        // A: 10 m ahead, 2 m to the left (world −x), 54 km/h forward → rel (+18, 0) km/h.
+        // B: 20 m behind, stopped → rel (−36, 0). C: 51 m to the right, its body 50 m away
+        // (detected; its centre is beyond the range, y_l/50 < −1 → clipped to 0). D: 60 m away, not detected.
+        let cars = [
+            (car(0.0, -20.0), Vec2::new(0.0, 0.0)),
+            (car(-2.0, 10.0), Vec2::new(0.0, 54.0)),
+            (car(51.0, 0.0), Vec2::new(0.0, 36.0)),
+            (car(0.0, 60.0), Vec2::new(0.0, 36.0)),
+        ];
+        let mut scratch = Vec::with_capacity(4);
+        let mut out = [f32::NAN; 16];
+        write_others(&ego, cars.iter().copied(), &mut scratch, &mut out);
+        let want_a = [(10.0 / 50.0 + 1.0) / 2.0, (2.0 / 50.0 + 1.0) / 2.0, (18.0 / 80.0 + 1.0) / 2.0, 0.5];
+        let want_b = [(-20.0 / 50.0 + 1.0) / 2.0, 0.5, (-36.0 / 80.0 + 1.0) / 2.0, 0.5];
+        let want_c = [0.5, 0.0, 0.5, 0.5];
+        for (k, w) in [want_a, want_b, want_c].iter().enumerate() {
+            for i in 0..4 {
+                assert!((out[4 * k + i] as f64 - w[i]).abs() < 1e-6, "vehicle {k} value {i}: {} vs {}", out[4 * k + i], w[i]);
+            }
+        }
+        assert_eq!(&out[12..], &[0.0; 4], "missing vehicles are zeros");
+        // Only the nearest k are kept.
+        let mut two = [0f32; 8];
+        write_others(&ego, cars.iter().copied(), &mut scratch, &mut two);
+        assert_eq!(&two[..], &out[..8]);
+    }
+
     #[test]
     fn navigation_matches_reference_on_generated_maps_spec_4_1_4_2() {
         // Every index 0–18 of the production path (Navigation + vehicle values) equals the
@@ -570,6 +771,9 @@ mod tests {
                     last_action,
                     heading: h,
                     last_heading,
+                    side: &[],
+                    lane_line: &[],
+                    others: &[],
                     lidar: &lidar,
                 };
                 let mut got = vec![0.0f32; 259];

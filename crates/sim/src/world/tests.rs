@@ -1,6 +1,7 @@
 use super::*;
-use crate::road::{MapSpec, Node, RoadKey};
+use crate::road::{Lane, LineType, MapSpec, Node, RoadKey};
 use crate::traffic::CarState;
+use crate::traffic::TrafficConfig;
 
 fn hard(seed: u64) -> World {
     World::new(seed, &WorldConfig::tut_hard()).unwrap()
@@ -130,4 +131,70 @@ fn from_map_reuses_a_cached_map() {
     assert_eq!(pa, pb);
     let c = World::from_map(Arc::clone(a.map_arc()), 77, &cfg).unwrap();
     assert_ne!(pa, c.traffic_obbs().collect::<Vec<_>>());
+}
+
+/// The pre-fix line test: each lane's line bands extend beyond its ends (only a footprint
+/// wholly outside `[0, L]` skips the lane), so an arc's line acts as a full circle.
+fn unclipped_solid_line(net: &RoadNetwork, obb: &Obb) -> bool {
+    let corners = obb.corners();
+    let mut hit = false;
+    for p in std::iter::once(obb.center).chain(corners) {
+        net.for_each_lane_at(p, |id, _, _| {
+            let lane = net.lane(id);
+            let q = corners.map(|c| lane.local_coordinates(c));
+            let (smin, smax) = q.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.0), b.max(p.0)));
+            let (rmin, rmax) = q.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| (a.min(p.1), b.max(p.1)));
+            if smax < 0.0 || smin > lane.length {
+                return;
+            }
+            let half = 0.5 * lane.width_at(lane.local_coordinates(obb.center).0.clamp(0.0, lane.length));
+            for (side, line) in [(-half, lane.lines[0]), (half, lane.lines[1])] {
+                hit |= line.is_solid() && rmin <= side + LINE_HALF_WIDTH && rmax >= side - LINE_HALF_WIDTH;
+            }
+        });
+    }
+    hit
+}
+
+#[test]
+fn roundabout_entry_arc_is_not_out_of_road_regression() {
+    // Regression: a car centred on a roundabout's entry (or exit) arc, near the ring, is not
+    // out of road because of a ring lane's road-edge line continued behind the lane's start
+    // (the old test treated an arc's lines as full circles). Lines end with their lane.
+    let (mut checked, mut old_false_hits) = (0, 0);
+    for seed in 0..6u64 {
+        let cfg = WorldConfig {
+            map: MapConfig { map: MapSpec::Sequence("O".into()), ..MapConfig::default() },
+            traffic: TrafficConfig { density: 0.0, ..TrafficConfig::default() },
+            ..WorldConfig::default()
+        };
+        let mut w = World::new(seed, &cfg).unwrap();
+        let map = Arc::clone(w.map_arc());
+        let net = &map.network;
+        for road in net.roads() {
+            let lanes: Vec<Lane> = (0..road.lane_count()).map(|k| *net.lane(road.lane_id(k))).collect();
+            let n = lanes.len();
+            // Entry / exit arcs: circular, junction lines (none except the outer road edge).
+            let junction = lanes.iter().all(|l| matches!(l.shape, crate::road::LaneShape::Circular { .. }))
+                && lanes[0].lines[0] == LineType::None
+                && lanes[n - 1].lines[1] == LineType::Side;
+            if !junction {
+                continue;
+            }
+            for lane in &lanes {
+                let mut s = 0.0;
+                while s <= lane.length {
+                    w.ego.reset(lane.position(s, 0.0), lane.heading_at(s));
+                    let c = w.compute_contacts();
+                    assert!(c.on_lane && !c.out_of_road(), "seed {seed} {:?} s {s:.2}: {c:?}", road.key);
+                    old_false_hits += unclipped_solid_line(net, &w.ego_obb()) as usize;
+                    checked += 1;
+                    s += 0.5;
+                }
+            }
+        }
+    }
+    assert!(checked > 500, "{checked}");
+    // The old (unclipped) test does report a solid line at some of these poses.
+    assert!(old_false_hits > 0, "the regression scene does not exercise the bug");
 }
