@@ -119,6 +119,16 @@ pub fn run(a: ReproduceArgs) -> Result<(), CliError> {
             todo.push(Task { job: j, seed, log: logs.join(format!("{}-s{seed}.log", job.key)), dir });
         }
     }
+    // Longest runs first, so the last ones to finish are short (per-update cost relative to
+    // DDPG's, as measured on MetaDrive-Tut-Hard-v0; PPO's updates are cheap per env step).
+    let per_step = |algo: &str| match algo {
+        "td3" => 1.3,
+        "ddpg-s" => 0.65,
+        "ppo" => 0.03,
+        _ => 1.0,
+    };
+    let cost = |j: &Job| j.steps as f64 * per_step(j.algo);
+    todo.sort_by(|x, y| cost(&jobs[y.job]).total_cmp(&cost(&jobs[x.job])).then(x.seed.cmp(&y.seed)));
     let total = todo.len();
     if a.report_only {
         eprintln!("reproduce {}: report only, from the runs already finished in {}", a.preset, a.out.display());
