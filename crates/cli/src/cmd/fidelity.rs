@@ -14,8 +14,8 @@
 
 use crate::CliError;
 use crate::cmd::drive::parse_seeds;
-use crest_env::drive::{DriveConfig, DriveEnv, events, reward};
-use crest_env::{Env, Event, EventSet};
+use crest_env::drive::{DriveConfig, DriveEnv, reward, step_events};
+use crest_env::{Env, Event};
 use crest_sim::expert::{Expert, ExpertConfig};
 use crest_sim::geom::{Vec2, wrap_angle};
 use crest_sim::import::{BlockSpec, LaneGeometry, LaneSpec, RoadSpec, Scenario, ScenarioSpec, VehicleSpec, import};
@@ -250,44 +250,6 @@ fn reason_of(names: &[&str]) -> String {
         }
     }
     "other".to_string()
-}
-
-/// The env's events of a step (as crest-env's `DriveEnv` computes them).
-fn step_events(world: &World, nav: &Navigation, crash: &crest_sim::world::Contacts, cfg: &DriveConfig) -> EventSet {
-    let map = world.map();
-    let fp = world.ego_obb();
-    let pos = fp.center;
-    let mut ev = EventSet::EMPTY;
-    if nav.arrived(map, pos) {
-        ev.insert(Event::ArriveDest);
-    }
-    let contacts = events::contacts(&map.network, &fp);
-    let mut out = !nav.on_lane();
-    if cfg.out_of_route_done {
-        let (l, r) = nav.dist_to_left_right(map, pos);
-        out |= l < 0.0 || r < 0.0;
-    } else if cfg.on_continuous_line_done {
-        out |= contacts.continuous();
-    }
-    if cfg.on_broken_line_done {
-        out |= contacts.broken;
-    }
-    if out {
-        ev.insert(Event::OutOfRoad);
-    }
-    if contacts.sidewalk {
-        ev.insert(Event::CrashSidewalk);
-    }
-    if crash.crash_vehicle {
-        ev.insert(Event::CrashVehicle);
-    }
-    if crash.crash_object {
-        ev.insert(Event::CrashObject);
-    }
-    if cfg.horizon.is_some_and(|h| world.steps() >= h as u64) {
-        ev.insert(Event::MaxStep);
-    }
-    ev
 }
 
 /// Runs the clone open loop: `actions`, or the expert when `None`, for at most `steps` steps.

@@ -271,18 +271,20 @@ impl DriveEnv {
 
 /// This step's events (spec §5.3) from the state after the step: vehicle / object crashes
 /// from the world, lines and sidewalks from [`events::contacts`], the rest from the navigation.
-fn step_events(ep: &Episode, crash: &SimContacts, cfg: &DriveConfig) -> EventSet {
-    let map = ep.world.map();
-    let fp = ep.world.ego_obb();
+/// The events of a step: what `DriveEnv::step` reports, for callers that drive a `World` and
+/// `Navigation` themselves (e.g. `crest-rl fidelity`).
+pub fn step_events(world: &World, nav: &Navigation, crash: &SimContacts, cfg: &DriveConfig) -> EventSet {
+    let map = world.map();
+    let fp = world.ego_obb();
     let pos = fp.center;
     let mut ev = EventSet::EMPTY;
-    if ep.nav.arrived(map, pos) {
+    if nav.arrived(map, pos) {
         ev.insert(Event::ArriveDest);
     }
     let contacts = events::contacts(&map.network, &fp);
-    let mut out = !ep.nav.on_lane();
+    let mut out = !nav.on_lane();
     if cfg.out_of_route_done {
-        let (l, r) = ep.nav.dist_to_left_right(map, pos);
+        let (l, r) = nav.dist_to_left_right(map, pos);
         out |= l < 0.0 || r < 0.0;
     } else if cfg.on_continuous_line_done {
         out |= contacts.continuous();
@@ -302,7 +304,7 @@ fn step_events(ep: &Episode, crash: &SimContacts, cfg: &DriveConfig) -> EventSet
     if crash.crash_object {
         ev.insert(Event::CrashObject);
     }
-    if cfg.horizon.is_some_and(|h| ep.world.steps() >= h as u64) {
+    if cfg.horizon.is_some_and(|h| world.steps() >= h as u64) {
         ev.insert(Event::MaxStep);
     }
     ev
@@ -379,7 +381,7 @@ impl Env for DriveEnv {
         ep.last_action = a;
         ep.last_heading = last_heading;
 
-        let events = step_events(ep, &crash, cfg);
+        let events = step_events(&ep.world, &ep.nav, &crash, cfg);
         let (map, ego) = (ep.world.map(), ep.world.ego());
         let lane = map.network.lane(ep.nav.reward_lane(map));
         let (s_now, d_now) = lane.local_coordinates(pos);
