@@ -109,15 +109,7 @@ impl Lidar {
                 continue;
             }
             let bearing = wrap_angle(p.y.atan2(p.x) - heading - self.cfg.start_phase_offset);
-            let half = (radius / d).asin();
-            let k0 = ((bearing - half) / self.step - 1e-9).ceil() as i64;
-            let k1 = ((bearing + half) / self.step + 1e-9).floor() as i64;
-            for k in k0..=k1 {
-                let i = k.rem_euclid(total) as usize;
-                if i < n {
-                    cast(i);
-                }
-            }
+            super::for_rays_in_cone(bearing, (radius / d).asin(), self.step, total, n, &mut cast);
         }
     }
 }

@@ -25,3 +25,17 @@ pub(crate) fn ray_table(n: usize, offset: f64) -> Vec<(f64, f64)> {
     let step = if n > 0 { std::f64::consts::TAU / n as f64 } else { 0.0 };
     (0..n).map(|i| (offset + i as f64 * step).sin_cos()).map(|(s, c)| (c, s)).collect()
 }
+
+/// Calls `cast(i)` for every ray `i < n` of a ring of `total` rays, `step` [rad] apart with ray 0
+/// at angle 0, whose direction lies within `half` [rad] of `bearing` [rad]: the rays that can hit
+/// a circle of angular half-width `half` (the broad phase shared by the lidar and the detectors).
+pub(crate) fn for_rays_in_cone(bearing: f64, half: f64, step: f64, total: i64, n: usize, cast: &mut impl FnMut(usize)) {
+    let k0 = ((bearing - half) / step - 1e-9).ceil() as i64;
+    let k1 = ((bearing + half) / step + 1e-9).floor() as i64;
+    for k in k0..=k1 {
+        let i = k.rem_euclid(total) as usize;
+        if i < n {
+            cast(i);
+        }
+    }
+}

@@ -294,15 +294,7 @@ impl DistanceDetector {
                 continue;
             }
             let bearing = wrap_angle(v.y.atan2(v.x) - heading - self.cfg.start_phase_offset);
-            let half = (radius / dist).asin();
-            let k0 = ((bearing - half) / self.step - 1e-9).ceil() as i64;
-            let k1 = ((bearing + half) / self.step + 1e-9).floor() as i64;
-            for k in k0..=k1 {
-                let i = k.rem_euclid(total) as usize;
-                if i < n {
-                    cast(i);
-                }
-            }
+            super::for_rays_in_cone(bearing, (radius / dist).asin(), self.step, total, n, &mut cast);
         }
         for (o, &b) in out.iter_mut().zip(best.iter()) {
             *o = (b / range) as f32;
