@@ -5,30 +5,32 @@
 
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// Threads `gemm` may use for one product (1 = the calling thread only).
+/// Whether products, Adam steps and Polyak updates may be cut into pieces for the current
+/// rayon pool (1 = the calling thread only).
 static GEMM_THREADS: AtomicUsize = AtomicUsize::new(1);
 
-/// Sets how many threads one matrix product may use (1 = no parallelism, the default).
+/// Sets how many threads one matrix product, Adam step or Polyak update may use
+/// (1 = no parallelism, the default). The pieces run on the current rayon pool; run the caller
+/// inside it (`ThreadPool::install`) so that forking wakes no thread from outside.
 ///
-/// This is process-wide configuration, not state: results do not depend on it.
+/// This is process-wide configuration, not state: results do not depend on it (tested).
 pub fn set_threads(threads: usize) {
     GEMM_THREADS.store(threads.max(1), Ordering::Relaxed);
 }
 
-/// Threads one matrix product may use.
+/// Threads one matrix product, Adam step or Polyak update may use.
 pub fn threads() -> usize {
     GEMM_THREADS.load(Ordering::Relaxed)
 }
 
-fn parallelism(m: usize, n: usize, k: usize) -> gemm::Parallelism {
-    let t = threads();
-    // Small products lose more to synchronisation than they gain, and a product that already
-    // runs on a pool thread (e.g. one of the twin critics) leaves the other threads to its sibling.
-    if t <= 1 || m * n * k < 64 * 64 * 64 || rayon::current_thread_index().is_some() {
-        gemm::Parallelism::None
-    } else {
-        gemm::Parallelism::Rayon(t)
-    }
+/// Whether a product is worth cutting in two halves for two threads.
+///
+/// Small products lose more to synchronisation than they gain. Halves are cut again while they
+/// stay large, so that a thread that ran out of work (one of the twin critics finished first, or
+/// runs on a faster core) steals a quarter or an eighth of its sibling's product instead of
+/// waiting for it.
+fn worth_splitting(m: usize, n: usize, k: usize) -> bool {
+    threads() > 1 && m * n * k >= 64 * 64 * 256 && m.max(n) >= 256
 }
 
 /// A strided view of a matrix: `elem(i, j) = data[i * rs + j * cs]`.
@@ -54,16 +56,62 @@ fn product(m: usize, n: usize, k: usize, dst: &mut [f32], accumulate: bool, lhs:
     let need = |v: &View, r: usize, c: usize| (r - 1) * v.rs + (c - 1) * v.cs < v.data.len();
     assert!(need(&lhs, m, k), "lhs too small");
     assert!(need(&rhs, k, n), "rhs too small");
-    // SAFETY: the asserts above keep every index the kernel touches inside the three slices,
-    // and `dst` is borrowed mutably, so it cannot alias `lhs` or `rhs`.
+    split(m, n, k, Dst(dst.as_mut_ptr()), n, accumulate, lhs, rhs);
+}
+
+/// `dst[m×n] (=|+=) lhs · rhs`, cut into independent halves of `dst` on two threads while
+/// [`worth_splitting`] says so. gemm's own thread pool costs more than it gains at these sizes
+/// (measured with `bench update`), and its block size along `k` depends on `k` alone, so the
+/// pieces sum in the same order as one call: the result is bit-identical to one thread's.
+#[allow(clippy::too_many_arguments)]
+fn split(m: usize, n: usize, k: usize, dst: Dst, dst_rs: usize, accumulate: bool, lhs: View, rhs: View) {
+    if !worth_splitting(m, n, k) {
+        return kernel(m, n, k, dst, dst_rs, accumulate, lhs, rhs);
+    }
+    if n >= m {
+        let h = n / 2;
+        let (rhs_hi, dst_hi) = (View { data: &rhs.data[h * rhs.cs..], ..rhs }, dst.offset(h));
+        rayon::join(|| split(m, h, k, dst, dst_rs, accumulate, lhs, rhs), || split(m, n - h, k, dst_hi, dst_rs, accumulate, lhs, rhs_hi));
+    } else {
+        let h = m / 2;
+        let (lhs_hi, dst_hi) = (View { data: &lhs.data[h * lhs.rs..], ..lhs }, dst.offset(h * dst_rs));
+        rayon::join(|| split(h, n, k, dst, dst_rs, accumulate, lhs, rhs), || split(m - h, n, k, dst_hi, dst_rs, accumulate, lhs_hi, rhs));
+    }
+}
+
+/// The destination of one product: a raw pointer, so that two threads can write disjoint
+/// (possibly interleaved) parts of the same row-major matrix.
+#[derive(Clone, Copy)]
+struct Dst(*mut f32);
+
+// SAFETY: `product` hands each thread a disjoint set of destination elements.
+unsafe impl Send for Dst {}
+unsafe impl Sync for Dst {}
+
+impl Dst {
+    fn offset(self, by: usize) -> Dst {
+        // SAFETY: callers stay inside the destination checked by `product`.
+        Dst(unsafe { self.0.add(by) })
+    }
+}
+
+/// `dst[m×n] (=|+=) lhs · rhs` on the calling thread; `dst` has row stride `dst_rs`.
+#[allow(clippy::too_many_arguments)]
+fn kernel(m: usize, n: usize, k: usize, dst: Dst, dst_rs: usize, accumulate: bool, lhs: View, rhs: View) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    // SAFETY: `product` checked that every index of `lhs`, `rhs` and the `m×n` block of `dst`
+    // (row stride `dst_rs`) lies inside its slice; `dst` does not alias `lhs` or `rhs`, and
+    // concurrent calls write disjoint elements.
     unsafe {
         gemm::gemm(
             m,
             n,
             k,
-            dst.as_mut_ptr(),
+            dst.0,
             1,
-            n as isize,
+            dst_rs as isize,
             accumulate,
             lhs.data.as_ptr(),
             lhs.cs as isize,
@@ -76,7 +124,7 @@ fn product(m: usize, n: usize, k: usize, dst: &mut [f32], accumulate: bool, lhs:
             false,
             false,
             false,
-            parallelism(m, n, k),
+            gemm::Parallelism::None,
         );
     }
 }
@@ -146,5 +194,28 @@ mod tests {
         let mut tail = vec![0.0; b * 2];
         dy_w_cols(b, n, k, 3, &dy, &w, &mut tail);
         close(&tail, &naive(b, 2, n, |i, p| dy[i * n + p], |p, j| w[p * k + 3 + j]));
+    }
+
+    /// Splitting a product across two threads must not change a single bit.
+    #[test]
+    fn two_threads_give_the_same_bits_as_one() {
+        let (b, k, n) = (256, 259, 256);
+        let x: Vec<f32> = (0..b * k).map(|i| (i as f32 * 0.37).sin()).collect();
+        let w: Vec<f32> = (0..n * k).map(|i| (i as f32 * 0.11).cos()).collect();
+        let dy: Vec<f32> = (0..b * n).map(|i| (i as f32 * 0.53).sin()).collect();
+        let run = |threads: usize| {
+            set_threads(threads);
+            let (mut y, mut gw, mut gx) = (vec![0.0; b * n], vec![0.5; n * k], vec![0.0; b * k]);
+            x_wt(b, k, n, &x, &w, &mut y);
+            dyt_x(b, n, k, &dy, &x, &mut gw, true);
+            dy_w(b, n, k, &dy, &w, &mut gx);
+            set_threads(1);
+            (y, gw, gx)
+        };
+        let (one, two) = (run(1), run(2));
+        assert!(one.0 == two.0 && one.1 == two.1 && one.2 == two.2);
+        let mut y = vec![0.0; b * n];
+        x_wt(b, k, n, &x, &w, &mut y);
+        assert_eq!(y, one.0);
     }
 }

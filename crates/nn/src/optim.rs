@@ -57,7 +57,16 @@ impl Adam {
             eps: c.eps,
             wd: c.weight_decay,
         };
-        run_adam(&k, params, grads, &mut self.m, &mut self.v)
+        let (m, v) = (&mut self.m[..], &mut self.v[..]);
+        if crate::matmul::threads() > 1 && params.len() >= crate::simd::PARALLEL_MIN {
+            // Element-wise, so two halves on two threads give the same bits.
+            let h = params.len() / 2;
+            let ((p0, p1), (g0, g1)) = (params.split_at_mut(h), grads.split_at(h));
+            let ((m0, m1), (v0, v1)) = (m.split_at_mut(h), v.split_at_mut(h));
+            rayon::join(|| run_adam(&k, p0, g0, m0, v0), || run_adam(&k, p1, g1, m1, v1));
+        } else {
+            run_adam(&k, params, grads, m, v)
+        }
     }
 }
 

@@ -23,9 +23,15 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
     if threads == 0 {
         return Err(CliError::input("--threads must be positive"));
     }
-    // One pool for everything that runs in parallel (twin critics, env copies, gemm), sized once.
-    rayon::ThreadPoolBuilder::new().num_threads(threads).build_global().map_err(|e| CliError::runtime(format!("thread pool: {e}")))?;
+    // One pool for everything that runs in parallel (twin critics, halves of a matrix product,
+    // env copies), sized once. The command itself runs on a pool thread, so that each of the
+    // many small fork-joins of an update wakes no sleeping thread from outside the pool.
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| CliError::runtime(format!("thread pool: {e}")))?;
     crest_nn::matmul::set_threads(threads);
+    pool.install(|| run_command(cli))
+}
+
+fn run_command(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Train(a) => train::run(a),
         Command::Envs(a) => envs::run(a),
