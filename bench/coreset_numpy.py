@@ -1,5 +1,5 @@
 """Straightforward numpy version of one DDPG-S coreset selection, to compare with
-`cargo run --release -p crest-coreset --example bench_select`.
+`crest-rl bench coreset` (same data with `--dump PATH`, then `--features PATH` here).
 
 Same recipe as crates/coreset (crest.md §1.4, §6.1): n = 2000 points in 768-d, budget k = 64,
 plain Euclidean distances through a matmul (‖x‖² + ‖y‖² − 2xᵀy, clamped at 0), submodlib's
@@ -12,7 +12,7 @@ Setup and run (OpenBLAS threading left as it is):
     python3 -m venv /tmp/npvenv && /tmp/npvenv/bin/pip install numpy
     /tmp/npvenv/bin/python bench/coreset_numpy.py [--features /tmp/feat.f32] [--runs 10]
 
-`--features PATH` reads raw little-endian f32 written by `bench_select --dump PATH` (same data
+`--features PATH` reads raw little-endian f32 written by `crest-rl bench coreset --dump PATH` (same data
 as the Rust run, so the selected indices can be compared); otherwise it draws the same kind of
 synthetic data (40 Gaussian clusters, crest.md §5). Prints one JSON line with the median time.
 """
@@ -99,7 +99,7 @@ def main():
     ap.add_argument("--k", type=int, default=64)
     ap.add_argument("--runs", type=int, default=10)
     ap.add_argument("--optimizer", choices=["lazy", "naive"], default="lazy")
-    ap.add_argument("--features", help="raw little-endian f32 file (n x dim), from bench_select --dump")
+    ap.add_argument("--features", help="raw little-endian f32 file (n x dim), from crest-rl bench coreset --dump")
     args = ap.parse_args()
 
     if args.features:

@@ -237,6 +237,31 @@ pub enum BenchCommand {
     Update(BenchUpdateArgs),
     /// Env steps per second with random actions, resets included, on one thread.
     Sim(BenchSimArgs),
+    /// Time one DDPG-S coreset selection (distances, kNN kernel, lazy greedy, weights) on one thread.
+    Coreset(BenchCoresetArgs),
+}
+
+/// `crest-rl bench coreset`.
+#[derive(Debug, clap::Args)]
+pub struct BenchCoresetArgs {
+    /// Points to select from (the paper's code: 2000 transitions).
+    #[arg(long, default_value_t = 2000)]
+    pub n: usize,
+    /// Feature dimension (the paper's code: 768).
+    #[arg(long, default_value_t = 768)]
+    pub dim: usize,
+    /// Coreset size (the paper's code: 64).
+    #[arg(long, default_value_t = 64)]
+    pub k: usize,
+    /// Timed selections (after one untimed warm-up).
+    #[arg(long, default_value_t = 10)]
+    pub runs: usize,
+    /// Write the features as raw little-endian f32 (n × dim) to this file, for bench/coreset_numpy.py --features.
+    #[arg(long)]
+    pub dump: Option<std::path::PathBuf>,
+    /// Print one JSON object (key `median_ms`; `indices` holds the selection, for comparison with numpy).
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// `crest-rl bench sim`.

@@ -41,7 +41,7 @@ pub fn squared_distances(features: &[f32], n: usize, dim: usize) -> Result<Vec<f
 pub fn squared_distances_with(features: &[f32], n: usize, dim: usize, path: KernelPath) -> Result<Vec<f32>, SelectError> {
     validate(features, n, dim)?;
     let mut m = Vec::new();
-    squared_distances_into(features, n, dim, path, &mut DistScratch::default(), &mut m)?;
+    squared_distances_into(features, n, dim, path, &mut DistScratch::default(), &mut m, true)?;
     Ok(m)
 }
 
@@ -54,7 +54,8 @@ pub(crate) struct DistScratch {
 
 /// The body of [`squared_distances_with`] into a reused buffer (`out` is resized to `n × n`;
 /// its old contents are overwritten, so a reused buffer is not cleared first). The features
-/// must already be validated.
+/// must already be validated. With `full = false` only the upper triangle (diagonal included)
+/// is written, for readers that need no more (the kNN sparsification).
 pub(crate) fn squared_distances_into(
     features: &[f32],
     n: usize,
@@ -62,6 +63,7 @@ pub(crate) fn squared_distances_into(
     path: KernelPath,
     scratch: &mut DistScratch,
     out: &mut Vec<f32>,
+    full: bool,
 ) -> Result<(), SelectError> {
     let norms = &mut scratch.norms;
     norms.resize(n, 0.0);
@@ -73,7 +75,9 @@ pub(crate) fn squared_distances_into(
     // The distance epilogue runs on each tile as it is produced; then the upper half is copied
     // down (exactly symmetric).
     gram_upper_into(features, n, dim, out, path, &mut scratch.gram, Some(norms));
-    mirror_upper(out, n);
+    if full {
+        mirror_upper(out, n);
+    }
     Ok(())
 }
 

@@ -177,6 +177,29 @@ pub(crate) fn gram_upper_into(
                 let j0 = jp * nr;
                 let cols = nr.min(n - j0);
                 let bp = &bblock[(jp - jb) * nr * d..(jp - jb + 1) * nr * d];
+                #[cfg(target_arch = "x86_64")]
+                if rows == mr && cols == nr && path == KernelPath::Avx512 && norms.is_some() {
+                    // Full tile with the epilogue fused into the kernel's stores.
+                    let nu = norms.expect("checked");
+                    let c = &mut out[i0 * n + j0..];
+                    assert!(c.len() > (mr - 1) * n + nr && ap.len() >= mr * d && bp.len() >= nr * d && nu.len() >= j0 + nr);
+                    // SAFETY: this path is only taken when AVX-512F is available; the assert
+                    // keeps every access inside `ap`, `bp`, `c` and `nu`.
+                    unsafe {
+                        x86::micro_avx512::<AVX512_MR, AVX512_NV>(
+                            d,
+                            ap.as_ptr(),
+                            bp.as_ptr(),
+                            c.as_mut_ptr(),
+                            n,
+                            Some((nu[i0..].as_ptr(), nu[j0..].as_ptr())),
+                        )
+                    };
+                    for i in (i0..i0 + rows).filter(|i| (j0..j0 + cols).contains(i)) {
+                        out[i * n + i] = 0.0;
+                    }
+                    continue;
+                }
                 if rows == mr && cols == nr {
                     micro(path, d, ap, bp, &mut out[i0 * n + j0..], n);
                 } else {
@@ -303,7 +326,7 @@ fn micro(path: KernelPath, kc: usize, a: &[f32], b: &[f32], c: &mut [f32], ldc: 
         #[cfg(target_arch = "x86_64")]
         // SAFETY: `gram_upper` only picks this path when the CPU has AVX-512F; the assert above
         // keeps every access inside `a`, `b` and `c`.
-        KernelPath::Avx512 => unsafe { x86::micro_avx512::<AVX512_MR, AVX512_NV>(kc, a.as_ptr(), b.as_ptr(), c.as_mut_ptr(), ldc) },
+        KernelPath::Avx512 => unsafe { x86::micro_avx512::<AVX512_MR, AVX512_NV>(kc, a.as_ptr(), b.as_ptr(), c.as_mut_ptr(), ldc, None) },
         #[cfg(target_arch = "x86_64")]
         // SAFETY: as above, with AVX2+FMA and a 6 × 16 tile.
         KernelPath::Avx2 => unsafe { x86::micro_avx2(kc, a.as_ptr(), b.as_ptr(), c.as_mut_ptr(), ldc) },
@@ -347,11 +370,22 @@ mod x86 {
 
     /// AVX-512F micro-kernel: an `MR × 16·NV` tile in `MR · NV` zmm accumulators.
     ///
+    /// With `norms = Some((ν_rows, ν_cols))` the tile is stored as squared distances (the
+    /// epilogue of [`super::gram_upper_into`], diagonal not zeroed).
+    ///
     /// # Safety
     /// The CPU must support AVX-512F; `a` must be valid for `MR` rows of `kc` floats, `b` for
-    /// `kc·16·NV` floats, `c` for rows `r·ldc .. r·ldc + 16·NV`, `r < MR`.
+    /// `kc·16·NV` floats, `c` for rows `r·ldc .. r·ldc + 16·NV`, `r < MR`; the norms for `MR`
+    /// and `16·NV` floats.
     #[target_feature(enable = "avx512f")]
-    pub(super) unsafe fn micro_avx512<const MR: usize, const NV: usize>(kc: usize, a: *const f32, b: *const f32, c: *mut f32, ldc: usize) {
+    pub(super) unsafe fn micro_avx512<const MR: usize, const NV: usize>(
+        kc: usize,
+        a: *const f32,
+        b: *const f32,
+        c: *mut f32,
+        ldc: usize,
+        norms: Option<(*const f32, *const f32)>,
+    ) {
         let mut acc = [[_mm512_setzero_ps(); NV]; MR];
         for k in 0..kc {
             // SAFETY: k < kc, so the reads stay inside the operands (function contract).
@@ -371,6 +405,21 @@ mod x86 {
                     for (x, &bx) in row.iter_mut().zip(&bv) {
                         *x = _mm512_fmadd_ps(av, bx, *x);
                     }
+                }
+            }
+        }
+        if let Some((ni, nj)) = norms {
+            // The fused epilogue, exactly as `to_squared_distances`: max(0, (ν_i + ν_j) − 2g),
+            // one rounding each for the sum and the difference (2g is exact); `max` maps a NaN
+            // and −0 to +0 like the scalar comparison does.
+            let (two, zero) = (_mm512_set1_ps(2.0), _mm512_setzero_ps());
+            for v in 0..NV {
+                // SAFETY: `nj` holds the tile's 16·NV column norms (function contract).
+                let njv = unsafe { _mm512_loadu_ps(nj.add(16 * v)) };
+                for (r, row) in acc.iter_mut().enumerate() {
+                    // SAFETY: `ni` holds the tile's MR row norms (function contract).
+                    let sum = _mm512_add_ps(_mm512_set1_ps(unsafe { *ni.add(r) }), njv);
+                    row[v] = _mm512_max_ps(_mm512_sub_ps(sum, _mm512_mul_ps(two, row[v])), zero);
                 }
             }
         }

@@ -267,7 +267,9 @@ impl Workspace {
         {
             return Err(SelectError::InvalidStart { index, n });
         }
-        distance::squared_distances_into(features, n, dim, gram::KernelPath::detect(), &mut self.dist, &mut self.sq)?;
+        // The kNN sparsification reads the upper triangle only; the rest needs the whole matrix.
+        let full = cfg.sparse_k.is_none() || matches!(cfg.selector, Selector::MaxDiversity { .. });
+        distance::squared_distances_into(features, n, dim, gram::KernelPath::detect(), &mut self.dist, &mut self.sq, full)?;
         let diverse = match cfg.selector {
             Selector::MaxDiversity { start } => Some(max_diversity_greedy(&self.sq, n, budget, start, rng)?),
             Selector::FacilityLocation => None,
@@ -275,7 +277,7 @@ impl Workspace {
         let sim = match cfg.sparse_k {
             Some(k) => {
                 let mut sp = self.sparse.take().unwrap_or_else(SparseSim::empty);
-                similarity::sparse_into(&self.sq, n, dim, cfg.kernel, k, &mut sp, &mut self.knn);
+                similarity::sparse_from_upper_into(&self.sq, n, dim, cfg.kernel, k, &mut sp, &mut self.knn);
                 Similarity::Sparse(sp)
             }
             None => Similarity::from_squared_distances(std::mem::take(&mut self.sq), n, dim, cfg.kernel, None)?,

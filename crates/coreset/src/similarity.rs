@@ -140,13 +140,44 @@ fn max_distance(sq: &[f32], kernel: Kernel) -> f32 {
     }
 }
 
-/// [`Similarity::from_squared_distances`] with `sparse_k = Some(k)`, into reused buffers:
-/// `sq` must hold `n × n` squared distances (symmetric, diagonal 0), `n ≥ 1`, `k ≥ 1`, and the
-/// kernel must be valid (internal; [`crate::Workspace`] checks all of it).
-#[allow(clippy::too_many_arguments)]
-pub(crate) fn sparse_into(sq: &[f32], n: usize, dim: usize, kernel: Kernel, k: usize, out: &mut SparseSim, scratch: &mut KnnScratch) {
-    knn_sparse_into(sq, n, dim, kernel, max_distance(sq, kernel), k.min(n), out, scratch);
+/// [`max_distance`] reading only the upper triangle (diagonal included) of `sq` (`n × n`).
+fn max_distance_upper(sq: &[f32], n: usize, kernel: Kernel) -> f32 {
+    match kernel {
+        Kernel::CraigMaxMinus => {
+            (0..n).map(|i| sq[i * n + i..(i + 1) * n].iter().fold(0.0f32, |m, &v| m.max(v))).fold(0.0, f32::max).sqrt()
+        }
+        _ => 0.0,
+    }
 }
+
+/// [`Similarity::from_squared_distances`] with `sparse_k = Some(k)`, into reused buffers,
+/// reading only the upper triangle (diagonal included) of `sq` (`n × n` squared distances,
+/// diagonal 0; the lower triangle may hold anything), so the caller need not mirror it.
+/// `n ≥ 1`, `k ≥ 1`, and the kernel must be valid (internal; [`crate::Workspace`] checks all of it).
+pub(crate) fn sparse_from_upper_into(
+    sq: &[f32],
+    n: usize,
+    dim: usize,
+    kernel: Kernel,
+    k: usize,
+    out: &mut SparseSim,
+    scratch: &mut KnnScratch,
+) {
+    knn_sparse_into(sq, Half::Upper, n, dim, kernel, max_distance_upper(sq, n, kernel), k.min(n), out, scratch);
+}
+
+/// Which part of the `n × n` distance matrix the kNN sparsification may read.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Half {
+    /// The whole (symmetric) matrix.
+    Both,
+    /// The upper triangle only; row `i`'s entries `j < i` are read from column `i`.
+    Upper,
+}
+
+/// Rows gathered at a time from the columns of the upper triangle: `ROWS` consecutive floats of
+/// each row above, one cache line.
+const ROWS: usize = 16;
 
 /// Sort key of a candidate: squared distance bits (monotone for non-negative floats), then index.
 #[inline]
@@ -156,7 +187,7 @@ fn key(d: f32, j: usize) -> u64 {
 
 fn knn_sparse(sq: &[f32], n: usize, dim: usize, kernel: Kernel, max_d: f32, k: usize) -> SparseSim {
     let mut out = SparseSim::empty();
-    knn_sparse_into(sq, n, dim, kernel, max_d, k, &mut out, &mut KnnScratch::default());
+    knn_sparse_into(sq, Half::Both, n, dim, kernel, max_d, k, &mut out, &mut KnnScratch::default());
     out
 }
 
@@ -167,6 +198,8 @@ pub(crate) struct KnnScratch {
     sample: Vec<u32>,
     cand: Vec<u64>,
     fill: Vec<usize>,
+    /// `ROWS` rows' entries left of the diagonal, gathered from the upper triangle's columns.
+    lower: Vec<f32>,
 }
 
 impl SparseSim {
@@ -184,11 +217,12 @@ impl SparseSim {
     }
 }
 
-/// The kNN sparsification of `sq` (`n × n`, symmetric, diagonal 0) with `1 ≤ k ≤ n` into
-/// `out`, reusing its buffers and `scratch`.
+/// The kNN sparsification of `sq` (`n × n`, symmetric, diagonal 0, of which `half` is read)
+/// with `1 ≤ k ≤ n` into `out`, reusing its buffers and `scratch`.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn knn_sparse_into(
+fn knn_sparse_into(
     sq: &[f32],
+    half: Half,
     n: usize,
     dim: usize,
     kernel: Kernel,
@@ -207,21 +241,38 @@ pub(crate) fn knn_sparse_into(
     row_idx.reserve(n * k);
     row_val.reserve(n * k);
     row_ptr.push(0);
-    let KnnScratch { idx, sample, cand, fill } = scratch;
+    let KnnScratch { idx, sample, cand, fill, lower } = scratch;
     let self_val = kernel.eval(0.0, dim, max_d);
-    for i in 0..n {
-        let row = &sq[i * n..(i + 1) * n];
-        row_idx.push(i as u32);
-        row_val.push(self_val);
-        if others > 0 {
-            select_nearest(row, i, others, idx, sample, cand);
-            for &c in &cand[..others] {
-                let j = (c & 0xffff_ffff) as usize;
-                row_idx.push(j as u32);
-                row_val.push(kernel.eval(row[j].sqrt(), dim, max_d));
+    for i0 in (0..n).step_by(ROWS) {
+        let i1 = (i0 + ROWS).min(n);
+        if half == Half::Upper {
+            // lower[r·n + j] = sq[j][i0 + r] for j < i0 + r: a strip of whole cache lines.
+            lower.resize(ROWS * n, 0.0);
+            for j in 0..i1 - 1 {
+                let strip = &sq[j * n + i0.max(j + 1)..j * n + i1];
+                let r0 = i0.max(j + 1) - i0;
+                for (r, &v) in (r0..).zip(strip) {
+                    lower[r * n + j] = v;
+                }
             }
         }
-        row_ptr.push(row_idx.len());
+        for i in i0..i1 {
+            let row = match half {
+                Half::Both => Row { lo: &sq[i * n..i * n + i], hi: &sq[i * n + i..(i + 1) * n] },
+                Half::Upper => Row { lo: &lower[(i - i0) * n..(i - i0) * n + i], hi: &sq[i * n + i..(i + 1) * n] },
+            };
+            row_idx.push(i as u32);
+            row_val.push(self_val);
+            if others > 0 {
+                select_nearest(row, others, idx, sample, cand);
+                for &c in &cand[..others] {
+                    let j = (c & 0xffff_ffff) as usize;
+                    row_idx.push(j as u32);
+                    row_val.push(kernel.eval(row.get(j).sqrt(), dim, max_d));
+                }
+            }
+            row_ptr.push(row_idx.len());
+        }
     }
     // Column side by counting sort; rows are visited in ascending order, so each column list
     // ends up sorted by row.
@@ -298,29 +349,53 @@ unsafe fn filter_le_avx512(row: &[f32], t: u32, idx: &mut [u32]) -> usize {
     c
 }
 
+/// One row `i` of the distance matrix, as its entries left of the diagonal (`lo`, `j < i`) and
+/// from the diagonal on (`hi`, `j ≥ i`; `hi[0]` is the point itself).
+#[derive(Clone, Copy)]
+struct Row<'a> {
+    lo: &'a [f32],
+    hi: &'a [f32],
+}
+
+impl Row<'_> {
+    fn len(&self) -> usize {
+        self.lo.len() + self.hi.len()
+    }
+    /// The row's own index `i`.
+    fn own(&self) -> usize {
+        self.lo.len()
+    }
+    fn get(&self, j: usize) -> f32 {
+        if j < self.lo.len() { self.lo[j] } else { self.hi[j - self.lo.len()] }
+    }
+}
+
 /// Leaves in `cand[..m]` the keys of the `m` nearest points `j ≠ i` of `row` (exact, ties by
 /// index). A strided sample gives a distance threshold that keeps ~1.5·m candidates in one
 /// branch-free linear pass; the exact selection then runs on those only. Falls back to all
 /// points if the threshold keeps too few.
-fn select_nearest(row: &[f32], i: usize, m: usize, idx: &mut Vec<u32>, sample: &mut Vec<u32>, cand: &mut Vec<u64>) {
-    let n = row.len();
+fn select_nearest(row: Row, m: usize, idx: &mut Vec<u32>, sample: &mut Vec<u32>, cand: &mut Vec<u64>) {
+    let (n, i) = (row.len(), row.own());
     cand.clear();
     let others = n - 1;
     if m < others && others >= 512 {
         const STEP: usize = 8;
         sample.clear();
-        sample.extend((0..n).step_by(STEP).filter(|&j| j != i).map(|j| row[j].to_bits()));
+        sample.extend((0..n).step_by(STEP).filter(|&j| j != i).map(|j| row.get(j).to_bits()));
         // Expected sample rank of the m-th nearest, with margin.
         let r = ((m as f64 * sample.len() as f64 / others as f64) * 1.5) as usize + 4;
         if r < sample.len() {
             // Non-negative f32 order = bit-pattern order.
             let (_, &mut t, _) = sample.select_nth_unstable(r);
-            if idx.len() < n + 16 {
-                idx.resize(n + 16, 0);
+            if idx.len() < n + 32 {
+                idx.resize(n + 32, 0);
             }
-            let c = filter_le(row, t, idx);
+            // Ascending j: the left part, then the right part (offset by i).
+            let c_lo = filter_le(row.lo, t, idx);
+            let c_hi = filter_le(row.hi, t, &mut idx[c_lo..]);
+            idx[c_lo..c_lo + c_hi].iter_mut().for_each(|j| *j += i as u32);
             // Distances ≤ t, self excluded, as exact keys.
-            cand.extend(idx[..c].iter().filter(|&&j| j as usize != i).map(|&j| key(row[j as usize], j as usize)));
+            cand.extend(idx[..c_lo + c_hi].iter().filter(|&&j| j as usize != i).map(|&j| key(row.get(j as usize), j as usize)));
             if cand.len() > m {
                 cand.select_nth_unstable(m - 1);
                 return;
@@ -330,7 +405,7 @@ fn select_nearest(row: &[f32], i: usize, m: usize, idx: &mut Vec<u32>, sample: &
             cand.clear();
         }
     }
-    cand.extend(row.iter().enumerate().filter(|&(j, _)| j != i).map(|(j, &v)| key(v, j)));
+    cand.extend((0..n).filter(|&j| j != i).map(|j| key(row.get(j), j)));
     if m < cand.len() {
         cand.select_nth_unstable(m - 1);
     }

@@ -1,12 +1,14 @@
 //! `crest-rl bench …`: speed measurements (never timed tests).
 
 use crate::CliError;
-use crate::args::BenchUpdateArgs;
+use crate::args::{BenchCoresetArgs, BenchUpdateArgs};
 use crest_algo::algo::{Ddpg, DdpgConfig};
 use crest_algo::buffer::Batch;
 use crest_algo::{Agent, rng_stream};
+use crest_coreset::{SelectConfig, Workspace};
 use crest_env::BoxSpace;
 use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
 use std::time::Instant;
 
 /// The DDPG update of spec/nn.md: actor 259→h→h→2 (tanh), critic 261→h→h→1, Adam on both,
@@ -56,6 +58,53 @@ pub fn update(a: BenchUpdateArgs) -> Result<(), CliError> {
             a.iters,
             a.threads,
             h = a.hidden
+        );
+    }
+    Ok(())
+}
+
+/// One coreset selection as DDPG-S makes it (crest.md §1.4: kNN-sparse K = 128, `exp(−d/D)`,
+/// lazy greedy, raw weights) on synthetic data (40 Gaussian clusters, centres N(0, 1), spread
+/// 0.5; crest.md §5), through a reused `Workspace` as the sampler keeps one. Prints the median
+/// wall time over `--runs` selections.
+pub fn coreset(a: BenchCoresetArgs) -> Result<(), CliError> {
+    if a.n == 0 || a.dim == 0 || a.runs == 0 || a.k == 0 || a.k > a.n {
+        return Err(CliError::input("--n, --dim, --k and --runs must be positive, and --k at most --n"));
+    }
+    let mut rng = rng_stream(0, 0);
+    let normal = |rng: &mut _| -> f32 { StandardNormal.sample(rng) };
+    let centres: Vec<f32> = (0..40 * a.dim).map(|_| normal(&mut rng)).collect();
+    let mut x = Vec::with_capacity(a.n * a.dim);
+    for _ in 0..a.n {
+        let c = rng.random_range(0..40);
+        x.extend((0..a.dim).map(|j| centres[c * a.dim + j] + 0.5 * normal(&mut rng)));
+    }
+    if let Some(path) = &a.dump {
+        let bytes: Vec<u8> = x.iter().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(path, &bytes).map_err(|e| CliError::runtime(format!("--dump {}: {e}", path.display())))?;
+    }
+    let (cfg, mut ws) = (SelectConfig::acs(), Workspace::new());
+    let mut select = |rng: &mut _| ws.select(&x, a.n, a.dim, a.k, &cfg, rng).map_err(|e| CliError::runtime(format!("selection: {e}")));
+    // The first call page-faults the buffers; it is not timed.
+    let sel = select(&mut rng)?;
+    let mut times = Vec::with_capacity(a.runs);
+    for _ in 0..a.runs {
+        let t = Instant::now();
+        std::hint::black_box(select(&mut rng)?);
+        times.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    times.sort_by(f64::total_cmp);
+    let median = times[times.len() / 2];
+    if a.json {
+        let json = serde_json::json!({
+            "median_ms": median, "min_ms": times[0], "runs": a.runs, "n": a.n, "dim": a.dim, "k": a.k,
+            "gain": sel.gain, "evaluations": sel.evaluations, "indices": sel.indices, "weights": sel.weights,
+        });
+        println!("{json}");
+    } else {
+        println!(
+            "coreset selection, n {} dim {} k {}: median {median:.2} ms, min {:.2} ms over {} runs (1 thread; gain {:.4})",
+            a.n, a.dim, a.k, times[0], a.runs, sel.gain
         );
     }
     Ok(())

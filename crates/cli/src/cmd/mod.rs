@@ -37,6 +37,7 @@ fn run_command(cli: Cli) -> Result<(), CliError> {
         Command::Envs(a) => envs::run(a),
         Command::Bench(BenchCommand::Update(a)) => bench::update(a),
         Command::Bench(BenchCommand::Sim(a)) => drive::bench_sim(a),
+        Command::Bench(BenchCommand::Coreset(a)) => bench::coreset(a),
         Command::Maps(a) => drive::maps(a),
         Command::Trace(a) => drive::trace(a),
         Command::Render(a) => render::run(a),
