@@ -178,9 +178,12 @@ pub(crate) fn gram_upper_into(
                 let cols = nr.min(n - j0);
                 let bp = &bblock[(jp - jb) * nr * d..(jp - jb + 1) * nr * d];
                 #[cfg(target_arch = "x86_64")]
-                if rows == mr && cols == nr && path == KernelPath::Avx512 && norms.is_some() {
+                if let Some(nu) = norms
+                    && rows == mr
+                    && cols == nr
+                    && path == KernelPath::Avx512
+                {
                     // Full tile with the epilogue fused into the kernel's stores.
-                    let nu = norms.expect("checked");
                     let c = &mut out[i0 * n + j0..];
                     assert!(c.len() > (mr - 1) * n + nr && ap.len() >= mr * d && bp.len() >= nr * d && nu.len() >= j0 + nr);
                     // SAFETY: this path is only taken when AVX-512F is available; the assert
