@@ -438,6 +438,35 @@ fn a_killed_ddpg_s_run_on_the_driving_env_resumes_exactly() {
 }
 
 #[test]
+fn a_killed_ppo_run_resumes_exactly() {
+    // The on-policy loop: optimiser, observation statistics (f64), RNGs and env states come back.
+    killed_and_resumed_equals_uninterrupted(
+        "resume-ppo",
+        &[
+            "train",
+            "--algo",
+            "ppo",
+            "--env",
+            "Pendulum-v1",
+            "--steps",
+            "24000",
+            "--seed",
+            "2",
+            "--set",
+            "n_steps=512",
+            "--set",
+            "n_epochs=4",
+            "--set",
+            "hidden=[32,32]",
+            "--set",
+            "checkpoint_every=4000",
+            "--set",
+            "log_freq=1000",
+        ],
+    );
+}
+
+#[test]
 fn resume_refuses_what_it_cannot_continue() {
     let d = tmp("resume-bad");
     // checkpoint_every = 0 writes no resume checkpoint.

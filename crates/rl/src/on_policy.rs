@@ -10,7 +10,7 @@
 
 use crate::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopError, ProgressRow, Recent, RunSummary};
 use crate::rollout::{RolloutBuffer, explained_variance};
-use crate::{Agent, UpdateStats, mean, rng_stream};
+use crate::{Agent, UpdateStats, mean, resume, rng_stream};
 use crest_env::VecEnv;
 use crest_nn::{CheckpointError, TensorMap};
 use rand::seq::SliceRandom;
@@ -32,8 +32,9 @@ crate::config_struct! {
         pub eval_every: u64 = 0,
         /// Episodes per evaluation.
         pub eval_episodes: usize = 5,
-        /// Save a checkpoint every this many env steps, at rollout ends, besides the final one (0 = final only).
-        pub checkpoint_every: u64 = 0,
+        /// Save a resume checkpoint (for `train --resume`) at the first rollout end after every this many env steps
+        /// at which all env copies can be saved (a driving env only at an episode's first step), besides the final one (0 = final only).
+        pub checkpoint_every: u64 = 100_000,
     }
 }
 
@@ -221,8 +222,27 @@ pub fn train(
     steps: u64,
     seed: u64,
 ) -> Result<RunSummary, LoopError> {
+    train_from(agent, parts, cfg, steps, seed, None)
+}
+
+/// As [`train`], continuing exactly from a resume checkpoint when `resume` is given.
+///
+/// With `checkpoint_every > 0`, a resume checkpoint (agent with its optimiser and observation
+/// statistics, RNG states, counters, env states, the normalised current observations) is
+/// written at the end of the first rollout after each `checkpoint_every` steps at which every
+/// env can be saved (a driving env only at an episode's first step). Its keys and counters are
+/// laid out as the off-policy loop's, so [`off_policy::logged_rows`] reads both.
+pub fn train_from(
+    agent: &mut dyn OnPolicyAgent,
+    parts: OnPolicyParts,
+    cfg: &OnPolicyConfig,
+    steps: u64,
+    seed: u64,
+    resume: Option<&TensorMap>,
+) -> Result<RunSummary, LoopError> {
     let OnPolicyParts { envs, mut eval_env, hooks, mut on_iteration } = parts;
     let start = Instant::now();
+    let mut elapsed_before = 0.0f64;
     let (n, d, a) = (envs.len(), envs.obs_dim(), envs.act_dim());
     let space = envs.first().action_space().clone();
     let sched = agent.schedule();
@@ -233,9 +253,11 @@ pub fn train(
     let mut buf = RolloutBuffer::new(n_steps, n, d, a);
     let mut mb = Minibatch::default();
     let mut order: Vec<usize> = Vec::with_capacity(n_steps * n);
-    envs.reset(seed)?;
     let mut obs = vec![0.0f32; n * d];
-    agent.normalize_obs(&envs.obs, n, true, &mut obs);
+    if resume.is_none() {
+        envs.reset(seed)?;
+        agent.normalize_obs(&envs.obs, n, true, &mut obs);
+    }
     let mut clipped = vec![0.0f32; n * a];
     let (mut fin_rows, mut fin_obs, mut fin_values) = (Vec::new(), Vec::new(), Vec::new());
     let mut last_values = vec![0.0f32; n];
@@ -245,6 +267,35 @@ pub fn train(
     let (mut t, mut episodes, mut updates, mut log_count, mut iteration) = (0u64, 0u64, 0u64, 0u64, 0u64);
     let mut last_stats: Option<UpdateStats> = None;
     let (mut next_eval, mut next_ckpt) = (cfg.eval_every, cfg.checkpoint_every);
+    let (mut progress_rows, mut eval_rows) = (0u64, 0u64);
+    if let Some(m) = resume {
+        let bad = |e: CheckpointError| LoopError::Resume(e.to_string());
+        let c = resume::get_u64s(m, "loop.counters", 8).map_err(bad)?;
+        (t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows) =
+            (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
+        iteration = resume::get_u64s(m, "loop.iteration", 1).map_err(bad)?[0];
+        let f = resume::get_f64s(m, "loop.floats").map_err(bad)?;
+        if f.len() != 2 + n {
+            return Err(LoopError::Resume(format!("the checkpoint was written with {} envs, this run has {n}", f.len().saturating_sub(2))));
+        }
+        elapsed_before = f[1];
+        ep_return.copy_from_slice(&f[2..]);
+        ep_len = resume::get_u64s(m, "loop.ep_len", n).map_err(bad)?;
+        recent.returns = resume::get_f64s(m, "loop.recent_returns").map_err(bad)?.into();
+        recent.successes = resume::get_f64s(m, "loop.recent_successes").map_err(bad)?.into();
+        last_stats = UpdateStats::from_f64s(&resume::get_f64s(m, "loop.last_stats").map_err(bad)?);
+        explore_rng = resume::get_rng(m, "loop.rng.explore").map_err(bad)?;
+        shuffle_rng = resume::get_rng(m, "loop.rng.shuffle").map_err(bad)?;
+        let states: Vec<Vec<u8>> = (0..n).map(|i| resume::get_bytes(m, &format!("env.{i}"))).collect::<Result<_, _>>().map_err(bad)?;
+        envs.restore(&states)?;
+        // The policy's view of the current observations, as normalised when they arrived.
+        let saved = resume::get_f64s(m, "loop.obs").map_err(bad)?;
+        if saved.len() != n * d {
+            return Err(LoopError::Resume(format!("the checkpoint holds {} observation values, this run needs {}", saved.len(), n * d)));
+        }
+        obs.iter_mut().zip(&saved).for_each(|(o, &v)| *o = v as f32);
+        agent.import(m).map_err(bad)?;
+    }
 
     while t < steps {
         // TRY NOT TO MODIFY: collect n_steps × n_envs transitions with the current policy.
@@ -294,7 +345,7 @@ pub fn train(
                     // The paper's rule: a row at an episode end once more than `log_freq` steps passed.
                     if t.saturating_sub(log_count * cfg.log_freq) > cfg.log_freq {
                         log_count = t / cfg.log_freq.max(1);
-                        let elapsed = start.elapsed().as_secs_f64();
+                        let elapsed = elapsed_before + start.elapsed().as_secs_f64();
                         let row = ProgressRow {
                             frame_per_second: t as f64 / elapsed.max(1e-9),
                             episode_reward: Recent::mean(&recent.returns, 100),
@@ -307,6 +358,7 @@ pub fn train(
                             sampler: None,
                         };
                         hooks.on_progress(&row).map_err(LoopError::Hook)?;
+                        progress_rows += 1;
                     }
                 }
             }
@@ -387,15 +439,34 @@ pub fn train(
             if let Some(ev) = eval_env.as_deref_mut() {
                 let (mean_return, success_rate) = evaluate(agent, ev, cfg.eval_episodes, seed.wrapping_add(1_000_003).wrapping_add(t))?;
                 hooks.on_eval(&EvalRecord { total_steps: t, mean_return, success_rate }).map_err(LoopError::Hook)?;
+                eval_rows += 1;
             }
         }
-        if cfg.checkpoint_every > 0 && t >= next_ckpt && t < steps {
+        if cfg.checkpoint_every > 0
+            && t >= next_ckpt
+            && t < steps
+            && let Some(states) = envs.snapshot()
+        {
             while next_ckpt <= t {
                 next_ckpt += cfg.checkpoint_every;
             }
-            let mut map = TensorMap::new();
-            agent.export(&mut map);
-            hooks.on_checkpoint(t, &map, false).map_err(LoopError::Hook)?;
+            let mut m = TensorMap::new();
+            agent.export(&mut m);
+            for (i, st) in states.iter().enumerate() {
+                resume::put_bytes(&mut m, &format!("env.{i}"), st);
+            }
+            resume::put_u64s(&mut m, "loop.counters", &[t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows]);
+            resume::put_u64s(&mut m, "loop.iteration", &[iteration]);
+            let elapsed = elapsed_before + start.elapsed().as_secs_f64();
+            resume::put_f64s(&mut m, "loop.floats", &[0.0, elapsed].into_iter().chain(ep_return.iter().copied()).collect::<Vec<_>>());
+            resume::put_u64s(&mut m, "loop.ep_len", &ep_len);
+            resume::put_f64s(&mut m, "loop.recent_returns", &recent.returns.iter().copied().collect::<Vec<_>>());
+            resume::put_f64s(&mut m, "loop.recent_successes", &recent.successes.iter().copied().collect::<Vec<_>>());
+            resume::put_f64s(&mut m, "loop.last_stats", &last_stats.map(|s| s.to_f64s()).unwrap_or_default());
+            resume::put_rng(&mut m, "loop.rng.explore", &explore_rng);
+            resume::put_rng(&mut m, "loop.rng.shuffle", &shuffle_rng);
+            resume::put_f64s(&mut m, "loop.obs", &obs.iter().map(|&v| v as f64).collect::<Vec<_>>());
+            hooks.on_checkpoint(t, &m, false).map_err(LoopError::Hook)?;
         }
     }
 
@@ -409,7 +480,7 @@ pub fn train(
         success_rate: Recent::mean(&recent.successes, 100),
         last10_reward: Recent::mean(&recent.returns, 10),
         updates,
-        wall_s: start.elapsed().as_secs_f64(),
+        wall_s: elapsed_before + start.elapsed().as_secs_f64(),
         sampler: None,
     })
 }

@@ -218,20 +218,33 @@ impl RunningMeanStd {
         }
     }
 
-    /// Adds `<prefix>.mean`, `<prefix>.var`, `<prefix>.count` to `map`.
+    /// Adds `<prefix>.mean`, `<prefix>.var`, `<prefix>.count` (f32, as SB3 users expect) and
+    /// their exact f64 bits under `<prefix>.f64` (so a resumed run normalises identically).
     pub fn export(&self, prefix: &str, map: &mut TensorMap) {
         let d = self.mean.len();
         map.insert(format!("{prefix}.mean"), Tensor { shape: vec![d], data: self.mean.iter().map(|&v| v as f32).collect() });
         map.insert(format!("{prefix}.var"), Tensor { shape: vec![d], data: self.var.iter().map(|&v| v as f32).collect() });
         map.insert(format!("{prefix}.count"), Tensor { shape: vec![1], data: vec![self.count as f32] });
+        let exact: Vec<f64> = self.mean.iter().chain(&self.var).copied().chain([self.count]).collect();
+        crate::resume::put_f64s(map, &format!("{prefix}.f64"), &exact);
     }
 
-    /// Loads what [`RunningMeanStd::export`] wrote.
+    /// Loads what [`RunningMeanStd::export`] wrote (the exact f64 values when present).
     pub fn import(&mut self, prefix: &str, map: &TensorMap) -> Result<(), CheckpointError> {
         let d = self.mean.len();
         self.mean = checkpoint::take(map, &format!("{prefix}.mean"), &[d])?.into_iter().map(f64::from).collect();
         self.var = checkpoint::take(map, &format!("{prefix}.var"), &[d])?.into_iter().map(f64::from).collect();
         self.count = checkpoint::take(map, &format!("{prefix}.count"), &[1])?[0] as f64;
+        let key = format!("{prefix}.f64");
+        if map.contains_key(&key) {
+            let exact = crate::resume::get_f64s(map, &key)?;
+            if exact.len() != 2 * d + 1 {
+                return Err(CheckpointError::Corrupt(format!("`{key}` holds {} values, expected {}", exact.len(), 2 * d + 1)));
+            }
+            self.mean.copy_from_slice(&exact[..d]);
+            self.var.copy_from_slice(&exact[d..2 * d]);
+            self.count = exact[2 * d];
+        }
         Ok(())
     }
 }

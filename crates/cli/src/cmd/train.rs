@@ -45,9 +45,6 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             if dir.join("summary.json").exists() {
                 return Err(CliError::input(format!("{} holds a finished run (summary.json exists)", dir.display())));
             }
-            if cfg.off_policy.is_none() {
-                return Err(CliError::input(format!("--resume supports the off-policy algorithms, not {}", cfg.run.algo.name())));
-            }
             let (step, path) = latest_checkpoint(dir)?;
             let bytes = std::fs::read(&path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
             let map = checkpoint::decode(&bytes).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
@@ -116,7 +113,8 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         }
         Learner::On(agent) => {
             let parts = OnPolicyParts { envs: &mut envs, eval_env: eval_env.as_mut(), hooks: &mut hooks, on_iteration: None };
-            on_policy::train(agent.as_mut(), parts, cfg.on_policy.as_ref().expect("validated"), cfg.run.steps, cfg.run.seed)
+            let lp = cfg.on_policy.as_ref().expect("validated");
+            on_policy::train_from(agent.as_mut(), parts, lp, cfg.run.steps, cfg.run.seed, resume.as_ref().map(|(_, m)| m))
         }
     };
     hooks.bar.finish();
