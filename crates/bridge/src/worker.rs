@@ -36,14 +36,27 @@ impl Worker {
     /// Starts `python script`; stdin/stdout carry the protocol, stderr is drained into a tail
     /// (and echoed to this process's stderr when `CREST_BRIDGE_STDERR=1`).
     pub(crate) fn spawn(python: &Path, script: &Path, id: &str) -> Result<Self, EnvError> {
-        let mut child = Command::new(python)
-            .arg(script)
-            .env("PYTHONDONTWRITEBYTECODE", "1")
-            .env("PYTHONUNBUFFERED", "1")
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
+        let start = || {
+            Command::new(python)
+                .arg(script)
+                .env("PYTHONDONTWRITEBYTECODE", "1")
+                .env("PYTHONUNBUFFERED", "1")
+                .stdin(Stdio::piped())
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+        };
+        // "Text file busy" is transient on Linux: an interpreter (or wrapper script) written just
+        // now can still be open for writing in a process another thread is forking. Retry briefly.
+        let mut child = (0..20)
+            .map(|k| {
+                if k > 0 {
+                    std::thread::sleep(std::time::Duration::from_millis(10 * k));
+                }
+                start()
+            })
+            .find(|r| !matches!(r, Err(e) if e.kind() == std::io::ErrorKind::ExecutableFileBusy))
+            .unwrap_or_else(start)
             .map_err(|e| {
                 EnvError::Runtime(format!(
                     "cannot start the Python interpreter `{}` for `{id}`: {e}; run scripts/setup-python \
