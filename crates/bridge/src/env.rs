@@ -54,7 +54,11 @@ impl Pending {
                 python.display()
             )));
         }
-        let mut worker = Worker::spawn(&python, &script, id)?;
+        let timeout = match opts.timeout {
+            Some(t) => t,
+            None => crate::default_timeout()?,
+        };
+        let mut worker = Worker::spawn(&python, &script, id, timeout)?;
         let kind_name = match kind {
             Kind::Gym => "gym",
             Kind::MetaDrive => "metadrive",

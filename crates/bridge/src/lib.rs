@@ -24,6 +24,8 @@
 //! `$CREST_PYTHON` if set, else `<root>/.venv/bin/python`, the venv `scripts/setup-python`
 //! creates. [`BridgeOptions`] overrides both per env. `CREST_BRIDGE_STDERR=1` echoes the
 //! workers' stderr (otherwise only its last lines are kept, for error messages).
+//! A worker that sends no reply for `$CREST_BRIDGE_TIMEOUT_S` seconds (default
+//! [`DEFAULT_TIMEOUT_S`]) is taken as hung: it is killed and the call fails with a clear error.
 //!
 //! # Errors
 //! A missing interpreter, worker script or Python package is [`EnvError::Runtime`] saying to
@@ -74,6 +76,24 @@ pub struct BridgeOptions {
     pub python: Option<PathBuf>,
     /// The repo root holding [`WORKER_SCRIPT`] (default: [`find_root`]).
     pub root: Option<PathBuf>,
+    /// How long one reply may take before the worker counts as hung and is killed
+    /// (default: `$CREST_BRIDGE_TIMEOUT_S` seconds, else [`DEFAULT_TIMEOUT_S`]).
+    pub timeout: Option<std::time::Duration>,
+}
+
+/// Seconds a worker may take for one reply (a reset that builds a MetaDrive map included)
+/// before it counts as hung, unless `$CREST_BRIDGE_TIMEOUT_S` or [`BridgeOptions::timeout`] says otherwise.
+pub const DEFAULT_TIMEOUT_S: f64 = 300.0;
+
+/// The reply timeout from `$CREST_BRIDGE_TIMEOUT_S`, else [`DEFAULT_TIMEOUT_S`].
+fn default_timeout() -> Result<std::time::Duration, EnvError> {
+    match std::env::var("CREST_BRIDGE_TIMEOUT_S") {
+        Err(_) => Ok(std::time::Duration::from_secs_f64(DEFAULT_TIMEOUT_S)),
+        Ok(v) => match v.trim().parse::<f64>() {
+            Ok(s) if s.is_finite() && s > 0.0 => Ok(std::time::Duration::from_secs_f64(s)),
+            _ => Err(EnvError::Runtime(format!("CREST_BRIDGE_TIMEOUT_S={v:?} is not a positive number of seconds"))),
+        },
+    }
 }
 
 /// Whether `id` is one this crate builds (`gym:` or `metadrive:` prefix); the CLI sends

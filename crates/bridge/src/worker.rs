@@ -30,12 +30,14 @@ pub(crate) struct Worker {
     rbuf: Vec<u8>,
     /// Why the worker is gone, once it is.
     dead: Option<String>,
+    /// How long one reply may take.
+    timeout: Duration,
 }
 
 impl Worker {
     /// Starts `python script`; stdin/stdout carry the protocol, stderr is drained into a tail
     /// (and echoed to this process's stderr when `CREST_BRIDGE_STDERR=1`).
-    pub(crate) fn spawn(python: &Path, script: &Path, id: &str) -> Result<Self, EnvError> {
+    pub(crate) fn spawn(python: &Path, script: &Path, id: &str, timeout: Duration) -> Result<Self, EnvError> {
         let start = || {
             Command::new(python)
                 .arg(script)
@@ -98,6 +100,7 @@ impl Worker {
             wbuf: Vec::with_capacity(256),
             rbuf: Vec::with_capacity(4096),
             dead: None,
+            timeout,
         })
     }
 
@@ -128,6 +131,12 @@ impl Worker {
         if let Some(m) = &self.dead {
             return Err(EnvError::Runtime(m.clone()));
         }
+        if self.stdout.buffer().is_empty() && !self.readable_within(self.timeout) {
+            let _ = self.child.kill();
+            let s = self.timeout.as_secs_f64();
+            return Err(self
+                .died(&format!("sent no reply for {s} s and was killed as hung (set CREST_BRIDGE_TIMEOUT_S to wait longer)"), "timeout"));
+        }
         let mut hdr = [0u8; 4];
         if let Err(e) = self.stdout.read_exact(&mut hdr) {
             return Err(self.died("closed its output", e));
@@ -141,6 +150,31 @@ impl Worker {
             return Err(self.died("closed its output mid-message", e));
         }
         Ok(())
+    }
+
+    /// Whether the worker's stdout has data (or was closed) within `timeout`.
+    fn readable_within(&self, timeout: Duration) -> bool {
+        use std::os::fd::AsRawFd;
+        let fd = self.stdout.get_ref().as_raw_fd();
+        let deadline = Instant::now() + timeout;
+        loop {
+            let left = deadline.saturating_duration_since(Instant::now());
+            let mut p = libc::pollfd { fd, events: libc::POLLIN, revents: 0 };
+            let ms = left.as_millis().min(i32::MAX as u128) as i32;
+            // SAFETY: `p` is one valid pollfd for the duration of the call.
+            let r = unsafe { libc::poll(&mut p, 1, ms) };
+            if r > 0 {
+                return true;
+            }
+            let interrupted = r < 0 && std::io::Error::last_os_error().kind() == std::io::ErrorKind::Interrupted;
+            if r < 0 && !interrupted {
+                // poll itself failed: let the read report what is wrong.
+                return true;
+            }
+            if left.is_zero() {
+                return false;
+            }
+        }
     }
 
     /// Sends `wbuf` and reads the reply.

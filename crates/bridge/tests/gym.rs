@@ -128,12 +128,12 @@ fn unknown_ids_are_unknown_id_errors() {
 
 #[test]
 fn missing_python_says_to_run_setup() {
-    let opts = BridgeOptions { python: Some("/nonexistent/crest/.venv/bin/python".into()), root: None };
+    let opts = BridgeOptions { python: Some("/nonexistent/crest/.venv/bin/python".into()), root: None, timeout: None };
     match BridgeEnv::new(PENDULUM, [], &opts) {
         Err(EnvError::Runtime(m)) => assert!(m.contains("scripts/setup-python") && m.contains("/nonexistent/"), "{m}"),
         other => panic!("expected Runtime, got {:?}", other.err()),
     }
-    let opts = BridgeOptions { python: None, root: Some("/nonexistent/crest".into()) };
+    let opts = BridgeOptions { python: None, root: Some("/nonexistent/crest".into()), timeout: None };
     match BridgeEnv::new(PENDULUM, [], &opts) {
         Err(EnvError::Runtime(m)) => assert!(m.contains("crest_worker.py"), "{m}"),
         other => panic!("expected Runtime, got {:?}", other.err()),
@@ -146,7 +146,7 @@ fn missing_packages_say_to_run_setup() {
     let dir = common::temp_dir("nosite");
     // `python -S`: no site-packages, so neither numpy nor gymnasium can be imported.
     let bare = common::script(&dir, "python", &format!("exec '{}' -S \"$@\"", py.display()));
-    let opts = BridgeOptions { python: Some(bare), root: None };
+    let opts = BridgeOptions { python: Some(bare), root: None, timeout: None };
     for id in [PENDULUM, "metadrive:MetaDrive-Tut-Hard-v0"] {
         match BridgeEnv::new(id, [], &opts) {
             Err(EnvError::Runtime(m)) => {
@@ -168,7 +168,7 @@ fn a_killed_worker_is_a_runtime_error_naming_the_id_and_its_stderr() {
     let py = common::venv_python();
     let dir = common::temp_dir("kill");
     let noisy = common::script(&dir, "python", &format!("echo 'worker-says-hello' >&2\nexec '{}' \"$@\"", py.display()));
-    let mut env = BridgeEnv::new(PENDULUM, [], &BridgeOptions { python: Some(noisy), root: None }).unwrap();
+    let mut env = BridgeEnv::new(PENDULUM, [], &BridgeOptions { python: Some(noisy), root: None, timeout: None }).unwrap();
     let mut obs = [0.0f32; 3];
     env.reset(Some(0), &mut obs).unwrap();
     env.step(&[0.1], &mut obs).unwrap();
@@ -208,4 +208,23 @@ fn dropping_the_env_ends_its_worker() {
     assert!(common::alive(pid));
     drop(env);
     assert!(!common::alive(pid), "worker {pid} outlived its env");
+}
+
+#[test]
+fn a_hung_worker_is_killed_after_the_timeout_with_a_clear_error() {
+    let dir = common::temp_dir("hung");
+    // An "interpreter" that starts, says something on stderr, and never answers.
+    let hung = common::script(&dir, "python", "echo 'worker-is-thinking' >&2\nexec sleep 1000");
+    let opts = BridgeOptions { python: Some(hung), root: None, timeout: Some(std::time::Duration::from_millis(500)) };
+    let t = std::time::Instant::now();
+    let err = match BridgeEnv::new(PENDULUM, [], &opts) {
+        Err(e) => e,
+        Ok(_) => panic!("a worker that never answers cannot make an env"),
+    };
+    let waited = t.elapsed().as_secs_f64();
+    let EnvError::Runtime(m) = &err else { panic!("expected Runtime, got {err:?}") };
+    assert!(m.contains("no reply for 0.5 s") && m.contains("CREST_BRIDGE_TIMEOUT_S") && m.contains(PENDULUM), "{m}");
+    assert!(m.contains("worker-is-thinking"), "{m}");
+    assert!(waited >= 0.5, "gave up after {waited} s, before the timeout");
+    let _ = std::fs::remove_dir_all(dir);
 }
