@@ -163,21 +163,8 @@ pub(crate) fn sparse_from_upper_into(
     out: &mut SparseSim,
     scratch: &mut KnnScratch,
 ) {
-    knn_sparse_into(sq, Half::Upper, n, dim, kernel, max_distance_upper(sq, n, kernel), k.min(n), out, scratch);
+    knn_sparse_into(sq, n, dim, kernel, max_distance_upper(sq, n, kernel), k.min(n), out, scratch);
 }
-
-/// Which part of the `n × n` distance matrix the kNN sparsification may read.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Half {
-    /// The whole (symmetric) matrix.
-    Both,
-    /// The upper triangle only; row `i`'s entries `j < i` are read from column `i`.
-    Upper,
-}
-
-/// Rows gathered at a time from the columns of the upper triangle: `ROWS` consecutive floats of
-/// each row above, one cache line.
-const ROWS: usize = 16;
 
 /// Sort key of a candidate: squared distance bits (monotone for non-negative floats), then index.
 #[inline]
@@ -185,9 +172,13 @@ fn key(d: f32, j: usize) -> u64 {
     ((d.to_bits() as u64) << 32) | j as u64
 }
 
+/// Rows handled together: row `i`'s entries left of the diagonal are column `i` of the upper
+/// triangle, so `ROWS` consecutive rows read one cache line of each row above them.
+const ROWS: usize = 16;
+
 fn knn_sparse(sq: &[f32], n: usize, dim: usize, kernel: Kernel, max_d: f32, k: usize) -> SparseSim {
     let mut out = SparseSim::empty();
-    knn_sparse_into(sq, Half::Both, n, dim, kernel, max_d, k, &mut out, &mut KnnScratch::default());
+    knn_sparse_into(sq, n, dim, kernel, max_d, k, &mut out, &mut KnnScratch::default());
     out
 }
 
@@ -198,8 +189,10 @@ pub(crate) struct KnnScratch {
     sample: Vec<u32>,
     cand: Vec<u64>,
     fill: Vec<usize>,
-    /// `ROWS` rows' entries left of the diagonal, gathered from the upper triangle's columns.
-    lower: Vec<f32>,
+    /// `strip[j·ROWS + r] = sq[j][i0 + r]`: the block's rows left of the diagonal, column-major.
+    strip: Vec<f32>,
+    /// Per row of the block: the indices `j < i0` whose distance passes the row's threshold.
+    left: Vec<Vec<u32>>,
 }
 
 impl SparseSim {
@@ -217,20 +210,16 @@ impl SparseSim {
     }
 }
 
-/// The kNN sparsification of `sq` (`n × n`, symmetric, diagonal 0, of which `half` is read)
-/// with `1 ≤ k ≤ n` into `out`, reusing its buffers and `scratch`.
+/// The kNN sparsification of `sq` (`n × n`, symmetric, diagonal 0, of which only the upper
+/// triangle is read) with `1 ≤ k ≤ n` into `out`, reusing its buffers and `scratch`.
+///
+/// Per row, the `k − 1` nearest others are selected exactly (ties by index): a strided sample
+/// of the row gives a distance threshold that keeps ~1.5·(k − 1) candidates, the exact
+/// selection runs on those only, and a row whose threshold keeps too few falls back to all
+/// points. Rows go in blocks of [`ROWS`]: the block's entries left of the diagonal are copied
+/// from the columns above it once, and filtered for all rows of the block at once.
 #[allow(clippy::too_many_arguments)]
-fn knn_sparse_into(
-    sq: &[f32],
-    half: Half,
-    n: usize,
-    dim: usize,
-    kernel: Kernel,
-    max_d: f32,
-    k: usize,
-    out: &mut SparseSim,
-    scratch: &mut KnnScratch,
-) {
+fn knn_sparse_into(sq: &[f32], n: usize, dim: usize, kernel: Kernel, max_d: f32, k: usize, out: &mut SparseSim, scratch: &mut KnnScratch) {
     let others = k - 1;
     let SparseSim { n: out_n, row_ptr, row_idx, row_val, col_ptr, col_idx, col_val } = out;
     *out_n = n;
@@ -241,34 +230,38 @@ fn knn_sparse_into(
     row_idx.reserve(n * k);
     row_val.reserve(n * k);
     row_ptr.push(0);
-    let KnnScratch { idx, sample, cand, fill, lower } = scratch;
+    let KnnScratch { idx, sample, cand, fill, strip, left } = scratch;
+    left.resize_with(ROWS, Vec::new);
+    if idx.len() < n + 32 {
+        idx.resize(n + 32, 0);
+    }
+    strip.resize(n * ROWS, 0.0);
     let self_val = kernel.eval(0.0, dim, max_d);
     for i0 in (0..n).step_by(ROWS) {
         let i1 = (i0 + ROWS).min(n);
-        if half == Half::Upper {
-            // lower[r·n + j] = sq[j][i0 + r] for j < i0 + r: a strip of whole cache lines.
-            lower.resize(ROWS * n, 0.0);
-            for j in 0..i1 - 1 {
-                let strip = &sq[j * n + i0.max(j + 1)..j * n + i1];
-                let r0 = i0.max(j + 1) - i0;
-                for (r, &v) in (r0..).zip(strip) {
-                    lower[r * n + j] = v;
-                }
+        for j in 0..i1 - 1 {
+            let c0 = i0.max(j + 1);
+            strip[j * ROWS + c0 - i0..j * ROWS + i1 - i0].copy_from_slice(&sq[j * n + c0..j * n + i1]);
+        }
+        let row = |i: usize| Row { strip: &strip[..], r: i - i0, i, hi: &sq[i * n + i..(i + 1) * n] };
+        // Each row's threshold, then the entries left of the block through all thresholds at once.
+        let mut thresholds = [None; ROWS];
+        if others > 0 {
+            for i in i0..i1 {
+                thresholds[i - i0] = threshold(row(i), others, sample);
             }
         }
+        filter_left(strip, i0, i1 - i0, &thresholds, left);
         for i in i0..i1 {
-            let row = match half {
-                Half::Both => Row { lo: &sq[i * n..i * n + i], hi: &sq[i * n + i..(i + 1) * n] },
-                Half::Upper => Row { lo: &lower[(i - i0) * n..(i - i0) * n + i], hi: &sq[i * n + i..(i + 1) * n] },
-            };
             row_idx.push(i as u32);
             row_val.push(self_val);
             if others > 0 {
-                select_nearest(row, others, idx, sample, cand);
+                let rw = row(i);
+                select_nearest(rw, others, thresholds[i - i0], &left[i - i0], idx, cand);
                 for &c in &cand[..others] {
                     let j = (c & 0xffff_ffff) as usize;
                     row_idx.push(j as u32);
-                    row_val.push(kernel.eval(row.get(j).sqrt(), dim, max_d));
+                    row_val.push(kernel.eval(rw.get(j).sqrt(), dim, max_d));
                 }
             }
             row_ptr.push(row_idx.len());
@@ -349,61 +342,110 @@ unsafe fn filter_le_avx512(row: &[f32], t: u32, idx: &mut [u32]) -> usize {
     c
 }
 
-/// One row `i` of the distance matrix, as its entries left of the diagonal (`lo`, `j < i`) and
-/// from the diagonal on (`hi`, `j ≥ i`; `hi[0]` is the point itself).
+/// One row `i` of the distance matrix: its entries left of the diagonal in column `r` of the
+/// block's strip, the rest (`hi`, from the diagonal on) in the upper triangle.
 #[derive(Clone, Copy)]
 struct Row<'a> {
-    lo: &'a [f32],
+    strip: &'a [f32],
+    r: usize,
+    i: usize,
     hi: &'a [f32],
 }
 
 impl Row<'_> {
     fn len(&self) -> usize {
-        self.lo.len() + self.hi.len()
-    }
-    /// The row's own index `i`.
-    fn own(&self) -> usize {
-        self.lo.len()
+        self.i + self.hi.len()
     }
     fn get(&self, j: usize) -> f32 {
-        if j < self.lo.len() { self.lo[j] } else { self.hi[j - self.lo.len()] }
+        if j < self.i { self.strip[j * ROWS + self.r] } else { self.hi[j - self.i] }
+    }
+}
+
+/// The distance threshold of a row's candidates (as f32 bits), from a strided sample; `None`
+/// where the row is too short for sampling to pay or the sample cannot rank `m`.
+fn threshold(row: Row, m: usize, sample: &mut Vec<u32>) -> Option<u32> {
+    const STEP: usize = 8;
+    let (n, i) = (row.len(), row.i);
+    let others = n - 1;
+    if m >= others || others < 512 {
+        return None;
+    }
+    sample.clear();
+    sample.extend((0..i).step_by(STEP).map(|j| row.strip[j * ROWS + row.r].to_bits()));
+    let first_hi = i.div_ceil(STEP) * STEP;
+    sample.extend((first_hi..n).step_by(STEP).filter(|&j| j != i).map(|j| row.hi[j - i].to_bits()));
+    // Expected sample rank of the m-th nearest, with margin.
+    let r = ((m as f64 * sample.len() as f64 / others as f64) * 1.5) as usize + 4;
+    // Non-negative f32 order = bit-pattern order.
+    (r < sample.len()).then(|| *sample.select_nth_unstable(r).1)
+}
+
+/// `left[r]` = the indices `j < i0` (ascending) whose distance to row `i0 + r` is within that
+/// row's threshold, for every row of the block that has one.
+fn filter_left(strip: &[f32], i0: usize, rows: usize, thresholds: &[Option<u32>; ROWS], left: &mut [Vec<u32>]) {
+    left.iter_mut().for_each(Vec::clear);
+    let t: [u32; ROWS] = std::array::from_fn(|r| thresholds[r].filter(|_| r < rows).unwrap_or(0));
+    let active: u32 = (0..rows).filter(|&r| thresholds[r].is_some()).map(|r| 1u32 << r).sum();
+    if active == 0 {
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f") {
+        // SAFETY: AVX-512F is present; `strip` holds `i0 · ROWS` floats (checked inside).
+        return unsafe { filter_left_avx512(strip, i0, &t, active, left) };
+    }
+    for j in 0..i0 {
+        let col = &strip[j * ROWS..(j + 1) * ROWS];
+        for (r, l) in left.iter_mut().enumerate().filter(|(r, _)| active & (1 << r) != 0) {
+            if col[r].to_bits() <= t[r] {
+                l.push(j as u32);
+            }
+        }
+    }
+}
+
+/// [`filter_left`] comparing all `ROWS` rows of one column `j` in one AVX-512 instruction.
+///
+/// # Safety
+/// The CPU must support AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn filter_left_avx512(strip: &[f32], i0: usize, t: &[u32; ROWS], active: u32, left: &mut [Vec<u32>]) {
+    use std::arch::x86_64::*;
+    assert!(strip.len() >= i0 * ROWS && left.len() >= ROWS, "filter_left: short buffers");
+    // SAFETY: `t` holds 16 u32s.
+    let tv = unsafe { _mm512_loadu_si512(t.as_ptr().cast()) };
+    for j in 0..i0 {
+        // SAFETY: column j of the strip is inside it (asserted above).
+        let v = unsafe { _mm512_loadu_si512(strip.as_ptr().add(j * ROWS).cast()) };
+        let mut m = _mm512_cmple_epu32_mask(v, tv) as u32 & active;
+        while m != 0 {
+            left[m.trailing_zeros() as usize].push(j as u32);
+            m &= m - 1;
+        }
     }
 }
 
 /// Leaves in `cand[..m]` the keys of the `m` nearest points `j ≠ i` of `row` (exact, ties by
-/// index). A strided sample gives a distance threshold that keeps ~1.5·m candidates in one
-/// branch-free linear pass; the exact selection then runs on those only. Falls back to all
-/// points if the threshold keeps too few.
-fn select_nearest(row: Row, m: usize, idx: &mut Vec<u32>, sample: &mut Vec<u32>, cand: &mut Vec<u64>) {
-    let (n, i) = (row.len(), row.own());
+/// index), from the candidates within threshold `t` (`left`: those left of the block, already
+/// filtered), or from all points where there is no threshold or it keeps too few.
+fn select_nearest(row: Row, m: usize, t: Option<u32>, left: &[u32], idx: &mut [u32], cand: &mut Vec<u64>) {
+    let (n, i) = (row.len(), row.i);
     cand.clear();
-    let others = n - 1;
-    if m < others && others >= 512 {
-        const STEP: usize = 8;
-        sample.clear();
-        sample.extend((0..n).step_by(STEP).filter(|&j| j != i).map(|j| row.get(j).to_bits()));
-        // Expected sample rank of the m-th nearest, with margin.
-        let r = ((m as f64 * sample.len() as f64 / others as f64) * 1.5) as usize + 4;
-        if r < sample.len() {
-            // Non-negative f32 order = bit-pattern order.
-            let (_, &mut t, _) = sample.select_nth_unstable(r);
-            if idx.len() < n + 32 {
-                idx.resize(n + 32, 0);
-            }
-            // Ascending j: the left part, then the right part (offset by i).
-            let c_lo = filter_le(row.lo, t, idx);
-            let c_hi = filter_le(row.hi, t, &mut idx[c_lo..]);
-            idx[c_lo..c_lo + c_hi].iter_mut().for_each(|j| *j += i as u32);
-            // Distances ≤ t, self excluded, as exact keys.
-            cand.extend(idx[..c_lo + c_hi].iter().filter(|&&j| j as usize != i).map(|&j| key(row.get(j as usize), j as usize)));
-            if cand.len() > m {
-                cand.select_nth_unstable(m - 1);
-                return;
-            } else if cand.len() == m {
-                return;
-            }
-            cand.clear();
+    if let Some(t) = t {
+        // Ascending j: left of the block, the block left of the diagonal, then the rest.
+        let i0 = i - row.r;
+        cand.extend(left.iter().map(|&j| key(row.get(j as usize), j as usize)));
+        cand.extend((i0..i).map(|j| (j, row.get(j))).filter(|&(_, v)| v.to_bits() <= t).map(|(j, v)| key(v, j)));
+        let c = filter_le(row.hi, t, idx);
+        cand.extend(idx[..c].iter().map(|&j| j as usize + i).filter(|&j| j != i).map(|j| key(row.hi[j - i], j)));
+        if cand.len() > m {
+            cand.select_nth_unstable(m - 1);
+            return;
+        } else if cand.len() == m {
+            return;
         }
+        cand.clear();
     }
     cand.extend((0..n).filter(|&j| j != i).map(|j| key(row.get(j), j)));
     if m < cand.len() {
