@@ -16,7 +16,11 @@
 //!   weighted coreset loss), towards the same targets unless `check_current_targets`, is compared
 //!   with `L̂` at the critic's current parameters; if `|L_true − L̂| > adaptive_threshold · L_true`,
 //!   the sampler re-selects at once;
-//! - every selection restarts the `refresh_every` clock, so selections are never further apart.
+//! - every selection restarts the `refresh_every` clock, so selections are never further apart;
+//! - with `adapt_schedule = true` also CREST's schedule adaptation (§2.6): κ = ‖c‖₂ of each
+//!   model's Hessian-diagonal estimate, κ₀ that of the first; after each later selection the
+//!   check interval becomes T = ⌈κ₀/κ · interval_mul⌉ updates and the next selection draws
+//!   P = min(T · batch_num_mul, max_num_sets) random sets.
 
 use crate::Agent;
 use crate::buffer::{Batch, ReplayBuffer};
@@ -132,6 +136,14 @@ crate::config_struct! {
         pub hessian_rms: bool = false,
         /// Recompute the check's TD targets with the current target networks (false = targets held at the selection's).
         pub check_current_targets: bool = false,
+        /// CREST's schedule adaptation (needs adaptive): check interval T = ⌈κ₀/κ · interval_mul⌉ and random sets P = min(T · batch_num_mul, max_num_sets) after each selection, κ = ‖Hessian diagonal‖₂.
+        pub adapt_schedule: bool = false,
+        /// CREST's interval_mul: T = ⌈κ₀/κ · interval_mul⌉ updates (CREST: 1.0).
+        pub interval_mul: f64 = 1.0,
+        /// CREST's batch_num_mul: P = T · batch_num_mul random sets (CREST: 5).
+        pub batch_num_mul: usize = 5,
+        /// Cap on P (CREST caps it at the steps per epoch).
+        pub max_num_sets: usize = 100,
     }
 }
 
@@ -191,6 +203,17 @@ impl SamplerConfig {
                 return Err(format!("sampler.hessian_step must be positive, got {}", self.hessian_step));
             }
         }
+        if self.adapt_schedule {
+            if !self.adaptive {
+                return Err("sampler.adapt_schedule needs sampler.adaptive = true".into());
+            }
+            if !(self.interval_mul.is_finite() && self.interval_mul > 0.0) {
+                return Err(format!("sampler.interval_mul must be positive, got {}", self.interval_mul));
+            }
+            if self.batch_num_mul == 0 || self.max_num_sets == 0 {
+                return Err("sampler.batch_num_mul and sampler.max_num_sets must be positive".into());
+            }
+        }
         Ok(())
     }
 }
@@ -223,11 +246,14 @@ pub struct CrestSampler {
     model_y: Vec<f32>,
     check_batch: Batch,
     check_y: Vec<f32>,
+    /// κ of the first loss model (`adapt_schedule`).
+    kappa0: Option<f64>,
 }
 
 impl CrestSampler {
     /// A sampler that selects at the first update and then every `refresh_every`.
     pub fn new(cfg: SamplerConfig) -> Self {
+        let stats = SamplerStats { check_interval: cfg.check_every, next_num_sets: cfg.num_sets as u64, ..SamplerStats::default() };
         Self {
             cfg,
             coresets: Vec::new(),
@@ -236,7 +262,7 @@ impl CrestSampler {
             union_order: Vec::new(),
             refresh_len: 0,
             used: HashSet::new(),
-            stats: SamplerStats::default(),
+            stats,
             all: Vec::new(),
             unique: Vec::new(),
             row_of: Vec::new(),
@@ -252,6 +278,7 @@ impl CrestSampler {
             model_y: Vec::new(),
             check_batch: Batch::default(),
             check_y: Vec::new(),
+            kappa0: None,
             last_refresh: 0,
         }
     }
@@ -259,7 +286,7 @@ impl CrestSampler {
     /// Draws the random sets, embeds them, selects and snapshots the coresets.
     fn refresh(&mut self, buffer: &ReplayBuffer, agent: &mut dyn Agent, rng: &mut ChaCha8Rng) -> Result<(), String> {
         let c = &self.cfg;
-        let (sets, size, k) = (c.num_sets, c.set_size, c.coreset_size);
+        let (sets, size, k) = (self.stats.next_num_sets as usize, c.set_size, c.coreset_size);
         // Random sets with replacement (np.random.randint in the paper's code).
         self.all.clear();
         self.all.extend((0..sets * size).map(|_| rng.random_range(0..buffer.len())));
@@ -347,6 +374,19 @@ impl CrestSampler {
         let c = &self.cfg;
         self.model = QuadraticModel::build(agent, &self.model_batch, &self.model_y, c.hessian_probes, c.hessian_step, c.hessian_rms, rng)
             .ok_or("the quadratic model of the crest sampler failed (no critic loss, or a non-finite one)")?;
+        // CREST §2.6: the curvature norm sets the next check interval and number of random sets.
+        let kappa = self.model.c.iter().map(|&v| (v as f64) * (v as f64)).sum::<f64>().sqrt();
+        self.stats.kappa = kappa;
+        if c.adapt_schedule {
+            match self.kappa0 {
+                None => self.kappa0 = Some(kappa),
+                Some(k0) => {
+                    let t = (k0 / kappa.max(f64::MIN_POSITIVE) * c.interval_mul).ceil().clamp(1.0, u64::MAX as f64 / 2.0) as u64;
+                    self.stats.check_interval = t;
+                    self.stats.next_num_sets = t.saturating_mul(c.batch_num_mul as u64).min(c.max_num_sets as u64);
+                }
+            }
+        }
         Ok(())
     }
 
@@ -371,7 +411,7 @@ impl BatchSampler for CrestSampler {
         let t = Instant::now();
         let since = self.prepared - self.last_refresh;
         let scheduled = self.stats.refreshes == 0 || since >= self.cfg.refresh_every;
-        let checked = !scheduled && self.cfg.adaptive && since.is_multiple_of(self.cfg.check_every.max(1));
+        let checked = !scheduled && self.cfg.adaptive && since.is_multiple_of(self.stats.check_interval.max(1));
         let adaptive = checked && self.model_is_off(agent)?;
         if scheduled || adaptive {
             self.refresh(buffer, agent, rng)?;
@@ -513,6 +553,8 @@ impl CrestSampler {
             ],
         );
         resume::put_f64s(map, "sampler.floats", &[s.selection_s, s.mean_weight, s.last_model_error, self.model.l0]);
+        resume::put_u64s(map, "sampler.schedule", &[s.check_interval, s.next_num_sets]);
+        resume::put_f64s(map, "sampler.kappa", &[s.kappa, self.kappa0.unwrap_or(f64::NAN)]);
         resume::put_u64s(map, "sampler.used", &used);
         resume::put_u64s(map, "sampler.union_order", &self.union_order.iter().flat_map(|&(a, b)| [a as u64, b as u64]).collect::<Vec<_>>());
         for (k, c) in self.coresets.iter().enumerate() {
@@ -543,6 +585,14 @@ impl CrestSampler {
         (self.prepared, self.last_refresh, self.next, self.refresh_len) = (c[1], c[2], c[3] as usize, c[4] as usize);
         (self.stats.refreshes, self.stats.adaptive_refreshes, self.stats.distinct_since_refresh) = (c[5], c[6], c[7]);
         (self.stats.selection_s, self.stats.mean_weight, self.stats.last_model_error, self.model.l0) = (f[0], f[1], f[2], f[3]);
+        let sched = resume::get_u64s(map, "sampler.schedule", 2).map_err(e)?;
+        (self.stats.check_interval, self.stats.next_num_sets) = (sched[0], sched[1]);
+        let kappa = resume::get_f64s(map, "sampler.kappa").map_err(e)?;
+        if kappa.len() != 2 {
+            return Err("checkpoint sampler state is inconsistent".into());
+        }
+        self.stats.kappa = kappa[0];
+        self.kappa0 = (!kappa[1].is_nan()).then_some(kappa[1]);
         let used = resume::get_bytes(map, "sampler.used").map_err(e)?;
         self.used = used.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")) as usize).collect();
         let order = resume::get_bytes(map, "sampler.union_order").map_err(e)?;

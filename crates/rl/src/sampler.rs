@@ -25,6 +25,12 @@ pub struct SamplerStats {
     pub adaptive_refreshes: u64,
     /// Relative error `|L_true − L̂| / L_true` of the last loss-model check (0 before any).
     pub last_model_error: f64,
+    /// Updates between loss-model checks now (CREST's T; `check_every` unless `adapt_schedule`).
+    pub check_interval: u64,
+    /// Random sets the next selection draws (CREST's P; `num_sets` unless `adapt_schedule`).
+    pub next_num_sets: u64,
+    /// Curvature norm κ = ‖c‖₂ of the last loss model (0 before any).
+    pub kappa: f64,
 }
 
 /// Draws training batches.

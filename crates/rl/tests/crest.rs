@@ -401,6 +401,62 @@ fn adaptive_reselection_triggers_only_when_the_loss_model_is_off() {
     assert_eq!((fixed.refreshes, fixed.adaptive_refreshes), (1, 0), "adaptive = false keeps the paper's schedule");
 }
 
+/// crest.md §2.6: κ = ‖c‖₂, T = ⌈κ₀/κ · interval_mul⌉, P = min(T · batch_num_mul, max_num_sets).
+/// On the quadratic toy the Hessian diagonal is (1 + k) everywhere, so κ = κ₀ and T = interval_mul;
+/// on the quartic c = 12(θ − 1)² shrinks as θ drifts towards 1, so T and P grow.
+#[test]
+fn adapt_schedule_sets_the_check_interval_and_set_count_from_the_curvature() {
+    let run = |quartic: bool, interval_mul: f64, updates: usize| {
+        let buf = filled_buffer(500);
+        let mut agent = Toy { theta: vec![0.0; 6], quartic, drift: 0.02 };
+        let cfg = SamplerConfig {
+            kind: SamplerKind::Crest,
+            selector: SelectorKind::Random,
+            refresh_every: 10,
+            num_sets: 3,
+            set_size: 50,
+            coreset_size: 8,
+            adaptive: true,
+            adaptive_threshold: 1e9,
+            check_every: 5,
+            adapt_schedule: true,
+            interval_mul,
+            batch_num_mul: 2,
+            max_num_sets: 9,
+            ..SamplerConfig::default()
+        };
+        cfg.validate().unwrap();
+        let mut s = CrestSampler::new(cfg);
+        let (mut rng, mut batch) = (rng_stream(3, 2), Batch::default());
+        let mut trace = Vec::new();
+        for _ in 0..updates {
+            s.prepare(&buf, &mut agent, &mut rng).unwrap();
+            s.sample(&buf, 64, &mut rng, &mut batch);
+            agent.update(&batch, &mut rng);
+            let st = s.stats().unwrap();
+            trace.push((st.refreshes, st.check_interval, st.next_num_sets, st.kappa));
+        }
+        trace
+    };
+    // Quadratic: the first selection only records κ₀ (T, P stay check_every, num_sets); after the
+    // second, T = ⌈(κ₀/κ ≈ 1) · 2.5⌉ = 3 and P = min(3 · 2, 9) = 6. (κ is estimated by finite
+    // differences, so κ₀/κ is 1 only to ~1e-6: an integer interval_mul could round either way.)
+    let q = run(false, 2.5, 25);
+    assert_eq!((q[0].0, q[0].1, q[0].2), (1, 5, 3), "{:?}", q[0]);
+    let last = q.last().unwrap();
+    assert_eq!((last.1, last.2), (3, 6), "{last:?}");
+    let want_kappa = (1..=6).map(|k| (k * k) as f64).sum::<f64>().sqrt();
+    assert!((last.3 - want_kappa).abs() < 1e-2 * want_kappa, "κ = {} vs ‖(1..6)‖ = {want_kappa}", last.3);
+    // Quartic: the curvature falls as θ approaches 1, so T grows past interval_mul and P hits its cap.
+    let quart = run(true, 1.0, 60);
+    let (t_end, p_end) = (quart.last().unwrap().1, quart.last().unwrap().2);
+    assert!(t_end >= 2, "T should grow as κ shrinks: {:?}", quart.last());
+    assert_eq!(p_end, (t_end * 2).min(9));
+    // The knob needs the adaptive rule.
+    let bad = SamplerConfig { kind: SamplerKind::Crest, adapt_schedule: true, ..SamplerConfig::default() };
+    assert!(bad.validate().unwrap_err().contains("adaptive"));
+}
+
 #[test]
 fn the_adaptive_sampler_needs_a_critic_loss_and_valid_knobs() {
     struct NoLoss(Ddpg);
