@@ -3,7 +3,10 @@
 //! Coordinates are in pixels, `x` to the right and `y` down; pixel `(i, j)` covers
 //! `[i, i+1) × [j, j+1)`, and a shape covers a pixel when it contains the pixel's centre
 //! `(i + 0.5, j + 0.5)`. Shapes may extend past the border (they are clipped); points that
-//! are not finite make the shape be skipped, never a panic.
+//! are not finite make the shape be skipped, never a panic. [`Canvas::text`] draws the
+//! built-in bitmap font of [`crate::font`].
+
+use crate::font;
 
 /// An RGB colour, 8 bits per channel.
 pub type Rgb = [u8; 3];
@@ -19,6 +22,18 @@ pub fn mix(a: Rgb, b: Rgb, alpha: f64) -> Rgb {
     let t = if alpha.is_finite() { alpha.clamp(0.0, 1.0) } else { 0.0 };
     let f = |x: u8, y: u8| (f64::from(x) * (1.0 - t) + f64::from(y) * t).round().clamp(0.0, 255.0) as u8;
     [f(a[0], b[0]), f(a[1], b[1]), f(a[2], b[2])]
+}
+
+/// Where a text's anchor point lies along its reading direction (like SVG's `text-anchor`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Anchor {
+    /// The text starts at the anchor (its first inked column is the anchor's pixel).
+    #[default]
+    Left,
+    /// The text's ink is centred on the anchor.
+    Center,
+    /// The text ends at the anchor (its last inked column is the pixel just before it).
+    Right,
 }
 
 /// An RGB8 image buffer, row-major, top row first.
@@ -183,6 +198,92 @@ impl Canvas {
             self.polyline(&piece, width, c);
         }
     }
+
+    /// Advance width of `s` drawn by [`Canvas::text`] at `scale` [px]: `6 · scale` per glyph
+    /// (5 columns of ink and a 1-column gap, see [`crate::font`]), so drawing another string
+    /// at `x + text_width` continues the line. The ink is one gap (`scale` px) narrower.
+    /// Non-ASCII characters count as their [`font::substitute`]; `scale` 0 gives 0.
+    pub fn text_width(s: &str, scale: u32) -> f64 {
+        font::glyph_count(s) as f64 * f64::from(font::ADVANCE * scale.min(MAX_SIDE))
+    }
+
+    /// Draws `s` horizontally in the built-in 5×7 font ([`crate::font`]), each font unit a
+    /// `scale × scale` block of `color` [px]. `y` is the **baseline** [px] (as in SVG): capitals
+    /// cover the `7 · scale` pixel rows above it, descenders the `2 · scale` rows below. `x` [px]
+    /// is where the ink starts, is centred or ends, per `anchor`. Positions are rounded to whole
+    /// pixels; the text is clipped to the canvas; non-finite positions or `scale` 0 draw nothing.
+    pub fn text(&mut self, x: f64, y: f64, s: &str, scale: u32, color: Rgb, anchor: Anchor) {
+        let Some((start, base)) = text_origin(x, y, s, scale, anchor) else { return };
+        let k = i64::from(scale.min(MAX_SIDE));
+        let top = base - i64::from(font::ASCENT) * k;
+        self.draw_glyphs(s, k, color, |u, v| (start + u, top + v));
+    }
+
+    /// Draws `s` rotated 90° counter-clockwise (reading bottom to top, like SVG's
+    /// `rotate(-90)`), e.g. for a y-axis label. `x` is the **baseline** [px]: the glyphs' tops
+    /// point left, capitals cover the `7 · scale` pixel columns left of `x` and descenders the
+    /// `2 · scale` columns right of it. `y` [px] is where the text starts (its bottom end), is
+    /// centred or ends (its top end), per `anchor`. Otherwise as [`Canvas::text`].
+    pub fn text_vertical(&mut self, x: f64, y: f64, s: &str, scale: u32, color: Rgb, anchor: Anchor) {
+        // Lay the text out horizontally with its anchor at `-y` and baseline at `x`, then rotate:
+        // text-space pixel (u, v) is canvas pixel (x - ascent + v, y - u - 1) for the left anchor.
+        let Some((start, base)) = text_origin(-y, x, s, scale, anchor) else { return };
+        let k = i64::from(scale.min(MAX_SIDE));
+        let left = base - i64::from(font::ASCENT) * k;
+        self.draw_glyphs(s, k, color, |u, v| (left + v, -(start + u) - 1));
+    }
+
+    /// Fills every inked font unit of `s` at scale `k`: text-space pixel `(u, v)` (`u` along the
+    /// text from the first inked column, `v` down from the glyph tops) is canvas pixel `map(u, v)`;
+    /// each unit's `k × k` block is mapped by its corner pixels and filled, clipped to the canvas.
+    fn draw_glyphs(&mut self, s: &str, k: i64, color: Rgb, map: impl Fn(i64, i64) -> (i64, i64)) {
+        if k == 0 {
+            return;
+        }
+        let advance = i64::from(font::ADVANCE) * k;
+        for (n, g) in font::glyphs(s).enumerate() {
+            let u0 = n as i64 * advance;
+            for (row, bits) in g.iter().enumerate() {
+                for col in 0..font::GLYPH_WIDTH {
+                    if (bits >> (font::GLYPH_WIDTH - 1 - col)) & 1 == 0 {
+                        continue;
+                    }
+                    let (u, v) = (u0 + i64::from(col) * k, row as i64 * k);
+                    let (a, b) = (map(u, v), map(u + k - 1, v + k - 1));
+                    self.fill_rect_px(a.0.min(b.0), a.1.min(b.1), a.0.max(b.0), a.1.max(b.1), color);
+                }
+            }
+        }
+    }
+
+    /// Fills the pixels `x0..=x1 × y0..=y1`, clipped to the canvas.
+    fn fill_rect_px(&mut self, x0: i64, y0: i64, x1: i64, y1: i64, c: Rgb) {
+        let (w, h) = (i64::from(self.width), i64::from(self.height));
+        let (x0, x1, y0, y1) = (x0.max(0), (x1 + 1).min(w), y0.max(0), (y1 + 1).min(h));
+        if x0 >= x1 {
+            return;
+        }
+        for y in y0..y1 {
+            self.fill_span(y as u32, x0 as u32, x1 as u32, c);
+        }
+    }
+}
+
+/// Pixel column where the ink of `s` starts and the baseline row, for a horizontal text
+/// anchored at `x` with baseline `y`; `None` when nothing would be drawn.
+fn text_origin(x: f64, y: f64, s: &str, scale: u32, anchor: Anchor) -> Option<(i64, i64)> {
+    if !(x.is_finite() && y.is_finite()) || scale == 0 || s.is_empty() {
+        return None;
+    }
+    let ink = Canvas::text_width(s, scale) - f64::from(scale.min(MAX_SIDE));
+    let left = match anchor {
+        Anchor::Left => x,
+        Anchor::Center => x - ink / 2.0,
+        Anchor::Right => x - ink,
+    };
+    // Far off-canvas positions stay off-canvas without overflowing the integer arithmetic.
+    let clamp = |v: f64| v.round().clamp(-1e15, 1e15) as i64;
+    Some((clamp(left), clamp(y)))
 }
 
 /// Splits a polyline into its "on" pieces for a `dash`/`gap` pattern starting "on".
@@ -358,5 +459,124 @@ mod tests {
         c.blend_polygons(&[sq.clone(), sq], [255, 255, 255], 0.5);
         // Overlapping polygons blend once.
         assert_eq!(c.pixel(1, 1), Some([128, 128, 128]));
+    }
+
+    /// Bounding box `[x0, y0, x1, y1]` (inclusive) of the pixels of colour `c`.
+    fn bbox(c: &Canvas, col: Rgb) -> Option<[u32; 4]> {
+        let mut b: Option<[u32; 4]> = None;
+        for y in 0..c.height() {
+            for x in 0..c.width() {
+                if c.pixel(x, y) == Some(col) {
+                    let e = b.get_or_insert([x, y, x, y]);
+                    *e = [e[0].min(x), e[1].min(y), e[2].max(x), e[3].max(y)];
+                }
+            }
+        }
+        b
+    }
+
+    #[test]
+    fn text_a_inks_its_cell_only() {
+        for scale in [1, 2, 3] {
+            let mut c = Canvas::new(60, 60, BG);
+            c.text(10.0, 30.0, "A", scale, RED, Anchor::Left);
+            // "A" has ink in all 5 columns and all 7 rows above the baseline (y = 30), none below.
+            assert_eq!(bbox(&c, RED), Some([10, 30 - 7 * scale, 10 + 5 * scale - 1, 29]), "scale {scale}");
+            // 18 of its 35 font units are inked, each a scale × scale block; nothing else changes.
+            assert_eq!(c.count_color(RED), 18 * (scale * scale) as usize);
+            assert_eq!(c.count_color(RED) + c.count_color(BG), 60 * 60);
+        }
+        // A descender goes below the baseline.
+        let mut c = Canvas::new(40, 40, BG);
+        c.text(5.0, 20.0, "g", 1, RED, Anchor::Left);
+        assert_eq!(bbox(&c, RED).map(|b| b[3]), Some(21));
+    }
+
+    #[test]
+    fn text_width_is_proportional_to_glyphs_and_scale() {
+        assert_eq!(Canvas::text_width("", 2), 0.0);
+        assert_eq!(Canvas::text_width("a", 1), 6.0);
+        assert_eq!(Canvas::text_width("abcd", 1), 4.0 * Canvas::text_width("a", 1));
+        assert_eq!(Canvas::text_width("abcd", 3), 3.0 * Canvas::text_width("abcd", 1));
+        // A two-glyph substitute counts two.
+        assert_eq!(Canvas::text_width("±", 1), Canvas::text_width("+-", 1));
+        // The ink of n glyphs is one gap narrower than the advance.
+        let mut c = Canvas::new(100, 20, BG);
+        c.text(3.0, 12.0, "HHH", 2, RED, Anchor::Left);
+        let b = bbox(&c, RED).unwrap();
+        assert_eq!(f64::from(b[2] - b[0] + 1), Canvas::text_width("HHH", 2) - 2.0);
+    }
+
+    #[test]
+    fn unknown_char_draws_a_question_mark() {
+        let draw = |s: &str| {
+            let mut c = Canvas::new(30, 20, BG);
+            c.text(2.0, 12.0, s, 1, RED, Anchor::Left);
+            c
+        };
+        let q = draw("?");
+        assert!(q.count_color(RED) > 0);
+        assert_eq!(draw("字"), q);
+        assert_eq!(draw("\u{2603}"), q);
+        assert_ne!(draw("A"), q);
+        assert_eq!(draw("±"), draw("+-"));
+        assert_eq!(draw("≤"), draw("<="));
+    }
+
+    #[test]
+    fn anchors_place_the_ink() {
+        let span = |anchor, x| {
+            let mut c = Canvas::new(200, 20, BG);
+            c.text(x, 12.0, "W1-", 2, RED, anchor);
+            let b = bbox(&c, RED).unwrap();
+            (b[0], b[2])
+        };
+        // Right: the last inked column is the pixel just left of x, so the ink ends at x.
+        assert_eq!(span(Anchor::Right, 150.0).1, 149);
+        assert_eq!(span(Anchor::Left, 150.0).0, 150);
+        let ink = Canvas::text_width("W1-", 2) as u32 - 2;
+        assert_eq!(span(Anchor::Right, 150.0).0, 150 - ink);
+        // Center: equal ink on both sides of x.
+        let (a, b) = span(Anchor::Center, 100.0);
+        assert_eq!(100 - a, b + 1 - 100);
+    }
+
+    #[test]
+    fn vertical_text_is_the_rotated_horizontal_text() {
+        let s = "Ag";
+        let mut h = Canvas::new(40, 40, BG);
+        h.text(5.0, 20.0, s, 2, RED, Anchor::Left);
+        let mut v = Canvas::new(40, 40, BG);
+        v.text_vertical(20.0, 35.0, s, 2, RED, Anchor::Left);
+        assert_eq!(v.count_color(RED), h.count_color(RED));
+        // Rotating 90° counter-clockwise: horizontal (5 + u, 20 - a) is vertical (20 - a, 34 - u).
+        for y in 0..40 {
+            for x in 0..40 {
+                if h.pixel(x, y) == Some(RED) {
+                    let (u, a) = (x - 5, 20 - y as i64);
+                    assert_eq!(v.pixel((20 - a) as u32, 34 - u), Some(RED), "({x}, {y})");
+                }
+            }
+        }
+        // Glyph tops point left of the baseline; the text starts at y and runs up.
+        let b = bbox(&v, RED).unwrap();
+        assert_eq!((b[0], b[3]), (20 - 14, 34));
+        let mut r = Canvas::new(40, 40, BG);
+        r.text_vertical(20.0, 5.0, s, 2, RED, Anchor::Right);
+        assert_eq!(bbox(&r, RED).unwrap()[1], 5);
+    }
+
+    #[test]
+    fn text_is_clipped_and_bad_input_is_ignored() {
+        let mut c = Canvas::new(10, 10, BG);
+        c.text(-3.0, 5.0, "MMMMMMMM", 3, RED, Anchor::Left);
+        assert!(c.count_color(RED) > 0);
+        let mut d = Canvas::new(10, 10, BG);
+        d.text(f64::NAN, 5.0, "A", 1, RED, Anchor::Left);
+        d.text(1.0, f64::INFINITY, "A", 1, RED, Anchor::Center);
+        d.text(1e300, 5.0, "A", 1, RED, Anchor::Right);
+        d.text(1.0, 8.0, "A", 0, RED, Anchor::Left);
+        d.text_vertical(-1e300, 5.0, "A", u32::MAX, RED, Anchor::Left);
+        assert_eq!(d.count_color(RED), 0);
     }
 }

@@ -1,6 +1,7 @@
 //! `crest-viz`: top-down pictures of crest-sim maps and worlds, in pure Rust.
 //!
-//! * [`canvas`]: an RGB8 [`Canvas`] with filled polygons, thick and dashed polylines, discs;
+//! * [`canvas`]: an RGB8 [`Canvas`] with filled polygons, thick and dashed polylines, discs,
+//!   and text ([`Canvas::text`]) in the built-in bitmap font of [`font`];
 //! * [`render`]: [`render_map`] draws lanes, sidewalks, painted lines, route, destination,
 //!   traffic and ego, through a world-to-pixel [`View`];
 //! * [`encode`]: [`encode_png`] and the animated-GIF [`GifBuilder`].
@@ -17,9 +18,10 @@
 
 pub mod canvas;
 pub mod encode;
+pub mod font;
 pub mod render;
 
-pub use canvas::{Canvas, MAX_SIDE, Px, Rgb, mix};
+pub use canvas::{Anchor, Canvas, MAX_SIDE, Px, Rgb, mix};
 pub use encode::{GifBuilder, VizError, default_palette, encode_gif, encode_png, palette_with};
 pub use render::{
     RenderOptions, Theme, View, draw_actors, draw_vehicle, lane_polygon, map_view, render_map, render_static, sidewalk_polygon,

@@ -4,9 +4,9 @@
 
 use crate::CliError;
 use crate::args::PlotArgs;
-use crest_runlog::plot::{Figure, Series};
+use crest_runlog::plot::{Figure, Series, tick_label, ticks};
 use crest_runlog::results::{Curve, interpolate, read_curve};
-use crest_viz::Canvas;
+use crest_viz::{Anchor, Canvas};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -73,17 +73,38 @@ pub fn figures(groups: &[Group], title: &str) -> [Figure; 2] {
     [make("episode reward (mean of last 100 episodes)", |c| &c.reward), make("success rate (last 100 episodes)", |c| &c.success)]
 }
 
-/// Rasterises a figure to PNG: grid, band, lines and legend swatches (the SVG carries the text).
+/// Text colour of the PNG figures (the SVG's default fill).
+const INK: [u8; 3] = [0, 0, 0];
+
+/// The largest of the text scales 2 and 1 at which every string of `texts` is at most `room` px wide.
+fn fit_scale<'a>(texts: impl IntoIterator<Item = &'a str>, room: f64) -> u32 {
+    if texts.into_iter().all(|s| Canvas::text_width(s, 2) - 2.0 <= room) { 2 } else { 1 }
+}
+
+/// Rasterises a figure to PNG: grid, band, lines, legend, and the SVG's text (see [`figure_canvas`]).
 pub fn figure_png(fig: &Figure, width: u32, height: u32) -> Vec<u8> {
+    crest_viz::encode_png(&figure_canvas(fig, width, height))
+}
+
+/// Draws a figure like [`Figure::to_svg`] does: grid, band, lines, legend swatches and labels,
+/// title, axis labels and tick labels (same ticks and [`tick_label`] formatting), in the
+/// built-in bitmap font. Each text (the tick labels of both axes together, the legend labels
+/// together) is drawn at scale 2 where it fits its room and at scale 1 otherwise; positions
+/// follow the SVG's, adjusted to the font's 7-row capitals.
+pub fn figure_canvas(fig: &Figure, width: u32, height: u32) -> Canvas {
     let f = fig.frame(width as f64, height as f64);
     let mut c = Canvas::new(width, height, [255, 255, 255]);
     let [l, r, t, b] = f.margins;
     let (w, h) = (width as f64, height as f64);
-    for tx in crest_runlog::plot::ticks(f.range[0], f.range[1], 6) {
+    let (pw, ph) = (w - l - r, h - t - b);
+    let cap = |k: u32| f64::from(crest_viz::font::ASCENT * k);
+    let xt = ticks(f.range[0], f.range[1], 6);
+    let yt = ticks(f.range[2], f.range[3], 6);
+    for &tx in &xt {
         let (px, _) = f.to_px(tx, 0.0);
         c.polyline(&[[px, t], [px, h - b]], 1.0, [229, 229, 229]);
     }
-    for ty in crest_runlog::plot::ticks(f.range[2], f.range[3], 6) {
+    for &ty in &yt {
         let (_, py) = f.to_px(0.0, ty);
         c.polyline(&[[l, py], [w - r, py]], 1.0, [229, 229, 229]);
     }
@@ -104,9 +125,44 @@ pub fn figure_png(fig: &Figure, width: u32, height: u32) -> Vec<u8> {
             c.polyline(&line, 2.0, s.color);
         }
         let ly = t + 14.0 + 20.0 * k as f64;
-        c.polyline(&[[w - r + 12.0, ly], [w - r + 36.0, ly]], 3.0, s.color);
+        let swatch = [[w - r + 12.0, ly], [w - r + 36.0, ly]];
+        if s.dashed {
+            c.dashed_polyline(&swatch, 3.0, 6.0, 4.0, s.color);
+        } else {
+            c.polyline(&swatch, 3.0, s.color);
+        }
     }
-    crest_viz::encode_png(&c)
+
+    // Title: centred over the plot area, baseline at y = 22 as in the SVG.
+    let k = fit_scale([fig.title.as_str()], w - 8.0);
+    c.text(l + pw / 2.0, 22.0, &fig.title, k, INK, Anchor::Center);
+    // Axis labels: x centred under the plot (baseline at h - 12 as in the SVG), y rotated with
+    // its baseline at x = 16 and centred on the plot's height.
+    let k = fit_scale([fig.x_label.as_str()], pw);
+    c.text(l + pw / 2.0, h - 12.0, &fig.x_label, k, INK, Anchor::Center);
+    let ky = fit_scale([fig.y_label.as_str()], ph);
+    c.text_vertical(16.0, t + ph / 2.0, &fig.y_label, ky, INK, Anchor::Center);
+    // Tick labels, one scale for both axes: x centred under their grid lines with their tops
+    // 6 px below the axis; y right-aligned 6 px left of the axis, centred on their grid lines,
+    // clear of the y-axis label (whose descenders reach x = 16 + 2·scale).
+    let xl: Vec<String> = xt.iter().map(|v| tick_label(*v)).collect();
+    let yl: Vec<String> = yt.iter().map(|v| tick_label(*v)).collect();
+    let spacing = if xt.len() > 1 { (f.to_px(xt[1], 0.0).0 - f.to_px(xt[0], 0.0).0).abs() } else { pw };
+    let y_room = l - 6.0 - (16.0 + f64::from(crest_viz::font::DESCENT * ky)) - 3.0;
+    let k = fit_scale(xl.iter().map(String::as_str), spacing - 8.0).min(fit_scale(yl.iter().map(String::as_str), y_room));
+    for (&tx, label) in xt.iter().zip(&xl) {
+        c.text(f.to_px(tx, 0.0).0, h - b + 6.0 + cap(k), label, k, INK, Anchor::Center);
+    }
+    for (&ty, label) in yt.iter().zip(&yl) {
+        c.text(l - 6.0, f.to_px(0.0, ty).1 + cap(k) / 2.0, label, k, INK, Anchor::Right);
+    }
+    // Legend labels, 6 px right of the swatches and centred on them.
+    let lx = w - r + 42.0;
+    let k = fit_scale(fig.series.iter().map(|s| s.label.as_str()), w - lx - 4.0);
+    for (i, s) in fig.series.iter().enumerate() {
+        c.text(lx, t + 14.0 + 20.0 * i as f64 + cap(k) / 2.0, &s.label, k, INK, Anchor::Left);
+    }
+    c
 }
 
 /// Writes `<stem>_reward.{svg,png}` and `<stem>_success.{svg,png}` into `dir`; returns the file names.
@@ -168,4 +224,94 @@ pub fn run(a: PlotArgs) -> Result<(), CliError> {
     let names = write_figures(&a.out, "curves", &figures(&groups, &a.title))?;
     println!("wrote {} in {}", names.join(", "), a.out.display());
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn figure(title: &str) -> Figure {
+        Figure {
+            title: title.into(),
+            x_label: "env steps".into(),
+            y_label: "success rate".into(),
+            series: vec![
+                Series {
+                    label: "ddpg".into(),
+                    color: PALETTE[0],
+                    x: vec![0.0, 50_000.0, 100_000.0],
+                    y: vec![0.0, 0.4, 0.8],
+                    lo: vec![0.0, 0.3, 0.7],
+                    hi: vec![0.1, 0.5, 0.9],
+                    dashed: false,
+                },
+                Series {
+                    label: "paper: td3".into(),
+                    color: PALETTE[1],
+                    x: vec![0.0, 100_000.0],
+                    y: vec![0.1, 0.6],
+                    lo: vec![],
+                    hi: vec![],
+                    dashed: true,
+                },
+            ],
+        }
+    }
+
+    /// Pixels of colour `INK` in the rectangle `x0..x1 × y0..y1`, and their bounding box.
+    fn ink(c: &Canvas, x0: u32, y0: u32, x1: u32, y1: u32) -> (usize, [u32; 4]) {
+        let (mut n, mut bb) = (0, [u32::MAX, u32::MAX, 0, 0]);
+        for y in y0..y1 {
+            for x in x0..x1 {
+                if c.pixel(x, y) == Some(INK) {
+                    n += 1;
+                    bb = [bb[0].min(x), bb[1].min(y), bb[2].max(x), bb[3].max(y)];
+                }
+            }
+        }
+        (n, bb)
+    }
+
+    #[test]
+    fn png_canvas_draws_the_svg_text() {
+        let fig = figure("crest: success rate");
+        let c = figure_canvas(&fig, 900, 520);
+        let [l, r, t, b] = fig.frame(900.0, 520.0).margins;
+        let (l, r, t, b) = (l as u32, r as u32, t as u32, b as u32);
+        // Title above the plot, centred over it, at scale 2 (7 · 2 rows of capitals above y = 22).
+        let (n, bb) = ink(&c, 0, 0, 900, t - 2);
+        assert!(n > 0, "no title");
+        assert_eq!((bb[1], bb[3]), (22 - 14, 21));
+        let centre = l + (900 - l - r) / 2;
+        assert!((bb[0] + bb[2]).abs_diff(2 * centre) <= 2, "title not centred: {bb:?}");
+        // Without a title the same region is blank: the ink above is the title's.
+        assert_eq!(ink(&figure_canvas(&figure(""), 900, 520), 0, 0, 900, t - 2).0, 0);
+        // X tick labels and the x-axis label below the plot, y tick labels left of it, the rotated
+        // y-axis label at the left edge, legend labels right of the swatches.
+        assert!(ink(&c, l, 520 - b + 3, 900 - r, 520 - 24).0 > 0, "no x tick labels");
+        assert!(ink(&c, l, 520 - 24, 900 - r, 520).0 > 0, "no x-axis label");
+        assert!(ink(&c, 20, t, l - 2, 520 - b).0 > 0, "no y tick labels");
+        let (n, bb) = ink(&c, 0, t, 20, 520 - b);
+        assert!(n > 0 && bb[3] - bb[1] > bb[2] - bb[0], "no vertical y-axis label: {bb:?}");
+        let (n, bb) = ink(&c, 900 - r + 40, t, 900, t + 60);
+        assert!(n > 0 && bb[0] == 900 - r + 42, "no legend labels: {bb:?}");
+        // The tick labels are the SVG's: the last x tick reads "100k", right-anchored text ends
+        // 6 px left of the axis.
+        let svg = fig.to_svg(900.0, 520.0);
+        assert!(svg.contains(">100k<") && svg.contains(">0.8<"));
+        assert_eq!(ink(&c, 20, t, l - 2, 520 - b).1[2], l - 7);
+        // The PNG encodes the same canvas.
+        assert_eq!(figure_png(&fig, 900, 520), crest_viz::encode_png(&c));
+    }
+
+    #[test]
+    fn long_text_falls_back_to_scale_one() {
+        let long = "x".repeat(100);
+        let c = figure_canvas(&figure(&long), 900, 520);
+        // 100 glyphs at scale 2 would not fit in 900 px; at scale 1 the capitals are 7 rows tall.
+        let (n, bb) = ink(&c, 0, 0, 900, 38);
+        assert!(n > 0);
+        assert_eq!(bb[3] - bb[1] + 1, 5, "x-height of 'x' at scale 1");
+        assert_eq!(bb[2] - bb[0] + 1, 6 * 100 - 1);
+    }
 }
