@@ -9,6 +9,8 @@ Requests (Rust -> worker):
   b'I' json            init: {"kind": "gym"|"metadrive", "id": str, "overrides": [[key, value], ...]}
   b'R' u8 has_seed u64 seed      reset
   b'S' f32[act_dim]              step (the action, already validated and clipped)
+  b'P'                           snapshot: the env's whole state
+  b'L' bytes                     restore a snapshot (replied to like a reset)
   b'C'                           close (the worker replies b'K' and exits)
 Replies (worker -> Rust):
   b'H' u32 obs_dim f32[obs_dim] low f32[obs_dim] high u32 act_dim f32[act_dim] low
@@ -16,6 +18,7 @@ Replies (worker -> Rust):
   b'O' f32[obs_dim] obs json info                                             to reset
   b'T' f64 reward u8 terminated u8 truncated u64 env_step_ns f32[obs_dim] obs json info
                                                                               to step
+  b'B' bytes state       /  b'N' utf8 reason (cannot be saved)                to snapshot
   b'K'                                                                        to close
   b'E' u8 code utf8 message     any failure; codes: 1 unknown id, 2 bad config,
                                 3 runtime error, 4 missing Python package
@@ -134,6 +137,7 @@ class Hosted:
         self.kind = kind
         self.truncate_as_terminate = False
         self.rng = None
+        self.last_obs = b""
         if kind == "gym":
             self.env = self._make_gym(env_id, overrides)
         elif kind == "metadrive":
@@ -220,7 +224,8 @@ class Hosted:
             obs, info = self.env.reset(seed=scenario)
         else:
             obs, info = self.env.reset(seed=seed)
-        return np.asarray(obs, dtype="<f4").tobytes(), info_json(info)
+        self.last_obs = np.asarray(obs, dtype="<f4").tobytes()
+        return self.last_obs, info_json(info)
 
     def step(self, action_bytes):
         a = self.np.frombuffer(action_bytes, dtype="<f4").reshape(self.act_shape).astype(self.act_dtype, copy=False)
@@ -230,7 +235,28 @@ class Hosted:
         if self.truncate_as_terminate and terminated and truncated:
             truncated = False  # md-0.4.1.2: the horizon ends the episode as `done` only
         obs = self.np.asarray(obs, dtype="<f4").tobytes()
+        self.last_obs = obs
         return float(reward), bool(terminated), bool(truncated), dt, obs, info_json(info)
+
+    def snapshot(self):
+        """The env (wrappers, RNG and step counters included) pickled with the last observation,
+        or None with the reason when it cannot be saved."""
+        if self.kind == "metadrive":
+            return None, "MetaDrive envs hold Bullet and Panda3D state that cannot be saved"
+        import pickle
+
+        try:
+            return pickle.dumps((self.env, self.last_obs), protocol=4), None
+        except Exception as e:  # noqa: BLE001 - any env that does not pickle cannot be saved
+            return None, "the env does not pickle (%s: %s)" % (type(e).__name__, e)
+
+    def restore(self, state):
+        import pickle
+
+        env, obs = pickle.loads(state)
+        self.env.close()
+        self.env, self.last_obs = env, obs
+        return obs
 
     def close(self):
         self.env.close()
@@ -292,6 +318,15 @@ def main():
                     + struct.pack("<Q", hosted.max_steps)
                     + meta
                 )
+            elif kind == b"P":
+                if hosted is None:
+                    raise WorkerError(RUNTIME, "snapshot before init")
+                state, reason = hosted.snapshot()
+                send(b"B" + state if state is not None else b"N" + reason.encode("utf-8", "replace"))
+            elif kind == b"L":
+                if hosted is None:
+                    raise WorkerError(RUNTIME, "restore before init")
+                send(b"O" + hosted.restore(msg[1:]) + b"{}")
             elif kind == b"C":
                 if hosted is not None:
                     hosted.close()

@@ -235,6 +235,37 @@ impl Env for BridgeEnv {
         }
     }
 
+    /// The hosted env pickled by the worker (Gymnasium envs whose state pickles, e.g. classic
+    /// control); `None` for MetaDrive, for an env that does not pickle, or a dead worker.
+    fn snapshot(&mut self) -> Option<Vec<u8>> {
+        protocol::encode_request(&Request::Snapshot, &mut self.worker.wbuf);
+        self.worker.call().ok()?;
+        match protocol::decode_reply(self.worker.payload(), self.obs_space.dim()) {
+            Ok(Reply::State { bytes }) => Some(bytes.to_vec()),
+            _ => None,
+        }
+    }
+
+    fn restore(&mut self, state: &[u8], obs: &mut [f32]) -> Result<(), EnvError> {
+        self.check_obs_len(obs)?;
+        protocol::encode_request(&Request::Restore { state }, &mut self.worker.wbuf);
+        self.worker.call()?;
+        match protocol::decode_reply(self.worker.payload(), obs.len()) {
+            Ok(Reply::Reset { obs: o, info }) => {
+                protocol::read_f32s(o, obs);
+                self.last_info.clear();
+                self.last_info.push_str(info);
+                Ok(())
+            }
+            Ok(Reply::Error { code, message }) => Err(worker_error(&self.id, code, message, &self.worker)),
+            Ok(other) => {
+                let m = format!("expected a restore reply, got {other:?}");
+                Err(self.worker.broken(m))
+            }
+            Err(e) => Err(self.worker.broken(e)),
+        }
+    }
+
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Result<Step, EnvError> {
         validate_action(action, self.act_space.dim())?;
         self.check_obs_len(obs)?;

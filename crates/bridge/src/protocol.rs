@@ -32,6 +32,15 @@ pub enum Request<'a> {
         /// The action.
         action: &'a [f32],
     },
+    /// Asks for the env's whole state ([`Reply::State`], or [`Reply::NoState`] when it cannot
+    /// be saved).
+    Snapshot,
+    /// Replaces the env's state by one [`Reply::State`] gave; the worker replies
+    /// [`Reply::Reset`] with the current observation.
+    Restore {
+        /// The opaque state bytes.
+        state: &'a [u8],
+    },
     /// Closes the env; the worker replies [`Reply::Closed`] and exits.
     Close,
 }
@@ -81,6 +90,16 @@ pub enum Reply<'a> {
         /// The info dict as JSON.
         info: &'a str,
     },
+    /// Answer to [`Request::Snapshot`]: the env's state (opaque bytes).
+    State {
+        /// The state.
+        bytes: &'a [u8],
+    },
+    /// Answer to [`Request::Snapshot`] for an env that cannot be saved (e.g. MetaDrive).
+    NoState {
+        /// Why.
+        reason: &'a str,
+    },
     /// Answer to [`Request::Close`].
     Closed,
     /// Any failure.
@@ -126,6 +145,11 @@ pub fn encode_request(req: &Request<'_>, buf: &mut Vec<u8>) {
         Request::Step { action } => {
             b.push(b'S');
             put_f32s(b, action);
+        }
+        Request::Snapshot => b.push(b'P'),
+        Request::Restore { state } => {
+            b.push(b'L');
+            b.extend_from_slice(state);
         }
         Request::Close => b.push(b'C'),
     })
@@ -205,6 +229,8 @@ pub fn decode_reply(payload: &[u8], obs_dim: usize) -> Result<Reply<'_>, String>
             let obs = c.take(obs_dim * 4)?;
             Reply::Step { reward, terminated, truncated, env_step_ns, obs, info: c.rest_str()? }
         }
+        b'B' => Reply::State { bytes: c.take(payload.len() - 1)? },
+        b'N' => Reply::NoState { reason: c.rest_str()? },
         b'K' => Reply::Closed,
         b'E' => {
             let code = c.u8()?;
@@ -242,6 +268,14 @@ pub fn encode_reply(reply: &Reply<'_>, buf: &mut Vec<u8>) {
             b.extend_from_slice(obs);
             b.extend_from_slice(info.as_bytes());
         }
+        Reply::State { bytes } => {
+            b.push(b'B');
+            b.extend_from_slice(bytes);
+        }
+        Reply::NoState { reason } => {
+            b.push(b'N');
+            b.extend_from_slice(reason.as_bytes());
+        }
         Reply::Closed => b.push(b'K'),
         Reply::Error { code, message } => {
             b.push(b'E');
@@ -271,6 +305,8 @@ pub fn decode_request<'a>(payload: &'a [u8], action: &'a mut Vec<f32>) -> Result
             read_f32s(rest, action);
             Request::Step { action: action.as_slice() }
         }
+        b'P' => Request::Snapshot,
+        b'L' => Request::Restore { state: c.take(payload.len() - 1)? },
         b'C' => Request::Close,
         k => return Err(format!("unknown request kind {k:#04x}")),
     })

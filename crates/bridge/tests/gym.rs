@@ -228,3 +228,35 @@ fn a_hung_worker_is_killed_after_the_timeout_with_a_clear_error() {
     assert!(waited >= 0.5, "gave up after {waited} s, before the timeout");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+#[test]
+fn a_snapshot_restores_the_gymnasium_env_exactly() {
+    common::venv_python();
+    let mut env = BridgeEnv::new(PENDULUM, [], &BridgeOptions::default()).unwrap();
+    let mut obs = [0.0f32; 3];
+    env.reset(Some(7), &mut obs).unwrap();
+    for k in 0..5 {
+        env.step(&[0.3 * k as f32 - 0.6], &mut obs).unwrap();
+    }
+    let state = env.snapshot().expect("Pendulum pickles");
+    let at_snapshot = obs;
+    let run = |env: &mut BridgeEnv| -> Vec<(f64, bool, [f32; 3])> {
+        let mut o = [0.0f32; 3];
+        (0..200)
+            .map(|k| {
+                let s = env.step(&[((k % 7) as f32 - 3.0) / 2.0], &mut o).unwrap();
+                (s.reward, s.truncated, o)
+            })
+            .collect()
+    };
+    let first = run(&mut env);
+    let mut restored = [0.0f32; 3];
+    env.restore(&state, &mut restored).unwrap();
+    assert_eq!(restored, at_snapshot, "restore writes the observation at the snapshot");
+    let again = run(&mut env);
+    assert_eq!(first, again, "the same actions after a restore give the same transitions");
+    // The time limit's step counter came back too: step 5 + 195 = 200 is the first truncated one.
+    assert!(first[194].1 && !first[193].1, "{:?}", &first[193..195]);
+    // Restoring garbage is a runtime error, not a crash.
+    assert!(matches!(env.restore(b"not a pickle", &mut restored), Err(EnvError::Runtime(_))));
+}

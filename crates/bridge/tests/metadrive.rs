@@ -16,6 +16,8 @@ fn check_env_passes_on_tut_hard() {
     assert_eq!((env.observation_space().dim(), env.action_space().dim()), (259, 2));
     assert_eq!(env.max_episode_steps(), 1000);
     crest_env::check::check_env(&mut env, 1003, 200).expect("check_env");
+    // MetaDrive's Bullet/Panda3D state cannot be saved: no snapshot, so no resume checkpoint.
+    assert!(env.snapshot().is_none());
 }
 
 #[test]

@@ -18,6 +18,9 @@ fn requests_round_trip() {
         Request::Reset { seed: None },
         Request::Step { action: &action },
         Request::Step { action: &[] },
+        Request::Snapshot,
+        Request::Restore { state: b"\x80\x04pickled" },
+        Request::Restore { state: &[] },
         Request::Close,
     ];
     let (mut buf, mut scratch) = (Vec::new(), Vec::new());
@@ -58,6 +61,8 @@ fn replies_round_trip() {
             obs: &obs,
             info: r#"{"arrive_dest":true,"cost":1.0}"#,
         },
+        Reply::State { bytes: b"\x80\x04state" },
+        Reply::NoState { reason: "MetaDrive envs cannot be pickled" },
         Reply::Closed,
         Reply::Error { code: protocol::CODE_MISSING_PACKAGE, message: "Python package `metadrive` is not installed — ü" },
     ];

@@ -467,6 +467,35 @@ fn a_killed_ppo_run_resumes_exactly() {
 }
 
 #[test]
+fn a_killed_run_on_a_bridged_gymnasium_env_resumes_exactly() {
+    // The Python worker pickles the Gymnasium env (wrappers, RNG, step counter) into the checkpoint.
+    killed_and_resumed_equals_uninterrupted(
+        "resume-gym",
+        &[
+            "train",
+            "--algo",
+            "td3",
+            "--env",
+            "gym:Pendulum-v1",
+            "--steps",
+            "6000",
+            "--seed",
+            "3",
+            "--set",
+            "learning_starts=500",
+            "--set",
+            "hidden=[32,32]",
+            "--set",
+            "batch_size=64",
+            "--set",
+            "checkpoint_every=1300",
+            "--set",
+            "log_freq=400",
+        ],
+    );
+}
+
+#[test]
 fn resume_refuses_what_it_cannot_continue() {
     let d = tmp("resume-bad");
     // checkpoint_every = 0 writes no resume checkpoint.

@@ -240,7 +240,7 @@ pub trait Env: Send {
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Result<Step, EnvError>;
     /// The env's whole state as bytes, so a run can be resumed exactly; `None` when it cannot be
     /// saved at this moment (a driving episode is saved only at its first step) or at all.
-    fn snapshot(&self) -> Option<Vec<u8>> {
+    fn snapshot(&mut self) -> Option<Vec<u8>> {
         None
     }
     /// Restores a [`Env::snapshot`] and writes the current observation into `obs`.

@@ -72,8 +72,8 @@ impl VecEnv {
     }
 
     /// Every env's [`Env::snapshot`], or `None` unless all of them can be saved now.
-    pub fn snapshot(&self) -> Option<Vec<Vec<u8>>> {
-        self.envs.iter().map(|e| e.snapshot()).collect()
+    pub fn snapshot(&mut self) -> Option<Vec<Vec<u8>>> {
+        self.envs.iter_mut().map(|e| e.snapshot()).collect()
     }
 
     /// Restores every env from `states` (one per env) and refreshes `obs` and `final_obs`.

@@ -117,7 +117,7 @@ impl Env for MountainCarContinuous {
         Ok(Step { reward, terminated, truncated, info })
     }
 
-    fn snapshot(&self) -> Option<Vec<u8>> {
+    fn snapshot(&mut self) -> Option<Vec<u8>> {
         let mut w = crate::snapshot::Writer::default();
         w.f64(self.position).f64(self.velocity).u64(self.steps as u64).rng(&self.rng);
         Some(w.0)

@@ -112,7 +112,7 @@ impl Env for Pendulum {
         Ok(Step { reward: -cost, terminated: false, truncated, info })
     }
 
-    fn snapshot(&self) -> Option<Vec<u8>> {
+    fn snapshot(&mut self) -> Option<Vec<u8>> {
         let mut w = crate::snapshot::Writer::default();
         w.f64(self.theta).f64(self.theta_dot).u64(self.steps as u64).rng(&self.rng);
         Some(w.0)

@@ -340,7 +340,7 @@ impl Env for DriveEnv {
         self.start_episode(scenario, traffic_seed, obs)
     }
 
-    fn snapshot(&self) -> Option<Vec<u8>> {
+    fn snapshot(&mut self) -> Option<Vec<u8>> {
         // A world mid-episode is not serialisable; at its first step it is a function of
         // (scenario, traffic seed), so that is all a snapshot needs.
         let ep = self.ep.as_ref()?;
