@@ -4,8 +4,9 @@
     .venv/bin/python python/export_scenario.py REQUEST.json OUT.json
 
 REQUEST: {"env": "MetaDrive-Tut-Hard-v0", "overrides": [[key, value], ...],
-          "seeds": [1000, ...], "rollouts": {"1000": [[[steer, throttle], ...], ...]}}
-(`env` and `overrides` as crest_worker.py takes them; `rollouts` optional.)
+          "seeds": [1000, ...], "rollouts": {"1000": [[[steer, throttle], ...], ...]},
+          "record": false}
+(`env` and `overrides` as crest_worker.py takes them; `rollouts` and `record` optional.)
 
 OUT: {"metadrive_version": str, "scenarios": [SCENARIO, ...]}, one per seed:
   seed, blocks ("IRXX"), block_list [{id, config, sockets: [[from, to], ...]}] (positive
@@ -24,10 +25,18 @@ OUT: {"metadrive_version": str, "scenarios": [SCENARIO, ...]}, one per seed:
   rollouts [[STEP, ...], ...], STEP = {x, y, heading, speed_kmh, vx, vy, reward,
             terminated, truncated, events: {crash_vehicle, out_of_road, arrive_dest, ...}}
             (step 0 = the state after reset; a rollout stops at the first done).
+  With `"record": true` in the request every STEP also has (for `crest-rl fidelity`'s state
+  replay): obs (the env's observation, 7 decimals), ego {x, y, heading, vx, vy, speed_kmh,
+  yaw_rate, steering, throttle_brake, action (last_current_action[1]), last_position,
+  last_heading, lane, ref_road, route_completion, dist_left, dist_right, max_speed_kmh},
+  traffic (one entry per vehicle of step 0's export order: [x, y, heading, vx, vy, yaw_rate]
+  or null when not in the world), unknown (vehicles not in that order); steps after 0 add step_reward and cost, and
+  step 0 adds traffic_init (that order's vehicles as in `traffic`, from the rollout's reset).
 Every stdout print of MetaDrive goes to stderr; the result is only written to OUT.
 """
 
 import json
+import math
 import os
 import sys
 
@@ -110,6 +119,26 @@ def vehicle_json(v):
     }
 
 
+def traffic_order(env):
+    """The traffic vehicles in export order: the trigger groups first block first, then the
+    active ones (respawn mode, or already triggered), as [(vehicle, block, trigger_road)]."""
+    m = env.current_map
+    tm = env.engine.traffic_manager
+    out = []
+    # block_triggered_vehicles is stored last block first; report first block first.
+    groups = list(reversed(tm.block_triggered_vehicles))
+    for bi, blk in enumerate(m.blocks[1:], start=1):
+        trig = blk.pre_block_socket.positive_road
+        for grp in groups:
+            if grp.trigger_road == trig:
+                objs = tm.get_objects(grp.vehicles)
+                for name in grp.vehicles:
+                    out.append((objs[name], bi, [trig.start_node, trig.end_node]))
+    for v in getattr(tm, "_traffic_vehicles", []):
+        out.append((v, 0, None))
+    return out
+
+
 def scenario_json(env, seed):
     m = env.current_map
     g = m.road_network.graph
@@ -130,23 +159,10 @@ def scenario_json(env, seed):
             "sockets": [[s.positive_road.start_node, s.positive_road.end_node] for s in b.get_socket_list()],
         })
     nav = env.agent.navigation
-    tm = env.engine.traffic_manager
     traffic = []
-    # block_triggered_vehicles is stored last block first; report first block first.
-    groups = list(reversed(tm.block_triggered_vehicles))
-    for bi, blk in enumerate(m.blocks[1:], start=1):
-        trig = blk.pre_block_socket.positive_road
-        for grp in groups:
-            if grp.trigger_road == trig:
-                objs = tm.get_objects(grp.vehicles)
-                for name in grp.vehicles:
-                    t = vehicle_json(objs[name])
-                    t.update(block=bi, trigger_road=[trig.start_node, trig.end_node])
-                    traffic.append(t)
-    # Active traffic (respawn mode, or already triggered).
-    for v in getattr(tm, "_traffic_vehicles", []):
+    for v, bi, trig in traffic_order(env):
         t = vehicle_json(v)
-        t.update(block=0, trigger_road=None)
+        t.update(block=bi, trigger_road=trig)
         traffic.append(t)
     mc = env.config["map_config"]
     return {
@@ -181,6 +197,50 @@ def state_json(env, reward=0.0, terminated=False, truncated=False, info=None):
     }
 
 
+def f7(x):
+    return round(float(x), 7)
+
+
+def yaw_rate(v):
+    """The chassis' angular velocity about z [rad/s]."""
+    return float(v.body.getAngularVelocity()[2])
+
+
+def record_json(env, obs, ids):
+    """What a recorded step adds (request `record`): MetaDrive's observation, the ego's full
+    state and every traffic vehicle's pose, aligned with `ids` (the rollout's vehicle names in
+    export order; `null` = not in the world, a name not in `ids` is counted in `unknown`)."""
+    a = env.agent
+    nav = a.navigation
+    ref = nav.current_ref_lanes
+    lh = a.last_heading_dir
+    ego = {
+        "x": float(a.position[0]), "y": float(a.position[1]), "heading": float(a.heading_theta),
+        "vx": float(a.velocity[0]), "vy": float(a.velocity[1]), "speed_kmh": float(a.speed_km_h), "yaw_rate": yaw_rate(a),
+        "steering": float(a.steering), "throttle_brake": float(a.throttle_brake),
+        "action": [float(x) for x in a.last_current_action[1]],
+        "last_position": fl(a.last_position), "last_heading": float(math.atan2(lh[1], lh[0])),
+        "lane": list(a.lane_index[:2]) + [int(a.lane_index[2])] if a.lane_index is not None else None,
+        "ref_road": list(ref[0].index[:2]) if ref and getattr(ref[0], "index", None) else None,
+        "route_completion": float(nav.route_completion),
+        "dist_left": float(a.dist_to_left_side), "dist_right": float(a.dist_to_right_side),
+        "max_speed_kmh": float(a.max_speed_km_h),
+    }
+    slots = {name: k for k, name in enumerate(ids)}
+    traffic = [None] * len(ids)
+    unknown = 0
+    for name, v in env.engine.traffic_manager.spawned_objects.items():
+        if v is a or not hasattr(v, "heading_theta"):
+            continue
+        st = [float(v.position[0]), float(v.position[1]), float(v.heading_theta), float(v.velocity[0]), float(v.velocity[1]),
+              yaw_rate(v)]
+        if name in slots:
+            traffic[slots[name]] = st
+        else:
+            unknown += 1
+    return {"obs": [f7(x) for x in obs], "ego": ego, "traffic": traffic, "unknown": unknown}
+
+
 def main():
     req_path, out_path = sys.argv[1], sys.argv[2]
     with open(req_path) as f:
@@ -208,12 +268,21 @@ def main():
             env.reset(seed=int(seed))
             sc = scenario_json(env, int(seed))
             sc["rollouts"] = []
+            record = bool(req.get("record", False))
             for actions in req.get("rollouts", {}).get(str(seed), []):
-                env.reset(seed=int(seed))
+                obs, _ = env.reset(seed=int(seed))
                 steps = [state_json(env)]
+                if record:
+                    order = traffic_order(env)
+                    ids = [v.name for v, _, _ in order]
+                    steps[0].update(record_json(env, obs, ids))
+                    steps[0]["traffic_init"] = [dict(vehicle_json(v), block=bi) for v, bi, _ in order]
                 for act in actions:
-                    _, r, term, trunc, info = env.step([float(act[0]), float(act[1])])
+                    obs, r, term, trunc, info = env.step([float(act[0]), float(act[1])])
                     steps.append(state_json(env, r, term, trunc, info))
+                    if record:
+                        steps[-1].update(record_json(env, obs, ids))
+                        steps[-1].update(step_reward=float(info.get("step_reward", 0.0)), cost=float(info.get("cost", 0.0)))
                     if term or trunc:
                         break
                 sc["rollouts"].append(steps)

@@ -405,3 +405,79 @@ fn sensor_options_pass_check_env_and_do_not_allocate() {
     }
     assert_eq!(allocs() - before, 0, "stepping with the detectors and num_others allocated");
 }
+
+/// One recorded step of the clone: the action, the ego's state and every car's state
+/// (`None` = not in the world) after it, and what `step` returned.
+struct Recorded {
+    action: [f32; 2],
+    ego: crest_sim::vehicle::KinematicState,
+    traffic: Vec<(usize, Option<crest_sim::vehicle::KinematicState>)>,
+    obs: Vec<f32>,
+    step: crest_env::Step,
+}
+
+fn car_states(env: &DriveEnv) -> Vec<(usize, Option<crest_sim::vehicle::KinematicState>)> {
+    let cars = env.world().unwrap().traffic().all_cars();
+    cars.iter().enumerate().map(|(i, c)| (i, c.is_present().then(|| c.vehicle().state()))).collect()
+}
+
+#[test]
+fn replaying_recorded_states_reproduces_step() {
+    // The replay path (states placed instead of integrated) must give exactly what `step`
+    // gave: observation, reward, events, done flags, info. Lane keeping into traffic (crashes,
+    // lidar hits, triggered and removed cars) and a weaving random-ish drive (out of road).
+    let mut checked = (0, 0, 0);
+    for (seed, weave) in [(1000u64, false), (1004, false), (1009, false), (1001, true), (1013, true)] {
+        let mut env = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", []).unwrap();
+        let mut obs0 = vec![0.0f32; 259];
+        env.reset(Some(seed), &mut obs0).unwrap();
+        let world0 = env.world().unwrap().clone();
+        let mut run = Vec::new();
+        for t in 0..400 {
+            let a = if weave { [((t as f32) * 0.37).sin(), 0.4 + 0.6 * ((t as f32) * 0.11).cos()] } else { keep_lane(&env, 45.0) };
+            let mut obs = vec![0.0f32; 259];
+            let step = env.step(&a, &mut obs).unwrap();
+            let done = step.done();
+            run.push(Recorded { action: a, ego: env.ego().unwrap().state(), traffic: car_states(&env), obs, step });
+            if done {
+                break;
+            }
+        }
+        // Replay into a fresh env from the same reset, and from the reset world given directly.
+        for direct in [false, true] {
+            let mut re = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", []).unwrap();
+            let mut obs = vec![0.0f32; 259];
+            if direct {
+                re.reset_world(world0.clone(), &mut obs).unwrap();
+                assert!(re.snapshot().is_none());
+            } else {
+                re.reset(Some(seed), &mut obs).unwrap();
+            }
+            assert_eq!(obs, obs0, "seed {seed}: reset observation");
+            for (k, r) in run.iter().enumerate() {
+                let before = allocs();
+                let s =
+                    re.replay_step(&crest_env::drive::ReplayStep { action: r.action, ego: r.ego, traffic: &r.traffic }, &mut obs).unwrap();
+                assert_eq!(allocs() - before, 0, "seed {seed} step {k}: replay_step allocated");
+                assert_eq!(obs, r.obs, "seed {seed} step {k}: observation");
+                assert_eq!(s.reward.to_bits(), r.step.reward.to_bits(), "seed {seed} step {k}: reward");
+                assert_eq!(s.info.events, r.step.info.events, "seed {seed} step {k}: events");
+                assert_eq!((s.terminated, s.truncated), (r.step.terminated, r.step.truncated), "seed {seed} step {k}");
+                assert_eq!(s.info.drive, r.step.info.drive, "seed {seed} step {k}: info");
+            }
+        }
+        let last = &run.last().unwrap().step;
+        checked.0 += run.len();
+        checked.1 += usize::from(last.info.events.contains(Event::CrashVehicle));
+        checked.2 += usize::from(last.info.events.contains(Event::OutOfRoad));
+    }
+    assert!(checked.0 > 500, "{checked:?}");
+    assert!(checked.1 > 0 && checked.2 > 0, "no crash / no out-of-road in the replayed runs: {checked:?}");
+    // Bad input: a car index out of range.
+    let mut env = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", []).unwrap();
+    let mut obs = vec![0.0f32; 259];
+    env.reset(Some(1000), &mut obs).unwrap();
+    let ego = env.ego().unwrap().state();
+    let n = env.world().unwrap().traffic().all_cars().len();
+    assert!(env.replay_step(&crest_env::drive::ReplayStep { action: [0.0; 2], ego, traffic: &[(n, None)] }, &mut obs).is_err());
+}

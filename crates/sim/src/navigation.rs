@@ -194,13 +194,16 @@ impl Navigation {
                 *b = Some((id, d));
             }
         };
-        net.for_each_lane_at(p, |id, s, r| {
+        // MetaDrive's vertical ray hits the lanes' localisation bodies (convex hulls of the
+        // lane polygons, reaching beyond the lane ends), then sorts by lane distance.
+        net.for_each_lane_body_at(p, |id, s, r| {
             on_lane = true;
             // ray_localization's heading filter: lane direction at s · ego heading > 0.
-            if Vec2::from_heading(net.lane(id).heading_at(s)).dot(fwd) <= 0.0 {
+            let lane = net.lane(id);
+            if Vec2::from_heading(lane.heading_at(s)).dot(fwd) <= 0.0 {
                 return;
             }
-            let d = r.abs();
+            let d = r.abs() + (s - lane.length).max(0.0) + (-s).max(0.0);
             let road = net.lane_road(id);
             if road == cur {
                 keep(&mut best_cur, id, d);

@@ -8,6 +8,8 @@
 //!                                2. ego physics (0.1 s), traffic physics
 //!                                3. traffic lane bookkeeping / removal
 //!                                4. ego lane, Contacts (raw geometric facts)
+//!   World::step_placed(ego, cars) state replay: ego and cars put at given states instead
+//!                                of 1.–3., then 4.
 //! ```
 //!
 //! [`Contacts`] reports facts only; the env decides termination (MetaDrive's defaults:
@@ -19,7 +21,7 @@
 use crate::geom::{Obb, Vec2, wrap_angle};
 use crate::road::{LaneId, Map, MapConfig, MapError, RoadNetwork, generate, line_contacts};
 use crate::traffic::{EgoView, Traffic, TrafficConfig, TrafficError};
-use crate::vehicle::{Vehicle, VehicleClass, VehicleParams};
+use crate::vehicle::{KinematicState, Vehicle, VehicleClass, VehicleParams};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::fmt;
@@ -244,6 +246,26 @@ impl World {
         self.contacts
     }
 
+    /// One env step without dynamics, for state replay: the ego is put in `ego`, each
+    /// `(i, pose)` of `traffic` places car `i` of [`Traffic::all_cars`] (`None`: not in the
+    /// world, see [`Traffic::set_car_state`]; cars not listed stay as they are); then, as
+    /// after [`World::step`], the step counter advances and the ego lane and contacts are
+    /// recomputed. Returns this step's contacts. Does not allocate.
+    ///
+    /// # Panics
+    /// If a car index is out of range.
+    pub fn step_placed(&mut self, ego: &KinematicState, traffic: &[(usize, Option<KinematicState>)]) -> Contacts {
+        let map = Arc::clone(&self.map);
+        for (i, pose) in traffic {
+            self.traffic.set_car_state(&map.network, *i, pose.as_ref());
+        }
+        self.ego.set_state(ego);
+        self.ego_lane = self.locate_ego();
+        self.steps += 1;
+        self.contacts = self.compute_contacts();
+        self.contacts
+    }
+
     /// The map.
     pub fn map(&self) -> &Map {
         &self.map
@@ -291,6 +313,12 @@ impl World {
     /// Footprints of the traffic cars present in the world [m, rad].
     pub fn traffic_obbs(&self) -> impl Iterator<Item = Obb> + '_ {
         self.traffic.obbs()
+    }
+
+    /// Footprints of the traffic cars at their body poses, one substep ahead of the reported
+    /// ones: the targets of MetaDrive's lidar (Bullet ray casts see body transforms) [m, rad].
+    pub fn traffic_body_obbs(&self) -> impl Iterator<Item = Obb> + '_ {
+        self.traffic.body_obbs()
     }
 
     /// Env steps taken since construction.

@@ -9,12 +9,15 @@
 //!               expert on the imported map (no traffic), the expert with MetaDrive's traffic
 //!   5. replay   the same actions in MetaDrive (traffic_density 0, resp. default traffic)
 //!   6. compare  position / heading drift at steps 10, 50, 100, speed error, termination reason
+//!   7. state    MetaDrive's recorded states (the exporter's `record`) put into the clone step by
+//!      replay   step (DriveEnv::replay_step); observation per dimension, reward, events and
+//!               navigation compared with MetaDrive's
 //!   → Markdown report (--out), optional JSON on stdout (--json)
 //! ```
 
 use crate::CliError;
 use crate::cmd::drive::parse_seeds;
-use crest_env::drive::{DriveConfig, DriveEnv, reward, step_events};
+use crest_env::drive::{DriveConfig, DriveEnv, ReplayStep, reward, step_events};
 use crest_env::{Env, Event};
 use crest_sim::expert::{Expert, ExpertConfig};
 use crest_sim::geom::{Vec2, wrap_angle};
@@ -22,7 +25,7 @@ use crest_sim::import::{BlockSpec, LaneGeometry, LaneSpec, RoadSpec, Scenario, S
 use crest_sim::navigation::Navigation;
 use crest_sim::road::{LineType, WidthProfile};
 use crest_sim::traffic::TrafficConfig;
-use crest_sim::vehicle::VehicleClass;
+use crest_sim::vehicle::{KinematicState, VehicleClass};
 use crest_sim::world::World;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -410,12 +413,14 @@ pub fn run(a: FidelityArgs) -> Result<(), CliError> {
     for ((seed, runs), rnd) in seeds.iter().zip(&clone_runs).zip(&random_inputs) {
         rollouts.insert(seed.to_string(), json!([rnd[0], rnd[1], runs[2].actions]));
     }
-    let md0 = run_exporter(&json!({"env": ENV_ID, "seeds": seeds, "overrides": [["traffic_density", "0"]], "rollouts": rollouts}))?;
+    let md0 = run_exporter(
+        &json!({"env": ENV_ID, "seeds": seeds, "overrides": [["traffic_density", "0"]], "rollouts": rollouts, "record": true}),
+    )?;
     let mut rollouts = serde_json::Map::new();
     for (seed, t) in seeds.iter().zip(&clone_traffic_runs) {
         rollouts.insert(seed.to_string(), json!([t.actions]));
     }
-    let md1 = run_exporter(&json!({"env": ENV_ID, "seeds": seeds, "rollouts": rollouts}))?;
+    let md1 = run_exporter(&json!({"env": ENV_ID, "seeds": seeds, "rollouts": rollouts, "record": true}))?;
     // 6. Compare.
     let mut rows = Vec::new();
     let mut cmps: Vec<Vec<Cmp>> = vec![Vec::new(); SEQS.len() + 1];
@@ -447,13 +452,532 @@ pub fn run(a: FidelityArgs) -> Result<(), CliError> {
         row["open_loop"] = Value::Array(seq_rows);
         rows.push(row);
     }
-    let report = render(&seeds, &stats, &rows, &cmps, &spawn_mismatch, a.steps, &real["metadrive_version"], t0.elapsed().as_secs_f64());
+    // 7. State replay: MetaDrive's recorded states put into the clone, step by step.
+    eprintln!("fidelity: replaying MetaDrive's recorded states in the clone");
+    let mut rep = ReplayStats::new(SEQS.len() + 1, drive_cfg.obs_dim());
+    let mut env = DriveEnv::from_id(ENV_ID, []).map_err(|e| CliError::runtime(e.to_string()))?;
+    for (i, seed) in seeds.iter().enumerate() {
+        for k in 0..=SEQS.len() {
+            let (s, r) = if k < SEQS.len() {
+                (&md0["scenarios"][i], &md0["scenarios"][i]["rollouts"][k])
+            } else {
+                (&md1["scenarios"][i], &md1["scenarios"][i]["rollouts"][0])
+            };
+            replay(&mut env, s, r, &traffic_cfg, *seed, k, &mut rep).map_err(|e| CliError::runtime(format!("seed {seed}: replay: {e}")))?;
+        }
+    }
+    let report =
+        render(&seeds, &stats, &rows, &cmps, &spawn_mismatch, a.steps, &real["metadrive_version"], t0.elapsed().as_secs_f64(), &rep);
     std::fs::write(&a.out, report).map_err(|e| CliError::runtime(format!("{}: {e}", a.out.display())))?;
     eprintln!("fidelity: wrote {} in {:.0} s", a.out.display(), t0.elapsed().as_secs_f64());
     if a.json {
-        println!("{}", json!({"env": ENV_ID, "steps": a.steps, "map_stats": stats, "scenarios": rows, "spawn_mismatch": spawn_mismatch}));
+        println!(
+            "{}",
+            json!({"env": ENV_ID, "steps": a.steps, "map_stats": stats, "scenarios": rows, "spawn_mismatch": spawn_mismatch,
+                   "state_replay": rep.to_json()})
+        );
     }
     Ok(())
+}
+
+/// Tolerance of the state replay's agreement fractions.
+const REPLAY_TOL: f64 = 1e-3;
+/// MetaDrive's event keys compared by the state replay (the exporter's `EVENTS`).
+const REPLAY_EVENTS: [&str; 7] =
+    ["crash_vehicle", "crash_object", "crash_building", "crash_sidewalk", "out_of_road", "arrive_dest", "max_step"];
+/// Observation groups of the default 259-d layout (crest_env::drive::obs): name, first index, end.
+const OBS_GROUPS: [(&str, usize, usize); 10] = [
+    ("ego: road borders d_left, d_right (0–1)", 0, 2),
+    ("ego: heading diff (2)", 2, 3),
+    ("ego: speed (3)", 3, 4),
+    ("ego: steering (4)", 4, 5),
+    ("ego: last action (5–6)", 5, 7),
+    ("ego: yaw rate (7)", 7, 8),
+    ("ego: lateral offset in lane (8)", 8, 9),
+    ("navigation: checkpoint 1 (9–13)", 9, 14),
+    ("navigation: checkpoint 2 (14–18)", 14, 19),
+    ("lidar (19–258)", 19, 259),
+];
+
+/// Name of index `i` of the default 259-d observation.
+fn obs_dim_name(i: usize) -> String {
+    const EGO: [&str; 9] =
+        ["d_left", "d_right", "heading_diff", "speed", "steering", "last_steer", "last_throttle", "yaw_rate", "lane_offset"];
+    const NAVI: [&str; 5] = ["x_fwd", "y_left", "bend_radius", "direction", "angle"];
+    match i {
+        0..=8 => EGO[i].to_string(),
+        9..=18 => format!("ckpt{}.{}", (i - 9) / 5 + 1, NAVI[(i - 9) % 5]),
+        _ => format!("lidar[{}] ({:.1}°)", i - 19, (i - 19) as f64 * 1.5),
+    }
+}
+
+/// Absolute errors: count, count within [`REPLAY_TOL`], sum, max and where the max was.
+#[derive(Debug, Clone, Default)]
+struct ErrStat {
+    n: u64,
+    within: u64,
+    sum: f64,
+    max: f64,
+    at: String,
+}
+
+impl ErrStat {
+    fn add(&mut self, err: f64, at: impl FnOnce() -> String) {
+        let err = if err.is_nan() { f64::INFINITY } else { err };
+        self.n += 1;
+        self.within += u64::from(err <= REPLAY_TOL);
+        self.sum += err;
+        if err > self.max || self.n == 1 {
+            self.max = err;
+            self.at = at();
+        }
+    }
+    fn merge(&mut self, o: &ErrStat) {
+        if o.n == 0 {
+            return;
+        }
+        if o.max > self.max || self.n == 0 {
+            self.max = o.max;
+            self.at.clone_from(&o.at);
+        }
+        self.n += o.n;
+        self.within += o.within;
+        self.sum += o.sum;
+    }
+    fn mean(&self) -> f64 {
+        if self.n == 0 { f64::NAN } else { self.sum / self.n as f64 }
+    }
+    fn frac(&self) -> f64 {
+        if self.n == 0 { f64::NAN } else { self.within as f64 / self.n as f64 }
+    }
+    fn to_json(&self) -> Value {
+        json!({"n": self.n, "within_1e-3": self.within, "mean": self.mean(), "max": self.max, "max_at": self.at})
+    }
+}
+
+/// One event's agreement over the replayed steps.
+#[derive(Debug, Clone, Default)]
+struct EventStat {
+    real: u64,
+    clone: u64,
+    differ: u64,
+    examples: Vec<String>,
+}
+
+/// Everything the state replay measured, per sequence (index into the report's sequence names).
+#[derive(Debug, Clone)]
+struct ReplayStats {
+    dim: usize,
+    /// `[sequence][obs index]`.
+    obs: Vec<Vec<ErrStat>>,
+    /// Lidar rays where either side sees something (< 1), per sequence.
+    lidar_hit: Vec<ErrStat>,
+    /// Reward of every replayed step, per sequence.
+    reward: Vec<ErrStat>,
+    /// Reward of the steps without any event on either side, per sequence.
+    reward_dense: Vec<ErrStat>,
+    events: Vec<EventStat>,
+    rollouts: Vec<usize>,
+    steps: Vec<usize>,
+    /// (same reference road, same current lane, states compared).
+    nav: [u64; 3],
+    nav_examples: Vec<String>,
+    /// Largest |MetaDrive speed_km_h − 3.6·|velocity|| [km/h] (what a state of position,
+    /// heading, velocity cannot carry).
+    speed_repr: ErrStat,
+    /// Largest distance between MetaDrive's `last_position` and the previous recorded position [m].
+    last_pos_gap: f64,
+    /// Largest distance between MetaDrive's reset poses (ego, cars) and the imported ones [m].
+    reset_gap: f64,
+    /// Recorded cars without a clone car (and vice versa), and vehicles outside the export order.
+    unmatched: u64,
+    unknown: u64,
+}
+
+impl ReplayStats {
+    fn new(seqs: usize, dim: usize) -> Self {
+        Self {
+            dim,
+            obs: vec![vec![ErrStat::default(); dim]; seqs],
+            lidar_hit: vec![ErrStat::default(); seqs],
+            reward: vec![ErrStat::default(); seqs],
+            reward_dense: vec![ErrStat::default(); seqs],
+            events: vec![EventStat::default(); REPLAY_EVENTS.len()],
+            rollouts: vec![0; seqs],
+            steps: vec![0; seqs],
+            nav: [0; 3],
+            nav_examples: Vec::new(),
+            speed_repr: ErrStat::default(),
+            last_pos_gap: 0.0,
+            reset_gap: 0.0,
+            unmatched: 0,
+            unknown: 0,
+        }
+    }
+
+    /// Per-dimension errors merged over the sequences.
+    fn obs_all(&self) -> Vec<ErrStat> {
+        let mut all = vec![ErrStat::default(); self.dim];
+        for seq in &self.obs {
+            for (a, d) in all.iter_mut().zip(seq) {
+                a.merge(d);
+            }
+        }
+        all
+    }
+
+    fn group(dims: &[ErrStat], a: usize, b: usize) -> ErrStat {
+        let mut g = ErrStat::default();
+        for d in dims.get(a..b.min(dims.len())).unwrap_or(&[]) {
+            g.merge(d);
+        }
+        g
+    }
+
+    fn to_json(&self) -> Value {
+        let all = self.obs_all();
+        let groups: Vec<Value> = OBS_GROUPS
+            .iter()
+            .map(|(n, a, b)| json!({"group": n, "first": a, "end": b, "err": Self::group(&all, *a, *b).to_json()}))
+            .collect();
+        let mut reward = ErrStat::default();
+        self.reward.iter().for_each(|r| reward.merge(r));
+        json!({
+            "steps": self.steps, "rollouts": self.rollouts, "obs_groups": groups,
+            "obs_dims": all.iter().map(ErrStat::to_json).collect::<Vec<_>>(),
+            "reward": reward.to_json(), "reward_per_sequence": self.reward.iter().map(ErrStat::to_json).collect::<Vec<_>>(),
+            "events": REPLAY_EVENTS.iter().zip(&self.events).map(|(n, e)| json!({"event": n, "real": e.real, "clone": e.clone, "differ": e.differ, "examples": e.examples})).collect::<Vec<_>>(),
+            "navigation": {"same_ref_road": self.nav[0], "same_lane": self.nav[1], "n": self.nav[2]},
+            "speed_repr_kmh": self.speed_repr.to_json(), "last_position_gap_m": self.last_pos_gap, "reset_gap_m": self.reset_gap,
+            "unmatched_cars": self.unmatched, "unknown_vehicles": self.unknown,
+        })
+    }
+}
+
+fn f64_list(v: &Value, key: &str) -> Result<Vec<f64>, String> {
+    v.get(key)
+        .and_then(Value::as_array)
+        .ok_or_else(|| format!("missing list `{key}`"))?
+        .iter()
+        .map(|x| x.as_f64().ok_or_else(|| format!("non-number in `{key}`")))
+        .collect()
+}
+
+/// The clone's name of a road / lane in MetaDrive's spelling.
+fn road_name(w: &World, road: crest_sim::road::RoadId) -> [String; 2] {
+    let k = w.network().road(road).key;
+    [k.from.to_string(), k.to.to_string()]
+}
+
+/// Replays one recorded MetaDrive rollout (`roll`, of the exporter with `record`) in the clone:
+/// the scenario `sc` is imported with the rollout's reset traffic, each recorded ego and car
+/// state is put into the clone by `DriveEnv::replay_step`, and observation, reward, events and
+/// navigation are compared with MetaDrive's at every step (step 0: the reset observation).
+#[allow(clippy::too_many_arguments)]
+fn replay(
+    env: &mut DriveEnv,
+    sc: &Value,
+    roll: &Value,
+    cfg: &TrafficConfig,
+    seed: u64,
+    seq: usize,
+    rep: &mut ReplayStats,
+) -> Result<(), String> {
+    const SEQ_NAMES: [&str; 4] = ["random", "random_fwd", "expert", "expert+traffic"];
+    let seq_name = SEQ_NAMES.get(seq).copied().unwrap_or("?");
+    let steps = roll.as_array().ok_or("rollout is not a list")?;
+    let first = steps.first().ok_or("empty rollout")?;
+    let init = first.get("traffic_init").and_then(Value::as_array).ok_or("rollout was not recorded (no `traffic_init`)")?;
+    // The scenario with the rollout's own reset traffic (MetaDrive re-creates the cars per reset).
+    let mut spec = serde_json::Map::new();
+    for key in ["seed", "lane_width", "lane_num", "block_list", "roads", "route", "ego"] {
+        spec.insert(key.to_string(), sc.get(key).cloned().ok_or_else(|| format!("scenario lacks `{key}`"))?);
+    }
+    spec.insert("traffic".into(), Value::Array(init.clone()));
+    let imported = import_json(&Value::Object(spec))?;
+    let world = imported.world(cfg, seed, true).map_err(|e| e.to_string())?;
+    // Clone car j ↔ recorded slot m, by reset position.
+    let init_pos: Vec<Vec2> = init.iter().map(|t| vec2(t, "position")).collect::<Result<_, _>>()?;
+    let mut used = vec![false; init_pos.len()];
+    let mut slot: Vec<Option<usize>> = Vec::new();
+    for c in world.traffic().all_cars() {
+        let best = (0..init_pos.len())
+            .filter(|&m| !used[m])
+            .min_by(|&a, &b| (init_pos[a] - c.position()).norm().total_cmp(&(init_pos[b] - c.position()).norm()));
+        let m = best.filter(|&m| (init_pos[m] - c.position()).norm() < 0.1);
+        if let Some(m) = m {
+            used[m] = true;
+            rep.reset_gap = rep.reset_gap.max((init_pos[m] - c.position()).norm());
+        }
+        slot.push(m);
+    }
+    rep.unmatched += slot.iter().filter(|m| m.is_none()).count() as u64 + used.iter().filter(|u| !**u).count() as u64;
+    let dim = env.observation_space().dim();
+    let mut obs = vec![0.0f32; dim];
+    env.reset_world(world, &mut obs).map_err(|e| e.to_string())?;
+    rep.rollouts[seq] += 1;
+    let mut traffic: Vec<(usize, Option<KinematicState>)> = Vec::with_capacity(slot.len());
+    let mut prev = Vec2::default();
+    for (k, rec) in steps.iter().enumerate() {
+        let e = rec.get("ego").ok_or("recorded step without `ego`")?;
+        let pos = Vec2::new(num(e, "x")?, num(e, "y")?);
+        let vel = Vec2::new(num(e, "vx")?, num(e, "vy")?);
+        rep.speed_repr.add((num(e, "speed_kmh")? - vel.norm() * 3.6).abs(), || format!("{seed} {seq_name}@{k}"));
+        rep.unknown += rec.get("unknown").and_then(Value::as_u64).unwrap_or(0);
+        let step = if k == 0 {
+            rep.reset_gap = rep.reset_gap.max((pos - env.ego().expect("reset").position()).norm());
+            None
+        } else {
+            rep.last_pos_gap = rep.last_pos_gap.max((vec2(e, "last_position")? - prev).norm());
+            let act = f64_list(e, "action")?;
+            let [a0, a1] = act.as_slice() else { return Err("`action` is not [steer, throttle]".into()) };
+            let yaw = e.get("yaw_rate").and_then(Value::as_f64).unwrap_or(0.0);
+            let ego = KinematicState::from_reported(pos, num(e, "heading")?, vel, yaw, num(e, "steering")?, num(e, "throttle_brake")?);
+            let cars = rec.get("traffic").and_then(Value::as_array).ok_or("recorded step without `traffic`")?;
+            traffic.clear();
+            for (j, m) in slot.iter().enumerate() {
+                let Some(m) = m else { continue };
+                let st = match cars.get(*m) {
+                    Some(Value::Array(c)) => {
+                        let c: Vec<f64> = c.iter().filter_map(Value::as_f64).collect();
+                        if c.len() < 5 {
+                            return Err("car state is not [x, y, heading, vx, vy, yaw_rate]".into());
+                        }
+                        let yaw = c.get(5).copied().unwrap_or(0.0);
+                        Some(KinematicState::from_reported(Vec2::new(c[0], c[1]), c[2], Vec2::new(c[3], c[4]), yaw, 0.0, 0.0))
+                    }
+                    _ => None,
+                };
+                traffic.push((j, st));
+            }
+            let rs = ReplayStep { action: [*a0 as f32, *a1 as f32], ego, traffic: &traffic };
+            Some(env.replay_step(&rs, &mut obs).map_err(|e| e.to_string())?)
+        };
+        prev = pos;
+        rep.steps[seq] += 1;
+        // Observation.
+        let md = f64_list(rec, "obs")?;
+        if md.len() != dim {
+            return Err(format!("MetaDrive observation has {} values, the clone {dim}", md.len()));
+        }
+        for (d, (&r, &c)) in md.iter().zip(&obs).enumerate() {
+            let err = (r - c as f64).abs();
+            rep.obs[seq][d].add(err, || format!("{seed} {seq_name}@{k}: real {r:.4} clone {c:.4}"));
+            if d >= 19 && (r < 1.0 || c < 1.0) {
+                rep.lidar_hit[seq].add(err, || format!("{seed} {seq_name}@{k} {}: real {r:.4} clone {c:.4}", obs_dim_name(d)));
+            }
+        }
+        // Navigation.
+        let (w, nav) = (env.world().expect("episode"), env.navigation().expect("episode"));
+        let ref_road = road_name(w, nav.current_ref_road());
+        let li = w.network().lane_index(nav.current_lane());
+        let md_ref: Option<Vec<&str>> = e.get("ref_road").and_then(Value::as_array).map(|a| a.iter().filter_map(Value::as_str).collect());
+        let md_lane = e.get("lane").and_then(Value::as_array);
+        let same_ref = md_ref.as_deref().is_some_and(|r| r == [ref_road[0].as_str(), ref_road[1].as_str()]);
+        let same_lane = md_lane.is_some_and(|l| {
+            l.len() == 3
+                && l[0].as_str() == Some(&li.from.to_string())
+                && l[1].as_str() == Some(&li.to.to_string())
+                && l[2].as_u64() == Some(li.id as u64)
+        });
+        rep.nav[0] += u64::from(same_ref);
+        rep.nav[1] += u64::from(same_lane);
+        rep.nav[2] += 1;
+        if (!same_ref || !same_lane) && rep.nav_examples.len() < 8 {
+            rep.nav_examples.push(format!(
+                "{seed} {seq_name}@{k}: ref road real {:?} clone ({}, {}); lane real {} clone ({}, {}, {})",
+                md_ref.unwrap_or_default(),
+                ref_road[0],
+                ref_road[1],
+                md_lane.map_or("?".into(), |l| Value::Array(l.clone()).to_string()),
+                li.from,
+                li.to,
+                li.id
+            ));
+        }
+        // Reward and events.
+        let Some(st) = step else { continue };
+        let md_ev = rec.get("events").and_then(Value::as_object).ok_or("recorded step without `events`")?;
+        let mut any = false;
+        let mut names = Vec::new();
+        for (i, name) in REPLAY_EVENTS.iter().enumerate() {
+            let r = md_ev.get(*name).and_then(Value::as_bool).unwrap_or(false);
+            let c = st.info.events.iter().any(|x| x.name() == *name);
+            any |= r || c;
+            let es = &mut rep.events[i];
+            es.real += u64::from(r);
+            es.clone += u64::from(c);
+            if r != c {
+                es.differ += 1;
+                if es.examples.len() < 6 {
+                    es.examples.push(format!("{seed} {seq_name}@{k} {}/{}", u8::from(r), u8::from(c)));
+                }
+            }
+            if r || c {
+                names.push(format!("{name} {}/{}", u8::from(r), u8::from(c)));
+            }
+        }
+        let r = num(rec, "reward")?;
+        let err = (r - st.reward).abs();
+        rep.reward[seq].add(err, || format!("{seed} {seq_name}@{k}: real {r:.4} clone {:.4} [{}]", st.reward, names.join(", ")));
+        if !any {
+            rep.reward_dense[seq].add(err, || format!("{seed} {seq_name}@{k}: real {r:.4} clone {:.4}", st.reward));
+        }
+    }
+    Ok(())
+}
+
+/// Section 5 of the report: the state replay.
+fn render_replay(o: &mut String, rep: &ReplayStats, names: &[&str]) {
+    let _ = writeln!(o, "\n## 5. State replay\n");
+    let total: usize = rep.steps.iter().sum();
+    let _ = writeln!(
+        o,
+        "MetaDrive's recorded states (the exporter's `record`: ego pose, velocity, steering/throttle and applied action, \
+         every traffic car's pose and velocity) are put into the clone at every step of the four open-loop runs of \
+         section 3 (`DriveEnv::replay_step`: no dynamics, then the clone's own navigation update, events, reward and \
+         observation), and compared with what MetaDrive returned. {total} states ({} rollouts: {}), step 0 = reset. \
+         Errors are absolute; \"≤1e-3\" = fraction of (step, dim) entries within 1e-3.\n",
+        rep.rollouts.iter().sum::<usize>(),
+        names.iter().zip(&rep.steps).map(|(n, s)| format!("{n} {s}")).collect::<Vec<_>>().join(", ")
+    );
+    let all = rep.obs_all();
+    let _ = writeln!(o, "### Observation per group\n");
+    let _ = writeln!(o, "| group | entries | max abs err | mean abs err | ≤1e-3 | worst at (seed seq@step) |\n|---|---|---|---|---|---|");
+    let mut lidar_hit = ErrStat::default();
+    rep.lidar_hit.iter().for_each(|s| lidar_hit.merge(s));
+    let row = |o: &mut String, name: &str, g: &ErrStat| {
+        let _ = writeln!(o, "| {name} | {} | {:.2e} | {:.2e} | {:.4} | {} |", g.n, g.max, g.mean(), g.frac(), g.at);
+    };
+    let mut whole = ErrStat::default();
+    for (name, a, b) in OBS_GROUPS {
+        let g = ReplayStats::group(&all, a, b);
+        whole.merge(&g);
+        row(o, name, &g);
+    }
+    row(o, "lidar, rays where either side sees a car", &lidar_hit);
+    row(o, "**all 259**", &whole);
+    let _ = writeln!(o, "\nFraction of entries within 1e-3, per sequence:\n");
+    let _ = writeln!(o, "| group | {} |\n|---|{}", names.join(" | "), "---|".repeat(names.len()));
+    for (name, a, b) in OBS_GROUPS {
+        let cells: Vec<String> = rep.obs.iter().map(|dims| fmt_frac(ReplayStats::group(dims, a, b).frac())).collect();
+        let _ = writeln!(o, "| {name} | {} |", cells.join(" | "));
+    }
+    let mut worst: Vec<(usize, &ErrStat)> = all.iter().enumerate().collect();
+    worst.sort_by(|a, b| b.1.max.total_cmp(&a.1.max));
+    let _ = writeln!(o, "\nWorst dimensions (by max abs error):\n");
+    let _ = writeln!(o, "| idx | name | max abs err | mean abs err | ≤1e-3 | worst at |\n|---|---|---|---|---|---|");
+    for (i, d) in worst.iter().take(12) {
+        let _ = writeln!(o, "| {i} | {} | {:.2e} | {:.2e} | {:.4} | {} |", obs_dim_name(*i), d.max, d.mean(), d.frac(), d.at);
+    }
+    // Reward.
+    let _ = writeln!(o, "\n### Reward\n");
+    let _ = writeln!(
+        o,
+        "| sequence | steps | max abs err | mean abs err | ≤1e-3 | steps without events: max / ≤1e-3 | worst at |\n|---|---|---|---|---|---|---|"
+    );
+    let mut tot = ErrStat::default();
+    let mut dense = ErrStat::default();
+    for (k, name) in names.iter().enumerate() {
+        let (r, d) = (&rep.reward[k], &rep.reward_dense[k]);
+        tot.merge(r);
+        dense.merge(d);
+        let _ = writeln!(
+            o,
+            "| {name} | {} | {:.2e} | {:.2e} | {:.4} | {:.2e} / {:.4} | {} |",
+            r.n,
+            r.max,
+            r.mean(),
+            r.frac(),
+            d.max,
+            d.frac(),
+            r.at
+        );
+    }
+    let _ = writeln!(
+        o,
+        "| **all** | {} | {:.2e} | {:.2e} | {:.4} | {:.2e} / {:.4} | {} |",
+        tot.n,
+        tot.max,
+        tot.mean(),
+        tot.frac(),
+        dense.max,
+        dense.frac(),
+        tot.at
+    );
+    // Events.
+    let _ = writeln!(o, "\n### Events\n");
+    let _ = writeln!(
+        o,
+        "Per event, over the {} replayed steps after reset: steps where MetaDrive / the clone report it, and the steps where they differ (seed seq@step real/clone).\n",
+        total - rep.rollouts.iter().sum::<usize>()
+    );
+    let _ = writeln!(o, "| event | real | clone | differ | examples |\n|---|---|---|---|---|");
+    for (name, e) in REPLAY_EVENTS.iter().zip(&rep.events) {
+        let _ = writeln!(
+            o,
+            "| {name} | {} | {} | {} | {} |",
+            e.real,
+            e.clone,
+            e.differ,
+            if e.examples.is_empty() { "–".into() } else { e.examples.join("; ") }
+        );
+    }
+    // Navigation and state checks.
+    let n = rep.nav[2].max(1) as f64;
+    let _ = writeln!(
+        o,
+        "\nNavigation: the clone's reference road equals MetaDrive's (`current_ref_lanes`) in {:.4} of the states, its current lane \
+         (`vehicle.lane`) in {:.4}.{}\n",
+        rep.nav[0] as f64 / n,
+        rep.nav[1] as f64 / n,
+        if rep.nav_examples.is_empty() { String::new() } else { format!(" First differences: {}.", rep.nav_examples.join("; ")) }
+    );
+    let _ = writeln!(
+        o,
+        "State checks: reset poses (ego and cars) imported vs MetaDrive's reset, max {:.1e} m; MetaDrive's `last_position` vs its \
+         previous recorded position, max {:.1e} m; recorded cars not matched to an imported car (or vice versa): {}; vehicles \
+         outside the exported traffic: {}; MetaDrive's `speed_km_h` vs 3.6·|velocity| (the clone's speed), max {:.2e} km/h, \
+         mean {:.2e} (at {}).",
+        rep.reset_gap,
+        rep.last_pos_gap,
+        rep.unmatched,
+        rep.unknown,
+        rep.speed_repr.max,
+        rep.speed_repr.mean(),
+        rep.speed_repr.at
+    );
+    let _ = writeln!(
+        o,
+        "\nFixes made through the state replay (each in crest-sim, used by `step` as well):\n\n\
+         - Lidar targets: MetaDrive's rays hit Bullet's body transforms, one physics substep (0.02 s) ahead of the reported \
+           (motion-state interpolated) poses the cars are recorded at; the clone cast against the reported poses. The \
+           lidar now casts against each car's body pose (`World::traffic_body_obbs`; a replayed car's body pose is \
+           estimated as position + velocity·0.02 s, heading + yaw rate·0.02 s). Measured before the fix on seeds \
+           1000–1002: lidar entries within 1e-3 0.9904, rays seeing a car 0.65.\n\
+         - Lane localisation (`vehicle.lane`, reference-road switching, `on_lane`): MetaDrive's vertical ray hits the lanes' \
+           localisation bodies, the convex hulls of the lane polygons sampled every 1 m (reaching up to 1 m beyond a \
+           straight lane's end and 1–2 m beyond an arc's ends, and filling an arc's inner side up to its chord) plus \
+           Bullet's ≈0.045 m margin (measured by probing MetaDrive's maps), then sorts by lane distance \
+           (`|r|` + overshoot). The clone used the exact lane surface, so it switched to the next road up to 2 m early, \
+           which moved both checkpoints and the reward lane. `Navigation` now localises with \
+           `RoadNetwork::for_each_lane_body_at`. Before the fix (seeds 1000–1002): same reference road in 0.989 of the \
+           states, navigation entries within 1e-3 0.990, reward within 1e-3 0.9895.\n\n\
+         Remaining gaps:\n\n\
+         - Lidar rays grazing a car's corner or side (hit in one, miss in the other): the body pose of a replayed car is \
+           an estimate, and Bullet's ray test against the box (float32, convex margin) differs from the exact slab test \
+           at grazing incidence.\n\
+         - `out_of_road`: the clone misses some of MetaDrive's `out_of_road` steps (table above; MetaDrive's run ends \
+           there, the same early termination as in section 3), and these are the only steps whose reward differs by \
+           more than 1e-3 (−5 terminal value vs the dense reward). Likely cause, not confirmed: MetaDrive decides line \
+           and sidewalk contacts with Bullet on the chassis body (one substep ahead) against the line ghost boxes \
+           (4 m segments), the clone geometrically on the reported footprint.\n\
+         - `World`'s own ego lane (traffic triggers) still uses the exact lane surface."
+    );
+}
+
+fn fmt_frac(x: f64) -> String {
+    if x.is_nan() { "–".into() } else { format!("{x:.4}") }
 }
 
 fn block_mix(strings: &[String]) -> [usize; 7] {
@@ -483,6 +1007,7 @@ fn render(
     steps: u64,
     version: &Value,
     wall: f64,
+    rep: &ReplayStats,
 ) -> String {
     let mut o = String::new();
     let _ = writeln!(o, "# Fidelity: crest-sim vs MetaDrive {}\n", version.as_str().unwrap_or("?"));
@@ -619,11 +1144,7 @@ fn render(
         let _ = writeln!(o, "| {} | {} | {} |", r["seed"], r["blocks"].as_str().unwrap_or(""), cells.join(" | "));
     }
     gaps(&mut o, seeds, cmps, &names);
-    let _ = writeln!(
-        o,
-        "\n## 5. State replay\n\nNot done: the clone cannot yet be put into MetaDrive's recorded states step by step \
-        (per-dimension observation / reward / event comparison at 1e-3 remains open).\n"
-    );
+    render_replay(&mut o, rep, &names);
     o
 }
 
@@ -634,7 +1155,8 @@ fn gaps(o: &mut String, seeds: &[u64], cmps: &[Vec<Cmp>], names: &[&str]) {
         o,
         "Fixes made for this comparison: the import itself (new `crest_sim::import`, `World::from_parts`, \
          `Traffic::from_cars`); MetaDrive's `decoration` road (ramp tapers, one road holding every taper lane) maps to \
-         two synthetic `D` nodes. No change to the clone's dynamics, traffic or event logic was made in this pass.\n"
+         two synthetic `D` nodes. No change to the clone's dynamics or traffic; the fixes found by the state replay \
+         (lidar targets, lane localisation) are listed in section 5.\n"
     );
     let _ = writeln!(o, "Termination disagreements (reason differs or end step differs by > 5; seed real@step / clone@step):\n");
     let mut any = false;
@@ -663,7 +1185,7 @@ fn gaps(o: &mut String, seeds: &[u64], cmps: &[Vec<Cmp>], names: &[&str]) {
            clone's contact test skips, and MetaDrive's Bullet contact with line bodies versus the clone's geometric band test.\n\
          - Traffic: MetaDrive's cars start from their exported states, but their later motion (IDM/PID, trigger timing) is \
            compared only through the ego's crash events; car trajectories are not compared yet.\n\
-         - Reward and observation are not compared in the open loop (see state replay)."
+         - Reward and observation are not compared in the open loop; see the state replay (section 5)."
     );
 }
 

@@ -16,6 +16,10 @@
 //!     ─► lidar scan, detector scans (road lines built once per map), nearest vehicles
 //!     ─► observation
 //! ```
+//!
+//! State replay ([`DriveEnv::reset_world`], [`DriveEnv::replay_step`]): the world step is
+//! replaced by placing the ego and the traffic at given states (e.g. MetaDrive's recorded
+//! ones, `crest-rl fidelity`); everything after it is the same code as `step`.
 
 pub mod config;
 pub mod events;
@@ -26,13 +30,13 @@ pub use config::{DRIVE_IDS, DriveConfig, HorizonAs, MapArg, TrafficMode};
 pub use reward::RewardTerms;
 
 use crate::api::{BoxSpace, DriveInfo, Env, EnvError, Event, EventSet, Info, Step, validate_action};
-use crest_sim::geom::Obb;
+use crest_sim::geom::{Obb, Vec2};
 use crest_sim::navigation::Navigation;
 use crest_sim::road::{Map, MapConfig, MapSpec, generate};
 use crest_sim::sensors::lidar::{Lidar, LidarConfig, add_noise};
 use crest_sim::sensors::{LaneLineDetector, RoadLines, SideDetector};
 use crest_sim::traffic::{TrafficConfig, TrafficMode as SimTrafficMode};
-use crest_sim::vehicle::{Vehicle, VehicleClass};
+use crest_sim::vehicle::{KinematicState, Vehicle, VehicleClass};
 use crest_sim::world::{Contacts as SimContacts, EgoConfig, World, WorldConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -54,12 +58,14 @@ struct MapEntry {
 #[derive(Debug, Clone)]
 struct Episode {
     scenario: u64,
-    traffic_seed: u64,
+    /// `None` for a world given by `reset_world` (not reproducible from seeds).
+    traffic_seed: Option<u64>,
     world: World,
     /// Lane lines and sidewalks of the map, for the side / lane-line detectors.
     lines: Arc<RoadLines>,
     nav: Navigation,
-    /// Traffic footprints, the lidar's targets (reused buffer).
+    /// Traffic footprints at their body poses (one substep ahead of the reported ones), the
+    /// lidar's targets (reused buffer).
     boxes: Vec<Obb>,
     episode_reward: f64,
     last_action: [f64; 2],
@@ -347,8 +353,9 @@ impl Env for DriveEnv {
         if ep.world.steps() != 0 {
             return None;
         }
+        let traffic_seed = ep.traffic_seed?;
         let mut w = crate::snapshot::Writer::default();
-        w.u64(ep.scenario).u64(ep.traffic_seed).rng(&self.rng).rng(&self.noise_rng);
+        w.u64(ep.scenario).u64(traffic_seed).rng(&self.rng).rng(&self.noise_rng);
         Some(w.0)
     }
 
@@ -365,23 +372,75 @@ impl Env for DriveEnv {
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Result<Step, EnvError> {
         validate_action(action, 2)?;
         self.check_obs_len(obs)?;
-        let cfg = &self.cfg;
         let Some(ep) = self.ep.as_mut() else {
             return Err(EnvError::Runtime("step() before reset()".into()));
         };
         let a = [(action[0] as f64).clamp(-1.0, 1.0), (action[1] as f64).clamp(-1.0, 1.0)];
         let (last_pos, last_heading) = (ep.world.ego().position(), ep.world.ego().heading());
         let crash = ep.world.step(a);
+        Ok(self.finish_step(a, last_pos, last_heading, &crash, obs))
+    }
+}
+
+/// One step of a state replay (see [`DriveEnv::replay_step`]).
+#[derive(Debug, Clone, Copy)]
+pub struct ReplayStep<'a> {
+    /// The action this step applied, `[steering, throttle]` (clipped to [-1, 1] as by `step`).
+    pub action: [f32; 2],
+    /// The ego's state after the step.
+    pub ego: KinematicState,
+    /// Traffic cars after the step, `(index into world().traffic().all_cars(), state)`; `None`
+    /// takes a car out of the world. Cars not listed keep their state.
+    pub traffic: &'a [(usize, Option<KinematicState>)],
+}
+
+impl DriveEnv {
+    /// Starts an episode on a given world (e.g. an imported MetaDrive scenario) instead of a
+    /// generated one, and writes its first observation. The episode cannot be snapshotted.
+    pub fn reset_world(&mut self, world: World, obs: &mut [f32]) -> Result<Info, EnvError> {
+        self.check_obs_len(obs)?;
+        let detectors = self.side.available() || self.lane_line.available();
+        let lines = Arc::new(if detectors { RoadLines::new(&world.map().network) } else { RoadLines::default() });
+        let scenario = world.map().seed;
+        self.begin(scenario, None, world, lines, obs)
+    }
+
+    /// One step of a state replay: instead of integrating the dynamics, the ego and the
+    /// traffic are put at the given states (`World::step_placed`); then exactly what `step`
+    /// does after the world step: navigation update, events, reward, done flags, info and
+    /// observation, with `state.action` as the last action and the ego's state before this
+    /// call as the previous pose (progress, yaw rate). Replaying a run's states in order from
+    /// its reset reproduces that run's observations, rewards and events. Does not allocate.
+    pub fn replay_step(&mut self, state: &ReplayStep, obs: &mut [f32]) -> Result<Step, EnvError> {
+        validate_action(&state.action, 2)?;
+        self.check_obs_len(obs)?;
+        let Some(ep) = self.ep.as_mut() else {
+            return Err(EnvError::Runtime("replay_step() before reset()".into()));
+        };
+        let n = ep.world.traffic().all_cars().len();
+        if let Some((i, _)) = state.traffic.iter().find(|(i, _)| *i >= n) {
+            return Err(EnvError::Runtime(format!("replay_step: traffic car {i} of {n}")));
+        }
+        let a = [(state.action[0] as f64).clamp(-1.0, 1.0), (state.action[1] as f64).clamp(-1.0, 1.0)];
+        let (last_pos, last_heading) = (ep.world.ego().position(), ep.world.ego().heading());
+        let crash = ep.world.step_placed(&state.ego, state.traffic);
+        Ok(self.finish_step(a, last_pos, last_heading, &crash, obs))
+    }
+
+    /// Everything of a step after the world moved: navigation, events, reward, info, observation.
+    fn finish_step(&mut self, a: [f64; 2], last_pos: Vec2, last_heading: f64, crash: &SimContacts, obs: &mut [f32]) -> Step {
+        let cfg = &self.cfg;
+        let ep = self.ep.as_mut().expect("finish_step after a world step");
         let ego = ep.world.ego();
         let (pos, heading) = (ego.position(), ego.heading());
         ep.boxes.clear();
-        ep.boxes.extend(ep.world.traffic_obbs());
+        ep.boxes.extend(ep.world.traffic_body_obbs());
         let map = ep.world.map();
         ep.nav.update(map, pos, heading);
         ep.last_action = a;
         ep.last_heading = last_heading;
 
-        let events = step_events(&ep.world, &ep.nav, &crash, cfg);
+        let events = step_events(&ep.world, &ep.nav, crash, cfg);
         let (map, ego) = (ep.world.map(), ep.world.ego());
         let lane = map.network.lane(ep.nav.reward_lane(map));
         let (s_now, d_now) = lane.local_coordinates(pos);
@@ -405,23 +464,33 @@ impl Env for DriveEnv {
             crash,
         };
         self.observe(obs);
-        Ok(Step { reward: r.total, terminated, truncated, info: Info { events, drive: Some(drive) } })
+        Step { reward: r.total, terminated, truncated, info: Info { events, drive: Some(drive) } }
     }
-}
 
-impl DriveEnv {
     /// Builds scenario `scenario`'s world with traffic seeded by `traffic_seed` and writes the first observation.
     fn start_episode(&mut self, scenario: u64, traffic_seed: u64, obs: &mut [f32]) -> Result<Info, EnvError> {
         let MapEntry { map, lines } = self.map_for(scenario)?;
         let world =
             World::from_map(map, traffic_seed, &self.world_cfg).map_err(|e| EnvError::Runtime(format!("scenario {scenario}: {e}")))?;
+        self.begin(scenario, Some(traffic_seed), world, lines, obs)
+    }
+
+    /// Starts the episode on `world` (`traffic_seed` `None`: not generated, no snapshot).
+    fn begin(
+        &mut self,
+        scenario: u64,
+        traffic_seed: Option<u64>,
+        world: World,
+        lines: Arc<RoadLines>,
+        obs: &mut [f32],
+    ) -> Result<Info, EnvError> {
         let ego = world.ego();
         let nav = Navigation::new(world.map(), ego.position(), ego.heading());
         let last_heading = ego.heading();
         let mut boxes = self.ep.take().map(|e| e.boxes).unwrap_or_default();
         boxes.clear();
         boxes.reserve(world.traffic().all_cars().len());
-        boxes.extend(world.traffic_obbs());
+        boxes.extend(world.traffic_body_obbs());
         self.ep =
             Some(Episode { scenario, traffic_seed, world, lines, nav, boxes, episode_reward: 0.0, last_action: [0.0, 0.0], last_heading });
         self.observe(obs);

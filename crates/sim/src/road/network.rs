@@ -23,6 +23,103 @@ pub const SIDEWALK_WIDTH: f64 = 2.0;
 /// Gap between the road edge line and the sidewalk [m] (MetaDrive `construct_sidewalk`).
 pub const SIDEWALK_GAP: f64 = 0.2;
 
+/// Sample spacing of MetaDrive's lane polygons [m] (`PGLane.POLYGON_SAMPLE_RATE`).
+pub const LANE_POLYGON_SAMPLE: f64 = 1.0;
+/// How far beyond its convex hull a lane's localisation body is hit by MetaDrive's vertical
+/// ray [m]: Bullet's convex margin (0.04), measured 0.04–0.05 on MetaDrive 0.4.3 maps.
+pub const LANE_BODY_MARGIN: f64 = 0.045;
+
+/// The points of MetaDrive's lane polygon (`StraightLane` / `CircularLane.polygon`): both
+/// edges sampled every [`LANE_POLYGON_SAMPLE`] m at `s = 0, 1, …` while `s < length + 1` (the
+/// last sample lies up to 1 m beyond the end); arcs also get each end's edge points pushed
+/// 1 m further along the end's tangent. MetaDrive builds the lane's localisation body as the
+/// convex hull of these points.
+fn lane_polygon_points(l: &Lane) -> Vec<Vec2> {
+    let n = ((l.length + LANE_POLYGON_SAMPLE) / LANE_POLYGON_SAMPLE).ceil().max(1.0) as usize;
+    let last = (n - 1) as f64 * LANE_POLYGON_SAMPLE;
+    let mut pts = Vec::new();
+    match l.shape {
+        super::lane::LaneShape::Straight { .. } if l.profile == super::lane::WidthProfile::Constant => {
+            let w = 0.5 * l.width_at(0.0);
+            for s in [0.0, last] {
+                pts.push(l.position(s, -w));
+                pts.push(l.position(s, w));
+            }
+        }
+        _ => {
+            for k in 0..n {
+                let s = k as f64 * LANE_POLYGON_SAMPLE;
+                let w = 0.5 * l.width_at(s.min(l.length));
+                pts.push(l.position(s, -w));
+                pts.push(l.position(s, w));
+            }
+            if matches!(l.shape, super::lane::LaneShape::Circular { .. }) {
+                let (d0, d1) = (Vec2::from_heading(l.heading_at(0.0)), Vec2::from_heading(l.heading_at(l.length)));
+                let w0 = 0.5 * l.width_at(0.0);
+                let w1 = 0.5 * l.width_at(l.length);
+                for r in [-w0, w0] {
+                    pts.push(l.position(0.0, r) - d0 * LANE_POLYGON_SAMPLE);
+                }
+                for r in [-w1, w1] {
+                    pts.push(l.position(last, r) + d1 * LANE_POLYGON_SAMPLE);
+                }
+            }
+        }
+    }
+    pts
+}
+
+/// Convex hull (counter-clockwise, no collinear points) of `pts` (Andrew's monotone chain).
+fn convex_hull(mut pts: Vec<Vec2>) -> Vec<Vec2> {
+    pts.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    pts.dedup();
+    if pts.len() < 3 {
+        return pts;
+    }
+    let chain = |it: &mut dyn Iterator<Item = Vec2>| {
+        let mut h: Vec<Vec2> = Vec::new();
+        for p in it {
+            while h.len() >= 2 && (h[h.len() - 1] - h[h.len() - 2]).cross(p - h[h.len() - 2]) <= 0.0 {
+                h.pop();
+            }
+            h.push(p);
+        }
+        h.pop();
+        h
+    };
+    let mut lower = chain(&mut pts.iter().copied());
+    lower.extend(chain(&mut pts.iter().rev().copied()));
+    lower
+}
+
+/// Whether `p` lies in the convex polygon `hull` (counter-clockwise) grown by `margin`.
+fn in_grown_hull(hull: &[Vec2], p: Vec2, margin: f64) -> bool {
+    let n = hull.len();
+    if n < 3 {
+        return false;
+    }
+    let mut outside = false;
+    for i in 0..n {
+        let (a, b) = (hull[i], hull[(i + 1) % n]);
+        let e = b - a;
+        let d = e.cross(p - a) / e.norm();
+        if d < -margin {
+            return false;
+        }
+        outside |= d < 0.0;
+    }
+    if !outside {
+        return true;
+    }
+    // Outside but within `margin` of every edge line: the distance to the boundary decides.
+    (0..n).any(|i| {
+        let (a, b) = (hull[i], hull[(i + 1) % n]);
+        let e = b - a;
+        let t = ((p - a).dot(e) / e.dot(e)).clamp(0.0, 1.0);
+        (p - (a + e * t)).norm() <= margin
+    })
+}
+
 /// A road-graph node. Named like MetaDrive's node strings: `>`, `>>`, `>>>` for the first
 /// block, `"{block}{ID}{part}_{road}_"` otherwise (e.g. `1C0_0_`), `-` prefixed when negative.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -152,6 +249,10 @@ pub struct RoadNetwork {
     lane_box: Vec<Aabb>,
     /// Box of each lane grown by half its width plus the sidewalk.
     lane_box_wide: Vec<Aabb>,
+    /// Convex hulls of MetaDrive's lane polygons (localisation bodies), flat, and each lane's
+    /// range in it.
+    hull_points: Vec<Vec2>,
+    hull_range: Vec<(u32, u32)>,
     lookup: HashMap<RoadKey, RoadId>,
     out_edges: HashMap<Node, Vec<RoadId>>,
     bounds: Option<Aabb>,
@@ -293,6 +394,9 @@ impl RoadNetwork {
             self.lane_box.push(b);
             let wide = b.expand(0.5 * l.width + SIDEWALK_GAP + SIDEWALK_WIDTH);
             self.lane_box_wide.push(wide);
+            let a = self.hull_points.len() as u32;
+            self.hull_points.extend(convex_hull(lane_polygon_points(l)));
+            self.hull_range.push((a, self.hull_points.len() as u32));
             self.bounds = Some(self.bounds.map_or(wide, |x| x.union(wide)));
         }
         self.out_edges.entry(key.from).or_default().push(id);
@@ -422,6 +526,26 @@ impl RoadNetwork {
             let l = &self.lanes[i];
             let (s, r) = l.local_coordinates(p);
             if l.contains_local(s, r) {
+                f(LaneId(i as u32), s, r);
+            }
+        }
+    }
+
+    /// Calls `f(lane, s, r)` for every lane whose MetaDrive localisation body contains `p`
+    /// [m]: the convex hull of the lane polygon (see `lane_polygon_points`: up to 1 m beyond
+    /// a straight lane's end, 1–2 m beyond an arc's ends, and the inner side of an arc up to
+    /// its chord) grown by [`LANE_BODY_MARGIN`]. This is what MetaDrive's vertical ray
+    /// (`ray_localization`, `on_lane`) hits; [`RoadNetwork::for_each_lane_at`] is the exact
+    /// lane surface. Allocation-free.
+    pub fn for_each_lane_body_at(&self, p: Vec2, mut f: impl FnMut(LaneId, f64, f64)) {
+        for &i in self.grid.query(p) {
+            let i = i as usize;
+            if !self.lane_box_wide[i].contains(p) {
+                continue;
+            }
+            let (a, b) = self.hull_range[i];
+            if in_grown_hull(&self.hull_points[a as usize..b as usize], p, LANE_BODY_MARGIN) {
+                let (s, r) = self.lanes[i].local_coordinates(p);
                 f(LaneId(i as u32), s, r);
             }
         }

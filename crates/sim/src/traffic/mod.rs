@@ -40,7 +40,7 @@ pub mod idm;
 
 use crate::geom::{Obb, Vec2, wrap_angle};
 use crate::road::{BlockType, LaneId, Map, Node, RoadId, RoadKey, RoadNetwork, Socket};
-use crate::vehicle::{Vehicle, VehicleClass, VehicleParams};
+use crate::vehicle::{KinematicState, Vehicle, VehicleClass, VehicleParams};
 use idm::Pid;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
@@ -175,6 +175,12 @@ impl TrafficCar {
     pub fn obb(&self) -> Obb {
         let p = self.vehicle.params();
         Obb::new(self.vehicle.position(), self.vehicle.heading(), p.length, p.width)
+    }
+    /// Footprint at the body pose (Bullet's current transform, one substep ahead of the
+    /// reported pose): what MetaDrive's lidar rays hit [m, rad].
+    pub fn body_obb(&self) -> Obb {
+        let p = self.vehicle.params();
+        Obb::new(self.vehicle.body_position(), self.vehicle.body_heading(), p.length, p.width)
     }
     /// Position [m].
     pub fn position(&self) -> Vec2 {
@@ -724,6 +730,11 @@ impl Traffic {
         self.cars().map(|c| c.obb())
     }
 
+    /// Footprints of the cars present at their body poses (see [`TrafficCar::body_obb`]) [m, rad].
+    pub fn body_obbs(&self) -> impl Iterator<Item = Obb> + '_ {
+        self.cars().map(|c| c.body_obb())
+    }
+
     /// Number of cars present (parked or active).
     pub fn present_count(&self) -> usize {
         self.cars().count()
@@ -747,6 +758,27 @@ impl Traffic {
     /// Roads of car `i`'s route (from its spawn road to its destination).
     pub fn route_of(&self, i: usize) -> &[RoadId] {
         self.routes.get(self.cars[i].route)
+    }
+
+    /// Places car `i` (an index into [`Traffic::all_cars`]) at `pose`, or takes it out of the
+    /// world with `None` (state [`CarState::Removed`]); a removed car placed again becomes
+    /// active. Its lane coordinates follow the new position on its current lane. For state
+    /// replay; the IDM state (targets, timers) is left as it was. Does not allocate.
+    ///
+    /// # Panics
+    /// If `i` is out of range.
+    pub fn set_car_state(&mut self, net: &RoadNetwork, i: usize, pose: Option<&KinematicState>) {
+        let c = &mut self.cars[i];
+        match pose {
+            None => c.state = CarState::Removed,
+            Some(p) => {
+                c.vehicle.set_state(p);
+                if c.state == CarState::Removed {
+                    c.state = CarState::Active;
+                }
+                (c.lane_s, c.lane_r) = net.lane(c.lane).local_coordinates(p.position);
+            }
+        }
     }
 
     /// One env step of the traffic, before and around the ego's physics:

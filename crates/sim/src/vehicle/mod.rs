@@ -157,6 +157,47 @@ impl Derived {
     }
 }
 
+/// A vehicle's state as MetaDrive reports it, to place a vehicle with [`Vehicle::set_state`]
+/// (e.g. to replay recorded states instead of integrating the dynamics).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct KinematicState {
+    /// Reported position [m].
+    pub position: Vec2,
+    /// Reported heading [rad].
+    pub heading: f64,
+    /// World-frame velocity [m/s].
+    pub velocity: Vec2,
+    /// Yaw rate, counter-clockwise positive [rad/s].
+    pub yaw_rate: f64,
+    /// Normalised steering command in [-1, 1].
+    pub steering: f64,
+    /// Throttle (> 0) / brake (< 0) command in [-1, 1].
+    pub throttle_brake: f64,
+    /// Body (Bullet's current transform) position, one substep ahead of `position` [m].
+    pub body_position: Vec2,
+    /// Body heading [rad].
+    pub body_heading: f64,
+}
+
+impl KinematicState {
+    /// The state of a vehicle known by its reported pose and velocities only (e.g. recorded
+    /// from MetaDrive, which does not expose Bullet's body transform): the body pose is
+    /// estimated one substep ([`PHYSICS_DT`]) ahead, `position + velocity·dt`,
+    /// `heading + yaw_rate·dt`.
+    pub fn from_reported(position: Vec2, heading: f64, velocity: Vec2, yaw_rate: f64, steering: f64, throttle_brake: f64) -> Self {
+        Self {
+            position,
+            heading,
+            velocity,
+            yaw_rate,
+            steering,
+            throttle_brake,
+            body_position: position + velocity * PHYSICS_DT,
+            body_heading: wrap_angle(heading + yaw_rate * PHYSICS_DT),
+        }
+    }
+}
+
 /// One vehicle: parameters plus dynamic state. Positions in world coordinates [m], heading
 /// counter-clockwise from +x [rad].
 #[derive(Debug, Clone)]
@@ -219,6 +260,47 @@ impl Vehicle {
         self.roll_moment = 0.0;
         self.steering = 0.0;
         self.throttle_brake = 0.0;
+    }
+
+    /// Puts the vehicle in `state` (reported and body pose, velocities, commands);
+    /// load-transfer moments are cleared. The next [`Vehicle::step`] integrates from there.
+    pub fn set_state(&mut self, state: &KinematicState) {
+        self.body_pos = state.body_position;
+        self.body_heading = wrap_angle(state.body_heading);
+        self.pos = state.position;
+        self.heading = wrap_angle(state.heading);
+        self.vel = state.velocity;
+        self.yaw_rate = state.yaw_rate;
+        self.pitch_moment = 0.0;
+        self.roll_moment = 0.0;
+        self.steering = state.steering;
+        self.throttle_brake = state.throttle_brake;
+    }
+
+    /// The vehicle's state (the inverse of [`Vehicle::set_state`] but for the load-transfer
+    /// moments).
+    pub fn state(&self) -> KinematicState {
+        KinematicState {
+            position: self.pos,
+            heading: self.heading,
+            velocity: self.vel,
+            yaw_rate: self.yaw_rate,
+            steering: self.steering,
+            throttle_brake: self.throttle_brake,
+            body_position: self.body_pos,
+            body_heading: self.body_heading,
+        }
+    }
+
+    /// Body position: Bullet's current transform, one substep ahead of the reported
+    /// [`Vehicle::position`] (what ray casts and contact tests see) [m].
+    pub fn body_position(&self) -> Vec2 {
+        self.body_pos
+    }
+
+    /// Body heading [rad] (see [`Vehicle::body_position`]).
+    pub fn body_heading(&self) -> f64 {
+        self.body_heading
     }
 
     /// Sets the world-frame velocity [m/s] (e.g. to spawn a moving car).
