@@ -23,14 +23,13 @@ pub fn threads() -> usize {
     GEMM_THREADS.load(Ordering::Relaxed)
 }
 
-/// Whether a product is worth cutting in two halves for two threads.
+/// Whether a product is worth cutting into pieces for two threads.
 ///
-/// Small products lose more to synchronisation than they gain. Halves are cut again while they
+/// Small products lose more to synchronisation than they gain. Pieces are cut again while they
 /// stay large, so that a thread that ran out of work (one of the twin critics finished first, or
-/// runs on a faster core) steals a quarter or an eighth of its sibling's product instead of
-/// waiting for it.
+/// runs on a faster core) steals a quarter of its sibling's product instead of waiting for it.
 fn worth_splitting(m: usize, n: usize, k: usize) -> bool {
-    threads() > 1 && m * n * k >= 64 * 64 * 256 && m.max(n) >= 256
+    threads() > 1 && m * n * k >= 64 * 64 * 256 && (n >= 128 || m >= 256)
 }
 
 /// A strided view of a matrix: `elem(i, j) = data[i * rs + j * cs]`.
@@ -68,12 +67,15 @@ fn split(m: usize, n: usize, k: usize, dst: Dst, dst_rs: usize, accumulate: bool
     if !worth_splitting(m, n, k) {
         return kernel(m, n, k, dst, dst_rs, accumulate, lhs, rhs);
     }
-    if n >= m {
-        let h = n / 2;
+    // gemm computes a row-major product as its transpose, so our columns are its rows, packed
+    // in panels of 64 (AVX-512): cutting columns at multiples of 64 packs nothing twice and
+    // leaves no ragged panels. Rows (its 6-wide columns) are cut only when columns are few.
+    if n >= 128 {
+        let h = (n / 2 / 64 * 64).max(64);
         let (rhs_hi, dst_hi) = (View { data: &rhs.data[h * rhs.cs..], ..rhs }, dst.offset(h));
         rayon::join(|| split(m, h, k, dst, dst_rs, accumulate, lhs, rhs), || split(m, n - h, k, dst_hi, dst_rs, accumulate, lhs, rhs_hi));
     } else {
-        let h = m / 2;
+        let h = (m / 2 / 6 * 6).max(6);
         let (lhs_hi, dst_hi) = (View { data: &lhs.data[h * lhs.rs..], ..lhs }, dst.offset(h * dst_rs));
         rayon::join(|| split(h, n, k, dst, dst_rs, accumulate, lhs, rhs), || split(m - h, n, k, dst_hi, dst_rs, accumulate, lhs_hi, rhs));
     }
@@ -217,5 +219,16 @@ mod tests {
         let mut y = vec![0.0; b * n];
         x_wt(b, k, n, &x, &w, &mut y);
         assert_eq!(y, one.0);
+        // Few columns and many rows: the rows are cut instead.
+        let (b2, n2) = (2 * b, 40);
+        let x2: Vec<f32> = x.iter().chain(&x).copied().collect();
+        let row_cut = |threads: usize| {
+            set_threads(threads);
+            let mut y = vec![0.0; b2 * n2];
+            x_wt(b2, k, n2, &x2, &w[..n2 * k], &mut y);
+            set_threads(1);
+            y
+        };
+        assert_eq!(row_cut(1), row_cut(2));
     }
 }

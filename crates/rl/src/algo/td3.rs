@@ -51,6 +51,8 @@ pub struct Td3 {
     d_q: Vec<f32>,
     d_q2: Vec<f32>,
     d_act: Vec<f32>,
+    /// μ(s) for the delayed actor step.
+    pi: Vec<f32>,
     embed: EmbedScratch,
 }
 
@@ -70,6 +72,7 @@ impl Td3 {
             d_q: Vec::new(),
             d_q2: Vec::new(),
             d_act: Vec::new(),
+            pi: Vec::new(),
             embed: EmbedScratch::default(),
         }
     }
@@ -115,8 +118,20 @@ impl Agent for Td3 {
         // ALGO LOGIC: both critics regress on the same target.
         self.d_q.resize(n, 0.0);
         self.d_q2.resize(n, 0.0);
+        let actor_step = (self.updates + 1).is_multiple_of(cfg.policy_delay.max(1) as u64);
         let (q1, q2, y, d1, d2, clip) = (&mut self.q1, &mut self.q2, &self.y, &mut self.d_q, &mut self.d_q2, cfg.max_grad_norm);
-        let ((l1, mq1), (l2, mq2)) = rayon::join(|| critic_step(q1, b, y, d1, clip), || critic_step(q2, b, y, d2, clip));
+        // μ(s) of the delayed actor step does not depend on the critics, so it is computed beside them.
+        let (actor, pi) = (&mut self.actor.online, &mut self.pi);
+        let ((l1, mq1), (l2, mq2)) = rayon::join(
+            || rayon::join(|| critic_step(q1, b, y, d1, clip), || critic_step(q2, b, y, d2, clip)),
+            || {
+                if actor_step {
+                    pi.clear();
+                    pi.extend_from_slice(actor.forward(&b.obs, n));
+                }
+            },
+        )
+        .0;
         self.updates += 1;
         let mut stats = UpdateStats {
             critic_loss: l1 + l2,
@@ -126,14 +141,14 @@ impl Agent for Td3 {
             current_q2: Some(mq2),
             reward: mean(&b.rew),
         };
-        if !self.updates.is_multiple_of(cfg.policy_delay.max(1) as u64) {
+        if !actor_step {
             return stats;
         }
 
-        // ALGO LOGIC: delayed actor step on −Q1(s, μ(s)), then Polyak on all three targets.
-        let pi = self.actor.online.forward(&b.obs, n);
-        let act_len = pi.len();
-        let q_pi = self.q1.online.forward(&b.obs, pi, n);
+        // ALGO LOGIC: delayed actor step on −Q1(s, μ(s)) (μ(s) computed above), then Polyak on
+        // all three targets.
+        let act_len = self.pi.len();
+        let q_pi = self.q1.online.forward(&b.obs, &self.pi, n);
         stats.actor_loss = Some(loss::weighted_neg_mean(q_pi, &b.weight, &mut self.d_q));
         self.d_act.resize(act_len, 0.0);
         self.q1.online.backward_to_action(&self.d_q, &mut self.d_act);
