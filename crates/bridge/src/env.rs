@@ -136,6 +136,26 @@ impl BridgeEnv {
         &self.python_version
     }
 
+    /// Sends the request in the worker's buffer and reads the observation reply (to a reset or
+    /// a restore; `what` names it in errors) into `obs`, keeping its info in `last_info`.
+    fn call_for_obs(&mut self, obs: &mut [f32], what: &str) -> Result<(), EnvError> {
+        self.worker.call()?;
+        match protocol::decode_reply(self.worker.payload(), obs.len()) {
+            Ok(Reply::Reset { obs: o, info }) => {
+                protocol::read_f32s(o, obs);
+                self.last_info.clear();
+                self.last_info.push_str(info);
+                Ok(())
+            }
+            Ok(Reply::Error { code, message }) => Err(worker_error(&self.id, code, message, &self.worker)),
+            Ok(other) => {
+                let m = format!("expected a {what} reply, got {other:?}");
+                Err(self.worker.broken(m))
+            }
+            Err(e) => Err(self.worker.broken(e)),
+        }
+    }
+
     fn check_obs_len(&self, obs: &[f32]) -> Result<(), EnvError> {
         if obs.len() != self.obs_space.dim() {
             return Err(EnvError::Runtime(format!("observation buffer has {} values, expected {}", obs.len(), self.obs_space.dim())));
@@ -215,24 +235,8 @@ impl Env for BridgeEnv {
     fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<Info, EnvError> {
         self.check_obs_len(obs)?;
         protocol::encode_request(&Request::Reset { seed }, &mut self.worker.wbuf);
-        self.worker.call()?;
-        match protocol::decode_reply(self.worker.payload(), obs.len()) {
-            Ok(Reply::Reset { obs: o, info }) => {
-                protocol::read_f32s(o, obs);
-                self.last_info.clear();
-                self.last_info.push_str(info);
-                Ok(Self::info_of(self.kind, info, false))
-            }
-            Ok(Reply::Error { code, message }) => {
-                let e = worker_error(&self.id, code, message, &self.worker);
-                Err(e)
-            }
-            Ok(other) => {
-                let m = format!("expected a reset reply, got {other:?}");
-                Err(self.worker.broken(m))
-            }
-            Err(e) => Err(self.worker.broken(e)),
-        }
+        self.call_for_obs(obs, "reset")?;
+        Ok(Self::info_of(self.kind, &self.last_info, false))
     }
 
     /// The hosted env pickled by the worker (Gymnasium envs whose state pickles, e.g. classic
@@ -249,21 +253,7 @@ impl Env for BridgeEnv {
     fn restore(&mut self, state: &[u8], obs: &mut [f32]) -> Result<(), EnvError> {
         self.check_obs_len(obs)?;
         protocol::encode_request(&Request::Restore { state }, &mut self.worker.wbuf);
-        self.worker.call()?;
-        match protocol::decode_reply(self.worker.payload(), obs.len()) {
-            Ok(Reply::Reset { obs: o, info }) => {
-                protocol::read_f32s(o, obs);
-                self.last_info.clear();
-                self.last_info.push_str(info);
-                Ok(())
-            }
-            Ok(Reply::Error { code, message }) => Err(worker_error(&self.id, code, message, &self.worker)),
-            Ok(other) => {
-                let m = format!("expected a restore reply, got {other:?}");
-                Err(self.worker.broken(m))
-            }
-            Err(e) => Err(self.worker.broken(e)),
-        }
+        self.call_for_obs(obs, "restore")
     }
 
     fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Result<Step, EnvError> {
