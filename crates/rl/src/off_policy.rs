@@ -175,7 +175,7 @@ pub fn termination_reason(events: crest_env::EventSet, terminated: bool) -> Stri
 }
 
 /// Recent-episode statistics (the paper's deques of length 100).
-#[derive(Debug, Default)]
+#[derive(Debug, Default, Clone)]
 pub(crate) struct Recent {
     pub(crate) returns: VecDeque<f64>,
     pub(crate) successes: VecDeque<f64>,
@@ -233,6 +233,65 @@ pub fn logged_rows(resume: &TensorMap) -> Result<LoggedRows, crest_nn::Checkpoin
 /// Number of `u64` counters in a resume checkpoint.
 const COUNTERS: usize = 8;
 
+/// The bookkeeping both training loops keep in a resume checkpoint, besides the agent, the
+/// sampler and their own RNGs and observations.
+pub(crate) struct LoopState {
+    /// `t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows`.
+    pub(crate) counters: [u64; COUNTERS],
+    /// The off-policy loop's fractional update credit (0 for the on-policy loop).
+    pub(crate) update_credit: f64,
+    /// Wall time of the run so far [s].
+    pub(crate) elapsed: f64,
+    /// Each env's running episode: return and length.
+    pub(crate) ep_return: Vec<f64>,
+    pub(crate) ep_len: Vec<u64>,
+    pub(crate) recent: Recent,
+    pub(crate) last_stats: Option<UpdateStats>,
+}
+
+impl LoopState {
+    /// Adds the state and the envs' snapshots to a resume checkpoint.
+    pub(crate) fn write(&self, m: &mut TensorMap, env_states: &[Vec<u8>]) {
+        for (i, st) in env_states.iter().enumerate() {
+            resume::put_bytes(m, &format!("env.{i}"), st);
+        }
+        resume::put_u64s(m, "loop.counters", &self.counters);
+        let floats: Vec<f64> = [self.update_credit, self.elapsed].into_iter().chain(self.ep_return.iter().copied()).collect();
+        resume::put_f64s(m, "loop.floats", &floats);
+        resume::put_u64s(m, "loop.ep_len", &self.ep_len);
+        resume::put_f64s(m, "loop.recent_returns", &self.recent.returns.iter().copied().collect::<Vec<_>>());
+        resume::put_f64s(m, "loop.recent_successes", &self.recent.successes.iter().copied().collect::<Vec<_>>());
+        resume::put_f64s(m, "loop.last_stats", &self.last_stats.map(|s| s.to_f64s()).unwrap_or_default());
+    }
+
+    /// Reads what [`LoopState::write`] stored and restores `envs` from their snapshots.
+    pub(crate) fn read(m: &TensorMap, envs: &mut VecEnv) -> Result<Self, LoopError> {
+        let bad = |e: crest_nn::CheckpointError| LoopError::Resume(e.to_string());
+        let n = envs.len();
+        let c = resume::get_u64s(m, "loop.counters", COUNTERS).map_err(bad)?;
+        let f = resume::get_f64s(m, "loop.floats").map_err(bad)?;
+        if f.len() != 2 + n {
+            return Err(LoopError::Resume(format!("the checkpoint was written with {} envs, this run has {n}", f.len().saturating_sub(2))));
+        }
+        let recent = Recent {
+            returns: resume::get_f64s(m, "loop.recent_returns").map_err(bad)?.into(),
+            successes: resume::get_f64s(m, "loop.recent_successes").map_err(bad)?.into(),
+        };
+        let state = LoopState {
+            counters: c.try_into().expect("COUNTERS values"),
+            update_credit: f[0],
+            elapsed: f[1],
+            ep_return: f[2..].to_vec(),
+            ep_len: resume::get_u64s(m, "loop.ep_len", n).map_err(bad)?,
+            recent,
+            last_stats: UpdateStats::from_f64s(&resume::get_f64s(m, "loop.last_stats").map_err(bad)?),
+        };
+        let states: Vec<Vec<u8>> = (0..n).map(|i| resume::get_bytes(m, &format!("env.{i}"))).collect::<Result<_, _>>().map_err(bad)?;
+        envs.restore(&states)?;
+        Ok(state)
+    }
+}
+
 /// As [`train`], continuing exactly from a resume checkpoint when `resume` is given.
 ///
 /// With `checkpoint_every > 0`, a resume checkpoint (agent, replay buffer, sampler, RNG states,
@@ -274,27 +333,13 @@ pub fn train_from(
     let (mut progress_rows, mut eval_rows) = (0u64, 0u64);
     if let Some(m) = resume {
         let bad = |e: crest_nn::CheckpointError| LoopError::Resume(e.to_string());
-        let c = resume::get_u64s(m, "loop.counters", COUNTERS).map_err(bad)?;
-        (t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows) =
-            (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
-        let f = resume::get_f64s(m, "loop.floats").map_err(bad)?;
-        if f.len() != 2 + n {
-            return Err(LoopError::Resume(format!("the checkpoint was written with {} envs, this run has {n}", f.len().saturating_sub(2))));
-        }
-        (update_credit, elapsed_before) = (f[0], f[1]);
-        ep_return.copy_from_slice(&f[2..]);
-        ep_len = resume::get_u64s(m, "loop.ep_len", n).map_err(bad)?;
-        let rets = resume::get_f64s(m, "loop.recent_returns").map_err(bad)?;
-        let succ = resume::get_f64s(m, "loop.recent_successes").map_err(bad)?;
-        recent.returns = rets.into();
-        recent.successes = succ.into();
-        let ls = resume::get_f64s(m, "loop.last_stats").map_err(bad)?;
-        last_stats = UpdateStats::from_f64s(&ls);
+        let st = LoopState::read(m, envs)?;
+        [t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows] = st.counters;
+        (update_credit, elapsed_before, ep_return, ep_len, recent, last_stats) =
+            (st.update_credit, st.elapsed, st.ep_return, st.ep_len, st.recent, st.last_stats);
         explore_rng = resume::get_rng(m, "loop.rng.explore").map_err(bad)?;
         sample_rng = resume::get_rng(m, "loop.rng.sample").map_err(bad)?;
         update_rng = resume::get_rng(m, "loop.rng.update").map_err(bad)?;
-        let states: Vec<Vec<u8>> = (0..n).map(|i| resume::get_bytes(m, &format!("env.{i}"))).collect::<Result<_, _>>().map_err(bad)?;
-        envs.restore(&states)?;
         obs.copy_from_slice(&envs.obs);
         agent.import(m).map_err(bad)?;
         buffer.import(m).map_err(bad)?;
@@ -408,17 +453,16 @@ pub fn train_from(
             agent.export(&mut m);
             buffer.export(&mut m);
             sampler.export(&mut m).map_err(LoopError::Resume)?;
-            for (i, st) in states.iter().enumerate() {
-                resume::put_bytes(&mut m, &format!("env.{i}"), st);
-            }
-            resume::put_u64s(&mut m, "loop.counters", &[t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows]);
-            let elapsed = elapsed_before + start.elapsed().as_secs_f64();
-            let floats: Vec<f64> = [update_credit, elapsed].into_iter().chain(ep_return.iter().copied()).collect();
-            resume::put_f64s(&mut m, "loop.floats", &floats);
-            resume::put_u64s(&mut m, "loop.ep_len", &ep_len);
-            resume::put_f64s(&mut m, "loop.recent_returns", &recent.returns.iter().copied().collect::<Vec<_>>());
-            resume::put_f64s(&mut m, "loop.recent_successes", &recent.successes.iter().copied().collect::<Vec<_>>());
-            resume::put_f64s(&mut m, "loop.last_stats", &last_stats.map(|s| s.to_f64s()).unwrap_or_default());
+            let st = LoopState {
+                counters: [t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows],
+                update_credit,
+                elapsed: elapsed_before + start.elapsed().as_secs_f64(),
+                ep_return: ep_return.clone(),
+                ep_len: ep_len.clone(),
+                recent: recent.clone(),
+                last_stats,
+            };
+            st.write(&mut m, &states);
             resume::put_rng(&mut m, "loop.rng.explore", &explore_rng);
             resume::put_rng(&mut m, "loop.rng.sample", &sample_rng);
             resume::put_rng(&mut m, "loop.rng.update", &update_rng);

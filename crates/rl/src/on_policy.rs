@@ -8,7 +8,7 @@
 //! than `log_freq` steps passed) and [`RunSummary`]. A run does whole rollouts, so it stops
 //! at the first rollout end at or past the budget (SB3's `learn`).
 
-use crate::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopError, ProgressRow, Recent, RunSummary};
+use crate::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopError, LoopState, ProgressRow, Recent, RunSummary};
 use crate::rollout::{RolloutBuffer, explained_variance};
 use crate::{Agent, UpdateStats, mean, resume, rng_stream};
 use crest_env::VecEnv;
@@ -270,24 +270,12 @@ pub fn train_from(
     let (mut progress_rows, mut eval_rows) = (0u64, 0u64);
     if let Some(m) = resume {
         let bad = |e: CheckpointError| LoopError::Resume(e.to_string());
-        let c = resume::get_u64s(m, "loop.counters", 8).map_err(bad)?;
-        (t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows) =
-            (c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]);
+        let st = LoopState::read(m, envs)?;
+        [t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows] = st.counters;
+        (elapsed_before, ep_return, ep_len, recent, last_stats) = (st.elapsed, st.ep_return, st.ep_len, st.recent, st.last_stats);
         iteration = resume::get_u64s(m, "loop.iteration", 1).map_err(bad)?[0];
-        let f = resume::get_f64s(m, "loop.floats").map_err(bad)?;
-        if f.len() != 2 + n {
-            return Err(LoopError::Resume(format!("the checkpoint was written with {} envs, this run has {n}", f.len().saturating_sub(2))));
-        }
-        elapsed_before = f[1];
-        ep_return.copy_from_slice(&f[2..]);
-        ep_len = resume::get_u64s(m, "loop.ep_len", n).map_err(bad)?;
-        recent.returns = resume::get_f64s(m, "loop.recent_returns").map_err(bad)?.into();
-        recent.successes = resume::get_f64s(m, "loop.recent_successes").map_err(bad)?.into();
-        last_stats = UpdateStats::from_f64s(&resume::get_f64s(m, "loop.last_stats").map_err(bad)?);
         explore_rng = resume::get_rng(m, "loop.rng.explore").map_err(bad)?;
         shuffle_rng = resume::get_rng(m, "loop.rng.shuffle").map_err(bad)?;
-        let states: Vec<Vec<u8>> = (0..n).map(|i| resume::get_bytes(m, &format!("env.{i}"))).collect::<Result<_, _>>().map_err(bad)?;
-        envs.restore(&states)?;
         // The policy's view of the current observations, as normalised when they arrived.
         let saved = resume::get_f64s(m, "loop.obs").map_err(bad)?;
         if saved.len() != n * d {
@@ -452,17 +440,17 @@ pub fn train_from(
             }
             let mut m = TensorMap::new();
             agent.export(&mut m);
-            for (i, st) in states.iter().enumerate() {
-                resume::put_bytes(&mut m, &format!("env.{i}"), st);
-            }
-            resume::put_u64s(&mut m, "loop.counters", &[t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows]);
+            let st = LoopState {
+                counters: [t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows],
+                update_credit: 0.0,
+                elapsed: elapsed_before + start.elapsed().as_secs_f64(),
+                ep_return: ep_return.clone(),
+                ep_len: ep_len.clone(),
+                recent: recent.clone(),
+                last_stats,
+            };
+            st.write(&mut m, &states);
             resume::put_u64s(&mut m, "loop.iteration", &[iteration]);
-            let elapsed = elapsed_before + start.elapsed().as_secs_f64();
-            resume::put_f64s(&mut m, "loop.floats", &[0.0, elapsed].into_iter().chain(ep_return.iter().copied()).collect::<Vec<_>>());
-            resume::put_u64s(&mut m, "loop.ep_len", &ep_len);
-            resume::put_f64s(&mut m, "loop.recent_returns", &recent.returns.iter().copied().collect::<Vec<_>>());
-            resume::put_f64s(&mut m, "loop.recent_successes", &recent.successes.iter().copied().collect::<Vec<_>>());
-            resume::put_f64s(&mut m, "loop.last_stats", &last_stats.map(|s| s.to_f64s()).unwrap_or_default());
             resume::put_rng(&mut m, "loop.rng.explore", &explore_rng);
             resume::put_rng(&mut m, "loop.rng.shuffle", &shuffle_rng);
             resume::put_f64s(&mut m, "loop.obs", &obs.iter().map(|&v| v as f64).collect::<Vec<_>>());
