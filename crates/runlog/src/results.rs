@@ -96,7 +96,8 @@ mod tests {
 
     #[test]
     fn paper_logs_parse() {
-        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference/paper-logs/tut-hard-ddpg-s.csv");
+        // A copy of shared/reference/paper-logs/tut-hard-ddpg-s.csv, so a bare clone tests it too.
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/paper-tut-hard-ddpg-s.csv");
         let c = read_curve(&p).unwrap();
         assert_eq!(c.steps.len(), 99);
         assert!((c.reward.last().unwrap() - 282.02).abs() < 0.01, "the paper's final DDPG-S reward (baselines.md)");
