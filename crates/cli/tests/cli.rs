@@ -496,6 +496,20 @@ fn a_killed_run_on_a_bridged_gymnasium_env_resumes_exactly() {
 }
 
 #[test]
+fn a_bad_bridge_timeout_is_one_clear_error() {
+    let d = tmp("bad-timeout");
+    let out = bin()
+        .env("CREST_BRIDGE_TIMEOUT_S", "soon")
+        .args(["train", "--algo", "td3", "--env", "gym:Pendulum-v1", "--steps", "100", "--out", d.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("CREST_BRIDGE_TIMEOUT_S") && err.contains("soon"), "{err}");
+    assert!(!d.exists(), "nothing written");
+}
+
+#[test]
 fn resume_refuses_what_it_cannot_continue() {
     let d = tmp("resume-bad");
     // checkpoint_every = 0 writes no resume checkpoint.

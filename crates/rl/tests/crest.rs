@@ -455,6 +455,17 @@ fn adapt_schedule_sets_the_check_interval_and_set_count_from_the_curvature() {
     // The knob needs the adaptive rule.
     let bad = SamplerConfig { kind: SamplerKind::Crest, adapt_schedule: true, ..SamplerConfig::default() };
     assert!(bad.validate().unwrap_err().contains("adaptive"));
+    for (interval_mul, batch_num_mul, key) in [(0.0, 5, "interval_mul"), (f64::NAN, 5, "interval_mul"), (1.0, 0, "batch_num_mul")] {
+        let bad = SamplerConfig {
+            kind: SamplerKind::Crest,
+            adaptive: true,
+            adapt_schedule: true,
+            interval_mul,
+            batch_num_mul,
+            ..SamplerConfig::default()
+        };
+        assert!(bad.validate().unwrap_err().contains(key), "{key}");
+    }
 }
 
 #[test]
