@@ -259,9 +259,27 @@ pub struct BenchCoresetArgs {
     /// Write the features as raw little-endian f32 (n × dim) to this file, for bench/coreset_numpy.py --features.
     #[arg(long)]
     pub dump: Option<std::path::PathBuf>,
+    /// Gram kernel: auto (the fastest this CPU has), amx (int8 tiles, f32-grade), avx512, avx2 or portable (f32).
+    #[arg(long, value_enum, default_value_t = GramPath::Auto)]
+    pub path: GramPath,
     /// Print one JSON object (key `median_ms`; `indices` holds the selection, for comparison with numpy).
     #[arg(long)]
     pub json: bool,
+}
+
+/// Which Gram micro-kernel a coreset selection uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum GramPath {
+    /// The fastest path this CPU has.
+    Auto,
+    /// Intel AMX int8 tiles on 24-bit fixed-point rows.
+    Amx,
+    /// AVX-512F f32.
+    Avx512,
+    /// AVX2 + FMA f32.
+    Avx2,
+    /// Portable f32 loops.
+    Portable,
 }
 
 /// `crest-rl bench sim`.

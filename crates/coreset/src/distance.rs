@@ -1,7 +1,7 @@
 //! Pairwise Euclidean distances through the Gram matrix: `‖x‖² + ‖y‖² − 2xᵀy`, clamped at 0.
 
 use crate::SelectError;
-use crate::gram::{GramScratch, KernelPath, gram_upper_into, mirror_upper, squared_norms};
+use crate::gram::{GramScratch, KernelPath, mirror_upper, squared_distances_upper};
 
 /// Checks the shape and values of a feature matrix (row-major `n × dim`).
 pub fn validate(features: &[f32], n: usize, dim: usize) -> Result<(), SelectError> {
@@ -65,16 +65,11 @@ pub(crate) fn squared_distances_into(
     out: &mut Vec<f32>,
     full: bool,
 ) -> Result<(), SelectError> {
-    let norms = &mut scratch.norms;
-    norms.resize(n, 0.0);
-    squared_norms(features, n, dim, path, norms);
-    if let Some(row) = norms.iter().position(|v| !v.is_finite()) {
-        return Err(SelectError::Overflow { row });
-    }
     out.resize(n * n, 0.0);
     // The distance epilogue runs on each tile as it is produced; then the upper half is copied
     // down (exactly symmetric).
-    gram_upper_into(features, n, dim, out, path, &mut scratch.gram, Some(norms));
+    squared_distances_upper(features, n, dim, path, &mut scratch.gram, &mut scratch.norms, out)
+        .map_err(|row| SelectError::Overflow { row })?;
     if full {
         mirror_upper(out, n);
     }
@@ -100,7 +95,7 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
         for &(n, d) in &[(1, 3), (7, 5), (40, 33), (97, 70)] {
             let x: Vec<f32> = (0..n * d).map(|_| rng.random_range(-2.0..2.0)).collect();
-            for path in [KernelPath::Avx512, KernelPath::Avx2, KernelPath::Portable] {
+            for path in [KernelPath::Amx, KernelPath::Avx512, KernelPath::Avx2, KernelPath::Portable] {
                 if !path.available() {
                     continue;
                 }

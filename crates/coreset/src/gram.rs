@@ -22,6 +22,10 @@
 /// Which micro-kernel computes the product.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum KernelPath {
+    /// Intel AMX-INT8 tiles on 24-bit fixed-point rows (x86-64 Linux only; f32-grade accuracy,
+    /// not bit-identical to the f32 paths; see the `amx` module). Dimensions above 40,000 fall
+    /// back to AVX-512.
+    Amx,
     /// AVX-512F, 8 × 48 register tile (x86-64 only).
     Avx512,
     /// AVX2 + FMA, 6 × 16 register tile (x86-64 only).
@@ -35,6 +39,9 @@ impl KernelPath {
     pub fn detect() -> Self {
         #[cfg(target_arch = "x86_64")]
         {
+            if crate::amx::available() {
+                return Self::Amx;
+            }
             if std::arch::is_x86_feature_detected!("avx512f") {
                 return Self::Avx512;
             }
@@ -50,6 +57,8 @@ impl KernelPath {
         match self {
             Self::Portable => true,
             #[cfg(target_arch = "x86_64")]
+            Self::Amx => crate::amx::available(),
+            #[cfg(target_arch = "x86_64")]
             Self::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
             #[cfg(target_arch = "x86_64")]
             Self::Avx2 => std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma"),
@@ -58,9 +67,21 @@ impl KernelPath {
         }
     }
 
-    /// `(MR, NR)`: rows and columns of the register tile.
+    /// The path that runs for dimension `d`: `self` if this CPU has it, else the portable
+    /// one; AMX above its dimension limit becomes AVX-512.
+    fn resolve(self, d: usize) -> Self {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            Self::Amx if self.available() && d > crate::amx::MAX_DIM => Self::Avx512.resolve(d),
+            _ if self.available() => self,
+            _ => Self::Portable,
+        }
+    }
+
+    /// `(MR, NR)`: rows and columns of the register tile of an f32 path.
     fn tile(self) -> (usize, usize) {
         match self {
+            Self::Amx => unreachable!("the AMX path has no f32 register tile"),
             Self::Avx512 => (AVX512_MR, 16 * AVX512_NV),
             Self::Avx2 => (6, 16),
             Self::Portable => (4, 8),
@@ -107,6 +128,8 @@ fn pack_block(src: &[f32], rows: usize, d: usize, w: usize, out: &mut [f32]) {
 pub(crate) struct GramScratch {
     a_tail: Vec<f32>,
     bbuf: Vec<f32>,
+    #[cfg(target_arch = "x86_64")]
+    amx: crate::amx::AmxScratch,
 }
 
 /// Writes the upper triangle (diagonal included) of `G = X·Xᵀ` into `out` (n × n, row-major).
@@ -146,7 +169,11 @@ pub(crate) fn gram_upper_into(
         }
         return;
     }
-    let path = if path.available() { path } else { KernelPath::Portable };
+    let path = path.resolve(d);
+    #[cfg(target_arch = "x86_64")]
+    if path == KernelPath::Amx {
+        return crate::amx::gram_upper_into(x, n, d, out, &mut scratch.amx, norms, false);
+    }
     let (mr, nr) = path.tile();
     // The last, partial row panel, zero-padded to `mr` rows.
     let full_rows = n / mr * mr;
@@ -224,7 +251,7 @@ pub(crate) fn gram_upper_into(
 /// The epilogue of [`gram_upper_into`]: `g ↦ max(0, (ν_i + ν_j) − 2g)` on one tile, diagonal 0.
 /// The comparison form also maps a NaN to 0 (∞ − ∞ cannot happen with finite norms).
 #[inline]
-fn to_squared_distances(out: &mut [f32], n: usize, nu: &[f32], rows: std::ops::Range<usize>, cols: std::ops::Range<usize>) {
+pub(crate) fn to_squared_distances(out: &mut [f32], n: usize, nu: &[f32], rows: std::ops::Range<usize>, cols: std::ops::Range<usize>) {
     let nj = &nu[cols.clone()];
     for i in rows {
         let ni = nu[i];
@@ -239,6 +266,40 @@ fn to_squared_distances(out: &mut [f32], n: usize, nu: &[f32], rows: std::ops::R
     }
 }
 
+/// The upper triangle (diagonal included) of the squared distances `max(0, ν_i + ν_j − 2 G_ij)`,
+/// diagonal 0, with the norms `ν` left in `norms`: [`squared_norms`] then the fused
+/// [`gram_upper_into`], except that the AMX path quantises the rows once for both.
+///
+/// Returns `Err(row)` for the first row whose squared norm is not finite (nothing else is
+/// written then).
+pub(crate) fn squared_distances_upper(
+    x: &[f32],
+    n: usize,
+    d: usize,
+    path: KernelPath,
+    scratch: &mut GramScratch,
+    norms: &mut Vec<f32>,
+    out: &mut [f32],
+) -> Result<(), usize> {
+    norms.resize(n, 0.0);
+    let path = path.resolve(d);
+    #[cfg(target_arch = "x86_64")]
+    if path == KernelPath::Amx {
+        crate::amx::squared_norms(x, n, d, &mut scratch.amx, norms);
+        if let Some(row) = norms.iter().position(|v| !v.is_finite()) {
+            return Err(row);
+        }
+        crate::amx::gram_upper_into(x, n, d, out, &mut scratch.amx, Some(norms), true);
+        return Ok(());
+    }
+    squared_norms(x, n, d, path, norms);
+    if let Some(row) = norms.iter().position(|v| !v.is_finite()) {
+        return Err(row);
+    }
+    gram_upper_into(x, n, d, out, path, scratch, Some(norms));
+    Ok(())
+}
+
 /// Squared norms `ν_i = Σ_k x_ik²`, accumulated exactly like the Gram diagonal on `path`
 /// (ascending `k`, one FMA chain per row on the FMA paths, multiply-then-add on the portable
 /// one), so `ν_i` is bit-identical to `G_ii`. Eight rows run interleaved to hide the latency.
@@ -246,8 +307,9 @@ fn to_squared_distances(out: &mut [f32], n: usize, nu: &[f32], rows: std::ops::R
 /// Panics if `x.len() < n·d` or `out.len() < n` (internal; callers check shapes).
 pub(crate) fn squared_norms(x: &[f32], n: usize, d: usize, path: KernelPath, out: &mut [f32]) {
     assert!(x.len() >= n * d && out.len() >= n, "squared_norms: slice too short");
-    let path = if path.available() { path } else { KernelPath::Portable };
-    match path {
+    match path.resolve(d) {
+        #[cfg(target_arch = "x86_64")]
+        KernelPath::Amx => crate::amx::squared_norms(x, n, d, &mut Default::default(), out),
         #[cfg(target_arch = "x86_64")]
         // SAFETY: both FMA paths are only used when the CPU has FMA (`available` above).
         KernelPath::Avx512 | KernelPath::Avx2 => unsafe { x86::norms_fma(x, n, d, out) },
@@ -489,7 +551,7 @@ mod tests {
         for &(n, d) in &[(1, 1), (3, 5), (13, 7), (33, 17), (50, 64), (71, 3), (37, 800), (13, 769)] {
             let x: Vec<f32> = (0..n * d).map(|_| rng.random_range(-1.0..1.0)).collect();
             let want = naive(&x, n, d);
-            for path in [KernelPath::Avx512, KernelPath::Avx2, KernelPath::Portable] {
+            for path in [KernelPath::Amx, KernelPath::Avx512, KernelPath::Avx2, KernelPath::Portable] {
                 if !path.available() {
                     continue;
                 }
@@ -511,7 +573,7 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
         for &(n, d) in &[(1, 1), (9, 3), (17, 800), (61, 33)] {
             let x: Vec<f32> = (0..n * d).map(|_| rng.random_range(-1.0..1.0)).collect();
-            for path in [KernelPath::Avx512, KernelPath::Avx2, KernelPath::Portable] {
+            for path in [KernelPath::Amx, KernelPath::Avx512, KernelPath::Avx2, KernelPath::Portable] {
                 if !path.available() {
                     continue;
                 }

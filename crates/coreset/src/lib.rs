@@ -25,6 +25,8 @@
 //! assert_eq!(sel.weights.len(), 4);
 //! ```
 
+#[cfg(target_arch = "x86_64")]
+mod amx;
 pub mod distance;
 pub mod diversity;
 pub mod facility;
@@ -38,6 +40,7 @@ use rand::Rng;
 
 pub use diversity::{DiversityStart, max_diversity_greedy};
 pub use facility::{FacilityLocation, GreedyOutput, Optimizer, maximize};
+pub use gram::KernelPath;
 pub use similarity::{Kernel, Similarity, SparseSim};
 pub use weights::{WeightMode, cluster_weights};
 
@@ -228,6 +231,8 @@ pub fn select(
 /// to [`select`]'s.
 #[derive(Clone, Debug, Default)]
 pub struct Workspace {
+    /// The Gram kernel path; `None` picks the fastest this CPU has ([`KernelPath::detect`]).
+    path: Option<KernelPath>,
     dist: distance::DistScratch,
     sq: Vec<f32>,
     knn: similarity::KnnScratch,
@@ -235,6 +240,13 @@ pub struct Workspace {
 }
 
 impl Workspace {
+    /// An empty workspace whose distances run on `path` (one the CPU lacks falls back to the
+    /// portable kernel). For comparing paths, or for bit-identical selections across machines
+    /// with and without AMX (pick an f32 path; see [`gram`]).
+    pub fn with_path(path: KernelPath) -> Self {
+        Self { path: Some(path), ..Self::default() }
+    }
+
     /// An empty workspace; its buffers grow on first use and are then reused.
     pub fn new() -> Self {
         Self::default()
@@ -269,7 +281,8 @@ impl Workspace {
         }
         // The kNN sparsification reads the upper triangle only; the rest needs the whole matrix.
         let full = cfg.sparse_k.is_none() || matches!(cfg.selector, Selector::MaxDiversity { .. });
-        distance::squared_distances_into(features, n, dim, gram::KernelPath::detect(), &mut self.dist, &mut self.sq, full)?;
+        let path = self.path.unwrap_or_else(KernelPath::detect);
+        distance::squared_distances_into(features, n, dim, path, &mut self.dist, &mut self.sq, full)?;
         let diverse = match cfg.selector {
             Selector::MaxDiversity { start } => Some(max_diversity_greedy(&self.sq, n, budget, start, rng)?),
             Selector::FacilityLocation => None,
@@ -420,19 +433,69 @@ mod tests {
                 4657154341522112512,
             ),
         ];
-        let mut ws = Workspace::new();
+        // The gains' bits were captured on the FMA paths (AVX-512 and AVX2 agree bit for bit).
+        let fma = [KernelPath::Avx512, KernelPath::Avx2].into_iter().find(|p| p.available());
+        let mut ws = Workspace::with_path(fma.unwrap_or(KernelPath::Portable));
         for (name, cfg, idx, w, gain) in cases {
             // A different, larger selection first, so the workspace holds stale, bigger buffers.
             let other = data(9, 900, 7);
             ws.select(&other, 900, 7, 5, &cfg, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+            let mut fresh = Workspace::with_path(fma.unwrap_or(KernelPath::Portable));
             for s in [
                 ws.select(&x, n, d, 12, &cfg, &mut ChaCha8Rng::seed_from_u64(0)).unwrap(),
-                select(&x, n, d, 12, &cfg, &mut ChaCha8Rng::seed_from_u64(0)).unwrap(),
+                fresh.select(&x, n, d, 12, &cfg, &mut ChaCha8Rng::seed_from_u64(0)).unwrap(),
             ] {
                 assert_eq!(s.indices, idx, "{name}");
                 assert_eq!(s.weights, w, "{name}");
-                assert_eq!(s.gain.to_bits(), gain, "{name}");
+                if fma.is_some() {
+                    assert_eq!(s.gain.to_bits(), gain, "{name}");
+                }
             }
+            // The default path (AMX where the CPU has it) makes the same choices; its gain
+            // differs from the f32 paths' only in the last bits.
+            let s = select(&x, n, d, 12, &cfg, &mut ChaCha8Rng::seed_from_u64(0)).unwrap();
+            assert_eq!((&s.indices[..], &s.weights[..]), (&idx[..], &w[..]), "{name} on {:?}", KernelPath::detect());
+            let g = f64::from_bits(gain);
+            assert!((s.gain - g).abs() <= 1e-6 * g, "{name}: gain {} vs {g}", s.gain);
+        }
+    }
+
+    /// The AMX path selects what the AVX-512 path selects on the benchmark's shape (random
+    /// sets of 2000 points in 768 dimensions, the paper's DDPG-S selection, crest.md §1.4),
+    /// with uniform and with heavy-tailed features; weights differ only through f32-level ties.
+    #[test]
+    fn amx_and_avx512_select_the_same() {
+        if !(KernelPath::Amx.available() && KernelPath::Avx512.available()) {
+            return;
+        }
+        let (n, d) = (2000, 768);
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let uniform: Vec<f32> = (0..n * d).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+        // Rows of very different scale, with a few large entries each.
+        let heavy: Vec<f32> = (0..n * d)
+            .map(|i| {
+                let row_scale = 10f32.powi((i / d % 7) as i32 - 3);
+                let v: f32 = rng.random_range(-1.0..1.0);
+                row_scale * if rng.random_bool(0.01) { 50.0 * v } else { v }
+            })
+            .collect();
+        for (name, x) in [("uniform", &uniform), ("heavy", &heavy)] {
+            let [a, b] = [KernelPath::Amx, KernelPath::Avx512]
+                .map(|p| Workspace::with_path(p).select(x, n, d, 64, &SelectConfig::acs(), &mut ChaCha8Rng::seed_from_u64(0)).unwrap());
+            assert_eq!(a.indices, b.indices, "{name}");
+            // A point may change cluster only where its two nearest medoids are a tie at f32
+            // resolution (relative gap below 1e-6 in f64), and each such move shifts 2 weight.
+            let dist = |i: usize, j: usize| (0..d).map(|k| (f64::from(x[i * d + k]) - f64::from(x[j * d + k])).powi(2)).sum::<f64>().sqrt();
+            let ties = (0..n)
+                .filter(|&i| {
+                    let mut ds: Vec<f64> = a.indices.iter().map(|&j| dist(i, j)).collect();
+                    ds.sort_by(f64::total_cmp);
+                    ds[1] - ds[0] < 1e-6 * ds[1]
+                })
+                .count();
+            let moved: f32 = a.weights.iter().zip(&b.weights).map(|(p, q)| (p - q).abs()).sum();
+            assert!(moved <= 2.0 * ties as f32, "{name}: weights moved by {moved} with {ties} ties");
+            assert!((a.gain - b.gain).abs() <= 1e-6 * b.gain, "{name}: {} vs {}", a.gain, b.gain);
         }
     }
 

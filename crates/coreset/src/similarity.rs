@@ -456,7 +456,8 @@ fn select_nearest(row: Row, m: usize, t: Option<u32>, left: &[u32], idx: &mut [u
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::distance::squared_distances;
+    use crate::distance::{squared_distances, squared_distances_with};
+    use crate::gram::KernelPath;
     use rand::{Rng, SeedableRng};
 
     /// submodlib `euclidean_similarity` on its own test features (helper.cpp `main`:
@@ -465,7 +466,8 @@ mod tests {
     #[test]
     fn kernel_values_by_hand() {
         let x = [4.5f32, 13.5, 5.0, 13.5, 5.5, 13.5];
-        let sq = squared_distances(&x, 3, 2).unwrap();
+        // The f32 product is exact on these values (the AMX path rounds 4.5/13.5 to 24 bits).
+        let sq = squared_distances_with(&x, 3, 2, KernelPath::Portable).unwrap();
         let s = Similarity::from_squared_distances(sq.clone(), 3, 2, Kernel::SubmodlibExp, None).unwrap();
         let want =
             [[1.0, (-0.25f64).exp(), (-0.5f64).exp()], [(-0.25f64).exp(), 1.0, (-0.25f64).exp()], [(-0.5f64).exp(), (-0.25f64).exp(), 1.0]];

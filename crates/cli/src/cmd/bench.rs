@@ -1,11 +1,11 @@
 //! `crest-rl bench …`: speed measurements (never timed tests).
 
 use crate::CliError;
-use crate::args::{BenchCoresetArgs, BenchUpdateArgs};
+use crate::args::{BenchCoresetArgs, BenchUpdateArgs, GramPath};
 use crest_algo::algo::{Ddpg, DdpgConfig};
 use crest_algo::buffer::Batch;
 use crest_algo::{Agent, rng_stream};
-use crest_coreset::{SelectConfig, Workspace};
+use crest_coreset::{KernelPath, SelectConfig, Workspace};
 use crest_env::BoxSpace;
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -83,7 +83,17 @@ pub fn coreset(a: BenchCoresetArgs) -> Result<(), CliError> {
         let bytes: Vec<u8> = x.iter().flat_map(|v| v.to_le_bytes()).collect();
         std::fs::write(path, &bytes).map_err(|e| CliError::runtime(format!("--dump {}: {e}", path.display())))?;
     }
-    let (cfg, mut ws) = (SelectConfig::acs(), Workspace::new());
+    let path = match a.path {
+        GramPath::Auto => KernelPath::detect(),
+        GramPath::Amx => KernelPath::Amx,
+        GramPath::Avx512 => KernelPath::Avx512,
+        GramPath::Avx2 => KernelPath::Avx2,
+        GramPath::Portable => KernelPath::Portable,
+    };
+    if !path.available() {
+        return Err(CliError::input(format!("--path: this CPU (or OS) has no {path:?} kernel")));
+    }
+    let (cfg, mut ws) = (SelectConfig::acs(), Workspace::with_path(path));
     let mut select = |rng: &mut _| ws.select(&x, a.n, a.dim, a.k, &cfg, rng).map_err(|e| CliError::runtime(format!("selection: {e}")));
     // The first call page-faults the buffers; it is not timed.
     let sel = select(&mut rng)?;
@@ -98,12 +108,12 @@ pub fn coreset(a: BenchCoresetArgs) -> Result<(), CliError> {
     if a.json {
         let json = serde_json::json!({
             "median_ms": median, "min_ms": times[0], "runs": a.runs, "n": a.n, "dim": a.dim, "k": a.k,
-            "gain": sel.gain, "evaluations": sel.evaluations, "indices": sel.indices, "weights": sel.weights,
+            "path": format!("{path:?}"), "gain": sel.gain, "evaluations": sel.evaluations, "indices": sel.indices, "weights": sel.weights,
         });
         println!("{json}");
     } else {
         println!(
-            "coreset selection, n {} dim {} k {}: median {median:.2} ms, min {:.2} ms over {} runs (1 thread; gain {:.4})",
+            "coreset selection, n {} dim {} k {}: median {median:.2} ms, min {:.2} ms over {} runs (1 thread, {path:?} Gram; gain {:.4})",
             a.n, a.dim, a.k, times[0], a.runs, sel.gain
         );
     }
