@@ -84,7 +84,8 @@ fn request_tile_data() -> bool {
 /// The quantised rows and reused buffers of the path.
 #[derive(Clone, Debug, Default)]
 pub(crate) struct AmxScratch {
-    /// Digit planes `D₀, D₁, D₂`: plane `a`, row `i`, step `kb` at `(a·n_pad + i)·nkb + kb`.
+    /// Digits `D₀, D₁, D₂` by row panel, in the tile layout of A: panel `p = i / 16`, digit
+    /// `a`, step `kb` is one contiguous 16-line tile at `((p·3 + a)·nkb + kb)·16`, line `i % 16`.
     planes: Vec<Line>,
     /// `w_i = 2⁸ s_i / M`, zero for padding rows.
     w: Vec<f32>,
@@ -117,7 +118,10 @@ impl AmxScratch {
             let s = row.iter().fold(0.0f32, |m, v| m.max(v.abs()));
             if s == 0.0 {
                 for a in 0..3 {
-                    self.planes[(a * n_pad + i) * nkb..(a * n_pad + i + 1) * nkb].fill(ZERO);
+                    for kb in 0..nkb {
+                        let at = self.index(a, i, kb);
+                        self.planes[at] = ZERO;
+                    }
                 }
                 continue;
             }
@@ -142,18 +146,27 @@ impl AmxScratch {
                     *q = (f64::from(v) * inv).round_ties_even().clamp(-f64::from(M), f64::from(M)) as i32;
                 }
             }
+            // Q = 2¹⁶·D₀ + 2⁸·D₁ + D₂ with signed digits: D₂ is the sign-extended low byte, and
+            // so on up (16 lanes at a time; `vpmovdb` keeps each lane's low byte).
+            let lo_byte = |v: __m512i| _mm512_srai_epi32::<24>(_mm512_slli_epi32::<24>(v));
             for (kb, chunk) in self.q.chunks_exact(KB).enumerate() {
                 let mut dig = [ZERO; 3];
-                for (t, &q) in chunk.iter().enumerate() {
-                    let d2 = q as i8;
-                    let q1 = (q - i32::from(d2)) >> 8;
-                    let d1 = q1 as i8;
-                    dig[0].0[t] = ((q1 - i32::from(d1)) >> 8) as i8;
-                    dig[1].0[t] = d1;
-                    dig[2].0[t] = d2;
+                for (c, q16) in chunk.chunks_exact(16).enumerate() {
+                    // SAFETY: 16 i32 in, 16 bytes out of each 64-byte line.
+                    unsafe {
+                        let q = _mm512_loadu_si512(q16.as_ptr().cast());
+                        let d2 = lo_byte(q);
+                        let q1 = _mm512_srai_epi32::<8>(_mm512_sub_epi32(q, d2));
+                        let d1 = lo_byte(q1);
+                        let d0 = _mm512_srai_epi32::<8>(_mm512_sub_epi32(q1, d1));
+                        for (line, v) in dig.iter_mut().zip([d0, d1, d2]) {
+                            _mm_storeu_si128(line.0[16 * c..].as_mut_ptr().cast(), _mm512_cvtepi32_epi8(v));
+                        }
+                    }
                 }
                 for (a, line) in dig.into_iter().enumerate() {
-                    self.planes[(a * n_pad + i) * nkb + kb] = line;
+                    let at = self.index(a, i, kb);
+                    self.planes[at] = line;
                 }
             }
             // The padding past `d` must stay zero for the next row.
@@ -161,10 +174,15 @@ impl AmxScratch {
         }
     }
 
-    /// The digit line of plane `a`, row `i`, step `kb`.
+    /// Where the digit line of digit `a`, row `i`, step `kb` is in `planes`.
+    fn index(&self, a: usize, i: usize, kb: usize) -> usize {
+        let (_, nkb) = self.shape;
+        ((i / T * 3 + a) * nkb + kb) * T + i % T
+    }
+
+    /// The digit line of digit `a`, row `i`, step `kb`.
     fn line(&self, a: usize, i: usize, kb: usize) -> &Line {
-        let (n_pad, nkb) = self.shape;
-        &self.planes[(a * n_pad + i) * nkb + kb]
+        &self.planes[self.index(a, i, kb)]
     }
 
     /// `‖x_i‖²` from the digits, exactly as the tiles produce `G_ii`.
@@ -173,46 +191,84 @@ impl AmxScratch {
     /// As [`Self::quantise`].
     #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq")]
     unsafe fn norms(&self, n: usize, out: &mut [f32]) {
+        use std::arch::x86_64::*;
         let (_, nkb) = self.shape;
         for (i, nu) in out[..n].iter_mut().enumerate() {
-            let mut c = [0i32; 3];
+            // Sums of pairs of i8 products in i32 lanes: exact, so their order does not matter.
+            let (mut c0, mut c1, mut c2) = (_mm512_setzero_si512(), _mm512_setzero_si512(), _mm512_setzero_si512());
             for kb in 0..nkb {
-                let [d0, d1, d2] = [0, 1, 2].map(|a| &self.line(a, i, kb).0);
-                for t in 0..KB {
-                    let (a0, a1, a2) = (i32::from(d0[t]), i32::from(d1[t]), i32::from(d2[t]));
-                    c[0] += a0 * a0;
-                    c[1] += 2 * a0 * a1;
-                    c[2] += 2 * a0 * a2 + a1 * a1;
+                for half in 0..2 {
+                    // SAFETY: 32 bytes of a 64-byte line.
+                    let [d0, d1, d2] = [0, 1, 2]
+                        .map(|a| unsafe { _mm512_cvtepi8_epi16(_mm256_loadu_si256(self.line(a, i, kb).0[32 * half..].as_ptr().cast())) });
+                    c0 = _mm512_add_epi32(c0, _mm512_madd_epi16(d0, d0));
+                    c1 = _mm512_add_epi32(c1, _mm512_madd_epi16(d0, d1));
+                    c2 = _mm512_add_epi32(
+                        c2,
+                        _mm512_add_epi32(_mm512_slli_epi32::<1>(_mm512_madd_epi16(d0, d2)), _mm512_madd_epi16(d1, d1)),
+                    );
                 }
             }
+            // C₀ = Σ D₀², C₁ = 2 Σ D₀D₁, C₂ = 2 Σ D₀D₂ + Σ D₁²: the diagonal of the tile sums.
+            let c = [_mm512_reduce_add_epi32(c0), 2 * _mm512_reduce_add_epi32(c1), _mm512_reduce_add_epi32(c2)];
             *nu = gram_value(self.w[i], self.w[i], c);
         }
     }
 
-    /// Packs column panels `jb..jb_end` into `block` in the VNNI layout: panel `p`, plane `a`,
-    /// step `kb` is one 16-line tile at `((p·3 + a)·nkb + kb)·16`, with line `r`, bytes
-    /// `4c..4c+4` = bytes `4r..4r+4` of line `kb` of point `16p + c`.
+    /// Packs column panels `jb..jb_end` into `block` in the tiles' VNNI layout: the B tile of
+    /// panel `p`, digit `a`, step `kb` (line `((p − jb)·3 + a)·nkb·16 + kb·16`) holds in line
+    /// `r`, bytes `4c..4c+4`, bytes `4r..4r+4` of that step of point `16p + c`. That is the A
+    /// tile at the same place in the planes, transposed as a 16 × 16 matrix of 32-bit words.
     ///
     /// # Safety
     /// As [`Self::quantise`].
-    #[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq")]
+    #[target_feature(enable = "avx512f")]
     unsafe fn pack(&mut self, jb: usize, jb_end: usize) {
-        let (n_pad, nkb) = self.shape;
-        let need = (jb_end - jb) * 3 * nkb * T;
-        self.block.resize(need.max(self.block.len()), ZERO);
-        for p in jb..jb_end {
-            for a in 0..3 {
-                for kb in 0..nkb {
-                    let base = (((p - jb) * 3 + a) * nkb + kb) * T;
-                    for c in 0..T {
-                        let src = &self.planes[(a * n_pad + p * T + c) * nkb + kb].0;
-                        for r in 0..T {
-                            self.block[base + r].0[4 * c..4 * c + 4].copy_from_slice(&src[4 * r..4 * r + 4]);
-                        }
-                    }
-                }
-            }
+        let (_, nkb) = self.shape;
+        let len = 3 * nkb * T;
+        self.block.resize(((jb_end - jb) * len).max(self.block.len()), ZERO);
+        let src = &self.planes[jb * len..jb_end * len];
+        for (s, d) in src.chunks_exact(T).zip(self.block.chunks_exact_mut(T)) {
+            // SAFETY: the CPU has AVX-512F (this function's contract).
+            unsafe { transpose_words(s.try_into().expect("16 lines"), d.try_into().expect("16 lines")) };
         }
+    }
+}
+
+/// `dst` = `src` transposed as a 16 × 16 matrix of 32-bit words (four rounds of AVX-512
+/// shuffles: 32-bit and 64-bit unpacks, then two 128-bit lane shuffles).
+///
+/// # Safety
+/// The CPU must have AVX-512F.
+#[target_feature(enable = "avx512f")]
+unsafe fn transpose_words(src: &[Line; T], dst: &mut [Line; T]) {
+    use std::arch::x86_64::*;
+    // SAFETY: each load and store is one 64-byte line of the arrays.
+    let mut r: [__m512i; T] = std::array::from_fn(|k| unsafe { _mm512_loadu_si512(src[k].0.as_ptr().cast()) });
+    let mut t = [_mm512_setzero_si512(); T];
+    for k in (0..T).step_by(2) {
+        t[k] = _mm512_unpacklo_epi32(r[k], r[k + 1]);
+        t[k + 1] = _mm512_unpackhi_epi32(r[k], r[k + 1]);
+    }
+    for k in (0..T).step_by(4) {
+        r[k] = _mm512_unpacklo_epi64(t[k], t[k + 2]);
+        r[k + 1] = _mm512_unpackhi_epi64(t[k], t[k + 2]);
+        r[k + 2] = _mm512_unpacklo_epi64(t[k + 1], t[k + 3]);
+        r[k + 3] = _mm512_unpackhi_epi64(t[k + 1], t[k + 3]);
+    }
+    for h in [0, 8] {
+        for k in 0..4 {
+            t[h + k] = _mm512_shuffle_i32x4::<0x88>(r[h + k], r[h + k + 4]);
+            t[h + k + 4] = _mm512_shuffle_i32x4::<0xdd>(r[h + k], r[h + k + 4]);
+        }
+    }
+    for k in 0..8 {
+        r[k] = _mm512_shuffle_i32x4::<0x88>(t[k], t[k + 8]);
+        r[k + 8] = _mm512_shuffle_i32x4::<0xdd>(t[k], t[k + 8]);
+    }
+    for (d, v) in dst.iter_mut().zip(r) {
+        // SAFETY: as above.
+        unsafe { _mm512_storeu_si512(d.0.as_mut_ptr().cast(), v) };
     }
 }
 
@@ -264,24 +320,24 @@ impl Drop for Tiles {
     }
 }
 
-/// One 16 × 16 output tile: the three digit sums of rows `a[..]` against the packed panel `b`.
+/// One 16 × 16 output tile: the three digit sums of row panel `a` against column panel `b`,
+/// both in the packed tile layout (digit `s`, step `kb` at line `(s·nkb + kb)·16`).
 ///
 /// # Safety
-/// Tiles must be configured on this thread. `a[s]` must point at `nkb` lines per row of 16
-/// rows spaced `stride` bytes apart, `b` at the panel's `3·nkb` packed tiles, all 64-byte
-/// aligned.
+/// Tiles must be configured on this thread; `a` and `b` must point at `3·nkb` packed tiles
+/// each, 64-byte aligned.
 #[inline(always)]
-unsafe fn tile(a: [*const Line; 3], stride: usize, b: *const Line, nkb: usize, c: &mut [[i32; T * T]; 3]) {
+unsafe fn tile(a: *const Line, b: *const Line, nkb: usize, c: &mut Sums) {
     // SAFETY (whole body): the pointer ranges are the caller's contract; only tile registers
     // and the memory named here are touched.
     unsafe {
         asm!("tilezero tmm0", "tilezero tmm1", "tilezero tmm2", options(nostack, nomem));
         for kb in 0..nkb {
-            let (b0, b1, b2) = (b.add(kb * T), b.add((nkb + kb) * T), b.add((2 * nkb + kb) * T));
+            let at = |s: usize| (s * nkb + kb) * T;
             asm!(
-                "tileloadd tmm3, [{a0} + {s}*1]",
-                "tileloadd tmm4, [{a1} + {s}*1]",
-                "tileloadd tmm5, [{a2} + {s}*1]",
+                "tileloadd tmm3, [{a0} + {l}*1]",
+                "tileloadd tmm4, [{a1} + {l}*1]",
+                "tileloadd tmm5, [{a2} + {l}*1]",
                 "tileloadd tmm6, [{b0} + {l}*1]",
                 "tdpbssd tmm0, tmm3, tmm6", // C₀ += D₀·D₀
                 "tdpbssd tmm1, tmm4, tmm6", // C₁ += D₁·D₀
@@ -291,18 +347,17 @@ unsafe fn tile(a: [*const Line; 3], stride: usize, b: *const Line, nkb: usize, c
                 "tdpbssd tmm2, tmm4, tmm7", // C₂ += D₁·D₁
                 "tileloadd tmm6, [{b2} + {l}*1]",
                 "tdpbssd tmm2, tmm3, tmm6", // C₂ += D₀·D₂
-                a0 = in(reg) a[0].add(kb),
-                a1 = in(reg) a[1].add(kb),
-                a2 = in(reg) a[2].add(kb),
-                b0 = in(reg) b0,
-                b1 = in(reg) b1,
-                b2 = in(reg) b2,
-                s = in(reg) stride,
+                a0 = in(reg) a.add(at(0)),
+                a1 = in(reg) a.add(at(1)),
+                a2 = in(reg) a.add(at(2)),
+                b0 = in(reg) b.add(at(0)),
+                b1 = in(reg) b.add(at(1)),
+                b2 = in(reg) b.add(at(2)),
                 l = in(reg) KB,
                 options(nostack, readonly),
             );
         }
-        let out = c.as_mut_ptr();
+        let out = c.0.as_mut_ptr();
         asm!(
             "tilestored [{c0} + {l}*1], tmm0",
             "tilestored [{c1} + {l}*1], tmm1",
@@ -316,39 +371,82 @@ unsafe fn tile(a: [*const Line; 3], stride: usize, b: *const Line, nkb: usize, c
     }
 }
 
-/// Writes one output tile: `G_ij` by [`gram_value`], or with `norms = Some((ν_rows, ν_cols))`
-/// the squared distance `max(0, (ν_i + ν_j) − 2 G_ij)` exactly as
-/// [`crate::gram::to_squared_distances`] computes it (diagonal not zeroed), into the
-/// `rows × cols` corner of `out` (row stride `ldc`).
+/// One tile's three int32 digit sums `C₀, C₁, C₂` (16 × 16 each, row-major), aligned for the
+/// tile stores (a misaligned store costs like a misaligned load).
+#[repr(C, align(64))]
+struct Sums([[i32; T * T]; 3]);
+
+/// One tile's 16 × 16 results, row-major.
+type TileValues = [[f32; T]; T];
+
+/// Turns one tile's digit sums into `G_ij` by [`gram_value`], or with `norms = Some((ν_rows,
+/// ν_cols))` into squared distances `max(0, (ν_i + ν_j) − 2 G_ij)`, the operations of
+/// [`crate::gram::to_squared_distances`] in the same order (diagonal not zeroed). Padding
+/// rows and columns come out as finite garbage.
 ///
 /// # Safety
-/// The CPU must have AVX-512F (the loops are compiled for it).
-#[target_feature(enable = "avx512f,avx512bw,avx512vl,avx512dq")]
-#[allow(clippy::too_many_arguments)] // One tile's operands, each named.
-unsafe fn store(
-    c: &[[i32; T * T]; 3],
-    wi: &[f32],
-    wj: &[f32],
-    norms: Option<(&[f32], &[f32])>,
-    out: &mut [f32],
-    ldc: usize,
-    rows: usize,
-    cols: usize,
-) {
-    for r in 0..rows {
-        let dst = &mut out[r * ldc..r * ldc + cols];
-        let k = r * T;
-        let g = std::array::from_fn::<f32, T, _>(|col| gram_value(wi[r], wj[col], [c[0][k + col], c[1][k + col], c[2][k + col]]));
-        match norms {
-            None => dst.copy_from_slice(&g[..cols]),
-            Some((ni, nj)) => {
-                for ((v, &g), &nj) in dst.iter_mut().zip(&g).zip(nj) {
-                    let s = ni[r] + nj - 2.0 * g;
-                    *v = if s > 0.0 { s } else { 0.0 };
+/// The CPU must have AVX-512F.
+#[target_feature(enable = "avx512f")]
+unsafe fn tile_values(c: &Sums, wi: &[f32], wj: &[f32], norms: Option<(&[f32], &[f32])>, out: &mut TileValues) {
+    use std::arch::x86_64::*;
+    let (wi, wj): (&[f32; T], &[f32; T]) = (wi.try_into().expect("16 weights"), wj.try_into().expect("16 weights"));
+    // SAFETY: every load and store below is of 16 lanes inside a `[_; 16]` array.
+    unsafe {
+        let wjv = _mm512_loadu_ps(wj.as_ptr());
+        let (s16, s8) = (_mm512_set1_ps(65536.0), _mm512_set1_ps(256.0));
+        for (r, row) in out.iter_mut().enumerate() {
+            let [c0, c1, c2] = [0, 1, 2].map(|s| _mm512_cvtepi32_ps(_mm512_loadu_si512(c.0[s][r * T..].as_ptr().cast())));
+            let v = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(c0, s16), _mm512_mul_ps(c1, s8)), c2);
+            let g = _mm512_mul_ps(_mm512_mul_ps(_mm512_set1_ps(wi[r]), wjv), v);
+            let g = match norms {
+                None => g,
+                Some((ni, nj)) => {
+                    let nj: &[f32; T] = nj.try_into().expect("16 norms");
+                    let sum = _mm512_add_ps(_mm512_set1_ps(ni[r]), _mm512_loadu_ps(nj.as_ptr()));
+                    _mm512_max_ps(_mm512_sub_ps(sum, _mm512_mul_ps(_mm512_set1_ps(2.0), g)), _mm512_setzero_ps())
                 }
+            };
+            _mm512_storeu_ps(row.as_mut_ptr(), g);
+        }
+    }
+}
+
+/// Runs `f(ip, jp, values)` on every upper-triangle tile (`ip ≤ jp`) of the quantised matrix:
+/// column blocks of [`JB`] panels are packed once, and every row panel sweeps them. With
+/// `norms` (padded to the panels with zeros) the values are squared distances.
+fn for_each_upper_tile(scratch: &mut AmxScratch, norms: Option<&[f32]>, mut f: impl FnMut(usize, usize, &TileValues)) {
+    let (n_pad, nkb) = scratch.shape;
+    let panels = n_pad / T;
+    let len = 3 * nkb * T;
+    let mut c = Sums([[0; T * T]; 3]);
+    let mut values = [[0.0f32; T]; T];
+    let _tiles = Tiles::configure();
+    for jb in (0..panels).step_by(JB) {
+        let jb_end = (jb + JB).min(panels);
+        // SAFETY: AMX CPUs have AVX-512F.
+        unsafe { scratch.pack(jb, jb_end) };
+        for ip in 0..jb_end {
+            let a = &scratch.planes[ip * len..(ip + 1) * len];
+            for jp in jb.max(ip)..jb_end {
+                let b = &scratch.block[(jp - jb) * len..(jp - jb + 1) * len];
+                let (ri, rj) = (ip * T..(ip + 1) * T, jp * T..(jp + 1) * T);
+                // SAFETY: tiles are configured above; `a` and `b` hold their panels' 3·nkb
+                // packed, aligned tiles; the CPU has AVX-512 (AMX CPUs do).
+                unsafe {
+                    tile(a.as_ptr(), b.as_ptr(), nkb, &mut c);
+                    tile_values(&c, &scratch.w[ri.clone()], &scratch.w[rj.clone()], norms.map(|nu| (&nu[ri], &nu[rj])), &mut values);
+                }
+                f(ip, jp, &values);
             }
         }
     }
+}
+
+/// `norms` padded with zeros to the quantised matrix's `n_pad` rows.
+fn padded(norms: &[f32], scratch: &AmxScratch) -> Vec<f32> {
+    let mut v = norms.to_vec();
+    v.resize(scratch.shape.0, 0.0);
+    v
 }
 
 /// The AMX body of [`crate::gram::gram_upper_into`]: the upper triangle of `G = X·Xᵀ` (tiles
@@ -370,46 +468,51 @@ pub(crate) fn gram_upper_into(
         // SAFETY: as in `squared_norms`.
         unsafe { scratch.quantise(x, n, d) };
     }
-    let (n_pad, nkb) = scratch.shape;
-    let panels = n_pad / T;
-    let stride = nkb * KB;
-    let mut c = Box::new([[0i32; T * T]; 3]);
-    let _tiles = Tiles::configure();
-    for jb in (0..panels).step_by(JB) {
-        let jb_end = (jb + JB).min(panels);
-        // SAFETY: as in `squared_norms`.
-        unsafe { scratch.pack(jb, jb_end) };
-        for ip in 0..jb_end {
-            let i0 = ip * T;
-            let rows = T.min(n - i0);
-            let a = [0, 1, 2].map(|s| scratch.line(s, i0, 0) as *const Line);
-            for jp in jb.max(ip)..jb_end {
-                let j0 = jp * T;
-                let cols = T.min(n - j0);
-                let b = &scratch.block[(jp - jb) * 3 * nkb * T..(jp - jb + 1) * 3 * nkb * T];
-                // SAFETY: tiles are configured above; rows i0..i0+16 of each plane exist
-                // (n_pad rows) with `nkb` aligned lines each, and `b` holds the panel's
-                // 3·nkb packed tiles.
-                // SAFETY (both calls): the tile contract above; the CPU has AVX-512 (AMX CPUs
-                // do).
-                unsafe {
-                    tile(a, stride, b.as_ptr(), nkb, &mut c);
-                    store(
-                        &c,
-                        &scratch.w[i0..i0 + T],
-                        &scratch.w[j0..j0 + T],
-                        norms.map(|nu| (&nu[i0..i0 + rows], &nu[j0..j0 + cols])),
-                        &mut out[i0 * n + j0..],
-                        n,
-                        rows,
-                        cols,
-                    );
-                }
-                if norms.is_some() {
-                    for i in (i0..i0 + rows).filter(|i| (j0..j0 + cols).contains(i)) {
-                        out[i * n + i] = 0.0;
-                    }
-                }
+    let nu = norms.map(|v| padded(v, scratch));
+    for_each_upper_tile(scratch, nu.as_deref(), |ip, jp, v| {
+        let (i0, j0) = (ip * T, jp * T);
+        let (rows, cols) = (T.min(n - i0), T.min(n - j0));
+        for (r, row) in v.iter().enumerate().take(rows) {
+            let at = (i0 + r) * n + j0;
+            if cols == T {
+                // Fixed length: an inlined 64-byte copy rather than a `memmove` call.
+                let dst: &mut [f32; T] = (&mut out[at..at + T]).try_into().expect("16 columns");
+                *dst = *row;
+            } else {
+                out[at..at + cols].copy_from_slice(&row[..cols]);
+            }
+        }
+        if norms.is_some() && ip == jp {
+            for i in i0..i0 + rows {
+                out[i * n + i] = 0.0;
+            }
+        }
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The AVX-512 word transpose against the definition (word `(r, c)` of the result is word
+    /// `(c, r)` of the source), which the B tiles' VNNI layout relies on.
+    #[test]
+    fn transpose_words_is_a_transpose() {
+        if !std::arch::is_x86_feature_detected!("avx512f") {
+            return;
+        }
+        let mut src = [ZERO; T];
+        for (r, line) in src.iter_mut().enumerate() {
+            for (b, v) in line.0.iter_mut().enumerate() {
+                *v = (r * 64 + b) as i8;
+            }
+        }
+        let mut dst = [ZERO; T];
+        // SAFETY: AVX-512F checked above.
+        unsafe { transpose_words(&src, &mut dst) };
+        for (r, line) in dst.iter().enumerate() {
+            for (c, col) in src.iter().enumerate() {
+                assert_eq!(line.0[4 * c..4 * c + 4], col.0[4 * r..4 * r + 4], "word ({r}, {c})");
             }
         }
     }

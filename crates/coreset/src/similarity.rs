@@ -241,7 +241,13 @@ fn knn_sparse_into(sq: &[f32], n: usize, dim: usize, kernel: Kernel, max_d: f32,
         let i1 = (i0 + ROWS).min(n);
         for j in 0..i1 - 1 {
             let c0 = i0.max(j + 1);
-            strip[j * ROWS + c0 - i0..j * ROWS + i1 - i0].copy_from_slice(&sq[j * n + c0..j * n + i1]);
+            if c0 == i0 && i1 - i0 == ROWS {
+                // Fixed length: an inlined 64-byte copy rather than a `memmove` call.
+                let src: &[f32; ROWS] = sq[j * n + i0..j * n + i1].try_into().expect("ROWS floats");
+                strip[j * ROWS..(j + 1) * ROWS].copy_from_slice(src);
+            } else {
+                strip[j * ROWS + c0 - i0..j * ROWS + i1 - i0].copy_from_slice(&sq[j * n + c0..j * n + i1]);
+            }
         }
         let row = |i: usize| Row { strip: &strip[..], r: i - i0, i, hi: &sq[i * n + i..(i + 1) * n] };
         // Each row's threshold, then the entries left of the block through all thresholds at once.
