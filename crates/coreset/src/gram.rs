@@ -10,7 +10,7 @@
 //! `MR` source rows stay in L1 across the block. Only tiles that touch the upper triangle are
 //! computed (the product is symmetric), which halves the work.
 //!
-//! Three micro-kernels, picked at run time:
+//! Three f32 micro-kernels, picked at run time:
 //! - AVX-512F, 8 × 48 (24 zmm accumulators);
 //! - AVX2 + FMA, 6 × 16 (12 ymm accumulators);
 //! - portable, 4 × 8, plain loops that the compiler auto-vectorises for the baseline target.
@@ -18,6 +18,14 @@
 //! Every entry is the sum over `k = 0..d` in ascending order. The two FMA paths therefore give
 //! **bit-identical** results; the portable path rounds the product separately (no FMA), so it
 //! may differ in the last bits.
+//!
+//! Where the CPU has Intel AMX (Sapphire Rapids and later, under Linux), [`KernelPath::detect`]
+//! picks a fourth path instead (the private `amx` module): the rows in 24-bit fixed point, cut
+//! into three int8 digits, multiplied on the AMX tiles with exact int32 sums. It is about 2.9
+//! times the AVX-512 kernel's speed and f32-grade in accuracy, but not bit-identical to the
+//! f32 paths, so a selection can differ in the last bits of its gain (and, at exact f32 ties,
+//! in a weight) between a machine with AMX and one without. [`crate::Workspace::with_path`]
+//! pins a path where that matters.
 
 /// Which micro-kernel computes the product.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]

@@ -8,7 +8,8 @@
 //!
 //! Pipeline of [`select`]:
 //! 1. squared Euclidean distances `‖x‖² + ‖y‖² − 2xᵀy` (clamped at 0) through the crate's own
-//!    packed AVX-512 / AVX2 / portable Gram kernel ([`gram`], [`distance`]);
+//!    Gram kernels ([`gram`], [`distance`]): Intel AMX int8 tiles on 24-bit fixed-point rows
+//!    where the CPU has them, else packed AVX-512 / AVX2 / portable f32;
 //! 2. a similarity kernel on the plain distance `d` ([`Kernel`]), dense or kNN-sparse
 //!    ([`Similarity`]);
 //! 3. a selector: facility location `f(S) = Σ_i max_{j∈S} s_ij` maximised by lazy / naive /

@@ -236,6 +236,8 @@ pub struct CrestSampler {
     embed_batch: Batch,
     embeddings: Vec<f32>,
     features: Vec<f32>,
+    /// The selection's n × n buffers, kept across selections (same results as a fresh one).
+    workspace: crest_coreset::Workspace,
     picked: Vec<usize>,
     union_w: Vec<f32>,
     extra: Vec<usize>,
@@ -269,6 +271,7 @@ impl CrestSampler {
             embed_batch: Batch::default(),
             embeddings: Vec::new(),
             features: Vec::new(),
+            workspace: crest_coreset::Workspace::new(),
             picked: Vec::new(),
             union_w: Vec::new(),
             extra: Vec::new(),
@@ -322,7 +325,7 @@ impl CrestSampler {
                     self.features.extend_from_slice(&self.embeddings[r * dim..(r + 1) * dim]);
                 }
                 let sel =
-                    crest_coreset::select(&self.features, size, dim, k, &select_cfg, rng).map_err(|e| format!("coreset selection: {e}"))?;
+                    self.workspace.select(&self.features, size, dim, k, &select_cfg, rng).map_err(|e| format!("coreset selection: {e}"))?;
                 self.picked.clear();
                 self.picked.extend(sel.indices.iter().map(|&p| set[p]));
                 buffer.gather(&self.picked, &mut self.coresets[s]);
