@@ -122,7 +122,8 @@ def main():
         "evaluations": evaluations,
         "gain": round(gain, 6),
         "weight_sum": float(weights.sum()),
-        "indices_head": order[:8],
+        "indices": [int(i) for i in order],
+        "weights": [float(w) for w in weights],
         "numpy": np.__version__,
     }))
 

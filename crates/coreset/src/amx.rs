@@ -14,7 +14,9 @@
 //! - `Q_i·Q_j = Σ_{a,b} 2^{8(4−a−b)} D_a·D_b`. The terms with `a + b ≤ 2` are kept: six tile
 //!   products into three int32 accumulators `C_s = Σ_{a+b=s} D_a·D_bᵀ`. The dropped ones are
 //!   below `2⁻²³ · s_i s_j` per element, the size of the quantisation error.
-//! - `G_ij = (w_i w_j) · ((2¹⁶ C₀ + 2⁸ C₁) + C₂)` in f32, with `w_i = 2⁸ s_i / M`.
+//! - `G_ij = (w_i w_j) · ((2⁻²⁴ C₀ + 2⁻³² C₁) + 2⁻⁴⁰ C₂)` in f32, with `w_i = 2²⁸ s_i / M`
+//!   (the powers of two are exact; they keep `w_i w_j` normal down to `s ≈ 3·10⁻²¹`, about
+//!   where the f32 paths' squares go subnormal too).
 //!
 //! So the result has f32-grade accuracy but is **not** bit-identical to the f32 paths. It is
 //! deterministic, and exact duplicates still meet at distance exactly 0: their integer sums
@@ -23,12 +25,14 @@
 //!
 //! The int32 sums stay exact while `3 · 128² · d < 2³¹`, so the path takes `d ≤` [`MAX_DIM`].
 //!
-//! Layout. The digit planes are kept row-major (a tile of A is 16 rows × 64 bytes read in
-//! place). The column panels of one block are packed into the tiles' VNNI layout: row `r` of
-//! a B tile holds, for each of its 16 columns, the four bytes `4r..4r+4` of that column's
-//! point, i.e. a 32-bit transpose. Per output tile and 64-wide step of `k`: three A loads,
-//! three B loads and six tile multiplies (about 77% of the multiply rate when the data is in
-//! cache, measured).
+//! Layout. The digits are stored by row panel in the tiles' A layout: for each panel of 16
+//! rows, digit and 64-wide step of `k`, one contiguous 1 KB tile (16 rows × 64 bytes). The
+//! column panels of one block are packed into the B (VNNI) layout: row `r` of a B tile holds,
+//! for each of its 16 columns, the bytes `4r..4r+4` of that column's point, i.e. the A tile
+//! transposed as 16 × 16 32-bit words. Per output tile and step of `k`: three A loads, three
+//! B loads and six tile multiplies, into three accumulators (all eight tile registers).
+//! Measured on one core: 77% of the multiply rate with the operands in L1, about 43% in the
+//! whole product (the operands stream from L2).
 //!
 //! The OS must let the process use the tile data state. [`available`] asks once with
 //! `arch_prctl(ARCH_REQ_XCOMP_PERM, XFEATURE_XTILEDATA)`, the only system call of this crate
@@ -57,13 +61,22 @@ struct Line([i8; KB]);
 
 const ZERO: Line = Line([0; KB]);
 
-/// Whether this CPU has AMX-TILE and AMX-INT8 and the OS granted the tile data state.
+/// Whether this CPU has AMX-TILE, AMX-INT8 and AVX-512 (F, BW, VL, DQ) and the OS granted the
+/// tile data state. If the OS refuses it (an old kernel, a seccomp filter, a tool like
+/// valgrind), selections run on AVX-512 instead, and may differ from this machine's AMX
+/// selections in the last bits.
 pub(crate) fn available() -> bool {
     static OK: OnceLock<bool> = OnceLock::new();
     *OK.get_or_init(|| {
         let ext = std::arch::x86_64::__cpuid_count(7, 0);
         let (tile, int8) = (ext.edx >> 24 & 1 == 1, ext.edx >> 25 & 1 == 1);
-        tile && int8 && request_tile_data()
+        // The quantisation, packing and epilogue run on AVX-512 (every AMX CPU has it, but a
+        // VM or kernel may mask it; the macro also checks that the OS saves zmm state).
+        let avx512 = std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512bw")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+            && std::arch::is_x86_feature_detected!("avx512dq");
+        tile && int8 && avx512 && request_tile_data()
     })
 }
 
@@ -87,7 +100,7 @@ pub(crate) struct AmxScratch {
     /// Digits `D₀, D₁, D₂` by row panel, in the tile layout of A: panel `p = i / 16`, digit
     /// `a`, step `kb` is one contiguous 16-line tile at `((p·3 + a)·nkb + kb)·16`, line `i % 16`.
     planes: Vec<Line>,
-    /// `w_i = 2⁸ s_i / M`, zero for padding rows.
+    /// `w_i = 2²⁸ s_i / M`, zero for padding rows.
     w: Vec<f32>,
     /// The packed B panels of one column block.
     block: Vec<Line>,
@@ -95,6 +108,8 @@ pub(crate) struct AmxScratch {
     q: Vec<i32>,
     /// `(n_pad, nkb)` of the quantised matrix.
     shape: (usize, usize),
+    /// The squared norms padded with zeros to `n_pad` (for the distance epilogue).
+    norms_pad: Vec<f32>,
 }
 
 impl AmxScratch {
@@ -112,6 +127,8 @@ impl AmxScratch {
         self.planes.resize(3 * n_pad * nkb, ZERO);
         self.w.clear();
         self.w.resize(n_pad, 0.0);
+        // Cleared: the digits are cut from all `nkb·64` entries, and those past `d` must be 0.
+        self.q.clear();
         self.q.resize(nkb * KB, 0);
         for i in 0..n_pad {
             let row = if i < n { &x[i * d..(i + 1) * d] } else { &[][..] };
@@ -125,7 +142,7 @@ impl AmxScratch {
                 }
                 continue;
             }
-            self.w[i] = 256.0 * s / M;
+            self.w[i] = W_SCALE * s / M;
             let inv = M / s;
             let q = &mut self.q[..d];
             if inv.is_finite() {
@@ -140,7 +157,8 @@ impl AmxScratch {
                     }
                 }
             } else {
-                // A subnormal row maximum: scale in f64, where `M / s` is finite.
+                // A row maximum so small (below M / f32::MAX ≈ 2.4e-32) that `M / s` overflows
+                // in f32: scale in f64.
                 let inv = f64::from(M) / f64::from(s);
                 for (q, &v) in q.iter_mut().zip(row) {
                     *q = (f64::from(v) * inv).round_ties_even().clamp(-f64::from(M), f64::from(M)) as i32;
@@ -169,7 +187,8 @@ impl AmxScratch {
                     self.planes[at] = line;
                 }
             }
-            // The padding past `d` must stay zero for the next row.
+            // The padding past `d` must stay zero for the next row (the f32 path writes only
+            // the first `d` entries; the f64 path too).
             self.q[d..].fill(0);
         }
     }
@@ -275,13 +294,18 @@ unsafe fn transpose_words(src: &[Line; T], dst: &mut [Line; T]) {
 /// `G_ij` from the three digit sums (the one formula both the tiles and the norms use).
 #[inline(always)]
 fn gram_value(wi: f32, wj: f32, c: [i32; 3]) -> f32 {
-    (wi * wj) * ((c[0] as f32 * 65536.0 + c[1] as f32 * 256.0) + c[2] as f32)
+    (wi * wj) * ((c[0] as f32 * C_SCALE[0] + c[1] as f32 * C_SCALE[1]) + c[2] as f32 * C_SCALE[2])
 }
+
+/// `w_i = W_SCALE · s_i / M`.
+const W_SCALE: f32 = (1u64 << 28) as f32;
+/// The weights of `C₀, C₁, C₂` in [`gram_value`]: `2¹⁶, 2⁸, 1` times `2⁸·2⁸ / W_SCALE²`.
+const C_SCALE: [f32; 3] = [1.0 / (1u64 << 24) as f32, 1.0 / (1u64 << 32) as f32, 1.0 / (1u64 << 40) as f32];
 
 /// Squared norms `ν_i`, bit-identical to the diagonal [`gram_upper_into`] produces.
 pub(crate) fn squared_norms(x: &[f32], n: usize, d: usize, scratch: &mut AmxScratch, out: &mut [f32]) {
     assert!(available() && d <= MAX_DIM, "amx::squared_norms: path not available");
-    // SAFETY: AMX CPUs have AVX-512F/BW/VL/DQ (checked through `available`).
+    // SAFETY: `available` checked AVX-512F/BW/VL/DQ.
     unsafe {
         scratch.quantise(x, n, d);
         scratch.norms(n, out);
@@ -302,11 +326,16 @@ struct TileConfig {
 struct Tiles;
 
 impl Tiles {
-    fn configure() -> Self {
+    /// # Safety
+    /// [`available`] must hold. The tile registers are not allocatable by the compiler (Rust
+    /// has no register class for them and LLVM uses them only for AMX intrinsics, which this
+    /// crate does not call), so their contents persist from one `asm!` block to the next on
+    /// this thread, which [`tile`] relies on.
+    unsafe fn configure() -> Self {
         let mut cfg = TileConfig { palette: 1, start_row: 0, reserved: [0; 14], colsb: [0; 16], rows: [0; 16] };
         cfg.colsb[..8].fill(KB as u16);
         cfg.rows[..8].fill(T as u8);
-        // SAFETY: `available()` was checked by the caller; the configuration is valid for
+        // SAFETY: the CPU has AMX (the caller's contract); the configuration is valid for
         // palette 1 (8 tiles of at most 16 rows × 64 bytes).
         unsafe { asm!("ldtilecfg [{0}]", in(reg) &cfg, options(nostack, readonly)) };
         Self
@@ -393,10 +422,10 @@ unsafe fn tile_values(c: &Sums, wi: &[f32], wj: &[f32], norms: Option<(&[f32], &
     // SAFETY: every load and store below is of 16 lanes inside a `[_; 16]` array.
     unsafe {
         let wjv = _mm512_loadu_ps(wj.as_ptr());
-        let (s16, s8) = (_mm512_set1_ps(65536.0), _mm512_set1_ps(256.0));
+        let [s0, s1, s2] = C_SCALE.map(|v| _mm512_set1_ps(v));
         for (r, row) in out.iter_mut().enumerate() {
             let [c0, c1, c2] = [0, 1, 2].map(|s| _mm512_cvtepi32_ps(_mm512_loadu_si512(c.0[s][r * T..].as_ptr().cast())));
-            let v = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(c0, s16), _mm512_mul_ps(c1, s8)), c2);
+            let v = _mm512_add_ps(_mm512_add_ps(_mm512_mul_ps(c0, s0), _mm512_mul_ps(c1, s1)), _mm512_mul_ps(c2, s2));
             let g = _mm512_mul_ps(_mm512_mul_ps(_mm512_set1_ps(wi[r]), wjv), v);
             let g = match norms {
                 None => g,
@@ -420,7 +449,8 @@ fn for_each_upper_tile(scratch: &mut AmxScratch, norms: Option<&[f32]>, mut f: i
     let len = 3 * nkb * T;
     let mut c = Sums([[0; T * T]; 3]);
     let mut values = [[0.0f32; T]; T];
-    let _tiles = Tiles::configure();
+    // SAFETY: the only caller, `gram_upper_into`, asserted `available()`.
+    let _tiles = unsafe { Tiles::configure() };
     for jb in (0..panels).step_by(JB) {
         let jb_end = (jb + JB).min(panels);
         // SAFETY: AMX CPUs have AVX-512F.
@@ -442,13 +472,6 @@ fn for_each_upper_tile(scratch: &mut AmxScratch, norms: Option<&[f32]>, mut f: i
     }
 }
 
-/// `norms` padded with zeros to the quantised matrix's `n_pad` rows.
-fn padded(norms: &[f32], scratch: &AmxScratch) -> Vec<f32> {
-    let mut v = norms.to_vec();
-    v.resize(scratch.shape.0, 0.0);
-    v
-}
-
 /// The AMX body of [`crate::gram::gram_upper_into`]: the upper triangle of `G = X·Xᵀ` (tiles
 /// that straddle the diagonal also get their lower values), optionally turned into squared
 /// distances tile by tile with `norms` from [`squared_norms`] on the same `x`.
@@ -468,8 +491,14 @@ pub(crate) fn gram_upper_into(
         // SAFETY: as in `squared_norms`.
         unsafe { scratch.quantise(x, n, d) };
     }
-    let nu = norms.map(|v| padded(v, scratch));
-    for_each_upper_tile(scratch, nu.as_deref(), |ip, jp, v| {
+    // The norms padded with zeros to the panels, in a buffer kept in the scratch.
+    let mut nu = std::mem::take(&mut scratch.norms_pad);
+    if let Some(v) = norms {
+        nu.clear();
+        nu.extend_from_slice(v);
+        nu.resize(scratch.shape.0, 0.0);
+    }
+    for_each_upper_tile(scratch, norms.map(|_| &nu[..]), |ip, jp, v| {
         let (i0, j0) = (ip * T, jp * T);
         let (rows, cols) = (T.min(n - i0), T.min(n - j0));
         for (r, row) in v.iter().enumerate().take(rows) {
@@ -488,31 +517,125 @@ pub(crate) fn gram_upper_into(
             }
         }
     });
+    scratch.norms_pad = nu;
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The scheme of the module docs in scalar code: digits, exact integer sums of the kept
+    /// products, then [`gram_value`].
+    fn reference(x: &[f32], n: usize, d: usize) -> Vec<f32> {
+        let digits: Vec<(f32, Vec<[i64; 3]>)> = x
+            .chunks_exact(d)
+            .take(n)
+            .map(|row| {
+                let s = row.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+                if s == 0.0 {
+                    return (0.0, vec![[0; 3]; d]);
+                }
+                let q = |v: f32| -> i64 {
+                    let inv = M / s;
+                    let r = if inv.is_finite() {
+                        f64::from((v * inv).round_ties_even())
+                    } else {
+                        (f64::from(v) * (f64::from(M) / f64::from(s))).round_ties_even()
+                    };
+                    r.clamp(-f64::from(M), f64::from(M)) as i64
+                };
+                let dig = row
+                    .iter()
+                    .map(|&v| {
+                        let q = q(v);
+                        let d2 = (q as i8) as i64;
+                        let d1 = (((q - d2) >> 8) as i8) as i64;
+                        let d0 = (q - d2 - 256 * d1) >> 16;
+                        assert!((-127..=127).contains(&d0) && q == 65536 * d0 + 256 * d1 + d2, "digits of {q}");
+                        [d0, d1, d2]
+                    })
+                    .collect();
+                (W_SCALE * s / M, dig)
+            })
+            .collect();
+        let mut g = vec![0.0; n * n];
+        for i in 0..n {
+            for j in i..n {
+                let mut c = [0i64; 3];
+                for (a, b) in digits[i].1.iter().zip(&digits[j].1) {
+                    c[0] += a[0] * b[0];
+                    c[1] += a[1] * b[0] + a[0] * b[1];
+                    c[2] += a[2] * b[0] + a[1] * b[1] + a[0] * b[2];
+                }
+                g[i * n + j] = gram_value(digits[i].0, digits[j].0, c.map(|v| i32::try_from(v).expect("int32 sums")));
+            }
+        }
+        g
+    }
+
+    /// The tiles give exactly the scalar scheme, entry by entry (so every kept digit product
+    /// is paired right, not only within tolerance): two column blocks (n > 16·JB), `d` not a
+    /// multiple of 64, an all-zero row, rows at the clamp (entries ±s), a row so small that
+    /// the f64 scaling runs, and rows of very different scale. A reused scratch with a
+    /// smaller `d` afterwards gives the same as a fresh one.
+    #[test]
+    fn tiles_match_the_scalar_scheme_bit_for_bit() {
+        if !available() {
+            return;
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(21);
+        let mut scratch = AmxScratch::default();
+        for &(n, d) in &[(300usize, 70usize), (33, 129), (17, 40)] {
+            let mut x: Vec<f32> = (0..n * d).map(|i| 10f32.powi((i / d % 5) as i32 - 2) * rng.random_range(-1.0f32..1.0)).collect();
+            x[3 * d..4 * d].fill(0.0);
+            x[5 * d..6 * d].iter_mut().enumerate().for_each(|(k, v)| *v = if k % 2 == 0 { 2.5 } else { -2.5 });
+            x[7 * d..8 * d].iter_mut().for_each(|v| *v *= 1e-33);
+            let want = reference(&x, n, d);
+            let mut got = vec![f32::NAN; n * n];
+            gram_upper_into(&x, n, d, &mut got, &mut scratch, None, false);
+            let mut fresh = vec![f32::NAN; n * n];
+            gram_upper_into(&x, n, d, &mut fresh, &mut AmxScratch::default(), None, false);
+            for i in 0..n {
+                for j in i..n {
+                    assert_eq!(
+                        got[i * n + j].to_bits(),
+                        want[i * n + j].to_bits(),
+                        "n={n} d={d} ({i},{j}): {} vs {}",
+                        got[i * n + j],
+                        want[i * n + j]
+                    );
+                    assert_eq!(fresh[i * n + j].to_bits(), want[i * n + j].to_bits(), "fresh scratch n={n} d={d} ({i},{j})");
+                }
+            }
+        }
+        // Above the int32 limit the path hands over to AVX-512.
+        assert_eq!(crate::gram::KernelPath::Amx.resolve(MAX_DIM + 1), crate::gram::KernelPath::Avx512);
+    }
 
     /// The AVX-512 word transpose against the definition (word `(r, c)` of the result is word
-    /// `(c, r)` of the source), which the B tiles' VNNI layout relies on.
+    /// `(c, r)` of the source, every word distinct), which the B tiles' VNNI layout relies on.
     #[test]
     fn transpose_words_is_a_transpose() {
         if !std::arch::is_x86_feature_detected!("avx512f") {
             return;
         }
+        let word = |r: usize, c: usize| ((r * 16 + c) as u32 * 0x0101_0101) ^ 0x8040_2010;
         let mut src = [ZERO; T];
         for (r, line) in src.iter_mut().enumerate() {
-            for (b, v) in line.0.iter_mut().enumerate() {
-                *v = (r * 64 + b) as i8;
+            for c in 0..T {
+                for (b, byte) in word(r, c).to_le_bytes().into_iter().enumerate() {
+                    line.0[4 * c + b] = byte as i8;
+                }
             }
         }
         let mut dst = [ZERO; T];
         // SAFETY: AVX-512F checked above.
         unsafe { transpose_words(&src, &mut dst) };
         for (r, line) in dst.iter().enumerate() {
-            for (c, col) in src.iter().enumerate() {
-                assert_eq!(line.0[4 * c..4 * c + 4], col.0[4 * r..4 * r + 4], "word ({r}, {c})");
+            for c in 0..T {
+                let got = u32::from_le_bytes(std::array::from_fn(|b| line.0[4 * c + b] as u8));
+                assert_eq!(got, word(c, r), "word ({r}, {c})");
             }
         }
     }

@@ -60,6 +60,14 @@ impl KernelPath {
         Self::Portable
     }
 
+    /// The fastest f32 path this CPU supports (AVX-512 and AVX2 give bit-identical results).
+    pub fn detect_f32() -> Self {
+        match Self::detect() {
+            Self::Amx => Self::Avx512,
+            p => p,
+        }
+    }
+
     /// Whether this CPU can run the path.
     pub fn available(self) -> bool {
         match self {
@@ -76,8 +84,8 @@ impl KernelPath {
     }
 
     /// The path that runs for dimension `d`: `self` if this CPU has it, else the portable
-    /// one; AMX above its dimension limit becomes AVX-512.
-    fn resolve(self, d: usize) -> Self {
+    /// one; AMX above its dimension limit (40,000) becomes AVX-512.
+    pub fn resolve(self, d: usize) -> Self {
         match self {
             #[cfg(target_arch = "x86_64")]
             Self::Amx if self.available() && d > crate::amx::MAX_DIM => Self::Avx512.resolve(d),
@@ -310,7 +318,8 @@ pub(crate) fn squared_distances_upper(
 
 /// Squared norms `ν_i = Σ_k x_ik²`, accumulated exactly like the Gram diagonal on `path`
 /// (ascending `k`, one FMA chain per row on the FMA paths, multiply-then-add on the portable
-/// one), so `ν_i` is bit-identical to `G_ii`. Eight rows run interleaved to hide the latency.
+/// one; on the AMX path the same digit sums and formula as the tiles), so `ν_i` is
+/// bit-identical to `G_ii`. Eight rows run interleaved to hide the latency.
 ///
 /// Panics if `x.len() < n·d` or `out.len() < n` (internal; callers check shapes).
 pub(crate) fn squared_norms(x: &[f32], n: usize, d: usize, path: KernelPath, out: &mut [f32]) {
@@ -346,7 +355,9 @@ fn norms_generic(x: &[f32], n: usize, d: usize, out: &mut [f32], step: impl Fn(f
     }
 }
 
-/// Full symmetric `G = X·Xᵀ` (n × n, row-major): the upper triangle mirrored down.
+/// Full symmetric `G = X·Xᵀ` (n × n, row-major): the upper triangle mirrored down, on the
+/// fastest path this CPU has. The entries must be finite (unchecked here: NaN or ∞ give NaN
+/// on the f32 paths and meaningless values on the AMX path; [`crate::distance`] checks).
 pub fn gram(x: &[f32], n: usize, d: usize) -> Vec<f32> {
     let mut out = vec![0.0f32; n * n];
     gram_upper(x, n, d, &mut out, KernelPath::detect());
@@ -603,6 +614,16 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// `detect_f32` picks an available f32 path, and `detect` the AMX one exactly where it is
+    /// available (the sampler's `distances = f32` knob relies on the first).
+    #[test]
+    fn detection_picks_available_paths() {
+        let f32_path = KernelPath::detect_f32();
+        assert!(f32_path != KernelPath::Amx && f32_path.available());
+        assert_eq!(KernelPath::detect() == KernelPath::Amx, KernelPath::Amx.available());
+        assert!(KernelPath::detect().available());
     }
 
     /// The two FMA paths accumulate in the same order, so they agree bit for bit.

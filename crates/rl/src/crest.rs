@@ -57,6 +57,18 @@ pub enum KernelKind {
     MaxMinusD,
 }
 
+/// Which kernel computes a selection's pairwise distances.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DistanceKind {
+    /// Intel AMX int8 tiles where the CPU has them (faster, and nearer the exact distances),
+    /// else the fastest f32 kernel.
+    Auto,
+    /// The fastest f32 kernel (AVX-512 or AVX2, bit-identical to each other), for the same
+    /// selections on every x86-64 CPU with AVX2.
+    F32,
+}
+
 /// The facility-location maximiser.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -108,6 +120,8 @@ crate::config_struct! {
         pub kernel: KernelKind = KernelKind::Exp,
         /// Keep each point's this many most similar points, itself included (0 = dense similarities).
         pub sparse_k: usize = 128,
+        /// Distance kernel: auto (Intel AMX where the CPU has it, else f32) or f32 (the same selections on every CPU with AVX2).
+        pub distances: DistanceKind = DistanceKind::Auto,
         /// Facility-location optimiser: lazy or stochastic.
         pub optimizer: OptimizerKind = OptimizerKind::Lazy,
         /// Stochastic greedy's ε, in (0, 1).
@@ -256,6 +270,10 @@ impl CrestSampler {
     /// A sampler that selects at the first update and then every `refresh_every`.
     pub fn new(cfg: SamplerConfig) -> Self {
         let stats = SamplerStats { check_interval: cfg.check_every, next_num_sets: cfg.num_sets as u64, ..SamplerStats::default() };
+        let workspace = match cfg.distances {
+            DistanceKind::Auto => crest_coreset::Workspace::new(),
+            DistanceKind::F32 => crest_coreset::Workspace::with_path(crest_coreset::KernelPath::detect_f32()),
+        };
         Self {
             cfg,
             coresets: Vec::new(),
@@ -271,7 +289,7 @@ impl CrestSampler {
             embed_batch: Batch::default(),
             embeddings: Vec::new(),
             features: Vec::new(),
-            workspace: crest_coreset::Workspace::new(),
+            workspace,
             picked: Vec::new(),
             union_w: Vec::new(),
             extra: Vec::new(),

@@ -94,6 +94,8 @@ pub fn coreset(a: BenchCoresetArgs) -> Result<(), CliError> {
         return Err(CliError::input(format!("--path: this CPU (or OS) has no {path:?} kernel")));
     }
     let (cfg, mut ws) = (SelectConfig::acs(), Workspace::with_path(path));
+    // What actually runs (AMX hands dimensions above its limit to AVX-512).
+    let path = path.resolve(a.dim);
     let mut select = |rng: &mut _| ws.select(&x, a.n, a.dim, a.k, &cfg, rng).map_err(|e| CliError::runtime(format!("selection: {e}")));
     // The first call page-faults the buffers; it is not timed.
     let sel = select(&mut rng)?;
