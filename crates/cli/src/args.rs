@@ -259,7 +259,7 @@ pub struct BenchCoresetArgs {
     /// Write the features as raw little-endian f32 (n × dim) to this file, for bench/coreset_numpy.py --features.
     #[arg(long)]
     pub dump: Option<std::path::PathBuf>,
-    /// Gram kernel: auto (the fastest this CPU has), amx (int8 tiles, f32-grade), avx512, avx2 or portable (f32).
+    /// Gram kernel: auto (the fastest this CPU has), amx (int8 tiles, exact integer sums), avx512, avx2 or portable (f32).
     #[arg(long, value_enum, default_value_t = GramPath::Auto)]
     pub path: GramPath,
     /// Print one JSON object (key `median_ms`; `indices` holds the selection, for comparison with numpy).

@@ -18,10 +18,12 @@
 //!   (the powers of two are exact; they keep `w_i w_j` normal down to `s ≈ 3·10⁻²¹`, about
 //!   where the f32 paths' squares go subnormal too).
 //!
-//! So the result has f32-grade accuracy but is **not** bit-identical to the f32 paths. It is
-//! deterministic, and exact duplicates still meet at distance exactly 0: their integer sums
-//! are equal, so `G_ij` is bit-identical to the norms, which [`squared_norms`] computes from
-//! the same digits with the same formula.
+//! So the result is **not** bit-identical to the f32 paths, and it is usually nearer the exact
+//! value: only the quantisation and the final f32 operations round, where an f32 dot product
+//! rounds at every addition (on real DDPG-S embeddings the largest squared-distance errors were
+//! 3 to 8 times smaller; `bench/README.md`). It is deterministic, and exact duplicates still
+//! meet at distance exactly 0: their integer sums are equal, so `G_ij` is bit-identical to the
+//! norms, which [`squared_norms`] computes from the same digits with the same formula.
 //!
 //! The int32 sums stay exact while `3 · 128² · d < 2³¹`, so the path takes `d ≤` [`MAX_DIM`].
 //!

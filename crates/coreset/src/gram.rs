@@ -22,15 +22,16 @@
 //! Where the CPU has Intel AMX (Sapphire Rapids and later, under Linux), [`KernelPath::detect`]
 //! picks a fourth path instead (the private `amx` module): the rows in 24-bit fixed point, cut
 //! into three int8 digits, multiplied on the AMX tiles with exact int32 sums. It is about 2.9
-//! times the AVX-512 kernel's speed and f32-grade in accuracy, but not bit-identical to the
-//! f32 paths, so a selection can differ in the last bits of its gain (and, at exact f32 ties,
-//! in a weight) between a machine with AMX and one without. [`crate::Workspace::with_path`]
-//! pins a path where that matters.
+//! times the AVX-512 kernel's speed and usually nearer the exact distances, but not
+//! bit-identical to the f32 paths. Where facility location is nearly flat (DDPG-S's
+//! `exp(−d/768)` on real embeddings), selections then differ between a machine with AMX and
+//! one without (`bench/README.md` measures how often and which is nearer the exact-distance
+//! selection). [`crate::Workspace::with_path`] pins a path where that matters.
 
 /// Which micro-kernel computes the product.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum KernelPath {
-    /// Intel AMX-INT8 tiles on 24-bit fixed-point rows (x86-64 Linux only; f32-grade accuracy,
+    /// Intel AMX-INT8 tiles on 24-bit fixed-point rows (x86-64 Linux only; exact integer sums,
     /// not bit-identical to the f32 paths; see the `amx` module). Dimensions above 40,000 fall
     /// back to AVX-512.
     Amx,
