@@ -138,6 +138,10 @@ fn bad_input_gets_one_clear_line_and_exit_code_2() {
         (base(&["--algo", "td3", "--set", "actor_every=2"]), "unknown config key `actor_every`"),
         (base(&["--algo", "td3", "--preset", "fast"]), "unknown preset `fast`"),
         (base(&["--algo", "td3", "--threads", "0"]), "--threads must be positive"),
+        (
+            base(&["--algo", "ddpg-s", "--set", "sampler.distances=f64"]),
+            "unknown variant `f64`, expected `auto` or `f32` in `sampler.distances`",
+        ),
     ];
     for (args, needle) in &cases {
         let a: Vec<&str> = args.iter().map(|s| s.as_str()).collect();
@@ -521,4 +525,36 @@ fn resume_refuses_what_it_cannot_continue() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("no resume checkpoint"));
     assert_eq!(run(&["train", "--resume", "/nonexistent/run"]).status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// `bench coreset` on every Gram path this CPU has: one JSON object naming the path that ran,
+/// and the same selection from each on the benchmark's clustered data (crest.md §1.4's
+/// recipe); a path name it does not know is refused with exit code 2.
+#[test]
+fn bench_coreset_runs_on_every_available_path() {
+    let mut selections = Vec::new();
+    for path in ["auto", "amx", "avx512", "avx2", "portable"] {
+        let out = run(&["bench", "coreset", "--n", "300", "--dim", "40", "--k", "8", "--runs", "2", "--path", path, "--json"]);
+        if out.status.code() == Some(2) && path != "auto" && path != "portable" {
+            // This CPU lacks the path: refused with one line naming it.
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(err.contains("--path") && err.trim().lines().count() == 1, "{path}: {err}");
+            continue;
+        }
+        assert!(out.status.success(), "{path}: {}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert!(v["median_ms"].as_f64().unwrap() > 0.0);
+        let ran = v["path"].as_str().unwrap().to_lowercase();
+        if path != "auto" {
+            assert_eq!(ran, path);
+        }
+        let idx: Vec<u64> = v["indices"].as_array().unwrap().iter().map(|i| i.as_u64().unwrap()).collect();
+        assert_eq!(idx.len(), 8);
+        selections.push((path, idx));
+    }
+    assert!(selections.len() >= 2, "auto and portable always run");
+    for (path, idx) in &selections {
+        assert_eq!(idx, &selections[0].1, "{path} selects differently from {}", selections[0].0);
+    }
+    assert_eq!(run(&["bench", "coreset", "--path", "gpu"]).status.code(), Some(2));
 }
