@@ -1,4 +1,4 @@
-//! "High" arguments: the fully resolved, validated [`TrainConfig`] of a run.
+//! "High" arguments: the fully resolved, checked [`RunPlan`] of a run.
 //!
 //! Precedence, lowest first: the preset's values → the `--config` file → `--set key=value`
 //! → the explicit flags (`--algo`, `--env`, `--steps`, `--seed`). Unknown keys and wrong
@@ -11,8 +11,7 @@ use crest_algo::config::FieldDoc;
 use crest_algo::crest::SamplerConfig;
 use crest_algo::off_policy::LoopConfig;
 use crest_algo::on_policy::OnPolicyConfig;
-use crest_algo::presets::{self, Algo, RunSection, TrainConfig};
-use crest_algo::sampler::SamplerKind;
+use crest_algo::presets::{self, Algo, RunPlan, RunSection, TrainConfig};
 use toml::Value;
 
 /// Every config section with its keys, for `train --help` and for resolving bare `--set` keys.
@@ -41,7 +40,7 @@ pub fn config_help() -> String {
 }
 
 /// Resolves and validates the configuration of `crest-rl train`.
-pub fn resolve(a: &TrainArgs) -> Result<TrainConfig, CliError> {
+pub fn resolve(a: &TrainArgs) -> Result<RunPlan, CliError> {
     let file: Option<Value> = match &a.config {
         None => None,
         Some(p) => {
@@ -101,8 +100,7 @@ pub fn resolve(a: &TrainArgs) -> Result<TrainConfig, CliError> {
     }
     let cfg: TrainConfig =
         tree.try_into().map_err(|e: toml::de::Error| CliError::input(format!("invalid config: {}", one_line(&e.to_string()))))?;
-    validate(&cfg)?;
-    Ok(cfg)
+    RunPlan::new(cfg).map_err(|e| CliError::input(e.to_string()))
 }
 
 fn one_line(s: &str) -> String {
@@ -184,94 +182,10 @@ fn apply_set(tree: &mut Value, kv: &str) -> Result<(), CliError> {
     Ok(())
 }
 
-fn validate(c: &TrainConfig) -> Result<(), CliError> {
-    let bad = |m: String| Err(CliError::input(m));
-    if c.run.steps == 0 {
-        return bad("run.steps must be positive".into());
-    }
-    if let Some(l) = &c.off_policy {
-        for (name, v) in [("loop.buffer_size", l.buffer_size), ("loop.batch_size", l.batch_size), ("loop.num_envs", l.num_envs)] {
-            if v == 0 {
-                return bad(format!("{name} must be positive"));
-            }
-        }
-        if l.log_freq == 0 {
-            return bad("loop.log_freq must be positive".into());
-        }
-        if !(l.updates_per_step.is_finite() && l.updates_per_step >= 0.0) {
-            return bad(format!("loop.updates_per_step must be a non-negative number, got {}", l.updates_per_step));
-        }
-        if !(l.exploration_noise.is_finite() && l.exploration_noise >= 0.0) {
-            return bad(format!("loop.exploration_noise must be non-negative, got {}", l.exploration_noise));
-        }
-        if l.eval_every > 0 && l.eval_episodes == 0 {
-            return bad("loop.eval_episodes must be positive when loop.eval_every > 0".into());
-        }
-    }
-    if let Some(o) = &c.on_policy {
-        if o.num_envs == 0 || o.log_freq == 0 {
-            return bad("on_policy.num_envs and on_policy.log_freq must be positive".into());
-        }
-        if o.eval_every > 0 && o.eval_episodes == 0 {
-            return bad("on_policy.eval_episodes must be positive when on_policy.eval_every > 0".into());
-        }
-    }
-    let common = |sec: &str, gamma: f32, tau: f32, lrs: &[f32], hidden: &[usize], clip: f32| -> Result<(), CliError> {
-        if !(0.0..=1.0).contains(&gamma) {
-            return bad(format!("{sec}.gamma must lie in [0, 1], got {gamma}"));
-        }
-        if !(tau > 0.0 && tau <= 1.0) {
-            return bad(format!("{sec}.tau must lie in (0, 1], got {tau}"));
-        }
-        if lrs.iter().any(|lr| !(lr.is_finite() && *lr > 0.0)) {
-            return bad(format!("{sec} learning rates must be positive, got {lrs:?}"));
-        }
-        if hidden.is_empty() || hidden.contains(&0) {
-            return bad(format!("{sec}.hidden must list positive widths, got {hidden:?}"));
-        }
-        if !(clip.is_finite() && clip >= 0.0) {
-            return bad(format!("{sec}.max_grad_norm must be non-negative, got {clip}"));
-        }
-        Ok(())
-    };
-    if let Some(d) = &c.ddpg {
-        common("ddpg", d.gamma, d.tau, &[d.actor_lr, d.critic_lr], &d.hidden, d.max_grad_norm)?;
-        if d.actor_every == 0 {
-            return bad("ddpg.actor_every must be positive".into());
-        }
-    }
-    if let Some(t) = &c.td3 {
-        common("td3", t.gamma, t.tau, &[t.actor_lr, t.critic_lr], &t.hidden, t.max_grad_norm)?;
-        if t.policy_delay == 0 {
-            return bad("td3.policy_delay must be positive".into());
-        }
-        if !(t.policy_noise >= 0.0 && t.noise_clip >= 0.0) {
-            return bad("td3.policy_noise and td3.noise_clip must be non-negative".into());
-        }
-    }
-    if let Some(x) = &c.sac {
-        common("sac", x.gamma, x.tau, &[x.actor_lr, x.critic_lr, x.alpha_lr], &x.hidden, x.max_grad_norm)?;
-        if x.policy_frequency == 0 || x.target_update_interval == 0 {
-            return bad("sac.policy_frequency and sac.target_update_interval must be positive".into());
-        }
-        if !(x.alpha.is_finite() && x.alpha > 0.0) || x.log_std_min >= x.log_std_max {
-            return bad("sac.alpha must be positive and sac.log_std_min below sac.log_std_max".into());
-        }
-    }
-    if let Some(sampler) = &c.sampler {
-        sampler.validate().map_err(CliError::input)?;
-        if c.run.algo == Algo::DdpgS && sampler.kind != SamplerKind::Crest {
-            return bad("algo ddpg-s needs sampler.kind = \"crest\" (use --algo ddpg for uniform batches)".into());
-        }
-    }
-    Ok(())
-}
-
 /// Reads a run's fully resolved `config.toml`.
-pub fn from_file(path: &std::path::Path) -> Result<TrainConfig, CliError> {
+pub fn from_file(path: &std::path::Path) -> Result<RunPlan, CliError> {
     let text = std::fs::read_to_string(path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
     let cfg: TrainConfig =
         toml::from_str(&text).map_err(|e| CliError::input(format!("{}: {}", path.display(), one_line(&e.to_string()))))?;
-    validate(&cfg)?;
-    Ok(cfg)
+    RunPlan::new(cfg).map_err(|e| CliError::input(format!("{}: {e}", path.display())))
 }

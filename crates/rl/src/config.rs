@@ -41,3 +41,44 @@ macro_rules! config_struct {
         }
     };
 }
+
+/// A config value that cannot run: one line naming the key and what is wrong.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ConfigError(pub String);
+
+impl ConfigError {
+    /// An error with this message.
+    pub fn new(message: impl Into<String>) -> Self {
+        Self(message.into())
+    }
+}
+
+impl std::fmt::Display for ConfigError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for ConfigError {}
+
+/// The checks every actor-critic section shares: γ ∈ [0, 1], τ ∈ (0, 1], positive learning
+/// rates, positive hidden widths, a non-negative gradient-norm clip.
+pub fn check_common(sec: &str, gamma: f32, tau: f32, lrs: &[f32], hidden: &[usize], clip: f32) -> Result<(), ConfigError> {
+    let bad = |m: String| Err(ConfigError(m));
+    if !(0.0..=1.0).contains(&gamma) {
+        return bad(format!("{sec}.gamma must lie in [0, 1], got {gamma}"));
+    }
+    if !(tau > 0.0 && tau <= 1.0) {
+        return bad(format!("{sec}.tau must lie in (0, 1], got {tau}"));
+    }
+    if lrs.iter().any(|lr| !(lr.is_finite() && *lr > 0.0)) {
+        return bad(format!("{sec} learning rates must be positive, got {lrs:?}"));
+    }
+    if hidden.is_empty() || hidden.contains(&0) {
+        return bad(format!("{sec}.hidden must list positive widths, got {hidden:?}"));
+    }
+    if !(clip.is_finite() && clip >= 0.0) {
+        return bad(format!("{sec}.max_grad_norm must be non-negative, got {clip}"));
+    }
+    Ok(())
+}

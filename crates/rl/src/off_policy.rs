@@ -5,6 +5,7 @@
 //! It does no IO: everything it reports goes through [`Hooks`].
 
 use crate::buffer::{Batch, ReplayBuffer};
+use crate::config::ConfigError;
 use crate::sampler::{BatchSampler, SamplerStats};
 use crate::{Agent, UpdateStats, resume, rng_stream};
 use crest_env::{EnvError, VecEnv};
@@ -41,6 +42,30 @@ crate::config_struct! {
         pub eval_episodes: usize = 5,
         /// Write a resume checkpoint (agent, replay buffer, RNGs, counters) about every this many env steps; only the newest is kept (0 = final checkpoint only, no resume).
         pub checkpoint_every: u64 = 25_000,
+    }
+}
+
+impl LoopConfig {
+    /// Checks that the loop can run, naming the first bad key.
+    pub fn check(&self) -> Result<(), ConfigError> {
+        for (name, v) in [("buffer_size", self.buffer_size), ("batch_size", self.batch_size), ("num_envs", self.num_envs)] {
+            if v == 0 {
+                return Err(ConfigError::new(format!("loop.{name} must be positive")));
+            }
+        }
+        if self.log_freq == 0 {
+            return Err(ConfigError::new("loop.log_freq must be positive"));
+        }
+        if !(self.updates_per_step.is_finite() && self.updates_per_step >= 0.0) {
+            return Err(ConfigError::new(format!("loop.updates_per_step must be a non-negative number, got {}", self.updates_per_step)));
+        }
+        if !(self.exploration_noise.is_finite() && self.exploration_noise >= 0.0) {
+            return Err(ConfigError::new(format!("loop.exploration_noise must be non-negative, got {}", self.exploration_noise)));
+        }
+        if self.eval_every > 0 && self.eval_episodes == 0 {
+            return Err(ConfigError::new("loop.eval_episodes must be positive when loop.eval_every > 0"));
+        }
+        Ok(())
     }
 }
 

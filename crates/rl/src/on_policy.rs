@@ -8,6 +8,7 @@
 //! than `log_freq` steps passed) and [`RunSummary`]. A run does whole rollouts, so it stops
 //! at the first rollout end at or past the budget (SB3's `learn`).
 
+use crate::config::ConfigError;
 use crate::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopError, LoopState, ProgressRow, Recent, RunSummary};
 use crate::rollout::{RolloutBuffer, explained_variance};
 use crate::{Agent, UpdateStats, mean, resume, rng_stream};
@@ -35,6 +36,19 @@ crate::config_struct! {
         /// Save a resume checkpoint (for `train --resume`) at the first rollout end after every this many env steps
         /// at which all env copies can be saved (a driving env only at an episode's first step), besides the final one (0 = final only).
         pub checkpoint_every: u64 = 100_000,
+    }
+}
+
+impl OnPolicyConfig {
+    /// Checks that the loop can run, naming the first bad key.
+    pub fn check(&self) -> Result<(), ConfigError> {
+        if self.num_envs == 0 || self.log_freq == 0 {
+            return Err(ConfigError::new("on_policy.num_envs and on_policy.log_freq must be positive"));
+        }
+        if self.eval_every > 0 && self.eval_episodes == 0 {
+            return Err(ConfigError::new("on_policy.eval_episodes must be positive when on_policy.eval_every > 0"));
+        }
+        Ok(())
     }
 }
 

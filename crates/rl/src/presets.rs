@@ -14,6 +14,7 @@
 //! Without `--preset`, Pendulum-v1 and MountainCarContinuous-v0 use `zoo`, MetaDrive ids `paper`.
 
 use crate::algo::{DdpgConfig, PpoConfig, SacConfig, Td3Config};
+use crate::config::ConfigError;
 use crate::crest::SamplerConfig;
 use crate::off_policy::LoopConfig;
 use crate::on_policy::OnPolicyConfig;
@@ -202,6 +203,152 @@ pub fn preset(name: &str, algo: Algo, env: &str) -> Option<TrainConfig> {
         Algo::Ppo => unreachable!("handled above"),
     }
     Some(cfg)
+}
+
+/// A run's resolved and checked plan: what to run, and the learner with exactly the sections
+/// its loop needs. Built from a [`TrainConfig`] (a preset, a `config.toml`, `--set` values) by
+/// [`RunPlan::new`], which is the one place a config read from anywhere is checked; a sweep is
+/// a list of these.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunPlan {
+    /// What to run.
+    pub run: RunSection,
+    /// The env's own config keys, as text.
+    pub env: BTreeMap<String, String>,
+    /// The learner and its loop.
+    pub learner: LearnerPlan,
+}
+
+/// The learner of a run, by loop kind.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LearnerPlan {
+    /// DDPG, DDPG-S, TD3 or SAC over the off-policy loop with a batch sampler.
+    OffPolicy {
+        /// The loop's settings.
+        lp: LoopConfig,
+        /// How batches are drawn (uniform or CREST coresets).
+        sampler: SamplerConfig,
+        /// The algorithm and its settings.
+        algo: OffPolicyAlgo,
+    },
+    /// PPO over the on-policy loop.
+    OnPolicy {
+        /// The loop's settings.
+        lp: OnPolicyConfig,
+        /// PPO's settings.
+        ppo: PpoConfig,
+    },
+}
+
+/// An off-policy algorithm with its settings.
+#[derive(Debug, Clone, PartialEq)]
+pub enum OffPolicyAlgo {
+    /// DDPG (also DDPG-S, whose sampler is CREST).
+    Ddpg(DdpgConfig),
+    /// TD3.
+    Td3(Td3Config),
+    /// SAC.
+    Sac(SacConfig),
+}
+
+impl RunPlan {
+    /// Checks `cfg`: the sections present are exactly those `run.algo` uses, and each holds
+    /// values that can run (each section's checks live beside its type).
+    pub fn new(cfg: TrainConfig) -> Result<RunPlan, ConfigError> {
+        let TrainConfig { run, env, off_policy, on_policy, ddpg, td3, sac, ppo, sampler } = cfg;
+        if run.steps == 0 {
+            return Err(ConfigError::new("run.steps must be positive"));
+        }
+        let algo = run.algo;
+        let name = algo.name();
+        let present = [
+            ("loop", off_policy.is_some()),
+            ("on_policy", on_policy.is_some()),
+            ("ddpg", ddpg.is_some()),
+            ("td3", td3.is_some()),
+            ("sac", sac.is_some()),
+            ("ppo", ppo.is_some()),
+            ("sampler", sampler.is_some()),
+        ];
+        let wanted: &[&str] = match algo {
+            Algo::Ddpg | Algo::DdpgS => &["loop", "ddpg", "sampler"],
+            Algo::Td3 => &["loop", "td3", "sampler"],
+            Algo::Sac => &["loop", "sac", "sampler"],
+            Algo::Ppo => &["on_policy", "ppo"],
+        };
+        for (section, here) in present {
+            match (here, wanted.contains(&section)) {
+                (true, false) => return Err(ConfigError::new(format!("config section [{section}] does not apply to algo {name}"))),
+                (false, true) => return Err(ConfigError::new(format!("algo {name} needs a [{section}] config section"))),
+                _ => {}
+            }
+        }
+        let learner = if let (Some(lp), Some(ppo)) = (on_policy, ppo) {
+            lp.check()?;
+            ppo.validate().map_err(ConfigError)?;
+            LearnerPlan::OnPolicy { lp, ppo }
+        } else {
+            let (lp, sampler) = (off_policy.expect("checked above"), sampler.expect("checked above"));
+            lp.check()?;
+            sampler.validate().map_err(ConfigError)?;
+            if algo == Algo::DdpgS && sampler.kind != SamplerKind::Crest {
+                return Err(ConfigError::new("algo ddpg-s needs sampler.kind = \"crest\" (use --algo ddpg for uniform batches)"));
+            }
+            let algo = match (ddpg, td3, sac) {
+                (Some(d), _, _) => OffPolicyAlgo::Ddpg(d),
+                (_, Some(t), _) => OffPolicyAlgo::Td3(t),
+                (_, _, Some(s)) => OffPolicyAlgo::Sac(s),
+                _ => unreachable!("checked above"),
+            };
+            match &algo {
+                OffPolicyAlgo::Ddpg(d) => d.check()?,
+                OffPolicyAlgo::Td3(t) => t.check()?,
+                OffPolicyAlgo::Sac(s) => s.check()?,
+            }
+            LearnerPlan::OffPolicy { lp, sampler, algo }
+        };
+        Ok(RunPlan { run, env, learner })
+    }
+
+    /// The plan as the config it came from (what `config.toml` holds).
+    pub fn config(&self) -> TrainConfig {
+        let mut c = TrainConfig {
+            run: self.run.clone(),
+            env: self.env.clone(),
+            off_policy: None,
+            on_policy: None,
+            ddpg: None,
+            td3: None,
+            sac: None,
+            ppo: None,
+            sampler: None,
+        };
+        match &self.learner {
+            LearnerPlan::OffPolicy { lp, sampler, algo } => {
+                c.off_policy = Some(lp.clone());
+                c.sampler = Some(sampler.clone());
+                match algo {
+                    OffPolicyAlgo::Ddpg(d) => c.ddpg = Some(d.clone()),
+                    OffPolicyAlgo::Td3(t) => c.td3 = Some(t.clone()),
+                    OffPolicyAlgo::Sac(s) => c.sac = Some(s.clone()),
+                }
+            }
+            LearnerPlan::OnPolicy { lp, ppo } => {
+                c.on_policy = Some(lp.clone());
+                c.ppo = Some(ppo.clone());
+            }
+        }
+        c
+    }
+
+    /// Env copies the loop steps, whether they may step on threads, and the evaluation period
+    /// [env steps] (0 = none).
+    pub fn envs(&self) -> (usize, bool, u64) {
+        match &self.learner {
+            LearnerPlan::OffPolicy { lp, .. } => (lp.num_envs, lp.threaded_envs, lp.eval_every),
+            LearnerPlan::OnPolicy { lp, .. } => (lp.num_envs, lp.threaded_envs, lp.eval_every),
+        }
+    }
 }
 
 #[cfg(test)]

@@ -9,6 +9,8 @@ pub mod csv;
 pub mod plot;
 pub mod progress_bar;
 pub mod results;
+pub mod stats;
+pub mod tfevents;
 
 use std::fs;
 use std::io;
@@ -76,8 +78,7 @@ impl RunDir {
     /// crash never sees half a file.
     pub fn write_atomic(&self, name: &str, bytes: &[u8]) -> Result<(), RunDirError> {
         let path = self.file(name);
-        let tmp = self.file(&format!("{name}.tmp"));
-        fs::write(&tmp, bytes).and_then(|_| fs::rename(&tmp, &path)).map_err(|e| RunDirError::Io(path, e))
+        write_atomic(&path, bytes).map_err(|e| RunDirError::Io(path, e))
     }
 
     /// Reuses the directory of an earlier run, to resume it.
@@ -92,6 +93,49 @@ impl RunDir {
     pub fn csv(&self, name: &str, header: &[&str]) -> Result<CsvWriter, RunDirError> {
         let path = self.file(name);
         CsvWriter::create(&path, header).map_err(|e| RunDirError::Io(path, e))
+    }
+}
+
+/// Writes `bytes` to `path` through `<path>.tmp` and a rename; the temporary file is removed
+/// when writing fails (a full disk leaves nothing behind).
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    let r = fs::write(&tmp, bytes).and_then(|_| fs::rename(&tmp, path));
+    if r.is_err() {
+        let _ = fs::remove_file(&tmp);
+    }
+    r
+}
+
+/// An exclusive advisory lock (`flock`) on a lock file, held until dropped; the kernel drops
+/// it when the process dies, so a killed holder never leaves a stale lock.
+#[derive(Debug)]
+pub struct DirLock {
+    _file: fs::File,
+}
+
+impl DirLock {
+    /// Takes the lock on `path` (created if absent), or fails at once, naming the PID that holds it.
+    pub fn acquire(path: &Path) -> io::Result<DirLock> {
+        use std::io::{Read, Seek, Write};
+        use std::os::fd::AsRawFd;
+        let mut file = fs::OpenOptions::new().read(true).write(true).create(true).truncate(false).open(path)?;
+        // SAFETY: `flock` on a file descriptor this function owns; no memory is shared.
+        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
+            let mut pid = String::new();
+            let _ = file.read_to_string(&mut pid);
+            return Err(io::Error::new(
+                io::ErrorKind::WouldBlock,
+                format!("{} is in use by PID {}", path.display(), pid.trim().parse::<u32>().map_or("?".into(), |p| p.to_string())),
+            ));
+        }
+        file.set_len(0)?;
+        file.rewind()?;
+        write!(file, "{}", std::process::id())?;
+        file.flush()?;
+        Ok(DirLock { _file: file })
     }
 }
 

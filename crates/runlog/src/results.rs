@@ -1,7 +1,52 @@
 //! Reading runs back: learning curves from `progress.csv` (ours or the paper's schema), final
 //! numbers from `summary.json`, and mean ± 95% confidence intervals over seeds.
 
+use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// A finished run's `summary.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunSummary {
+    /// Algorithm (`train --algo`).
+    pub algo: String,
+    /// Env id.
+    pub env: String,
+    /// Run seed.
+    pub seed: u64,
+    /// Env steps taken.
+    pub total_steps: u64,
+    /// Episodes finished.
+    pub episodes: u64,
+    /// Mean return of the last 100 training episodes at the end (the paper's "final" reward).
+    pub episode_reward: Option<f64>,
+    /// Success rate of the last 100 training episodes at the end.
+    pub success_rate: Option<f64>,
+    /// Mean return of the last 10 training episodes.
+    pub last10_reward: Option<f64>,
+    /// Gradient updates.
+    pub updates: u64,
+    /// Wall time of the run [s] (this process's part, for a resumed run).
+    pub wall_s: f64,
+    /// Env steps per second of wall time.
+    pub steps_per_s: f64,
+    /// Time spent selecting coresets [s] (CREST sampler only).
+    #[serde(default)]
+    pub selection_s: Option<f64>,
+    /// Share of the wall time spent selecting coresets.
+    #[serde(default)]
+    pub selection_share: Option<f64>,
+    /// Coreset refreshes.
+    #[serde(default)]
+    pub coreset_refreshes: Option<u64>,
+}
+
+impl RunSummary {
+    /// Reads a `summary.json`.
+    pub fn read(path: &Path) -> Result<RunSummary, String> {
+        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
+    }
+}
 
 /// A learning curve: `(total_steps, episode_reward, success_rate)` per progress row.
 #[derive(Debug, Clone, PartialEq, Default)]

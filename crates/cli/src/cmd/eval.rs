@@ -19,15 +19,15 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
     }
     let (env_id, env_keys, mut driver) = match (&a.run, a.expert) {
         (Some(dir), false) => {
-            let cfg = crate::spec::from_file(&dir.join("config.toml"))?;
+            let plan = crate::spec::from_file(&dir.join("config.toml"))?;
             let ckpt = a.checkpoint.clone().unwrap_or_else(|| dir.join("checkpoints/final.safetensors"));
             let bytes = std::fs::read(&ckpt).map_err(|e| CliError::input(format!("cannot read checkpoint {}: {e}", ckpt.display())))?;
             let map = crest_nn::checkpoint::decode(&bytes).map_err(|e| CliError::input(format!("{}: {e}", ckpt.display())))?;
-            let env = a.env.clone().unwrap_or_else(|| held_out(&cfg.run.env).to_string());
+            let env = a.env.clone().unwrap_or_else(|| held_out(&plan.run.env).to_string());
             let probe = make_envs(&env, &[], 1, false)?;
-            let mut learner = Learner::build(&cfg, probe.obs_dim(), probe.first().action_space())?;
+            let mut learner = Learner::build(&plan, probe.obs_dim(), probe.first().action_space())?;
             learner.import(&map).map_err(|e| CliError::input(format!("{}: {e}", ckpt.display())))?;
-            (env, cfg.env.clone(), Driver::Trained(learner))
+            (env, plan.env.clone(), Driver::Trained(learner))
         }
         (None, true) => {
             let env = a.env.clone().ok_or_else(|| CliError::input("--expert needs --env"))?;

@@ -5,9 +5,10 @@ pub mod drive;
 mod envs;
 mod eval;
 pub mod fidelity;
-mod plot;
+pub mod plot;
 mod render;
 mod reproduce;
+mod sweep;
 pub mod train;
 
 use crate::CliError;
@@ -43,6 +44,7 @@ fn run_command(cli: Cli) -> Result<(), CliError> {
         Command::Render(a) => render::run(a),
         Command::Eval(a) => eval::run(a),
         Command::Reproduce(a) => reproduce::run(a),
+        Command::Sweep(a) => sweep::run(a),
         Command::Plot(a) => plot::run(a),
         Command::Fidelity(a) => fidelity::run(a),
     }

@@ -167,15 +167,20 @@ pub fn figure_canvas(fig: &Figure, width: u32, height: u32) -> Canvas {
 
 /// Writes `<stem>_reward.{svg,png}` and `<stem>_success.{svg,png}` into `dir`; returns the file names.
 pub fn write_figures(dir: &Path, stem: &str, figs: &[Figure; 2]) -> Result<Vec<String>, CliError> {
+    let mut names = write_figure(dir, &format!("{stem}_reward"), &figs[0])?;
+    names.extend(write_figure(dir, &format!("{stem}_success"), &figs[1])?);
+    Ok(names)
+}
+
+/// Writes `<stem>.svg` and `<stem>.png` (900 × 520 px) into `dir`; returns the file names.
+pub fn write_figure(dir: &Path, stem: &str, fig: &Figure) -> Result<Vec<String>, CliError> {
     let mut names = Vec::new();
-    for (fig, metric) in figs.iter().zip(["reward", "success"]) {
-        for ext in ["svg", "png"] {
-            let name = format!("{stem}_{metric}.{ext}");
-            let bytes = if ext == "svg" { fig.to_svg(900.0, 520.0).into_bytes() } else { figure_png(fig, 900, 520) };
-            std::fs::write(dir.join(&name), bytes)
-                .map_err(|e| CliError::runtime(format!("cannot write {}: {e}", dir.join(&name).display())))?;
-            names.push(name);
-        }
+    for ext in ["svg", "png"] {
+        let name = format!("{stem}.{ext}");
+        let bytes = if ext == "svg" { fig.to_svg(900.0, 520.0).into_bytes() } else { figure_png(fig, 900, 520) };
+        crest_runlog::write_atomic(&dir.join(&name), &bytes)
+            .map_err(|e| CliError::runtime(format!("cannot write {}: {e}", dir.join(&name).display())))?;
+        names.push(name);
     }
     Ok(names)
 }

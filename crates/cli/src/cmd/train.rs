@@ -5,7 +5,7 @@ use crate::args::TrainArgs;
 use crest_algo::algo::{Ddpg, Ppo, Sac, Td3};
 use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopParts, ProgressRow};
 use crest_algo::on_policy::{self, OnPolicyAgent, OnPolicyParts};
-use crest_algo::presets::{Algo, TrainConfig};
+use crest_algo::presets::{LearnerPlan, OffPolicyAlgo, RunPlan};
 use crest_algo::{Agent, rng_stream};
 use crest_env::{BoxSpace, VecEnv};
 use crest_nn::{TensorMap, checkpoint};
@@ -39,9 +39,9 @@ pub const EVAL_COLUMNS: [&str; 3] = ["total_steps", "mean_return", "success_rate
 pub const EPISODE_COLUMNS: [&str; 6] = ["episode", "total_steps", "return", "length", "success", "termination"];
 
 pub fn run(a: TrainArgs) -> Result<(), CliError> {
-    let (cfg, resume) = match &a.resume {
+    let (plan, resume) = match &a.resume {
         Some(dir) => {
-            let cfg = crate::spec::from_file(&dir.join("config.toml"))?;
+            let plan = crate::spec::from_file(&dir.join("config.toml"))?;
             if dir.join("summary.json").exists() {
                 return Err(CliError::input(format!("{} holds a finished run (summary.json exists)", dir.display())));
             }
@@ -49,7 +49,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             let bytes = std::fs::read(&path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
             let map = checkpoint::decode(&bytes).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
             eprintln!("resuming {} from step {step}", dir.display());
-            (cfg, Some((dir.clone(), map)))
+            (plan, Some((dir.clone(), map)))
         }
         None => (crate::spec::resolve(&a)?, None),
     };
@@ -60,15 +60,11 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             Some(checkpoint::decode(&bytes).map_err(|e| CliError::input(format!("--load {}: {e}", p.display())))?)
         }
     };
-    let env_keys: Vec<(&str, &str)> = cfg.env.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
-    let (num_envs, threaded, eval_every) = match (&cfg.off_policy, &cfg.on_policy) {
-        (Some(l), _) => (l.num_envs, l.threaded_envs, l.eval_every),
-        (None, Some(o)) => (o.num_envs, o.threaded_envs, o.eval_every),
-        (None, None) => unreachable!("every preset has a loop section"),
-    };
-    let mut envs = make_envs(&cfg.run.env, &env_keys, num_envs, threaded || a.threads > 1)?;
-    let mut eval_env = if eval_every > 0 { Some(make_envs(&cfg.run.env, &env_keys, 1, false)?) } else { None };
-    let mut learner = Learner::build(&cfg, envs.obs_dim(), envs.first().action_space())?;
+    let env_keys: Vec<(&str, &str)> = plan.env.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+    let (num_envs, threaded, eval_every) = plan.envs();
+    let mut envs = make_envs(&plan.run.env, &env_keys, num_envs, threaded || a.threads > 1)?;
+    let mut eval_env = if eval_every > 0 { Some(make_envs(&plan.run.env, &env_keys, 1, false)?) } else { None };
+    let mut learner = Learner::build(&plan, envs.obs_dim(), envs.first().action_space())?;
     if let Some(map) = &init {
         learner.import(map).map_err(|e| CliError::input(format!("--load: {e}")))?;
     }
@@ -79,7 +75,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         None => {
             let dir = RunDir::create(a.out.as_ref().expect("clap requires --out without --resume"))
                 .map_err(|e| CliError::input(e.to_string()))?;
-            let toml_text = toml::to_string(&cfg).expect("configs serialise to TOML");
+            let toml_text = toml::to_string(&plan.config()).expect("configs serialise to TOML");
             dir.write_atomic("config.toml", toml_text.as_bytes()).map_err(io)?;
             let files = [
                 dir.csv("progress.csv", &PROGRESS_COLUMNS).map_err(io)?,
@@ -102,44 +98,55 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             (dir, files)
         }
     };
-    let mut hooks =
-        RunLog { progress, episodes, eval, log_dir: cfg.run.env.clone(), bar: ProgressBar::new(cfg.run.steps), dir: dir.clone() };
-    let result = match &mut learner {
-        Learner::Off(agent) => {
-            let mut sampler = crest_algo::sampler::make(cfg.sampler.as_ref().expect("off-policy configs have a sampler"));
+    let tb = crest_runlog::tfevents::EventWriter::create(dir.path())
+        .map_err(|e| CliError::runtime(format!("cannot create the TensorBoard event file: {e}")))?;
+    let mut hooks = RunLog {
+        progress,
+        episodes,
+        eval,
+        tb,
+        log_dir: plan.run.env.clone(),
+        bar: ProgressBar::new(plan.run.steps),
+        success: f64::NAN,
+        dir: dir.clone(),
+    };
+    let (steps, seed, from) = (plan.run.steps, plan.run.seed, resume.as_ref().map(|(_, m)| m));
+    let result = match (&mut learner, &plan.learner) {
+        (Learner::Off(agent), LearnerPlan::OffPolicy { lp, sampler, .. }) => {
+            let mut sampler = crest_algo::sampler::make(sampler);
             let parts = LoopParts { envs: &mut envs, eval_env: eval_env.as_mut(), sampler: sampler.as_mut(), hooks: &mut hooks };
-            let lp = cfg.off_policy.as_ref().expect("validated");
-            off_policy::train_from(agent.as_mut(), parts, lp, cfg.run.steps, cfg.run.seed, resume.as_ref().map(|(_, m)| m))
+            off_policy::train_from(agent.as_mut(), parts, lp, steps, seed, from)
         }
-        Learner::On(agent) => {
+        (Learner::On(agent), LearnerPlan::OnPolicy { lp, .. }) => {
             let parts = OnPolicyParts { envs: &mut envs, eval_env: eval_env.as_mut(), hooks: &mut hooks, on_iteration: None };
-            let lp = cfg.on_policy.as_ref().expect("validated");
-            on_policy::train_from(agent.as_mut(), parts, lp, cfg.run.steps, cfg.run.seed, resume.as_ref().map(|(_, m)| m))
+            on_policy::train_from(agent.as_mut(), parts, lp, steps, seed, from)
         }
+        _ => unreachable!("Learner::build follows the plan's loop kind"),
     };
     hooks.bar.finish();
     let s = result.map_err(|e| CliError::runtime(format!("{e} (the logs written so far are in {})", dir.path().display())))?;
-    let summary = serde_json::json!({
-        "algo": cfg.run.algo.name(),
-        "env": cfg.run.env,
-        "seed": cfg.run.seed,
-        "total_steps": s.total_steps,
-        "episodes": s.episodes,
-        "episode_reward": finite(s.episode_reward),
-        "success_rate": finite(s.success_rate),
-        "last10_reward": finite(s.last10_reward),
-        "updates": s.updates,
-        "wall_s": s.wall_s,
-        "steps_per_s": s.total_steps as f64 / s.wall_s.max(1e-9),
-        "selection_s": s.sampler.map(|x| x.selection_s),
-        "selection_share": s.sampler.map(|x| x.selection_s / s.wall_s.max(1e-9)),
-        "coreset_refreshes": s.sampler.map(|x| x.refreshes),
-    });
+    let fin = |v: f64| v.is_finite().then_some(v);
+    let summary = crest_runlog::results::RunSummary {
+        algo: plan.run.algo.name().into(),
+        env: plan.run.env.clone(),
+        seed: plan.run.seed,
+        total_steps: s.total_steps,
+        episodes: s.episodes,
+        episode_reward: fin(s.episode_reward),
+        success_rate: fin(s.success_rate),
+        last10_reward: fin(s.last10_reward),
+        updates: s.updates,
+        wall_s: s.wall_s,
+        steps_per_s: s.total_steps as f64 / s.wall_s.max(1e-9),
+        selection_s: s.sampler.map(|x| x.selection_s),
+        selection_share: s.sampler.map(|x| x.selection_s / s.wall_s.max(1e-9)),
+        coreset_refreshes: s.sampler.map(|x| x.refreshes),
+    };
     dir.write_atomic("summary.json", &crest_runlog::to_json(&summary)).map_err(io)?;
     eprintln!(
         "{} on {}: {} steps in {:.1} s ({:.0} steps/s), last-10 return {:.1}, run in {}",
-        cfg.run.algo.name(),
-        cfg.run.env,
+        plan.run.algo.name(),
+        plan.run.env,
         s.total_steps,
         s.wall_s,
         s.total_steps as f64 / s.wall_s.max(1e-9),
@@ -147,10 +154,6 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         dir.path().display()
     );
     Ok(())
-}
-
-fn finite(v: f64) -> serde_json::Value {
-    if v.is_finite() { v.into() } else { serde_json::Value::Null }
 }
 
 /// Env `id` with the env config keys `keys`: built in, or through the Python bridge for
@@ -182,16 +185,21 @@ pub enum Learner {
 }
 
 impl Learner {
-    /// Fresh networks for `cfg`'s algorithm, initialised from RNG stream 0 of the run seed.
-    pub fn build(cfg: &TrainConfig, obs_dim: usize, space: &BoxSpace) -> Result<Learner, CliError> {
-        let mut rng = rng_stream(cfg.run.seed, 0);
-        Ok(match cfg.run.algo {
-            Algo::Ddpg | Algo::DdpgS => Learner::Off(Box::new(Ddpg::new(cfg.ddpg.clone().expect("validated"), obs_dim, space, &mut rng))),
-            Algo::Td3 => Learner::Off(Box::new(Td3::new(cfg.td3.clone().expect("validated"), obs_dim, space, &mut rng))),
-            Algo::Sac => Learner::Off(Box::new(Sac::new(cfg.sac.clone().expect("validated"), obs_dim, space, &mut rng))),
-            Algo::Ppo => Learner::On(Box::new(
-                Ppo::new(cfg.ppo.clone().expect("validated"), obs_dim, space, &mut rng)
-                    .map_err(|e| CliError::input(format!("invalid [ppo] config: {e}")))?,
+    /// Fresh networks for the plan's algorithm, initialised from RNG stream 0 of the run seed.
+    pub fn build(plan: &RunPlan, obs_dim: usize, space: &BoxSpace) -> Result<Learner, CliError> {
+        let mut rng = rng_stream(plan.run.seed, 0);
+        Ok(match &plan.learner {
+            LearnerPlan::OffPolicy { algo: OffPolicyAlgo::Ddpg(c), .. } => {
+                Learner::Off(Box::new(Ddpg::new(c.clone(), obs_dim, space, &mut rng)))
+            }
+            LearnerPlan::OffPolicy { algo: OffPolicyAlgo::Td3(c), .. } => {
+                Learner::Off(Box::new(Td3::new(c.clone(), obs_dim, space, &mut rng)))
+            }
+            LearnerPlan::OffPolicy { algo: OffPolicyAlgo::Sac(c), .. } => {
+                Learner::Off(Box::new(Sac::new(c.clone(), obs_dim, space, &mut rng)))
+            }
+            LearnerPlan::OnPolicy { ppo, .. } => Learner::On(Box::new(
+                Ppo::new(ppo.clone(), obs_dim, space, &mut rng).map_err(|e| CliError::input(format!("invalid [ppo] config: {e}")))?,
             )),
         })
     }
@@ -219,8 +227,12 @@ struct RunLog {
     progress: CsvWriter,
     episodes: CsvWriter,
     eval: CsvWriter,
+    /// TensorBoard events: the progress rows' numbers and the evaluations.
+    tb: crest_runlog::tfevents::EventWriter,
     log_dir: String,
     bar: ProgressBar,
+    /// The latest progress row's success rate, for the progress line.
+    success: f64,
 }
 
 impl Hooks for RunLog {
@@ -239,6 +251,29 @@ impl Hooks for RunLog {
 
     fn on_progress(&mut self, r: &ProgressRow) -> Result<(), String> {
         let u = r.update;
+        self.success = r.success_rate;
+        let f = |v: Option<f32>| v.map_or(f64::NAN, f64::from);
+        let sel = r.sampler.map(|s| s.selection_s / r.total_time.max(1e-9));
+        self.tb
+            .scalars(
+                r.total_steps,
+                &[
+                    ("rollout/episode_reward", r.episode_reward),
+                    ("rollout/success_rate", r.success_rate),
+                    ("time/frame_per_second", r.frame_per_second),
+                    ("train/target_q", f(u.map(|u| u.target_q))),
+                    ("train/actor_loss", f(u.and_then(|u| u.actor_loss))),
+                    ("train/critic_loss", f(u.map(|u| u.critic_loss))),
+                    ("train/current_q1", f(u.map(|u| u.current_q1))),
+                    ("train/current_q2", f(u.and_then(|u| u.current_q2))),
+                    ("train/reward", f(u.map(|u| u.reward))),
+                    ("train/updates", r.updates as f64),
+                    ("crest/selection_share", sel.unwrap_or(f64::NAN)),
+                    ("crest/mean_weight", r.sampler.map_or(f64::NAN, |s| s.mean_weight)),
+                    ("crest/distinct_since_refresh", r.sampler.map_or(f64::NAN, |s| s.distinct_since_refresh as f64)),
+                ],
+            )
+            .map_err(|e| format!("{}: {e}", self.tb.path().display()))?;
         self.progress
             .row(&[
                 self.log_dir.as_str().into(),
@@ -263,6 +298,9 @@ impl Hooks for RunLog {
     }
 
     fn on_eval(&mut self, ev: &EvalRecord) -> Result<(), String> {
+        self.tb
+            .scalars(ev.total_steps, &[("eval/mean_return", ev.mean_return), ("eval/success_rate", ev.success_rate)])
+            .map_err(|e| format!("{}: {e}", self.tb.path().display()))?;
         self.eval.row(&[ev.total_steps.into(), ev.mean_return.into(), ev.success_rate.into()]).map_err(|e| format!("eval.csv: {e}"))
     }
 
@@ -279,7 +317,7 @@ impl Hooks for RunLog {
     }
 
     fn on_tick(&mut self, total_steps: u64, recent_return: f64) {
-        self.bar.update(total_steps, recent_return);
+        self.bar.update(total_steps, recent_return, self.success);
     }
 }
 
@@ -310,4 +348,9 @@ fn latest_checkpoint(dir: &Path) -> Result<(u64, PathBuf), CliError> {
 /// The newest resume checkpoint older than `step`.
 fn latest_checkpoint_before(dir: &Path, step: u64) -> Result<(u64, PathBuf), ()> {
     step_checkpoints(dir).into_iter().rev().find(|(n, _)| *n < step).ok_or(())
+}
+
+/// The step of a run directory's newest resume checkpoint, if it has one.
+pub fn latest_step(dir: &Path) -> Option<u64> {
+    step_checkpoints(dir).pop().map(|(n, _)| n)
 }

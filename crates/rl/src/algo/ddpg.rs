@@ -8,6 +8,7 @@
 //! Logged: `critic_loss`, `actor_loss`, `target_q`, `current_q1`, `reward` (batch means).
 
 use crate::buffer::Batch;
+use crate::config::{ConfigError, check_common};
 use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding, td_loss};
 use crate::{Agent, UpdateStats, mean};
 use crest_env::BoxSpace;
@@ -31,6 +32,17 @@ crate::config_struct! {
         pub actor_every: usize = 1,
         /// Clip each gradient's L2 norm to this before the Adam step (0 = no clipping).
         pub max_grad_norm: f32 = 0.0,
+    }
+}
+
+impl DdpgConfig {
+    /// Checks that the settings can train, naming the first bad key.
+    pub fn check(&self) -> Result<(), ConfigError> {
+        check_common("ddpg", self.gamma, self.tau, &[self.actor_lr, self.critic_lr], &self.hidden, self.max_grad_norm)?;
+        if self.actor_every == 0 {
+            return Err(ConfigError::new("ddpg.actor_every must be positive"));
+        }
+        Ok(())
     }
 }
 

@@ -22,6 +22,7 @@
 //! log π through [`Sac::alpha`] and [`Sac::mean_log_prob`].
 
 use crate::buffer::Batch;
+use crate::config::{ConfigError, check_common};
 use crate::nets::{Critic, Trained, td_loss};
 use crate::nets_gaussian::SquashedGaussianActor;
 use crate::{Agent, UpdateStats, mean};
@@ -62,6 +63,21 @@ crate::config_struct! {
         pub target_update_interval: usize = 1,
         /// Clip each gradient's L2 norm to this before the Adam step (0 = no clipping).
         pub max_grad_norm: f32 = 0.0,
+    }
+}
+
+impl SacConfig {
+    /// Checks that the settings can train, naming the first bad key.
+    pub fn check(&self) -> Result<(), ConfigError> {
+        let lrs = [self.actor_lr, self.critic_lr, self.alpha_lr];
+        check_common("sac", self.gamma, self.tau, &lrs, &self.hidden, self.max_grad_norm)?;
+        if self.policy_frequency == 0 || self.target_update_interval == 0 {
+            return Err(ConfigError::new("sac.policy_frequency and sac.target_update_interval must be positive"));
+        }
+        if !(self.alpha.is_finite() && self.alpha > 0.0) || self.log_std_min >= self.log_std_max {
+            return Err(ConfigError::new("sac.alpha must be positive and sac.log_std_min below sac.log_std_max"));
+        }
+        Ok(())
     }
 }
 

@@ -7,6 +7,7 @@
 //! `current_q1`, `current_q2`, `reward` (batch means).
 
 use crate::buffer::Batch;
+use crate::config::{ConfigError, check_common};
 use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding, td_loss};
 use crate::{Agent, UpdateStats, mean};
 use crest_env::BoxSpace;
@@ -35,6 +36,20 @@ crate::config_struct! {
         pub policy_delay: usize = 2,
         /// Clip each gradient's L2 norm to this before the Adam step (0 = no clipping).
         pub max_grad_norm: f32 = 0.0,
+    }
+}
+
+impl Td3Config {
+    /// Checks that the settings can train, naming the first bad key.
+    pub fn check(&self) -> Result<(), ConfigError> {
+        check_common("td3", self.gamma, self.tau, &[self.actor_lr, self.critic_lr], &self.hidden, self.max_grad_norm)?;
+        if self.policy_delay == 0 {
+            return Err(ConfigError::new("td3.policy_delay must be positive"));
+        }
+        if !(self.policy_noise >= 0.0 && self.noise_clip >= 0.0) {
+            return Err(ConfigError::new("td3.policy_noise and td3.noise_clip must be non-negative"));
+        }
+        Ok(())
     }
 }
 

@@ -1,0 +1,500 @@
+//! `crest-rl sweep`: the product of algorithms × envs × a grid of `--set` values × seeds, each an
+//! ordinary `train` run directory, on one machine (`local`), a Ray cluster (`ray`) or a Slurm job
+//! array (`slurm`); then `results.md` with robust statistics and the figures.
+//!
+//! Layout of a sweep directory `OUT`:
+//! - `sweep.toml`: the [`SweepPlan`], so `sweep --resume OUT` and `sweep --task K OUT` need nothing else;
+//! - `work/<name>-s<seed>/`: runs in progress (resumed from their last resume checkpoint);
+//! - `runs/<name>-s<seed>/`: finished runs, moved there whole by one rename, so `runs/` never
+//!   holds a half-written run;
+//! - `logs/<name>-s<seed>.log`: each run's console output;
+//! - `results.md`, `stats.json` and the figures.
+
+mod backends;
+pub mod report;
+
+use crate::CliError;
+use crate::args::{SweepArgs, SweepBackend, TrainArgs};
+use serde::{Deserialize, Serialize};
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// The published numbers of one configuration, shown beside ours.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperRow {
+    /// Final success rate.
+    pub success: Option<f64>,
+    /// Final episode reward.
+    pub reward: Option<f64>,
+    /// Env samples of the run.
+    pub samples: Option<u64>,
+    /// Wall time [s].
+    pub wall_s: Option<f64>,
+}
+
+/// One configuration of a sweep (an "algorithm" in the statistics): its seeds are its runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroupSpec {
+    /// Name in tables and legends.
+    pub label: String,
+    /// Directory-name stem: runs are `<key>-s<seed>` (plus the env, when a sweep has several).
+    pub key: String,
+    /// `train --algo`.
+    pub algo: String,
+    /// `train --preset` (default: the env's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<String>,
+    /// `train --steps` (default: the preset's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps: Option<u64>,
+    /// `train --set` values, in order.
+    #[serde(default)]
+    pub sets: Vec<String>,
+    /// The paper's numbers for this configuration, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paper: Option<PaperRow>,
+}
+
+/// A whole sweep, as `OUT/sweep.toml` holds it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepPlan {
+    /// Title of the report.
+    pub title: String,
+    /// Env ids (the statistics' tasks).
+    pub envs: Vec<String>,
+    /// Seeds 0 to seeds − 1 of every group on every env.
+    pub seeds: u64,
+    /// `train --threads` of each run (and a Ray task's `num_cpus`).
+    pub threads: usize,
+    /// The configurations.
+    pub groups: Vec<GroupSpec>,
+}
+
+/// One run of a sweep: task `index` of the plan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSpec {
+    /// Task index (`sweep --task K`, `SLURM_ARRAY_TASK_ID`).
+    pub index: usize,
+    /// Run-directory name, `<key>[-<env>]-s<seed>`.
+    pub name: String,
+    /// Index into [`SweepPlan::groups`].
+    pub group: usize,
+    /// Env id.
+    pub env: String,
+    /// Run seed.
+    pub seed: u64,
+}
+
+impl SweepPlan {
+    /// Every run, in task order: env-major, then group, then seed.
+    pub fn runs(&self) -> Vec<RunSpec> {
+        let mut v = Vec::new();
+        for env in &self.envs {
+            for (g, group) in self.groups.iter().enumerate() {
+                for seed in 0..self.seeds {
+                    let stem = if self.envs.len() > 1 { format!("{}-{}", group.key, env_slug(env)) } else { group.key.clone() };
+                    v.push(RunSpec { index: v.len(), name: format!("{stem}-s{seed}"), group: g, env: env.clone(), seed });
+                }
+            }
+        }
+        v
+    }
+
+    /// The `train` arguments of `run`.
+    pub fn train_args(&self, run: &RunSpec, out: PathBuf) -> TrainArgs {
+        let g = &self.groups[run.group];
+        TrainArgs {
+            algo: Some(g.algo.clone()),
+            env: Some(run.env.clone()),
+            steps: g.steps.map(|s| s as i64),
+            seed: Some(run.seed),
+            out: Some(out),
+            resume: None,
+            config: None,
+            preset: g.preset.clone(),
+            set: g.sets.clone(),
+            sampler: None,
+            load: None,
+            threads: self.threads,
+        }
+    }
+
+    /// The same `train` arguments as a command line (after `crest-rl`).
+    fn train_argv(&self, run: &RunSpec, out: &Path) -> Vec<String> {
+        let a = self.train_args(run, out.to_path_buf());
+        let mut v: Vec<String> = vec!["train".into()];
+        let mut push = |k: &str, val: String| {
+            v.push(k.into());
+            v.push(val);
+        };
+        push("--algo", a.algo.unwrap_or_default());
+        push("--env", a.env.unwrap_or_default());
+        if let Some(p) = a.preset {
+            push("--preset", p);
+        }
+        if let Some(s) = a.steps {
+            push("--steps", s.to_string());
+        }
+        push("--seed", run.seed.to_string());
+        push("--threads", a.threads.to_string());
+        for s in a.set {
+            push("--set", s);
+        }
+        push("--out", out.display().to_string());
+        v
+    }
+
+    /// Checks every run's config (as `train` would) before anything is written.
+    pub fn check(&self) -> Result<(), CliError> {
+        if self.seeds == 0 || self.threads == 0 || self.envs.is_empty() || self.groups.is_empty() {
+            return Err(CliError::input("a sweep needs at least one algorithm, one env, one seed and one thread per run"));
+        }
+        const MAX_RUNS: usize = 100_000;
+        let n = self.envs.len() * self.groups.len() * self.seeds as usize;
+        if n > MAX_RUNS {
+            return Err(CliError::input(format!("the sweep has {n} runs; at most {MAX_RUNS} are allowed")));
+        }
+        let mut keys: Vec<&str> = self.groups.iter().map(|g| g.key.as_str()).collect();
+        keys.sort();
+        if let Some(w) = keys.windows(2).find(|w| w[0] == w[1]) {
+            return Err(CliError::input(format!("two sweep groups share the key `{}`", w[0])));
+        }
+        for g in &self.groups {
+            if g.key.is_empty() || !g.key.chars().all(|c| c.is_ascii_alphanumeric() || "-_.=,".contains(c)) {
+                return Err(CliError::input(format!("sweep group key `{}` must be letters, digits and -_.=, only", g.key)));
+            }
+        }
+        // One seed per (group, env) resolves the whole config; the seed changes nothing else.
+        for run in self.runs().iter().filter(|r| r.seed == 0) {
+            crate::spec::resolve(&self.train_args(run, PathBuf::new()))
+                .map_err(|e| CliError::input(format!("sweep run {}: {}", run.name, e.message)))?;
+        }
+        Ok(())
+    }
+
+    /// Reads `OUT/sweep.toml`.
+    pub fn load(dir: &Path) -> Result<SweepPlan, CliError> {
+        let path = dir.join("sweep.toml");
+        let text = std::fs::read_to_string(&path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
+        let plan: SweepPlan = toml::from_str(&text).map_err(|e| {
+            CliError::input(format!("{}: {}", path.display(), e.to_string().split_whitespace().collect::<Vec<_>>().join(" ")))
+        })?;
+        plan.check()?;
+        Ok(plan)
+    }
+}
+
+/// An env id as a directory-name part (`gym:Pendulum-v1` → `gym_Pendulum-v1`).
+fn env_slug(env: &str) -> String {
+    env.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '.' { c } else { '_' }).collect()
+}
+
+/// A sweep file (`--file`): the flag form as TOML.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepRequest {
+    /// Title of the report.
+    title: Option<String>,
+    /// Algorithms.
+    #[serde(default)]
+    algos: Vec<String>,
+    /// Env ids.
+    #[serde(default)]
+    envs: Vec<String>,
+    /// Seeds per configuration.
+    seeds: Option<u64>,
+    /// Env steps per run.
+    steps: Option<u64>,
+    /// Preset.
+    preset: Option<String>,
+    /// `--set` values for every run.
+    #[serde(default)]
+    set: Vec<String>,
+    /// Grid axes: key → values.
+    #[serde(default)]
+    grid: toml::Table,
+    /// Threads per run.
+    threads: Option<usize>,
+}
+
+/// The plan the flags (or `--file`) describe.
+fn plan_from_args(a: &SweepArgs) -> Result<SweepPlan, CliError> {
+    let mut req = match &a.file {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| CliError::input(format!("cannot read --file {}: {e}", p.display())))?;
+            toml::from_str::<SweepRequest>(&text).map_err(|e| {
+                CliError::input(format!("--file {}: {}", p.display(), e.to_string().split_whitespace().collect::<Vec<_>>().join(" ")))
+            })?
+        }
+        None => SweepRequest::default(),
+    };
+    let mut grid: Vec<(String, Vec<String>)> = Vec::new();
+    for (k, v) in std::mem::take(&mut req.grid) {
+        let vals = match v {
+            toml::Value::Array(xs) => xs.iter().map(|x| x.as_str().map_or_else(|| x.to_string(), str::to_string)).collect(),
+            x => vec![x.as_str().map_or_else(|| x.to_string(), str::to_string)],
+        };
+        grid.push((k, vals));
+    }
+    for g in &a.grid {
+        let (k, vs) = g.split_once('=').ok_or_else(|| CliError::input(format!("--grid expects KEY=V1,V2,…, got `{g}`")))?;
+        let vals: Vec<String> = vs.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect();
+        if vals.is_empty() {
+            return Err(CliError::input(format!("--grid {k} lists no values")));
+        }
+        grid.push((k.trim().to_string(), vals));
+    }
+    let algos = if a.algo.is_empty() { req.algos } else { a.algo.clone() };
+    let envs = if a.env.is_empty() { req.envs } else { a.env.clone() };
+    if algos.is_empty() || envs.is_empty() {
+        return Err(CliError::input("sweep needs --algo and --env (or a --file with algos and envs, or --resume DIR)"));
+    }
+    let steps = match a.steps {
+        Some(s) if s <= 0 => return Err(CliError::input(format!("--steps must be positive, got {s}"))),
+        Some(s) => Some(s as u64),
+        None => req.steps,
+    };
+    let preset = a.preset.clone().or(req.preset);
+    let mut sets = req.set;
+    sets.extend(a.set.iter().cloned());
+    // The grid's product, first axis slowest.
+    let mut combos: Vec<Vec<(String, String)>> = vec![vec![]];
+    for (k, vals) in &grid {
+        combos = combos.iter().flat_map(|c| vals.iter().map(move |v| [c.clone(), vec![(k.clone(), v.clone())]].concat())).collect();
+    }
+    let mut groups = Vec::new();
+    for algo in &algos {
+        for combo in &combos {
+            let tag: Vec<String> = combo.iter().map(|(k, v)| format!("{}={v}", k.rsplit('.').next().unwrap_or(k))).collect();
+            let mut key = algo.clone();
+            let mut label = algo.to_uppercase();
+            if !tag.is_empty() {
+                key = format!("{key}-{}", tag.join("-"));
+                label = format!("{label} ({})", tag.join(", "));
+            }
+            let mut s = sets.clone();
+            s.extend(combo.iter().map(|(k, v)| format!("{k}={v}")));
+            groups.push(GroupSpec { label, key, algo: algo.clone(), preset: preset.clone(), steps, sets: s, paper: None });
+        }
+    }
+    Ok(SweepPlan {
+        title: req.title.unwrap_or_else(|| format!("sweep: {} on {}", algos.join(", "), envs.join(", "))),
+        envs,
+        seeds: a.seeds.or(req.seeds).unwrap_or(3),
+        threads: a.threads.or(req.threads).unwrap_or(1),
+        groups,
+    })
+}
+
+pub fn run(a: SweepArgs) -> Result<(), CliError> {
+    if let Some(k) = a.task {
+        let dir = a.dir.clone().ok_or_else(|| CliError::input("sweep --task K needs the sweep directory: crest-rl sweep --task K OUT"))?;
+        let plan = SweepPlan::load(&dir)?;
+        let runs = plan.runs();
+        let run = runs.get(k).ok_or_else(|| CliError::input(format!("--task {k} is out of range: the sweep has {} runs", runs.len())))?;
+        let outcome = run_task(&plan, run, &dir, &exe()?)?;
+        eprintln!("{}: {outcome}", run.name);
+        return Ok(());
+    }
+    let (plan, out) = match (&a.resume, &a.out) {
+        (Some(dir), None) => (SweepPlan::load(dir)?, dir.clone()),
+        (None, Some(out)) => {
+            let plan = plan_from_args(&a)?;
+            plan.check()?;
+            if out.join("sweep.toml").exists() {
+                let old = SweepPlan::load(out)?;
+                if old != plan {
+                    return Err(CliError::input(format!(
+                        "{} holds a different sweep (its sweep.toml); use --resume {} or another --out",
+                        out.display(),
+                        out.display()
+                    )));
+                }
+            }
+            (plan, out.clone())
+        }
+        _ => return Err(CliError::input("give exactly one of --out DIR (a new sweep) and --resume DIR")),
+    };
+    start(&plan, &out, &a)
+}
+
+/// Writes `sweep.toml` (if new), runs what is left on the chosen backend, and writes the report.
+pub fn start(plan: &SweepPlan, out: &Path, a: &SweepArgs) -> Result<(), CliError> {
+    if a.jobs == Some(0) {
+        return Err(CliError::input("--jobs must be positive"));
+    }
+    let refs = match &a.reference {
+        Some(d) => crate::cmd::plot::reference_groups(d, report::reference_prefix(&plan.envs[0]))?,
+        None => vec![],
+    };
+    for d in ["runs", "work", "logs"] {
+        std::fs::create_dir_all(out.join(d)).map_err(|e| CliError::input(format!("cannot create {}: {e}", out.join(d).display())))?;
+    }
+    if !out.join("sweep.toml").exists() {
+        let text = toml::to_string(plan).expect("sweep plans serialise to TOML");
+        crest_runlog::write_atomic(&out.join("sweep.toml"), text.as_bytes())
+            .map_err(|e| CliError::runtime(format!("cannot write {}: {e}", out.join("sweep.toml").display())))?;
+    }
+    let runs = plan.runs();
+    let todo: Vec<RunSpec> = runs.iter().filter(|r| !is_finished(out, r)).cloned().collect();
+    let start = Instant::now();
+    let mut failed = Vec::new();
+    if a.report_only {
+        eprintln!("sweep: report only, from the {} finished runs in {}", runs.len() - todo.len(), out.display());
+    } else {
+        eprintln!("sweep: {} runs to do ({} already finished)", todo.len(), runs.len() - todo.len());
+        match a.backend {
+            SweepBackend::Local => {
+                let jobs =
+                    a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()) / plan.threads.max(1)).max(1);
+                failed = run_local(plan, out, todo, jobs)?;
+            }
+            SweepBackend::Ray => failed = backends::run_ray(plan, out, &todo, a)?,
+            SweepBackend::Slurm => {
+                let script = backends::write_slurm(plan, out, &exe()?)?;
+                println!(
+                    "wrote {}; submit it with `sbatch {}`, then run `crest-rl sweep --resume {} --report-only`",
+                    script.display(),
+                    script.display(),
+                    out.display()
+                );
+                return Ok(());
+            }
+        }
+    }
+    let md = report::write(plan, out, &refs, start.elapsed().as_secs_f64(), a.bootstrap_reps)?;
+    println!("{md}");
+    if failed.is_empty() { Ok(()) } else { Err(CliError::runtime(format!("{} runs failed: {}", failed.len(), failed.join(", ")))) }
+}
+
+/// Whether `run` has finished (its directory is under `runs/`).
+fn is_finished(out: &Path, run: &RunSpec) -> bool {
+    out.join("runs").join(&run.name).join("summary.json").is_file()
+}
+
+/// The running `crest-rl` binary.
+fn exe() -> Result<PathBuf, CliError> {
+    std::env::current_exe().map_err(|e| CliError::runtime(format!("cannot find the crest-rl binary: {e}")))
+}
+
+/// What [`run_task`] did.
+pub enum TaskOutcome {
+    /// The run was already under `runs/`.
+    AlreadyFinished,
+    /// Trained from scratch, or resumed from step N, and moved under `runs/`.
+    Finished { resumed_from: Option<u64>, wall_s: f64 },
+}
+
+impl std::fmt::Display for TaskOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TaskOutcome::AlreadyFinished => write!(f, "already finished"),
+            TaskOutcome::Finished { resumed_from: None, wall_s } => write!(f, "finished in {wall_s:.0} s"),
+            TaskOutcome::Finished { resumed_from: Some(s), wall_s } => write!(f, "resumed from step {s}, finished in {wall_s:.0} s"),
+        }
+    }
+}
+
+/// Runs one task: trains `work/<name>` (resuming it from its last resume checkpoint, if any)
+/// as a `train` child process, then renames it to `runs/<name>`. Holds an exclusive lock on
+/// `work/<name>.lock` meanwhile, so two workers never train the same run.
+pub fn run_task(plan: &SweepPlan, run: &RunSpec, out: &Path, exe: &Path) -> Result<TaskOutcome, CliError> {
+    if is_finished(out, run) {
+        return Ok(TaskOutcome::AlreadyFinished);
+    }
+    let io = |what: &str, p: &Path, e: std::io::Error| CliError::runtime(format!("cannot {what} {}: {e}", p.display()));
+    let (work_root, logs) = (out.join("work"), out.join("logs"));
+    for d in [&work_root, &logs, &out.join("runs")] {
+        std::fs::create_dir_all(d).map_err(|e| io("create", d, e))?;
+    }
+    let _lock = crest_runlog::DirLock::acquire(&work_root.join(format!("{}.lock", run.name)))
+        .map_err(|e| CliError::runtime(format!("run {}: {e}", run.name)))?;
+    if is_finished(out, run) {
+        return Ok(TaskOutcome::AlreadyFinished);
+    }
+    let work = work_root.join(&run.name);
+    let started = Instant::now();
+    let mut resumed_from = None;
+    if !work.join("summary.json").is_file() {
+        let argv: Vec<String> = match crate::cmd::train::latest_step(&work) {
+            Some(step) => {
+                resumed_from = Some(step);
+                vec!["train".into(), "--resume".into(), work.display().to_string()]
+            }
+            None => {
+                if work.exists() {
+                    // Started but never reached a resume checkpoint: nothing worth keeping.
+                    std::fs::remove_dir_all(&work).map_err(|e| io("remove", &work, e))?;
+                }
+                plan.train_argv(run, &work)
+            }
+        };
+        let log_path = logs.join(format!("{}.log", run.name));
+        let log = std::fs::OpenOptions::new().create(true).append(true).open(&log_path).map_err(|e| io("open", &log_path, e))?;
+        let status = Command::new(exe)
+            .args(&argv)
+            .stdin(Stdio::null())
+            .stdout(log.try_clone().map_err(|e| io("open", &log_path, e))?)
+            .stderr(log)
+            .status()
+            .map_err(|e| CliError::runtime(format!("cannot start run {}: {e}", run.name)))?;
+        if !status.success() {
+            return Err(CliError::runtime(format!("run {} failed ({status}); see {}", run.name, log_path.display())));
+        }
+    }
+    let done = out.join("runs").join(&run.name);
+    std::fs::rename(&work, &done).map_err(|e| io("move the finished run to", &done, e))?;
+    // A process that opens the lock file after this still sees the run finished once it locks.
+    let _ = std::fs::remove_file(work_root.join(format!("{}.lock", run.name)));
+    Ok(TaskOutcome::Finished { resumed_from, wall_s: started.elapsed().as_secs_f64() })
+}
+
+/// Relative cost of one env step of an algorithm, from the paper preset's runs on
+/// MetaDrive-Tut-Hard-v0 (DDPG = 1): the longest runs start first.
+fn cost(plan: &SweepPlan, r: &RunSpec) -> f64 {
+    let g = &plan.groups[r.group];
+    let per_step = match g.algo.as_str() {
+        "td3" => 1.3,
+        "ddpg-s" => 0.65,
+        "ppo" => 0.03,
+        _ => 1.0,
+    };
+    g.steps.unwrap_or(1) as f64 * per_step
+}
+
+/// The local backend: `jobs` runs at a time, each a `train` child process. Returns the failed runs.
+fn run_local(plan: &SweepPlan, out: &Path, mut todo: Vec<RunSpec>, jobs: usize) -> Result<Vec<String>, CliError> {
+    todo.sort_by(|x, y| cost(plan, y).total_cmp(&cost(plan, x)).then(x.index.cmp(&y.index)));
+    let total = todo.len();
+    let exe = exe()?;
+    let queue = Mutex::new(VecDeque::from(todo));
+    let failed = Mutex::new(Vec::new());
+    let done = Mutex::new(0usize);
+    let t0 = Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..jobs.min(total.max(1)) {
+            s.spawn(|| {
+                loop {
+                    let Some(run) = queue.lock().expect("queue").pop_front() else { break };
+                    let r = run_task(plan, &run, out, &exe);
+                    let mut d = done.lock().expect("counter");
+                    *d += 1;
+                    match r {
+                        Ok(o) => eprintln!("[{}/{total}] {}: {o} (elapsed {:.0} s)", *d, run.name, t0.elapsed().as_secs_f64()),
+                        Err(e) => {
+                            eprintln!("[{}/{total}] {} FAILED: {}", *d, run.name, e.message);
+                            failed.lock().expect("failed").push(run.name.clone());
+                        }
+                    }
+                }
+            });
+        }
+    });
+    Ok(failed.into_inner().expect("failed"))
+}

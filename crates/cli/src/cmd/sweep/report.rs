@@ -1,0 +1,378 @@
+//! A sweep's report: `results.md` (IQM, mean and median of the final scores with 95%
+//! stratified-bootstrap intervals, the probability of improvement of every pair, the paper's
+//! numbers beside ours), `stats.json` (the same numbers), and the figures (learning curves,
+//! IQM sample-efficiency curves, performance profiles; reference logs in their own panel).
+
+use super::{RunSpec, SweepPlan};
+use crate::CliError;
+use crate::cmd::plot::{Group, PALETTE, figures, write_figure};
+use crest_runlog::plot::{Figure, Series};
+use crest_runlog::results::{Curve, RunSummary, interpolate, read_curve};
+use crest_runlog::stats::{Aggregate, Bootstrap, Estimate, Scores, iqm};
+use serde::Serialize;
+use std::fmt::Write as _;
+use std::path::Path;
+
+/// The file-name prefix of the paper's logs for an env id.
+pub fn reference_prefix(env: &str) -> &'static str {
+    match env.trim_start_matches("metadrive:") {
+        "MetaDrive-Tut-Hard-v0" => "tut-hard-",
+        "Pendulum-v1" => "pendulum-",
+        _ => "",
+    }
+}
+
+/// Whether episodes of `env` can succeed (driving envs), so success rate is a score.
+fn has_success(env: &str) -> bool {
+    let id = env.trim_start_matches("metadrive:");
+    env.starts_with("metadrive:") || crest_env::drive::DriveConfig::preset(id).is_some()
+}
+
+/// A final score: which summary number, and its name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+enum Metric {
+    Success,
+    Reward,
+}
+
+impl Metric {
+    fn of(self, s: &RunSummary) -> Option<f64> {
+        match self {
+            Metric::Success => s.success_rate,
+            Metric::Reward => s.episode_reward,
+        }
+    }
+    fn name(self) -> &'static str {
+        match self {
+            Metric::Success => "success rate",
+            Metric::Reward => "episode reward",
+        }
+    }
+    fn digits(self) -> usize {
+        match self {
+            Metric::Success => 2,
+            Metric::Reward => 1,
+        }
+    }
+    fn curve(self, c: &Curve) -> &Vec<f64> {
+        match self {
+            Metric::Success => &c.success,
+            Metric::Reward => &c.reward,
+        }
+    }
+}
+
+/// One group's numbers on one env.
+#[derive(Debug, Clone, Serialize)]
+struct GroupStats {
+    label: String,
+    runs: usize,
+    metric: Metric,
+    scores: Vec<f64>,
+    iqm: Estimate,
+    mean: Estimate,
+    median: Estimate,
+}
+
+/// P(row > column) on one env.
+#[derive(Debug, Clone, Serialize)]
+struct Improvement {
+    x: String,
+    y: String,
+    metric: Metric,
+    probability: Estimate,
+}
+
+/// Everything `stats.json` holds for one env.
+#[derive(Debug, Clone, Serialize)]
+struct EnvStats {
+    env: String,
+    bootstrap_reps: usize,
+    confidence: f64,
+    groups: Vec<GroupStats>,
+    improvement: Vec<Improvement>,
+}
+
+fn ci(e: &Estimate, d: usize) -> String {
+    if e.point.is_nan() { "–".into() } else { format!("{:.d$} [{:.d$}, {:.d$}]", e.point, e.lo, e.hi) }
+}
+
+fn opt(v: Option<f64>, d: usize) -> String {
+    v.filter(|x| x.is_finite()).map_or("–".into(), |x| format!("{x:.d$}"))
+}
+
+/// Writes `results.md`, `stats.json` and the figures; returns the Markdown.
+pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: usize) -> Result<String, CliError> {
+    if reps < 100 {
+        return Err(CliError::input(format!("--bootstrap-reps must be at least 100, got {reps}")));
+    }
+    let boot = Bootstrap { reps, confidence: 0.95, seed: 0 };
+    let runs = plan.runs();
+    let mut md = String::new();
+    let _ = writeln!(md, "# {}\n", plan.title);
+    let finished = runs.iter().filter(|r| super::is_finished(out, r)).count();
+    let _ = writeln!(
+        md,
+        "{finished} of {} runs finished ({} configuration(s) × {} env(s) × seeds 0–{}); this invocation took {elapsed:.0} s of wall time.\n",
+        runs.len(),
+        plan.groups.len(),
+        plan.envs.len(),
+        plan.seeds - 1
+    );
+    let _ = writeln!(
+        md,
+        "\"Final\" = the mean over the last 100 finished training episodes at the end of a run (the paper's definition). \
+         Each cell gives the statistic over seeds and its 95% stratified-bootstrap confidence interval ({reps} resamples, seed 0; \
+         percentile method, as rliable). IQM = interquartile mean: the mean of the middle 50% of runs, robust to outlier seeds. \
+         With few seeds the intervals are wide; an interval that contains another's point estimate is no evidence of a difference.\n"
+    );
+    let mut all_stats = Vec::new();
+    let mut figure_names = Vec::new();
+    for env in &plan.envs {
+        let metrics: &[Metric] = if has_success(env) { &[Metric::Success, Metric::Reward] } else { &[Metric::Reward] };
+        let primary = metrics[0];
+        let env_runs: Vec<&RunSpec> = runs.iter().filter(|r| &r.env == env).collect();
+        let summaries: Vec<Vec<RunSummary>> = (0..plan.groups.len())
+            .map(|g| {
+                env_runs
+                    .iter()
+                    .filter(|r| r.group == g)
+                    .filter_map(|r| RunSummary::read(&out.join("runs").join(&r.name).join("summary.json")).ok())
+                    .collect()
+            })
+            .collect();
+        let _ = writeln!(md, "## {env}\n");
+        // Final scores.
+        let with_paper = plan.groups.iter().any(|g| g.paper.is_some());
+        let mut head = format!("| algorithm | seeds | IQM {p} [95% CI] | mean {p} [95% CI] | median {p} |", p = primary.name());
+        if metrics.len() > 1 {
+            head.push_str(" IQM episode reward [95% CI] |");
+        }
+        head.push_str(" wall time per run [s] | steps/s |");
+        if with_paper {
+            head.push_str(" paper: success | paper: reward |");
+        }
+        let _ = writeln!(md, "{head}\n{}", "|---".repeat(head.matches('|').count() - 1) + "|");
+        let mut groups = Vec::new();
+        for (g, sums) in plan.groups.iter().zip(&summaries) {
+            let scores: Vec<f64> = sums.iter().filter_map(|s| primary.of(s)).filter(|v| v.is_finite()).collect();
+            let est = |m: Aggregate| {
+                if scores.is_empty() {
+                    Estimate { point: f64::NAN, lo: f64::NAN, hi: f64::NAN }
+                } else {
+                    boot.aggregate(m, &[scores.clone()])
+                }
+            };
+            let gs = GroupStats {
+                label: g.label.clone(),
+                runs: scores.len(),
+                metric: primary,
+                iqm: est(Aggregate::Iqm),
+                mean: est(Aggregate::Mean),
+                median: est(Aggregate::Median),
+                scores: scores.clone(),
+            };
+            let d = primary.digits();
+            let median = if gs.median.point.is_nan() { "–".into() } else { format!("{:.d$}", gs.median.point) };
+            let mut row = format!("| {} | {} | {} | {} | {median} |", g.label, gs.runs, ci(&gs.iqm, d), ci(&gs.mean, d));
+            if metrics.len() > 1 {
+                let r: Vec<f64> = sums.iter().filter_map(|s| s.episode_reward).filter(|v| v.is_finite()).collect();
+                let cell = if r.is_empty() { "–".into() } else { ci(&boot.aggregate(Aggregate::Iqm, &[r]), 1) };
+                row.push_str(&format!(" {cell} |"));
+            }
+            let wall: Vec<f64> = sums.iter().map(|s| s.wall_s).collect();
+            let sps: Vec<f64> = sums.iter().map(|s| s.steps_per_s).collect();
+            let avg = |v: &[f64]| (!v.is_empty()).then(|| crest_runlog::stats::mean(v));
+            row.push_str(&format!(" {} | {} |", opt(avg(&wall), 0), opt(avg(&sps), 0)));
+            if with_paper {
+                let p = g.paper.unwrap_or(super::PaperRow { success: None, reward: None, samples: None, wall_s: None });
+                row.push_str(&format!(" {} | {} |", opt(p.success, 2), opt(p.reward, 2)));
+            }
+            let _ = writeln!(md, "{row}");
+            groups.push(gs);
+        }
+        if with_paper {
+            let _ = writeln!(md, "\nThe paper's numbers are single runs (one seed each), so they carry no interval.");
+        }
+        // Probability of improvement.
+        let mut improvement = Vec::new();
+        let ready: Vec<&GroupStats> = groups.iter().filter(|g| g.runs > 0).collect();
+        if ready.len() > 1 {
+            let _ = writeln!(md, "\n### Probability of improvement ({})\n", primary.name());
+            let _ = writeln!(
+                md,
+                "P(X > Y) = the probability that a run of X ends with a higher final {} than a run of Y (ties count ½), \
+                 with its 95% bootstrap interval; X beats Y when the whole interval lies above 0.5.\n",
+                primary.name()
+            );
+            let _ = writeln!(md, "| X | Y | probability of improvement P(X > Y) [95% CI] | verdict |");
+            let _ = writeln!(md, "|---|---|---|---|");
+            let mut sentences = Vec::new();
+            for (i, x) in ready.iter().enumerate() {
+                for y in &ready[i + 1..] {
+                    let p = boot.probability_of_improvement(&[x.scores.clone()], &[y.scores.clone()]);
+                    let verdict = if p.lo > 0.5 {
+                        format!("{} beats {}", x.label, y.label)
+                    } else if p.hi < 0.5 {
+                        format!("{} beats {}", y.label, x.label)
+                    } else {
+                        "no detectable difference".to_string()
+                    };
+                    let _ = writeln!(md, "| {} | {} | {} | {verdict} |", x.label, y.label, ci(&p, 2));
+                    let how = if p.lo > 0.5 || p.hi < 0.5 {
+                        "the interval excludes 0.5"
+                    } else {
+                        "the interval contains 0.5, so this is not settled"
+                    };
+                    sentences.push(format!(
+                        "- {} > {} with probability {:.2} [{:.2}, {:.2}] over {} and {} seeds: {how}.",
+                        x.label, y.label, p.point, p.lo, p.hi, x.runs, y.runs
+                    ));
+                    improvement.push(Improvement { x: x.label.clone(), y: y.label.clone(), metric: primary, probability: p });
+                }
+            }
+            let _ = writeln!(md);
+            for s in sentences {
+                let _ = writeln!(md, "{s}");
+            }
+        }
+        // Figures.
+        let curves: Vec<Vec<Curve>> = (0..plan.groups.len())
+            .map(|g| {
+                env_runs
+                    .iter()
+                    .filter(|r| r.group == g)
+                    .filter_map(|r| read_curve(&out.join("runs").join(&r.name).join("progress.csv")).ok())
+                    .collect()
+            })
+            .collect();
+        let slug = super::env_slug(env);
+        let stem = if plan.envs.len() > 1 { format!("{slug}_") } else { String::new() };
+        let plot_groups: Vec<Group> = plan
+            .groups
+            .iter()
+            .zip(&curves)
+            .map(|(g, c)| Group { label: format!("{} (n={})", g.label, c.len()), curves: c.clone(), reference: false })
+            .collect();
+        let [reward_fig, success_fig] = figures(&plot_groups, env);
+        let mut figs = vec![(format!("{stem}curves_reward"), reward_fig, "Learning curves: mean over seeds, band = min–max over seeds.")];
+        if metrics.len() > 1 {
+            figs.push((format!("{stem}curves_success"), success_fig, "Learning curves: mean over seeds, band = min–max over seeds."));
+        }
+        for &m in metrics {
+            figs.push((
+                format!("{stem}iqm_{}", metric_slug(m)),
+                iqm_curves(plan, &curves, m, env, &boot),
+                "IQM sample-efficiency curve: the interquartile mean over seeds at each step, band = its 95% bootstrap interval.",
+            ));
+        }
+        figs.push((
+            format!("{stem}profile_{}", metric_slug(primary)),
+            profile(&groups, primary, env, &boot),
+            "Performance profile: the fraction of runs whose final score exceeds τ, band = its 95% bootstrap interval.",
+        ));
+        if !refs.is_empty() {
+            let [r, s] = figures(refs, &format!("{env}: the paper's own logs"));
+            figs.push((format!("{stem}reference_reward"), r, "The paper's own training logs (single runs), on their own x-range."));
+            if metrics.len() > 1 {
+                figs.push((format!("{stem}reference_success"), s, "The paper's own training logs (single runs), on their own x-range."));
+            }
+        }
+        let _ = writeln!(md, "\n### Figures\n");
+        for (name, fig, caption) in &figs {
+            figure_names.extend(write_figure(out, name, fig)?);
+            let _ = writeln!(md, "![{name}]({name}.png)\n\n*{caption}*\n");
+        }
+        all_stats.push(EnvStats { env: env.clone(), bootstrap_reps: reps, confidence: 0.95, groups, improvement });
+    }
+    let _ = writeln!(
+        md,
+        "Every finished run's directory is under `runs/`, its console output under `logs/`; `stats.json` holds these numbers."
+    );
+    crest_runlog::write_atomic(&out.join("stats.json"), &crest_runlog::to_json(&all_stats))
+        .map_err(|e| CliError::runtime(format!("cannot write stats.json: {e}")))?;
+    crest_runlog::write_atomic(&out.join("results.md"), md.as_bytes())
+        .map_err(|e| CliError::runtime(format!("cannot write results.md: {e}")))?;
+    Ok(md)
+}
+
+fn metric_slug(m: Metric) -> &'static str {
+    match m {
+        Metric::Success => "success",
+        Metric::Reward => "reward",
+    }
+}
+
+/// IQM over seeds on a grid of 60 steps per group, with a bootstrap band.
+fn iqm_curves(plan: &SweepPlan, curves: &[Vec<Curve>], m: Metric, env: &str, boot: &Bootstrap) -> Figure {
+    let series = plan
+        .groups
+        .iter()
+        .zip(curves)
+        .enumerate()
+        .map(|(i, (g, cs))| {
+            let end = cs.iter().filter_map(|c| c.steps.last().copied()).fold(f64::INFINITY, f64::min);
+            let start = cs.iter().filter_map(|c| c.steps.first().copied()).fold(0.0f64, f64::max);
+            let (mut x, mut y, mut lo, mut hi) = (vec![], vec![], vec![], vec![]);
+            if end.is_finite() && end > start {
+                let grid: Vec<f64> = (0..=60).map(|k| start + (end - start) * k as f64 / 60.0).collect();
+                let at: Vec<Vec<f64>> = grid
+                    .iter()
+                    .map(|&s| cs.iter().filter_map(|c| interpolate(&c.steps, m.curve(c), s)).filter(|v| v.is_finite()).collect())
+                    .collect();
+                let small = Bootstrap { reps: boot.reps.min(500), ..*boot };
+                for (s, vals) in grid.iter().zip(&at) {
+                    if vals.is_empty() {
+                        continue;
+                    }
+                    let e = small.aggregate(Aggregate::Iqm, &[vals.clone()]);
+                    x.push(*s);
+                    y.push(iqm(vals));
+                    lo.push(e.lo);
+                    hi.push(e.hi);
+                }
+            }
+            Series { label: format!("{} (n={})", g.label, cs.len()), color: PALETTE[i % PALETTE.len()], x, y, lo, hi, dashed: false }
+        })
+        .collect();
+    Figure { title: format!("{env}: IQM of {}", m.name()), x_label: "env steps".into(), y_label: format!("IQM {}", m.name()), series }
+}
+
+/// Performance profiles of the groups' final scores, with bootstrap bands.
+fn profile(groups: &[GroupStats], m: Metric, env: &str, boot: &Bootstrap) -> Figure {
+    let all: Vec<f64> = groups.iter().flat_map(|g| g.scores.iter().copied()).collect();
+    let (lo, hi) = all.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+    let (lo, hi) = if m == Metric::Success {
+        (0.0, 1.0)
+    } else if lo < hi {
+        (lo, hi)
+    } else {
+        (lo - 1.0, lo + 1.0)
+    };
+    let taus: Vec<f64> = (0..=50).map(|k| lo + (hi - lo) * k as f64 / 50.0).collect();
+    let series = groups
+        .iter()
+        .enumerate()
+        .filter(|(_, g)| g.runs > 0)
+        .map(|(i, g)| {
+            let scores: Scores = vec![g.scores.clone()];
+            let est = boot.performance_profile(&scores, &taus);
+            Series {
+                label: format!("{} (n={})", g.label, g.runs),
+                color: PALETTE[i % PALETTE.len()],
+                x: taus.clone(),
+                y: est.iter().map(|e| e.point).collect(),
+                lo: est.iter().map(|e| e.lo).collect(),
+                hi: est.iter().map(|e| e.hi).collect(),
+                dashed: false,
+            }
+        })
+        .collect();
+    Figure {
+        title: format!("{env}: performance profile"),
+        x_label: format!("final {} threshold tau", m.name()),
+        y_label: "fraction of runs with score > tau".into(),
+        series,
+    }
+}

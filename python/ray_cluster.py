@@ -1,0 +1,306 @@
+"""A throwaway multi-node Ray cluster on ONE machine, on loopback, for tests of
+`crest-rl sweep --backend ray` (python/ray_sweep.py).
+
+Every node is a `ray start --block` process started in a session of its own
+(setsid), so the node IS a process group: stopping a node signals that group and
+nothing else -- never `ray stop`, which kills every Ray process of the machine.
+
+Python API:
+    address, head = start_head(num_cpus=1, temp_dir="/tmp/rh")
+    worker = start_worker(address, num_cpus=1, token_path=head.token_path)
+    os.environ.update(head.env)        # the driver needs RAY_AUTH_TOKEN_PATH
+    ...
+    stop(worker); stop(head)
+
+CLI (for a Rust test; each command returns once the node is up, or has gone):
+    python ray_cluster.py head   --num-cpus 1 [--temp-dir D] --pidfile H.json
+    python ray_cluster.py worker --address A --num-cpus 1 --pidfile W.json [--token-path P]
+    python ray_cluster.py stop   --pidfile W.json [--grace 5]
+`head` and `worker` print the handle as one JSON line on stdout and write it to
+--pidfile: {"role", "pgid", "address", "ip", "temp_dir", "log", "token_path",
+"env"}. Start the driver with the head's "env" added to its environment.
+Exit status: 0 ok, 1 the node did not come up (the tail of its log on stderr), 2
+bad arguments.
+
+Why it is done this way (Ray 2.61; see also the report in the sweep docs):
+  * Ray rewrites 127.0.0.1 / localhost given as --node-ip-address or --address
+    into the machine's routable address, unless RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0,
+    which in turn forbids worker nodes. So the head takes 127.0.0.2 (loopback, but
+    not "localhost" to Ray), and a worker that names no --ip gets 127.0.0.1: the
+    source address Linux uses towards 127.0.0.2. All traffic stays on `lo`.
+  * Ray >= 2.5x turns token authentication on by default: the head writes a
+    fresh token to TEMP_DIR/auth_token (mode 0600) and every node and the driver
+    get RAY_AUTH_TOKEN_PATH pointing at it (~/.ray/auth_token is never touched).
+  * Fixed default ports (GCS 6379, dashboard 8265, agent 52365, worker ports
+    10002-19999) are replaced by free ones / OS-chosen ones, so several nodes and
+    several test clusters can share the machine.
+  * Each node has its own short --temp-dir (Unix socket paths must stay under
+    107 bytes; Ray adds about 62 to it).
+  * stop(): SIGTERM to the `ray start` leader only (it drains the node and stops
+    its children); SIGTERM to the whole group makes the GCS hang in its own
+    shutdown for ~30 s. After `grace` seconds the whole group gets SIGKILL.
+"""
+
+import argparse
+import dataclasses
+import json
+import os
+import secrets
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+
+HEAD_IP = "127.0.0.2"
+READY_LINE = "Ray runtime started"
+MAX_TEMP_DIR_LEN = 44
+
+
+@dataclasses.dataclass
+class NodeHandle:
+    role: str  # "head" or "worker"
+    pgid: int  # the `ray start --block` process; its group is the whole node
+    address: str  # the cluster's GCS address, host:port
+    ip: str  # this node's IP ("" = chosen by Ray)
+    temp_dir: str
+    log: str  # stdout+stderr of `ray start`
+    token_path: str
+    env: dict  # what a driver (or another node) must add to its environment
+
+    def to_json(self):
+        return json.dumps(dataclasses.asdict(self))
+
+    @staticmethod
+    def from_json(text):
+        return NodeHandle(**json.loads(text))
+
+
+def _ray_exe():
+    exe = os.environ.get("RAY_EXE")
+    if exe:
+        return exe
+    beside = os.path.join(os.path.dirname(sys.executable), "ray")
+    if os.access(beside, os.X_OK):
+        return beside
+    found = shutil.which("ray")
+    if not found:
+        raise RuntimeError("no `ray` executable beside %s nor on PATH" % sys.executable)
+    return found
+
+
+def _free_ports(n):
+    """n distinct TCP ports free on every interface (Ray binds most on 0.0.0.0)."""
+    socks = []
+    try:
+        for _ in range(n):
+            s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            s.bind(("", 0))
+            socks.append(s)
+        return [s.getsockname()[1] for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
+def _temp_dir(temp_dir, prefix):
+    if temp_dir is None:
+        temp_dir = tempfile.mkdtemp(prefix=prefix, dir="/tmp")
+    temp_dir = os.path.abspath(temp_dir)
+    if len(temp_dir) > MAX_TEMP_DIR_LEN:
+        raise ValueError(
+            "temp_dir %r is longer than %d characters: Ray's Unix socket paths "
+            "under it would pass 107 bytes" % (temp_dir, MAX_TEMP_DIR_LEN)
+        )
+    os.makedirs(temp_dir, exist_ok=True)
+    return temp_dir
+
+
+def _group_alive(pgid):
+    try:
+        os.killpg(pgid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    # A zombie leader still counts as a member; ask /proc whether any live one is left.
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit():
+            continue
+        try:
+            with open("/proc/%s/stat" % pid) as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[2]) == pgid and fields[0] != "Z":
+            return True
+    return False
+
+
+def _launch(role, args, temp_dir, token_path, address, ip, timeout):
+    log = os.path.join(temp_dir, "ray-start-%s.log" % role)
+    env = dict(os.environ)
+    env.update(
+        RAY_USAGE_STATS_ENABLED="0",
+        RAY_AUTH_TOKEN_PATH=token_path,
+    )
+    env.pop("RAY_ADDRESS", None)
+    with open(log, "wb") as out:
+        proc = subprocess.Popen(
+            [_ray_exe(), "start"] + args + ["--block"],
+            stdin=subprocess.DEVNULL,
+            stdout=out,
+            stderr=subprocess.STDOUT,
+            env=env,
+            start_new_session=True,  # setsid: the node is process group proc.pid
+            close_fds=True,
+        )
+    handle = NodeHandle(
+        role=role,
+        pgid=proc.pid,
+        address=address,
+        ip=ip,
+        temp_dir=temp_dir,
+        log=log,
+        token_path=token_path,
+        env={"RAY_AUTH_TOKEN_PATH": token_path, "RAY_USAGE_STATS_ENABLED": "0"},
+    )
+    deadline = time.monotonic() + timeout
+    while True:
+        with open(log, "rb") as f:
+            text = f.read().decode("utf-8", "replace")
+        if READY_LINE in text:
+            return handle
+        if proc.poll() is not None or time.monotonic() > deadline:
+            why = "exited with %s" % proc.returncode if proc.poll() is not None else "timed out"
+            stop(handle, grace=0)
+            tail = "\n".join(text.splitlines()[-15:])
+            raise RuntimeError("ray %s node %s; end of %s:\n%s" % (role, why, log, tail))
+        time.sleep(0.2)
+
+
+def _common_args(num_cpus, temp_dir, object_store_memory, agent_port, metrics_port):
+    return [
+        "--num-cpus", str(num_cpus),
+        "--disable-usage-stats",
+        "--temp-dir", temp_dir,
+        "--object-store-memory", str(object_store_memory),
+        "--dashboard-agent-listen-port", str(agent_port),
+        "--metrics-export-port", str(metrics_port),
+        "--min-worker-port", "0",
+        "--max-worker-port", "0",
+    ]
+
+
+def start_head(num_cpus=1, temp_dir=None, ip=HEAD_IP, object_store_memory=80 * 1024 * 1024,
+               timeout=60.0):
+    """Starts a head node on `ip`; returns (address, handle). Address is ip:port."""
+    temp_dir = _temp_dir(temp_dir, "rayh-")
+    token_path = os.path.join(temp_dir, "auth_token")
+    fd = os.open(token_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(secrets.token_hex(32))
+    gcs_port, dash_port, agent_port, metrics_port = _free_ports(4)
+    address = "%s:%d" % (ip, gcs_port)
+    args = ["--head", "--node-ip-address", ip, "--port", str(gcs_port),
+            "--include-dashboard=false", "--dashboard-port", str(dash_port)]
+    args += _common_args(num_cpus, temp_dir, object_store_memory, agent_port, metrics_port)
+    handle = _launch("head", args, temp_dir, token_path, address, ip, timeout)
+    return address, handle
+
+
+def start_worker(address, num_cpus=1, temp_dir=None, ip=None, token_path=None,
+                 object_store_memory=80 * 1024 * 1024, timeout=60.0):
+    """Starts a node joining `address`. ip None: Ray's choice (127.0.0.1 here).
+    token_path None: $RAY_AUTH_TOKEN_PATH."""
+    token_path = token_path or os.environ.get("RAY_AUTH_TOKEN_PATH")
+    if not token_path:
+        raise ValueError("no token_path given and RAY_AUTH_TOKEN_PATH is not set")
+    temp_dir = _temp_dir(temp_dir, "rayw-")
+    agent_port, metrics_port = _free_ports(2)
+    args = ["--address", address]
+    if ip:
+        args += ["--node-ip-address", ip]
+    args += _common_args(num_cpus, temp_dir, object_store_memory, agent_port, metrics_port)
+    return _launch("worker", args, temp_dir, token_path, address, ip or "", timeout)
+
+
+def stop(handle, grace=5.0):
+    """Stops that node and nothing else: SIGTERM to its leader, then after `grace`
+    seconds SIGKILL to its whole process group; returns once no process of the
+    group is left (or after 30 s more, returning False)."""
+    pgid = handle.pgid
+    if grace > 0:
+        try:
+            os.kill(pgid, signal.SIGTERM)
+        except ProcessLookupError:
+            pass
+        deadline = time.monotonic() + grace
+        while time.monotonic() < deadline and _group_alive(pgid):
+            time.sleep(0.1)
+    try:
+        os.killpg(pgid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    deadline = time.monotonic() + 30
+    while _group_alive(pgid):
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(0.1)
+    # Reap the leader if it is our child (API use); harmless otherwise.
+    try:
+        os.waitpid(pgid, os.WNOHANG)
+    except ChildProcessError:
+        pass
+    return True
+
+
+def _main(argv):
+    p = argparse.ArgumentParser(description="Loopback Ray nodes for tests.")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    h = sub.add_parser("head")
+    h.add_argument("--num-cpus", type=int, default=1)
+    h.add_argument("--temp-dir")
+    h.add_argument("--ip", default=HEAD_IP)
+    h.add_argument("--pidfile", required=True)
+    w = sub.add_parser("worker")
+    w.add_argument("--address", required=True)
+    w.add_argument("--num-cpus", type=int, default=1)
+    w.add_argument("--temp-dir")
+    w.add_argument("--ip")
+    w.add_argument("--token-path")
+    w.add_argument("--pidfile", required=True)
+    s = sub.add_parser("stop")
+    s.add_argument("--pidfile", required=True)
+    s.add_argument("--grace", type=float, default=5.0)
+    a = p.parse_args(argv)
+    try:
+        if a.cmd == "head":
+            _, handle = start_head(a.num_cpus, a.temp_dir, a.ip)
+        elif a.cmd == "worker":
+            handle = start_worker(a.address, a.num_cpus, a.temp_dir, a.ip, a.token_path)
+        else:
+            with open(a.pidfile) as f:
+                handle = NodeHandle.from_json(f.read())
+            if not stop(handle, a.grace):
+                print("process group %d still alive" % handle.pgid, file=sys.stderr)
+                return 1
+            os.unlink(a.pidfile)
+            return 0
+    except ValueError as e:
+        print("ray_cluster: %s" % e, file=sys.stderr)
+        return 2
+    except RuntimeError as e:
+        print("ray_cluster: %s" % e, file=sys.stderr)
+        return 1
+    with open(a.pidfile + ".tmp", "w") as f:
+        f.write(handle.to_json() + "\n")
+    os.replace(a.pidfile + ".tmp", a.pidfile)
+    print(handle.to_json(), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(_main(sys.argv[1:]))
