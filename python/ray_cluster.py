@@ -118,14 +118,9 @@ def _temp_dir(temp_dir, prefix):
     return temp_dir
 
 
-def _group_alive(pgid):
-    try:
-        os.killpg(pgid, 0)
-    except ProcessLookupError:
-        return False
-    except PermissionError:
-        return True
-    # A zombie leader still counts as a member; ask /proc whether any live one is left.
+def _procs():
+    """{pid: (ppid, pgid, state, start_time)} of every process, from /proc."""
+    out = {}
     for pid in os.listdir("/proc"):
         if not pid.isdigit():
             continue
@@ -134,9 +129,36 @@ def _group_alive(pgid):
                 fields = f.read().rsplit(")", 1)[1].split()
         except OSError:
             continue
-        if int(fields[2]) == pgid and fields[0] != "Z":
-            return True
-    return False
+        out[int(pid)] = (int(fields[1]), int(fields[2]), fields[0], fields[19])
+    return out
+
+
+def _members(pgid, known=()):
+    """Live processes of the node, as {(pid, start_time)}: its process group, every
+    descendant of the leader (Ray puts each worker process in a process group of
+    its own), and those of `known` still alive (same pid and start time)."""
+    procs = _procs()
+    live = {pid: v for pid, v in procs.items() if v[2] != "Z"}
+    found = {(pid, v[3]) for pid, v in live.items() if v[1] == pgid}
+    frontier, seen = [pgid], {pgid}
+    while frontier:
+        parent = frontier.pop()
+        for pid, v in procs.items():
+            if v[0] == parent and pid not in seen:
+                seen.add(pid)
+                frontier.append(pid)
+                if pid in live:
+                    found.add((pid, v[3]))
+    found |= {(pid, t) for pid, t in known if pid in live and live[pid][3] == t}
+    return found
+
+
+def _kill_all(members, sig):
+    for pid, _ in members:
+        try:
+            os.kill(pid, sig)
+        except (ProcessLookupError, PermissionError):
+            pass
 
 
 def _launch(role, args, temp_dir, token_path, address, ip, timeout):
@@ -228,26 +250,29 @@ def start_worker(address, num_cpus=1, temp_dir=None, ip=None, token_path=None,
 
 
 def stop(handle, grace=5.0):
-    """Stops that node and nothing else: SIGTERM to its leader, then after `grace`
-    seconds SIGKILL to its whole process group; returns once no process of the
-    group is left (or after 30 s more, returning False)."""
+    """Stops that node and nothing else: SIGTERM to its `ray start` leader, then
+    after `grace` seconds SIGKILL to what is left of its process group and of the
+    leader's descendants (grace 0: SIGKILL at once, like a crashed machine).
+    Returns True once none is left, False if some still are after 30 s more."""
     pgid = handle.pgid
-    if grace > 0:
+    known = _members(pgid)
+    if grace > 0 and known:
         try:
             os.kill(pgid, signal.SIGTERM)
         except ProcessLookupError:
             pass
         deadline = time.monotonic() + grace
-        while time.monotonic() < deadline and _group_alive(pgid):
+        while time.monotonic() < deadline and _members(pgid, known):
             time.sleep(0.1)
-    try:
-        os.killpg(pgid, signal.SIGKILL)
-    except ProcessLookupError:
-        pass
     deadline = time.monotonic() + 30
-    while _group_alive(pgid):
+    while True:
+        left = _members(pgid, known)
+        if not left:
+            break
         if time.monotonic() > deadline:
             return False
+        known |= left
+        _kill_all(left, signal.SIGKILL)
         time.sleep(0.1)
     # Reap the leader if it is our child (API use); harmless otherwise.
     try:

@@ -172,11 +172,28 @@ def task_shared(exe, index, name, out):
     return {"ip": ip, "node_id": node_id, "seconds": time.time() - start}
 
 
+def _remove_stale_temp_dirs():
+    """Removes the temp dirs of archive tasks whose Ray worker died (a lost node
+    cannot clean up after itself): crest-ray-task-PID-* with no process PID."""
+    root = tempfile.gettempdir()
+    for entry in os.listdir(root):
+        m = re.match(r"^crest-ray-task-(\d+)-", entry)
+        if not m:
+            continue
+        try:
+            os.kill(int(m.group(1)), 0)
+        except ProcessLookupError:
+            shutil.rmtree(os.path.join(root, entry), ignore_errors=True)
+        except OSError:
+            pass
+
+
 def task_archive(exe, index, name, sweep_toml):
     """One run in a temp dir of its node; returns the run dir as tar.gz bytes."""
     ip, node_id = _node()
     start = time.time()
-    tmp = tempfile.mkdtemp(prefix="crest-sweep-")
+    _remove_stale_temp_dirs()
+    tmp = tempfile.mkdtemp(prefix="crest-ray-task-%d-" % os.getpid())
     try:
         with open(os.path.join(tmp, "sweep.toml"), "w") as f:
             f.write(sweep_toml)
@@ -189,7 +206,10 @@ def task_archive(exe, index, name, sweep_toml):
         run = os.path.join(tmp, "runs", name)
         if rc != 0 or not os.path.isdir(run):
             why = "exit status %d" % rc if rc != 0 else "exit status 0 but no runs/%s" % name
-            raise RuntimeError("%s on node %s; log tail:\n%s" % (why, ip, _tail(log)))
+            tail = _tail(log)
+            last = tail.splitlines()[-1] if tail else ""
+            raise RuntimeError("%s on node %s: %s\n--- end of its log ---\n%s" % (
+                why, ip, last, tail))
         buf = io.BytesIO()
         with tarfile.open(fileobj=buf, mode="w:gz") as tar:
             tar.add(run, arcname=name)

@@ -33,6 +33,31 @@ pub struct Figure {
     pub y_label: String,
     /// The lines.
     pub series: Vec<Series>,
+    /// One line under the plot saying what the lines and bands are (empty for none).
+    pub caption: String,
+}
+
+/// Font sizes [px] of a figure's texts, shared by the SVG and the PNG.
+pub mod sizes {
+    /// The title.
+    pub const TITLE: f64 = 18.0;
+    /// The axis labels.
+    pub const AXIS: f64 = 15.0;
+    /// Tick labels.
+    pub const TICK: f64 = 13.0;
+    /// Legend labels.
+    pub const LEGEND: f64 = 13.0;
+    /// The caption.
+    pub const CAPTION: f64 = 12.0;
+}
+
+/// Where legend labels start, right of the plot area [px] (after a 24 px swatch).
+pub const LEGEND_TEXT_X: f64 = 42.0;
+
+/// A width estimate for SVG text (DejaVu Sans averages about 0.58 em per character), so the
+/// SVG's frame leaves room without measuring glyphs.
+pub fn estimate_width(text: &str, size: f64) -> f64 {
+    0.58 * size * text.chars().count() as f64
 }
 
 /// Plot-area geometry shared by the SVG and PNG renderers.
@@ -77,24 +102,38 @@ pub fn ticks(lo: f64, hi: f64, n: usize) -> Vec<f64> {
     out
 }
 
-/// A compact number for tick labels (`20k`, `1M`, `0.5`).
-pub fn tick_label(v: f64) -> String {
-    let a = v.abs();
-    if a >= 1e6 && (v / 1e6).fract() == 0.0 {
-        format!("{}M", v / 1e6)
-    } else if a >= 1e3 && (v / 1e3).fract() == 0.0 {
-        format!("{}k", v / 1e3)
-    } else if a >= 1e3 {
-        format!("{:.0}", v)
+/// Labels for a list of ticks in one style: all in M, all in k, or all plain, each with the
+/// fewest decimals that tell the ticks apart (`0, 20k, 40k`; `0, 0.5M, 1M`; `0.25, 0.5`).
+pub fn tick_labels(ticks: &[f64]) -> Vec<String> {
+    let top = ticks.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let (div, unit) = if top >= 1e6 {
+        (1e6, "M")
+    } else if top >= 1e4 {
+        (1e3, "k")
     } else {
-        let s = format!("{v:.2}");
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    }
+        (1.0, "")
+    };
+    let exact = |d: i32| {
+        ticks.iter().all(|v| {
+            let x = v / div * 10f64.powi(d);
+            (x - x.round()).abs() < 1e-6 * x.abs().max(1.0)
+        })
+    };
+    let decimals = (0..=4).find(|&d| exact(d)).unwrap_or(4) as usize;
+    ticks
+        .iter()
+        .map(|v| {
+            let x = v / div;
+            if x == 0.0 { "0".to_string() } else { format!("{x:.decimals$}{unit}") }
+        })
+        .collect()
 }
 
 impl Figure {
-    /// The frame this figure is drawn in at `width × height` px.
-    pub fn frame(&self, width: f64, height: f64) -> Frame {
+    /// The frame this figure is drawn in at `width × height` px, with room on the right for
+    /// the legend as wide as `measure(label, size)` [px] says the longest label is (at most
+    /// 40% of the width) and room below for the caption.
+    pub fn frame(&self, width: f64, height: f64, measure: &dyn Fn(&str, f64) -> f64) -> Frame {
         let (mut x0, mut x1, mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY);
         for s in &self.series {
             for (i, &x) in s.x.iter().enumerate() {
@@ -115,34 +154,42 @@ impl Figure {
             (y0, y1) = (y0 - 0.5, y1 + 0.5);
         }
         let pad = 0.05 * (y1 - y0);
-        Frame { width, height, margins: [70.0, 170.0, 40.0, 50.0], range: [x0.min(0.0), x1, y0 - pad, y1 + pad] }
+        let legend = self.series.iter().map(|s| measure(&s.label, sizes::LEGEND)).fold(0.0f64, f64::max);
+        let right = (legend + LEGEND_TEXT_X + 12.0).clamp(40.0, 0.4 * width);
+        let bottom = if self.caption.is_empty() { 56.0 } else { 78.0 };
+        Frame { width, height, margins: [78.0, right, 44.0, bottom], range: [x0.min(0.0), x1, y0 - pad, y1 + pad] }
+    }
+
+    /// The largest size ≤ `size` at which `text` fits `room` [px] (at least 60% of `size`).
+    pub fn fit(text: &str, size: f64, room: f64, measure: &dyn Fn(&str, f64) -> f64) -> f64 {
+        let w = measure(text, size);
+        if w <= room { size } else { (size * room / w.max(1e-9)).max(0.6 * size) }
     }
 
     /// The figure as a standalone SVG document.
     pub fn to_svg(&self, width: f64, height: f64) -> String {
-        let f = self.frame(width, height);
+        let f = self.frame(width, height, &estimate_width);
         let mut s = String::new();
         let _ = writeln!(
             s,
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="sans-serif" font-size="12">"#
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="DejaVu Sans, sans-serif" font-size="{}">"#,
+            sizes::TICK
         );
         let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
         let [l, r, t, b] = f.margins;
-        let _ = writeln!(
-            s,
-            r#"<text x="{}" y="22" font-size="15" text-anchor="middle">{}</text>"#,
-            l + (width - l - r) / 2.0,
-            esc(&self.title)
-        );
-        for tx in ticks(f.range[0], f.range[1], 6) {
-            let (px, _) = f.to_px(tx, f.range[2]);
+        let title = Self::fit(&self.title, sizes::TITLE, width - 16.0, &estimate_width);
+        let _ = writeln!(s, r#"<text x="{}" y="26" font-size="{title:.1}" text-anchor="middle">{}</text>"#, width / 2.0, esc(&self.title));
+        let xt = ticks(f.range[0], f.range[1], 6);
+        for (tx, label) in xt.iter().zip(tick_labels(&xt)) {
+            let (px, _) = f.to_px(*tx, f.range[2]);
             let _ = writeln!(s, r##"<line x1="{px:.1}" y1="{t}" x2="{px:.1}" y2="{:.1}" stroke="#e5e5e5"/>"##, height - b);
-            let _ = writeln!(s, r#"<text x="{px:.1}" y="{:.1}" text-anchor="middle">{}</text>"#, height - b + 16.0, tick_label(tx));
+            let _ = writeln!(s, r#"<text x="{px:.1}" y="{:.1}" text-anchor="middle">{label}</text>"#, height - b + 18.0);
         }
-        for ty in ticks(f.range[2], f.range[3], 6) {
-            let (_, py) = f.to_px(f.range[0], ty);
+        let yt = ticks(f.range[2], f.range[3], 6);
+        for (ty, label) in yt.iter().zip(tick_labels(&yt)) {
+            let (_, py) = f.to_px(f.range[0], *ty);
             let _ = writeln!(s, r##"<line x1="{l}" y1="{py:.1}" x2="{:.1}" y2="{py:.1}" stroke="#e5e5e5"/>"##, width - r);
-            let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="end">{}</text>"#, l - 6.0, py + 4.0, tick_label(ty));
+            let _ = writeln!(s, r#"<text x="{:.1}" y="{:.1}" text-anchor="end">{label}</text>"#, l - 6.0, py + 4.5);
         }
         let _ = writeln!(
             s,
@@ -152,17 +199,28 @@ impl Figure {
         );
         let _ = writeln!(
             s,
-            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
+            r#"<text x="{:.1}" y="{:.1}" font-size="{}" text-anchor="middle">{}</text>"#,
             l + (width - l - r) / 2.0,
-            height - 12.0,
+            height - b + 40.0,
+            sizes::AXIS,
             esc(&self.x_label)
         );
         let _ = writeln!(
             s,
-            r#"<text transform="translate(16,{:.1}) rotate(-90)" text-anchor="middle">{}</text>"#,
+            r#"<text transform="translate(20,{:.1}) rotate(-90)" font-size="{}" text-anchor="middle">{}</text>"#,
             t + (height - t - b) / 2.0,
+            sizes::AXIS,
             esc(&self.y_label)
         );
+        if !self.caption.is_empty() {
+            let size = Self::fit(&self.caption, sizes::CAPTION, width - 16.0, &estimate_width);
+            let _ = writeln!(
+                s,
+                r#"<text x="8" y="{:.1}" font-size="{size:.1}" fill="rgb(70,70,70)">{}</text>"#,
+                height - 10.0,
+                esc(&self.caption)
+            );
+        }
         for (k, se) in self.series.iter().enumerate() {
             let col = format!("rgb({},{},{})", se.color[0], se.color[1], se.color[2]);
             if !se.lo.is_empty() {
@@ -175,10 +233,17 @@ impl Figure {
                 se.x.iter().zip(&se.y).filter(|(x, y)| x.is_finite() && y.is_finite()).map(|(x, y)| f.to_px(*x, *y)).collect();
             let dash = if se.dashed { r#" stroke-dasharray="6,4""# } else { "" };
             let _ = writeln!(s, r#"<polyline points="{}" fill="none" stroke="{col}" stroke-width="2"{dash}/>"#, points(&pts));
-            let ly = t + 14.0 + 20.0 * k as f64;
+            let ly = t + 14.0 + 22.0 * k as f64;
             let lx = width - r + 12.0;
             let _ = writeln!(s, r#"<line x1="{lx}" y1="{ly}" x2="{}" y2="{ly}" stroke="{col}" stroke-width="3"{dash}/>"#, lx + 24.0);
-            let _ = writeln!(s, r#"<text x="{}" y="{}">{}</text>"#, lx + 30.0, ly + 4.0, esc(&se.label));
+            let _ = writeln!(
+                s,
+                r#"<text x="{}" y="{}" font-size="{}">{}</text>"#,
+                width - r + LEGEND_TEXT_X,
+                ly + 4.5,
+                sizes::LEGEND,
+                esc(&se.label)
+            );
         }
         s.push_str("</svg>\n");
         s
@@ -200,9 +265,12 @@ mod tests {
     #[test]
     fn ticks_are_round_and_cover_the_range() {
         assert_eq!(ticks(0.0, 100_000.0, 5), vec![0.0, 20_000.0, 40_000.0, 60_000.0, 80_000.0, 100_000.0]);
-        assert_eq!(tick_label(20_000.0), "20k");
-        assert_eq!(tick_label(1_000_000.0), "1M");
-        assert_eq!(tick_label(0.25), "0.25");
+        // One style per axis: never "1k / 1500 / 2k".
+        assert_eq!(tick_labels(&[0.0, 20_000.0, 40_000.0, 100_000.0]), ["0", "20k", "40k", "100k"]);
+        assert_eq!(tick_labels(&[0.0, 500_000.0, 1_000_000.0]), ["0", "0.5M", "1.0M"]);
+        assert_eq!(tick_labels(&[1000.0, 1500.0, 2000.0]), ["1000", "1500", "2000"]);
+        assert_eq!(tick_labels(&[0.0, 0.25, 0.5]), ["0", "0.25", "0.50"]);
+        assert_eq!(tick_labels(&[-1500.0, -1000.0, -500.0]), ["-1500", "-1000", "-500"]);
     }
 
     #[test]
@@ -231,6 +299,7 @@ mod tests {
                     dashed: true,
                 },
             ],
+            caption: "band = min-max".into(),
         };
         let svg = fig.to_svg(640.0, 400.0);
         assert_eq!(svg.matches("<polyline").count(), 2);

@@ -19,10 +19,12 @@
 pub mod canvas;
 pub mod encode;
 pub mod font;
+pub mod label;
 pub mod render;
 
 pub use canvas::{Anchor, Canvas, MAX_SIDE, Px, Rgb, mix};
 pub use encode::{GifBuilder, VizError, default_palette, encode_gif, encode_png, palette_with};
+pub use label::label_width;
 pub use render::{
     RenderOptions, Theme, View, draw_actors, draw_vehicle, lane_polygon, map_view, render_map, render_static, sidewalk_polygon,
 };

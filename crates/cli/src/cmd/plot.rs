@@ -4,7 +4,7 @@
 
 use crate::CliError;
 use crate::args::PlotArgs;
-use crest_runlog::plot::{Figure, Series, tick_label, ticks};
+use crest_runlog::plot::{Figure, LEGEND_TEXT_X, Series, sizes, tick_labels, ticks};
 use crest_runlog::results::{Curve, interpolate, read_curve};
 use crest_viz::{Anchor, Canvas};
 use std::collections::BTreeMap;
@@ -48,7 +48,13 @@ fn aggregate(curves: &[Curve], pick: fn(&Curve) -> &Vec<f64>) -> (Vec<f64>, Vec<
 
 /// The reward and success-rate figures of `groups`.
 pub fn figures(groups: &[Group], title: &str) -> [Figure; 2] {
+    let band = if groups.iter().any(|g| !g.reference && g.curves.len() > 1) {
+        "Lines: mean over seeds; shaded band: min to max over seeds. Dashed: reference logs (single runs)."
+    } else {
+        "Lines: one run each. Dashed: reference logs (single runs)."
+    };
     let make = |metric: &str, pick: fn(&Curve) -> &Vec<f64>| Figure {
+        caption: band.into(),
         title: format!("{title}: {metric}"),
         x_label: "env steps".into(),
         y_label: metric.into(),
@@ -76,28 +82,22 @@ pub fn figures(groups: &[Group], title: &str) -> [Figure; 2] {
 /// Text colour of the PNG figures (the SVG's default fill).
 const INK: [u8; 3] = [0, 0, 0];
 
-/// The largest of the text scales 2 and 1 at which every string of `texts` is at most `room` px wide.
-fn fit_scale<'a>(texts: impl IntoIterator<Item = &'a str>, room: f64) -> u32 {
-    if texts.into_iter().all(|s| Canvas::text_width(s, 2) - 2.0 <= room) { 2 } else { 1 }
-}
-
-/// Rasterises a figure to PNG: grid, band, lines, legend, and the SVG's text (see [`figure_canvas`]).
+/// Rasterises a figure to PNG (see [`figure_canvas`]).
 pub fn figure_png(fig: &Figure, width: u32, height: u32) -> Vec<u8> {
     crest_viz::encode_png(&figure_canvas(fig, width, height))
 }
 
-/// Draws a figure like [`Figure::to_svg`] does: grid, band, lines, legend swatches and labels,
-/// title, axis labels and tick labels (same ticks and [`tick_label`] formatting), in the
-/// built-in bitmap font. Each text (the tick labels of both axes together, the legend labels
-/// together) is drawn at scale 2 where it fits its room and at scale 1 otherwise; positions
-/// follow the SVG's, adjusted to the font's 7-row capitals.
+/// Draws a figure as [`Figure::to_svg`] lays it out: grid, bands, lines, legend, title, axis
+/// and tick labels and the caption, in anti-aliased DejaVu Sans at the sizes of
+/// [`crest_runlog::plot::sizes`]; a title or caption too wide for the picture is drawn smaller,
+/// never clipped.
 pub fn figure_canvas(fig: &Figure, width: u32, height: u32) -> Canvas {
-    let f = fig.frame(width as f64, height as f64);
+    let measure = |s: &str, size: f64| crest_viz::label_width(s, size);
+    let f = fig.frame(width as f64, height as f64, &measure);
     let mut c = Canvas::new(width, height, [255, 255, 255]);
     let [l, r, t, b] = f.margins;
     let (w, h) = (width as f64, height as f64);
     let (pw, ph) = (w - l - r, h - t - b);
-    let cap = |k: u32| f64::from(crest_viz::font::ASCENT * k);
     let xt = ticks(f.range[0], f.range[1], 6);
     let yt = ticks(f.range[2], f.range[3], 6);
     for &tx in &xt {
@@ -124,43 +124,28 @@ pub fn figure_canvas(fig: &Figure, width: u32, height: u32) -> Canvas {
         } else {
             c.polyline(&line, 2.0, s.color);
         }
-        let ly = t + 14.0 + 20.0 * k as f64;
+        let ly = t + 14.0 + 22.0 * k as f64;
         let swatch = [[w - r + 12.0, ly], [w - r + 36.0, ly]];
         if s.dashed {
             c.dashed_polyline(&swatch, 3.0, 6.0, 4.0, s.color);
         } else {
             c.polyline(&swatch, 3.0, s.color);
         }
+        c.label(w - r + LEGEND_TEXT_X, ly + 4.5, &s.label, sizes::LEGEND, INK, Anchor::Left);
     }
-
-    // Title: centred over the plot area, baseline at y = 22 as in the SVG.
-    let k = fit_scale([fig.title.as_str()], w - 8.0);
-    c.text(l + pw / 2.0, 22.0, &fig.title, k, INK, Anchor::Center);
-    // Axis labels: x centred under the plot (baseline at h - 12 as in the SVG), y rotated with
-    // its baseline at x = 16 and centred on the plot's height.
-    let k = fit_scale([fig.x_label.as_str()], pw);
-    c.text(l + pw / 2.0, h - 12.0, &fig.x_label, k, INK, Anchor::Center);
-    let ky = fit_scale([fig.y_label.as_str()], ph);
-    c.text_vertical(16.0, t + ph / 2.0, &fig.y_label, ky, INK, Anchor::Center);
-    // Tick labels, one scale for both axes: x centred under their grid lines with their tops
-    // 6 px below the axis; y right-aligned 6 px left of the axis, centred on their grid lines,
-    // clear of the y-axis label (whose descenders reach x = 16 + 2·scale).
-    let xl: Vec<String> = xt.iter().map(|v| tick_label(*v)).collect();
-    let yl: Vec<String> = yt.iter().map(|v| tick_label(*v)).collect();
-    let spacing = if xt.len() > 1 { (f.to_px(xt[1], 0.0).0 - f.to_px(xt[0], 0.0).0).abs() } else { pw };
-    let y_room = l - 6.0 - (16.0 + f64::from(crest_viz::font::DESCENT * ky)) - 3.0;
-    let k = fit_scale(xl.iter().map(String::as_str), spacing - 8.0).min(fit_scale(yl.iter().map(String::as_str), y_room));
-    for (&tx, label) in xt.iter().zip(&xl) {
-        c.text(f.to_px(tx, 0.0).0, h - b + 6.0 + cap(k), label, k, INK, Anchor::Center);
+    let title = Figure::fit(&fig.title, sizes::TITLE, w - 16.0, &measure);
+    c.label(w / 2.0, 26.0, &fig.title, title, INK, Anchor::Center);
+    c.label(l + pw / 2.0, h - b + 40.0, &fig.x_label, sizes::AXIS, INK, Anchor::Center);
+    c.label_vertical(20.0, t + ph / 2.0, &fig.y_label, Figure::fit(&fig.y_label, sizes::AXIS, ph, &measure), INK, Anchor::Center);
+    for (&tx, label) in xt.iter().zip(tick_labels(&xt)) {
+        c.label(f.to_px(tx, 0.0).0, h - b + 18.0, &label, sizes::TICK, INK, Anchor::Center);
     }
-    for (&ty, label) in yt.iter().zip(&yl) {
-        c.text(l - 6.0, f.to_px(0.0, ty).1 + cap(k) / 2.0, label, k, INK, Anchor::Right);
+    for (&ty, label) in yt.iter().zip(tick_labels(&yt)) {
+        c.label(l - 6.0, f.to_px(0.0, ty).1 + 4.5, &label, sizes::TICK, INK, Anchor::Right);
     }
-    // Legend labels, 6 px right of the swatches and centred on them.
-    let lx = w - r + 42.0;
-    let k = fit_scale(fig.series.iter().map(|s| s.label.as_str()), w - lx - 4.0);
-    for (i, s) in fig.series.iter().enumerate() {
-        c.text(lx, t + 14.0 + 20.0 * i as f64 + cap(k) / 2.0, &s.label, k, INK, Anchor::Left);
+    if !fig.caption.is_empty() {
+        let size = Figure::fit(&fig.caption, sizes::CAPTION, w - 16.0, &measure);
+        c.label(8.0, h - 10.0, &fig.caption, size, [70, 70, 70], Anchor::Left);
     }
     c
 }
@@ -242,7 +227,7 @@ mod tests {
             y_label: "success rate".into(),
             series: vec![
                 Series {
-                    label: "ddpg".into(),
+                    label: "DDPG-S (n=5)".into(),
                     color: PALETTE[0],
                     x: vec![0.0, 50_000.0, 100_000.0],
                     y: vec![0.0, 0.4, 0.8],
@@ -251,7 +236,7 @@ mod tests {
                     dashed: false,
                 },
                 Series {
-                    label: "paper: td3".into(),
+                    label: "paper: tut-hard-td3-a-long-reference-name".into(),
                     color: PALETTE[1],
                     x: vec![0.0, 100_000.0],
                     y: vec![0.1, 0.6],
@@ -260,15 +245,16 @@ mod tests {
                     dashed: true,
                 },
             ],
+            caption: "Lines: mean over seeds; shaded band: min to max over seeds.".into(),
         }
     }
 
-    /// Pixels of colour `INK` in the rectangle `x0..x1 × y0..y1`, and their bounding box.
+    /// Dark (text) pixels in the rectangle `x0..x1 × y0..y1`, and their bounding box.
     fn ink(c: &Canvas, x0: u32, y0: u32, x1: u32, y1: u32) -> (usize, [u32; 4]) {
         let (mut n, mut bb) = (0, [u32::MAX, u32::MAX, 0, 0]);
-        for y in y0..y1 {
-            for x in x0..x1 {
-                if c.pixel(x, y) == Some(INK) {
+        for y in y0..y1.min(c.height()) {
+            for x in x0..x1.min(c.width()) {
+                if c.pixel(x, y).is_some_and(|p| p.iter().all(|&v| v < 110)) {
                     n += 1;
                     bb = [bb[0].min(x), bb[1].min(y), bb[2].max(x), bb[3].max(y)];
                 }
@@ -278,45 +264,32 @@ mod tests {
     }
 
     #[test]
-    fn png_canvas_draws_the_svg_text() {
-        let fig = figure("crest: success rate");
+    fn png_text_is_never_clipped_and_sits_where_the_svg_puts_it() {
+        let title = "MetaDrive-Tut-Hard-v0 (paper): success rate over the last 100 training episodes, five seeds";
+        let fig = figure(title);
         let c = figure_canvas(&fig, 900, 520);
-        let [l, r, t, b] = fig.frame(900.0, 520.0).margins;
+        let measure = |s: &str, size: f64| crest_viz::label_width(s, size);
+        let [l, r, t, b] = fig.frame(900.0, 520.0, &measure).margins;
         let (l, r, t, b) = (l as u32, r as u32, t as u32, b as u32);
-        // Title above the plot, centred over it, at scale 2 (7 · 2 rows of capitals above y = 22).
-        let (n, bb) = ink(&c, 0, 0, 900, t - 2);
+        // The long title is shrunk to fit, centred, with blank columns at both picture edges.
+        let (n, bb) = ink(&c, 0, 0, 900, t - 4);
         assert!(n > 0, "no title");
-        assert_eq!((bb[1], bb[3]), (22 - 14, 21));
-        let centre = l + (900 - l - r) / 2;
-        assert!((bb[0] + bb[2]).abs_diff(2 * centre) <= 2, "title not centred: {bb:?}");
-        // Without a title the same region is blank: the ink above is the title's.
-        assert_eq!(ink(&figure_canvas(&figure(""), 900, 520), 0, 0, 900, t - 2).0, 0);
-        // X tick labels and the x-axis label below the plot, y tick labels left of it, the rotated
-        // y-axis label at the left edge, legend labels right of the swatches.
-        assert!(ink(&c, l, 520 - b + 3, 900 - r, 520 - 24).0 > 0, "no x tick labels");
-        assert!(ink(&c, l, 520 - 24, 900 - r, 520).0 > 0, "no x-axis label");
-        assert!(ink(&c, 20, t, l - 2, 520 - b).0 > 0, "no y tick labels");
-        let (n, bb) = ink(&c, 0, t, 20, 520 - b);
-        assert!(n > 0 && bb[3] - bb[1] > bb[2] - bb[0], "no vertical y-axis label: {bb:?}");
+        assert!(bb[0] >= 4 && bb[2] <= 895, "title clipped: {bb:?}");
+        assert!((bb[0] + bb[2]).abs_diff(900) <= 4, "title not centred: {bb:?}");
+        // The legend's longest label fits: the right margin grew to hold it.
         let (n, bb) = ink(&c, 900 - r + 40, t, 900, t + 60);
-        assert!(n > 0 && bb[0] == 900 - r + 42, "no legend labels: {bb:?}");
-        // The tick labels are the SVG's: the last x tick reads "100k", right-anchored text ends
-        // 6 px left of the axis.
+        assert!(n > 0 && bb[2] < 899, "legend clipped: {bb:?}");
+        // Tick labels, axis labels and the caption below and left of the plot.
+        assert!(ink(&c, l, 520 - b + 4, 900 - r, 520 - b + 24).0 > 0, "no x tick labels");
+        assert!(ink(&c, l, 520 - b + 26, 900 - r, 520 - b + 46).0 > 0, "no x-axis label");
+        assert!(ink(&c, 30, t, l - 2, 520 - b).0 > 0, "no y tick labels");
+        let (n, bb) = ink(&c, 0, t, 28, 520 - b);
+        assert!(n > 0 && bb[3] - bb[1] > bb[2] - bb[0], "no vertical y-axis label: {bb:?}");
+        assert!(ink(&c, 0, 500, 900, 520).0 > 0, "no caption");
+        // The tick labels are the SVG's, in one style.
         let svg = fig.to_svg(900.0, 520.0);
-        assert!(svg.contains(">100k<") && svg.contains(">0.8<"));
-        assert_eq!(ink(&c, 20, t, l - 2, 520 - b).1[2], l - 7);
-        // The PNG encodes the same canvas.
+        assert!(svg.contains(">100k<") && svg.contains(">20k<") && svg.contains(">0.8<"));
+        assert!(svg.contains("min to max over seeds"));
         assert_eq!(figure_png(&fig, 900, 520), crest_viz::encode_png(&c));
-    }
-
-    #[test]
-    fn long_text_falls_back_to_scale_one() {
-        let long = "x".repeat(100);
-        let c = figure_canvas(&figure(&long), 900, 520);
-        // 100 glyphs at scale 2 would not fit in 900 px; at scale 1 the capitals are 7 rows tall.
-        let (n, bb) = ink(&c, 0, 0, 900, 38);
-        assert!(n > 0);
-        assert_eq!(bb[3] - bb[1] + 1, 5, "x-height of 'x' at scale 1");
-        assert_eq!(bb[2] - bb[0] + 1, 6 * 100 - 1);
     }
 }

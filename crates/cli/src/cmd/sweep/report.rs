@@ -256,31 +256,36 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
             .map(|(g, c)| Group { label: format!("{} (n={})", g.label, c.len()), curves: c.clone(), reference: false })
             .collect();
         let [reward_fig, success_fig] = figures(&plot_groups, env);
-        let mut figs = vec![(format!("{stem}curves_reward"), reward_fig, "Learning curves: mean over seeds, band = min–max over seeds.")];
+        let mut figs = vec![(format!("{stem}curves_reward"), reward_fig, "Lines: mean over seeds; shaded band: min to max over seeds.")];
         if metrics.len() > 1 {
-            figs.push((format!("{stem}curves_success"), success_fig, "Learning curves: mean over seeds, band = min–max over seeds."));
+            figs.push((format!("{stem}curves_success"), success_fig, "Lines: mean over seeds; shaded band: min to max over seeds."));
         }
         for &m in metrics {
             figs.push((
                 format!("{stem}iqm_{}", metric_slug(m)),
                 iqm_curves(plan, &curves, m, env, &boot),
-                "IQM sample-efficiency curve: the interquartile mean over seeds at each step, band = its 95% bootstrap interval.",
+                "IQM sample-efficiency curve: interquartile mean over seeds at each step; band: its 95% bootstrap interval.",
             ));
         }
         figs.push((
             format!("{stem}profile_{}", metric_slug(primary)),
             profile(&groups, primary, env, &boot),
-            "Performance profile: the fraction of runs whose final score exceeds τ, band = its 95% bootstrap interval.",
+            "Performance profile: fraction of runs whose final score exceeds tau; band: its 95% bootstrap interval.",
         ));
         if !refs.is_empty() {
             let [r, s] = figures(refs, &format!("{env}: the paper's own logs"));
-            figs.push((format!("{stem}reference_reward"), r, "The paper's own training logs (single runs), on their own x-range."));
+            figs.push((format!("{stem}reference_reward"), r, "The paper's own training logs (single runs), on their own x-range; dashed."));
             if metrics.len() > 1 {
-                figs.push((format!("{stem}reference_success"), s, "The paper's own training logs (single runs), on their own x-range."));
+                figs.push((
+                    format!("{stem}reference_success"),
+                    s,
+                    "The paper's own training logs (single runs), on their own x-range; dashed.",
+                ));
             }
         }
         let _ = writeln!(md, "\n### Figures\n");
-        for (name, fig, caption) in &figs {
+        for (name, fig, caption) in &mut figs {
+            fig.caption = caption.to_string();
             figure_names.extend(write_figure(out, name, fig)?);
             let _ = writeln!(md, "![{name}]({name}.png)\n\n*{caption}*\n");
         }
@@ -336,7 +341,13 @@ fn iqm_curves(plan: &SweepPlan, curves: &[Vec<Curve>], m: Metric, env: &str, boo
             Series { label: format!("{} (n={})", g.label, cs.len()), color: PALETTE[i % PALETTE.len()], x, y, lo, hi, dashed: false }
         })
         .collect();
-    Figure { title: format!("{env}: IQM of {}", m.name()), x_label: "env steps".into(), y_label: format!("IQM {}", m.name()), series }
+    Figure {
+        title: format!("{env}: IQM of {}", m.name()),
+        x_label: "env steps".into(),
+        y_label: format!("IQM {}", m.name()),
+        series,
+        caption: String::new(),
+    }
 }
 
 /// Performance profiles of the groups' final scores, with bootstrap bands.
@@ -374,5 +385,6 @@ fn profile(groups: &[GroupStats], m: Metric, env: &str, boot: &Bootstrap) -> Fig
         x_label: format!("final {} threshold tau", m.name()),
         y_label: "fraction of runs with score > tau".into(),
         series,
+        caption: String::new(),
     }
 }

@@ -1,0 +1,198 @@
+//! `crest-rl sweep` from outside: the local backend, the Slurm per-task command, resuming a
+//! killed sweep exactly, the report, and bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_crest-rl"))
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("crest-sweep-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn run(args: &[&str]) -> Output {
+    bin().args(args).output().expect("the binary runs")
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// Four small Pendulum-v1 TD3 runs: two values of tau × seeds 0 and 1, resume checkpoints every 250 steps.
+fn sweep_args(out: &Path) -> Vec<String> {
+    let mut v: Vec<String> =
+        ["sweep", "--algo", "td3", "--env", "Pendulum-v1", "--seeds", "2", "--steps", "1500", "--grid", "tau=0.005,0.02"]
+            .iter()
+            .map(|s| s.to_string())
+            .collect();
+    for s in ["learning_starts=200", "hidden=[16,16]", "batch_size=32", "log_freq=200", "checkpoint_every=250"] {
+        v.extend(["--set".to_string(), s.to_string()]);
+    }
+    v.extend(["--out".to_string(), out.to_str().unwrap().to_string()]);
+    v
+}
+
+const RUNS: [&str; 4] = ["td3-tau=0.005-s0", "td3-tau=0.005-s1", "td3-tau=0.02-s0", "td3-tau=0.02-s1"];
+
+fn entries(d: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(d)
+        .map(|r| r.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().to_string()).collect())
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+#[test]
+fn a_local_sweep_writes_every_run_the_statistics_and_resumes_as_a_no_op() {
+    let out = tmp("local");
+    let o = bin().args(sweep_args(&out)).arg("--jobs").arg("2").output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(entries(&out.join("runs")), RUNS);
+    for r in RUNS {
+        assert!(out.join("runs").join(r).join("summary.json").is_file(), "{r}");
+        assert!(entries(&out.join("runs").join(r)).iter().any(|f| f.starts_with("events.out.tfevents.")), "{r} has TensorBoard events");
+    }
+    // Nothing is left in progress: only finished runs, moved whole.
+    assert!(entries(&out.join("work")).is_empty(), "{:?}", entries(&out.join("work")));
+    let md = read(&out.join("results.md"));
+    for needle in ["IQM", "probability of improvement", "TD3 (tau=0.005)", "TD3 (tau=0.02)", "with probability"] {
+        assert!(md.contains(needle), "results.md lacks `{needle}`:\n{md}");
+    }
+    // Pendulum has no success rate: no success-rate figure.
+    assert!(out.join("iqm_reward.png").is_file() && out.join("profile_reward.png").is_file());
+    assert!(!out.join("curves_success.png").exists());
+    let stats: serde_json::Value = serde_json::from_str(&read(&out.join("stats.json"))).unwrap();
+    assert_eq!(stats[0]["groups"].as_array().unwrap().len(), 2);
+    let p = stats[0]["improvement"][0]["probability"]["point"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&p));
+    // The same sweep again is a no-op; so is --resume.
+    let before = read(&out.join("runs").join(RUNS[0]).join("episodes.csv"));
+    let again = bin().args(sweep_args(&out)).output().unwrap();
+    assert!(String::from_utf8_lossy(&again.stderr).contains("0 runs to do"), "{}", String::from_utf8_lossy(&again.stderr));
+    let resumed = run(&["sweep", "--resume", out.to_str().unwrap()]);
+    assert!(resumed.status.success() && String::from_utf8_lossy(&resumed.stderr).contains("0 runs to do"));
+    assert_eq!(read(&out.join("runs").join(RUNS[0]).join("episodes.csv")), before);
+    let _ = std::fs::remove_dir_all(out);
+}
+
+/// The Slurm backend writes a job-array script; each index, run as Slurm would run it
+/// (`SLURM_ARRAY_TASK_ID` set), trains one run. Task 0 is killed mid-run (its whole process
+/// group) and run again: it resumes from its checkpoint, and every run equals the local sweep's.
+#[test]
+fn slurm_array_tasks_killed_and_rerun_equal_the_local_sweep() {
+    let (local, slurm) = (tmp("ref"), tmp("slurm"));
+    let o = bin().args(sweep_args(&local)).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = bin().args(sweep_args(&slurm)).args(["--backend", "slurm"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = slurm.join("sweep.sbatch");
+    let text = read(&script);
+    assert!(text.contains("#SBATCH --array=0-3") && text.contains("sweep --task \"$SLURM_ARRAY_TASK_ID\""), "{text}");
+    assert!(entries(&slurm.join("runs")).is_empty(), "the slurm backend starts nothing");
+    let task = |k: usize| {
+        use std::os::unix::process::CommandExt;
+        let mut c = Command::new("bash");
+        c.arg(&script).env("SLURM_ARRAY_TASK_ID", k.to_string()).stdout(Stdio::null()).stderr(Stdio::null()).process_group(0);
+        c
+    };
+    // Kill task 0 once its run has written a resume checkpoint.
+    let mut child = task(0).spawn().unwrap();
+    // Task order is group-major, then seed: task 0 is the first grid value's seed 0.
+    let name_of_task0 = RUNS[0];
+    let ckpts = slurm.join("work").join(name_of_task0).join("checkpoints");
+    let has_step = || entries(&ckpts).iter().any(|n| n.starts_with("step_") && n.ends_with(".safetensors"));
+    while !has_step() {
+        assert!(child.try_wait().unwrap().is_none(), "task 0 finished before it could be killed; lengthen it");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    // The task's own process group (bash exec'd into `crest-rl sweep --task`, and its `train` child).
+    let pgid = i32::try_from(child.id()).unwrap();
+    assert!(pgid > 1);
+    // SAFETY: signals only the process group this test created (`process_group(0)` above).
+    assert_eq!(unsafe { libc::kill(-pgid, libc::SIGKILL) }, 0);
+    child.wait().unwrap();
+    assert!(!slurm.join("runs").join(name_of_task0).exists(), "killed before it finished");
+    for k in 0..4 {
+        let st = task(k).status().unwrap();
+        assert!(st.success(), "task {k}");
+    }
+    assert!(read(&slurm.join("logs").join(format!("{name_of_task0}.log"))).contains("resuming"));
+    for r in RUNS {
+        assert_eq!(read(&local.join("runs").join(r).join("episodes.csv")), read(&slurm.join("runs").join(r).join("episodes.csv")), "{r}");
+    }
+    let report = run(&["sweep", "--resume", slurm.to_str().unwrap(), "--report-only"]);
+    assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
+    // Same runs, same seeded bootstrap: the same statistics.
+    assert_eq!(read(&local.join("stats.json")), read(&slurm.join("stats.json")));
+    for d in [local, slurm] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
+#[test]
+fn bad_sweeps_get_one_clear_line_exit_2_and_write_nothing() {
+    let out = tmp("bad");
+    let o = out.to_str().unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (&["sweep", "--algo", "td3", "--env", "Pendulum-v1", "--grid", "tau", "--out", o], "--grid expects KEY=V1,V2"),
+        (&["sweep", "--algo", "td4", "--env", "Pendulum-v1", "--out", o], "unknown algorithm `td4`"),
+        (&["sweep", "--algo", "td3", "--env", "Pendulum-v1", "--set", "nope=1", "--out", o], "unknown config key `nope`"),
+        (&["sweep", "--algo", "td3", "--env", "Pendulum-v1", "--seeds", "0", "--out", o], "at least one"),
+        (&["sweep", "--algo", "td3", "--out", o], "needs --algo and --env"),
+        (&["sweep", "--resume", o], "cannot read"),
+        (&["sweep", "--task", "0", o], "cannot read"),
+    ];
+    for (args, needle) in cases {
+        let r = run(args);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle) && err.lines().count() == 1, "{args:?}: {err}");
+        assert!(!out.exists(), "{args:?} wrote {}", out.display());
+    }
+    // A different sweep into a sweep's directory, and a task index past the end.
+    let ok = bin().args(sweep_args(&out)).args(["--backend", "slurm"]).output().unwrap();
+    assert!(ok.status.success());
+    let other = run(&["sweep", "--algo", "ddpg", "--env", "Pendulum-v1", "--out", o]);
+    assert_eq!(other.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&other.stderr).contains("holds a different sweep"));
+    let past = run(&["sweep", "--task", "4", o]);
+    assert_eq!(past.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&past.stderr).contains("out of range: the sweep has 4 runs"));
+    let _ = std::fs::remove_dir_all(out);
+}
+
+/// A run's config.toml edited so it no longer fits its algorithm is refused with exit 2, not a panic.
+#[test]
+fn an_edited_config_that_no_longer_fits_its_algorithm_is_refused() {
+    let dir = tmp("edited");
+    let o = run(&[
+        "train",
+        "--algo",
+        "td3",
+        "--env",
+        "Pendulum-v1",
+        "--steps",
+        "300",
+        "--set",
+        "learning_starts=100",
+        "--set",
+        "hidden=[8,8]",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let cfg = read(&dir.join("config.toml")).replace("algo = \"td3\"", "algo = \"ddpg\"");
+    std::fs::write(dir.join("config.toml"), cfg).unwrap();
+    let r = run(&["eval", "--run", dir.to_str().unwrap(), "--episodes", "1"]);
+    assert_eq!(r.status.code(), Some(2), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(
+        String::from_utf8_lossy(&r.stderr).contains("algo ddpg needs a [ddpg] config section"),
+        "{}",
+        String::from_utf8_lossy(&r.stderr)
+    );
+    let _ = std::fs::remove_dir_all(dir);
+}
