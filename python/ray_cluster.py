@@ -1,44 +1,54 @@
 """A throwaway multi-node Ray cluster on ONE machine, on loopback, for tests of
-`crest-rl sweep --backend ray` (python/ray_sweep.py).
+`crest-rl sweep` with the Ray backend (python/ray_sweep.py). Tested with ray 2.61.0.
 
 Every node is a `ray start --block` process started in a session of its own
-(setsid), so the node IS a process group: stopping a node signals that group and
-nothing else -- never `ray stop`, which kills every Ray process of the machine.
+(setsid). Stopping a node signals that process group plus the leader's descendants
+(Ray gives each of its worker processes a process group of its own) and nothing
+else -- never `ray stop`, which kills every Ray process of the machine.
 
 Python API:
     address, head = start_head(num_cpus=1, temp_dir="/tmp/rh")
     worker = start_worker(address, num_cpus=1, token_path=head.token_path)
-    os.environ.update(head.env)        # the driver needs RAY_AUTH_TOKEN_PATH
+    env = dict(os.environ, **head.env)    # for the driver: token, RAY_ADDRESS, ...
     ...
-    stop(worker); stop(head)
+    stop(worker); stop(head)              # stop(node, grace=0): SIGKILL, a "crash"
 
-CLI (for a Rust test; each command returns once the node is up, or has gone):
-    python ray_cluster.py head   --num-cpus 1 [--temp-dir D] --pidfile H.json
-    python ray_cluster.py worker --address A --num-cpus 1 --pidfile W.json [--token-path P]
-    python ray_cluster.py stop   --pidfile W.json [--grace 5]
+CLI (for a Rust test; each command returns once the node is up, or is gone):
+    python ray_cluster.py head   --num-cpus 1 [--temp-dir D] [--ip 127.0.0.2] --pidfile H.json
+    python ray_cluster.py worker --address A --num-cpus 1 [--temp-dir D] [--ip 127.0.0.3]
+                                 --token-path P --pidfile W.json
+    python ray_cluster.py stop   --pidfile W.json [--grace 5]     (--grace 0: SIGKILL now)
 `head` and `worker` print the handle as one JSON line on stdout and write it to
 --pidfile: {"role", "pgid", "address", "ip", "temp_dir", "log", "token_path",
-"env"}. Start the driver with the head's "env" added to its environment.
-Exit status: 0 ok, 1 the node did not come up (the tail of its log on stderr), 2
-bad arguments.
+"env"}. Run the driver with the head's "env" added to its environment. Exit
+status: 0 ok; 1 the node did not come up (the end of its log on stderr) or, for
+stop, some process of it outlived SIGKILL by 30 s; 2 bad arguments.
+Times on a 2-core machine: head 4-6 s, worker about 4 s, stop 1-2 s.
 
-Why it is done this way (Ray 2.61; see also the report in the sweep docs):
+Why it is done this way (Ray 2.61):
   * Ray rewrites 127.0.0.1 / localhost given as --node-ip-address or --address
-    into the machine's routable address, unless RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0,
-    which in turn forbids worker nodes. So the head takes 127.0.0.2 (loopback, but
-    not "localhost" to Ray), and a worker that names no --ip gets 127.0.0.1: the
-    source address Linux uses towards 127.0.0.2. All traffic stays on `lo`.
-  * Ray >= 2.5x turns token authentication on by default: the head writes a
-    fresh token to TEMP_DIR/auth_token (mode 0600) and every node and the driver
-    get RAY_AUTH_TOKEN_PATH pointing at it (~/.ray/auth_token is never touched).
-  * Fixed default ports (GCS 6379, dashboard 8265, agent 52365, worker ports
-    10002-19999) are replaced by free ones / OS-chosen ones, so several nodes and
-    several test clusters can share the machine.
-  * Each node has its own short --temp-dir (Unix socket paths must stay under
-    107 bytes; Ray adds about 62 to it).
-  * stop(): SIGTERM to the `ray start` leader only (it drains the node and stops
-    its children); SIGTERM to the whole group makes the GCS hang in its own
-    shutdown for ~30 s. After `grace` seconds the whole group gets SIGKILL.
+    into the machine's routable address (RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 stops
+    that, but then forbids worker nodes). So the head takes 127.0.0.2 (loopback,
+    but not "localhost" to Ray), and a worker that names no --ip gets 127.0.0.1:
+    the source address Linux uses towards 127.0.0.2. All of it stays on `lo`
+    (raylet and GCS listen on 0.0.0.0, but nothing connects from outside).
+  * Even with --disable-usage-stats the head's dashboard process (started also with
+    --include-dashboard=false, to run just its UsageStatsHead module) asks the
+    cloud metadata services (169.254.169.254, metadata.google.internal) which cloud
+    it is on, and posts a "usage stats disabled" note to usage-stats.ray.io. QUIET_ENV
+    points RAY_USAGE_STATS_REPORT_URL and the HTTP proxy variables (used by
+    `requests`, not by Ray's gRPC) at a closed loopback port: no packet leaves.
+  * Token authentication is on by default: the head writes a fresh token to
+    TEMP_DIR/auth_token (mode 0600); nodes and driver get RAY_AUTH_TOKEN_PATH
+    pointing at it (~/.ray/auth_token is never read nor written).
+  * Fixed default ports (dashboard 8265, agent 52365, worker ports 10002-19999) are
+    replaced by free or OS-chosen ones, so nodes and clusters can share a machine.
+  * Each node has its own short --temp-dir (Unix socket paths must stay under 107
+    bytes; Ray adds about 62). `ray.init(address="auto")` looks in /tmp/ray, so it
+    would not find these: the handle's env carries RAY_ADDRESS instead.
+  * stop(): SIGTERM to the `ray start` leader only (it drains the node, then stops
+    its children, in 1-2 s); SIGTERM to the whole group makes the GCS hang in its
+    own shutdown for ~30 s. After `grace` seconds everything left gets SIGKILL.
 """
 
 import argparse
@@ -56,6 +66,20 @@ import time
 
 HEAD_IP = "127.0.0.2"
 READY_LINE = "Ray runtime started"
+# Keeps every node on the machine (see "Why" above): even with usage stats off, the
+# head's dashboard process asks the cloud metadata services (169.254.169.254,
+# metadata.google.internal) what cloud it is on and posts a "usage stats disabled"
+# note to usage-stats.ray.io; both go through `requests`, which these send to a
+# closed loopback port instead. Ray's own gRPC ignores the proxy variables
+# (RAY_grpc_enable_http_proxy defaults to 0).
+_NOWHERE = "http://127.0.0.1:9"
+QUIET_ENV = {
+    "RAY_USAGE_STATS_ENABLED": "0",
+    "RAY_USAGE_STATS_REPORT_URL": _NOWHERE + "/",
+    "http_proxy": _NOWHERE, "https_proxy": _NOWHERE, "all_proxy": _NOWHERE,
+    "HTTP_PROXY": _NOWHERE, "HTTPS_PROXY": _NOWHERE, "ALL_PROXY": _NOWHERE,
+    "no_proxy": "localhost,127.0.0.0/8", "NO_PROXY": "localhost,127.0.0.0/8",
+}
 MAX_TEMP_DIR_LEN = 44
 
 
@@ -164,11 +188,10 @@ def _kill_all(members, sig):
 def _launch(role, args, temp_dir, token_path, address, ip, timeout):
     log = os.path.join(temp_dir, "ray-start-%s.log" % role)
     env = dict(os.environ)
-    env.update(
-        RAY_USAGE_STATS_ENABLED="0",
-        RAY_AUTH_TOKEN_PATH=token_path,
-    )
-    env.pop("RAY_ADDRESS", None)
+    env.update(QUIET_ENV)
+    env["RAY_AUTH_TOKEN_PATH"] = token_path
+    for name in ("RAY_ADDRESS", "KUBERNETES_SERVICE_HOST"):
+        env.pop(name, None)
     with open(log, "wb") as out:
         proc = subprocess.Popen(
             [_ray_exe(), "start"] + args + ["--block"],
@@ -187,7 +210,7 @@ def _launch(role, args, temp_dir, token_path, address, ip, timeout):
         temp_dir=temp_dir,
         log=log,
         token_path=token_path,
-        env={"RAY_AUTH_TOKEN_PATH": token_path, "RAY_USAGE_STATS_ENABLED": "0"},
+        env=dict(QUIET_ENV, RAY_AUTH_TOKEN_PATH=token_path, RAY_ADDRESS=address),
     )
     deadline = time.monotonic() + timeout
     while True:

@@ -11,7 +11,7 @@ PLAN.json: {"tasks": [{"index": 0, "name": "td3-Pendulum-v1-s0", "num_cpus": 1},
 
 --address: a Ray address, host:port of the head's GCS, or `auto` (RAY_ADDRESS, or the
   cluster last started on this machine). The environment must carry whatever the
-  cluster needs, e.g. RAY_AUTH_TOKEN_PATH (Ray >= 2.5x uses token auth by default).
+  cluster needs, e.g. RAY_AUTH_TOKEN_PATH (Ray 2.61 uses token auth by default).
 --exe: crest-rl's path, the same on every node (checked on this machine only).
 --storage shared (default): OUT is on a disk every node sees at the same path. A task
   runs `EXE sweep --task INDEX OUT` with stdout+stderr appended to OUT/logs/NAME.log
@@ -262,6 +262,28 @@ def first_line(e):
     return text.splitlines()[0] if text else type(e).__name__
 
 
+def gcs_unreachable(address, timeout=10.0):
+    """A quick TCP probe of a host:port address (ray.init would retry for minutes).
+    Returns why it failed, or None (also for `auto` and other forms, left to Ray)."""
+    import socket
+
+    if address.startswith("ray://"):
+        return None
+    host, sep, port = address.rpartition(":")
+    if not sep or not port.isdigit():
+        return None
+    host = host.strip("[]")
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            socket.create_connection((host, int(port)), timeout=2.0).close()
+            return None
+        except OSError as e:
+            if time.monotonic() > deadline:
+                return "no GCS answers at %s (%s)" % (address, e)
+        time.sleep(0.5)
+
+
 def main(argv):
     try:
         a = parse_args(argv)
@@ -290,6 +312,10 @@ def main(argv):
     if not todo:
         return 0
 
+    why = gcs_unreachable(a.address)
+    if why:
+        print("ray_sweep: cannot connect to Ray at %s: %s" % (a.address, why), file=sys.stderr)
+        return 1
     try:
         ray.init(address=a.address, logging_level="WARNING", log_to_driver=False,
                  configure_logging=True)

@@ -196,3 +196,74 @@ fn an_edited_config_that_no_longer_fits_its_algorithm_is_refused() {
     );
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// The repo's venv interpreter (scripts/setup-python); fails, never skips, without it.
+fn venv_python() -> PathBuf {
+    let py = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.venv/bin/python");
+    assert!(py.exists(), "no venv at {}: run scripts/setup-python first", py.display());
+    py
+}
+
+/// The event file a run writes reads back with the pinned `tensorboard` package's reader
+/// (CRCs checked) and holds the progress rows' numbers at their steps.
+#[test]
+fn tensorboard_reads_a_runs_event_file_back() {
+    let dir = tmp("tb");
+    let o = run(&[
+        "train",
+        "--algo",
+        "td3",
+        "--env",
+        "Pendulum-v1",
+        "--steps",
+        "1400",
+        "--set",
+        "learning_starts=200",
+        "--set",
+        "hidden=[8,8]",
+        "--set",
+        "log_freq=200",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../python/read_tfevents.py");
+    let r = Command::new(venv_python()).arg(&script).arg(&dir).output().unwrap();
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();
+    assert_eq!(v["file_version"], "brain.Event:2");
+    let progress = read(&dir.join("progress.csv"));
+    let mut lines = progress.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |n: &str| header.iter().position(|h| *h == n).unwrap();
+    let rows: Vec<Vec<String>> = lines.map(|l| l.split(',').map(str::to_string).collect()).collect();
+    assert!(rows.len() >= 3, "{progress}");
+    for (tag, column) in [("rollout/episode_reward", "episode_reward"), ("train/critic_loss", "critic_loss"), ("train/updates", "updates")]
+    {
+        let points = v["scalars"][tag].as_array().unwrap_or_else(|| panic!("no {tag} in {v}"));
+        let expected: Vec<(u64, f64)> = rows
+            .iter()
+            .filter(|r| !r[col(column)].is_empty())
+            .map(|r| (r[col("total_steps")].parse().unwrap(), r[col(column)].parse().unwrap()))
+            .collect();
+        assert_eq!(points.len(), expected.len(), "{tag}");
+        for (p, (step, value)) in points.iter().zip(expected) {
+            assert_eq!(p[0].as_u64().unwrap(), step, "{tag}");
+            let got = p[2].as_f64().unwrap();
+            assert!((got - value).abs() <= 1e-6 * value.abs().max(1.0), "{tag} at {step}: {got} vs {value}");
+        }
+    }
+    // A flipped byte is caught by the reader's CRC check.
+    let file = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .find(|e| e.file_name().to_string_lossy().starts_with("events.out.tfevents."))
+        .unwrap();
+    let mut bytes = std::fs::read(file.path()).unwrap();
+    let k = bytes.len() - 8;
+    bytes[k] ^= 0x01;
+    std::fs::write(file.path(), bytes).unwrap();
+    let bad = Command::new(venv_python()).arg(&script).arg(&dir).output().unwrap();
+    assert_eq!(bad.status.code(), Some(1), "{}", String::from_utf8_lossy(&bad.stdout));
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -1,0 +1,174 @@
+//! `crest-rl sweep --backend ray` on a real two-node Ray cluster on loopback, started and stopped
+//! by this test through `python/ray_cluster.py` (each node in its own process group, stopped by
+//! that group, never by name): the same runs as the local backend, byte for byte, in both storage
+//! modes, and a sweep whose second node is killed mid-run still finishes every run.
+
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::{Duration, Instant};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn venv_python() -> PathBuf {
+    let py = root().join(".venv/bin/python");
+    assert!(py.exists(), "no venv at {}: run scripts/setup-python first", py.display());
+    py
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("crest-ray-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn read(p: &Path) -> String {
+    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
+}
+
+/// One node of the test's cluster; dropping it stops the node (its process group only).
+struct Node {
+    pidfile: PathBuf,
+    handle: Value,
+}
+
+impl Node {
+    fn start(args: &[&str], pidfile: PathBuf) -> Node {
+        let o = Command::new(venv_python())
+            .arg(root().join("python/ray_cluster.py"))
+            .args(args)
+            .arg("--pidfile")
+            .arg(&pidfile)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "ray_cluster.py {args:?}: {}", String::from_utf8_lossy(&o.stderr));
+        let handle: Value = serde_json::from_slice(o.stdout.split(|&b| b == b'\n').find(|l| l.starts_with(b"{")).unwrap()).unwrap();
+        Node { pidfile, handle }
+    }
+
+    /// Stops the node; `grace` 0 = SIGKILL at once, as a crashed machine.
+    fn stop(&self, grace: &str) -> Output {
+        Command::new(venv_python())
+            .arg(root().join("python/ray_cluster.py"))
+            .args(["stop", "--grace", grace, "--pidfile"])
+            .arg(&self.pidfile)
+            .output()
+            .unwrap()
+    }
+}
+
+impl Drop for Node {
+    fn drop(&mut self) {
+        if self.pidfile.exists() {
+            let _ = self.stop("5");
+        }
+    }
+}
+
+/// A head (1 CPU) and a second node (1 CPU) joining it, on 127.0.0.0/8 only.
+fn cluster(dir: &Path) -> (Node, Node) {
+    std::fs::create_dir_all(dir).unwrap();
+    let head = Node::start(&["head", "--num-cpus", "1"], dir.join("head.json"));
+    let address = head.handle["address"].as_str().unwrap().to_string();
+    let token = head.handle["token_path"].as_str().unwrap().to_string();
+    let worker = Node::start(&["worker", "--address", &address, "--num-cpus", "1", "--token-path", &token], dir.join("worker.json"));
+    (head, worker)
+}
+
+/// The 4-run sweep: TD3 and DDPG on Pendulum-v1, seeds 0 and 1, 1,500 steps.
+fn sweep(out: &Path, extra: &[&str], env: &Value) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_crest-rl"));
+    c.args(["sweep", "--algo", "td3,ddpg", "--env", "Pendulum-v1", "--seeds", "2", "--steps", "1500"]);
+    for s in ["learning_starts=500", "hidden=[64,64]", "checkpoint_every=500", "log_freq=250"] {
+        c.args(["--set", s]);
+    }
+    c.arg("--out").arg(out).args(extra);
+    if let Some(vars) = env.as_object() {
+        for (k, v) in vars {
+            c.env(k, v.as_str().unwrap_or_default());
+        }
+    }
+    c
+}
+
+const RUNS: [&str; 4] = ["ddpg-s0", "ddpg-s1", "td3-s0", "td3-s1"];
+
+fn entries(d: &Path) -> Vec<String> {
+    let mut v: Vec<String> = std::fs::read_dir(d)
+        .map(|r| r.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().to_string()).collect())
+        .unwrap_or_default();
+    v.sort();
+    v
+}
+
+fn assert_same_runs(local: &Path, other: &Path) {
+    assert_eq!(entries(&other.join("runs")), RUNS, "{}", other.display());
+    for r in RUNS {
+        assert!(other.join("runs").join(r).join("summary.json").is_file(), "{r} finished whole");
+        assert_eq!(read(&local.join("runs").join(r).join("episodes.csv")), read(&other.join("runs").join(r).join("episodes.csv")), "{r}");
+    }
+    // Only lock files may remain in work/: no run directory is left behind.
+    assert!(
+        entries(&other.join("work")).iter().all(|n| n.ends_with(".lock") || n.ends_with(".json")),
+        "{:?}",
+        entries(&other.join("work"))
+    );
+}
+
+#[test]
+fn ray_sweeps_equal_local_ones_and_survive_a_killed_node() {
+    let dir = tmp("cluster");
+    let local = dir.join("local");
+    let t = Instant::now();
+    let o = sweep(&local, &["--jobs", "2"], &Value::Null).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let local_s = t.elapsed().as_secs_f64();
+
+    let (head, worker) = cluster(&dir.join("nodes"));
+    let address = head.handle["address"].as_str().unwrap().to_string();
+    let env = head.handle["env"].clone();
+    let mut times = Vec::new();
+    for storage in ["shared", "archive"] {
+        let out = dir.join(storage);
+        let t = Instant::now();
+        let o = sweep(&out, &["--backend", "ray", "--ray-address", &address, "--ray-storage", storage], &env).output().unwrap();
+        assert!(o.status.success(), "{storage}: {}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+        times.push((storage, t.elapsed().as_secs_f64()));
+        assert_same_runs(&local, &out);
+        assert!(read(&out.join("results.md")).contains("probability of improvement"));
+    }
+
+    // Fault: kill the second node (SIGKILL to its process group) while both nodes train.
+    let out = dir.join("fault");
+    let t = Instant::now();
+    let mut child = sweep(&out, &["--backend", "ray", "--ray-address", &address], &env)
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let busy = || entries(&out.join("work")).iter().filter(|n| RUNS.contains(&n.as_str())).count() >= 2;
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while !busy() {
+        assert!(child.try_wait().unwrap().is_none(), "the sweep ended before both nodes were busy");
+        assert!(Instant::now() < deadline, "the nodes never both started a run");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    std::thread::sleep(Duration::from_millis(500));
+    let killed = worker.stop("0");
+    assert!(killed.status.success(), "{}", String::from_utf8_lossy(&killed.stderr));
+    let _ = std::fs::remove_file(&worker.pidfile);
+    let o = child.wait_with_output().unwrap();
+    let fault_s = t.elapsed().as_secs_f64();
+    assert!(o.status.success(), "{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert_same_runs(&local, &out);
+    eprintln!(
+        "local (2 jobs) {local_s:.1} s; ray {}; with a node killed {fault_s:.1} s",
+        times.iter().map(|(s, t)| format!("{s} {t:.1} s")).collect::<Vec<_>>().join(", ")
+    );
+    let stopped = head.stop("5");
+    assert!(stopped.status.success(), "{}", String::from_utf8_lossy(&stopped.stderr));
+    let _ = std::fs::remove_file(&head.pidfile);
+    let _ = std::fs::remove_dir_all(dir);
+}
