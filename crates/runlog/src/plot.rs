@@ -250,6 +250,140 @@ impl Figure {
     }
 }
 
+/// One row of an [`IntervalChart`]: a label and an estimate with its interval.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IntervalRow {
+    /// Row label, left of the plot.
+    pub label: String,
+    /// RGB colour of the interval bar.
+    pub color: [u8; 3],
+    /// The point estimate.
+    pub point: f64,
+    /// Lower end of the interval.
+    pub lo: f64,
+    /// Upper end of the interval.
+    pub hi: f64,
+}
+
+/// rliable's interval plot: one horizontal bar per row from `lo` to `hi`, a tick at the point.
+#[derive(Debug, Clone, PartialEq)]
+pub struct IntervalChart {
+    /// Title above the plot.
+    pub title: String,
+    /// X-axis label.
+    pub x_label: String,
+    /// The rows, top to bottom.
+    pub rows: Vec<IntervalRow>,
+    /// The x range; `None` fits the intervals.
+    pub x_range: Option<[f64; 2]>,
+    /// A dashed vertical reference line (0.5 for probabilities of improvement).
+    pub reference: Option<f64>,
+    /// One line under the plot saying what the bars are.
+    pub caption: String,
+}
+
+impl IntervalChart {
+    /// Picture height [px] for `width`: 34 px per row plus margins.
+    pub fn height(&self) -> f64 {
+        (44.0 + 34.0 * self.rows.len() as f64 + if self.caption.is_empty() { 56.0 } else { 78.0 }).max(180.0)
+    }
+
+    /// The frame: the left margin holds the longest row label as `measure` sizes it.
+    pub fn frame(&self, width: f64, measure: &dyn Fn(&str, f64) -> f64) -> Frame {
+        let left = (self.rows.iter().map(|r| measure(&r.label, sizes::LEGEND)).fold(0.0f64, f64::max) + 16.0).clamp(60.0, 0.45 * width);
+        let [x0, x1] = self.x_range.unwrap_or_else(|| {
+            let lo = self.rows.iter().map(|r| r.lo).filter(|v| v.is_finite()).fold(f64::INFINITY, f64::min);
+            let hi = self.rows.iter().map(|r| r.hi).filter(|v| v.is_finite()).fold(f64::NEG_INFINITY, f64::max);
+            if lo.is_finite() && hi > lo { [lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo)] } else { [lo - 1.0, lo + 1.0] }
+        });
+        let bottom = if self.caption.is_empty() { 56.0 } else { 78.0 };
+        Frame { width, height: self.height(), margins: [left, 24.0, 44.0, bottom], range: [x0, x1, 0.0, self.rows.len().max(1) as f64] }
+    }
+
+    /// The chart as a standalone SVG document.
+    pub fn to_svg(&self, width: f64) -> String {
+        let f = self.frame(width, &estimate_width);
+        let height = f.height;
+        let [l, r, t, b] = f.margins;
+        let mut s = String::new();
+        let _ = writeln!(
+            s,
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="DejaVu Sans, sans-serif" font-size="{}">"#,
+            sizes::TICK
+        );
+        let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+        let title = Figure::fit(&self.title, sizes::TITLE, width - 16.0, &estimate_width);
+        let _ = writeln!(s, r#"<text x="{}" y="26" font-size="{title:.1}" text-anchor="middle">{}</text>"#, width / 2.0, esc(&self.title));
+        let xt = ticks(f.range[0], f.range[1], 6);
+        for (tx, label) in xt.iter().zip(tick_labels(&xt)) {
+            let (px, _) = f.to_px(*tx, 0.0);
+            let _ = writeln!(s, r##"<line x1="{px:.1}" y1="{t}" x2="{px:.1}" y2="{:.1}" stroke="#e5e5e5"/>"##, height - b);
+            let _ = writeln!(s, r#"<text x="{px:.1}" y="{:.1}" text-anchor="middle">{label}</text>"#, height - b + 18.0);
+        }
+        if let Some(x) = self.reference {
+            let (px, _) = f.to_px(x, 0.0);
+            let _ =
+                writeln!(s, r##"<line x1="{px:.1}" y1="{t}" x2="{px:.1}" y2="{:.1}" stroke="#555" stroke-dasharray="5,4"/>"##, height - b);
+        }
+        let n = self.rows.len() as f64;
+        for (k, row) in self.rows.iter().enumerate() {
+            let y = n - k as f64 - 0.5;
+            let col = format!("rgb({},{},{})", row.color[0], row.color[1], row.color[2]);
+            let ((x0, py), (x1, _)) = (f.to_px(row.lo, y), f.to_px(row.hi, y));
+            if x0.is_finite() && x1.is_finite() {
+                let _ = writeln!(
+                    s,
+                    r#"<rect x="{x0:.1}" y="{:.1}" width="{:.1}" height="16" fill="{col}" fill-opacity="0.45"/>"#,
+                    py - 8.0,
+                    (x1 - x0).max(1.0)
+                );
+            }
+            let (pp, _) = f.to_px(row.point, y);
+            if pp.is_finite() {
+                let _ = writeln!(
+                    s,
+                    r#"<line x1="{pp:.1}" y1="{:.1}" x2="{pp:.1}" y2="{:.1}" stroke="{col}" stroke-width="3"/>"#,
+                    py - 10.0,
+                    py + 10.0
+                );
+            }
+            let _ = writeln!(
+                s,
+                r#"<text x="{:.1}" y="{:.1}" font-size="{}" text-anchor="end">{}</text>"#,
+                l - 8.0,
+                py + 4.5,
+                sizes::LEGEND,
+                esc(&row.label)
+            );
+        }
+        let _ = writeln!(
+            s,
+            r#"<rect x="{l}" y="{t}" width="{:.1}" height="{:.1}" fill="none" stroke="black"/>"#,
+            width - l - r,
+            height - t - b
+        );
+        let _ = writeln!(
+            s,
+            r#"<text x="{:.1}" y="{:.1}" font-size="{}" text-anchor="middle">{}</text>"#,
+            l + (width - l - r) / 2.0,
+            height - b + 40.0,
+            sizes::AXIS,
+            esc(&self.x_label)
+        );
+        if !self.caption.is_empty() {
+            let size = Figure::fit(&self.caption, sizes::CAPTION, width - 16.0, &estimate_width);
+            let _ = writeln!(
+                s,
+                r#"<text x="8" y="{:.1}" font-size="{size:.1}" fill="rgb(70,70,70)">{}</text>"#,
+                height - 10.0,
+                esc(&self.caption)
+            );
+        }
+        s.push_str("</svg>\n");
+        s
+    }
+}
+
 fn points(p: &[(f64, f64)]) -> String {
     p.iter().map(|(x, y)| format!("{x:.1},{y:.1}")).collect::<Vec<_>>().join(" ")
 }

@@ -4,7 +4,7 @@
 
 use crate::CliError;
 use crate::args::PlotArgs;
-use crest_runlog::plot::{Figure, LEGEND_TEXT_X, Series, sizes, tick_labels, ticks};
+use crest_runlog::plot::{Figure, IntervalChart, LEGEND_TEXT_X, Series, sizes, tick_labels, ticks};
 use crest_runlog::results::{Curve, interpolate, read_curve};
 use crest_viz::{Anchor, Canvas};
 use std::collections::BTreeMap;
@@ -148,6 +148,63 @@ pub fn figure_canvas(fig: &Figure, width: u32, height: u32) -> Canvas {
         c.label(8.0, h - 10.0, &fig.caption, size, [70, 70, 70], Anchor::Left);
     }
     c
+}
+
+/// Draws an [`IntervalChart`] as its SVG lays it out, 900 px wide.
+pub fn interval_canvas(ch: &IntervalChart, width: u32) -> Canvas {
+    let measure = |s: &str, size: f64| crest_viz::label_width(s, size);
+    let f = ch.frame(width as f64, &measure);
+    let (w, h) = (width as f64, f.height);
+    let mut c = Canvas::new(width, h as u32, [255, 255, 255]);
+    let [l, r, t, b] = f.margins;
+    let xt = ticks(f.range[0], f.range[1], 6);
+    for &tx in &xt {
+        let (px, _) = f.to_px(tx, 0.0);
+        c.polyline(&[[px, t], [px, h - b]], 1.0, [229, 229, 229]);
+    }
+    if let Some(x) = ch.reference {
+        let (px, _) = f.to_px(x, 0.0);
+        c.dashed_polyline(&[[px, t], [px, h - b]], 1.5, 5.0, 4.0, [85, 85, 85]);
+    }
+    let n = ch.rows.len() as f64;
+    for (k, row) in ch.rows.iter().enumerate() {
+        let y = n - k as f64 - 0.5;
+        let ((x0, py), (x1, _)) = (f.to_px(row.lo, y), f.to_px(row.hi, y));
+        if x0.is_finite() && x1.is_finite() {
+            let x1 = x1.max(x0 + 1.0);
+            c.blend_polygons(&[vec![[x0, py - 8.0], [x1, py - 8.0], [x1, py + 8.0], [x0, py + 8.0]]], row.color, 0.45);
+        }
+        let (pp, _) = f.to_px(row.point, y);
+        if pp.is_finite() {
+            c.polyline(&[[pp, py - 10.0], [pp, py + 10.0]], 3.0, row.color);
+        }
+        c.label(l - 8.0, py + 4.5, &row.label, sizes::LEGEND, INK, Anchor::Right);
+    }
+    c.polyline(&[[l, t], [w - r, t], [w - r, h - b], [l, h - b], [l, t]], 1.0, [0, 0, 0]);
+    let title = Figure::fit(&ch.title, sizes::TITLE, w - 16.0, &measure);
+    c.label(w / 2.0, 26.0, &ch.title, title, INK, Anchor::Center);
+    c.label(l + (w - l - r) / 2.0, h - b + 40.0, &ch.x_label, sizes::AXIS, INK, Anchor::Center);
+    for (&tx, label) in xt.iter().zip(tick_labels(&xt)) {
+        c.label(f.to_px(tx, 0.0).0, h - b + 18.0, &label, sizes::TICK, INK, Anchor::Center);
+    }
+    if !ch.caption.is_empty() {
+        let size = Figure::fit(&ch.caption, sizes::CAPTION, w - 16.0, &measure);
+        c.label(8.0, h - 10.0, &ch.caption, size, [70, 70, 70], Anchor::Left);
+    }
+    c
+}
+
+/// Writes `<stem>.svg` and `<stem>.png` of an interval chart into `dir`; returns the file names.
+pub fn write_intervals(dir: &Path, stem: &str, ch: &IntervalChart) -> Result<Vec<String>, CliError> {
+    let mut names = Vec::new();
+    for ext in ["svg", "png"] {
+        let name = format!("{stem}.{ext}");
+        let bytes = if ext == "svg" { ch.to_svg(900.0).into_bytes() } else { crest_viz::encode_png(&interval_canvas(ch, 900)) };
+        crest_runlog::write_atomic(&dir.join(&name), &bytes)
+            .map_err(|e| CliError::runtime(format!("cannot write {}: {e}", dir.join(&name).display())))?;
+        names.push(name);
+    }
+    Ok(names)
 }
 
 /// Writes `<stem>_reward.{svg,png}` and `<stem>_success.{svg,png}` into `dir`; returns the file names.

@@ -5,8 +5,8 @@
 
 use super::{RunSpec, SweepPlan};
 use crate::CliError;
-use crate::cmd::plot::{Group, PALETTE, figures, write_figure};
-use crest_runlog::plot::{Figure, Series};
+use crate::cmd::plot::{Group, PALETTE, figures, write_figure, write_intervals};
+use crest_runlog::plot::{Figure, IntervalChart, IntervalRow, Series};
 use crest_runlog::results::{Curve, RunSummary, interpolate, read_curve};
 use crest_runlog::stats::{Aggregate, Bootstrap, Estimate, Scores, iqm};
 use serde::Serialize;
@@ -128,7 +128,6 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
          With few seeds the intervals are wide; an interval that contains another's point estimate is no evidence of a difference.\n"
     );
     let mut all_stats = Vec::new();
-    let mut figure_names = Vec::new();
     for env in &plan.envs {
         let metrics: &[Metric] = if has_success(env) { &[Metric::Success, Metric::Reward] } else { &[Metric::Reward] };
         let primary = metrics[0];
@@ -284,9 +283,58 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
             }
         }
         let _ = writeln!(md, "\n### Figures\n");
+        let mut charts = vec![(
+            format!("{stem}iqm_ci_{}", metric_slug(primary)),
+            IntervalChart {
+                title: format!("{env}: final {}", primary.name()),
+                x_label: format!("IQM of the final {} over seeds", primary.name()),
+                rows: groups
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, g)| g.runs > 0)
+                    .map(|(i, g)| IntervalRow {
+                        label: format!("{} (n={})", g.label, g.runs),
+                        color: PALETTE[i % PALETTE.len()],
+                        point: g.iqm.point,
+                        lo: g.iqm.lo,
+                        hi: g.iqm.hi,
+                    })
+                    .collect(),
+                x_range: (primary == Metric::Success).then_some([0.0, 1.0]),
+                reference: None,
+                caption: "Tick: IQM over seeds; bar: its 95% stratified-bootstrap interval.".into(),
+            },
+        )];
+        if !improvement.is_empty() {
+            charts.push((
+                format!("{stem}poi_{}", metric_slug(primary)),
+                IntervalChart {
+                    title: format!("{env}: probability of improvement"),
+                    x_label: format!("P(X > Y), final {}", primary.name()),
+                    rows: improvement
+                        .iter()
+                        .enumerate()
+                        .map(|(i, p)| IntervalRow {
+                            label: format!("{} > {}", p.x, p.y),
+                            color: PALETTE[i % PALETTE.len()],
+                            point: p.probability.point,
+                            lo: p.probability.lo,
+                            hi: p.probability.hi,
+                        })
+                        .collect(),
+                    x_range: Some([0.0, 1.0]),
+                    reference: Some(0.5),
+                    caption: "Tick: P(X > Y); bar: its 95% bootstrap interval; X beats Y where the bar lies right of 0.5.".into(),
+                },
+            ));
+        }
+        for (name, chart) in &charts {
+            write_intervals(out, name, chart)?;
+            let _ = writeln!(md, "![{name}]({name}.png)\n\n*{}*\n", chart.caption);
+        }
         for (name, fig, caption) in &mut figs {
             fig.caption = caption.to_string();
-            figure_names.extend(write_figure(out, name, fig)?);
+            write_figure(out, name, fig)?;
             let _ = writeln!(md, "![{name}]({name}.png)\n\n*{caption}*\n");
         }
         all_stats.push(EnvStats { env: env.clone(), bootstrap_reps: reps, confidence: 0.95, groups, improvement });
