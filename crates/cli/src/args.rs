@@ -18,6 +18,8 @@ pub struct Cli {
 pub enum Command {
     /// Train an agent and write its run directory.
     Train(TrainArgs),
+    /// Print the resolved config.toml of a train command line (same flags as train), without running anything.
+    Config(ConfigArgs),
     /// List the env ids with their observation and action sizes.
     Envs(EnvsArgs),
     /// Benchmarks.
@@ -286,13 +288,13 @@ pub struct TraceArgs {
 /// `crest-rl train`.
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
-    /// Algorithm: ddpg, ddpg-s or td3 (default: the --config file's, else td3).
+    /// Algorithm: ddpg, ddpg-s (DDPG on CREST coresets, the paper's), td3, sac or ppo (default: the --config file's, else td3).
     #[arg(long)]
     pub algo: Option<String>,
     /// Env id, see `crest-rl envs` (default: the --config file's, else Pendulum-v1).
     #[arg(long)]
     pub env: Option<String>,
-    /// Env steps to train for.
+    /// Env steps to train for (default: the --config file's, else the preset's run.steps, 20000).
     #[arg(long)]
     pub steps: Option<i64>,
     /// Run seed.
@@ -307,7 +309,7 @@ pub struct TrainArgs {
     /// A TOML config (e.g. a run's config.toml); its keys override the preset.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Preset the defaults come from: paper, zoo or cleanrl (default: zoo for classic control, paper for MetaDrive).
+    /// Preset the defaults come from: paper, zoo, cleanrl or ddpg-s (paper with the CREST sampler) (default: zoo for classic control, paper otherwise).
     #[arg(long)]
     pub preset: Option<String>,
     /// Override one config key, e.g. `--set loop.batch_size=64` or `--set gamma=0.95` (repeatable).
@@ -322,6 +324,35 @@ pub struct TrainArgs {
     /// Threads for matrix products and env stepping (1 = single-threaded).
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
+}
+
+/// `crest-rl config`: train's config flags.
+#[derive(Debug, clap::Args)]
+pub struct ConfigArgs {
+    /// Algorithm (as for train).
+    #[arg(long)]
+    pub algo: Option<String>,
+    /// Env id (as for train).
+    #[arg(long)]
+    pub env: Option<String>,
+    /// Env steps (as for train).
+    #[arg(long)]
+    pub steps: Option<i64>,
+    /// Run seed (as for train).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// A TOML config whose keys override the preset (as for train).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Preset (as for train).
+    #[arg(long)]
+    pub preset: Option<String>,
+    /// Override one config key (as for train; repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Batch sampler (as for train).
+    #[arg(long)]
+    pub sampler: Option<String>,
 }
 
 /// `crest-rl envs`.

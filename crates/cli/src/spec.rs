@@ -26,14 +26,40 @@ const SECTIONS: [(&str, &[FieldDoc]); 8] = [
     ("sampler", SamplerConfig::FIELDS),
 ];
 
-/// The text `train --help` ends with: every config key and its doc line.
+/// Each section's built-in defaults as TOML (presets change some of them).
+fn section_defaults(section: &str) -> Value {
+    let v = match section {
+        "run" => Value::try_from(RunSection::default()),
+        "loop" => Value::try_from(LoopConfig::default()),
+        "on_policy" => Value::try_from(OnPolicyConfig::default()),
+        "ddpg" => Value::try_from(DdpgConfig::default()),
+        "td3" => Value::try_from(Td3Config::default()),
+        "sac" => Value::try_from(SacConfig::default()),
+        "ppo" => Value::try_from(PpoConfig::default()),
+        _ => Value::try_from(SamplerConfig::default()),
+    };
+    v.expect("configs serialise to TOML")
+}
+
+/// The text `train --help` ends with: every config key, its built-in default and its doc line.
 pub fn config_help() -> String {
-    let mut s = String::from("Config keys (TOML sections; set with --config FILE or --set section.key=value):\n");
-    s.push_str("\n[env]\n  <key>                the env's own config keys, e.g. MetaDrive's traffic_density, map, horizon\n");
+    let mut s = String::from(
+        "Config keys (TOML sections; set with --config FILE or --set section.key=value). The value in brackets is the \
+         built-in default; presets override some (see `crest-rl config --algo A --env E [--preset P]`):\n",
+    );
+    s.push_str(
+        "\n[env]\n  <key>                the env's own config keys, e.g. MetaDrive's traffic_density, map, horizon (see `crest-rl envs`)\n",
+    );
     for (section, fields) in SECTIONS {
         s.push_str(&format!("\n[{section}]\n"));
+        let defaults = section_defaults(section);
         for f in fields {
-            s.push_str(&format!("  {:<20} {}\n", f.name, f.doc.trim()));
+            let d = match defaults.get(f.name) {
+                Some(Value::Float(x)) if (*x as f32) as f64 == *x => format!(" [{}]", *x as f32),
+                Some(v) => format!(" [{v}]"),
+                None => String::new(),
+            };
+            s.push_str(&format!("  {:<20} {}{d}\n", f.name, f.doc.trim()));
         }
     }
     s
@@ -81,7 +107,9 @@ pub fn resolve(a: &TrainArgs) -> Result<RunPlan, CliError> {
         run.insert("steps".into(), Value::Integer(steps));
     }
     if let Some(seed) = a.seed {
-        run.insert("seed".into(), Value::Integer(seed as i64));
+        let seed = i64::try_from(seed)
+            .map_err(|_| CliError::input(format!("--seed must lie in 0..=2^63-1 (TOML integers are signed), got {seed}")))?;
+        run.insert("seed".into(), Value::Integer(seed));
     }
     if let Some(kind) = &a.sampler {
         let table = tree
@@ -180,6 +208,46 @@ fn apply_set(tree: &mut Value, kv: &str) -> Result<(), CliError> {
         .unwrap_or_else(|| Value::String(raw.to_string()));
     table.insert(field, value);
     Ok(())
+}
+
+/// `cfg` as TOML text, each f32 value written as its shortest round-trip decimal (`gamma =
+/// 0.99`, not the widened `0.9900000095367432`). A float is shortened only if the config read
+/// back is unchanged, so f64 keys keep their exact values.
+pub fn config_toml(cfg: &TrainConfig) -> String {
+    let mut tree = Value::try_from(cfg).expect("configs serialise to TOML");
+    let mut paths = Vec::new();
+    float_paths(&tree, &mut Vec::new(), &mut paths);
+    for path in paths {
+        let Some(slot) = lookup(&mut tree, &path) else { continue };
+        let Value::Float(x) = *slot else { continue };
+        let short: f64 = format!("{}", x as f32).parse().unwrap_or(x);
+        if short == x || (x as f32) as f64 != x {
+            continue;
+        }
+        *slot = Value::Float(short);
+        if tree.clone().try_into::<TrainConfig>().ok().as_ref() != Some(cfg) {
+            *lookup(&mut tree, &path).expect("just found") = Value::Float(x);
+        }
+    }
+    toml::to_string(&tree).expect("configs serialise to TOML")
+}
+
+fn float_paths(v: &Value, at: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+    match v {
+        Value::Float(_) => out.push(at.clone()),
+        Value::Table(t) => {
+            for (k, x) in t {
+                at.push(k.clone());
+                float_paths(x, at, out);
+                at.pop();
+            }
+        }
+        _ => {}
+    }
+}
+
+fn lookup<'a>(v: &'a mut Value, path: &[String]) -> Option<&'a mut Value> {
+    path.iter().try_fold(v, |v, k| v.get_mut(k.as_str()))
 }
 
 /// Reads a run's fully resolved `config.toml`.

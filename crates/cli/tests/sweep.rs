@@ -267,3 +267,110 @@ fn tensorboard_reads_a_runs_event_file_back() {
     assert_eq!(bad.status.code(), Some(1), "{}", String::from_utf8_lossy(&bad.stdout));
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// A sweep file says what the flags say: the same plan, so the same sweep.toml.
+#[test]
+fn a_sweep_file_is_the_flag_form_as_toml() {
+    let (a, b) = (tmp("file-flags"), tmp("file-toml"));
+    let o = bin().args(sweep_args(&a)).args(["--backend", "slurm"]).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    std::fs::create_dir_all(&b).unwrap();
+    let file = b.with_extension("toml");
+    std::fs::write(
+        &file,
+        "algos = [\"td3\"]\nenvs = [\"Pendulum-v1\"]\nseeds = 2\nsteps = 1500\n\
+         set = [\"learning_starts=200\", \"hidden=[16,16]\", \"batch_size=32\", \"log_freq=200\", \"checkpoint_every=250\"]\n\
+         title = \"sweep: td3 on Pendulum-v1\"\n[grid]\ntau = [0.005, 0.02]\n",
+    )
+    .unwrap();
+    let o = run(&["sweep", "--file", file.to_str().unwrap(), "--backend", "slurm", "--out", b.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(read(&a.join("sweep.toml")), read(&b.join("sweep.toml")));
+    // An unknown key in a sweep file is an error naming it.
+    std::fs::write(&file, "algos = [\"td3\"]\nenvs = [\"Pendulum-v1\"]\nseed = 2\n").unwrap();
+    let c = tmp("file-bad");
+    let r = run(&["sweep", "--file", file.to_str().unwrap(), "--out", c.to_str().unwrap()]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("unknown field `seed`"), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(!c.exists());
+    for d in [a, b] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+    let _ = std::fs::remove_file(file);
+}
+
+/// Two `train` processes released at the same instant onto one `--out`: one wins, the other
+/// exits 2 without touching the winner's files.
+#[test]
+fn two_trains_racing_for_one_run_directory_never_mix() {
+    for k in 0..8 {
+        let dir = tmp(&format!("race{k}"));
+        let spawn = |seed: &str| {
+            bin()
+                .args(["train", "--algo", "td3", "--env", "Pendulum-v1", "--steps", "400", "--seed", seed])
+                .args(["--set", "learning_starts=100", "--set", "hidden=[8,8]", "--out", dir.to_str().unwrap()])
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
+        };
+        let (a, b) = (spawn("1"), spawn("2"));
+        let (a, b) = (a.wait_with_output().unwrap(), b.wait_with_output().unwrap());
+        let codes = [a.status.code(), b.status.code()];
+        assert!(codes == [Some(0), Some(2)] || codes == [Some(2), Some(0)], "try {k}: {codes:?}");
+        let (winner, loser) = if codes[0] == Some(0) { ("1", &b) } else { ("2", &a) };
+        let err = String::from_utf8_lossy(&loser.stderr);
+        assert!(err.contains("is in use by PID") || err.contains("is not empty"), "{err}");
+        assert!(read(&dir.join("config.toml")).contains(&format!("seed = {winner}\n")), "try {k}: the winner's config");
+        let _ = std::fs::remove_dir_all(dir);
+    }
+}
+
+/// Values that would fail late, or run unbounded, are refused before anything is written.
+#[test]
+fn late_failures_and_unbounded_values_are_refused_up_front() {
+    let out = tmp("late");
+    let o = out.to_str().unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (&["--algo", "sac", "--set", "sac.alpha=inf"], "sac.alpha must lie in (0, 1000]"),
+        (&["--algo", "sac", "--set", "log_std_min=nan"], "sac.log_std_min must be finite"),
+        (&["--algo", "sac", "--set", "target_entropy_per_dim=-inf"], "sac.target_entropy_per_dim must be finite"),
+        (&["--algo", "td3", "--set", "td3.policy_noise=inf"], "td3.policy_noise and td3.noise_clip must be finite"),
+        (&["--algo", "td3", "--set", "loop.buffer_size=10"], "must be at least loop.batch_size"),
+        (&["--algo", "td3", "--set", "loop.num_envs=2000"], "loop.num_envs (2000) exceeds 1024"),
+        (&["--algo", "td3", "--steps", "4", "--set", "loop.num_envs=8"], "loop.num_envs (8) exceeds run.steps (4)"),
+        (&["--algo", "ppo", "--set", "ppo.batch_size=100000"], "exceeds a rollout"),
+        (&["--algo", "ddpg-s", "--set", "sampler.set_size=100"], "sampler.sparse_k (128) exceeds sampler.set_size (100)"),
+        (&["--algo", "td3", "--threads", "100000"], "--threads must lie in 1..=1024"),
+        (&["--algo", "td3", "--seed", "9223372036854775808"], "--seed must lie in 0..=2^63-1"),
+    ];
+    for (extra, needle) in cases {
+        let r = bin().args(["train", "--env", "Pendulum-v1", "--out", o]).args(*extra).output().unwrap();
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{extra:?}: {err}");
+        assert!(err.contains(needle) && err.lines().count() == 1, "{extra:?}: {err}");
+        assert!(!out.exists(), "{extra:?} wrote {o}");
+    }
+    let r = run(&["maps", "--env", "MetaDrive-Tut-Hard-v0", "--seeds", "0..100000000000"]);
+    assert_eq!(r.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("at most 100000 at a time"));
+}
+
+/// config.toml writes f32 values as their shortest decimals and keeps f64 values exact; the
+/// `config` command prints the same text without running anything.
+#[test]
+fn config_values_are_shortest_decimals_and_config_prints_them() {
+    let r = run(&["config", "--algo", "ddpg-s", "--env", "MetaDrive-Tut-Hard-v0", "--set", "sampler.epsilon=0.1000000014901161"]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let text = String::from_utf8_lossy(&r.stdout);
+    for line in ["gamma = 0.99\n", "actor_lr = 0.00005\n", "tau = 0.005\n", "exploration_noise = 0.1\n"] {
+        assert!(text.contains(line), "no `{}` in\n{text}", line.trim());
+    }
+    // An f64 key that happens to equal an f32 keeps every digit.
+    assert!(text.contains("epsilon = 0.1000000014901161"), "{text}");
+    let help = run(&["train", "--help"]);
+    let help = String::from_utf8_lossy(&help.stdout);
+    for needle in ["ddpg-s", "sac", "ppo", "Discount factor γ. [0.99]"] {
+        assert!(help.contains(needle), "train --help lacks `{needle}`");
+    }
+}

@@ -200,6 +200,9 @@ impl SamplerConfig {
                 return Err(format!("sampler.{k} must be positive"));
             }
         }
+        if self.sparse_k > self.set_size {
+            return Err(format!("sampler.sparse_k ({}) exceeds sampler.set_size ({})", self.sparse_k, self.set_size));
+        }
         if self.coreset_size > self.set_size {
             return Err(format!("sampler.coreset_size ({}) exceeds sampler.set_size ({})", self.coreset_size, self.set_size));
         }

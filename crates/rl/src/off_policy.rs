@@ -45,6 +45,9 @@ crate::config_struct! {
     }
 }
 
+/// The most env copies one loop may step (each holds a whole simulator).
+pub const MAX_ENVS: usize = 1024;
+
 impl LoopConfig {
     /// Checks that the loop can run, naming the first bad key.
     pub fn check(&self) -> Result<(), ConfigError> {
@@ -55,6 +58,15 @@ impl LoopConfig {
         }
         if self.log_freq == 0 {
             return Err(ConfigError::new("loop.log_freq must be positive"));
+        }
+        if self.buffer_size < self.batch_size {
+            return Err(ConfigError::new(format!(
+                "loop.buffer_size ({}) must be at least loop.batch_size ({})",
+                self.buffer_size, self.batch_size
+            )));
+        }
+        if self.num_envs > MAX_ENVS {
+            return Err(ConfigError::new(format!("loop.num_envs ({}) exceeds {MAX_ENVS}", self.num_envs)));
         }
         if !(self.updates_per_step.is_finite() && self.updates_per_step >= 0.0) {
             return Err(ConfigError::new(format!("loop.updates_per_step must be a non-negative number, got {}", self.updates_per_step)));

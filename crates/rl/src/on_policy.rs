@@ -45,6 +45,9 @@ impl OnPolicyConfig {
         if self.num_envs == 0 || self.log_freq == 0 {
             return Err(ConfigError::new("on_policy.num_envs and on_policy.log_freq must be positive"));
         }
+        if self.num_envs > crate::off_policy::MAX_ENVS {
+            return Err(ConfigError::new(format!("on_policy.num_envs ({}) exceeds {}", self.num_envs, crate::off_policy::MAX_ENVS)));
+        }
         if self.eval_every > 0 && self.eval_episodes == 0 {
             return Err(ConfigError::new("on_policy.eval_episodes must be positive when on_policy.eval_every > 0"));
         }

@@ -69,7 +69,7 @@ pub fn default_preset(env_id: &str) -> &'static str {
 crate::config_struct! {
     /// What to run.
     pub struct RunSection {
-        /// Algorithm: ddpg or td3.
+        /// Algorithm: ddpg, ddpg-s, td3, sac or ppo.
         pub algo: Algo = Algo::Td3,
         /// Env id (see `crest-rl envs`).
         pub env: String = "Pendulum-v1".into(),
@@ -259,6 +259,9 @@ impl RunPlan {
         if run.steps == 0 {
             return Err(ConfigError::new("run.steps must be positive"));
         }
+        if run.seed > i64::MAX as u64 {
+            return Err(ConfigError::new(format!("run.seed must lie in 0..=2^63-1 (TOML integers are signed), got {}", run.seed)));
+        }
         let algo = run.algo;
         let name = algo.name();
         let present = [
@@ -286,6 +289,13 @@ impl RunPlan {
         let learner = if let (Some(lp), Some(ppo)) = (on_policy, ppo) {
             lp.check()?;
             ppo.validate().map_err(ConfigError)?;
+            let rollout = ppo.n_steps * lp.num_envs;
+            if ppo.batch_size > rollout {
+                return Err(ConfigError::new(format!(
+                    "ppo.batch_size ({}) exceeds a rollout (ppo.n_steps × on_policy.num_envs = {rollout})",
+                    ppo.batch_size
+                )));
+            }
             LearnerPlan::OnPolicy { lp, ppo }
         } else {
             let (lp, sampler) = (off_policy.expect("checked above"), sampler.expect("checked above"));
@@ -307,7 +317,16 @@ impl RunPlan {
             }
             LearnerPlan::OffPolicy { lp, sampler, algo }
         };
-        Ok(RunPlan { run, env, learner })
+        let plan = RunPlan { run, env, learner };
+        let (num_envs, _, _) = plan.envs();
+        if num_envs as u64 > plan.run.steps {
+            let key = if matches!(plan.learner, LearnerPlan::OnPolicy { .. }) { "on_policy.num_envs" } else { "loop.num_envs" };
+            return Err(ConfigError::new(format!(
+                "{key} ({num_envs}) exceeds run.steps ({}): some env copies would never step",
+                plan.run.steps
+            )));
+        }
+        Ok(plan)
     }
 
     /// The plan as the config it came from (what `config.toml` holds).

@@ -26,6 +26,8 @@ pub enum RunDirError {
     NotEmpty(PathBuf),
     /// The path exists but is not a directory.
     NotADirectory(PathBuf),
+    /// Another process holds the directory's lock.
+    InUse(PathBuf, String),
     /// Creating or writing failed.
     Io(PathBuf, io::Error),
 }
@@ -35,6 +37,7 @@ impl std::fmt::Display for RunDirError {
         match self {
             RunDirError::NotEmpty(p) => write!(f, "output directory {} is not empty (choose a new --out)", p.display()),
             RunDirError::NotADirectory(p) => write!(f, "output path {} exists and is not a directory", p.display()),
+            RunDirError::InUse(p, who) => write!(f, "run directory {} is in use by {who}", p.display()),
             RunDirError::Io(p, e) => write!(f, "cannot write {}: {e}", p.display()),
         }
     }
@@ -42,26 +45,51 @@ impl std::fmt::Display for RunDirError {
 
 impl std::error::Error for RunDirError {}
 
-/// A run's output directory.
+/// The lock file inside a run directory, held by the one process that writes or reads the run.
+pub const LOCK_FILE: &str = ".lock";
+
+/// A run's output directory, locked ([`DirLock`] on [`LOCK_FILE`]) while this value lives.
 #[derive(Debug, Clone)]
 pub struct RunDir {
     root: PathBuf,
+    _lock: std::sync::Arc<DirLock>,
 }
 
 impl RunDir {
-    /// Creates `root` (and its parents), which must be absent or an empty directory.
+    /// Creates `root` (and its parents), which must be absent or an empty directory, and locks
+    /// it: of two processes claiming one directory at the same instant, exactly one wins and
+    /// the other gets [`RunDirError::InUse`] or [`RunDirError::NotEmpty`].
     pub fn create(root: &Path) -> Result<RunDir, RunDirError> {
-        if root.exists() {
-            if !root.is_dir() {
-                return Err(RunDirError::NotADirectory(root.to_path_buf()));
-            }
-            let mut entries = fs::read_dir(root).map_err(|e| RunDirError::Io(root.to_path_buf(), e))?;
-            if entries.next().is_some() {
-                return Err(RunDirError::NotEmpty(root.to_path_buf()));
-            }
+        let io = |e| RunDirError::Io(root.to_path_buf(), e);
+        if let Some(parent) = root.parent().filter(|p| !p.as_os_str().is_empty()) {
+            fs::create_dir_all(parent).map_err(io)?;
         }
-        fs::create_dir_all(root.join("checkpoints")).map_err(|e| RunDirError::Io(root.to_path_buf(), e))?;
-        Ok(RunDir { root: root.to_path_buf() })
+        match fs::create_dir(root) {
+            Ok(()) => {}
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => {
+                if !root.is_dir() {
+                    return Err(RunDirError::NotADirectory(root.to_path_buf()));
+                }
+            }
+            Err(e) => return Err(io(e)),
+        }
+        let lock = Self::lock(root)?;
+        let others = fs::read_dir(root).map_err(io)?.filter_map(|e| e.ok()).any(|e| e.file_name() != LOCK_FILE);
+        if others {
+            return Err(RunDirError::NotEmpty(root.to_path_buf()));
+        }
+        fs::create_dir_all(root.join("checkpoints")).map_err(io)?;
+        Ok(RunDir { root: root.to_path_buf(), _lock: lock })
+    }
+
+    fn lock(root: &Path) -> Result<std::sync::Arc<DirLock>, RunDirError> {
+        match DirLock::acquire(&root.join(LOCK_FILE)) {
+            Ok(l) => Ok(std::sync::Arc::new(l)),
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                Err(RunDirError::InUse(root.to_path_buf(), e.to_string().rsplit(" by ").next().unwrap_or("another process").to_string()))
+            }
+            Err(e) => Err(RunDirError::Io(root.join(LOCK_FILE), e)),
+        }
     }
 
     /// The directory.
@@ -81,12 +109,12 @@ impl RunDir {
         write_atomic(&path, bytes).map_err(|e| RunDirError::Io(path, e))
     }
 
-    /// Reuses the directory of an earlier run, to resume it.
+    /// Reuses (and locks) the directory of an earlier run, to resume or evaluate it.
     pub fn open_existing(root: &Path) -> Result<RunDir, RunDirError> {
         if !root.is_dir() {
             return Err(RunDirError::NotADirectory(root.to_path_buf()));
         }
-        Ok(RunDir { root: root.to_path_buf() })
+        Ok(RunDir { root: root.to_path_buf(), _lock: Self::lock(root)? })
     }
 
     /// Opens a CSV file with a fixed header.

@@ -20,6 +20,10 @@ pub fn parse_seeds(text: &str) -> Result<std::ops::RangeInclusive<u64>, CliError
     if a > b {
         return Err(bad());
     }
+    const MAX_SEEDS: u64 = 100_000;
+    if b - a >= MAX_SEEDS {
+        return Err(CliError::input(format!("--seeds {text} spans {} seeds; at most {MAX_SEEDS} at a time", (b - a).saturating_add(1))));
+    }
     Ok(a..=b)
 }
 

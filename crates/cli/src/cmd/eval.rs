@@ -17,6 +17,11 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
     if a.episodes == 0 {
         return Err(CliError::input("--episodes must be positive"));
     }
+    // A run being trained (or resumed) holds its directory's lock: evaluate it once it is done.
+    let _lock = match &a.run {
+        Some(dir) => Some(crest_runlog::RunDir::open_existing(dir).map_err(|e| CliError::input(e.to_string()))?),
+        None => None,
+    };
     let (env_id, env_keys, mut driver) = match (&a.run, a.expert) {
         (Some(dir), false) => {
             let plan = crate::spec::from_file(&dir.join("config.toml"))?;

@@ -21,8 +21,9 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Bench(BenchCommand::Update(a)) => a.threads,
         _ => 1,
     };
-    if threads == 0 {
-        return Err(CliError::input("--threads must be positive"));
+    const MAX_THREADS: usize = 1024;
+    if threads == 0 || threads > MAX_THREADS {
+        return Err(CliError::input(format!("--threads must lie in 1..={MAX_THREADS}, got {threads}")));
     }
     // One pool for everything that runs in parallel (twin critics, halves of a matrix product,
     // env copies), sized once. The command itself runs on a pool thread, so that each of the
@@ -35,6 +36,7 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
 fn run_command(cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Train(a) => train::run(a),
+        Command::Config(a) => train::print_config(a),
         Command::Envs(a) => envs::run(a),
         Command::Bench(BenchCommand::Update(a)) => bench::update(a),
         Command::Bench(BenchCommand::Sim(a)) => drive::bench_sim(a),

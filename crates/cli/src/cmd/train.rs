@@ -60,6 +60,14 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             Some(checkpoint::decode(&bytes).map_err(|e| CliError::input(format!("--load {}: {e}", p.display())))?)
         }
     };
+    if let LearnerPlan::OffPolicy { lp, .. } = &plan.learner
+        && plan.run.steps <= lp.learning_starts
+    {
+        eprintln!(
+            "warning: --steps {} ≤ loop.learning_starts {}: the run will only take random actions and never update",
+            plan.run.steps, lp.learning_starts
+        );
+    }
     let env_keys: Vec<(&str, &str)> = plan.env.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
     let (num_envs, threaded, eval_every) = plan.envs();
     let mut envs = make_envs(&plan.run.env, &env_keys, num_envs, threaded || a.threads > 1)?;
@@ -75,7 +83,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         None => {
             let dir = RunDir::create(a.out.as_ref().expect("clap requires --out without --resume"))
                 .map_err(|e| CliError::input(e.to_string()))?;
-            let toml_text = toml::to_string(&plan.config()).expect("configs serialise to TOML");
+            let toml_text = crate::spec::config_toml(&plan.config());
             dir.write_atomic("config.toml", toml_text.as_bytes()).map_err(io)?;
             let files = [
                 dir.csv("progress.csv", &PROGRESS_COLUMNS).map_err(io)?,
@@ -153,6 +161,27 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         s.last10_reward,
         dir.path().display()
     );
+    Ok(())
+}
+
+/// `crest-rl config`: the resolved config.toml of train's flags, on stdout.
+pub fn print_config(a: crate::args::ConfigArgs) -> Result<(), CliError> {
+    let args = TrainArgs {
+        algo: a.algo,
+        env: a.env,
+        steps: a.steps,
+        seed: a.seed,
+        out: None,
+        resume: None,
+        config: a.config,
+        preset: a.preset,
+        set: a.set,
+        sampler: a.sampler,
+        load: None,
+        threads: 1,
+    };
+    let plan = crate::spec::resolve(&args)?;
+    print!("{}", crate::spec::config_toml(&plan.config()));
     Ok(())
 }
 

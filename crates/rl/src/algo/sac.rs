@@ -74,8 +74,19 @@ impl SacConfig {
         if self.policy_frequency == 0 || self.target_update_interval == 0 {
             return Err(ConfigError::new("sac.policy_frequency and sac.target_update_interval must be positive"));
         }
-        if !(self.alpha.is_finite() && self.alpha > 0.0) || self.log_std_min >= self.log_std_max {
-            return Err(ConfigError::new("sac.alpha must be positive and sac.log_std_min below sac.log_std_max"));
+        if !(self.alpha.is_finite() && self.alpha > 0.0 && self.alpha <= 1e3) {
+            return Err(ConfigError::new(format!("sac.alpha must lie in (0, 1000], got {}", self.alpha)));
+        }
+        let finite =
+            [("log_std_min", self.log_std_min), ("log_std_max", self.log_std_max), ("target_entropy_per_dim", self.target_entropy_per_dim)];
+        if let Some((k, v)) = finite.iter().find(|(_, v)| !v.is_finite()) {
+            return Err(ConfigError::new(format!("sac.{k} must be finite, got {v}")));
+        }
+        if self.log_std_min >= self.log_std_max {
+            return Err(ConfigError::new(format!(
+                "sac.log_std_min ({}) must lie below sac.log_std_max ({})",
+                self.log_std_min, self.log_std_max
+            )));
         }
         Ok(())
     }

@@ -46,8 +46,11 @@ impl Td3Config {
         if self.policy_delay == 0 {
             return Err(ConfigError::new("td3.policy_delay must be positive"));
         }
-        if !(self.policy_noise >= 0.0 && self.noise_clip >= 0.0) {
-            return Err(ConfigError::new("td3.policy_noise and td3.noise_clip must be non-negative"));
+        if !(self.policy_noise.is_finite() && self.noise_clip.is_finite() && self.policy_noise >= 0.0 && self.noise_clip >= 0.0) {
+            return Err(ConfigError::new(format!(
+                "td3.policy_noise and td3.noise_clip must be finite and non-negative, got {} and {}",
+                self.policy_noise, self.noise_clip
+            )));
         }
         Ok(())
     }
