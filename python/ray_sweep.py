@@ -203,6 +203,11 @@ def task_archive(exe, index, name, sweep_toml):
                 ip, node_id, os.getpid(), time.strftime("%Y-%m-%dT%H:%M:%S%z"))).encode())
             f.flush()
             rc = _run([exe, "sweep", "--task", str(index), tmp], f)
+        # The run's own training output (written by `sweep --task` into T/logs/NAME.log).
+        train_log = os.path.join(tmp, "logs", name + ".log")
+        if os.path.isfile(train_log):
+            with open(train_log, "rb") as src, open(log, "ab") as f:
+                shutil.copyfileobj(src, f)
         run = os.path.join(tmp, "runs", name)
         if rc != 0 or not os.path.isdir(run):
             why = "exit status %d" % rc if rc != 0 else "exit status 0 but no runs/%s" % name

@@ -91,7 +91,10 @@ fn slurm_array_tasks_killed_and_rerun_equal_the_local_sweep() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let script = slurm.join("sweep.sbatch");
     let text = read(&script);
-    assert!(text.contains("#SBATCH --array=0-3") && text.contains("sweep --task \"$SLURM_ARRAY_TASK_ID\""), "{text}");
+    assert!(
+        text.contains("#SBATCH --array=0-3") && text.contains("sweep --task \"$(( SLURM_ARRAY_TASK_ID + ${CREST_TASK_OFFSET:-0} ))\""),
+        "{text}"
+    );
     assert!(entries(&slurm.join("runs")).is_empty(), "the slurm backend starts nothing");
     let task = |k: usize| {
         use std::os::unix::process::CommandExt;
@@ -143,6 +146,13 @@ fn bad_sweeps_get_one_clear_line_exit_2_and_write_nothing() {
         (&["sweep", "--algo", "td3", "--env", "Pendulum-v1", "--set", "nope=1", "--out", o], "unknown config key `nope`"),
         (&["sweep", "--algo", "td3", "--env", "Pendulum-v1", "--seeds", "0", "--out", o], "at least one"),
         (&["sweep", "--algo", "td3", "--out", o], "needs --algo and --env"),
+        (&["sweep", "--algo", "td3", "--env", "Pendulum-v1,Pendulum-v1", "--out", o], "would share the directory"),
+        (&["sweep", "--algo", "td3", "--env", "Pendulum-v1", "--threads", "5000", "--out", o], "--threads must lie in 1..=1024"),
+        (&["sweep", "--algo", "td3", "--env", "Pendulum-v1", "--seeds", "18446744073709551615", "--out", o], "more than 100000 runs"),
+        (
+            &["sweep", "--algo", "td3", "--env", "Pendulum-v1", "--bootstrap-reps", "10", "--out", o],
+            "--bootstrap-reps must be at least 100",
+        ),
         (&["sweep", "--resume", o], "cannot read"),
         (&["sweep", "--task", "0", o], "cannot read"),
     ];
@@ -373,4 +383,29 @@ fn config_values_are_shortest_decimals_and_config_prints_them() {
     for needle in ["ddpg-s", "sac", "ppo", "Discount factor γ. [0.99]"] {
         assert!(help.contains(needle), "train --help lacks `{needle}`");
     }
+}
+
+/// Grid values may be lists (`[8,8],[16,16]`): split outside brackets, named `8x8`.
+#[test]
+fn grids_over_list_values_name_their_runs_readably() {
+    let out = tmp("grid-lists");
+    let o = run(&[
+        "sweep",
+        "--algo",
+        "td3",
+        "--env",
+        "Pendulum-v1",
+        "--seeds",
+        "1",
+        "--grid",
+        "hidden=[8,8],[16,16]",
+        "--backend",
+        "slurm",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let plan = read(&out.join("sweep.toml"));
+    assert!(plan.contains("key = \"td3-hidden=8x8\"") && plan.contains("\"hidden=[16,16]\""), "{plan}");
+    let _ = std::fs::remove_dir_all(out);
 }

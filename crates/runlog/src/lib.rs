@@ -55,6 +55,25 @@ pub struct RunDir {
     _lock: std::sync::Arc<DirLock>,
 }
 
+/// A shared (reader's) lock on a run directory: no writer can claim or resume it meanwhile.
+#[derive(Debug)]
+pub struct ReadLock {
+    _lock: Option<DirLock>,
+}
+
+impl ReadLock {
+    /// Takes the shared lock of the run directory `root`; fails if a run is writing it.
+    pub fn acquire(root: &Path) -> Result<ReadLock, RunDirError> {
+        match DirLock::acquire_shared(&root.join(LOCK_FILE)) {
+            Ok(l) => Ok(ReadLock { _lock: l }),
+            Err(e) if e.kind() == io::ErrorKind::WouldBlock => {
+                Err(RunDirError::InUse(root.to_path_buf(), e.to_string().rsplit(" by ").next().unwrap_or("another process").to_string()))
+            }
+            Err(e) => Err(RunDirError::Io(root.join(LOCK_FILE), e)),
+        }
+    }
+}
+
 impl RunDir {
     /// Creates `root` (and its parents), which must be absent or an empty directory, and locks
     /// it: of two processes claiming one directory at the same instant, exactly one wins and
@@ -73,9 +92,16 @@ impl RunDir {
             }
             Err(e) => return Err(io(e)),
         }
+        let others = || -> Result<bool, RunDirError> {
+            Ok(fs::read_dir(root).map_err(io)?.filter_map(|e| e.ok()).any(|e| e.file_name() != LOCK_FILE))
+        };
+        // Checked before the lock file is made (a user's directory gets no stray file) and
+        // again under the lock (the winner of a race may have written since).
+        if others()? {
+            return Err(RunDirError::NotEmpty(root.to_path_buf()));
+        }
         let lock = Self::lock(root)?;
-        let others = fs::read_dir(root).map_err(io)?.filter_map(|e| e.ok()).any(|e| e.file_name() != LOCK_FILE);
-        if others {
+        if others()? {
             return Err(RunDirError::NotEmpty(root.to_path_buf()));
         }
         fs::create_dir_all(root.join("checkpoints")).map_err(io)?;
@@ -124,13 +150,14 @@ impl RunDir {
     }
 }
 
-/// Writes `bytes` to `path` through `<path>.tmp` and a rename; the temporary file is removed
-/// when writing fails (a full disk leaves nothing behind).
+/// Writes `bytes` to `path` through `<path>.<pid>.tmp`, synced to disk, and a rename; the
+/// temporary file is removed when writing fails (a full disk leaves nothing behind).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {
+    use std::io::Write;
     let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
+    tmp.push(format!(".{}.tmp", std::process::id()));
     let tmp = PathBuf::from(tmp);
-    let r = fs::write(&tmp, bytes).and_then(|_| fs::rename(&tmp, path));
+    let r = fs::File::create(&tmp).and_then(|mut f| f.write_all(bytes).and_then(|_| f.sync_all())).and_then(|_| fs::rename(&tmp, path));
     if r.is_err() {
         let _ = fs::remove_file(&tmp);
     }
@@ -145,25 +172,43 @@ pub struct DirLock {
 }
 
 impl DirLock {
-    /// Takes the lock on `path` (created if absent), or fails at once, naming the PID that holds it.
+    /// Takes the exclusive lock on `path` (created if absent) and writes this PID into it, or
+    /// fails at once: [`io::ErrorKind::WouldBlock`] naming the PID that holds it.
     pub fn acquire(path: &Path) -> io::Result<DirLock> {
-        use std::io::{Read, Seek, Write};
-        use std::os::fd::AsRawFd;
+        use std::io::{Seek, Write};
         let mut file = fs::OpenOptions::new().read(true).write(true).create(true).truncate(false).open(path)?;
-        // SAFETY: `flock` on a file descriptor this function owns; no memory is shared.
-        if unsafe { libc::flock(file.as_raw_fd(), libc::LOCK_EX | libc::LOCK_NB) } != 0 {
-            let mut pid = String::new();
-            let _ = file.read_to_string(&mut pid);
-            return Err(io::Error::new(
-                io::ErrorKind::WouldBlock,
-                format!("{} is in use by PID {}", path.display(), pid.trim().parse::<u32>().map_or("?".into(), |p| p.to_string())),
-            ));
-        }
+        Self::flock(&file, path, libc::LOCK_EX)?;
         file.set_len(0)?;
         file.rewind()?;
         write!(file, "{}", std::process::id())?;
         file.flush()?;
         Ok(DirLock { _file: file })
+    }
+
+    /// Takes a shared lock on an existing `path` (for readers, such as `eval`): many readers
+    /// at once, none while a writer holds it. `Ok(None)` when there is no lock file to take.
+    pub fn acquire_shared(path: &Path) -> io::Result<Option<DirLock>> {
+        let file = match fs::File::open(path) {
+            Ok(f) => f,
+            Err(e) if e.kind() == io::ErrorKind::NotFound => return Ok(None),
+            Err(e) => return Err(e),
+        };
+        Self::flock(&file, path, libc::LOCK_SH)?;
+        Ok(Some(DirLock { _file: file }))
+    }
+
+    fn flock(file: &fs::File, path: &Path, mode: libc::c_int) -> io::Result<()> {
+        use std::os::fd::AsRawFd;
+        // SAFETY: `flock` on a file descriptor the caller owns; no memory is shared.
+        if unsafe { libc::flock(file.as_raw_fd(), mode | libc::LOCK_NB) } == 0 {
+            return Ok(());
+        }
+        let err = io::Error::last_os_error();
+        if err.raw_os_error() != Some(libc::EWOULDBLOCK) {
+            return Err(io::Error::new(err.kind(), format!("cannot lock {}: {err}", path.display())));
+        }
+        let pid = fs::read_to_string(path).ok().and_then(|p| p.trim().parse::<u32>().ok()).map_or("?".into(), |p| p.to_string());
+        Err(io::Error::new(io::ErrorKind::WouldBlock, format!("{} is in use by PID {pid}", path.display())))
     }
 }
 

@@ -19,7 +19,7 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
     }
     // A run being trained (or resumed) holds its directory's lock: evaluate it once it is done.
     let _lock = match &a.run {
-        Some(dir) => Some(crest_runlog::RunDir::open_existing(dir).map_err(|e| CliError::input(e.to_string()))?),
+        Some(dir) => Some(crest_runlog::ReadLock::acquire(dir).map_err(|e| CliError::input(e.to_string()))?),
         None => None,
     };
     let (env_id, env_keys, mut driver) = match (&a.run, a.expert) {

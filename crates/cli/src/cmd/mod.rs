@@ -14,6 +14,9 @@ pub mod train;
 use crate::CliError;
 use crate::args::{BenchCommand, Cli, Command};
 
+/// The most threads a command may use.
+pub const MAX_THREADS: usize = 1024;
+
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> Result<(), CliError> {
     let threads = match &cli.command {
@@ -21,7 +24,6 @@ pub fn run(cli: Cli) -> Result<(), CliError> {
         Command::Bench(BenchCommand::Update(a)) => a.threads,
         _ => 1,
     };
-    const MAX_THREADS: usize = 1024;
     if threads == 0 || threads > MAX_THREADS {
         return Err(CliError::input(format!("--threads must lie in 1..={MAX_THREADS}, got {threads}")));
     }

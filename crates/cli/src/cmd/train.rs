@@ -41,6 +41,8 @@ pub const EPISODE_COLUMNS: [&str; 6] = ["episode", "total_steps", "return", "len
 pub fn run(a: TrainArgs) -> Result<(), CliError> {
     let (plan, resume) = match &a.resume {
         Some(dir) => {
+            // Locked first: a run that finishes or is resumed by another process meanwhile is refused.
+            let locked = RunDir::open_existing(dir).map_err(|e| CliError::input(e.to_string()))?;
             let plan = crate::spec::from_file(&dir.join("config.toml"))?;
             if dir.join("summary.json").exists() {
                 return Err(CliError::input(format!("{} holds a finished run (summary.json exists)", dir.display())));
@@ -49,7 +51,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             let bytes = std::fs::read(&path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
             let map = checkpoint::decode(&bytes).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
             eprintln!("resuming {} from step {step}", dir.display());
-            (plan, Some((dir.clone(), map)))
+            (plan, Some((locked, map)))
         }
         None => (crate::spec::resolve(&a)?, None),
     };
@@ -92,8 +94,8 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             ];
             (dir, files)
         }
-        Some((path, map)) => {
-            let dir = RunDir::open_existing(path).map_err(|e| CliError::input(e.to_string()))?;
+        Some((locked, map)) => {
+            let dir = locked.clone();
             let rows = off_policy::logged_rows(map).map_err(|e| CliError::input(format!("not a resume checkpoint: {e}")))?;
             let reopen = |name: &str, header: &[&str], n: u64| {
                 CsvWriter::resume(&dir.file(name), header, n).map_err(|e| CliError::input(format!("cannot resume {name}: {e}")))

@@ -62,20 +62,30 @@ pub fn write_slurm(plan: &SweepPlan, out: &Path, exe: &Path) -> Result<PathBuf, 
     let out = absolute(out)?;
     let n = plan.runs().len();
     let q = |p: &Path| format!("'{}'", p.display().to_string().replace('\'', r"'\''"));
+    // Slurm's default MaxArraySize is 1001: larger sweeps are submitted in chunks, each with
+    // CREST_TASK_OFFSET set (the script's header says how).
+    const CHUNK: usize = 1000;
+    let last = n.min(CHUNK) - 1;
+    let chunks: String = (1..n.div_ceil(CHUNK))
+        .map(|c| {
+            format!("#   sbatch --array=0-{} --export=ALL,CREST_TASK_OFFSET={} sweep.sbatch\n", (n - c * CHUNK).min(CHUNK) - 1, c * CHUNK)
+        })
+        .collect();
+    let more = if chunks.is_empty() { String::new() } else { format!("# More than {CHUNK} runs: also submit\n{chunks}") };
     let script = format!(
         "#!/usr/bin/env bash\n\
          # {title}: {n} runs, one Slurm array index each (written by crest-rl sweep --backend slurm).\n\
          # Finished runs are skipped and unfinished ones resume, so resubmitting is safe.\n\
+         {more}\
          #SBATCH --job-name=crest-sweep\n\
          #SBATCH --array=0-{last}\n\
          #SBATCH --cpus-per-task={threads}\n\
-         #SBATCH --output={logs}/slurm-%A_%a.out\n\
+         #SBATCH --output=\"{logs}/slurm-%A_%a.out\"\n\
          set -euo pipefail\n\
-         exec {exe} sweep --task \"$SLURM_ARRAY_TASK_ID\" {out}\n",
+         exec {exe} sweep --task \"$(( SLURM_ARRAY_TASK_ID + ${{CREST_TASK_OFFSET:-0}} ))\" {out}\n",
         title = plan.title.replace('\n', " "),
-        last = n - 1,
         threads = plan.threads,
-        logs = out.join("logs").display(),
+        logs = out.join("logs").display().to_string().replace('%', "%%").replace('"', "\\\""),
         exe = q(exe),
         out = q(&out),
     );

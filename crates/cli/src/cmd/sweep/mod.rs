@@ -155,10 +155,13 @@ impl SweepPlan {
         if self.seeds == 0 || self.threads == 0 || self.envs.is_empty() || self.groups.is_empty() {
             return Err(CliError::input("a sweep needs at least one algorithm, one env, one seed and one thread per run"));
         }
-        const MAX_RUNS: usize = 100_000;
-        let n = self.envs.len() * self.groups.len() * self.seeds as usize;
-        if n > MAX_RUNS {
-            return Err(CliError::input(format!("the sweep has {n} runs; at most {MAX_RUNS} are allowed")));
+        if self.threads > crate::cmd::MAX_THREADS {
+            return Err(CliError::input(format!("--threads must lie in 1..={}, got {}", crate::cmd::MAX_THREADS, self.threads)));
+        }
+        const MAX_RUNS: u64 = 100_000;
+        let n = (self.envs.len() as u64).checked_mul(self.groups.len() as u64).and_then(|n| n.checked_mul(self.seeds));
+        if n.is_none_or(|n| n > MAX_RUNS) {
+            return Err(CliError::input(format!("the sweep has more than {MAX_RUNS} runs")));
         }
         let mut keys: Vec<&str> = self.groups.iter().map(|g| g.key.as_str()).collect();
         keys.sort();
@@ -166,9 +169,19 @@ impl SweepPlan {
             return Err(CliError::input(format!("two sweep groups share the key `{}`", w[0])));
         }
         for g in &self.groups {
-            if g.key.is_empty() || !g.key.chars().all(|c| c.is_ascii_alphanumeric() || "-_.=,".contains(c)) {
-                return Err(CliError::input(format!("sweep group key `{}` must be letters, digits and -_.=, only", g.key)));
+            let ok = g.key.starts_with(|c: char| c.is_ascii_alphanumeric() || c == '_')
+                && g.key.chars().all(|c| c.is_ascii_alphanumeric() || "-_.=+".contains(c));
+            if !ok {
+                return Err(CliError::input(format!(
+                    "sweep group key `{}` must start with a letter, digit or _ and hold only those and -.=+",
+                    g.key
+                )));
             }
+        }
+        let mut names: Vec<String> = self.runs().into_iter().map(|r| r.name).collect();
+        names.sort();
+        if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+            return Err(CliError::input(format!("two runs of the sweep would share the directory `{}` (an env listed twice?)", w[0])));
         }
         // One seed per (group, env) resolves the whole config; the seed changes nothing else.
         for run in self.runs().iter().filter(|r| r.seed == 0) {
@@ -188,6 +201,32 @@ impl SweepPlan {
         plan.check()?;
         Ok(plan)
     }
+}
+
+/// Splits `v1,v2,…` at the commas outside brackets, so list values survive (`[64,64],[256,256]`).
+fn split_values(s: &str) -> Vec<String> {
+    let (mut out, mut cur, mut depth) = (Vec::new(), String::new(), 0i32);
+    for c in s.chars() {
+        match c {
+            '[' => depth += 1,
+            ']' => depth -= 1,
+            ',' if depth == 0 => {
+                out.push(cur.trim().to_string());
+                cur.clear();
+                continue;
+            }
+            _ => {}
+        }
+        cur.push(c);
+    }
+    out.push(cur.trim().to_string());
+    out
+}
+
+/// A grid value as a directory-name part: `[64, 64]` → `64x64`.
+fn value_slug(v: &str) -> String {
+    let v: String = v.chars().filter(|c| !"[] \"'".contains(*c)).collect();
+    v.replace(',', "x")
 }
 
 /// An env id as a directory-name part (`gym:Pendulum-v1` → `gym_Pendulum-v1`).
@@ -237,14 +276,16 @@ fn plan_from_args(a: &SweepArgs) -> Result<SweepPlan, CliError> {
     let mut grid: Vec<(String, Vec<String>)> = Vec::new();
     for (k, v) in std::mem::take(&mut req.grid) {
         let vals = match v {
-            toml::Value::Array(xs) => xs.iter().map(|x| x.as_str().map_or_else(|| x.to_string(), str::to_string)).collect(),
+            toml::Value::Array(xs) => {
+                xs.iter().map(|x| x.as_str().map_or_else(|| x.to_string().replace(' ', ""), str::to_string)).collect()
+            }
             x => vec![x.as_str().map_or_else(|| x.to_string(), str::to_string)],
         };
         grid.push((k, vals));
     }
     for g in &a.grid {
         let (k, vs) = g.split_once('=').ok_or_else(|| CliError::input(format!("--grid expects KEY=V1,V2,…, got `{g}`")))?;
-        let vals: Vec<String> = vs.split(',').map(|s| s.trim().to_string()).filter(|s| !s.is_empty()).collect();
+        let vals: Vec<String> = split_values(vs).into_iter().filter(|s| !s.is_empty()).collect();
         if vals.is_empty() {
             return Err(CliError::input(format!("--grid {k} lists no values")));
         }
@@ -271,7 +312,7 @@ fn plan_from_args(a: &SweepArgs) -> Result<SweepPlan, CliError> {
     let mut groups = Vec::new();
     for algo in &algos {
         for combo in &combos {
-            let tag: Vec<String> = combo.iter().map(|(k, v)| format!("{}={v}", k.rsplit('.').next().unwrap_or(k))).collect();
+            let tag: Vec<String> = combo.iter().map(|(k, v)| format!("{}={}", k.rsplit('.').next().unwrap_or(k), value_slug(v))).collect();
             let mut key = algo.clone();
             let mut label = algo.to_uppercase();
             if !tag.is_empty() {
@@ -328,6 +369,9 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
 pub fn start(plan: &SweepPlan, out: &Path, a: &SweepArgs) -> Result<(), CliError> {
     if a.jobs == Some(0) {
         return Err(CliError::input("--jobs must be positive"));
+    }
+    if a.bootstrap_reps < report::MIN_REPS {
+        return Err(CliError::input(format!("--bootstrap-reps must be at least {}, got {}", report::MIN_REPS, a.bootstrap_reps)));
     }
     let refs = match &a.reference {
         Some(d) => crate::cmd::plot::reference_groups(d, report::reference_prefix(&plan.envs[0]))?,
@@ -429,7 +473,9 @@ pub fn run_task(plan: &SweepPlan, run: &RunSpec, out: &Path, exe: &Path) -> Resu
             }
             None => {
                 if work.exists() {
-                    // Started but never reached a resume checkpoint: nothing worth keeping.
+                    // Started but never reached a resume checkpoint: nothing worth keeping, unless
+                    // a `train` still writes it (its lock says so).
+                    drop(crest_runlog::RunDir::open_existing(&work).map_err(|e| CliError::runtime(format!("run {}: {e}", run.name)))?);
                     std::fs::remove_dir_all(&work).map_err(|e| io("remove", &work, e))?;
                 }
                 plan.train_argv(run, &work)
@@ -437,7 +483,20 @@ pub fn run_task(plan: &SweepPlan, run: &RunSpec, out: &Path, exe: &Path) -> Resu
         };
         let log_path = logs.join(format!("{}.log", run.name));
         let log = std::fs::OpenOptions::new().create(true).append(true).open(&log_path).map_err(|e| io("open", &log_path, e))?;
-        let status = Command::new(exe)
+        let mut cmd = Command::new(exe);
+        // SAFETY: `prctl` in the forked child before exec; it allocates nothing and touches no lock.
+        unsafe {
+            use std::os::unix::process::CommandExt;
+            // The `train` child dies with this process (a killed Ray worker or job step), so an
+            // orphan never keeps writing work/<name> while a retry trains it again.
+            cmd.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong, 0, 0, 0) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        let status = cmd
             .args(&argv)
             .stdin(Stdio::null())
             .stdout(log.try_clone().map_err(|e| io("open", &log_path, e))?)

@@ -102,11 +102,12 @@ fn opt(v: Option<f64>, d: usize) -> String {
     v.filter(|x| x.is_finite()).map_or("–".into(), |x| format!("{x:.d$}"))
 }
 
-/// Writes `results.md`, `stats.json` and the figures; returns the Markdown.
+/// The fewest bootstrap resamples a report accepts.
+pub const MIN_REPS: usize = 100;
+
+/// Writes `results.md`, `stats.json` and the figures; returns the Markdown. `refs` are the
+/// paper's logs for `plan.envs[0]`, drawn only in that env's section.
 pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: usize) -> Result<String, CliError> {
-    if reps < 100 {
-        return Err(CliError::input(format!("--bootstrap-reps must be at least 100, got {reps}")));
-    }
     let boot = Bootstrap { reps, confidence: 0.95, seed: 0 };
     let runs = plan.runs();
     let mut md = String::new();
@@ -160,7 +161,7 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
                 if scores.is_empty() {
                     Estimate { point: f64::NAN, lo: f64::NAN, hi: f64::NAN }
                 } else {
-                    boot.aggregate(m, &[scores.clone()])
+                    boot.aggregate(m, std::slice::from_ref(&scores))
                 }
             };
             let gs = GroupStats {
@@ -210,7 +211,7 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
             let mut sentences = Vec::new();
             for (i, x) in ready.iter().enumerate() {
                 for y in &ready[i + 1..] {
-                    let p = boot.probability_of_improvement(&[x.scores.clone()], &[y.scores.clone()]);
+                    let p = boot.probability_of_improvement(std::slice::from_ref(&x.scores), std::slice::from_ref(&y.scores));
                     let verdict = if p.lo > 0.5 {
                         format!("{} beats {}", x.label, y.label)
                     } else if p.hi < 0.5 {
@@ -271,7 +272,7 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
             profile(&groups, primary, env, &boot),
             "Performance profile: fraction of runs whose final score exceeds tau; band: its 95% bootstrap interval.",
         ));
-        if !refs.is_empty() {
+        if !refs.is_empty() && env == &plan.envs[0] {
             let [r, s] = figures(refs, &format!("{env}: the paper's own logs"));
             figs.push((format!("{stem}reference_reward"), r, "The paper's own training logs (single runs), on their own x-range; dashed."));
             if metrics.len() > 1 {
@@ -379,7 +380,7 @@ fn iqm_curves(plan: &SweepPlan, curves: &[Vec<Curve>], m: Metric, env: &str, boo
                     if vals.is_empty() {
                         continue;
                     }
-                    let e = small.aggregate(Aggregate::Iqm, &[vals.clone()]);
+                    let e = small.aggregate(Aggregate::Iqm, std::slice::from_ref(vals));
                     x.push(*s);
                     y.push(iqm(vals));
                     lo.push(e.lo);
