@@ -250,6 +250,60 @@ fn lookup<'a>(v: &'a mut Value, path: &[String]) -> Option<&'a mut Value> {
     path.iter().try_fold(v, |v, k| v.get_mut(k.as_str()))
 }
 
+/// The checkpoint `__metadata__` key holding the run's config.toml text.
+pub const CONFIG_KEY: &str = "crest.config";
+
+/// Refuses a run whose `config.toml` (read as `plan`) differs from the config its checkpoint
+/// `ckpt` was written with (stored under [`CONFIG_KEY`]), naming the changed keys. Checkpoints
+/// written before the key existed pass.
+pub fn check_unchanged(
+    path: &std::path::Path,
+    plan: &RunPlan,
+    meta: &std::collections::BTreeMap<String, String>,
+    ckpt: &std::path::Path,
+) -> Result<(), CliError> {
+    let Some(stored) = meta.get(CONFIG_KEY) else { return Ok(()) };
+    let bad = |e: String| CliError::input(format!("{}: its stored config does not parse: {e}", ckpt.display()));
+    let then_cfg: TrainConfig = toml::from_str(stored).map_err(|e| bad(e.to_string()))?;
+    let now_cfg = plan.config();
+    if then_cfg == now_cfg {
+        return Ok(());
+    }
+    let then = Value::try_from(then_cfg).expect("configs serialise to TOML");
+    let now = Value::try_from(now_cfg).expect("configs serialise to TOML");
+    let mut changed = Vec::new();
+    diff(&then, &now, "", &mut changed);
+    if changed.is_empty() {
+        changed.push("a value below display precision".into());
+    }
+    Err(CliError::input(format!(
+        "{} changed since {} was written: {}; restore it to resume or evaluate this run",
+        path.display(),
+        ckpt.display(),
+        changed.join(", ")
+    )))
+}
+
+/// Appends `key (old → new)` for every leaf that differs between `a` and `b`.
+fn diff(a: &Value, b: &Value, at: &str, out: &mut Vec<String>) {
+    match (a, b) {
+        (Value::Table(x), Value::Table(y)) => {
+            let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+            for k in keys {
+                let p = if at.is_empty() { k.clone() } else { format!("{at}.{k}") };
+                match (x.get(k), y.get(k)) {
+                    (Some(u), Some(v)) => diff(u, v, &p, out),
+                    (Some(u), None) => out.push(format!("{p} ({u} → removed)")),
+                    (None, Some(v)) => out.push(format!("{p} (absent → {v})")),
+                    (None, None) => {}
+                }
+            }
+        }
+        (u, v) if u != v => out.push(format!("{at} ({u} → {v})")),
+        _ => {}
+    }
+}
+
 /// Reads a run's fully resolved `config.toml`.
 pub fn from_file(path: &std::path::Path) -> Result<RunPlan, CliError> {
     let text = std::fs::read_to_string(path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;

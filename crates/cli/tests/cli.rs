@@ -137,7 +137,7 @@ fn bad_input_gets_one_clear_line_and_exit_code_2() {
         (base(&["--algo", "td3", "--set", "gamma=1.5"]), "td3.gamma must lie in [0, 1]"),
         (base(&["--algo", "td3", "--set", "actor_every=2"]), "unknown config key `actor_every`"),
         (base(&["--algo", "td3", "--preset", "fast"]), "unknown preset `fast`"),
-        (base(&["--algo", "td3", "--threads", "0"]), "--threads must be positive"),
+        (base(&["--algo", "td3", "--threads", "0"]), "--threads must lie in 1..=1024, got 0"),
         (
             base(&["--algo", "ddpg-s", "--set", "sampler.distances=f64"]),
             "unknown variant `f64`, expected `auto` or `f32` in `sampler.distances`",

@@ -409,3 +409,50 @@ fn grids_over_list_values_name_their_runs_readably() {
     assert!(plan.contains("key = \"td3-hidden=8x8\"") && plan.contains("\"hidden=[16,16]\""), "{plan}");
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// A checkpoint remembers the config it was written with and a checksum of its tensors: an
+/// edited config.toml (the seed) or a flipped bit is refused with exit 2, naming what changed.
+#[test]
+fn edited_configs_and_flipped_checkpoint_bits_are_refused() {
+    let dir = tmp("integrity");
+    let o = run(&[
+        "train",
+        "--algo",
+        "td3",
+        "--env",
+        "Pendulum-v1",
+        "--steps",
+        "600",
+        "--seed",
+        "3",
+        "--set",
+        "learning_starts=100",
+        "--set",
+        "hidden=[8,8]",
+        "--set",
+        "checkpoint_every=200",
+        "--out",
+        dir.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let eval = || run(&["eval", "--run", dir.to_str().unwrap(), "--episodes", "1", "--env", "Pendulum-v1"]);
+    assert!(eval().status.success());
+    let cfg = read(&dir.join("config.toml"));
+    std::fs::write(dir.join("config.toml"), cfg.replace("seed = 3\n", "seed = 4\n")).unwrap();
+    let r = eval();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(err.contains("run.seed (3 → 4)"), "{err}");
+    std::fs::write(dir.join("config.toml"), &cfg).unwrap();
+    // Flip the lowest bit of the last tensor byte of the final checkpoint.
+    let ck = dir.join("checkpoints/final.safetensors");
+    let mut bytes = std::fs::read(&ck).unwrap();
+    let k = bytes.len() - 1;
+    bytes[k] ^= 1;
+    std::fs::write(&ck, bytes).unwrap();
+    let r = eval();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(2), "{err}");
+    assert!(err.contains("checksum mismatch"), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -52,8 +52,38 @@ impl fmt::Display for CheckpointError {
 
 impl std::error::Error for CheckpointError {}
 
-/// Encodes tensors as safetensors bytes (dtype F32, little-endian).
+/// The `__metadata__` key holding [`checksum`] of the tensors.
+pub const CHECKSUM_KEY: &str = "crest.checksum";
+
+/// FNV-1a (64-bit) over every tensor's name, shape and little-endian bytes, in name order,
+/// as `fnv1a64:<16 hex digits>`: any flipped bit of the tensor data changes it.
+pub fn checksum(tensors: &TensorMap) -> String {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for &b in bytes {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for (name, t) in tensors {
+        eat(name.as_bytes());
+        for d in &t.shape {
+            eat(&(*d as u64).to_le_bytes());
+        }
+        for v in &t.data {
+            eat(&v.to_le_bytes());
+        }
+    }
+    format!("fnv1a64:{h:016x}")
+}
+
+/// Encodes tensors as safetensors bytes (dtype F32, little-endian), with their [`checksum`]
+/// in `__metadata__`.
 pub fn encode(tensors: &TensorMap) -> Vec<u8> {
+    encode_with(tensors, &BTreeMap::new())
+}
+
+/// [`encode`] with more `__metadata__` entries (text), e.g. the run's config.
+pub fn encode_with(tensors: &TensorMap, metadata: &BTreeMap<String, String>) -> Vec<u8> {
     let bytes: Vec<(String, Vec<usize>, Vec<u8>)> =
         tensors.iter().map(|(k, t)| (k.clone(), t.shape.clone(), t.data.iter().flat_map(|v| v.to_le_bytes()).collect())).collect();
     let views = bytes.iter().map(|(k, shape, b)| {
@@ -61,11 +91,49 @@ pub fn encode(tensors: &TensorMap) -> Vec<u8> {
             .expect("shape and data length agree by construction");
         (k.as_str(), view)
     });
-    safetensors::serialize(views, None).expect("in-memory serialisation of valid views cannot fail")
+    let mut meta: std::collections::HashMap<String, String> = metadata.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+    meta.insert(CHECKSUM_KEY.into(), checksum(tensors));
+    let bytes = safetensors::serialize(views, Some(meta)).expect("in-memory serialisation of valid views cannot fail");
+    canonical_header(bytes)
 }
 
-/// Decodes safetensors bytes; every tensor must be F32.
+/// `v` with every object's keys inserted in sorted order (so the output is sorted whether or not
+/// serde_json keeps insertion order).
+fn sorted(v: serde_json::Value) -> serde_json::Value {
+    match v {
+        serde_json::Value::Object(m) => {
+            let b: BTreeMap<String, serde_json::Value> = m.into_iter().map(|(k, v)| (k, sorted(v))).collect();
+            serde_json::Value::Object(b.into_iter().collect())
+        }
+        other => other,
+    }
+}
+
+/// Rewrites a safetensors file's JSON header with its keys sorted (`safetensors` writes
+/// `__metadata__` in hash order, which differs between processes), so the same tensors and
+/// metadata always give the same bytes. The header is padded with spaces to 8 bytes, as
+/// `safetensors` does; tensor offsets are relative to the data and do not move.
+fn canonical_header(bytes: Vec<u8>) -> Vec<u8> {
+    let n = u64::from_le_bytes(bytes[..8].try_into().expect("8 bytes")) as usize;
+    let header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).expect("safetensors writes JSON headers");
+    let mut text = serde_json::to_vec(&sorted(header)).expect("JSON values serialise");
+    text.resize(text.len().div_ceil(8) * 8, b' ');
+    let mut out = Vec::with_capacity(8 + text.len() + bytes.len() - 8 - n);
+    out.extend_from_slice(&(text.len() as u64).to_le_bytes());
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&bytes[8 + n..]);
+    out
+}
+
+/// Decodes safetensors bytes; every tensor must be F32, and a stored [`checksum`] must match.
 pub fn decode(bytes: &[u8]) -> Result<TensorMap, CheckpointError> {
+    decode_with(bytes).map(|(t, _)| t)
+}
+
+/// [`decode`], also returning the `__metadata__` entries.
+pub fn decode_with(bytes: &[u8]) -> Result<(TensorMap, BTreeMap<String, String>), CheckpointError> {
+    let (_, header) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| CheckpointError::Corrupt(e.to_string()))?;
+    let meta: BTreeMap<String, String> = header.metadata().clone().unwrap_or_default().into_iter().collect();
     let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| CheckpointError::Corrupt(e.to_string()))?;
     let mut out = TensorMap::new();
     for (name, view) in st.iter() {
@@ -75,7 +143,15 @@ pub fn decode(bytes: &[u8]) -> Result<TensorMap, CheckpointError> {
         let data = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
         out.insert(name.to_string(), Tensor { shape: view.shape().to_vec(), data });
     }
-    Ok(out)
+    if let Some(stored) = meta.get(CHECKSUM_KEY)
+        && *stored != checksum(&out)
+    {
+        return Err(CheckpointError::Corrupt(format!(
+            "checksum mismatch ({stored} stored, {} found): the tensor bytes changed",
+            checksum(&out)
+        )));
+    }
+    Ok((out, meta))
 }
 
 /// Takes the tensor `name` with exactly `shape` out of `map`.

@@ -317,16 +317,14 @@ impl RunPlan {
             }
             LearnerPlan::OffPolicy { lp, sampler, algo }
         };
-        let plan = RunPlan { run, env, learner };
-        let (num_envs, _, _) = plan.envs();
-        if num_envs as u64 > plan.run.steps {
-            let key = if matches!(plan.learner, LearnerPlan::OnPolicy { .. }) { "on_policy.num_envs" } else { "loop.num_envs" };
-            return Err(ConfigError::new(format!(
-                "{key} ({num_envs}) exceeds run.steps ({}): some env copies would never step",
-                plan.run.steps
-            )));
+        // The off-policy loop steps every copy once per iteration: more copies than steps would
+        // overshoot the budget before the first check. (PPO runs whole rollouts regardless.)
+        if let LearnerPlan::OffPolicy { lp, .. } = &learner
+            && lp.num_envs as u64 > run.steps
+        {
+            return Err(ConfigError::new(format!("loop.num_envs ({}) exceeds run.steps ({})", lp.num_envs, run.steps)));
         }
-        Ok(plan)
+        Ok(RunPlan { run, env, learner })
     }
 
     /// The plan as the config it came from (what `config.toml` holds).

@@ -369,6 +369,7 @@ fn run_toy(quartic: bool, adaptive: bool, refresh_every: u64, updates: usize) ->
         refresh_every,
         num_sets: 3,
         set_size: 50,
+        sparse_k: 50,
         coreset_size: 8,
         adaptive,
         check_every: 5,
@@ -415,6 +416,7 @@ fn adapt_schedule_sets_the_check_interval_and_set_count_from_the_curvature() {
             refresh_every: 10,
             num_sets: 3,
             set_size: 50,
+            sparse_k: 50,
             coreset_size: 8,
             adaptive: true,
             adaptive_threshold: 1e9,
@@ -491,6 +493,7 @@ fn the_adaptive_sampler_needs_a_critic_loss_and_valid_knobs() {
         selector: SelectorKind::Random,
         num_sets: 2,
         set_size: 50,
+        sparse_k: 50,
         coreset_size: 8,
         adaptive: true,
         ..SamplerConfig::default()

@@ -140,7 +140,9 @@ mod tests {
         let (lo, hi) = (inked[0], *inked.last().unwrap());
         assert!(((lo + hi) as f64 / 2.0 - 100.0).abs() <= 2.0, "{lo}..{hi}");
         let w = label_width("IQM 0.42", 20.0);
-        assert!(((hi - lo) as f64 - w).abs() < 4.0, "ink {} vs advance {w}", hi - lo);
+        // The ink lies inside the advance box, short of it by the outer glyphs' side bearings.
+        let ink = (hi - lo + 1) as f64;
+        assert!(ink <= w + 1.0 && ink >= w - 8.0, "ink {ink} vs advance {w}");
         // Vertical text is as tall as horizontal text is wide.
         let mut v = Canvas::new(60, 200, [255, 255, 255]);
         v.label_vertical(40.0, 100.0, "IQM 0.42", 20.0, [0, 0, 0], Anchor::Center);

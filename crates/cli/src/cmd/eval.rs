@@ -27,7 +27,16 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
             let plan = crate::spec::from_file(&dir.join("config.toml"))?;
             let ckpt = a.checkpoint.clone().unwrap_or_else(|| dir.join("checkpoints/final.safetensors"));
             let bytes = std::fs::read(&ckpt).map_err(|e| CliError::input(format!("cannot read checkpoint {}: {e}", ckpt.display())))?;
-            let map = crest_nn::checkpoint::decode(&bytes).map_err(|e| CliError::input(format!("{}: {e}", ckpt.display())))?;
+            let (map, meta) = crest_nn::checkpoint::decode_with(&bytes).map_err(|e| CliError::input(format!("{}: {e}", ckpt.display())))?;
+            crate::spec::check_unchanged(&dir.join("config.toml"), &plan, &meta, &ckpt)?;
+            if let Some((name, _)) = map.iter().find(|(n, t)| {
+                (n.ends_with(".weight") || n.ends_with(".bias") || n.contains("log_std")) && t.data.iter().any(|v| !v.is_finite())
+            }) {
+                return Err(CliError::input(format!(
+                    "{}: tensor `{name}` holds non-finite values; the policy cannot be scored",
+                    ckpt.display()
+                )));
+            }
             let env = a.env.clone().unwrap_or_else(|| held_out(&plan.run.env).to_string());
             let probe = make_envs(&env, &[], 1, false)?;
             let mut learner = Learner::build(&plan, probe.obs_dim(), probe.first().action_space())?;

@@ -49,7 +49,8 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             }
             let (step, path) = latest_checkpoint(dir)?;
             let bytes = std::fs::read(&path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
-            let map = checkpoint::decode(&bytes).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
+            let (map, meta) = checkpoint::decode_with(&bytes).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
+            crate::spec::check_unchanged(&dir.join("config.toml"), &plan, &meta, &path)?;
             eprintln!("resuming {} from step {step}", dir.display());
             (plan, Some((locked, map)))
         }
@@ -118,6 +119,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         log_dir: plan.run.env.clone(),
         bar: ProgressBar::new(plan.run.steps),
         success: f64::NAN,
+        config_text: crate::spec::config_toml(&plan.config()),
         dir: dir.clone(),
     };
     let (steps, seed, from) = (plan.run.steps, plan.run.seed, resume.as_ref().map(|(_, m)| m));
@@ -264,6 +266,8 @@ struct RunLog {
     bar: ProgressBar,
     /// The latest progress row's success rate, for the progress line.
     success: f64,
+    /// The run's config.toml, stored in every checkpoint so a resume or eval can tell an edit.
+    config_text: String,
 }
 
 impl Hooks for RunLog {
@@ -337,7 +341,8 @@ impl Hooks for RunLog {
 
     fn on_checkpoint(&mut self, total_steps: u64, tensors: &TensorMap, last: bool) -> Result<(), String> {
         let name = if last { "checkpoints/final.safetensors".to_string() } else { format!("checkpoints/step_{total_steps}.safetensors") };
-        self.dir.write_atomic(&name, &checkpoint::encode(tensors)).map_err(|e| e.to_string())?;
+        let meta = std::collections::BTreeMap::from([(crate::spec::CONFIG_KEY.to_string(), self.config_text.clone())]);
+        self.dir.write_atomic(&name, &checkpoint::encode_with(tensors, &meta)).map_err(|e| e.to_string())?;
         if !last {
             // Keep only the newest resume checkpoint: with the replay buffer inside, they are large.
             if let Ok((_, older)) = latest_checkpoint_before(self.dir.path(), total_steps) {
