@@ -51,6 +51,8 @@ METADRIVE_IDS = {
     "MetaDrive-Tut-Easy-v0": dict(_TUT, map="S", num_scenarios=1, horizon=200, start_seed=1000),
     "MetaDrive-Tut-Hard-v0": dict(_TUT, start_seed=1000, num_scenarios=20, horizon=1000),
     "MetaDrive-Tut-Test-v0": dict(_TUT, start_seed=1000, num_scenarios=50, horizon=1000),
+    # crest-rl's: the 30 Tut-Test scenarios Tut-Hard does not train on (Tut-Test holds Tut-Hard's 20).
+    "MetaDrive-Tut-HeldOut-v0": dict(_TUT, start_seed=1020, num_scenarios=30, horizon=1000),
 }
 for _n in (1, 5, 10, 20, 50, 100):
     METADRIVE_IDS["MetaDrive-Tut-%dEnv-v0" % _n] = dict(_TUT, start_seed=0, num_scenarios=_n, horizon=1000)

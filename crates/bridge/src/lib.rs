@@ -49,11 +49,12 @@ use std::path::{Path, PathBuf};
 pub const WORKER_SCRIPT: &str = "python/crest_worker.py";
 
 /// The `metadrive:` ids (without the prefix); their configs live in the worker.
-pub const METADRIVE_IDS: [&str; 10] = [
+pub const METADRIVE_IDS: [&str; 11] = [
     "MetaDrive-v0",
     "MetaDrive-Tut-Easy-v0",
     "MetaDrive-Tut-Hard-v0",
     "MetaDrive-Tut-Test-v0",
+    "MetaDrive-Tut-HeldOut-v0",
     "MetaDrive-Tut-1Env-v0",
     "MetaDrive-Tut-5Env-v0",
     "MetaDrive-Tut-10Env-v0",

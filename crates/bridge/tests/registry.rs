@@ -29,6 +29,7 @@ fn metadrive_ids_are_the_course_configs() {
     assert_eq!(t["MetaDrive-Tut-Easy-v0"], easy);
     assert_eq!(t["MetaDrive-Tut-Hard-v0"], tut(1000, 20, 1000));
     assert_eq!(t["MetaDrive-Tut-Test-v0"], tut(1000, 50, 1000));
+    assert_eq!(t["MetaDrive-Tut-HeldOut-v0"], tut(1020, 30, 1000));
     for n in [1, 5, 10, 20, 50, 100] {
         assert_eq!(t[&format!("MetaDrive-Tut-{n}Env-v0")], tut(0, n, 1000), "{n}Env");
     }

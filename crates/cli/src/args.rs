@@ -194,12 +194,12 @@ pub struct EvalArgs {
     /// Drive with the scripted expert instead of a trained run (needs --env).
     #[arg(long)]
     pub expert: bool,
-    /// Env id (default for a run: MetaDrive-Tut-Test-v0 for the course's training ids, else the run's env).
+    /// Env id (default for a run: a held-out set disjoint from its training scenarios, MetaDrive-Tut-HeldOut-v0 for Tut-Hard and Tut-Test for the Tut-NEnv ids, reported beside the training set; else the run's env).
     #[arg(long)]
     pub env: Option<String>,
-    /// Episodes to run; episode k resets with seed + k.
-    #[arg(long, default_value_t = 20)]
-    pub episodes: usize,
+    /// Episodes to run; episode k resets with seed + k (default: one per scenario of a driving env, else 20).
+    #[arg(long)]
+    pub episodes: Option<usize>,
     /// Seed of the first episode.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,

@@ -558,3 +558,40 @@ fn bench_coreset_runs_on_every_available_path() {
     }
     assert_eq!(run(&["bench", "coreset", "--path", "gpu"]).status.code(), Some(2));
 }
+
+/// A Tut-Hard run is evaluated by default on scenarios disjoint from its 20 training maps
+/// (Tut-HeldOut, 1020–1049), one episode each, with its training maps reported beside.
+#[test]
+fn eval_defaults_to_held_out_scenarios_beside_the_training_set() {
+    let d = tmp("eval-held-out");
+    let out = run(&[
+        "train",
+        "--algo",
+        "td3",
+        "--env",
+        "MetaDrive-Tut-Hard-v0",
+        "--steps",
+        "300",
+        "--set",
+        "learning_starts=100",
+        "--set",
+        "hidden=[8,8]",
+        "--set",
+        "batch_size=32",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = run(&["eval", "--run", d.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!((v["env"].as_str(), v["episodes"].as_u64()), (Some("MetaDrive-Tut-HeldOut-v0"), Some(30)), "{v}");
+    assert_eq!((v["training"]["env"].as_str(), v["training"]["episodes"].as_u64()), (Some("MetaDrive-Tut-Hard-v0"), Some(20)), "{v}");
+    let text = run(&["eval", "--run", d.to_str().unwrap(), "--episodes", "2"]);
+    let text = String::from_utf8_lossy(&text.stdout);
+    assert!(
+        text.contains("held-out MetaDrive-Tut-HeldOut-v0 (scenarios 1020–1049)") && text.contains("training set MetaDrive-Tut-Hard-v0"),
+        "{text}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -8,13 +8,36 @@ use crest_env::Env;
 use crest_sim::expert::{Expert, ExpertConfig};
 use std::collections::BTreeMap;
 
-/// Held-out scenarios for the course's training ids (metadrive.md §1.1: Tut-Test starts at 2000).
+/// The default held-out set of a run trained on `env`: scenarios disjoint from its training
+/// ones. Tut-Hard trains on seeds 1000–1019, which Tut-Test (1000–1049, the course's) contains,
+/// so its held-out set is Tut-HeldOut (1020–1049); the Tut-NEnv ids train on seeds from 0, so
+/// Tut-Test is disjoint from them. Other envs have no scenario split: their own id.
 fn held_out(env: &str) -> &str {
-    if env.starts_with("MetaDrive-Tut-") && env != "MetaDrive-Tut-Test-v0" { "MetaDrive-Tut-Test-v0" } else { env }
+    match env {
+        "MetaDrive-Tut-Hard-v0" => "MetaDrive-Tut-HeldOut-v0",
+        e if e.starts_with("MetaDrive-Tut-") && e.ends_with("Env-v0") => "MetaDrive-Tut-Test-v0",
+        e => e,
+    }
+}
+
+/// The scenario seeds of a driving env id, for the output's description.
+fn scenarios(env: &str) -> Option<(u64, u64)> {
+    crest_env::drive::DriveConfig::preset(env).map(|c| (c.start_seed, c.start_seed + c.num_scenarios - 1))
+}
+
+/// One evaluation's numbers.
+#[derive(Debug, serde::Serialize)]
+struct Scores {
+    env: String,
+    episodes: usize,
+    success_rate: f64,
+    mean_return: f64,
+    std_return: f64,
+    terminations: BTreeMap<String, usize>,
 }
 
 pub fn run(a: EvalArgs) -> Result<(), CliError> {
-    if a.episodes == 0 {
+    if a.episodes == Some(0) {
         return Err(CliError::input("--episodes must be positive"));
     }
     // A run being trained (or resumed) holds its directory's lock: evaluate it once it is done.
@@ -22,7 +45,7 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
         Some(dir) => Some(crest_runlog::ReadLock::acquire(dir).map_err(|e| CliError::input(e.to_string()))?),
         None => None,
     };
-    let (env_id, env_keys, mut driver) = match (&a.run, a.expert) {
+    let (env_id, env_keys, mut driver, train_env) = match (&a.run, a.expert) {
         (Some(dir), false) => {
             let plan = crate::spec::from_file(&dir.join("config.toml"))?;
             let ckpt = a.checkpoint.clone().unwrap_or_else(|| dir.join("checkpoints/final.safetensors"));
@@ -41,33 +64,81 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
             let probe = make_envs(&env, &[], 1, false)?;
             let mut learner = Learner::build(&plan, probe.obs_dim(), probe.first().action_space())?;
             learner.import(&map).map_err(|e| CliError::input(format!("{}: {e}", ckpt.display())))?;
-            (env, plan.env.clone(), Driver::Trained(learner))
+            // The training scenarios beside the held-out ones, when the held-out set is the default.
+            let train_env = (a.env.is_none() && env != plan.run.env && scenarios(&plan.run.env).is_some()).then(|| plan.run.env.clone());
+            (env, plan.env.clone(), Driver::Trained(learner), train_env)
         }
         (None, true) => {
             let env = a.env.clone().ok_or_else(|| CliError::input("--expert needs --env"))?;
-            (env, BTreeMap::new(), Driver::Expert(Box::new(Expert::new(&ExpertConfig::default()))))
+            (env, BTreeMap::new(), Driver::Expert(Box::new(Expert::new(&ExpertConfig::default()))), None)
         }
         _ => return Err(CliError::input("give exactly one of --run DIR and --expert")),
     };
     let keys: Vec<(&str, &str)> = env_keys.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
-    let mut env = if crest_env::drive::DriveConfig::preset(&env_id).is_some() {
+    // By default one episode per scenario of a driving env (its whole set), else 20.
+    let count =
+        |env: &str| a.episodes.or_else(|| crest_env::drive::DriveConfig::preset(env).map(|c| c.num_scenarios as usize)).unwrap_or(20);
+    let held = episodes(&env_id, &keys, &mut driver, count(&env_id), a.seed)?;
+    let training = match &train_env {
+        Some(t) => Some(episodes(t, &keys, &mut driver, count(t), 0)?),
+        None => None,
+    };
+    let describe = |s: &Scores| match scenarios(&s.env) {
+        Some((lo, hi)) => format!("{} (scenarios {lo}–{hi})", s.env),
+        None => s.env.clone(),
+    };
+    if a.json {
+        let mut v = serde_json::to_value(&held).expect("plain data serialises");
+        if let Some(t) = &training {
+            v["training"] = serde_json::to_value(t).expect("plain data serialises");
+        }
+        println!("{v}");
+    } else {
+        let line = |what: &str, s: &Scores| {
+            println!(
+                "{what} {}: {} episodes, success rate {:.2}, return {:.1} ± {:.1} (sd)",
+                describe(s),
+                s.episodes,
+                s.success_rate,
+                s.mean_return,
+                s.std_return
+            )
+        };
+        line(if training.is_some() { "held-out" } else { "eval on" }, &held);
+        for (r, c) in &held.terminations {
+            println!("  {r:<16} {c}");
+        }
+        if let Some(t) = &training {
+            line("training set", t);
+            for (r, c) in &t.terminations {
+                println!("  {r:<16} {c}");
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Runs `n` deterministic episodes on `env_id`; episode `k` resets with seed `seed + k`, which a
+/// driving env maps into its scenario range.
+fn episodes(env_id: &str, keys: &[(&str, &str)], driver: &mut Driver, n: usize, seed: u64) -> Result<Scores, CliError> {
+    let mut env = if crest_env::drive::DriveConfig::preset(env_id).is_some() {
         EvalEnv::Drive(Box::new(
-            crest_env::drive::DriveEnv::from_id(&env_id, keys.iter().copied()).map_err(|e| CliError::input(e.to_string()))?,
+            crest_env::drive::DriveEnv::from_id(env_id, keys.iter().copied()).map_err(|e| CliError::input(e.to_string()))?,
         ))
     } else if matches!(driver, Driver::Expert(_)) {
         return Err(CliError::input(format!("the expert drives only driving envs, not {env_id}")));
     } else {
-        EvalEnv::Other(crate::cmd::train::open_env(&env_id, &keys)?)
+        EvalEnv::Other(crate::cmd::train::open_env(env_id, keys)?)
     };
     let (d, k) = (env.get().observation_space().dim(), env.get().action_space().dim());
     let (mut obs, mut act) = (vec![0.0f32; d], vec![0.0f32; k]);
     let (mut returns, mut successes, mut reasons) = (Vec::new(), 0usize, BTreeMap::<String, usize>::new());
-    for ep in 0..a.episodes {
+    for ep in 0..n {
         // Episode `ep` resets with seed `seed + ep`; driving envs map it into their scenario range.
-        env.get().reset(Some(a.seed + ep as u64), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
+        env.get().reset(Some(seed + ep as u64), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
         let mut ret = 0.0;
         loop {
-            match (&mut driver, &env) {
+            match (&mut *driver, &env) {
                 (Driver::Trained(l), _) => l.act(&obs, 1, &mut act),
                 (Driver::Expert(x), EvalEnv::Drive(de)) => {
                     let v = x.act(de.world().expect("world"), de.navigation().expect("navigation"));
@@ -83,27 +154,22 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
                 break;
             }
         }
-        if let Driver::Expert(x) = &mut driver {
+        if let Driver::Expert(x) = driver {
             x.reset();
         }
         returns.push(ret);
     }
-    let n = returns.len() as f64;
-    let mean = returns.iter().sum::<f64>() / n;
-    let sd = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0)).sqrt();
-    let rate = successes as f64 / n;
-    if a.json {
-        println!(
-            "{}",
-            serde_json::json!({"env": env_id, "episodes": returns.len(), "success_rate": rate, "mean_return": mean, "std_return": sd, "terminations": reasons})
-        );
-    } else {
-        println!("{env_id}: {} episodes, success rate {rate:.2}, return {mean:.1} ± {sd:.1} (sd)", returns.len());
-        for (r, c) in &reasons {
-            println!("  {r:<16} {c}");
-        }
-    }
-    Ok(())
+    let count = returns.len() as f64;
+    let mean = returns.iter().sum::<f64>() / count;
+    let sd = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (count - 1.0).max(1.0)).sqrt();
+    Ok(Scores {
+        env: env_id.to_string(),
+        episodes: returns.len(),
+        success_rate: successes as f64 / count,
+        mean_return: mean,
+        std_return: sd,
+        terminations: reasons,
+    })
 }
 
 /// The env of an evaluation: the expert needs the driving env's world, a trained policy only the trait.

@@ -360,11 +360,12 @@ impl fmt::Display for DriveConfig {
 }
 
 /// The drive env ids, in the order `crest-rl envs` lists them, with one line each.
-pub const DRIVE_IDS: [(&str, &str); 10] = [
+pub const DRIVE_IDS: [(&str, &str); 11] = [
     ("MetaDrive-v0", "MetaDriveEnv defaults (3 random blocks, traffic 0.1), horizon 1000 truncates (md-0.4.3/HEAD)"),
     ("MetaDrive-Tut-Easy-v0", "course env: one Straight block, seed 1000, horizon 200 (CS260R-23F)"),
     ("MetaDrive-Tut-Hard-v0", "course env: 20 scenarios from seed 1000, horizon 1000 (CS260R-23F)"),
-    ("MetaDrive-Tut-Test-v0", "course env: 50 scenarios from seed 1000, horizon 1000 (CS260R-23F)"),
+    ("MetaDrive-Tut-Test-v0", "course env: 50 scenarios from seed 1000, horizon 1000 (CS260R-23F); holds Tut-Hard's 20 training maps"),
+    ("MetaDrive-Tut-HeldOut-v0", "crest-rl: Tut-Test without Tut-Hard's maps, 30 scenarios from seed 1020, horizon 1000"),
     ("MetaDrive-Tut-1Env-v0", "course env: 1 scenario from seed 0, horizon 1000 (CS260R-23F)"),
     ("MetaDrive-Tut-5Env-v0", "course env: 5 scenarios from seed 0, horizon 1000 (CS260R-23F)"),
     ("MetaDrive-Tut-10Env-v0", "course env: 10 scenarios from seed 0, horizon 1000 (CS260R-23F)"),
@@ -391,6 +392,7 @@ impl DriveConfig {
             "MetaDrive-Tut-Easy-v0" => Self { map: MapArg::Sequence("S".into()), ..tut(1000, 1, 200) },
             "MetaDrive-Tut-Hard-v0" => tut(1000, 20, 1000),
             "MetaDrive-Tut-Test-v0" => tut(1000, 50, 1000),
+            "MetaDrive-Tut-HeldOut-v0" => tut(1020, 30, 1000),
             "MetaDrive-Tut-1Env-v0" => tut(0, 1, 1000),
             "MetaDrive-Tut-5Env-v0" => tut(0, 5, 1000),
             "MetaDrive-Tut-10Env-v0" => tut(0, 10, 1000),

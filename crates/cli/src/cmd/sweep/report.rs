@@ -115,11 +115,15 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
     let finished = runs.iter().filter(|r| super::is_finished(out, r)).count();
     let _ = writeln!(
         md,
-        "{finished} of {} runs finished ({} configuration(s) × {} env(s) × seeds 0–{}); this invocation took {elapsed:.0} s of wall time.\n",
+        "{finished} of {} runs finished ({} configuration(s) × {} env(s) × seeds 0–{}); the finished runs took {:.0} s of compute in all (the sum of their wall times; this invocation {elapsed:.0} s).\n",
         runs.len(),
         plan.groups.len(),
         plan.envs.len(),
-        plan.seeds - 1
+        plan.seeds - 1,
+        runs.iter()
+            .filter_map(|r| RunSummary::read(&out.join("runs").join(&r.name).join("summary.json")).ok())
+            .map(|s| s.wall_s)
+            .sum::<f64>()
     );
     let _ = writeln!(
         md,
@@ -187,7 +191,16 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
             row.push_str(&format!(" {} | {} |", opt(avg(&wall), 0), opt(avg(&sps), 0)));
             if with_paper {
                 let p = g.paper.unwrap_or(super::PaperRow { success: None, reward: None, samples: None, wall_s: None });
-                row.push_str(&format!(" {} | {} |", opt(p.success, 2), opt(p.reward, 2)));
+                // The paper's numbers beside ours only at the same budget; otherwise say so.
+                let ours = sums.first().map(|s| s.total_steps);
+                let apart = matches!((p.samples, ours), (Some(a), Some(b)) if (a as f64 - b as f64).abs() > 0.05 * a as f64);
+                if apart {
+                    let (a, b) = (p.samples.unwrap_or(0), ours.unwrap_or(0));
+                    let note = format!("(paper at {a} steps, ours at {b}: not comparable)");
+                    row.push_str(&format!(" {} {note} | {} {note} |", opt(p.success, 2), opt(p.reward, 2)));
+                } else {
+                    row.push_str(&format!(" {} | {} |", opt(p.success, 2), opt(p.reward, 2)));
+                }
             }
             let _ = writeln!(md, "{row}");
             groups.push(gs);
