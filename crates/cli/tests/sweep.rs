@@ -456,3 +456,26 @@ fn edited_configs_and_flipped_checkpoint_bits_are_refused() {
     assert!(err.contains("checksum mismatch"), "{err}");
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// MetaDrive's `map` as a block count is bounded (the BIG search fails far beyond it), so a
+/// huge map fails before the run directory exists instead of after.
+#[test]
+fn a_huge_map_is_refused_before_anything_is_written() {
+    let out = tmp("map999");
+    let r = run(&[
+        "train",
+        "--algo",
+        "td3",
+        "--env",
+        "MetaDrive-Tut-Hard-v0",
+        "--steps",
+        "100",
+        "--set",
+        "env.map=999",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert_eq!(r.status.code(), Some(2), "{}", String::from_utf8_lossy(&r.stderr));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("map must be 1..=100 blocks, got 999"));
+    assert!(!out.exists());
+}

@@ -457,6 +457,18 @@ impl DriveConfig {
         if self.horizon == Some(0) {
             return bad("horizon must be ≥ 1 (or none)".into());
         }
+        // MetaDrive's BIG search slows and then fails as maps grow; 100 blocks still build.
+        const MAX_BLOCKS: usize = 100;
+        if let MapArg::Blocks(n) = self.map
+            && !(1..=MAX_BLOCKS).contains(&n)
+        {
+            return bad(format!("map must be 1..={MAX_BLOCKS} blocks, got {n}"));
+        }
+        if let MapArg::Sequence(s) = &self.map
+            && s.chars().count() > MAX_BLOCKS
+        {
+            return bad(format!("map must be at most {MAX_BLOCKS} blocks, got {}", s.chars().count()));
+        }
         if let MapArg::Sequence(s) = &self.map
             && let Some(c) = s.chars().find(|c| crest_sim::road::BlockType::from_id(*c).is_none())
         {
