@@ -24,12 +24,14 @@ pub struct Group {
     pub reference: bool,
 }
 
-/// Mean and min–max band of `curves` on a common grid of 100 steps.
+/// Mean and min–max band of `curves` on a grid of 100 steps over the range every curve
+/// covers, so each point averages all seeds (a curve that ends later does not pull the mean's
+/// tail to its own values).
 fn aggregate(curves: &[Curve], pick: fn(&Curve) -> &Vec<f64>) -> (Vec<f64>, Vec<f64>, Vec<f64>, Vec<f64>) {
-    let end = curves.iter().filter_map(|c| c.steps.last().copied()).fold(0.0f64, f64::max);
-    let start = curves.iter().filter_map(|c| c.steps.first().copied()).fold(f64::INFINITY, f64::min);
+    let end = curves.iter().filter_map(|c| c.steps.last().copied()).fold(f64::INFINITY, f64::min);
+    let start = curves.iter().filter_map(|c| c.steps.first().copied()).fold(f64::NEG_INFINITY, f64::max);
     let (mut x, mut y, mut lo, mut hi) = (vec![], vec![], vec![], vec![]);
-    if !(end > 0.0 && start.is_finite()) {
+    if !(end.is_finite() && start.is_finite() && end > start) {
         return (x, y, lo, hi);
     }
     for k in 0..=100 {

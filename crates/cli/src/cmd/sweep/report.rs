@@ -222,8 +222,9 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
             let _ = writeln!(md, "| X | Y | probability of improvement P(X > Y) [95% CI] | verdict |");
             let _ = writeln!(md, "|---|---|---|---|");
             let mut sentences = Vec::new();
-            for (i, x) in ready.iter().enumerate() {
-                for y in &ready[i + 1..] {
+            // X is the later-listed configuration (a variant against its baseline: DDPG-S > DDPG).
+            for (i, y) in ready.iter().enumerate() {
+                for x in &ready[i + 1..] {
                     let p = boot.probability_of_improvement(std::slice::from_ref(&x.scores), std::slice::from_ref(&y.scores));
                     let verdict = if p.lo > 0.5 {
                         format!("{} beats {}", x.label, y.label)
@@ -262,23 +263,42 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
             .collect();
         let slug = super::env_slug(env);
         let stem = if plan.envs.len() > 1 { format!("{slug}_") } else { String::new() };
-        let plot_groups: Vec<Group> = plan
-            .groups
-            .iter()
-            .zip(&curves)
-            .map(|(g, c)| Group { label: format!("{} (n={})", g.label, c.len()), curves: c.clone(), reference: false })
-            .collect();
-        let [reward_fig, success_fig] = figures(&plot_groups, env);
-        let mut figs = vec![(format!("{stem}curves_reward"), reward_fig, "Lines: mean over seeds; shaded band: min to max over seeds.")];
-        if metrics.len() > 1 {
-            figs.push((format!("{stem}curves_success"), success_fig, "Lines: mean over seeds; shaded band: min to max over seeds."));
-        }
-        for &m in metrics {
-            figs.push((
-                format!("{stem}iqm_{}", metric_slug(m)),
-                iqm_curves(plan, &curves, m, env, &boot),
-                "IQM sample-efficiency curve: interquartile mean over seeds at each step; band: its 95% bootstrap interval.",
-            ));
+        // One panel per step budget, so a 1M-step PPO does not squash 100k-step runs out of sight.
+        let budget = |g: usize| {
+            plan.groups[g].steps.map_or_else(|| curves[g].iter().filter_map(|c| c.steps.last().copied()).fold(0.0, f64::max), |s| s as f64)
+        };
+        let mut budgets: Vec<f64> = (0..plan.groups.len()).map(budget).collect();
+        budgets.sort_by(f64::total_cmp);
+        budgets.dedup();
+        let mut figs = Vec::new();
+        for b in &budgets {
+            let members: Vec<usize> = (0..plan.groups.len()).filter(|&g| budget(g) == *b).collect();
+            let tag = if budgets.len() > 1 { format!("_{}", crest_runlog::plot::tick_labels(&[*b])[0]) } else { String::new() };
+            let title = if budgets.len() > 1 { format!("{env}, {} steps", crest_runlog::plot::tick_labels(&[*b])[0]) } else { env.clone() };
+            let plot_groups: Vec<Group> = members
+                .iter()
+                .map(|&g| Group {
+                    label: format!("{} (n={})", plan.groups[g].label, curves[g].len()),
+                    curves: curves[g].clone(),
+                    reference: false,
+                })
+                .collect();
+            let [reward_fig, success_fig] = figures(&plot_groups, &title);
+            figs.push((format!("{stem}curves_reward{tag}"), reward_fig, "Lines: mean over seeds; shaded band: min to max over seeds."));
+            if metrics.len() > 1 {
+                figs.push((
+                    format!("{stem}curves_success{tag}"),
+                    success_fig,
+                    "Lines: mean over seeds; shaded band: min to max over seeds.",
+                ));
+            }
+            for &m in metrics {
+                figs.push((
+                    format!("{stem}iqm_{}{tag}", metric_slug(m)),
+                    iqm_curves(plan, &curves, &members, m, &title, &boot),
+                    "IQM sample-efficiency curve: interquartile mean over seeds at each step; band: its 95% bootstrap interval.",
+                ));
+            }
         }
         figs.push((
             format!("{stem}profile_{}", metric_slug(primary)),
@@ -371,14 +391,13 @@ fn metric_slug(m: Metric) -> &'static str {
     }
 }
 
-/// IQM over seeds on a grid of 60 steps per group, with a bootstrap band.
-fn iqm_curves(plan: &SweepPlan, curves: &[Vec<Curve>], m: Metric, env: &str, boot: &Bootstrap) -> Figure {
-    let series = plan
-        .groups
+/// IQM over seeds on a grid of 60 steps per group (of `members`), with a bootstrap band.
+fn iqm_curves(plan: &SweepPlan, curves: &[Vec<Curve>], members: &[usize], m: Metric, env: &str, boot: &Bootstrap) -> Figure {
+    let series = members
         .iter()
-        .zip(curves)
         .enumerate()
-        .map(|(i, (g, cs))| {
+        .map(|(i, &k)| {
+            let (g, cs) = (&plan.groups[k], &curves[k]);
             let end = cs.iter().filter_map(|c| c.steps.last().copied()).fold(f64::INFINITY, f64::min);
             let start = cs.iter().filter_map(|c| c.steps.first().copied()).fold(0.0f64, f64::max);
             let (mut x, mut y, mut lo, mut hi) = (vec![], vec![], vec![], vec![]);
