@@ -18,8 +18,8 @@ pub struct Cli {
 pub enum Command {
     /// Train an agent and write its run directory.
     Train(TrainArgs),
-    /// Print the resolved config.toml of a train command line (same flags as train), without running anything.
-    Config(ConfigArgs),
+    /// Print the resolved config.toml of a train command line (train's config flags), without running anything.
+    Config(ConfigFlags),
     /// List the env ids with their observation and action sizes.
     Envs(EnvsArgs),
     /// Benchmarks.
@@ -285,9 +285,9 @@ pub struct TraceArgs {
     pub set: Vec<String>,
 }
 
-/// `crest-rl train`.
-#[derive(Debug, clap::Args)]
-pub struct TrainArgs {
+/// The flags that resolve a run's config (shared by `train` and `config`).
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct ConfigFlags {
     /// Algorithm: ddpg, ddpg-s (DDPG on CREST coresets, the paper's), td3, sac or ppo (default: the --config file's, else td3).
     #[arg(long)]
     pub algo: Option<String>,
@@ -297,15 +297,9 @@ pub struct TrainArgs {
     /// Env steps to train for (default: the --config file's, else the preset's run.steps, 20000).
     #[arg(long)]
     pub steps: Option<i64>,
-    /// Run seed.
+    /// Run seed (default 0).
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Output directory; must be absent or empty.
-    #[arg(long, required_unless_present = "resume")]
-    pub out: Option<PathBuf>,
-    /// Continue the killed run in this directory exactly, from its latest checkpoint (needs `loop.checkpoint_every > 0`, the default).
-    #[arg(long, conflicts_with_all = ["out", "config", "preset", "set", "load", "algo", "env", "steps", "seed", "sampler"])]
-    pub resume: Option<PathBuf>,
     /// A TOML config (e.g. a run's config.toml); its keys override the preset.
     #[arg(long)]
     pub config: Option<PathBuf>,
@@ -318,41 +312,26 @@ pub struct TrainArgs {
     /// Batch sampler: uniform or crest (CREST coresets; `--algo ddpg --sampler crest` = ddpg-s).
     #[arg(long)]
     pub sampler: Option<String>,
+}
+
+/// `crest-rl train`.
+#[derive(Debug, clap::Args)]
+pub struct TrainArgs {
+    /// What to run.
+    #[command(flatten)]
+    pub cfg: ConfigFlags,
+    /// Output directory; must be absent or empty.
+    #[arg(long, required_unless_present = "resume")]
+    pub out: Option<PathBuf>,
+    /// Continue the killed run in this directory exactly, from its latest checkpoint (needs `loop.checkpoint_every > 0`, the default).
+    #[arg(long, conflicts_with_all = ["out", "config", "preset", "set", "load", "algo", "env", "steps", "seed", "sampler"])]
+    pub resume: Option<PathBuf>,
     /// Start from the networks and optimiser state of this checkpoint (.safetensors).
     #[arg(long)]
     pub load: Option<PathBuf>,
     /// Threads for matrix products and env stepping (1 = single-threaded).
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
-}
-
-/// `crest-rl config`: train's config flags.
-#[derive(Debug, clap::Args)]
-pub struct ConfigArgs {
-    /// Algorithm (as for train).
-    #[arg(long)]
-    pub algo: Option<String>,
-    /// Env id (as for train).
-    #[arg(long)]
-    pub env: Option<String>,
-    /// Env steps (as for train).
-    #[arg(long)]
-    pub steps: Option<i64>,
-    /// Run seed (as for train).
-    #[arg(long)]
-    pub seed: Option<u64>,
-    /// A TOML config whose keys override the preset (as for train).
-    #[arg(long)]
-    pub config: Option<PathBuf>,
-    /// Preset (as for train).
-    #[arg(long)]
-    pub preset: Option<String>,
-    /// Override one config key (as for train; repeatable).
-    #[arg(long = "set", value_name = "KEY=VALUE")]
-    pub set: Vec<String>,
-    /// Batch sampler (as for train).
-    #[arg(long)]
-    pub sampler: Option<String>,
 }
 
 /// `crest-rl envs`.

@@ -5,7 +5,7 @@
 //! types are rejected with the key's name.
 
 use crate::CliError;
-use crate::args::TrainArgs;
+use crate::args::ConfigFlags;
 use crest_algo::algo::{DdpgConfig, PpoConfig, SacConfig, Td3Config};
 use crest_algo::config::FieldDoc;
 use crest_algo::crest::SamplerConfig;
@@ -66,7 +66,7 @@ pub fn config_help() -> String {
 }
 
 /// Resolves and validates the configuration of `crest-rl train`.
-pub fn resolve(a: &TrainArgs) -> Result<RunPlan, CliError> {
+pub fn resolve(a: &ConfigFlags) -> Result<RunPlan, CliError> {
     let file: Option<Value> = match &a.config {
         None => None,
         Some(p) => {

@@ -1,21 +1,10 @@
 //! The command line from outside: smoke runs, determinism, the run directory, bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+mod common;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_crest-rl"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("crest-cli-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("the binary runs")
-}
+use common::*;
+use std::path::Path;
+use std::process::Output;
 
 /// A tiny, fast TD3/DDPG configuration for smoke runs.
 const SMALL: [&str; 8] = ["--set", "learning_starts=200", "--set", "hidden=[16,16]", "--set", "batch_size=32", "--set", "log_freq=200"];
@@ -25,10 +14,6 @@ fn train(algo: &str, seed: &str, out: &Path, extra: &[&str]) -> Output {
     args.extend_from_slice(&SMALL);
     args.extend_from_slice(extra);
     run(&args)
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
 }
 
 #[test]

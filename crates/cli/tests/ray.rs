@@ -3,30 +3,13 @@
 //! that group, never by name): the same runs as the local backend, byte for byte, in both storage
 //! modes, and a sweep whose second node is killed mid-run still finishes every run.
 
+mod common;
+
+use common::*;
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
-
-fn venv_python() -> PathBuf {
-    let py = root().join(".venv/bin/python");
-    assert!(py.exists(), "no venv at {}: run scripts/setup-python first", py.display());
-    py
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("crest-ray-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
 
 /// One node of the test's cluster; dropping it stops the node (its process group only).
 struct Node {
@@ -94,14 +77,6 @@ fn sweep(out: &Path, extra: &[&str], env: &Value) -> Command {
 }
 
 const RUNS: [&str; 4] = ["ddpg-s0", "ddpg-s1", "td3-s0", "td3-s1"];
-
-fn entries(d: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(d)
-        .map(|r| r.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().to_string()).collect())
-        .unwrap_or_default();
-    v.sort();
-    v
-}
 
 fn assert_same_runs(local: &Path, other: &Path) {
     assert_eq!(entries(&other.join("runs")), RUNS, "{}", other.display());

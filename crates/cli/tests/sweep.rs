@@ -1,26 +1,11 @@
 //! `crest-rl sweep` from outside: the local backend, the Slurm per-task command, resuming a
 //! killed sweep exactly, the report, and bad input.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+mod common;
 
-fn bin() -> Command {
-    Command::new(env!("CARGO_BIN_EXE_crest-rl"))
-}
-
-fn tmp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("crest-sweep-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    d
-}
-
-fn run(args: &[&str]) -> Output {
-    bin().args(args).output().expect("the binary runs")
-}
-
-fn read(p: &Path) -> String {
-    std::fs::read_to_string(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()))
-}
+use common::*;
+use std::path::Path;
+use std::process::{Command, Stdio};
 
 /// Four small Pendulum-v1 TD3 runs: two values of tau × seeds 0 and 1, resume checkpoints every 250 steps.
 fn sweep_args(out: &Path) -> Vec<String> {
@@ -37,14 +22,6 @@ fn sweep_args(out: &Path) -> Vec<String> {
 }
 
 const RUNS: [&str; 4] = ["td3-tau=0.005-s0", "td3-tau=0.005-s1", "td3-tau=0.02-s0", "td3-tau=0.02-s1"];
-
-fn entries(d: &Path) -> Vec<String> {
-    let mut v: Vec<String> = std::fs::read_dir(d)
-        .map(|r| r.filter_map(|e| e.ok()).map(|e| e.file_name().to_string_lossy().to_string()).collect())
-        .unwrap_or_default();
-    v.sort();
-    v
-}
 
 #[test]
 fn a_local_sweep_writes_every_run_the_statistics_and_resumes_as_a_no_op() {
@@ -205,13 +182,6 @@ fn an_edited_config_that_no_longer_fits_its_algorithm_is_refused() {
         String::from_utf8_lossy(&r.stderr)
     );
     let _ = std::fs::remove_dir_all(dir);
-}
-
-/// The repo's venv interpreter (scripts/setup-python); fails, never skips, without it.
-fn venv_python() -> PathBuf {
-    let py = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../.venv/bin/python");
-    assert!(py.exists(), "no venv at {}: run scripts/setup-python first", py.display());
-    py
 }
 
 /// The event file a run writes reads back with the pinned `tensorboard` package's reader

@@ -169,16 +169,8 @@ impl Figure {
     /// The figure as a standalone SVG document.
     pub fn to_svg(&self, width: f64, height: f64) -> String {
         let f = self.frame(width, height, &estimate_width);
-        let mut s = String::new();
-        let _ = writeln!(
-            s,
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="DejaVu Sans, sans-serif" font-size="{}">"#,
-            sizes::TICK
-        );
-        let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+        let mut s = svg_head(width, height, &self.title);
         let [l, r, t, b] = f.margins;
-        let title = Self::fit(&self.title, sizes::TITLE, width - 16.0, &estimate_width);
-        let _ = writeln!(s, r#"<text x="{}" y="26" font-size="{title:.1}" text-anchor="middle">{}</text>"#, width / 2.0, esc(&self.title));
         let xt = ticks(f.range[0], f.range[1], 6);
         for (tx, label) in xt.iter().zip(tick_labels(&xt)) {
             let (px, _) = f.to_px(*tx, f.range[2]);
@@ -305,15 +297,7 @@ impl IntervalChart {
         let f = self.frame(width, &estimate_width);
         let height = f.height;
         let [l, r, t, b] = f.margins;
-        let mut s = String::new();
-        let _ = writeln!(
-            s,
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="DejaVu Sans, sans-serif" font-size="{}">"#,
-            sizes::TICK
-        );
-        let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
-        let title = Figure::fit(&self.title, sizes::TITLE, width - 16.0, &estimate_width);
-        let _ = writeln!(s, r#"<text x="{}" y="26" font-size="{title:.1}" text-anchor="middle">{}</text>"#, width / 2.0, esc(&self.title));
+        let mut s = svg_head(width, height, &self.title);
         let xt = ticks(f.range[0], f.range[1], 6);
         for (tx, label) in xt.iter().zip(tick_labels(&xt)) {
             let (px, _) = f.to_px(*tx, 0.0);
@@ -382,6 +366,20 @@ impl IntervalChart {
         s.push_str("</svg>\n");
         s
     }
+}
+
+/// An SVG document's opening: the element, a white background and the title (shrunk to fit).
+fn svg_head(width: f64, height: f64, title: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" font-family="DejaVu Sans, sans-serif" font-size="{}">"#,
+        sizes::TICK
+    );
+    let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
+    let size = Figure::fit(title, sizes::TITLE, width - 16.0, &estimate_width);
+    let _ = writeln!(s, r#"<text x="{}" y="26" font-size="{size:.1}" text-anchor="middle">{}</text>"#, width / 2.0, esc(title));
+    s
 }
 
 fn points(p: &[(f64, f64)]) -> String {

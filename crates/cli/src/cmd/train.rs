@@ -54,7 +54,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             eprintln!("resuming {} from step {step}", dir.display());
             (plan, Some((locked, map)))
         }
-        None => (crate::spec::resolve(&a)?, None),
+        None => (crate::spec::resolve(&a.cfg)?, None),
     };
     let init = match &a.load {
         None => None,
@@ -168,24 +168,9 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// `crest-rl config`: the resolved config.toml of train's flags, on stdout.
-pub fn print_config(a: crate::args::ConfigArgs) -> Result<(), CliError> {
-    let args = TrainArgs {
-        algo: a.algo,
-        env: a.env,
-        steps: a.steps,
-        seed: a.seed,
-        out: None,
-        resume: None,
-        config: a.config,
-        preset: a.preset,
-        set: a.set,
-        sampler: a.sampler,
-        load: None,
-        threads: 1,
-    };
-    let plan = crate::spec::resolve(&args)?;
-    print!("{}", crate::spec::config_toml(&plan.config()));
+/// `crest-rl config`: the resolved config.toml of train's config flags, on stdout.
+pub fn print_config(a: crate::args::ConfigFlags) -> Result<(), CliError> {
+    print!("{}", crate::spec::config_toml(&crate::spec::resolve(&a)?.config()));
     Ok(())
 }
 

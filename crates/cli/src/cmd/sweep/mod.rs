@@ -14,7 +14,7 @@ mod backends;
 pub mod report;
 
 use crate::CliError;
-use crate::args::{SweepArgs, SweepBackend, TrainArgs};
+use crate::args::{ConfigFlags, SweepArgs, SweepBackend};
 use serde::{Deserialize, Serialize};
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -106,28 +106,23 @@ impl SweepPlan {
         v
     }
 
-    /// The `train` arguments of `run`.
-    pub fn train_args(&self, run: &RunSpec, out: PathBuf) -> TrainArgs {
+    /// The config flags of `run`'s `train`.
+    pub fn train_args(&self, run: &RunSpec) -> ConfigFlags {
         let g = &self.groups[run.group];
-        TrainArgs {
+        ConfigFlags {
             algo: Some(g.algo.clone()),
             env: Some(run.env.clone()),
             steps: g.steps.map(|s| s as i64),
             seed: Some(run.seed),
-            out: Some(out),
-            resume: None,
-            config: None,
             preset: g.preset.clone(),
             set: g.sets.clone(),
-            sampler: None,
-            load: None,
-            threads: self.threads,
+            ..ConfigFlags::default()
         }
     }
 
     /// The same `train` arguments as a command line (after `crest-rl`).
     fn train_argv(&self, run: &RunSpec, out: &Path) -> Vec<String> {
-        let a = self.train_args(run, out.to_path_buf());
+        let a = self.train_args(run);
         let mut v: Vec<String> = vec!["train".into()];
         let mut push = |k: &str, val: String| {
             v.push(k.into());
@@ -142,7 +137,7 @@ impl SweepPlan {
             push("--steps", s.to_string());
         }
         push("--seed", run.seed.to_string());
-        push("--threads", a.threads.to_string());
+        push("--threads", self.threads.to_string());
         for s in a.set {
             push("--set", s);
         }
@@ -185,8 +180,7 @@ impl SweepPlan {
         }
         // One seed per (group, env) resolves the whole config; the seed changes nothing else.
         for run in self.runs().iter().filter(|r| r.seed == 0) {
-            crate::spec::resolve(&self.train_args(run, PathBuf::new()))
-                .map_err(|e| CliError::input(format!("sweep run {}: {}", run.name, e.message)))?;
+            crate::spec::resolve(&self.train_args(run)).map_err(|e| CliError::input(format!("sweep run {}: {}", run.name, e.message)))?;
         }
         Ok(())
     }
