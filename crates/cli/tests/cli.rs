@@ -580,3 +580,12 @@ fn eval_defaults_to_held_out_scenarios_beside_the_training_set() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn envs_names_the_bridged_families_and_the_driving_config_keys() {
+    let out = run(&["envs"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    for needle in ["gym:<Gymnasium id>", "metadrive:<id>", "traffic_density", "num_scenarios", "MetaDrive-Tut-HeldOut-v0"] {
+        assert!(text.contains(needle), "`crest-rl envs` lacks `{needle}`:\n{text}");
+    }
+}
