@@ -137,9 +137,9 @@ pub struct ReproduceArgs {
     /// paper (DDPG, DDPG-S, TD3 100k steps; PPO 1M), paper-ablation (the appendix's DDPG-S variants and a no-selection control), or quick (a demo in minutes).
     #[arg(long, default_value = "paper")]
     pub preset: String,
-    /// Seeds per algorithm (0, 1, …).
-    #[arg(long, default_value_t = 3)]
-    pub seeds: u64,
+    /// Seeds per algorithm, 0 to N-1 (default: 1 for quick, 3 otherwise).
+    #[arg(long)]
+    pub seeds: Option<u64>,
     /// Runs at a time on the local backend (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,

@@ -70,10 +70,11 @@ fn plan(preset: &str, env: &str, seeds: u64) -> Result<SweepPlan, CliError> {
 }
 
 pub fn run(a: ReproduceArgs) -> Result<(), CliError> {
-    if a.seeds == 0 {
+    let seeds = a.seeds.unwrap_or(if a.preset == "quick" { 1 } else { 3 });
+    if seeds == 0 {
         return Err(CliError::input("--seeds must be positive"));
     }
-    let plan = plan(&a.preset, &a.env, a.seeds)?;
+    let plan = plan(&a.preset, &a.env, seeds)?;
     plan.check()?;
     if a.out.join("sweep.toml").exists() && SweepPlan::load(&a.out)? != plan {
         return Err(CliError::input(format!("{} holds a different sweep (its sweep.toml); choose another --out", a.out.display())));
