@@ -1,0 +1,312 @@
+//! A sweep's plan: its configurations, envs and seeds ([`SweepPlan`], the `sweep.toml` format),
+//! the runs it expands to, and the flag or `--file` form it is built from.
+
+use crate::CliError;
+use crate::args::{ConfigFlags, SweepArgs};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// The published numbers of one configuration, shown beside ours.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PaperRow {
+    /// Final success rate.
+    pub success: Option<f64>,
+    /// Final episode reward.
+    pub reward: Option<f64>,
+    /// Env samples of the run.
+    pub samples: Option<u64>,
+    /// Wall time [s].
+    pub wall_s: Option<f64>,
+}
+
+/// One configuration of a sweep (an "algorithm" in the statistics): its seeds are its runs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GroupSpec {
+    /// Name in tables and legends.
+    pub label: String,
+    /// Directory-name stem: runs are `<key>-s<seed>` (plus the env, when a sweep has several).
+    pub key: String,
+    /// `train --algo`.
+    pub algo: String,
+    /// `train --preset` (default: the env's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub preset: Option<String>,
+    /// `train --steps` (default: the preset's).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steps: Option<u64>,
+    /// `train --set` values, in order.
+    #[serde(default)]
+    pub sets: Vec<String>,
+    /// The paper's numbers for this configuration, if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paper: Option<PaperRow>,
+}
+
+/// A whole sweep, as `OUT/sweep.toml` holds it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepPlan {
+    /// Title of the report.
+    pub title: String,
+    /// Env ids (the statistics' tasks).
+    pub envs: Vec<String>,
+    /// Seeds 0 to seeds − 1 of every group on every env.
+    pub seeds: u64,
+    /// `train --threads` of each run (and a Ray task's `num_cpus`).
+    pub threads: usize,
+    /// The configurations.
+    pub groups: Vec<GroupSpec>,
+}
+
+/// One run of a sweep: task `index` of the plan.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunSpec {
+    /// Task index (`sweep --task K`, `SLURM_ARRAY_TASK_ID`).
+    pub index: usize,
+    /// Run-directory name, `<key>[-<env>]-s<seed>`.
+    pub name: String,
+    /// Index into [`SweepPlan::groups`].
+    pub group: usize,
+    /// Env id.
+    pub env: String,
+    /// Run seed.
+    pub seed: u64,
+}
+
+impl SweepPlan {
+    /// Every run, in task order: env-major, then group, then seed.
+    pub fn runs(&self) -> Vec<RunSpec> {
+        let mut v = Vec::new();
+        for env in &self.envs {
+            for (g, group) in self.groups.iter().enumerate() {
+                for seed in 0..self.seeds {
+                    let stem = if self.envs.len() > 1 { format!("{}-{}", group.key, env_slug(env)) } else { group.key.clone() };
+                    v.push(RunSpec { index: v.len(), name: format!("{stem}-s{seed}"), group: g, env: env.clone(), seed });
+                }
+            }
+        }
+        v
+    }
+
+    /// The config flags of `run`'s `train`.
+    pub fn train_args(&self, run: &RunSpec) -> ConfigFlags {
+        let g = &self.groups[run.group];
+        ConfigFlags {
+            algo: Some(g.algo.clone()),
+            env: Some(run.env.clone()),
+            steps: g.steps.map(|s| s as i64),
+            seed: Some(run.seed),
+            preset: g.preset.clone(),
+            set: g.sets.clone(),
+            ..ConfigFlags::default()
+        }
+    }
+
+    /// The same `train` arguments as a command line (after `crest-rl`).
+    pub(super) fn train_argv(&self, run: &RunSpec, out: &Path) -> Vec<String> {
+        let a = self.train_args(run);
+        let mut v: Vec<String> = vec!["train".into()];
+        let mut push = |k: &str, val: String| {
+            v.push(k.into());
+            v.push(val);
+        };
+        push("--algo", a.algo.unwrap_or_default());
+        push("--env", a.env.unwrap_or_default());
+        if let Some(p) = a.preset {
+            push("--preset", p);
+        }
+        if let Some(s) = a.steps {
+            push("--steps", s.to_string());
+        }
+        push("--seed", run.seed.to_string());
+        push("--threads", self.threads.to_string());
+        for s in a.set {
+            push("--set", s);
+        }
+        push("--out", out.display().to_string());
+        v
+    }
+
+    /// Checks every run's config (as `train` would) before anything is written.
+    pub fn check(&self) -> Result<(), CliError> {
+        if self.seeds == 0 || self.threads == 0 || self.envs.is_empty() || self.groups.is_empty() {
+            return Err(CliError::input("a sweep needs at least one algorithm, one env, one seed and one thread per run"));
+        }
+        if self.threads > crate::cmd::MAX_THREADS {
+            return Err(CliError::input(format!("--threads must lie in 1..={}, got {}", crate::cmd::MAX_THREADS, self.threads)));
+        }
+        const MAX_RUNS: u64 = 100_000;
+        let n = (self.envs.len() as u64).checked_mul(self.groups.len() as u64).and_then(|n| n.checked_mul(self.seeds));
+        if n.is_none_or(|n| n > MAX_RUNS) {
+            return Err(CliError::input(format!("the sweep has more than {MAX_RUNS} runs")));
+        }
+        let mut keys: Vec<&str> = self.groups.iter().map(|g| g.key.as_str()).collect();
+        keys.sort();
+        if let Some(w) = keys.windows(2).find(|w| w[0] == w[1]) {
+            return Err(CliError::input(format!("two sweep groups share the key `{}`", w[0])));
+        }
+        for g in &self.groups {
+            let ok = g.key.starts_with(|c: char| c.is_ascii_alphanumeric() || c == '_')
+                && g.key.chars().all(|c| c.is_ascii_alphanumeric() || "-_.=+".contains(c));
+            if !ok {
+                return Err(CliError::input(format!(
+                    "sweep group key `{}` must start with a letter, digit or _ and hold only those and -.=+",
+                    g.key
+                )));
+            }
+        }
+        let mut names: Vec<String> = self.runs().into_iter().map(|r| r.name).collect();
+        names.sort();
+        if let Some(w) = names.windows(2).find(|w| w[0] == w[1]) {
+            return Err(CliError::input(format!("two runs of the sweep would share the directory `{}` (an env listed twice?)", w[0])));
+        }
+        // One seed per (group, env) resolves the whole config; the seed changes nothing else.
+        for run in self.runs().iter().filter(|r| r.seed == 0) {
+            crate::spec::resolve(&self.train_args(run)).map_err(|e| CliError::input(format!("sweep run {}: {}", run.name, e.message)))?;
+        }
+        Ok(())
+    }
+
+    /// Reads `OUT/sweep.toml`.
+    pub fn load(dir: &Path) -> Result<SweepPlan, CliError> {
+        let path = dir.join("sweep.toml");
+        let text = std::fs::read_to_string(&path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
+        let plan: SweepPlan = toml::from_str(&text).map_err(|e| {
+            CliError::input(format!("{}: {}", path.display(), e.to_string().split_whitespace().collect::<Vec<_>>().join(" ")))
+        })?;
+        plan.check()?;
+        Ok(plan)
+    }
+}
+
+/// Splits `v1,v2,…` at the commas outside brackets, so list values survive (`[64,64],[256,256]`).
+fn split_values(s: &str) -> Vec<String> {
+    let (mut out, mut cur, mut depth) = (Vec::new(), String::new(), 0i32);
+    for c in s.chars() {
+        match c {
+            '[' => depth += 1,
+            ']' => depth -= 1,
+            ',' if depth == 0 => {
+                out.push(cur.trim().to_string());
+                cur.clear();
+                continue;
+            }
+            _ => {}
+        }
+        cur.push(c);
+    }
+    out.push(cur.trim().to_string());
+    out
+}
+
+/// A grid value as a directory-name part: `[64, 64]` → `64x64`.
+fn value_slug(v: &str) -> String {
+    let v: String = v.chars().filter(|c| !"[] \"'".contains(*c)).collect();
+    v.replace(',', "x")
+}
+
+/// An env id as a directory-name part (`gym:Pendulum-v1` → `gym_Pendulum-v1`).
+pub(super) fn env_slug(env: &str) -> String {
+    env.chars().map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '.' { c } else { '_' }).collect()
+}
+
+/// A sweep file (`--file`): the flag form as TOML.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SweepRequest {
+    /// Title of the report.
+    title: Option<String>,
+    /// Algorithms.
+    #[serde(default)]
+    algos: Vec<String>,
+    /// Env ids.
+    #[serde(default)]
+    envs: Vec<String>,
+    /// Seeds per configuration.
+    seeds: Option<u64>,
+    /// Env steps per run.
+    steps: Option<u64>,
+    /// Preset.
+    preset: Option<String>,
+    /// `--set` values for every run.
+    #[serde(default)]
+    set: Vec<String>,
+    /// Grid axes: key → values.
+    #[serde(default)]
+    grid: toml::Table,
+    /// Threads per run.
+    threads: Option<usize>,
+}
+
+/// The plan the flags (or `--file`) describe.
+pub(super) fn plan_from_args(a: &SweepArgs) -> Result<SweepPlan, CliError> {
+    let mut req = match &a.file {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|e| CliError::input(format!("cannot read --file {}: {e}", p.display())))?;
+            toml::from_str::<SweepRequest>(&text).map_err(|e| {
+                CliError::input(format!("--file {}: {}", p.display(), e.to_string().split_whitespace().collect::<Vec<_>>().join(" ")))
+            })?
+        }
+        None => SweepRequest::default(),
+    };
+    let mut grid: Vec<(String, Vec<String>)> = Vec::new();
+    for (k, v) in std::mem::take(&mut req.grid) {
+        let vals = match v {
+            toml::Value::Array(xs) => {
+                xs.iter().map(|x| x.as_str().map_or_else(|| x.to_string().replace(' ', ""), str::to_string)).collect()
+            }
+            x => vec![x.as_str().map_or_else(|| x.to_string(), str::to_string)],
+        };
+        grid.push((k, vals));
+    }
+    for g in &a.grid {
+        let (k, vs) = g.split_once('=').ok_or_else(|| CliError::input(format!("--grid expects KEY=V1,V2,…, got `{g}`")))?;
+        let vals: Vec<String> = split_values(vs).into_iter().filter(|s| !s.is_empty()).collect();
+        if vals.is_empty() {
+            return Err(CliError::input(format!("--grid {k} lists no values")));
+        }
+        grid.push((k.trim().to_string(), vals));
+    }
+    let algos = if a.algo.is_empty() { req.algos } else { a.algo.clone() };
+    let envs = if a.env.is_empty() { req.envs } else { a.env.clone() };
+    if algos.is_empty() || envs.is_empty() {
+        return Err(CliError::input("sweep needs --algo and --env (or a --file with algos and envs, or --resume DIR)"));
+    }
+    let steps = match a.steps {
+        Some(s) if s <= 0 => return Err(CliError::input(format!("--steps must be positive, got {s}"))),
+        Some(s) => Some(s as u64),
+        None => req.steps,
+    };
+    let preset = a.preset.clone().or(req.preset);
+    let mut sets = req.set;
+    sets.extend(a.set.iter().cloned());
+    // The grid's product, first axis slowest.
+    let mut combos: Vec<Vec<(String, String)>> = vec![vec![]];
+    for (k, vals) in &grid {
+        combos = combos.iter().flat_map(|c| vals.iter().map(move |v| [c.clone(), vec![(k.clone(), v.clone())]].concat())).collect();
+    }
+    let mut groups = Vec::new();
+    for algo in &algos {
+        for combo in &combos {
+            let tag: Vec<String> = combo.iter().map(|(k, v)| format!("{}={}", k.rsplit('.').next().unwrap_or(k), value_slug(v))).collect();
+            let mut key = algo.clone();
+            let mut label = algo.to_uppercase();
+            if !tag.is_empty() {
+                key = format!("{key}-{}", tag.join("-"));
+                label = format!("{label} ({})", tag.join(", "));
+            }
+            let mut s = sets.clone();
+            s.extend(combo.iter().map(|(k, v)| format!("{k}={v}")));
+            groups.push(GroupSpec { label, key, algo: algo.clone(), preset: preset.clone(), steps, sets: s, paper: None });
+        }
+    }
+    Ok(SweepPlan {
+        title: req.title.unwrap_or_else(|| format!("sweep: {} on {}", algos.join(", "), envs.join(", "))),
+        envs,
+        seeds: a.seeds.or(req.seeds).unwrap_or(3),
+        threads: a.threads.or(req.threads).unwrap_or(1),
+        groups,
+    })
+}

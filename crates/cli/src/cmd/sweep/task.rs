@@ -1,0 +1,151 @@
+//! One run of a sweep ([`run_task`]: the same code on every backend) and the local backend's
+//! process pool.
+
+use super::{RunSpec, SweepPlan};
+use crate::CliError;
+use std::collections::VecDeque;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Whether `run` has finished (its directory is under `runs/`).
+pub(super) fn is_finished(out: &Path, run: &RunSpec) -> bool {
+    out.join("runs").join(&run.name).join("summary.json").is_file()
+}
+
+/// The running `crest-rl` binary.
+pub(super) fn exe() -> Result<PathBuf, CliError> {
+    std::env::current_exe().map_err(|e| CliError::runtime(format!("cannot find the crest-rl binary: {e}")))
+}
+
+/// What [`run_task`] did.
+pub enum TaskOutcome {
+    /// The run was already under `runs/`.
+    AlreadyFinished,
+    /// Trained from scratch, or resumed from step N, and moved under `runs/`.
+    Finished { resumed_from: Option<u64>, wall_s: f64 },
+}
+
+impl std::fmt::Display for TaskOutcome {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            TaskOutcome::AlreadyFinished => write!(f, "already finished"),
+            TaskOutcome::Finished { resumed_from: None, wall_s } => write!(f, "finished in {wall_s:.0} s"),
+            TaskOutcome::Finished { resumed_from: Some(s), wall_s } => write!(f, "resumed from step {s}, finished in {wall_s:.0} s"),
+        }
+    }
+}
+
+/// Runs one task: trains `work/<name>` (resuming it from its last resume checkpoint, if any)
+/// as a `train` child process, then renames it to `runs/<name>`. Holds an exclusive lock on
+/// `work/<name>.lock` meanwhile, so two workers never train the same run.
+pub fn run_task(plan: &SweepPlan, run: &RunSpec, out: &Path, exe: &Path) -> Result<TaskOutcome, CliError> {
+    if is_finished(out, run) {
+        return Ok(TaskOutcome::AlreadyFinished);
+    }
+    let io = |what: &str, p: &Path, e: std::io::Error| CliError::runtime(format!("cannot {what} {}: {e}", p.display()));
+    let (work_root, logs) = (out.join("work"), out.join("logs"));
+    for d in [&work_root, &logs, &out.join("runs")] {
+        std::fs::create_dir_all(d).map_err(|e| io("create", d, e))?;
+    }
+    let _lock = crest_runlog::DirLock::acquire(&work_root.join(format!("{}.lock", run.name)))
+        .map_err(|e| CliError::runtime(format!("run {}: {e}", run.name)))?;
+    if is_finished(out, run) {
+        return Ok(TaskOutcome::AlreadyFinished);
+    }
+    let work = work_root.join(&run.name);
+    let started = Instant::now();
+    let mut resumed_from = None;
+    if !work.join("summary.json").is_file() {
+        let argv: Vec<String> = match crate::cmd::train::latest_step(&work) {
+            Some(step) => {
+                resumed_from = Some(step);
+                vec!["train".into(), "--resume".into(), work.display().to_string()]
+            }
+            None => {
+                if work.exists() {
+                    // Started but never reached a resume checkpoint: nothing worth keeping, unless
+                    // a `train` still writes it (its lock says so).
+                    drop(crest_runlog::RunDir::open_existing(&work).map_err(|e| CliError::runtime(format!("run {}: {e}", run.name)))?);
+                    std::fs::remove_dir_all(&work).map_err(|e| io("remove", &work, e))?;
+                }
+                plan.train_argv(run, &work)
+            }
+        };
+        let log_path = logs.join(format!("{}.log", run.name));
+        let log = std::fs::OpenOptions::new().create(true).append(true).open(&log_path).map_err(|e| io("open", &log_path, e))?;
+        let mut cmd = Command::new(exe);
+        // SAFETY: `prctl` in the forked child before exec; it allocates nothing and touches no lock.
+        unsafe {
+            use std::os::unix::process::CommandExt;
+            // The `train` child dies with this process (a killed Ray worker or job step), so an
+            // orphan never keeps writing work/<name> while a retry trains it again.
+            cmd.pre_exec(|| {
+                if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL as libc::c_ulong, 0, 0, 0) != 0 {
+                    return Err(std::io::Error::last_os_error());
+                }
+                Ok(())
+            });
+        }
+        let status = cmd
+            .args(&argv)
+            .stdin(Stdio::null())
+            .stdout(log.try_clone().map_err(|e| io("open", &log_path, e))?)
+            .stderr(log)
+            .status()
+            .map_err(|e| CliError::runtime(format!("cannot start run {}: {e}", run.name)))?;
+        if !status.success() {
+            return Err(CliError::runtime(format!("run {} failed ({status}); see {}", run.name, log_path.display())));
+        }
+    }
+    let done = out.join("runs").join(&run.name);
+    std::fs::rename(&work, &done).map_err(|e| io("move the finished run to", &done, e))?;
+    // A process that opens the lock file after this still sees the run finished once it locks.
+    let _ = std::fs::remove_file(work_root.join(format!("{}.lock", run.name)));
+    Ok(TaskOutcome::Finished { resumed_from, wall_s: started.elapsed().as_secs_f64() })
+}
+
+/// Relative cost of one env step of an algorithm, from the paper preset's runs on
+/// MetaDrive-Tut-Hard-v0 (DDPG = 1): the longest runs start first.
+fn cost(plan: &SweepPlan, r: &RunSpec) -> f64 {
+    let g = &plan.groups[r.group];
+    let per_step = match g.algo.as_str() {
+        "td3" => 1.3,
+        "ddpg-s" => 0.65,
+        "ppo" => 0.03,
+        _ => 1.0,
+    };
+    g.steps.unwrap_or(1) as f64 * per_step
+}
+
+/// The local backend: `jobs` runs at a time, each a `train` child process. Returns the failed runs.
+pub(super) fn run_local(plan: &SweepPlan, out: &Path, mut todo: Vec<RunSpec>, jobs: usize) -> Result<Vec<String>, CliError> {
+    todo.sort_by(|x, y| cost(plan, y).total_cmp(&cost(plan, x)).then(x.index.cmp(&y.index)));
+    let total = todo.len();
+    let exe = exe()?;
+    let queue = Mutex::new(VecDeque::from(todo));
+    let failed = Mutex::new(Vec::new());
+    let done = Mutex::new(0usize);
+    let t0 = Instant::now();
+    std::thread::scope(|s| {
+        for _ in 0..jobs.min(total.max(1)) {
+            s.spawn(|| {
+                loop {
+                    let Some(run) = queue.lock().expect("queue").pop_front() else { break };
+                    let r = run_task(plan, &run, out, &exe);
+                    let mut d = done.lock().expect("counter");
+                    *d += 1;
+                    match r {
+                        Ok(o) => eprintln!("[{}/{total}] {}: {o} (elapsed {:.0} s)", *d, run.name, t0.elapsed().as_secs_f64()),
+                        Err(e) => {
+                            eprintln!("[{}/{total}] {} FAILED: {}", *d, run.name, e.message);
+                            failed.lock().expect("failed").push(run.name.clone());
+                        }
+                    }
+                }
+            });
+        }
+    });
+    Ok(failed.into_inner().expect("failed"))
+}
