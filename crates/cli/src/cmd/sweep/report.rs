@@ -306,14 +306,26 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
             "Performance profile: fraction of runs whose final score exceeds tau; band: its 95% bootstrap interval.",
         ));
         if !refs.is_empty() && env == &plan.envs[0] {
-            let [r, s] = figures(refs, &format!("{env}: the paper's own logs"));
-            figs.push((format!("{stem}reference_reward"), r, "The paper's own training logs (single runs), on their own x-range; dashed."));
-            if metrics.len() > 1 {
-                figs.push((
-                    format!("{stem}reference_success"),
-                    s,
-                    "The paper's own training logs (single runs), on their own x-range; dashed.",
-                ));
+            // Like our runs, the paper's logs get one panel per budget (each log's last step,
+            // to the nearest of our budgets).
+            let end = |g: &Group| g.curves.iter().filter_map(|c| c.steps.last().copied()).fold(0.0, f64::max);
+            let nearest = |x: f64| budgets.iter().copied().min_by(|a, b| (a - x).abs().total_cmp(&(b - x).abs())).unwrap_or(x);
+            for b in &budgets {
+                let these: Vec<Group> = refs
+                    .iter()
+                    .filter(|g| nearest(end(g)) == *b)
+                    .map(|g| Group { label: g.label.clone(), curves: g.curves.clone(), reference: true })
+                    .collect();
+                if these.is_empty() {
+                    continue;
+                }
+                let tag = if budgets.len() > 1 { format!("_{}", crest_runlog::plot::tick_labels(&[*b])[0]) } else { String::new() };
+                let [r, s] = figures(&these, &format!("{env}: the paper's own logs"));
+                let caption = "The paper's own training logs (single runs, dashed), in their own panel.";
+                figs.push((format!("{stem}reference_reward{tag}"), r, caption));
+                if metrics.len() > 1 {
+                    figs.push((format!("{stem}reference_success{tag}"), s, caption));
+                }
             }
         }
         let _ = writeln!(md, "\n### Figures\n");
