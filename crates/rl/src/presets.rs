@@ -117,23 +117,20 @@ pub struct TrainConfig {
     pub sampler: Option<SamplerConfig>,
 }
 
+impl TrainConfig {
+    /// `run` and `env` with no learner section yet.
+    fn bare(run: RunSection, env: BTreeMap<String, String>) -> TrainConfig {
+        TrainConfig { run, env, off_policy: None, on_policy: None, ddpg: None, td3: None, sac: None, ppo: None, sampler: None }
+    }
+}
+
 /// The configuration `preset` gives `algo` on `env`; `None` for an unknown preset.
 pub fn preset(name: &str, algo: Algo, env: &str) -> Option<TrainConfig> {
     if !PRESETS.contains(&name) {
         return None;
     }
     let run = RunSection { algo, env: env.to_string(), preset: name.to_string(), ..RunSection::default() };
-    let mut cfg = TrainConfig {
-        run,
-        env: BTreeMap::new(),
-        off_policy: None,
-        on_policy: None,
-        ddpg: None,
-        td3: None,
-        sac: None,
-        ppo: None,
-        sampler: None,
-    };
+    let mut cfg = TrainConfig::bare(run, BTreeMap::new());
     if algo == Algo::Ppo {
         let (ppo, on) = match name {
             "paper" | "ddpg-s" => crate::algo::ppo::paper_settings(),
@@ -329,17 +326,7 @@ impl RunPlan {
 
     /// The plan as the config it came from (what `config.toml` holds).
     pub fn config(&self) -> TrainConfig {
-        let mut c = TrainConfig {
-            run: self.run.clone(),
-            env: self.env.clone(),
-            off_policy: None,
-            on_policy: None,
-            ddpg: None,
-            td3: None,
-            sac: None,
-            ppo: None,
-            sampler: None,
-        };
+        let mut c = TrainConfig::bare(self.run.clone(), self.env.clone());
         match &self.learner {
             LearnerPlan::OffPolicy { lp, sampler, algo } => {
                 c.off_policy = Some(lp.clone());

@@ -22,22 +22,32 @@ struct Mask {
     cover: Vec<f32>,
 }
 
-fn rasterise(s: &str, size: f64) -> Mask {
+/// Each glyph of `s` at `size` [px] with its pen position [px] (kerning included), and the
+/// advance width of the whole line.
+fn layout(s: &str, size: f64) -> (Vec<(ab_glyph::GlyphId, f32)>, f32) {
     let f = font().as_scaled(PxScale::from(size as f32));
-    let ascent = f.ascent().ceil().max(0.0) as usize;
-    let height = ascent + (-f.descent()).ceil().max(0.0) as usize + 1;
-    let width = (label_width(s, size).ceil() as usize + 2).max(1);
-    let mut cover = vec![0.0f32; width * height];
-    let mut x = 0.0f32;
-    let mut prev = None;
+    let (mut glyphs, mut x, mut prev) = (Vec::new(), 0.0f32, None);
     for c in s.chars() {
         let id = f.glyph_id(c);
         if let Some(p) = prev {
             x += f.kern(p, id);
         }
-        let glyph = id.with_scale_and_position(f.scale(), point(x, ascent as f32));
+        glyphs.push((id, x));
         x += f.h_advance(id);
         prev = Some(id);
+    }
+    (glyphs, x)
+}
+
+fn rasterise(s: &str, size: f64) -> Mask {
+    let f = font().as_scaled(PxScale::from(size as f32));
+    let ascent = f.ascent().ceil().max(0.0) as usize;
+    let height = ascent + (-f.descent()).ceil().max(0.0) as usize + 1;
+    let (glyphs, advance) = layout(s, size);
+    let width = (advance.ceil() as usize + 2).max(1);
+    let mut cover = vec![0.0f32; width * height];
+    for (id, x) in glyphs {
+        let glyph = id.with_scale_and_position(f.scale(), point(x, ascent as f32));
         if let Some(o) = font().outline_glyph(glyph) {
             let b = o.px_bounds();
             o.draw(|gx, gy, v| {
@@ -54,18 +64,7 @@ fn rasterise(s: &str, size: f64) -> Mask {
 
 /// Advance width of `s` at `size` [px] (kerning included).
 pub fn label_width(s: &str, size: f64) -> f64 {
-    let f = font().as_scaled(PxScale::from(size as f32));
-    let mut x = 0.0f32;
-    let mut prev = None;
-    for c in s.chars() {
-        let id = f.glyph_id(c);
-        if let Some(p) = prev {
-            x += f.kern(p, id);
-        }
-        x += f.h_advance(id);
-        prev = Some(id);
-    }
-    f64::from(x)
+    f64::from(layout(s, size).1)
 }
 
 fn shift(width: f64, anchor: Anchor) -> f64 {
