@@ -2,6 +2,7 @@
 
 mod args;
 mod cmd;
+mod signals;
 mod spec;
 
 use std::process::ExitCode;
@@ -28,6 +29,9 @@ impl CliError {
 
 fn main() -> ExitCode {
     let cli = args::parse();
+    if matches!(cli.command, args::Command::Train(_) | args::Command::Sweep(_) | args::Command::Reproduce(_)) {
+        signals::install();
+    }
     match cmd::run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

@@ -427,6 +427,25 @@ fn a_killed_ddpg_s_run_on_the_driving_env_resumes_exactly() {
 }
 
 #[test]
+fn killed_runs_with_2_and_4_driving_envs_resume_exactly() {
+    // issue 12 §1: with several env copies one is nearly always mid-episode; the resume
+    // checkpoint must still be written on time (it saves each episode's actions and replays them).
+    for (algo, n) in [("td3", "2"), ("ppo", "4")] {
+        let key = if algo == "ppo" { "on_policy.num_envs" } else { "loop.num_envs" };
+        let num_envs = format!("{key}={n}");
+        let mut args =
+            vec!["train", "--algo", algo, "--env", "MetaDrive-Tut-Hard-v0", "--steps", "6000", "--seed", "3", "--set", &num_envs];
+        args.extend(["--set", "hidden=[16,16]", "--set", "log_freq=500"]);
+        if algo == "ppo" {
+            args.extend(["--set", "n_steps=250", "--set", "n_epochs=2", "--set", "on_policy.checkpoint_every=1000"]);
+        } else {
+            args.extend(["--set", "learning_starts=500", "--set", "loop.checkpoint_every=1000"]);
+        }
+        killed_and_resumed_equals_uninterrupted(&format!("resume-{n}-envs"), &args);
+    }
+}
+
+#[test]
 fn a_killed_ppo_run_resumes_exactly() {
     // The on-policy loop: optimiser, observation statistics (f64), RNGs and env states come back.
     killed_and_resumed_equals_uninterrupted(
@@ -587,5 +606,52 @@ fn envs_names_the_bridged_families_and_the_driving_config_keys() {
     let text = String::from_utf8_lossy(&out.stdout);
     for needle in ["gym:<Gymnasium id>", "metadrive:<id>", "traffic_density", "num_scenarios", "MetaDrive-Tut-HeldOut-v0"] {
         assert!(text.contains(needle), "`crest-rl envs` lacks `{needle}`:\n{text}");
+    }
+}
+
+#[test]
+fn sigint_and_sigterm_write_a_resume_checkpoint_and_exit_130_and_143() {
+    // issue 12 §1: a stopped run exits 128 + the signal, with a resume checkpoint written where
+    // it stood (checkpoint_every = 0: no periodic one) and the resume command printed; resumed,
+    // it ends exactly as the uninterrupted run.
+    for (sig, code, algo) in [(libc::SIGINT, 130, "ddpg"), (libc::SIGTERM, 143, "ppo")] {
+        let (a, b) = (tmp(&format!("signal-{code}-whole")), tmp(&format!("signal-{code}-stopped")));
+        let mut args = vec!["train", "--algo", algo, "--env", "MetaDrive-Tut-Hard-v0", "--steps", "12000", "--seed", "5"];
+        args.extend(["--set", "hidden=[16,16]", "--set", "log_freq=200"]);
+        if algo == "ppo" {
+            args.extend(["--set", "on_policy.num_envs=2", "--set", "n_steps=200", "--set", "n_epochs=2", "--set", "checkpoint_every=0"]);
+        } else {
+            args.extend(["--set", "loop.num_envs=2", "--set", "learning_starts=300", "--set", "checkpoint_every=0"]);
+        }
+        let with_out = |d: &Path| {
+            let mut v: Vec<&str> = args.clone();
+            v.extend(["--out", d.to_str().unwrap()]);
+            v.into_iter().map(String::from).collect::<Vec<_>>()
+        };
+        let whole = bin().args(with_out(&a)).output().unwrap();
+        assert!(whole.status.success(), "{}", String::from_utf8_lossy(&whole.stderr));
+        let child = bin().args(with_out(&b)).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+        // Stop it once it has logged a few progress rows.
+        while std::fs::read_to_string(b.join("progress.csv")).map_or(0, |s| s.lines().count()) < 4 {
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        // SAFETY: signalling our own child by PID.
+        unsafe { libc::kill(child.id() as libc::pid_t, sig) };
+        let out = child.wait_with_output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(code), "{err}");
+        assert!(err.contains(&format!("crest-rl train --resume {}", b.display())), "{err}");
+        assert!(!b.join("summary.json").exists(), "stopped before the end");
+        let out = run(&["train", "--resume", b.to_str().unwrap()]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert_eq!(read(&a.join("episodes.csv")), read(&b.join("episodes.csv")));
+        assert_eq!(without_clock(&read(&a.join("progress.csv"))), without_clock(&read(&b.join("progress.csv"))));
+        assert_eq!(
+            std::fs::read(a.join("checkpoints/final.safetensors")).unwrap(),
+            std::fs::read(b.join("checkpoints/final.safetensors")).unwrap()
+        );
+        for d in [a, b] {
+            let _ = std::fs::remove_dir_all(d);
+        }
     }
 }

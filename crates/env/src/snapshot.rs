@@ -15,6 +15,11 @@ impl Writer {
         self.0.extend_from_slice(&v.to_le_bytes());
         self
     }
+    /// Appends an `f32`, bit for bit.
+    pub fn f32(&mut self, v: f32) -> &mut Self {
+        self.0.extend_from_slice(&v.to_bits().to_le_bytes());
+        self
+    }
     /// Appends an `f64`, bit for bit.
     pub fn f64(&mut self, v: f64) -> &mut Self {
         self.u64(v.to_bits())
@@ -44,6 +49,10 @@ impl Reader<'_> {
     /// Reads a `u64`.
     pub fn u64(&mut self) -> Result<u64, EnvError> {
         Ok(u64::from_le_bytes(self.take(8)?.try_into().expect("8 bytes")))
+    }
+    /// Reads an `f32`.
+    pub fn f32(&mut self) -> Result<f32, EnvError> {
+        Ok(f32::from_bits(u32::from_le_bytes(self.take(4)?.try_into().expect("4 bytes"))))
     }
     /// Reads an `f64`.
     pub fn f64(&mut self) -> Result<f64, EnvError> {

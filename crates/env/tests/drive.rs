@@ -481,3 +481,54 @@ fn replaying_recorded_states_reproduces_step() {
     let n = env.world().unwrap().traffic().all_cars().len();
     assert!(env.replay_step(&crest_env::drive::ReplayStep { action: [0.0; 2], ego, traffic: &[(n, None)] }, &mut obs).is_err());
 }
+
+#[test]
+fn a_snapshot_mid_episode_restores_the_same_episode() {
+    // issue 12 §1: with several env copies, some copy is always mid-episode, so a snapshot
+    // must be possible at any step. Restored into a fresh env, the episode goes on bit for bit:
+    // observations (lidar noise included), rewards, events, termination.
+    let keys = [("vehicle_config.lidar.gaussian_noise", "0.05")];
+    for (seed, at) in [(1000u64, 0usize), (1003, 1), (1007, 57), (1000, 120)] {
+        let mut a = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", keys).unwrap();
+        let mut obs_a = vec![0.0f32; 259];
+        a.reset(Some(seed), &mut obs_a).unwrap();
+        let drive = |env: &DriveEnv, t: usize| {
+            let k = keep_lane(env, 50.0);
+            [k[0] + ((t as f32) * 0.3).sin() * 0.05, k[1]]
+        };
+        for t in 0..at {
+            let act = drive(&a, t);
+            assert!(!a.step(&act, &mut obs_a).unwrap().done(), "seed {seed}: ended before step {at}");
+        }
+        let state = a.snapshot().expect("a generated episode can always be saved");
+        let mut b = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", keys).unwrap();
+        let mut obs_b = vec![0.0f32; 259];
+        b.restore(&state, &mut obs_b).unwrap();
+        assert_eq!(obs_a, obs_b, "seed {seed} step {at}: restored observation");
+        let mut ended = false;
+        for t in at..at + 300 {
+            let act = drive(&a, t);
+            let (sa, sb) = (a.step(&act, &mut obs_a).unwrap(), b.step(&act, &mut obs_b).unwrap());
+            assert_eq!(obs_a, obs_b, "seed {seed} step {t}: observation");
+            assert_eq!(sa.reward.to_bits(), sb.reward.to_bits(), "seed {seed} step {t}: reward");
+            assert_eq!((sa.info.events, sa.terminated, sa.truncated), (sb.info.events, sb.terminated, sb.truncated));
+            if sa.done() {
+                ended = true;
+                break;
+            }
+        }
+        // The next episode (an unseeded reset draws its scenario) is the same too.
+        if ended {
+            a.reset(None, &mut obs_a).unwrap();
+            b.reset(None, &mut obs_b).unwrap();
+            assert_eq!((a.scenario(), &obs_a), (b.scenario(), &obs_b), "seed {seed}: next episode");
+        }
+    }
+    // A corrupt snapshot is an error, not a panic or a wrong episode.
+    let mut env = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", []).unwrap();
+    let mut obs = vec![0.0f32; 259];
+    env.reset(Some(1000), &mut obs).unwrap();
+    let state = env.snapshot().unwrap();
+    assert!(env.restore(&state[..state.len() - 1], &mut obs).is_err());
+    assert!(env.restore(&[0u8; 8], &mut obs).is_err());
+}

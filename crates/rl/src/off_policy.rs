@@ -144,6 +144,11 @@ pub trait Hooks {
     fn on_checkpoint(&mut self, total_steps: u64, tensors: &TensorMap, last: bool) -> Result<(), String>;
     /// Called once per loop iteration with the env steps so far (for a progress bar).
     fn on_tick(&mut self, _total_steps: u64, _recent_return: f64) {}
+    /// Whether the run should stop now (e.g. the process got SIGINT): the loop then writes a
+    /// resume checkpoint where it stands and returns [`LoopError::Interrupted`].
+    fn stop_requested(&mut self) -> bool {
+        false
+    }
 }
 
 /// Why a run stopped early.
@@ -159,6 +164,13 @@ pub enum LoopError {
     Sampler(String),
     /// A resume checkpoint could not be used.
     Resume(String),
+    /// [`Hooks::stop_requested`] said stop.
+    Interrupted {
+        /// Env steps taken when it stopped.
+        total_steps: u64,
+        /// Whether a resume checkpoint was written there (not when an env cannot be saved, e.g. `metadrive:`).
+        saved: bool,
+    },
 }
 
 impl std::fmt::Display for LoopError {
@@ -169,6 +181,12 @@ impl std::fmt::Display for LoopError {
             LoopError::Diverged(e) => write!(f, "training diverged: {e}"),
             LoopError::Sampler(e) => write!(f, "batch sampler failed: {e}"),
             LoopError::Resume(e) => write!(f, "cannot resume: {e}"),
+            LoopError::Interrupted { total_steps, saved: true } => {
+                write!(f, "interrupted at step {total_steps}; a resume checkpoint was written")
+            }
+            LoopError::Interrupted { total_steps, saved: false } => {
+                write!(f, "interrupted at step {total_steps}; no resume checkpoint could be written (an env cannot be saved)")
+            }
         }
     }
 }
@@ -478,12 +496,11 @@ pub fn train_from(
                 eval_rows += 1;
             }
         }
-        if cfg.checkpoint_every > 0
-            && t >= next_ckpt
-            && t < steps
-            && let Some(states) = envs.snapshot()
-        {
-            while next_ckpt <= t {
+        // A resume checkpoint when one is due or a stop was asked for, if every env can be saved.
+        let stop = hooks.stop_requested() && t < steps;
+        let due = stop || (cfg.checkpoint_every > 0 && t >= next_ckpt && t < steps);
+        if let Some(states) = due.then(|| envs.snapshot()).flatten() {
+            while cfg.checkpoint_every > 0 && next_ckpt <= t {
                 next_ckpt += cfg.checkpoint_every;
             }
             let mut m = TensorMap::new();
@@ -504,6 +521,11 @@ pub fn train_from(
             resume::put_rng(&mut m, "loop.rng.sample", &sample_rng);
             resume::put_rng(&mut m, "loop.rng.update", &update_rng);
             hooks.on_checkpoint(t, &m, false).map_err(LoopError::Hook)?;
+            if stop {
+                return Err(LoopError::Interrupted { total_steps: t, saved: true });
+            }
+        } else if stop {
+            return Err(LoopError::Interrupted { total_steps: t, saved: false });
         }
         hooks.on_tick(t, Recent::mean(&recent.returns, 10));
     }

@@ -447,12 +447,11 @@ pub fn train_from(
                 eval_rows += 1;
             }
         }
-        if cfg.checkpoint_every > 0
-            && t >= next_ckpt
-            && t < steps
-            && let Some(states) = envs.snapshot()
-        {
-            while next_ckpt <= t {
+        // A resume checkpoint when one is due or a stop was asked for, if every env can be saved.
+        let stop = hooks.stop_requested() && t < steps;
+        let due = stop || (cfg.checkpoint_every > 0 && t >= next_ckpt && t < steps);
+        if let Some(states) = due.then(|| envs.snapshot()).flatten() {
+            while cfg.checkpoint_every > 0 && next_ckpt <= t {
                 next_ckpt += cfg.checkpoint_every;
             }
             let mut m = TensorMap::new();
@@ -472,6 +471,11 @@ pub fn train_from(
             resume::put_rng(&mut m, "loop.rng.shuffle", &shuffle_rng);
             resume::put_f64s(&mut m, "loop.obs", &obs.iter().map(|&v| v as f64).collect::<Vec<_>>());
             hooks.on_checkpoint(t, &m, false).map_err(LoopError::Hook)?;
+            if stop {
+                return Err(LoopError::Interrupted { total_steps: t, saved: true });
+            }
+        } else if stop {
+            return Err(LoopError::Interrupted { total_steps: t, saved: false });
         }
     }
 

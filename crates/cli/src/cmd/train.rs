@@ -136,7 +136,20 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         _ => unreachable!("Learner::build follows the plan's loop kind"),
     };
     hooks.bar.finish();
-    let s = result.map_err(|e| CliError::runtime(format!("{e} (the logs written so far are in {})", dir.path().display())))?;
+    let s = result.map_err(|e| match (e, crate::signals::received()) {
+        (off_policy::LoopError::Interrupted { total_steps, saved }, Some(sig)) => {
+            let how = if saved {
+                format!("resume it with: crest-rl train --resume {}", dir.path().display())
+            } else {
+                format!("no resume checkpoint could be written (an env cannot be saved); the logs are in {}", dir.path().display())
+            };
+            CliError {
+                code: crate::signals::exit_code(sig),
+                message: format!("interrupted by {} at step {total_steps}; {how}", crate::signals::name(sig)),
+            }
+        }
+        (e, _) => CliError::runtime(format!("{e} (the logs written so far are in {})", dir.path().display())),
+    })?;
     let fin = |v: f64| v.is_finite().then_some(v);
     let summary = crest_runlog::results::RunSummary {
         algo: plan.run.algo.name().into(),
@@ -339,6 +352,10 @@ impl Hooks for RunLog {
 
     fn on_tick(&mut self, total_steps: u64, recent_return: f64) {
         self.bar.update(total_steps, recent_return, self.success);
+    }
+
+    fn stop_requested(&mut self) -> bool {
+        crate::signals::received().is_some()
     }
 }
 

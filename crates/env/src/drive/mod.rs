@@ -45,6 +45,8 @@ use std::sync::Arc;
 
 /// Most maps kept by `store_map` [count]; beyond it the cache is cleared.
 const MAP_CACHE_LIMIT: usize = 4096;
+/// Tags a driving env's snapshot; bumped whenever its layout changes.
+const SNAPSHOT_FORMAT: u64 = 0x4352_4553_5444_0002;
 
 /// A generated map and the detectors' view of it (built once per map; empty while both
 /// detectors are off).
@@ -70,6 +72,11 @@ struct Episode {
     episode_reward: f64,
     last_action: [f64; 2],
     last_heading: f64,
+    /// The two RNGs as they were before the episode's first observation, and every action
+    /// applied since: with the scenario and traffic seed, all a snapshot needs, since a world
+    /// replayed from them is the same world, bit for bit.
+    start_rngs: (ChaCha8Rng, ChaCha8Rng),
+    actions: Vec<[f32; 2]>,
 }
 
 /// The MetaDrive task (single agent, lidar-state observation, continuous 2-d action).
@@ -347,25 +354,43 @@ impl Env for DriveEnv {
     }
 
     fn snapshot(&mut self) -> Option<Vec<u8>> {
-        // A world mid-episode is not serialisable; at its first step it is a function of
-        // (scenario, traffic seed), so that is all a snapshot needs.
+        // A world is not serialisable, but it is a function of (scenario, traffic seed, the
+        // RNGs at the episode's start, the actions since), so that is what a snapshot holds.
         let ep = self.ep.as_ref()?;
-        if ep.world.steps() != 0 {
-            return None;
-        }
         let traffic_seed = ep.traffic_seed?;
         let mut w = crate::snapshot::Writer::default();
-        w.u64(ep.scenario).u64(traffic_seed).rng(&self.rng).rng(&self.noise_rng);
+        w.u64(SNAPSHOT_FORMAT).u64(ep.scenario).u64(traffic_seed).rng(&ep.start_rngs.0).rng(&ep.start_rngs.1);
+        w.u64(ep.actions.len() as u64);
+        for a in &ep.actions {
+            w.f32(a[0]).f32(a[1]);
+        }
         Some(w.0)
     }
 
     fn restore(&mut self, state: &[u8], obs: &mut [f32]) -> Result<(), EnvError> {
         let mut r = crate::snapshot::Reader(state);
-        let (scenario, traffic_seed, rng, noise_rng) = (r.u64()?, r.u64()?, r.rng()?, r.rng()?);
+        let format = r.u64()?;
+        if format != SNAPSHOT_FORMAT {
+            return Err(EnvError::Runtime(format!("driving env snapshot of format {format}, expected {SNAPSHOT_FORMAT}")));
+        }
+        let (scenario, traffic_seed, rng, noise_rng, n) = (r.u64()?, r.u64()?, r.rng()?, r.rng()?, r.u64()?);
+        if n > self.max_episode_steps() as u64 {
+            return Err(EnvError::Runtime(format!("driving env snapshot of {n} steps, past the horizon")));
+        }
+        let mut actions = Vec::with_capacity(n as usize);
+        for _ in 0..n {
+            actions.push([r.f32()?, r.f32()?]);
+        }
         r.finish()?;
         self.check_obs_len(obs)?;
-        self.start_episode(scenario, traffic_seed, obs)?;
         (self.rng, self.noise_rng) = (rng, noise_rng);
+        self.start_episode(scenario, traffic_seed, obs)?;
+        for a in &actions {
+            let s = self.step(a, obs)?;
+            if s.done() {
+                return Err(EnvError::Runtime("driving env snapshot ends an episode before its last action".into()));
+            }
+        }
         Ok(())
     }
 
@@ -375,6 +400,7 @@ impl Env for DriveEnv {
         let Some(ep) = self.ep.as_mut() else {
             return Err(EnvError::Runtime("step() before reset()".into()));
         };
+        ep.actions.push([action[0], action[1]]);
         let a = [(action[0] as f64).clamp(-1.0, 1.0), (action[1] as f64).clamp(-1.0, 1.0)];
         let (last_pos, last_heading) = (ep.world.ego().position(), ep.world.ego().heading());
         let crash = ep.world.step(a);
@@ -421,6 +447,8 @@ impl DriveEnv {
         if let Some((i, _)) = state.traffic.iter().find(|(i, _)| *i >= n) {
             return Err(EnvError::Runtime(format!("replay_step: traffic car {i} of {n}")));
         }
+        // Placed states are not a function of the actions: no snapshot from here on.
+        ep.traffic_seed = None;
         let a = [(state.action[0] as f64).clamp(-1.0, 1.0), (state.action[1] as f64).clamp(-1.0, 1.0)];
         let (last_pos, last_heading) = (ep.world.ego().position(), ep.world.ego().heading());
         let crash = ep.world.step_placed(&state.ego, state.traffic);
@@ -487,12 +515,25 @@ impl DriveEnv {
         let ego = world.ego();
         let nav = Navigation::new(world.map(), ego.position(), ego.heading());
         let last_heading = ego.heading();
-        let mut boxes = self.ep.take().map(|e| e.boxes).unwrap_or_default();
+        let start_rngs = (self.rng.clone(), self.noise_rng.clone());
+        let (mut boxes, mut actions) = self.ep.take().map(|e| (e.boxes, e.actions)).unwrap_or_default();
         boxes.clear();
+        actions.clear();
         boxes.reserve(world.traffic().all_cars().len());
         boxes.extend(world.traffic_body_obbs());
-        self.ep =
-            Some(Episode { scenario, traffic_seed, world, lines, nav, boxes, episode_reward: 0.0, last_action: [0.0, 0.0], last_heading });
+        self.ep = Some(Episode {
+            scenario,
+            traffic_seed,
+            world,
+            lines,
+            nav,
+            boxes,
+            episode_reward: 0.0,
+            last_action: [0.0, 0.0],
+            last_heading,
+            start_rngs,
+            actions,
+        });
         self.observe(obs);
         let ep = self.ep.as_ref().expect("episode just set");
         let drive = DriveInfo {

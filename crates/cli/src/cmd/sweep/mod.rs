@@ -108,6 +108,16 @@ pub fn start(plan: &SweepPlan, out: &Path, a: &SweepArgs) -> Result<(), CliError
             }
         }
     }
+    if let Some(sig) = crate::signals::received() {
+        return Err(CliError {
+            code: crate::signals::exit_code(sig),
+            message: format!(
+                "interrupted by {}; the runs wrote resume checkpoints: continue with crest-rl sweep --resume {}",
+                crate::signals::name(sig),
+                out.display()
+            ),
+        });
+    }
     let md = report::write(plan, out, &refs, start.elapsed().as_secs_f64(), a.bootstrap_reps)?;
     println!("{md}");
     if failed.is_empty() { Ok(()) } else { Err(CliError::runtime(format!("{} runs failed: {}", failed.len(), failed.join(", ")))) }

@@ -88,13 +88,20 @@ pub fn run_task(plan: &SweepPlan, run: &RunSpec, out: &Path, exe: &Path) -> Resu
                 Ok(())
             });
         }
-        let status = cmd
+        let mut child = cmd
             .args(&argv)
             .stdin(Stdio::null())
             .stdout(log.try_clone().map_err(|e| io("open", &log_path, e))?)
             .stderr(log)
-            .status()
+            .spawn()
             .map_err(|e| CliError::runtime(format!("cannot start run {}: {e}", run.name)))?;
+        let status = wait_forwarding_stop(&mut child).map_err(|e| CliError::runtime(format!("run {}: {e}", run.name)))?;
+        if let Some(sig) = crate::signals::received() {
+            return Err(CliError {
+                code: crate::signals::exit_code(sig),
+                message: format!("run {} interrupted by {} ({status})", run.name, crate::signals::name(sig)),
+            });
+        }
         if !status.success() {
             return Err(CliError::runtime(format!("run {} failed ({status}); see {}", run.name, log_path.display())));
         }
@@ -104,6 +111,24 @@ pub fn run_task(plan: &SweepPlan, run: &RunSpec, out: &Path, exe: &Path) -> Resu
     // A process that opens the lock file after this still sees the run finished once it locks.
     let _ = std::fs::remove_file(work_root.join(format!("{}.lock", run.name)));
     Ok(TaskOutcome::Finished { resumed_from, wall_s: started.elapsed().as_secs_f64() })
+}
+
+/// Waits for a `train` child; once this process is asked to stop, asks the child too
+/// (SIGTERM: it writes a resume checkpoint and exits), so a stop sent to the sweep alone
+/// reaches its runs. A Ctrl-C at a terminal reaches them directly as well.
+fn wait_forwarding_stop(child: &mut std::process::Child) -> std::io::Result<std::process::ExitStatus> {
+    let mut forwarded = false;
+    loop {
+        if let Some(status) = child.try_wait()? {
+            return Ok(status);
+        }
+        if !forwarded && crate::signals::received().is_some() {
+            forwarded = true;
+            // SAFETY: `kill` on our own child's PID, which `try_wait` has not reaped yet.
+            unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+        }
+        std::thread::sleep(std::time::Duration::from_millis(50));
+    }
 }
 
 /// Relative cost of one env step of an algorithm, from the paper preset's runs on
@@ -132,6 +157,9 @@ pub(super) fn run_local(plan: &SweepPlan, out: &Path, mut todo: Vec<RunSpec>, jo
         for _ in 0..jobs.min(total.max(1)) {
             s.spawn(|| {
                 loop {
+                    if crate::signals::received().is_some() {
+                        break;
+                    }
                     let Some(run) = queue.lock().expect("queue").pop_front() else { break };
                     let r = run_task(plan, &run, out, &exe);
                     let mut d = done.lock().expect("counter");
