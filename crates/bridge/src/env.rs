@@ -4,6 +4,7 @@ use crate::protocol::{self, Reply, Request};
 use crate::worker::Worker;
 use crate::{BridgeOptions, Kind, parse_id};
 use crest_env::api::validate_action;
+use crest_env::drive::DriveConfig;
 use crest_env::{BoxSpace, DriveInfo, Env, EnvError, Event, EventSet, Info, Step};
 use serde_json::{Map, Value};
 
@@ -30,6 +31,18 @@ pub(crate) struct Pending {
     worker: Worker,
 }
 
+/// Checks the values of the keys that the built-in clone also has (MetaDrive accepts, e.g.,
+/// `traffic_density=-3` and then misbehaves); keys only MetaDrive knows go to it unchecked.
+fn check_against_clone(id: &str, overrides: &[[&str; 2]]) -> Result<(), EnvError> {
+    let mut cfg = DriveConfig::preset(id).unwrap_or_default();
+    for [k, v] in overrides {
+        if DriveConfig::knows(k) {
+            cfg.set(k, v)?;
+        }
+    }
+    cfg.check_values()
+}
+
 impl Pending {
     pub(crate) fn start<'a>(
         id: &str,
@@ -38,6 +51,12 @@ impl Pending {
     ) -> Result<Self, EnvError> {
         let (kind, inner) = parse_id(id)?;
         let overrides: Vec<[&str; 2]> = overrides.into_iter().map(|(k, v)| [k, v]).collect();
+        if kind == Kind::MetaDrive {
+            check_against_clone(inner, &overrides).map_err(|e| match e {
+                EnvError::Config(m) => EnvError::Config(format!("{id}: {m}")),
+                e => e,
+            })?;
+        }
         let root = match &opts.root {
             Some(r) => r.clone(),
             None => crate::find_root()?,

@@ -18,11 +18,15 @@
 //! `gym:` ids report only [`Event::MaxStep`] on truncation.
 //!
 //! # Where Python comes from
-//! The repo root is `$CREST_ROOT` if set; otherwise the first directory holding
-//! [`WORKER_SCRIPT`] among the ancestors of the current directory, then of the running
-//! executable, then of this crate's source directory (as compiled). The interpreter is
-//! `$CREST_PYTHON` if set, else `<root>/.venv/bin/python`, the venv `scripts/setup-python`
-//! creates. [`BridgeOptions`] overrides both per env. `CREST_BRIDGE_STDERR=1` echoes the
+//! Nothing of the build tree is compiled in; both are looked up at run time, first match wins.
+//! - The repo root (it holds [`WORKER_SCRIPT`]): `$CREST_ROOT`; else the nearest ancestor of the
+//!   current directory that holds the script; else the nearest such ancestor of the running
+//!   executable (so `target/release/crest-rl` finds its checkout from anywhere).
+//! - The interpreter: `$CREST_PYTHON`; else `<root>/.venv/bin/python`, the venv
+//!   `scripts/setup-python` creates, if it exists; else `$VIRTUAL_ENV/bin/python` (an activated
+//!   venv); else `python3` on `PATH`.
+//!
+//! [`BridgeOptions`] overrides both per env. `CREST_BRIDGE_STDERR=1` echoes the
 //! workers' stderr (otherwise only its last lines are kept, for error messages).
 //! A worker that sends no reply for `$CREST_BRIDGE_TIMEOUT_S` seconds (default
 //! [`DEFAULT_TIMEOUT_S`]) is taken as hung: it is killed and the call fails with a clear error.
@@ -141,8 +145,8 @@ pub fn make_vec<'a>(
     Ok(VecEnv::new(envs, threaded))
 }
 
-/// The repo root: `$CREST_ROOT`, else the first ancestor of the current directory, of the
-/// executable, or of this crate's source directory that holds [`WORKER_SCRIPT`].
+/// The repo root: `$CREST_ROOT`, else the first ancestor of the current directory or of the
+/// executable that holds [`WORKER_SCRIPT`].
 pub fn find_root() -> Result<PathBuf, EnvError> {
     if let Some(r) = std::env::var_os("CREST_ROOT").filter(|r| !r.is_empty()) {
         return Ok(PathBuf::from(r));
@@ -154,7 +158,6 @@ pub fn find_root() -> Result<PathBuf, EnvError> {
     if let Some(d) = std::env::current_exe().ok().and_then(|e| e.parent().map(Path::to_path_buf)) {
         starts.push(d);
     }
-    starts.push(PathBuf::from(env!("CARGO_MANIFEST_DIR")));
     starts.iter().flat_map(|s| s.ancestors()).find(|d| d.join(WORKER_SCRIPT).is_file()).map(Path::to_path_buf).ok_or_else(|| {
         EnvError::Runtime(format!(
             "cannot find the repo root (a directory holding {WORKER_SCRIPT}) above the current directory \
@@ -163,10 +166,16 @@ pub fn find_root() -> Result<PathBuf, EnvError> {
     })
 }
 
-/// The interpreter: `$CREST_PYTHON`, else `<root>/.venv/bin/python`.
+/// The interpreter: `$CREST_PYTHON`, else `<root>/.venv/bin/python` if it exists, else
+/// `$VIRTUAL_ENV/bin/python`, else `python3` (found on `PATH`).
 pub fn find_python(root: &Path) -> PathBuf {
-    match std::env::var_os("CREST_PYTHON").filter(|p| !p.is_empty()) {
-        Some(p) => PathBuf::from(p),
-        None => root.join(".venv/bin/python"),
+    let var = |name: &str| std::env::var_os(name).filter(|p| !p.is_empty()).map(PathBuf::from);
+    if let Some(p) = var("CREST_PYTHON") {
+        return p;
     }
+    let venv = root.join(".venv/bin/python");
+    if venv.exists() {
+        return venv;
+    }
+    var("VIRTUAL_ENV").map(|v| v.join("bin/python")).unwrap_or_else(|| PathBuf::from("python3"))
 }

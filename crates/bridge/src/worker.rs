@@ -13,7 +13,7 @@ use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 /// Lines of the worker's stderr kept for error messages.
-const TAIL_LINES: usize = 20;
+const TAIL_LINES: usize = 60;
 /// Largest reply accepted [bytes]; anything bigger is a broken stream.
 const MAX_FRAME: usize = 1 << 30;
 

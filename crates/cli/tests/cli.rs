@@ -655,3 +655,71 @@ fn sigint_and_sigterm_write_a_resume_checkpoint_and_exit_130_and_143() {
         }
     }
 }
+
+#[test]
+fn bridged_env_keys_are_checked_before_anything_is_written() {
+    // issue 12 §1: a Gymnasium kwarg the env takes but cannot use fails its first step (one
+    // line, exit 2, no run dir); `metadrive:` values the clone rejects are rejected before
+    // MetaDrive starts.
+    common::venv_python();
+    let d = tmp("bridge-keys");
+    let o = d.to_str().unwrap();
+    let base = ["train", "--algo", "td3", "--steps", "300", "--set", "learning_starts=100", "--out", o];
+    fn with<'a>(base: &[&'a str], extra: &[&'a str]) -> Vec<&'a str> {
+        base.iter().chain(extra).copied().collect()
+    }
+    rejects(
+        &with(&base, &["--env", "gym:Pendulum-v1", "--set", "env.g=abc"]),
+        &d,
+        "fails its first step: env failed: gym:Pendulum-v1: TypeError",
+    );
+    rejects(&with(&base, &["--env", "gym:Pendulum-v1", "--set", "env.nonsense=1"]), &d, "unexpected keyword argument 'nonsense'");
+    for (kv, needle) in [
+        ("env.traffic_density=-3", "traffic_density must be in [0, 1], got -3"),
+        ("env.map=999", "map must be 1..=100 blocks, got 999"),
+        ("env.vehicle_config.lidar.num_lasers=-1", "vehicle_config.lidar.num_lasers"),
+        ("env.horizon=0", "horizon must be ≥ 1"),
+    ] {
+        rejects(&with(&base, &["--env", "metadrive:MetaDrive-Tut-Hard-v0", "--set", kv]), &d, needle);
+    }
+}
+
+#[test]
+fn a_python_failure_mid_run_is_one_line_with_the_traceback_in_error_log() {
+    // issue 12 §1: "Python tracebacks go to a log file in the run dir; the screen gets one line."
+    // A Gymnasium env (module:id, imported by gymnasium.make) whose step fails after 150 steps.
+    common::venv_python();
+    let (d, m) = (tmp("py-failure"), tmp("py-failure-mod"));
+    std::fs::create_dir_all(&m).unwrap();
+    std::fs::write(
+        m.join("crest_failing_env.py"),
+        "import gymnasium as gym, numpy as np\n\
+         class Failing(gym.Env):\n\
+         \x20   observation_space = gym.spaces.Box(-1, 1, (2,), np.float32)\n\
+         \x20   action_space = gym.spaces.Box(-1, 1, (1,), np.float32)\n\
+         \x20   def reset(self, seed=None, options=None):\n\
+         \x20       super().reset(seed=seed); self.t = 0\n\
+         \x20       return np.zeros(2, np.float32), {}\n\
+         \x20   def step(self, a):\n\
+         \x20       self.t += 1\n\
+         \x20       if self.t > 150: raise RuntimeError('the simulator lost its state')\n\
+         \x20       return np.zeros(2, np.float32), 0.0, False, False, {}\n\
+         gym.register('Failing-v0', entry_point=Failing, max_episode_steps=1000)\n",
+    )
+    .unwrap();
+    let out = bin()
+        .env("PYTHONPATH", &m)
+        .args(["train", "--algo", "td3", "--env", "gym:crest_failing_env:Failing-v0", "--steps", "400"])
+        .args(["--set", "learning_starts=100", "--set", "hidden=[8]", "--out", d.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one line: {err}");
+    assert!(err.contains("RuntimeError: the simulator lost its state") && err.contains("error.log"), "{err}");
+    let log = read(&d.join("error.log"));
+    assert!(log.contains("Traceback") && log.contains("crest_failing_env.py"), "{log}");
+    for p in [d, m] {
+        let _ = std::fs::remove_dir_all(p);
+    }
+}

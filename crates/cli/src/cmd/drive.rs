@@ -39,45 +39,67 @@ pub fn drive_env(id: &str, set: &[String]) -> Result<DriveEnv, CliError> {
     DriveEnv::from_id(id, pairs).map_err(|e| CliError::input(e.to_string()))
 }
 
-/// `crest-rl maps`: per scenario seed, the map and traffic MetaDrive would build.
+/// One scenario of `crest-rl maps`.
+#[derive(serde::Serialize)]
+struct MapRow {
+    seed: u64,
+    blocks: String,
+    lane_num: usize,
+    /// [m]
+    lane_width: f64,
+    /// [m]
+    route_length: f64,
+    traffic: usize,
+    spawn_lane: String,
+}
+
+/// `crest-rl maps`: per scenario seed, the map and traffic MetaDrive would build, one row at a
+/// time as it is built. Seeds outside the env's scenarios are an error.
 pub fn maps(a: MapsArgs) -> Result<(), CliError> {
     let mut env = drive_env(&a.env, &a.set)?;
-    let mut obs = vec![0.0f32; env.observation_space().dim()];
-    let mut rows = Vec::new();
-    for seed in parse_seeds(&a.seeds)? {
-        env.reset(Some(seed), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
-        let w = env.world().expect("reset builds a world");
-        let m = w.map();
-        let spawn = w.network().lane_index(w.spawn_lane());
-        rows.push(serde_json::json!({
-            "seed": env.scenario().unwrap_or(seed),
-            "blocks": m.block_string(),
-            "lane_num": m.lane_num,
-            "lane_width": m.lane_width,
-            "route_length": m.route.length,
-            "traffic": w.traffic().all_cars().len(),
-            "spawn_lane": format!("{}->{}:{}", spawn.from, spawn.to, spawn.id),
-        }));
+    let seeds = parse_seeds(&a.seeds)?;
+    let (first, n) = (env.config().start_seed, env.config().num_scenarios);
+    let last = first + (n - 1);
+    if *seeds.start() < first || *seeds.end() > last {
+        return Err(CliError::input(format!(
+            "--seeds {} lies outside {}'s scenarios {first}..{last} (set env num_scenarios / start_seed to widen them)",
+            a.seeds, a.env
+        )));
     }
+    let mut obs = vec![0.0f32; env.observation_space().dim()];
     if a.json {
-        println!("{}", serde_json::Value::Array(rows));
+        print!("[");
     } else {
         println!(
             "{:>8} {:<12} {:>8} {:>10} {:>16} {:>8}  spawn_lane",
             "seed", "blocks", "lane_num", "lane_width", "route_length_m", "traffic"
         );
-        for r in &rows {
+    }
+    for (k, seed) in seeds.enumerate() {
+        env.reset(Some(seed), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
+        let w = env.world().expect("reset builds a world");
+        let m = w.map();
+        let spawn = w.network().lane_index(w.spawn_lane());
+        let r = MapRow {
+            seed,
+            blocks: m.block_string(),
+            lane_num: m.lane_num,
+            lane_width: m.lane_width,
+            route_length: m.route.length,
+            traffic: w.traffic().all_cars().len(),
+            spawn_lane: format!("{}->{}:{}", spawn.from, spawn.to, spawn.id),
+        };
+        if a.json {
+            print!("{}{}", if k > 0 { "," } else { "" }, serde_json::to_string(&r).expect("rows serialise"));
+        } else {
             println!(
                 "{:>8} {:<12} {:>8} {:>10.2} {:>16.1} {:>8}  {}",
-                r["seed"].as_u64().unwrap_or(0),
-                r["blocks"].as_str().unwrap_or(""),
-                r["lane_num"].as_u64().unwrap_or(0),
-                r["lane_width"].as_f64().unwrap_or(0.0),
-                r["route_length"].as_f64().unwrap_or(0.0),
-                r["traffic"].as_u64().unwrap_or(0),
-                r["spawn_lane"].as_str().unwrap_or("")
+                r.seed, r.blocks, r.lane_num, r.lane_width, r.route_length, r.traffic, r.spawn_lane
             );
         }
+    }
+    if a.json {
+        println!("]");
     }
     Ok(())
 }

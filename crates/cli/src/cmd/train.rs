@@ -75,6 +75,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
     let (num_envs, threaded, eval_every) = plan.envs();
     let mut envs = make_envs(&plan.run.env, &env_keys, num_envs, threaded || a.threads > 1)?;
     let mut eval_env = if eval_every > 0 { Some(make_envs(&plan.run.env, &env_keys, 1, false)?) } else { None };
+    probe_first_step(&plan.run.env, &env_keys)?;
     let mut learner = Learner::build(&plan, envs.obs_dim(), envs.first().action_space())?;
     if let Some(map) = &init {
         learner.import(map).map_err(|e| CliError::input(format!("--load: {e}")))?;
@@ -148,7 +149,17 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
                 message: format!("interrupted by {} at step {total_steps}; {how}", crate::signals::name(sig)),
             }
         }
-        (e, _) => CliError::runtime(format!("{e} (the logs written so far are in {})", dir.path().display())),
+        (e, _) => {
+            // The screen gets one line; a longer message (a Python traceback) goes to error.log.
+            let text = e.to_string();
+            let first = text.lines().next().unwrap_or_default().to_string();
+            let more = if text.lines().count() > 1 && dir.write_atomic("error.log", text.as_bytes()).is_ok() {
+                format!("; the full message is in {}", dir.file("error.log").display())
+            } else {
+                String::new()
+            };
+            CliError::runtime(format!("{first} (the logs written so far are in {}{more})", dir.path().display()))
+        }
     })?;
     let fin = |v: f64| v.is_finite().then_some(v);
     let summary = crest_runlog::results::RunSummary {
@@ -196,6 +207,27 @@ pub fn open_env(id: &str, keys: &[(&str, &str)]) -> Result<Box<dyn crest_env::En
         crest_env::make_with(id, keys.iter().copied())
     };
     r.map_err(|e| CliError::input(e.to_string()))
+}
+
+/// For a `gym:` id, one reset and one step of a throwaway copy, before anything is written:
+/// Gymnasium accepts any keyword its env's constructor takes, typed or not (`g="abc"`), and a
+/// wrong one only fails in `step`.
+fn probe_first_step(id: &str, keys: &[(&str, &str)]) -> Result<(), CliError> {
+    if !id.starts_with("gym:") || keys.is_empty() {
+        return Ok(());
+    }
+    let mut env = open_env(id, keys)?;
+    let mut obs = vec![0.0f32; env.observation_space().dim()];
+    let space = env.action_space().clone();
+    let action: Vec<f32> = space.low.iter().zip(&space.high).map(|(l, h)| 0.5 * (l + h)).collect();
+    let r = env.reset(Some(0), &mut obs).and_then(|_| env.step(&action, &mut obs).map(|_| ()));
+    r.map_err(|e| {
+        let text = e.to_string();
+        CliError::input(format!(
+            "{id} with env keys {keys:?} fails its first step: {} (CREST_BRIDGE_STDERR=1 shows the worker's traceback)",
+            text.lines().next().unwrap_or_default()
+        ))
+    })
 }
 
 /// `n` copies of env `id` with the env config keys `keys`.

@@ -19,6 +19,8 @@ use std::fmt;
 /// Sets one field from a dotted key remainder (`None` = the field itself) and a textual value.
 trait ConfigField {
     fn set_field(&mut self, rest: Option<&str>, value: &str) -> Result<(), String>;
+    /// Whether `rest` (the key below this field, `None` for the field itself) names a value.
+    fn has_field(rest: Option<&str>) -> bool;
 }
 
 /// Leaf values: parsed from text, no sub-keys.
@@ -35,6 +37,9 @@ macro_rules! leaf_field {
                 }
                 *self = <$t as Leaf>::parse(value)?;
                 Ok(())
+            }
+            fn has_field(rest: Option<&str>) -> bool {
+                rest.is_none()
             }
         }
     )*};
@@ -118,6 +123,17 @@ macro_rules! config_struct {
                     _ => Err(format!("unknown key `{key}` (known here: {})", Self::KEYS.join(", "))),
                 }
             }
+
+            fn has_dotted(key: &str) -> bool {
+                let (head, rest) = match key.split_once('.') {
+                    Some((h, r)) => (h, Some(r)),
+                    None => (key, None),
+                };
+                match head {
+                    $( stringify!($field) => <$ty as ConfigField>::has_field(rest), )*
+                    _ => false,
+                }
+            }
         }
 
         impl ConfigField for $name {
@@ -126,6 +142,9 @@ macro_rules! config_struct {
                     Some(r) => self.set_dotted(r, value),
                     None => Err("is a section; set one of its keys (e.g. `section.key=value`)".into()),
                 }
+            }
+            fn has_field(rest: Option<&str>) -> bool {
+                rest.is_some_and(Self::has_dotted)
             }
         }
     };
@@ -418,6 +437,14 @@ impl DriveConfig {
         r.map_err(EnvError::Config)
     }
 
+    /// Whether [`DriveConfig::set`] knows `key` (whatever its value).
+    pub fn knows(key: &str) -> bool {
+        match key.trim() {
+            "environment_num" | "lane_width" | "lane_num" | "exit_length" | "truncate_as_terminate" => true,
+            k => Self::has_dotted(k),
+        }
+    }
+
     /// Applies `key=value` overrides in order (see [`DriveConfig::set`]), then validates.
     pub fn with_overrides<'a>(mut self, overrides: impl IntoIterator<Item = (&'a str, &'a str)>) -> Result<Self, EnvError> {
         for (k, v) in overrides {
@@ -444,8 +471,26 @@ impl DriveConfig {
         if seed >= self.start_seed && seed - self.start_seed < n { seed } else { self.start_seed + seed % n }
     }
 
-    /// Checks ranges and rejects keys this clone cannot honour yet.
+    /// Checks ranges ([`DriveConfig::check_values`]) and rejects keys this clone cannot honour yet.
     pub fn validate(&self) -> Result<(), EnvError> {
+        self.check_values()?;
+        let v = &self.vehicle_config;
+        let unsupported = [
+            (v.lidar.add_others_navi, "vehicle_config.lidar.add_others_navi"),
+            (v.enable_reverse, "vehicle_config.enable_reverse"),
+            (v.vehicle_model != "default", "vehicle_config.vehicle_model other than \"default\""),
+            (self.random_agent_model, "random_agent_model"),
+            (self.accident_prob > 0.0, "accident_prob > 0 (static obstacles)"),
+        ];
+        if let Some((_, what)) = unsupported.iter().find(|(on, _)| *on) {
+            return Err(EnvError::Config(format!("{what} is not supported by this clone yet")));
+        }
+        Ok(())
+    }
+
+    /// Checks that every value lies in its range (what MetaDrive itself would also have to
+    /// reject, or silently misbehave on): also applied to `metadrive:` ids by the bridge.
+    pub fn check_values(&self) -> Result<(), EnvError> {
         let bad = |m: String| Err(EnvError::Config(m));
         let v = &self.vehicle_config;
         if self.num_scenarios == 0 {
@@ -529,16 +574,6 @@ impl DriveConfig {
         }
         if v.spawn_lane_index >= m.lane_num && !self.random_spawn_lane_index && !self.random_lane_num {
             return bad(format!("vehicle_config.spawn_lane_index {} ≥ lane_num {}", v.spawn_lane_index, m.lane_num));
-        }
-        let unsupported = [
-            (v.lidar.add_others_navi, "vehicle_config.lidar.add_others_navi"),
-            (v.enable_reverse, "vehicle_config.enable_reverse"),
-            (v.vehicle_model != "default", "vehicle_config.vehicle_model other than \"default\""),
-            (self.random_agent_model, "random_agent_model"),
-            (self.accident_prob > 0.0, "accident_prob > 0 (static obstacles)"),
-        ];
-        if let Some((_, what)) = unsupported.iter().find(|(on, _)| *on) {
-            return bad(format!("{what} is not supported by this clone yet"));
         }
         Ok(())
     }
