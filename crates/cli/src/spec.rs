@@ -67,13 +67,29 @@ pub fn config_help() -> String {
 
 /// Resolves and validates the configuration of `crest-rl train`.
 pub fn resolve(a: &ConfigFlags) -> Result<RunPlan, CliError> {
-    let file: Option<Value> = match &a.config {
-        None => None,
+    match &a.config {
+        None => resolve_text(a, None),
         Some(p) => {
             let text = std::fs::read_to_string(p).map_err(|e| CliError::input(format!("cannot read --config {}: {e}", p.display())))?;
-            Some(toml::from_str(&text).map_err(|e| CliError::input(format!("--config {}: {}", p.display(), one_line(&e.to_string()))))?)
+            resolve_text(a, Some(&text)).map_err(|e| CliError { message: format!("--config {}: {}", p.display(), e.message), ..e })
         }
+    }
+}
+
+/// [`resolve`] with the `--config` file's text given (the flags' `config` path is not read).
+pub fn resolve_text(a: &ConfigFlags, config_text: Option<&str>) -> Result<RunPlan, CliError> {
+    let file: Option<Value> = match config_text {
+        None => None,
+        Some(text) => Some(toml::from_str(text).map_err(|e| CliError::input(one_line(&e.to_string())))?),
     };
+    // `[run] algo`, `env`, `preset`: strings when given; anything else is an error, never a fallback.
+    for key in ["algo", "env", "preset"] {
+        if let Some(v) = file.as_ref().and_then(|f| f.get("run")).and_then(|r| r.get(key))
+            && !v.is_str()
+        {
+            return Err(CliError::input(format!("[run] {key} must be a string, got {} ({})", one_line(&v.to_string()), v.type_str())));
+        }
+    }
     let from_file =
         |key: &str| file.as_ref().and_then(|f| f.get("run")).and_then(|r| r.get(key)).and_then(|v| v.as_str()).map(str::to_string);
     let algo_name = a.algo.clone().or_else(|| from_file("algo")).unwrap_or_else(|| "td3".into());

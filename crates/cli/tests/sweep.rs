@@ -331,6 +331,16 @@ fn late_failures_and_unbounded_values_are_refused_up_front() {
         assert!(err.contains(needle) && err.lines().count() == 1, "{extra:?}: {err}");
         assert!(!out.exists(), "{extra:?} wrote {o}");
     }
+    // A wrongly typed `[run]` value in --config is an error, not a silent td3 / Pendulum-v1.
+    let cfg = tmp("late-config.toml");
+    for (text, needle) in [("[run]\nalgo = 5\n", "[run] algo must be a string, got 5"), ("[run]\nenv = [\"x\"]\n", "[run] env must be a string")] {
+        std::fs::write(&cfg, text).unwrap();
+        let r = run(&["train", "--config", cfg.to_str().unwrap(), "--out", o]);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{text}: {err}");
+        assert!(err.contains(needle) && err.lines().count() == 1 && !out.exists(), "{text}: {err}");
+    }
+    let _ = std::fs::remove_file(&cfg);
     let r = run(&["maps", "--env", "MetaDrive-Tut-Hard-v0", "--seeds", "0..100000000000"]);
     assert_eq!(r.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&r.stderr).contains("at most 100000 at a time"));

@@ -59,24 +59,26 @@ pub struct Curve {
     pub success: Vec<f64>,
 }
 
-/// Reads a `progress.csv` in our schema or the paper's (pandas index column first, PPO's own
-/// columns); only `total_steps`, `episode_reward` and `success_rate` are used.
+/// Reads a `progress.csv` in our schema or the paper's (see [`parse_curve`]).
 pub fn read_curve(path: &Path) -> Result<Curve, String> {
     let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    parse_curve(&text, &path.display().to_string())
+}
+
+/// Parses a `progress.csv` in our schema or the paper's (pandas index column first, PPO's own
+/// columns); only `total_steps`, `episode_reward` and `success_rate` are used. `name` (the
+/// file) goes into the messages.
+pub fn parse_curve(text: &str, name: &str) -> Result<Curve, String> {
     let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().ok_or_else(|| format!("{} is empty", path.display()))?.split(',').collect();
-    let col = |name: &str| header.iter().position(|h| *h == name).ok_or_else(|| format!("{} has no `{name}` column", path.display()));
+    let header: Vec<&str> = lines.next().ok_or_else(|| format!("{name} is empty"))?.split(',').collect();
+    let col = |col: &str| header.iter().position(|h| *h == col).ok_or_else(|| format!("{name} has no `{col}` column"));
     let (si, ri, ci) = (col("total_steps")?, col("episode_reward")?, col("success_rate")?);
     let mut c = Curve::default();
     for (k, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
         let f: Vec<&str> = line.split(',').collect();
         let num = |i: usize| -> Result<f64, String> {
-            let cell = f.get(i).ok_or_else(|| format!("{} row {} is short", path.display(), k + 1))?;
-            if cell.is_empty() {
-                Ok(f64::NAN)
-            } else {
-                cell.parse().map_err(|_| format!("{} row {}: `{cell}` is not a number", path.display(), k + 1))
-            }
+            let cell = f.get(i).ok_or_else(|| format!("{name} row {} is short", k + 1))?;
+            if cell.is_empty() { Ok(f64::NAN) } else { cell.parse().map_err(|_| format!("{name} row {}: `{cell}` is not a number", k + 1)) }
         };
         c.steps.push(num(si)?);
         c.reward.push(num(ri)?);

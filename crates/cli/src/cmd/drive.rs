@@ -142,7 +142,7 @@ pub fn trace(a: TraceArgs) -> Result<(), CliError> {
 }
 
 /// Reads a CSV with a `steering,throttle` header into actions.
-fn parse_actions(text: &str) -> Result<Vec<[f32; 2]>, String> {
+pub fn parse_actions(text: &str) -> Result<Vec<[f32; 2]>, String> {
     let mut lines = text.lines().filter(|l| !l.trim().is_empty());
     let header: Vec<&str> = lines.next().ok_or("empty file")?.split(',').map(str::trim).collect();
     let col = |name: &str| header.iter().position(|h| *h == name).ok_or(format!("no `{name}` column (header: {})", header.join(",")));

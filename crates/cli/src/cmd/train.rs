@@ -38,6 +38,7 @@ pub const EVAL_COLUMNS: [&str; 3] = ["total_steps", "mean_return", "success_rate
 /// episodes.csv columns.
 pub const EPISODE_COLUMNS: [&str; 6] = ["episode", "total_steps", "return", "length", "success", "termination"];
 
+/// `crest-rl train`: trains one run (or resumes one) and writes its run directory.
 pub fn run(a: TrainArgs) -> Result<(), CliError> {
     let (plan, resume) = match &a.resume {
         Some(dir) => {
