@@ -723,3 +723,55 @@ fn a_python_failure_mid_run_is_one_line_with_the_traceback_in_error_log() {
         let _ = std::fs::remove_dir_all(p);
     }
 }
+
+#[test]
+fn the_checkpoint_metadata_runs_the_actor_in_numpy() {
+    // issue 12 §3: the checkpoint's `__metadata__` says how to run the actor; the numpy snippet
+    // of docs/checkpoints.md, run on DDPG, SAC and PPO (normalised observations) checkpoints,
+    // gives crest-rl's own actions. Counters are integer tensors.
+    let py = venv_python();
+    let doc = read(&root().join("docs/checkpoints.md"));
+    let snippet =
+        doc.split("```python\n").find(|b| b.starts_with("# crest-rl: tested")).expect("the tested snippet").split("```").next().unwrap();
+    let script = format!(
+        "{snippet}\nimport sys\nt, m = load(sys.argv[1])\nprint(json.dumps(act(t, json.loads(m['crest.actor']), json.loads(sys.argv[2])).tolist()))\n"
+    );
+    let obs: Vec<f32> = (0..6).flat_map(|i| [(i as f32).cos(), (i as f32).sin(), 2.0 * i as f32 - 5.0]).collect();
+    let obs_json = serde_json::to_string(&obs.chunks(3).collect::<Vec<_>>()).unwrap();
+    for (algo, counter) in [("ddpg", "ddpg.updates"), ("sac", "sac.updates"), ("ppo", "pi_adam.step")] {
+        let d = tmp(&format!("meta-{algo}"));
+        let o = d.to_str().unwrap();
+        let mut args =
+            vec!["train", "--algo", algo, "--env", "Pendulum-v1", "--steps", "1200", "--seed", "3", "--out", o, "--set", "hidden=[16,16]"];
+        if algo == "ppo" {
+            args.extend(["--set", "normalize_obs=true", "--set", "n_steps=400"]);
+        } else {
+            args.extend(["--set", "learning_starts=300", "--set", "batch_size=32"]);
+        }
+        let out = run(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let ckpt = d.join("checkpoints/final.safetensors");
+        let (map, meta) = crest_nn::checkpoint::decode_with(&std::fs::read(&ckpt).unwrap()).unwrap();
+        assert_eq!((meta["crest.algo"].as_str(), meta["crest.env"].as_str()), (algo, "Pendulum-v1"));
+        assert_eq!((meta["crest.obs_dim"].as_str(), meta["crest.act_dim"].as_str()), ("3", "1"));
+        let spec: serde_json::Value = serde_json::from_str(&meta["crest.actor"]).unwrap();
+        assert_eq!(spec["sizes"], serde_json::json!([3, 16, 16, if algo == "sac" { 2 } else { 1 }]), "{spec}");
+        assert_eq!(spec["action_scale"], serde_json::json!([2.0]), "{spec}");
+        assert!(matches!(map[counter].data, crest_nn::checkpoint::Data::I64(ref v) if v[0] > 0), "{counter} is not a positive I64");
+        // crest-rl's own actions.
+        let plan = crest_cli::spec::from_file(&d.join("config.toml")).unwrap();
+        let space = crest_env::BoxSpace::new(vec![-2.0], vec![2.0]);
+        let mut learner = crest_cli::cmd::train::Learner::build(&plan, 3, &space).unwrap();
+        learner.import(&map).unwrap();
+        let mut ours = vec![0.0f32; 6];
+        learner.act(&obs, 6, &mut ours);
+        let r = std::process::Command::new(&py).args(["-c", &script, ckpt.to_str().unwrap(), &obs_json]).output().unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        let theirs: Vec<Vec<f64>> = serde_json::from_slice(&r.stdout).unwrap();
+        for (k, (a, b)) in ours.iter().zip(theirs.iter().flatten()).enumerate() {
+            assert!((*a as f64 - b).abs() < 1e-4, "{algo} obs {k}: crest-rl {a}, numpy {b}");
+        }
+        assert!(ours.iter().any(|a| a.abs() > 1e-3), "{algo}: trivial actions {ours:?}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}

@@ -333,7 +333,9 @@ fn late_failures_and_unbounded_values_are_refused_up_front() {
     }
     // A wrongly typed `[run]` value in --config is an error, not a silent td3 / Pendulum-v1.
     let cfg = tmp("late-config.toml");
-    for (text, needle) in [("[run]\nalgo = 5\n", "[run] algo must be a string, got 5"), ("[run]\nenv = [\"x\"]\n", "[run] env must be a string")] {
+    for (text, needle) in
+        [("[run]\nalgo = 5\n", "[run] algo must be a string, got 5"), ("[run]\nenv = [\"x\"]\n", "[run] env must be a string")]
+    {
         std::fs::write(&cfg, text).unwrap();
         let r = run(&["train", "--config", cfg.to_str().unwrap(), "--out", o]);
         let err = String::from_utf8_lossy(&r.stderr);

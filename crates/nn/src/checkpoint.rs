@@ -8,13 +8,78 @@ use crate::{Adam, Mlp};
 use std::collections::BTreeMap;
 use std::fmt;
 
-/// A flat `f32` tensor with its shape.
+/// A tensor's values, by safetensors dtype: `f32` for parameters and optimiser moments,
+/// integers for counters, bytes for RNG states and env snapshots, `f64` for exact statistics.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Data {
+    /// `F32`.
+    F32(Vec<f32>),
+    /// `F64`.
+    F64(Vec<f64>),
+    /// `I64`.
+    I64(Vec<i64>),
+    /// `U8`.
+    U8(Vec<u8>),
+}
+
+impl Data {
+    fn len(&self) -> usize {
+        match self {
+            Data::F32(v) => v.len(),
+            Data::F64(v) => v.len(),
+            Data::I64(v) => v.len(),
+            Data::U8(v) => v.len(),
+        }
+    }
+    fn dtype(&self) -> safetensors::Dtype {
+        match self {
+            Data::F32(_) => safetensors::Dtype::F32,
+            Data::F64(_) => safetensors::Dtype::F64,
+            Data::I64(_) => safetensors::Dtype::I64,
+            Data::U8(_) => safetensors::Dtype::U8,
+        }
+    }
+    /// Little-endian bytes, as safetensors stores them.
+    fn le_bytes(&self) -> Vec<u8> {
+        match self {
+            Data::F32(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Data::F64(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Data::I64(v) => v.iter().flat_map(|x| x.to_le_bytes()).collect(),
+            Data::U8(v) => v.clone(),
+        }
+    }
+}
+
+/// A tensor: its shape and its values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tensor {
     /// Dimensions, outermost first.
     pub shape: Vec<usize>,
     /// Row-major values.
-    pub data: Vec<f32>,
+    pub data: Data,
+}
+
+impl Tensor {
+    /// An `f32` tensor of `shape`.
+    pub fn f32(shape: Vec<usize>, values: Vec<f32>) -> Self {
+        assert_eq!(shape.iter().product::<usize>(), values.len(), "shape and values agree");
+        Self { shape, data: Data::F32(values) }
+    }
+    /// A 1-d tensor of any dtype.
+    pub fn vector(data: Data) -> Self {
+        Self { shape: vec![data.len()], data }
+    }
+    /// The values of an `f32` tensor.
+    pub fn f32s(&self) -> Option<&[f32]> {
+        match &self.data {
+            Data::F32(v) => Some(v),
+            _ => None,
+        }
+    }
+    /// The safetensors dtype name (`F32`, `I64`, …).
+    pub fn dtype_name(&self) -> String {
+        format!("{:?}", self.data.dtype())
+    }
 }
 
 /// Tensors by name, in name order (safetensors sorts them anyway).
@@ -55,8 +120,8 @@ impl std::error::Error for CheckpointError {}
 /// The `__metadata__` key holding [`checksum`] of the tensors.
 pub const CHECKSUM_KEY: &str = "crest.checksum";
 
-/// FNV-1a (64-bit) over every tensor's name, shape and little-endian bytes, in name order,
-/// as `fnv1a64:<16 hex digits>`: any flipped bit of the tensor data changes it.
+/// FNV-1a (64-bit) over every tensor's name, dtype (other than `F32`), shape and little-endian
+/// bytes, in name order, as `fnv1a64:<16 hex digits>`: any flipped bit of the tensor data changes it.
 pub fn checksum(tensors: &TensorMap) -> String {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut eat = |bytes: &[u8]| {
@@ -66,17 +131,18 @@ pub fn checksum(tensors: &TensorMap) -> String {
     };
     for (name, t) in tensors {
         eat(name.as_bytes());
+        if !matches!(t.data, Data::F32(_)) {
+            eat(t.dtype_name().as_bytes());
+        }
         for d in &t.shape {
             eat(&(*d as u64).to_le_bytes());
         }
-        for v in &t.data {
-            eat(&v.to_le_bytes());
-        }
+        eat(&t.data.le_bytes());
     }
     format!("fnv1a64:{h:016x}")
 }
 
-/// Encodes tensors as safetensors bytes (dtype F32, little-endian), with their [`checksum`]
+/// Encodes tensors as safetensors bytes (little-endian, each in its dtype), with their [`checksum`]
 /// in `__metadata__`.
 pub fn encode(tensors: &TensorMap) -> Vec<u8> {
     encode_with(tensors, &BTreeMap::new())
@@ -84,11 +150,10 @@ pub fn encode(tensors: &TensorMap) -> Vec<u8> {
 
 /// [`encode`] with more `__metadata__` entries (text), e.g. the run's config.
 pub fn encode_with(tensors: &TensorMap, metadata: &BTreeMap<String, String>) -> Vec<u8> {
-    let bytes: Vec<(String, Vec<usize>, Vec<u8>)> =
-        tensors.iter().map(|(k, t)| (k.clone(), t.shape.clone(), t.data.iter().flat_map(|v| v.to_le_bytes()).collect())).collect();
-    let views = bytes.iter().map(|(k, shape, b)| {
-        let view = safetensors::tensor::TensorView::new(safetensors::Dtype::F32, shape.clone(), b)
-            .expect("shape and data length agree by construction");
+    let bytes: Vec<(String, safetensors::Dtype, Vec<usize>, Vec<u8>)> =
+        tensors.iter().map(|(k, t)| (k.clone(), t.data.dtype(), t.shape.clone(), t.data.le_bytes())).collect();
+    let views = bytes.iter().map(|(k, dtype, shape, b)| {
+        let view = safetensors::tensor::TensorView::new(*dtype, shape.clone(), b).expect("shape and data length agree by construction");
         (k.as_str(), view)
     });
     let mut meta: std::collections::HashMap<String, String> = metadata.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
@@ -125,7 +190,7 @@ fn canonical_header(bytes: Vec<u8>) -> Vec<u8> {
     out
 }
 
-/// Decodes safetensors bytes; every tensor must be F32, and a stored [`checksum`] must match.
+/// Decodes safetensors bytes; every tensor must be F32, F64, I64 or U8, and a stored [`checksum`] must match.
 pub fn decode(bytes: &[u8]) -> Result<TensorMap, CheckpointError> {
     decode_with(bytes).map(|(t, _)| t)
 }
@@ -137,10 +202,20 @@ pub fn decode_with(bytes: &[u8]) -> Result<(TensorMap, BTreeMap<String, String>)
     let st = safetensors::SafeTensors::deserialize(bytes).map_err(|e| CheckpointError::Corrupt(e.to_string()))?;
     let mut out = TensorMap::new();
     for (name, view) in st.iter() {
-        if view.dtype() != safetensors::Dtype::F32 {
-            return Err(CheckpointError::Mismatch { name: name.to_string(), expected: "F32".into(), found: format!("{:?}", view.dtype()) });
-        }
-        let data = view.data().chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let b = view.data();
+        let data = match view.dtype() {
+            safetensors::Dtype::F32 => Data::F32(b.chunks_exact(4).map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes"))).collect()),
+            safetensors::Dtype::F64 => Data::F64(b.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect()),
+            safetensors::Dtype::I64 => Data::I64(b.chunks_exact(8).map(|c| i64::from_le_bytes(c.try_into().expect("8 bytes"))).collect()),
+            safetensors::Dtype::U8 => Data::U8(b.to_vec()),
+            other => {
+                return Err(CheckpointError::Mismatch {
+                    name: name.to_string(),
+                    expected: "F32, F64, I64 or U8".into(),
+                    found: format!("{other:?}"),
+                });
+            }
+        };
         out.insert(name.to_string(), Tensor { shape: view.shape().to_vec(), data });
     }
     if let Some(stored) = meta.get(CHECKSUM_KEY)
@@ -160,7 +235,21 @@ pub fn take(map: &TensorMap, name: &str, shape: &[usize]) -> Result<Vec<f32>, Ch
     if t.shape != shape {
         return Err(CheckpointError::Mismatch { name: name.to_string(), expected: format!("{shape:?}"), found: format!("{:?}", t.shape) });
     }
-    Ok(t.data.clone())
+    let found = || CheckpointError::Mismatch { name: name.to_string(), expected: "F32".into(), found: t.dtype_name() };
+    Ok(t.f32s().ok_or_else(found)?.to_vec())
+}
+
+/// The integer scalar `name` of `map` (a counter, e.g. an optimiser's step).
+pub fn take_i64(map: &TensorMap, name: &str) -> Result<i64, CheckpointError> {
+    let t = map.get(name).ok_or_else(|| CheckpointError::Missing(name.to_string()))?;
+    match &t.data {
+        Data::I64(v) if v.len() == 1 => Ok(v[0]),
+        _ => Err(CheckpointError::Mismatch {
+            name: name.to_string(),
+            expected: "one I64".into(),
+            found: format!("{:?} {}", t.shape, t.dtype_name()),
+        }),
+    }
 }
 
 /// PyTorch `nn.Sequential` names: linear layer `l` sits at index `2l` (activations between).
@@ -186,14 +275,14 @@ impl Adam {
     pub fn export(&self, net: &Mlp, prefix: &str, map: &mut TensorMap) {
         export_flat(net, prefix, ".exp_avg", &self.m, map);
         export_flat(net, prefix, ".exp_avg_sq", &self.v, map);
-        map.insert(format!("{prefix}.step"), Tensor { shape: vec![1], data: vec![self.t as f32] });
+        map.insert(format!("{prefix}.step"), Tensor::vector(Data::I64(vec![self.t as i64])));
     }
 
     /// Loads state saved by [`Adam::export`].
     pub fn import(&mut self, net: &Mlp, prefix: &str, map: &TensorMap) -> Result<(), CheckpointError> {
         self.m = import_flat(net, prefix, ".exp_avg", map)?;
         self.v = import_flat(net, prefix, ".exp_avg_sq", map)?;
-        self.t = take(map, &format!("{prefix}.step"), &[1])?[0] as u64;
+        self.t = take_i64(map, &format!("{prefix}.step"))? as u64;
         Ok(())
     }
 }
@@ -201,8 +290,8 @@ impl Adam {
 fn export_flat(net: &Mlp, prefix: &str, suffix: &str, flat: &[f32], map: &mut TensorMap) {
     for (l, s) in net.layers().iter().enumerate() {
         let (w, b) = layer_names(prefix, l);
-        map.insert(w + suffix, Tensor { shape: vec![s.out, s.inp], data: flat[s.w..s.b].to_vec() });
-        map.insert(b + suffix, Tensor { shape: vec![s.out], data: flat[s.b..s.b + s.out].to_vec() });
+        map.insert(w + suffix, Tensor::f32(vec![s.out, s.inp], flat[s.w..s.b].to_vec()));
+        map.insert(b + suffix, Tensor::f32(vec![s.out], flat[s.b..s.b + s.out].to_vec()));
     }
 }
 

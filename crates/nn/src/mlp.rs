@@ -109,6 +109,11 @@ impl Mlp {
         mlp
     }
 
+    /// Layer widths, the input's first.
+    pub fn sizes(&self) -> Vec<usize> {
+        std::iter::once(self.layers[0].inp).chain(self.layers.iter().map(|l| l.out)).collect()
+    }
+
     /// Re-initialises every parameter.
     pub fn init(&mut self, init: Init, rng: &mut impl Rng) {
         let last = self.layers.len() - 1;

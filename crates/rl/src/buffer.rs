@@ -117,7 +117,7 @@ impl ReplayBuffer {
     pub fn export(&self, map: &mut crest_nn::TensorMap) {
         let (n, d, a) = (self.len, self.obs_dim, self.act_dim);
         let mut put = |name: &str, width: usize, v: &[f32]| {
-            map.insert(format!("replay.{name}"), crest_nn::Tensor { shape: vec![n, width], data: v[..n * width].to_vec() });
+            map.insert(format!("replay.{name}"), crest_nn::Tensor::f32(vec![n, width], v[..n * width].to_vec()));
         };
         put("obs", d, &self.obs);
         put("act", a, &self.act);

@@ -519,7 +519,7 @@ fn append(batch: &mut Batch, extra: &Batch) {
 impl CrestSampler {
     fn batch_export(map: &mut crest_nn::TensorMap, name: &str, b: &Batch) {
         let put = |map: &mut crest_nn::TensorMap, k: &str, v: &[f32]| {
-            map.insert(format!("{name}.{k}"), crest_nn::Tensor { shape: vec![v.len()], data: v.to_vec() });
+            map.insert(format!("{name}.{k}"), crest_nn::Tensor::f32(vec![v.len()], v.to_vec()));
         };
         put(map, "obs", &b.obs);
         put(map, "act", &b.act);
@@ -531,7 +531,9 @@ impl CrestSampler {
     }
 
     fn batch_import(map: &crest_nn::TensorMap, name: &str) -> Result<Batch, String> {
-        let get = |k: &str| map.get(&format!("{name}.{k}")).map(|t| t.data.clone()).ok_or(format!("checkpoint lacks `{name}.{k}`"));
+        let get = |k: &str| {
+            map.get(&format!("{name}.{k}")).and_then(|t| t.f32s()).map(<[f32]>::to_vec).ok_or(format!("checkpoint lacks `{name}.{k}`"))
+        };
         let index: Vec<usize> = resume::get_bytes(map, &format!("{name}.index"))
             .map_err(|e| e.to_string())?
             .chunks_exact(8)
@@ -593,7 +595,7 @@ impl CrestSampler {
             ("g", &self.model.g),
             ("c", &self.model.c),
         ] {
-            map.insert(format!("sampler.{k}"), crest_nn::Tensor { shape: vec![v.len()], data: v.clone() });
+            map.insert(format!("sampler.{k}"), crest_nn::Tensor::f32(vec![v.len()], v.clone()));
         }
     }
 
@@ -624,7 +626,9 @@ impl CrestSampler {
         self.union_order = pairs.chunks_exact(2).map(|p| (p[0], p[1])).collect();
         self.model_batch = Self::batch_import(map, "sampler.model_batch")?;
         self.check_batch = Self::batch_import(map, "sampler.check_batch")?;
-        let vec = |k: &str| map.get(&format!("sampler.{k}")).map(|t| t.data.clone()).ok_or(format!("checkpoint lacks `sampler.{k}`"));
+        let vec = |k: &str| {
+            map.get(&format!("sampler.{k}")).and_then(|t| t.f32s()).map(<[f32]>::to_vec).ok_or(format!("checkpoint lacks `sampler.{k}`"))
+        };
         (self.model_y, self.check_y) = (vec("model_y")?, vec("check_y")?);
         (self.model.theta0, self.model.g, self.model.c) = (vec("theta0")?, vec("g")?, vec("c")?);
         Ok(())

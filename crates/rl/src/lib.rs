@@ -10,6 +10,7 @@
 //!
 //! This crate does no IO: the loop reports through [`off_policy::Hooks`].
 
+pub mod actor_spec;
 pub mod algo;
 pub mod buffer;
 pub mod config;
@@ -96,6 +97,10 @@ pub trait Agent {
     fn export(&self, map: &mut TensorMap);
     /// Restores what [`Agent::export`] wrote.
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError>;
+    /// How [`Agent::act`] computes from the exported tensors (for the checkpoint's metadata).
+    fn actor_spec(&self) -> Option<actor_spec::ActorSpec> {
+        None
+    }
     /// Per-sample last-layer gradient embeddings of `batch` for coreset selection, written to
     /// `out` `[batch.size × dim]`; returns `dim`, or `None` if the agent has none.
     ///

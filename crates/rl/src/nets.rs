@@ -54,6 +54,11 @@ impl Actor {
         self.cache.output()
     }
 
+    /// The recipe of [`Actor::forward`] over the tensors exported under `name`.
+    pub fn spec(&self, name: &str) -> crate::actor_spec::ActorSpec {
+        crate::actor_spec::ActorSpec::of(name, &self.net, self.scale.len(), "none", self.scale.clone(), self.centre.clone())
+    }
+
     /// Half-range of each action coordinate (`a = centre + scale · t`).
     pub fn scale(&self) -> &[f32] {
         &self.scale

@@ -65,6 +65,12 @@ impl SquashedGaussianActor {
     }
 
     /// Action length.
+    /// The recipe of [`SquashedGaussianActor::deterministic`] over the tensors exported under `name`.
+    pub fn spec(&self, name: &str) -> crate::actor_spec::ActorSpec {
+        crate::actor_spec::ActorSpec::of(name, &self.net, self.act_dim, "tanh", self.scale.clone(), self.centre.clone())
+    }
+
+    /// Action size [count].
     pub fn act_dim(&self) -> usize {
         self.act_dim
     }

@@ -191,6 +191,10 @@ pub trait OnPolicyAgent {
     fn export(&self, map: &mut TensorMap);
     /// Restores what [`OnPolicyAgent::export`] wrote.
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError>;
+    /// How [`OnPolicyAgent::act`] computes from the exported tensors (for the checkpoint's metadata).
+    fn actor_spec(&self) -> Option<crate::actor_spec::ActorSpec> {
+        None
+    }
 }
 
 /// Lets [`off_policy::evaluate`] run an on-policy agent's deterministic policy; never updated.

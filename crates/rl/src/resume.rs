@@ -1,56 +1,68 @@
-//! Exact-resume state inside a checkpoint: counters, RNG states and raw bytes stored as
-//! safetensors tensors (bit patterns carried in `f32` slots, so nothing is rounded).
+//! Exact-resume state inside a checkpoint, as typed tensors: counters as `I64`, exact
+//! statistics as `F64`, RNG states and env snapshots as `U8` bytes (nothing is rounded).
 
+use crest_nn::checkpoint::Data;
 use crest_nn::{CheckpointError, Tensor, TensorMap};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
-/// Stores `bytes` under `name` (length first, then the bytes packed four to a slot).
+fn vector<'a>(map: &'a TensorMap, name: &str) -> Result<&'a Tensor, CheckpointError> {
+    let t = map.get(name).ok_or_else(|| CheckpointError::Missing(name.to_string()))?;
+    if t.shape.len() != 1 {
+        return Err(CheckpointError::Mismatch {
+            name: name.to_string(),
+            expected: "a vector".into(),
+            found: format!("shape {:?}", t.shape),
+        });
+    }
+    Ok(t)
+}
+
+fn mismatch(name: &str, expected: &str, t: &Tensor) -> CheckpointError {
+    CheckpointError::Mismatch { name: name.to_string(), expected: expected.into(), found: t.dtype_name() }
+}
+
+/// Stores `bytes` under `name` (a `U8` vector).
 pub fn put_bytes(map: &mut TensorMap, name: &str, bytes: &[u8]) {
-    let mut data = vec![f32::from_bits(bytes.len() as u32)];
-    data.extend(bytes.chunks(4).map(|c| {
-        let mut w = [0u8; 4];
-        w[..c.len()].copy_from_slice(c);
-        f32::from_bits(u32::from_le_bytes(w))
-    }));
-    map.insert(name.to_string(), Tensor { shape: vec![data.len()], data });
+    map.insert(name.to_string(), Tensor::vector(Data::U8(bytes.to_vec())));
 }
 
 /// Reads what [`put_bytes`] stored.
 pub fn get_bytes(map: &TensorMap, name: &str) -> Result<Vec<u8>, CheckpointError> {
-    let t = map.get(name).ok_or_else(|| CheckpointError::Missing(name.to_string()))?;
-    let corrupt = || CheckpointError::Corrupt(format!("tensor `{name}` is not a byte record"));
-    let len = t.data.first().ok_or_else(corrupt)?.to_bits() as usize;
-    let bytes: Vec<u8> = t.data[1..].iter().flat_map(|v| v.to_bits().to_le_bytes()).collect();
-    if bytes.len() < len || bytes.len() >= len + 4 {
-        return Err(corrupt());
+    let t = vector(map, name)?;
+    match &t.data {
+        Data::U8(v) => Ok(v.clone()),
+        _ => Err(mismatch(name, "U8", t)),
     }
-    Ok(bytes[..len].to_vec())
 }
 
-/// Stores `u64`s exactly.
+/// Stores `u64`s exactly (an `I64` vector holding the same bits; counters below 2⁶³ read as themselves).
 pub fn put_u64s(map: &mut TensorMap, name: &str, v: &[u64]) {
-    put_bytes(map, name, &v.iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>());
+    map.insert(name.to_string(), Tensor::vector(Data::I64(v.iter().map(|&x| x as i64).collect())));
 }
 
 /// Reads what [`put_u64s`] stored; `n` values expected.
 pub fn get_u64s(map: &TensorMap, name: &str, n: usize) -> Result<Vec<u64>, CheckpointError> {
-    let b = get_bytes(map, name)?;
-    if b.len() != 8 * n {
-        return Err(CheckpointError::Corrupt(format!("tensor `{name}` holds {} bytes, expected {}", b.len(), 8 * n)));
+    let t = vector(map, name)?;
+    match &t.data {
+        Data::I64(v) if v.len() == n => Ok(v.iter().map(|&x| x as u64).collect()),
+        Data::I64(v) => Err(CheckpointError::Corrupt(format!("tensor `{name}` holds {} values, expected {n}", v.len()))),
+        _ => Err(mismatch(name, "I64", t)),
     }
-    Ok(b.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes"))).collect())
 }
 
-/// Stores `f64`s exactly.
+/// Stores `f64`s exactly (an `F64` vector).
 pub fn put_f64s(map: &mut TensorMap, name: &str, v: &[f64]) {
-    put_u64s(map, name, &v.iter().map(|x| x.to_bits()).collect::<Vec<_>>());
+    map.insert(name.to_string(), Tensor::vector(Data::F64(v.to_vec())));
 }
 
 /// Reads what [`put_f64s`] stored, however many there are.
 pub fn get_f64s(map: &TensorMap, name: &str) -> Result<Vec<f64>, CheckpointError> {
-    let b = get_bytes(map, name)?;
-    Ok(b.chunks_exact(8).map(|c| f64::from_bits(u64::from_le_bytes(c.try_into().expect("8 bytes")))).collect())
+    let t = vector(map, name)?;
+    match &t.data {
+        Data::F64(v) => Ok(v.clone()),
+        _ => Err(mismatch(name, "F64", t)),
+    }
 }
 
 /// Stores an RNG's full state.

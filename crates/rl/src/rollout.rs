@@ -171,6 +171,9 @@ pub fn explained_variance(values: &[f32], returns: &[f32]) -> f32 {
     if var_r == 0.0 { f32::NAN } else { (1.0 - var_e / var_r) as f32 }
 }
 
+/// Added to the variance under the square root when normalising (SB3's `epsilon`).
+pub const RMS_EPSILON: f64 = 1e-8;
+
 /// Running mean and variance of vectors, as SB3's `RunningMeanStd` (Chan et al.'s parallel update).
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunningMeanStd {
@@ -212,7 +215,7 @@ impl RunningMeanStd {
         let d = self.mean.len().max(1);
         for (orow, xrow) in out.chunks_mut(d).zip(x.chunks(d)) {
             for (j, (o, &v)) in orow.iter_mut().zip(xrow).enumerate() {
-                let z = ((v as f64 - self.mean[j]) / (self.var[j] + 1e-8).sqrt()) as f32;
+                let z = ((v as f64 - self.mean[j]) / (self.var[j] + RMS_EPSILON).sqrt()) as f32;
                 *o = z.clamp(-clip, clip);
             }
         }
@@ -222,9 +225,9 @@ impl RunningMeanStd {
     /// their exact f64 bits under `<prefix>.f64` (so a resumed run normalises identically).
     pub fn export(&self, prefix: &str, map: &mut TensorMap) {
         let d = self.mean.len();
-        map.insert(format!("{prefix}.mean"), Tensor { shape: vec![d], data: self.mean.iter().map(|&v| v as f32).collect() });
-        map.insert(format!("{prefix}.var"), Tensor { shape: vec![d], data: self.var.iter().map(|&v| v as f32).collect() });
-        map.insert(format!("{prefix}.count"), Tensor { shape: vec![1], data: vec![self.count as f32] });
+        map.insert(format!("{prefix}.mean"), Tensor::f32(vec![d], self.mean.iter().map(|&v| v as f32).collect()));
+        map.insert(format!("{prefix}.var"), Tensor::f32(vec![d], self.var.iter().map(|&v| v as f32).collect()));
+        map.insert(format!("{prefix}.count"), Tensor::f32(vec![1], vec![self.count as f32]));
         let exact: Vec<f64> = self.mean.iter().chain(&self.var).copied().chain([self.count]).collect();
         crate::resume::put_f64s(map, &format!("{prefix}.f64"), &exact);
     }

@@ -53,7 +53,8 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
             let (map, meta) = crest_nn::checkpoint::decode_with(&bytes).map_err(|e| CliError::input(format!("{}: {e}", ckpt.display())))?;
             crate::spec::check_unchanged(&dir.join("config.toml"), &plan, &meta, &ckpt)?;
             if let Some((name, _)) = map.iter().find(|(n, t)| {
-                (n.ends_with(".weight") || n.ends_with(".bias") || n.contains("log_std")) && t.data.iter().any(|v| !v.is_finite())
+                (n.ends_with(".weight") || n.ends_with(".bias") || n.contains("log_std"))
+                    && t.f32s().is_some_and(|d| d.iter().any(|v| !v.is_finite()))
             }) {
                 return Err(CliError::input(format!(
                     "{}: tensor `{name}` holds non-finite values; the policy cannot be scored",

@@ -121,7 +121,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         log_dir: plan.run.env.clone(),
         bar: ProgressBar::new(plan.run.steps),
         success: f64::NAN,
-        config_text: crate::spec::config_toml(&plan.config()),
+        meta: checkpoint_metadata(&plan, &learner, envs.obs_dim(), envs.act_dim()),
         dir: dir.clone(),
     };
     let (steps, seed, from) = (plan.run.steps, plan.run.seed, resume.as_ref().map(|(_, m)| m));
@@ -285,6 +285,28 @@ impl Learner {
     }
 }
 
+/// A checkpoint's `__metadata__` (text, as safetensors requires): the run's config.toml (so a
+/// resume or eval can tell an edit), and what code outside crest-rl needs to run the actor:
+/// `crest.algo`, `crest.env`, `crest.obs_dim`, `crest.act_dim`, and `crest.actor`, the JSON of
+/// [`crest_algo::actor_spec::ActorSpec`] (see docs/checkpoints.md).
+fn checkpoint_metadata(plan: &RunPlan, learner: &Learner, obs_dim: usize, act_dim: usize) -> std::collections::BTreeMap<String, String> {
+    let mut m = std::collections::BTreeMap::from([
+        (crate::spec::CONFIG_KEY.to_string(), crate::spec::config_toml(&plan.config())),
+        ("crest.algo".to_string(), plan.run.algo.name().to_string()),
+        ("crest.env".to_string(), plan.run.env.clone()),
+        ("crest.obs_dim".to_string(), obs_dim.to_string()),
+        ("crest.act_dim".to_string(), act_dim.to_string()),
+    ]);
+    let spec = match learner {
+        Learner::Off(agent) => agent.actor_spec(),
+        Learner::On(agent) => agent.actor_spec(),
+    };
+    if let Some(spec) = spec {
+        m.insert("crest.actor".to_string(), serde_json::to_string(&spec).expect("actor specs serialise"));
+    }
+    m
+}
+
 /// The loop's hooks, writing the run directory.
 struct RunLog {
     dir: RunDir,
@@ -297,8 +319,8 @@ struct RunLog {
     bar: ProgressBar,
     /// The latest progress row's success rate, for the progress line.
     success: f64,
-    /// The run's config.toml, stored in every checkpoint so a resume or eval can tell an edit.
-    config_text: String,
+    /// The `__metadata__` of every checkpoint (see [`checkpoint_metadata`]).
+    meta: std::collections::BTreeMap<String, String>,
 }
 
 impl Hooks for RunLog {
@@ -372,8 +394,7 @@ impl Hooks for RunLog {
 
     fn on_checkpoint(&mut self, total_steps: u64, tensors: &TensorMap, last: bool) -> Result<(), String> {
         let name = if last { "checkpoints/final.safetensors".to_string() } else { format!("checkpoints/step_{total_steps}.safetensors") };
-        let meta = std::collections::BTreeMap::from([(crate::spec::CONFIG_KEY.to_string(), self.config_text.clone())]);
-        self.dir.write_atomic(&name, &checkpoint::encode_with(tensors, &meta)).map_err(|e| e.to_string())?;
+        self.dir.write_atomic(&name, &checkpoint::encode_with(tensors, &self.meta)).map_err(|e| e.to_string())?;
         if !last {
             // Keep only the newest resume checkpoint: with the replay buffer inside, they are large.
             if let Ok((_, older)) = latest_checkpoint_before(self.dir.path(), total_steps) {

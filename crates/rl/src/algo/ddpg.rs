@@ -130,6 +130,10 @@ impl Agent for Ddpg {
         stats
     }
 
+    fn actor_spec(&self) -> Option<crate::actor_spec::ActorSpec> {
+        Some(self.actor.online.spec("actor"))
+    }
+
     fn export(&self, map: &mut TensorMap) {
         crate::resume::put_u64s(map, "ddpg.updates", &[self.updates]);
         self.actor.export("actor", map);

@@ -491,6 +491,18 @@ impl OnPolicyAgent for Ppo {
         stats
     }
 
+    fn actor_spec(&self) -> Option<crate::actor_spec::ActorSpec> {
+        let scale: Vec<f32> = self.low.iter().zip(&self.high).map(|(l, h)| 0.5 * (h - l)).collect();
+        let bias: Vec<f32> = self.low.iter().zip(&self.high).map(|(l, h)| 0.5 * (h + l)).collect();
+        let mut spec = crate::actor_spec::ActorSpec::of("pi", &self.policy, self.act_dim, "clip", scale, bias);
+        spec.obs_norm = self.obs_rms.as_ref().map(|_| crate::actor_spec::ObsNorm {
+            tensors: "obs_rms".into(),
+            epsilon: crate::rollout::RMS_EPSILON,
+            clip: self.cfg.clip_obs,
+        });
+        Some(spec)
+    }
+
     fn export(&self, map: &mut TensorMap) {
         self.policy.export("pi", map);
         self.pi_opt.export(&self.policy, "pi_adam", map);
@@ -498,10 +510,10 @@ impl OnPolicyAgent for Ppo {
         self.vf_opt.export(&self.value, "vf_adam", map);
         if self.cfg.log_std == LogStdMode::StateIndependent {
             let a = self.act_dim;
-            map.insert("log_std".into(), Tensor { shape: vec![a], data: self.log_std.clone() });
-            map.insert("log_std_adam.exp_avg".into(), Tensor { shape: vec![a], data: self.log_std_opt.m.clone() });
-            map.insert("log_std_adam.exp_avg_sq".into(), Tensor { shape: vec![a], data: self.log_std_opt.v.clone() });
-            map.insert("log_std_adam.step".into(), Tensor { shape: vec![1], data: vec![self.log_std_opt.t as f32] });
+            map.insert("log_std".into(), Tensor::f32(vec![a], self.log_std.clone()));
+            map.insert("log_std_adam.exp_avg".into(), Tensor::f32(vec![a], self.log_std_opt.m.clone()));
+            map.insert("log_std_adam.exp_avg_sq".into(), Tensor::f32(vec![a], self.log_std_opt.v.clone()));
+            map.insert("log_std_adam.step".into(), Tensor::vector(crest_nn::checkpoint::Data::I64(vec![self.log_std_opt.t as i64])));
         }
         if let Some(rms) = &self.obs_rms {
             rms.export("obs_rms", map);
@@ -520,7 +532,7 @@ impl OnPolicyAgent for Ppo {
             self.log_std = checkpoint::take(map, "log_std", &[a])?;
             self.log_std_opt.m = checkpoint::take(map, "log_std_adam.exp_avg", &[a])?;
             self.log_std_opt.v = checkpoint::take(map, "log_std_adam.exp_avg_sq", &[a])?;
-            self.log_std_opt.t = checkpoint::take(map, "log_std_adam.step", &[1])?[0] as u64;
+            self.log_std_opt.t = checkpoint::take_i64(map, "log_std_adam.step")? as u64;
         }
         if let Some(rms) = self.obs_rms.as_mut() {
             rms.import("obs_rms", map)?;

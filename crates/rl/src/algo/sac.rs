@@ -317,17 +317,21 @@ impl Agent for Sac {
         stats
     }
 
+    fn actor_spec(&self) -> Option<crate::actor_spec::ActorSpec> {
+        Some(self.actor.spec("actor"))
+    }
+
     fn export(&self, map: &mut TensorMap) {
         crate::resume::put_u64s(map, "sac.updates", &[self.updates]);
         self.actor.net.export("actor", map);
         self.actor_opt.export(&self.actor.net, "actor_adam", map);
         self.q1.export("qf1", map);
         self.q2.export("qf2", map);
-        let scalar = |v: f32| Tensor { shape: vec![1], data: vec![v] };
+        let scalar = |v: f32| Tensor::f32(vec![1], vec![v]);
         map.insert("log_alpha".into(), scalar(self.log_alpha));
         map.insert("log_alpha_adam.exp_avg".into(), scalar(self.alpha_opt.m[0]));
         map.insert("log_alpha_adam.exp_avg_sq".into(), scalar(self.alpha_opt.v[0]));
-        map.insert("log_alpha_adam.step".into(), scalar(self.alpha_opt.t as f32));
+        map.insert("log_alpha_adam.step".into(), Tensor::vector(crest_nn::checkpoint::Data::I64(vec![self.alpha_opt.t as i64])));
     }
 
     /// Per-sample last-layer gradients of SAC's two losses at zero policy noise (`ε = 0`, the
@@ -422,7 +426,7 @@ impl Agent for Sac {
         self.log_alpha = take(map, "log_alpha", &[1])?[0];
         self.alpha_opt.m[0] = take(map, "log_alpha_adam.exp_avg", &[1])?[0];
         self.alpha_opt.v[0] = take(map, "log_alpha_adam.exp_avg_sq", &[1])?[0];
-        self.alpha_opt.t = take(map, "log_alpha_adam.step", &[1])?[0] as u64;
+        self.alpha_opt.t = crest_nn::checkpoint::take_i64(map, "log_alpha_adam.step")? as u64;
         Ok(())
     }
 }

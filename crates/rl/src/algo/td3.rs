@@ -178,6 +178,10 @@ impl Agent for Td3 {
         stats
     }
 
+    fn actor_spec(&self) -> Option<crate::actor_spec::ActorSpec> {
+        Some(self.actor.online.spec("actor"))
+    }
+
     fn export(&self, map: &mut TensorMap) {
         crate::resume::put_u64s(map, "td3.updates", &[self.updates]);
         self.actor.export("actor", map);
