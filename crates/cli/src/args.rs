@@ -208,7 +208,18 @@ pub struct EvalArgs {
     pub json: bool,
 }
 
-/// A scripted policy for the ego.
+/// How `render --episode` frames the scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ViewKind {
+    /// `follow` when the whole map would be drawn below 4 px/m, else `full`.
+    Auto,
+    /// The whole map.
+    Full,
+    /// A camera centred on the ego.
+    Follow,
+}
+
+/// A scripted policy for the ego (`render --episode` without `--run`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum PolicyKind {
     /// The scripted expert: IDM speed control and lane keeping along the route.
@@ -222,9 +233,20 @@ pub enum PolicyKind {
 /// `crest-rl render`.
 #[derive(Debug, clap::Args)]
 pub struct RenderArgs {
-    /// Driving env id.
+    /// Driving env id (default with --run: the run's env, with its env keys).
     #[arg(long)]
-    pub env: String,
+    pub env: Option<String>,
+    /// A run directory whose trained policy drives the --episode (its final checkpoint; overrides --policy).
+    #[arg(long, value_name = "DIR")]
+    pub run: Option<PathBuf>,
+    /// With --run: this checkpoint instead of checkpoints/final.safetensors.
+    #[arg(long, requires = "run")]
+    pub checkpoint: Option<PathBuf>,
+    /// How an --episode is framed: the whole map (`full`), a camera following the ego
+    /// (`follow`, 960×540 px at 6 px/m), or `auto`: `follow` when the whole map would be drawn
+    /// below 4 px/m.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub view: ViewKind,
     /// Scenario seed passed to reset.
     #[arg(long)]
     pub seed: u64,

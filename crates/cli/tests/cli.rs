@@ -775,3 +775,62 @@ fn the_checkpoint_metadata_runs_the_actor_in_numpy() {
         let _ = std::fs::remove_dir_all(&d);
     }
 }
+
+#[test]
+fn render_animates_a_trained_run_with_the_overlay_and_a_follow_camera() {
+    // issue 12 §3: `render --run DIR --episode` drives the ego with the run's policy; frames
+    // carry the step's numbers (top left) and a legend (bottom left); `auto` follows the ego
+    // on maps too large for a readable whole-map frame.
+    let py = venv_python();
+    let d = tmp("render-run");
+    let o = d.to_str().unwrap();
+    let out = run(&[
+        "train",
+        "--algo",
+        "ddpg",
+        "--env",
+        "MetaDrive-Tut-Hard-v0",
+        "--steps",
+        "600",
+        "--seed",
+        "1",
+        "--out",
+        o,
+        "--set",
+        "learning_starts=300",
+        "--set",
+        "hidden=[8]",
+        "--set",
+        "batch_size=16",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let count_frames = |gif: &Path| {
+        let code = "import sys\nfrom PIL import Image\nim = Image.open(sys.argv[1]).convert('RGB')\nprint(Image.open(sys.argv[1]).n_frames, im.size[0], im.size[1], *im.getpixel((8, 8)))";
+        let r = std::process::Command::new(&py).args(["-c", code, gif.to_str().unwrap()]).output().unwrap();
+        assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+        String::from_utf8_lossy(&r.stdout).split_whitespace().map(|v| v.parse::<u32>().unwrap()).collect::<Vec<_>>()
+    };
+    for (view, size) in [("follow", (960, 540)), ("full", (1000, 0))] {
+        let gif = d.join(format!("{view}.gif"));
+        let r = run(&["render", "--run", o, "--seed", "1004", "--episode", "--view", view, "--out", gif.to_str().unwrap()]);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(r.status.success() && err.contains("ddpg policy"), "{err}");
+        let v = count_frames(&gif);
+        assert!(v[0] >= 2, "{view}: {v:?} frames");
+        if size.1 > 0 {
+            assert_eq!((v[1], v[2]), size, "{view}: size");
+        } else {
+            assert_eq!(v[1].max(v[2]), size.0, "{view}: long side");
+        }
+        // The overlay box (the theme's white marker, 85% over the ground) sits at the top left.
+        assert!(v[3..].iter().all(|&c| c > 235), "{view}: top-left pixel {:?} is not the overlay", &v[3..]);
+    }
+    // --run draws episodes only; a run that does not exist is bad input.
+    let png = d.join("x.png");
+    assert_eq!(run(&["render", "--run", o, "--seed", "1004", "--out", png.to_str().unwrap()]).status.code(), Some(2));
+    assert_eq!(
+        run(&["render", "--run", "/nonexistent", "--seed", "1", "--episode", "--out", d.join("y.gif").to_str().unwrap()]).status.code(),
+        Some(2)
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}

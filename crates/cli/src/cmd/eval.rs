@@ -4,9 +4,12 @@ use crate::CliError;
 use crate::args::EvalArgs;
 use crate::cmd::train::{Learner, make_envs};
 use crest_algo::off_policy::termination_reason;
+use crest_algo::presets::RunPlan;
 use crest_env::Env;
+use crest_nn::TensorMap;
 use crest_sim::expert::{Expert, ExpertConfig};
 use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 
 /// The default held-out set of a run trained on `env`: scenarios disjoint from its training
 /// ones. Tut-Hard trains on seeds 1000–1019, which Tut-Test (1000–1049, the course's) contains,
@@ -36,6 +39,24 @@ struct Scores {
     terminations: BTreeMap<String, usize>,
 }
 
+/// A run's config and a checkpoint of it (`checkpoints/final.safetensors` unless given), checked:
+/// the checksum, the config unchanged since it was written, finite weights.
+pub fn load_checkpoint(dir: &Path, checkpoint: Option<&Path>) -> Result<(RunPlan, TensorMap, PathBuf), CliError> {
+    let plan = crate::spec::from_file(&dir.join("config.toml"))?;
+    let ckpt = checkpoint.map_or_else(|| dir.join("checkpoints/final.safetensors"), Path::to_path_buf);
+    let bytes = std::fs::read(&ckpt).map_err(|e| CliError::input(format!("cannot read checkpoint {}: {e}", ckpt.display())))?;
+    let (map, meta) = crest_nn::checkpoint::decode_with(&bytes).map_err(|e| CliError::input(format!("{}: {e}", ckpt.display())))?;
+    crate::spec::check_unchanged(&dir.join("config.toml"), &plan, &meta, &ckpt)?;
+    if let Some((name, _)) = map.iter().find(|(n, t)| {
+        (n.ends_with(".weight") || n.ends_with(".bias") || n.contains("log_std"))
+            && t.f32s().is_some_and(|d| d.iter().any(|v| !v.is_finite()))
+    }) {
+        return Err(CliError::input(format!("{}: tensor `{name}` holds non-finite values; the policy cannot be scored", ckpt.display())));
+    }
+    Ok((plan, map, ckpt))
+}
+
+/// `crest-rl eval`: scores a trained run (or the expert) on a set of scenarios.
 pub fn run(a: EvalArgs) -> Result<(), CliError> {
     if a.episodes == Some(0) {
         return Err(CliError::input("--episodes must be positive"));
@@ -47,20 +68,7 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
     };
     let (env_id, env_keys, mut driver, train_env) = match (&a.run, a.expert) {
         (Some(dir), false) => {
-            let plan = crate::spec::from_file(&dir.join("config.toml"))?;
-            let ckpt = a.checkpoint.clone().unwrap_or_else(|| dir.join("checkpoints/final.safetensors"));
-            let bytes = std::fs::read(&ckpt).map_err(|e| CliError::input(format!("cannot read checkpoint {}: {e}", ckpt.display())))?;
-            let (map, meta) = crest_nn::checkpoint::decode_with(&bytes).map_err(|e| CliError::input(format!("{}: {e}", ckpt.display())))?;
-            crate::spec::check_unchanged(&dir.join("config.toml"), &plan, &meta, &ckpt)?;
-            if let Some((name, _)) = map.iter().find(|(n, t)| {
-                (n.ends_with(".weight") || n.ends_with(".bias") || n.contains("log_std"))
-                    && t.f32s().is_some_and(|d| d.iter().any(|v| !v.is_finite()))
-            }) {
-                return Err(CliError::input(format!(
-                    "{}: tensor `{name}` holds non-finite values; the policy cannot be scored",
-                    ckpt.display()
-                )));
-            }
+            let (plan, map, ckpt) = load_checkpoint(dir, a.checkpoint.as_deref())?;
             let env = a.env.clone().unwrap_or_else(|| held_out(&plan.run.env).to_string());
             let probe = make_envs(&env, &[], 1, false)?;
             let mut learner = Learner::build(&plan, probe.obs_dim(), probe.first().action_space())?;

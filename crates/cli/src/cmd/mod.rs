@@ -3,7 +3,7 @@
 mod bench;
 pub mod drive;
 mod envs;
-mod eval;
+pub mod eval;
 pub mod fidelity;
 pub mod plot;
 mod render;
