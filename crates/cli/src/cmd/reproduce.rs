@@ -50,12 +50,14 @@ fn plan(preset: &str, env: &str, seeds: u64) -> Result<SweepPlan, CliError> {
             job("DDPG, random 64 (no selection)", "ddpg-random64", "ddpg-s", 100_000, &["sampler.selector=random"], None),
         ],
         "quick" => {
-            let off: &[&str] = &["loop.learning_starts=1000", "sampler.refresh_every=1000"];
+            // Small networks so that 25k steps (where the paper preset's returns start to
+            // rise) fit the demo's few minutes; the sampler's refresh follows the warm-up.
+            let off: &[&str] = &["hidden=[64,64]", "loop.learning_starts=2000", "sampler.refresh_every=2000"];
             vec![
-                job("DDPG", "ddpg", "ddpg", 4000, &off[..1], ddpg),
-                job("DDPG-S", "ddpg-s", "ddpg-s", 4000, off, ddpg_s),
-                job("TD3", "td3", "td3", 4000, &off[..1], td3),
-                job("PPO", "ppo", "ppo", 20_000, &["ppo.n_steps=1000"], ppo),
+                job("DDPG", "ddpg", "ddpg", 25_000, &off[..2], ddpg),
+                job("DDPG-S", "ddpg-s", "ddpg-s", 25_000, off, ddpg_s),
+                job("TD3", "td3", "td3", 25_000, &off[..2], td3),
+                job("PPO", "ppo", "ppo", 50_000, &["ppo.n_steps=1000"], ppo),
             ]
         }
         other => return Err(CliError::input(format!("unknown reproduce preset `{other}` (expected paper, paper-ablation, quick)"))),
