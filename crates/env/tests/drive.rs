@@ -3,6 +3,7 @@
 
 use crest_env::drive::{DRIVE_IDS, DriveConfig, DriveEnv, HorizonAs};
 use crest_env::{Env, Event, check::check_env, make, make_with, registry};
+use rand::SeedableRng;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
 
@@ -531,4 +532,21 @@ fn a_snapshot_mid_episode_restores_the_same_episode() {
     let state = env.snapshot().unwrap();
     assert!(env.restore(&state[..state.len() - 1], &mut obs).is_err());
     assert!(env.restore(&[0u8; 8], &mut obs).is_err());
+}
+
+#[test]
+fn a_snapshot_in_the_format_before_mid_episode_snapshots_still_restores() {
+    // Resume checkpoints written before 2026-12-18 hold (scenario, traffic seed, RNG, noise RNG).
+    let mut env = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", []).unwrap();
+    let mut obs = vec![0.0f32; 259];
+    env.reset(Some(1005), &mut obs).unwrap();
+    let mut old = crest_env::snapshot::Writer::default();
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1005);
+    let noise = rand_chacha::ChaCha8Rng::seed_from_u64(1005);
+    let _: u64 = rand::Rng::random(&mut rng);
+    old.u64(1005).u64(1005).rng(&rng).rng(&noise);
+    let mut back = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", []).unwrap();
+    let mut obs_b = vec![0.0f32; 259];
+    back.restore(&old.0, &mut obs_b).unwrap();
+    assert_eq!((back.scenario(), &obs_b), (Some(1005), &obs));
 }

@@ -22,6 +22,18 @@ fn mismatch(name: &str, expected: &str, t: &Tensor) -> CheckpointError {
     CheckpointError::Mismatch { name: name.to_string(), expected: expected.into(), found: t.dtype_name() }
 }
 
+/// The bytes of a record written before the typed tensors (2026-12-18): an `F32` vector whose
+/// first slot holds the length and the rest the bytes, four to a slot.
+fn legacy_bytes(name: &str, v: &[f32]) -> Result<Vec<u8>, CheckpointError> {
+    let corrupt = || CheckpointError::Corrupt(format!("tensor `{name}` is not a byte record"));
+    let len = v.first().ok_or_else(corrupt)?.to_bits() as usize;
+    let bytes: Vec<u8> = v[1..].iter().flat_map(|x| x.to_bits().to_le_bytes()).collect();
+    if bytes.len() < len || bytes.len() >= len + 4 {
+        return Err(corrupt());
+    }
+    Ok(bytes[..len].to_vec())
+}
+
 /// Stores `bytes` under `name` (a `U8` vector).
 pub fn put_bytes(map: &mut TensorMap, name: &str, bytes: &[u8]) {
     map.insert(name.to_string(), Tensor::vector(Data::U8(bytes.to_vec())));
@@ -32,6 +44,7 @@ pub fn get_bytes(map: &TensorMap, name: &str) -> Result<Vec<u8>, CheckpointError
     let t = vector(map, name)?;
     match &t.data {
         Data::U8(v) => Ok(v.clone()),
+        Data::F32(v) => legacy_bytes(name, v),
         _ => Err(mismatch(name, "U8", t)),
     }
 }
@@ -44,11 +57,21 @@ pub fn put_u64s(map: &mut TensorMap, name: &str, v: &[u64]) {
 /// Reads what [`put_u64s`] stored; `n` values expected.
 pub fn get_u64s(map: &TensorMap, name: &str, n: usize) -> Result<Vec<u64>, CheckpointError> {
     let t = vector(map, name)?;
-    match &t.data {
-        Data::I64(v) if v.len() == n => Ok(v.iter().map(|&x| x as u64).collect()),
-        Data::I64(v) => Err(CheckpointError::Corrupt(format!("tensor `{name}` holds {} values, expected {n}", v.len()))),
-        _ => Err(mismatch(name, "I64", t)),
+    let v: Vec<u64> = match &t.data {
+        Data::I64(v) => v.iter().map(|&x| x as u64).collect(),
+        Data::F32(v) => {
+            let b = legacy_bytes(name, v)?;
+            if b.len() % 8 != 0 {
+                return Err(CheckpointError::Corrupt(format!("tensor `{name}` is not a record of u64s")));
+            }
+            b.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes"))).collect()
+        }
+        _ => return Err(mismatch(name, "I64", t)),
+    };
+    if v.len() != n {
+        return Err(CheckpointError::Corrupt(format!("tensor `{name}` holds {} values, expected {n}", v.len())));
     }
+    Ok(v)
 }
 
 /// Stores `f64`s exactly (an `F64` vector).
@@ -61,6 +84,7 @@ pub fn get_f64s(map: &TensorMap, name: &str) -> Result<Vec<f64>, CheckpointError
     let t = vector(map, name)?;
     match &t.data {
         Data::F64(v) => Ok(v.clone()),
+        Data::F32(v) => Ok(legacy_bytes(name, v)?.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes"))).collect()),
         _ => Err(mismatch(name, "F64", t)),
     }
 }
@@ -108,5 +132,33 @@ mod tests {
         assert_eq!(get_rng(&back, "r").unwrap().random::<u64>(), r.random::<u64>());
         assert!(get_u64s(&back, "u", 2).is_err());
         assert!(get_bytes(&back, "missing").is_err());
+        // Typed on disk: counters I64, exact statistics F64, bytes U8.
+        assert!(matches!(back["u"].data, Data::I64(_)) && matches!(back["f"].data, Data::F64(_)) && matches!(back["b"].data, Data::U8(_)));
+    }
+
+    #[test]
+    fn records_written_before_the_typed_tensors_still_read() {
+        // The F32-packed records of checkpoints written before 2026-12-18 (length in the first
+        // slot, then the bytes four to a slot), so older runs still evaluate and resume.
+        let legacy = |bytes: &[u8]| {
+            let mut v = vec![f32::from_bits(bytes.len() as u32)];
+            v.extend(bytes.chunks(4).map(|c| {
+                let mut w = [0u8; 4];
+                w[..c.len()].copy_from_slice(c);
+                f32::from_bits(u32::from_le_bytes(w))
+            }));
+            Tensor::f32(vec![v.len()], v)
+        };
+        let mut map = TensorMap::new();
+        map.insert("u".into(), legacy(&[7u64, u64::MAX].iter().flat_map(|x| x.to_le_bytes()).collect::<Vec<_>>()));
+        map.insert("f".into(), legacy(&(-2.5f64).to_le_bytes()));
+        map.insert("b".into(), legacy(&[1, 2, 3, 4, 5]));
+        map.insert("bad".into(), legacy(&[1, 2, 3]));
+        assert_eq!(get_u64s(&map, "u", 2).unwrap(), vec![7, u64::MAX]);
+        assert_eq!(get_f64s(&map, "f").unwrap(), vec![-2.5]);
+        assert_eq!(get_bytes(&map, "b").unwrap(), vec![1, 2, 3, 4, 5]);
+        assert!(get_u64s(&map, "bad", 1).is_err());
+        map.insert("step".into(), Tensor::f32(vec![1], vec![42.0]));
+        assert_eq!(crest_nn::checkpoint::take_i64(&map, "step").unwrap(), 42);
     }
 }

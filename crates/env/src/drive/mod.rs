@@ -47,6 +47,8 @@ use std::sync::Arc;
 const MAP_CACHE_LIMIT: usize = 4096;
 /// Tags a driving env's snapshot; bumped whenever its layout changes.
 const SNAPSHOT_FORMAT: u64 = 0x4352_4553_5444_0002;
+/// Bytes of a snapshot in the format before [`SNAPSHOT_FORMAT`]: two `u64`s and two RNG states.
+const LEGACY_SNAPSHOT_LEN: usize = 8 + 8 + 2 * 56;
 
 /// A generated map and the detectors' view of it (built once per map; empty while both
 /// detectors are off).
@@ -370,6 +372,17 @@ impl Env for DriveEnv {
     fn restore(&mut self, state: &[u8], obs: &mut [f32]) -> Result<(), EnvError> {
         let mut r = crate::snapshot::Reader(state);
         let format = r.u64()?;
+        if format != SNAPSHOT_FORMAT && state.len() == LEGACY_SNAPSHOT_LEN {
+            // Written before mid-episode snapshots (2026-12-18): an episode's first step,
+            // (scenario, traffic seed, the RNGs after its first observation).
+            let mut r = crate::snapshot::Reader(state);
+            let (scenario, traffic_seed, rng, noise_rng) = (r.u64()?, r.u64()?, r.rng()?, r.rng()?);
+            r.finish()?;
+            self.check_obs_len(obs)?;
+            self.start_episode(scenario, traffic_seed, obs)?;
+            (self.rng, self.noise_rng) = (rng, noise_rng);
+            return Ok(());
+        }
         if format != SNAPSHOT_FORMAT {
             return Err(EnvError::Runtime(format!("driving env snapshot of format {format}, expected {SNAPSHOT_FORMAT}")));
         }
