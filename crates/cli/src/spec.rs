@@ -158,7 +158,14 @@ fn merge(base: &mut Value, over: Value, path: &str) -> Result<(), CliError> {
             for (k, v) in o {
                 let p = if path.is_empty() { k.clone() } else { format!("{path}.{k}") };
                 match b.get_mut(&k) {
-                    Some(slot @ Value::Table(_)) => merge(slot, v, &p)?,
+                    Some(slot @ Value::Table(_)) if v.is_table() => merge(slot, v, &p)?,
+                    Some(Value::Table(_)) => {
+                        return Err(CliError::input(format!(
+                            "`{p}` is a section: give it as a table ([{p}] or {p} = {{ … }}), not {}",
+                            v.type_str()
+                        )));
+                    }
+                    Some(_) if v.is_table() => return Err(CliError::input(format!("`{p}` is a value, not a section"))),
                     Some(slot) => *slot = v,
                     None if path.is_empty() => {
                         let known: Vec<&str> = SECTIONS.iter().map(|(s, _)| *s).collect();
@@ -206,6 +213,9 @@ fn apply_set(tree: &mut Value, kv: &str) -> Result<(), CliError> {
             }
         }
     };
+    if section == "run" && ["algo", "env", "preset"].contains(&field.as_str()) {
+        return Err(CliError::input(format!("--set {key}: give it as --{field} (or [run] {field} in --config)")));
+    }
     if section == "env" {
         let env = tree.get_mut("env").and_then(Value::as_table_mut).expect("env section");
         env.insert(field, Value::String(raw.trim().to_string()));

@@ -333,9 +333,13 @@ fn late_failures_and_unbounded_values_are_refused_up_front() {
     }
     // A wrongly typed `[run]` value in --config is an error, not a silent td3 / Pendulum-v1.
     let cfg = tmp("late-config.toml");
-    for (text, needle) in
-        [("[run]\nalgo = 5\n", "[run] algo must be a string, got 5"), ("[run]\nenv = [\"x\"]\n", "[run] env must be a string")]
-    {
+    // `run= 2` panicked ("run section"); found by the `config` fuzz target (fuzz/README.md).
+    for (text, needle) in [
+        ("[run]\nalgo = 5\n", "[run] algo must be a string, got 5"),
+        ("[run]\nenv = [\"x\"]\n", "[run] env must be a string"),
+        ("run= 2", "`run` is a section: give it as a table"),
+        ("[run]\nseed = { a = 1 }\n", "`run.seed` is a value, not a section"),
+    ] {
         std::fs::write(&cfg, text).unwrap();
         let r = run(&["train", "--config", cfg.to_str().unwrap(), "--out", o]);
         let err = String::from_utf8_lossy(&r.stderr);
@@ -343,6 +347,10 @@ fn late_failures_and_unbounded_values_are_refused_up_front() {
         assert!(err.contains(needle) && err.lines().count() == 1 && !out.exists(), "{text}: {err}");
     }
     let _ = std::fs::remove_file(&cfg);
+    // `--set run.env=…` was silently overwritten by --env's default.
+    let r = run(&["train", "--set", "env=Pendulum-v1", "--out", o]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.code() == Some(2) && err.contains("give it as --env"), "{err}");
     let r = run(&["maps", "--env", "MetaDrive-Tut-Hard-v0", "--seeds", "0..100000000000"]);
     assert_eq!(r.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&r.stderr).contains("at most 100000 at a time"));
