@@ -203,6 +203,9 @@ pub struct Selection {
     /// Facility-location value `f(S) = Σ_i max_{j∈S} s_ij` of the selection under the configured
     /// kernel (also for [`Selector::MaxDiversity`], so selectors can be compared).
     pub gain: f64,
+    /// Marginal gain of each pick given the ones before it, in selection order (what submodlib's
+    /// `maximize` returns beside each index); they sum to `gain` up to rounding.
+    pub gains: Vec<f64>,
     /// Marginal-gain evaluations the optimiser made (0 for the diversity selector).
     pub evaluations: usize,
 }
@@ -327,7 +330,16 @@ fn run_selector(
         }
     };
     let weights = cluster_weights(sim, &indices, cfg.weights);
-    Ok(Selection { indices, weights, gain, evaluations })
+    let mut fl = FacilityLocation::new(sim);
+    let gains = indices
+        .iter()
+        .map(|&j| {
+            let g = fl.gain(j);
+            fl.insert(j);
+            g
+        })
+        .collect();
+    Ok(Selection { indices, weights, gain, gains, evaluations })
 }
 
 #[cfg(test)]

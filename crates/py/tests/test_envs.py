@@ -1,0 +1,108 @@
+"""crest_rl's Gymnasium envs: registration, check_env on every id, kwargs, errors, rendering,
+and the info keys against real MetaDrive 0.4.3 (issue 13 §2)."""
+
+import subprocess
+import sys
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import crest_rl
+
+IDS = crest_rl.env_ids()
+DRIVING = [i for i in IDS if crest_rl.is_driving(i)]
+
+# issue 13 §2: the keys `info` must carry, as MetaDrive 0.4.3 names them.
+METADRIVE_KEYS = [
+    "arrive_dest", "out_of_road", "crash_vehicle", "crash_object", "crash", "max_step", "route_completion",
+    "velocity", "steering", "acceleration", "step_reward", "cost", "episode_reward", "episode_length",
+]
+
+
+def test_every_id_is_registered_under_the_namespace():
+    assert len(IDS) >= 13 and "MetaDrive-Tut-Hard-v0" in IDS and "Pendulum-v1" in IDS
+    for i in IDS:
+        assert f"crest_rl/{i}" in gym.registry
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_check_env_passes(env_id):
+    env = gym.make(f"crest_rl/{env_id}")
+    check_env(env.unwrapped, skip_render_check=True)
+    env.close()
+
+
+def test_render_gives_the_top_down_picture():
+    env = gym.make("crest_rl/MetaDrive-Tut-Hard-v0", render_mode="rgb_array")
+    env.reset(seed=1003)
+    frame = env.render()
+    assert frame.dtype == np.uint8 and frame.ndim == 3 and frame.shape[2] == 3 and max(frame.shape[:2]) in (600, 601)
+    # Not a blank picture: road, ground and cars have different colours.
+    assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 10
+    with pytest.raises(ValueError, match="driving envs only"):
+        gym.make("crest_rl/Pendulum-v1", render_mode="rgb_array")
+
+
+def test_kwargs_are_metadrive_config_keys():
+    dense = gym.make("crest_rl/MetaDrive-Tut-Hard-v0", traffic_density=0.3).unwrapped
+    sparse = gym.make("crest_rl/MetaDrive-Tut-Hard-v0", traffic_density=0.0).unwrapped
+    lasers = gym.make("crest_rl/MetaDrive-Tut-Hard-v0", vehicle_config={"lidar": {"num_lasers": 120}}).unwrapped
+    assert lasers.observation_space.shape[0] == 259 - 240 + 120
+    # More traffic, fewer free lidar beams on average (the lidar sees the cars).
+    def mean_lidar(env):
+        obs, _ = env.reset(seed=1000)
+        vals = []
+        for _ in range(50):
+            obs, *_ = env.step(np.array([0.0, 0.5], np.float32))
+            vals.append(obs[-240:].mean())
+        return np.mean(vals)
+    assert mean_lidar(dense) <= mean_lidar(sparse)
+
+
+def test_bad_ids_and_kwargs_raise_one_line_errors():
+    with pytest.raises(gym.error.NameNotFound):
+        gym.make("crest_rl/NoSuch-v0")
+    with pytest.raises(KeyError, match="unknown env id `NoSuch-v0`"):
+        crest_rl.CrestEnv("NoSuch-v0")
+    with pytest.raises(ValueError, match=r"traffic_density must be in \[0, 1\], got -3"):
+        gym.make("crest_rl/MetaDrive-Tut-Hard-v0", traffic_density=-3)
+    with pytest.raises(ValueError, match="unknown key `trafic_density`"):
+        gym.make("crest_rl/MetaDrive-Tut-Hard-v0", trafic_density=0.1)
+    env = gym.make("crest_rl/MetaDrive-Tut-Hard-v0").unwrapped
+    env.reset(seed=1000)
+    with pytest.raises(ValueError, match="invalid action"):
+        env.step(np.array([np.nan, 0.0], np.float32))
+
+
+def real_metadrive_info():
+    """MetaDrive 0.4.3's info keys and Python types after one step (in a subprocess: it
+    allows one engine per process)."""
+    code = (
+        "import json\n"
+        "from metadrive.envs import MetaDriveEnv\n"
+        "env = MetaDriveEnv(dict(use_render=False, num_scenarios=20, start_seed=1000, horizon=1000, log_level=50))\n"
+        "env.reset(seed=1000)\n"
+        "info = env.step([0.0, 1.0])[4]\n"
+        "print(json.dumps({k: [type(v).__name__, isinstance(v, bool), isinstance(v, int), isinstance(v, float)] for k, v in info.items()}))\n"
+        "env.close()\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True)
+    import json
+
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_info_has_metadrive_keys_with_metadrive_types():
+    real = real_metadrive_info()
+    env = gym.make("crest_rl/MetaDrive-Tut-Hard-v0").unwrapped
+    env.reset(seed=1000)
+    *_, info = env.step(np.array([0.0, 1.0], np.float32))
+    for key in METADRIVE_KEYS:
+        assert key in real, f"real MetaDrive lacks {key}"
+        assert key in info, f"crest_rl's info lacks {key}"
+        v = info[key]
+        got = [isinstance(v, bool), isinstance(v, int), isinstance(v, float)]
+        assert got == real[key][1:], f"{key}: crest_rl {type(v).__name__}, MetaDrive {real[key][0]}"
+    assert info["episode_length"] == 1 and info["env_seed"] == 1000
