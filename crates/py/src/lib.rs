@@ -14,7 +14,9 @@ use crest_coreset::weights::WeightMode;
 use crest_coreset::{SelectConfig, Selector};
 use crest_env::drive::DriveEnv;
 use crest_env::{Env, EnvError, Info, Step, VecEnv};
-use numpy::{PyArray1, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods};
+use numpy::{
+    PyArray1, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -52,7 +54,11 @@ enum Inner {
 impl Inner {
     fn open(id: &str, kwargs: &[(String, String)]) -> Result<Self, EnvError> {
         let pairs = kwargs.iter().map(|(k, v)| (k.as_str(), v.as_str()));
-        if is_driving(id) { Ok(Inner::Drive(Box::new(DriveEnv::from_id(id, pairs)?))) } else { crest_env::make_with(id, pairs).map(Inner::Other) }
+        if is_driving(id) {
+            Ok(Inner::Drive(Box::new(DriveEnv::from_id(id, pairs)?)))
+        } else {
+            crest_env::make_with(id, pairs).map(Inner::Other)
+        }
     }
     fn env(&mut self) -> &mut dyn Env {
         match self {
@@ -74,7 +80,15 @@ fn info_dict<'py>(py: Python<'py>, info: &Info) -> PyResult<Bound<'py, PyDict>> 
     let Some(di) = &info.drive else { return Ok(d) };
     let ev = info.events;
     use crest_env::Event;
-    for e in [Event::ArriveDest, Event::OutOfRoad, Event::CrashVehicle, Event::CrashObject, Event::CrashBuilding, Event::CrashSidewalk, Event::MaxStep] {
+    for e in [
+        Event::ArriveDest,
+        Event::OutOfRoad,
+        Event::CrashVehicle,
+        Event::CrashObject,
+        Event::CrashBuilding,
+        Event::CrashSidewalk,
+        Event::MaxStep,
+    ] {
         d.set_item(e.name(), ev.contains(e))?;
     }
     d.set_item("crash_human", false)?;
@@ -140,11 +154,7 @@ impl NativeEnv {
     }
 
     /// One step; returns `(obs, reward, terminated, truncated, info)`.
-    fn step<'py>(
-        &mut self,
-        py: Python<'py>,
-        action: PyReadonlyArray1<'py, f32>,
-    ) -> PyResult<StepTuple<'py>> {
+    fn step<'py>(&mut self, py: Python<'py>, action: PyReadonlyArray1<'py, f32>) -> PyResult<StepTuple<'py>> {
         let a = action.as_slice().map_err(|e| PyValueError::new_err(format!("action: {e}")))?;
         let Step { reward, terminated, truncated, info } = self.inner.env().step(a, &mut self.obs).map_err(py_err)?;
         Ok((PyArray1::from_slice(py, &self.obs), reward, terminated, truncated, info_dict(py, &info)?))
@@ -285,7 +295,9 @@ fn facility_location(
         ("submodlib", None) => Kernel::SubmodlibExp,
         ("exp", Some(scale)) => Kernel::Exp { scale },
         ("craig", None) => Kernel::CraigMaxMinus,
-        (k, s) => return Err(PyValueError::new_err(format!("kernel `{k}` with scale {s:?}: expected submodlib, exp (with scale) or craig"))),
+        (k, s) => {
+            return Err(PyValueError::new_err(format!("kernel `{k}` with scale {s:?}: expected submodlib, exp (with scale) or craig")));
+        }
     };
     let optimizer = match optimizer {
         "lazy" => Optimizer::Lazy,

@@ -276,6 +276,40 @@ fn vehicle_params(v: &VehicleSpec) -> VehicleParams {
     p
 }
 
+/// Largest coordinate or length an imported lane may have [m]; MetaDrive's maps span a few km.
+pub const MAX_EXTENT_M: f64 = 1e6;
+
+/// Rejects lanes no MetaDrive map has and the clone could not sample: non-finite numbers, a zero
+/// length, coordinates beyond [`MAX_EXTENT_M`], an arc of more than one turn.
+fn check_lane(l: &LaneSpec) -> Result<(), String> {
+    let inside = |v: f64| v.is_finite() && v.abs() <= MAX_EXTENT_M;
+    if !(l.width > 0.0 && l.width <= 100.0) {
+        return Err(format!("width {} m outside (0, 100]", l.width));
+    }
+    if !(l.speed_limit_kmh.is_finite() && l.speed_limit_kmh >= 0.0) {
+        return Err(format!("speed limit {} km/h is not a finite non-negative number", l.speed_limit_kmh));
+    }
+    match l.geometry {
+        LaneGeometry::Straight { start, end } => {
+            if ![start.x, start.y, end.x, end.y].into_iter().all(inside) {
+                return Err(format!("straight lane end points beyond ±{MAX_EXTENT_M} m or not finite"));
+            }
+            if (end - start).norm() <= 0.0 {
+                return Err("straight lane of zero length".into());
+            }
+        }
+        LaneGeometry::Circular { center, radius, start_phase, angle, .. } => {
+            if !([center.x, center.y].into_iter().all(inside) && radius > 0.0 && radius <= MAX_EXTENT_M) {
+                return Err(format!("arc centre or radius {radius} m beyond ±{MAX_EXTENT_M} m or not positive"));
+            }
+            if !(start_phase.is_finite() && angle > 0.0 && angle <= std::f64::consts::TAU) {
+                return Err(format!("arc angle {angle} rad outside (0, 2π], or start phase {start_phase} not finite"));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Builds the clone's scenario from an imported one (see the module docs).
 pub fn import(spec: &ScenarioSpec) -> Result<Scenario, ImportError> {
     if spec.roads.is_empty() || spec.blocks.is_empty() {
@@ -293,14 +327,7 @@ pub fn import(spec: &ScenarioSpec) -> Result<Scenario, ImportError> {
             return Err(ImportError::Invalid(format!("duplicate road {key}")));
         }
         for l in &r.lanes {
-            let ok = l.width > 0.0
-                && match l.geometry {
-                    LaneGeometry::Straight { start, end } => (end - start).norm() > 0.0,
-                    LaneGeometry::Circular { radius, angle, .. } => radius > 0.0 && angle > 0.0,
-                };
-            if !ok {
-                return Err(ImportError::Invalid(format!("degenerate lane on road {key}")));
-            }
+            check_lane(l).map_err(|m| ImportError::Invalid(format!("lane on road {key}: {m}")))?;
         }
         keyed.push((key, from.block.max(to.block), r.lanes.iter().map(LaneSpec::to_lane).collect()));
     }

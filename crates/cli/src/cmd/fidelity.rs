@@ -1251,6 +1251,25 @@ mod tests {
         assert!(scenario_spec(&json!({"roads": []})).is_err());
     }
 
+    /// The `scenario_json` fuzz target's hang (an arc of 7e28 rad sampled point by point for
+    /// its bounding box), and its kin: lanes no MetaDrive map has are errors, at once.
+    #[test]
+    fn absurd_lanes_are_errors_not_hangs() {
+        let base: Value = serde_json::from_str(HAND_MADE).unwrap();
+        for (road, key, value, needle) in [
+            (2, "angle", json!(7e28), "arc angle"),
+            (2, "radius", json!(-3.0), "arc centre or radius"),
+            (0, "end", json!([1e300, 0.0]), "beyond"),
+            (0, "width", json!(0.0), "width"),
+        ] {
+            let mut v = base.clone();
+            v["roads"][road]["lanes"][0][key] = value;
+            let r = scenario_spec(&v).and_then(|s| crest_sim::import::import(&s).map(|_| ()).map_err(|e| e.to_string()));
+            let err = r.expect_err(&format!("{key}: accepted"));
+            assert!(err.contains(needle), "{key}: {err}");
+        }
+    }
+
     /// Real MetaDrive (the venv of scripts/setup-python): export seed 1000 and import it.
     #[test]
     fn export_and_import_metadrive_seed_1000() {
