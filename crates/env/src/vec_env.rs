@@ -93,18 +93,22 @@ impl VecEnv {
     pub fn step(&mut self, actions: &[f32]) -> Result<&[Step], EnvError> {
         assert_eq!(actions.len(), self.envs.len() * self.act_dim, "one action row per env");
         let (d, a) = (self.obs_dim, self.act_dim);
-        let parallel = self.threaded && self.envs.len() > 1;
-        let items = self
-            .envs
-            .iter_mut()
-            .zip(actions.chunks_exact(a))
-            .zip(self.obs.chunks_exact_mut(d).zip(self.final_obs.chunks_exact_mut(d)))
-            .zip(self.steps.iter_mut())
-            .map(|(((env, act), (obs, fin)), out)| Slot { env, act, obs, fin, out });
-        if parallel {
-            items.par_bridge().try_for_each(Slot::step)?;
+        if self.threaded && self.envs.len() > 1 {
+            // Indexed parallel iterators: rayon splits the copies into halves recursively, so
+            // each thread steps a contiguous run of them.
+            self.envs
+                .par_iter_mut()
+                .zip(actions.par_chunks_exact(a))
+                .zip(self.obs.par_chunks_exact_mut(d).zip(self.final_obs.par_chunks_exact_mut(d)))
+                .zip(self.steps.par_iter_mut())
+                .try_for_each(|(((env, act), (obs, fin)), out)| Slot { env, act, obs, fin, out }.step())?;
         } else {
-            items.into_iter().try_for_each(Slot::step)?;
+            self.envs
+                .iter_mut()
+                .zip(actions.chunks_exact(a))
+                .zip(self.obs.chunks_exact_mut(d).zip(self.final_obs.chunks_exact_mut(d)))
+                .zip(self.steps.iter_mut())
+                .try_for_each(|(((env, act), (obs, fin)), out)| Slot { env, act, obs, fin, out }.step())?;
         }
         Ok(&self.steps)
     }

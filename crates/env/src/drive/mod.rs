@@ -43,8 +43,15 @@ use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
 use std::sync::Arc;
 
-/// Most maps kept by `store_map` [count]; beyond it the cache is cleared.
+/// Most maps kept by `store_map` [count], per env and in the process-wide cache; beyond it the
+/// cache is cleared.
 const MAP_CACHE_LIMIT: usize = 4096;
+
+/// Maps built by any driving env of this process, by (map config, detectors on, scenario). A
+/// map is a pure function of those, so the copies of a vector env build each map once instead
+/// of once per copy; results are the same either way.
+type MapKey = (Arc<str>, bool, u64);
+static SHARED_MAPS: std::sync::Mutex<Option<HashMap<MapKey, MapEntry>>> = std::sync::Mutex::new(None);
 /// Tags a driving env's snapshot; bumped whenever its layout changes.
 const SNAPSHOT_FORMAT: u64 = 0x4352_4553_5444_0002;
 /// Bytes of a snapshot in the format before [`SNAPSHOT_FORMAT`]: two `u64`s and two RNG states.
@@ -104,6 +111,8 @@ pub struct DriveEnv {
     others_buf: Vec<f32>,
     others_scratch: Vec<obs::Other>,
     maps: HashMap<u64, MapEntry>,
+    /// `world_cfg.map` as text: this env's part of the [`SHARED_MAPS`] key.
+    map_key: Arc<str>,
     ep: Option<Episode>,
 }
 
@@ -178,6 +187,7 @@ impl DriveEnv {
             others_buf: vec![0.0; obs::OTHER_DIM * num_others],
             others_scratch: Vec::with_capacity(num_others),
             maps: HashMap::new(),
+            map_key: format!("{:?}", world_cfg.map).into(),
             ep: None,
             world_cfg,
             cfg,
@@ -218,11 +228,35 @@ impl DriveEnv {
         if let Some(m) = self.maps.get(&scenario) {
             return Ok(m.clone());
         }
-        let map =
-            Arc::new(generate(scenario, &self.world_cfg.map).map_err(|e| EnvError::Runtime(format!("map of scenario {scenario}: {e}")))?);
         let detectors = self.side.available() || self.lane_line.available();
-        let lines = Arc::new(if detectors { RoadLines::new(&map.network) } else { RoadLines::default() });
-        let m = MapEntry { map, lines };
+        let key = (Arc::clone(&self.map_key), detectors, scenario);
+        let shared = |f: &mut dyn FnMut(&mut HashMap<MapKey, MapEntry>)| {
+            let mut g = SHARED_MAPS.lock().unwrap_or_else(|p| p.into_inner());
+            f(g.get_or_insert_with(HashMap::new));
+        };
+        let mut found = None;
+        if self.cfg.store_map {
+            shared(&mut |m| found = m.get(&key).cloned());
+        }
+        let m = match found {
+            Some(m) => m,
+            None => {
+                let map = Arc::new(
+                    generate(scenario, &self.world_cfg.map).map_err(|e| EnvError::Runtime(format!("map of scenario {scenario}: {e}")))?,
+                );
+                let lines = Arc::new(if detectors { RoadLines::new(&map.network) } else { RoadLines::default() });
+                let m = MapEntry { map, lines };
+                if self.cfg.store_map {
+                    shared(&mut |c| {
+                        if c.len() >= MAP_CACHE_LIMIT {
+                            c.clear();
+                        }
+                        c.insert(key.clone(), m.clone());
+                    });
+                }
+                m
+            }
+        };
         if self.cfg.store_map {
             if self.maps.len() >= MAP_CACHE_LIMIT {
                 self.maps.clear();
@@ -532,6 +566,8 @@ impl DriveEnv {
         let (mut boxes, mut actions) = self.ep.take().map(|e| (e.boxes, e.actions)).unwrap_or_default();
         boxes.clear();
         actions.clear();
+        // Room for a whole episode's actions, so that stepping does not allocate.
+        actions.reserve(self.cfg.horizon.unwrap_or(1000).min(100_000));
         boxes.reserve(world.traffic().all_cars().len());
         boxes.extend(world.traffic_body_obbs());
         self.ep = Some(Episode {
