@@ -201,7 +201,7 @@ pub struct EvalArgs {
     #[arg(long)]
     pub episodes: Option<usize>,
     /// Seed of the first episode.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=i64::MAX as u64), default_value_t = 0)]
     pub seed: u64,
     /// Print one JSON object (success_rate, mean_return, std_return, terminations).
     #[arg(long)]
@@ -248,7 +248,7 @@ pub struct RenderArgs {
     #[arg(long, value_enum, default_value = "auto")]
     pub view: ViewKind,
     /// Scenario seed passed to reset.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=i64::MAX as u64))]
     pub seed: u64,
     /// Output file (must not exist): .png for a picture, .gif with --episode.
     #[arg(long)]
@@ -294,7 +294,7 @@ pub struct TraceArgs {
     #[arg(long)]
     pub env: String,
     /// Scenario seed passed to reset.
-    #[arg(long)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=i64::MAX as u64))]
     pub seed: u64,
     /// CSV of actions with columns `steering,throttle`, one row per step.
     #[arg(long)]
@@ -426,7 +426,7 @@ pub struct BenchSimArgs {
     #[arg(long, default_value_t = 20_000)]
     pub steps: u64,
     /// Seed of the first reset and of the random actions.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=i64::MAX as u64), default_value_t = 0)]
     pub seed: u64,
     /// Print one JSON object (key `steps_per_s`).
     #[arg(long)]

@@ -61,6 +61,25 @@ impl std::fmt::Display for ConfigError {
 
 impl std::error::Error for ConfigError {}
 
+/// Most transitions a replay buffer, a rollout or a minibatch may hold [count]: past it the
+/// memory alone (hundreds of GB) would end the run, so such a config is refused up front.
+pub const MAX_TRANSITIONS: usize = 100_000_000;
+/// Widest hidden layer [units] and most hidden layers a network may have.
+pub const MAX_WIDTH: usize = 16_384;
+/// See [`MAX_WIDTH`].
+pub const MAX_LAYERS: usize = 16;
+
+/// Checks a network's hidden widths against [`MAX_WIDTH`] and [`MAX_LAYERS`].
+pub fn check_hidden(sec: &str, hidden: &[usize]) -> Result<(), ConfigError> {
+    if hidden.is_empty() || hidden.contains(&0) {
+        return Err(ConfigError(format!("{sec}.hidden must list positive widths, got {hidden:?}")));
+    }
+    if hidden.len() > MAX_LAYERS || hidden.iter().any(|&w| w > MAX_WIDTH) {
+        return Err(ConfigError(format!("{sec}.hidden allows at most {MAX_LAYERS} layers of at most {MAX_WIDTH} units, got {hidden:?}")));
+    }
+    Ok(())
+}
+
 /// The checks every actor-critic section shares: γ ∈ [0, 1], τ ∈ (0, 1], positive learning
 /// rates, positive hidden widths, a non-negative gradient-norm clip.
 pub fn check_common(sec: &str, gamma: f32, tau: f32, lrs: &[f32], hidden: &[usize], clip: f32) -> Result<(), ConfigError> {
@@ -74,9 +93,7 @@ pub fn check_common(sec: &str, gamma: f32, tau: f32, lrs: &[f32], hidden: &[usiz
     if lrs.iter().any(|lr| !(lr.is_finite() && *lr > 0.0)) {
         return bad(format!("{sec} learning rates must be positive, got {lrs:?}"));
     }
-    if hidden.is_empty() || hidden.contains(&0) {
-        return bad(format!("{sec}.hidden must list positive widths, got {hidden:?}"));
-    }
+    check_hidden(sec, hidden)?;
     if !(clip.is_finite() && clip >= 0.0) {
         return bad(format!("{sec}.max_grad_norm must be non-negative, got {clip}"));
     }

@@ -534,11 +534,8 @@ impl CrestSampler {
         let get = |k: &str| {
             map.get(&format!("{name}.{k}")).and_then(|t| t.f32s()).map(<[f32]>::to_vec).ok_or(format!("checkpoint lacks `{name}.{k}`"))
         };
-        let index: Vec<usize> = resume::get_bytes(map, &format!("{name}.index"))
-            .map_err(|e| e.to_string())?
-            .chunks_exact(8)
-            .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")) as usize)
-            .collect();
+        let index: Vec<usize> =
+            resume::get_u64_vec(map, &format!("{name}.index")).map_err(|e| e.to_string())?.into_iter().map(|i| i as usize).collect();
         let b = Batch {
             size: index.len(),
             obs: get("obs")?,
@@ -619,10 +616,8 @@ impl CrestSampler {
         }
         self.stats.kappa = kappa[0];
         self.kappa0 = (!kappa[1].is_nan()).then_some(kappa[1]);
-        let used = resume::get_bytes(map, "sampler.used").map_err(e)?;
-        self.used = used.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")) as usize).collect();
-        let order = resume::get_bytes(map, "sampler.union_order").map_err(e)?;
-        let pairs: Vec<usize> = order.chunks_exact(8).map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")) as usize).collect();
+        self.used = resume::get_u64_vec(map, "sampler.used").map_err(e)?.into_iter().map(|i| i as usize).collect();
+        let pairs: Vec<usize> = resume::get_u64_vec(map, "sampler.union_order").map_err(e)?.into_iter().map(|i| i as usize).collect();
         self.union_order = pairs.chunks_exact(2).map(|p| (p[0], p[1])).collect();
         self.model_batch = Self::batch_import(map, "sampler.model_batch")?;
         self.check_batch = Self::batch_import(map, "sampler.check_batch")?;

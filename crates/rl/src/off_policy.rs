@@ -47,6 +47,8 @@ crate::config_struct! {
 
 /// The most env copies one loop may step (each holds a whole simulator).
 pub const MAX_ENVS: usize = 1024;
+/// Most gradient updates per env step.
+pub const MAX_UPDATES_PER_STEP: f64 = 1000.0;
 
 impl LoopConfig {
     /// Checks that the loop can run, naming the first bad key.
@@ -68,8 +70,14 @@ impl LoopConfig {
         if self.num_envs > MAX_ENVS {
             return Err(ConfigError::new(format!("loop.num_envs ({}) exceeds {MAX_ENVS}", self.num_envs)));
         }
-        if !(self.updates_per_step.is_finite() && self.updates_per_step >= 0.0) {
-            return Err(ConfigError::new(format!("loop.updates_per_step must be a non-negative number, got {}", self.updates_per_step)));
+        if self.buffer_size > crate::config::MAX_TRANSITIONS {
+            return Err(ConfigError::new(format!("loop.buffer_size ({}) exceeds {}", self.buffer_size, crate::config::MAX_TRANSITIONS)));
+        }
+        if !(self.updates_per_step > 0.0 && self.updates_per_step <= MAX_UPDATES_PER_STEP) {
+            return Err(ConfigError::new(format!(
+                "loop.updates_per_step must lie in (0, {MAX_UPDATES_PER_STEP}], got {}",
+                self.updates_per_step
+            )));
         }
         if !(self.exploration_noise.is_finite() && self.exploration_noise >= 0.0) {
             return Err(ConfigError::new(format!("loop.exploration_noise must be non-negative, got {}", self.exploration_noise)));

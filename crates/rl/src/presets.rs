@@ -287,6 +287,12 @@ impl RunPlan {
             lp.check()?;
             ppo.validate().map_err(ConfigError)?;
             let rollout = ppo.n_steps * lp.num_envs;
+            if rollout > crate::config::MAX_TRANSITIONS {
+                return Err(ConfigError::new(format!(
+                    "a rollout (ppo.n_steps × on_policy.num_envs = {rollout}) exceeds {} transitions",
+                    crate::config::MAX_TRANSITIONS
+                )));
+            }
             if ppo.batch_size > rollout {
                 return Err(ConfigError::new(format!(
                     "ppo.batch_size ({}) exceeds a rollout (ppo.n_steps × on_policy.num_envs = {rollout})",

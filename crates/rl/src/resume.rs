@@ -56,6 +56,15 @@ pub fn put_u64s(map: &mut TensorMap, name: &str, v: &[u64]) {
 
 /// Reads what [`put_u64s`] stored; `n` values expected.
 pub fn get_u64s(map: &TensorMap, name: &str, n: usize) -> Result<Vec<u64>, CheckpointError> {
+    let v = get_u64_vec(map, name)?;
+    if v.len() != n {
+        return Err(CheckpointError::Corrupt(format!("tensor `{name}` holds {} values, expected {n}", v.len())));
+    }
+    Ok(v)
+}
+
+/// Reads what [`put_u64s`] stored, however many there are.
+pub fn get_u64_vec(map: &TensorMap, name: &str) -> Result<Vec<u64>, CheckpointError> {
     let t = vector(map, name)?;
     let v: Vec<u64> = match &t.data {
         Data::I64(v) => v.iter().map(|&x| x as u64).collect(),
@@ -68,9 +77,6 @@ pub fn get_u64s(map: &TensorMap, name: &str, n: usize) -> Result<Vec<u64>, Check
         }
         _ => return Err(mismatch(name, "I64", t)),
     };
-    if v.len() != n {
-        return Err(CheckpointError::Corrupt(format!("tensor `{name}` holds {} values, expected {n}", v.len())));
-    }
     Ok(v)
 }
 

@@ -13,9 +13,22 @@ use std::time::Instant;
 
 /// The DDPG update of spec/nn.md: actor 259→h→h→2 (tanh), critic 261→h→h→1, Adam on both,
 /// Polyak on both targets, one random batch reused.
+/// Largest `bench update --batch` [rows].
+const MAX_BENCH_BATCH: usize = 65_536;
+/// Largest `bench coreset --n` [points]: its distance matrix is n × n floats (1.6 GB here).
+const MAX_BENCH_SET: usize = 20_000;
+/// Largest `bench coreset --dim`.
+const MAX_BENCH_DIM: usize = 65_536;
+
 pub fn update(a: BenchUpdateArgs) -> Result<(), CliError> {
     if a.hidden == 0 || a.batch == 0 || a.iters == 0 {
         return Err(CliError::input("--hidden, --batch and --iters must be positive"));
+    }
+    if a.hidden > crest_algo::config::MAX_WIDTH || a.batch > MAX_BENCH_BATCH {
+        return Err(CliError::input(format!(
+            "--hidden must be at most {} and --batch at most {MAX_BENCH_BATCH}",
+            crest_algo::config::MAX_WIDTH
+        )));
     }
     let (obs_dim, act_dim) = (259, 2);
     let mut rng = rng_stream(0, 0);
@@ -70,6 +83,12 @@ pub fn update(a: BenchUpdateArgs) -> Result<(), CliError> {
 pub fn coreset(a: BenchCoresetArgs) -> Result<(), CliError> {
     if a.n == 0 || a.dim == 0 || a.runs == 0 || a.k == 0 || a.k > a.n {
         return Err(CliError::input("--n, --dim, --k and --runs must be positive, and --k at most --n"));
+    }
+    if a.n > MAX_BENCH_SET || a.dim > MAX_BENCH_DIM {
+        return Err(CliError::input(format!("--n must be at most {MAX_BENCH_SET} (an n × n matrix) and --dim at most {MAX_BENCH_DIM}")));
+    }
+    if let Some(path) = &a.dump {
+        crate::cmd::check_new_file("--dump", path)?;
     }
     let mut rng = rng_stream(0, 0);
     let normal = |rng: &mut _| -> f32 { StandardNormal.sample(rng) };

@@ -27,6 +27,20 @@ pub fn parse_seeds(text: &str) -> Result<std::ops::RangeInclusive<u64>, CliError
     Ok(a..=b)
 }
 
+/// Bad input unless the scenario seeds `lo..=hi` lie in the env's scenarios (a seed outside
+/// them would silently stand for another scenario).
+pub fn check_scenarios(env: &DriveEnv, id: &str, what: &str, lo: u64, hi: u64) -> Result<(), CliError> {
+    let (first, n) = (env.config().start_seed, env.config().num_scenarios);
+    let last = first + (n - 1);
+    if lo < first || hi > last {
+        let what = if what == "--seed" { format!("--seed {lo}") } else { what.to_string() };
+        return Err(CliError::input(format!(
+            "{what} lies outside {id}'s scenarios {first}..{last} (set env num_scenarios / start_seed to widen them)"
+        )));
+    }
+    Ok(())
+}
+
 /// The driving env `id` with `key=value` overrides, or a clear error for other ids.
 pub fn drive_env(id: &str, set: &[String]) -> Result<DriveEnv, CliError> {
     let pairs: Vec<(&str, &str)> = set
@@ -58,14 +72,7 @@ struct MapRow {
 pub fn maps(a: MapsArgs) -> Result<(), CliError> {
     let mut env = drive_env(&a.env, &a.set)?;
     let seeds = parse_seeds(&a.seeds)?;
-    let (first, n) = (env.config().start_seed, env.config().num_scenarios);
-    let last = first + (n - 1);
-    if *seeds.start() < first || *seeds.end() > last {
-        return Err(CliError::input(format!(
-            "--seeds {} lies outside {}'s scenarios {first}..{last} (set env num_scenarios / start_seed to widen them)",
-            a.seeds, a.env
-        )));
-    }
+    check_scenarios(&env, &a.env, &format!("--seeds {}", a.seeds), *seeds.start(), *seeds.end())?;
     let mut obs = vec![0.0f32; env.observation_space().dim()];
     if a.json {
         print!("[");
@@ -110,9 +117,8 @@ pub fn trace(a: TraceArgs) -> Result<(), CliError> {
     let text =
         std::fs::read_to_string(&a.actions).map_err(|e| CliError::input(format!("cannot read --actions {}: {e}", a.actions.display())))?;
     let actions = parse_actions(&text).map_err(|e| CliError::input(format!("--actions {}: {e}", a.actions.display())))?;
-    if a.out.exists() {
-        return Err(CliError::input(format!("--out {} exists; choose a new file", a.out.display())));
-    }
+    crate::cmd::check_new_file("--out", &a.out)?;
+    check_scenarios(&env, &a.env, "--seed", a.seed, a.seed)?;
     let mut obs = vec![0.0f32; env.observation_space().dim()];
     env.reset(Some(a.seed), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
     let mut header = vec!["step", "x", "y", "heading", "speed_km_h", "reward", "terminated", "truncated"];
@@ -147,10 +153,16 @@ pub fn parse_actions(text: &str) -> Result<Vec<[f32; 2]>, String> {
     let header: Vec<&str> = lines.next().ok_or("empty file")?.split(',').map(str::trim).collect();
     let col = |name: &str| header.iter().position(|h| *h == name).ok_or(format!("no `{name}` column (header: {})", header.join(",")));
     let (si, ti) = (col("steering")?, col("throttle")?);
+    if let Some(dup) = header.iter().enumerate().find(|(i, h)| header[..*i].contains(h)).map(|(_, h)| h) {
+        return Err(format!("column `{dup}` appears twice"));
+    }
     lines
         .enumerate()
         .map(|(k, l)| {
             let f: Vec<&str> = l.split(',').map(str::trim).collect();
+            if f.len() > header.len() {
+                return Err(format!("row {} has {} fields, the header {}", k + 1, f.len(), header.len()));
+            }
             let num = |i: usize| -> Result<f32, String> {
                 let v: f32 = f
                     .get(i)

@@ -353,8 +353,11 @@ pub fn run(a: FidelityArgs) -> Result<(), CliError> {
     if a.steps == 0 {
         return Err(CliError::input("--steps must be positive"));
     }
+    if a.out.exists() {
+        return Err(CliError::input(format!("--out {} exists; choose a new file", a.out.display())));
+    }
     if let Some(d) = a.out.parent().filter(|d| !d.as_os_str().is_empty()) {
-        std::fs::create_dir_all(d).map_err(|e| CliError::runtime(format!("{}: {e}", d.display())))?;
+        std::fs::create_dir_all(d).map_err(|e| CliError::input(format!("--out {}: {e}", a.out.display())))?;
     }
     let steps = a.steps as usize;
     let t0 = std::time::Instant::now();

@@ -253,6 +253,12 @@ pub fn run(a: PlotArgs) -> Result<(), CliError> {
     if a.runs.is_empty() {
         return Err(CliError::input("give at least one run directory or progress CSV"));
     }
+    if a.out.exists() && !a.out.is_dir() {
+        return Err(CliError::input(format!("--out {} is a file; plot writes a folder of figures", a.out.display())));
+    }
+    if let Some(f) = ["curves_reward.png", "curves_reward.svg"].iter().map(|f| a.out.join(f)).find(|f| f.exists()) {
+        return Err(CliError::input(format!("{} exists; choose a new --out", f.display())));
+    }
     let mut groups: BTreeMap<String, Group> = BTreeMap::new();
     for p in &a.runs {
         let (label, file, reference) = if p.is_dir() {
@@ -268,7 +274,7 @@ pub fn run(a: PlotArgs) -> Result<(), CliError> {
         let curve = read_curve(&file).map_err(CliError::input)?;
         groups.entry(label.clone()).or_insert_with(|| Group { label, curves: vec![], reference }).curves.push(curve);
     }
-    std::fs::create_dir_all(&a.out).map_err(|e| CliError::runtime(format!("cannot create {}: {e}", a.out.display())))?;
+    std::fs::create_dir_all(&a.out).map_err(|e| CliError::input(format!("cannot create --out {}: {e}", a.out.display())))?;
     let groups: Vec<Group> = groups.into_values().collect();
     let names = write_figures(&a.out, "curves", &figures(&groups, &a.title))?;
     println!("wrote {} in {}", names.join(", "), a.out.display());

@@ -54,13 +54,11 @@ impl Driver {
 
 /// `crest-rl render`.
 pub fn run(a: RenderArgs) -> Result<(), CliError> {
-    let gif = a.out.extension().is_some_and(|e| e.eq_ignore_ascii_case("gif"));
-    if a.episode != gif {
+    let ext = |x: &str| a.out.extension().is_some_and(|e| e.eq_ignore_ascii_case(x));
+    if a.episode != ext("gif") || (!a.episode && !ext("png")) {
         return Err(CliError::input("--episode writes an animated .gif; a single picture needs a .png --out"));
     }
-    if a.out.exists() {
-        return Err(CliError::input(format!("--out {} exists; choose a new file", a.out.display())));
-    }
+    crate::cmd::check_new_file("--out", &a.out)?;
     if a.long_side == 0 || a.frame_every == 0 {
         return Err(CliError::input("--long-side and --frame-every must be positive"));
     }
@@ -88,6 +86,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     }
     set.extend(a.set.iter().cloned());
     let mut env = drive_env(&env_id, &set)?;
+    crate::cmd::drive::check_scenarios(&env, &env_id, "--seed", a.seed, a.seed)?;
     let mut obs = vec![0.0f32; env.observation_space().dim()];
     env.reset(Some(a.seed), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
     let opts = RenderOptions { long_side_px: a.long_side, ..RenderOptions::default() };

@@ -42,6 +42,10 @@ pub const EPISODE_COLUMNS: [&str; 6] = ["episode", "total_steps", "return", "len
 pub fn run(a: TrainArgs) -> Result<(), CliError> {
     let (plan, resume) = match &a.resume {
         Some(dir) => {
+            if !dir.join("config.toml").is_file() {
+                let why = if dir.is_dir() { "is not a run directory (it has no config.toml)" } else { "does not exist" };
+                return Err(CliError::input(format!("--resume {}: {why}", dir.display())));
+            }
             // Locked first: a run that finishes or is resumed by another process meanwhile is refused.
             let locked = RunDir::open_existing(dir).map_err(|e| CliError::input(e.to_string()))?;
             let plan = crate::spec::from_file(&dir.join("config.toml"))?;
@@ -77,6 +81,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
     let mut envs = make_envs(&plan.run.env, &env_keys, num_envs, threaded || a.threads > 1)?;
     let mut eval_env = if eval_every > 0 { Some(make_envs(&plan.run.env, &env_keys, 1, false)?) } else { None };
     probe_first_step(&plan.run.env, &env_keys)?;
+    check_memory(&plan, envs.obs_dim(), envs.act_dim())?;
     let mut learner = Learner::build(&plan, envs.obs_dim(), envs.first().action_space())?;
     if let Some(map) = &init {
         learner.import(map).map_err(|e| CliError::input(format!("--load: {e}")))?;
@@ -208,6 +213,32 @@ pub fn open_env(id: &str, keys: &[(&str, &str)]) -> Result<Box<dyn crest_env::En
         crest_env::make_with(id, keys.iter().copied())
     };
     r.map_err(|e| CliError::input(e.to_string()))
+}
+
+/// Refuses a run whose replay buffer or rollout alone would not fit in the memory available
+/// now (`MemAvailable` of /proc/meminfo): an allocation that fails aborts the process, after
+/// the run directory was written.
+fn check_memory(plan: &RunPlan, obs_dim: usize, act_dim: usize) -> Result<(), CliError> {
+    let (what, rows, width) = match &plan.learner {
+        LearnerPlan::OffPolicy { lp, .. } => {
+            ("replay buffer (loop.buffer_size)", lp.buffer_size.min(plan.run.steps as usize + lp.num_envs), 2 * obs_dim + act_dim + 2)
+        }
+        LearnerPlan::OnPolicy { lp, ppo } => {
+            ("rollout (ppo.n_steps × on_policy.num_envs)", ppo.n_steps * lp.num_envs, obs_dim + act_dim + 6)
+        }
+    };
+    let need = (rows as u128) * (width as u128) * 4;
+    let available = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
+        m.lines().find_map(|l| l.strip_prefix("MemAvailable:").and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u128>().ok()))
+    });
+    match available {
+        Some(kb) if need > kb * 1024 => Err(CliError::input(format!(
+            "the {what} needs {:.1} GB, more than the {:.1} GB of memory available",
+            need as f64 / 1e9,
+            (kb * 1024) as f64 / 1e9
+        ))),
+        _ => Ok(()),
+    }
 }
 
 /// For a `gym:` id, one reset and one step of a throwaway copy, before anything is written:

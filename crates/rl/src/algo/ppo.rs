@@ -127,6 +127,10 @@ impl PpoConfig {
         if self.n_steps == 0 || self.batch_size == 0 || self.n_epochs == 0 {
             return Err("ppo.n_steps, ppo.batch_size and ppo.n_epochs must be ≥ 1".into());
         }
+        crate::config::check_hidden("ppo", &self.hidden).map_err(|e| e.to_string())?;
+        if self.n_steps > crate::config::MAX_TRANSITIONS || self.batch_size > crate::config::MAX_TRANSITIONS {
+            return Err(format!("ppo.n_steps and ppo.batch_size must be at most {}", crate::config::MAX_TRANSITIONS));
+        }
         if self.hidden.contains(&0) {
             return Err("ppo.hidden widths must be ≥ 1".into());
         }

@@ -44,6 +44,10 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
         (None, Some(out)) => {
             let plan = plan_from_args(&a)?;
             plan.check()?;
+            let holds_other = std::fs::read_dir(out).is_ok_and(|mut d| d.next().is_some()) && !out.join("sweep.toml").exists();
+            if holds_other {
+                return Err(CliError::input(format!("--out {} is not empty and holds no sweep; choose a new folder", out.display())));
+            }
             if out.join("sweep.toml").exists() {
                 let old = SweepPlan::load(out)?;
                 if old != plan {
@@ -73,6 +77,9 @@ pub fn start(plan: &SweepPlan, out: &Path, a: &SweepArgs) -> Result<(), CliError
         Some(d) => crate::cmd::plot::reference_groups(d, report::reference_prefix(&plan.envs[0]))?,
         None => vec![],
     };
+    if a.report_only && !plan.runs().iter().any(|r| is_finished(out, r)) {
+        return Err(CliError::input(format!("--report-only: {} holds no finished run of this sweep", out.display())));
+    }
     for d in ["runs", "work", "logs"] {
         std::fs::create_dir_all(out.join(d)).map_err(|e| CliError::input(format!("cannot create {}: {e}", out.join(d).display())))?;
     }

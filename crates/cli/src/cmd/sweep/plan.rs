@@ -263,11 +263,14 @@ pub(super) fn plan_from_args(a: &SweepArgs) -> Result<SweepPlan, CliError> {
     }
     for g in &a.grid {
         let (k, vs) = g.split_once('=').ok_or_else(|| CliError::input(format!("--grid expects KEY=V1,V2,…, got `{g}`")))?;
-        let vals: Vec<String> = split_values(vs).into_iter().filter(|s| !s.is_empty()).collect();
-        if vals.is_empty() {
-            return Err(CliError::input(format!("--grid {k} lists no values")));
+        let vals: Vec<String> = split_values(vs);
+        if vals.is_empty() || vals.iter().any(|v| v.is_empty()) {
+            return Err(CliError::input(format!("--grid {g}: every value must be non-empty")));
         }
         grid.push((k.trim().to_string(), vals));
+    }
+    if let Some(k) = grid.iter().enumerate().find(|(i, (k, _))| grid[..*i].iter().any(|(j, _)| j == k)).map(|(_, (k, _))| k) {
+        return Err(CliError::input(format!("--grid {k} is given twice (give all its values in one --grid {k}=V1,V2,…)")));
     }
     let algos = if a.algo.is_empty() { req.algos } else { a.algo.clone() };
     let envs = if a.env.is_empty() { req.envs } else { a.env.clone() };
