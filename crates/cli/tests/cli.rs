@@ -834,3 +834,74 @@ fn render_animates_a_trained_run_with_the_overlay_and_a_follow_camera() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn sizes_seeds_and_output_paths_are_checked_before_any_work() {
+    // issue 12: an adversarial sweep of 491 bad invocations found these panicking (capacity
+    // overflow), aborting (allocation failure), hanging, or failing with exit 1 after the fact.
+    let d = tmp("sizes");
+    std::fs::create_dir_all(&d).unwrap();
+    let file = d.join("f");
+    std::fs::write(&file, b"x").unwrap();
+    let o = d.join("out");
+    let o = o.to_str().unwrap();
+    let png = d.join("out.png");
+    let png = png.to_str().unwrap();
+    let under_file = file.join("o.png");
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (
+            vec!["train", "--algo", "ppo", "--env", "Pendulum-v1", "--set", "n_steps=9223372036854775807", "--out", o],
+            "ppo.n_steps and ppo.batch_size must be at most",
+        ),
+        (
+            vec!["train", "--algo", "td3", "--env", "Pendulum-v1", "--set", "loop.buffer_size=9223372036854775807", "--out", o],
+            "loop.buffer_size (9223372036854775807) exceeds",
+        ),
+        (vec!["train", "--algo", "td3", "--env", "Pendulum-v1", "--set", "hidden=[100000000]", "--out", o], "td3.hidden allows at most"),
+        (
+            vec!["train", "--algo", "td3", "--env", "Pendulum-v1", "--set", "updates_per_step=1e9", "--out", o],
+            "loop.updates_per_step must lie in (0, 1000]",
+        ),
+        (
+            vec!["train", "--algo", "td3", "--env", "Pendulum-v1", "--set", "updates_per_step=0", "--out", o],
+            "loop.updates_per_step must lie in (0, 1000]",
+        ),
+        (
+            vec![
+                "train",
+                "--algo",
+                "td3",
+                "--env",
+                "MetaDrive-Tut-Hard-v0",
+                "--steps",
+                "100000000",
+                "--set",
+                "buffer_size=100000000",
+                "--out",
+                o,
+            ],
+            "more than the",
+        ),
+        (vec!["bench", "update", "--hidden", "1000000", "--iters", "1"], "--hidden must be at most"),
+        (vec!["bench", "coreset", "--n", "1000000000", "--dim", "768", "--runs", "1"], "--n must be at most"),
+        (vec!["eval", "--expert", "--env", "MetaDrive-Tut-Hard-v0", "--seed", "9223372036854775808"], "9223372036854775808"),
+        (
+            vec!["render", "--env", "MetaDrive-Tut-Easy-v0", "--seed", "7", "--out", png],
+            "lies outside MetaDrive-Tut-Easy-v0's scenarios 1000..1000",
+        ),
+        (vec!["render", "--env", "MetaDrive-Tut-Easy-v0", "--seed", "1000", "--out", under_file.to_str().unwrap()], "is not a directory"),
+        (vec!["render", "--env", "MetaDrive-Tut-Easy-v0", "--seed", "1000", "--out", "x.jpg"], "needs a .png --out"),
+        (vec!["plot", "/nonexistent", "--out", file.to_str().unwrap()], "is a file"),
+        (vec!["train", "--resume", d.to_str().unwrap()], "is not a run directory"),
+    ];
+    for (args, needle) in cases {
+        let r = run(&args);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: `{err}` lacks `{needle}`");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    assert!(!Path::new(o).exists() && !Path::new(png).exists(), "a refused command wrote {o}");
+    assert!(!d.join(".lock").exists(), "--resume of a non-run folder locked it");
+    let _ = std::fs::remove_dir_all(&d);
+}

@@ -354,6 +354,8 @@ fn late_failures_and_unbounded_values_are_refused_up_front() {
     let r = run(&["maps", "--env", "MetaDrive-Tut-Hard-v0", "--seeds", "0..100000000000"]);
     assert_eq!(r.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&r.stderr).contains("at most 100000 at a time"));
+    let r = run(&["maps", "--env", "MetaDrive-Tut-Hard-v0", "--seeds", "1000", "--set", "map=\"\""]);
+    assert!(r.status.code() == Some(2) && String::from_utf8_lossy(&r.stderr).contains("map must name at least one block"));
     // Seeds outside the env's scenarios are an error, not a silent wrap into 1000–1019.
     for seeds in ["0..5", "1019..1020", "7"] {
         let r = run(&["maps", "--env", "MetaDrive-Tut-Hard-v0", "--seeds", seeds]);

@@ -302,8 +302,8 @@ fn check_lane(l: &LaneSpec) -> Result<(), String> {
             if !([center.x, center.y].into_iter().all(inside) && radius > 0.0 && radius <= MAX_EXTENT_M) {
                 return Err(format!("arc centre or radius {radius} m beyond ±{MAX_EXTENT_M} m or not positive"));
             }
-            if !(start_phase.is_finite() && angle > 0.0 && angle <= std::f64::consts::TAU) {
-                return Err(format!("arc angle {angle} rad outside (0, 2π], or start phase {start_phase} not finite"));
+            if !(start_phase.abs() <= 1e3 && angle > 0.0 && angle <= std::f64::consts::TAU) {
+                return Err(format!("arc angle {angle} rad outside (0, 2π], or start phase {start_phase} rad beyond ±1000"));
             }
         }
     }

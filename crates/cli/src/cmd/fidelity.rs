@@ -1262,6 +1262,8 @@ mod tests {
         for (road, key, value, needle) in [
             (2, "angle", json!(7e28), "arc angle"),
             (2, "radius", json!(-3.0), "arc centre or radius"),
+            // The rerun's hang: a start phase of 1e20 rad, where `k += 1.0` stands still.
+            (2, "start_phase", json!(1e20), "start phase"),
             (0, "end", json!([1e300, 0.0]), "beyond"),
             (0, "width", json!(0.0), "width"),
         ] {

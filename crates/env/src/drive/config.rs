@@ -510,6 +510,11 @@ impl DriveConfig {
             return bad(format!("map must be 1..={MAX_BLOCKS} blocks, got {n}"));
         }
         if let MapArg::Sequence(s) = &self.map
+            && s.is_empty()
+        {
+            return bad("map must name at least one block".into());
+        }
+        if let MapArg::Sequence(s) = &self.map
             && s.chars().count() > MAX_BLOCKS
         {
             return bad(format!("map must be at most {MAX_BLOCKS} blocks, got {}", s.chars().count()));

@@ -331,8 +331,9 @@ impl Lane {
                 b.include(self.start());
                 b.include(self.end());
                 // Axis extremes crossed by the arc: phases k*pi/2 inside the swept range.
-                let lo = if dir > 0.0 { start_phase } else { start_phase - angle };
-                let hi = lo + angle;
+                // Phases taken modulo 2π first: a huge phase would make `k += 1` a no-op.
+                let lo = (if dir > 0.0 { start_phase } else { start_phase - angle }).rem_euclid(std::f64::consts::TAU);
+                let hi = lo + angle.min(std::f64::consts::TAU);
                 let mut k = (lo / FRAC_PI_2).ceil();
                 while k * FRAC_PI_2 <= hi {
                     let phi = k * FRAC_PI_2;
