@@ -14,7 +14,6 @@ indices, or the script stops.
 
 import argparse
 import contextlib
-import io
 import json
 import os
 import time
@@ -31,9 +30,25 @@ from crest_rl import coreset  # noqa: E402
 CASES = [("DDPG-S: n 2000, d 768, sparse K 128, k 64", 2000, 768, 64, 128), ("dense: n 2000, d 64, k 64", 2000, 64, 64, None)]
 
 
+@contextlib.contextmanager
+def quiet():
+    """submodlib's C++ prints a progress bar on both streams: silence the file descriptors."""
+    saved = [os.dup(1), os.dup(2)]
+    null = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(null, 1)
+        os.dup2(null, 2)
+        yield
+    finally:
+        os.dup2(saved[0], 1)
+        os.dup2(saved[1], 2)
+        for fd in saved + [null]:
+            os.close(fd)
+
+
 def submodlib_select(x, k, nn):
     kw = {"mode": "sparse", "num_neighbors": nn} if nn else {"mode": "dense"}
-    with contextlib.redirect_stdout(io.StringIO()):
+    with quiet():
         obj = FacilityLocationFunction(n=len(x), data=x, metric="euclidean", **kw)
         sel = obj.maximize(budget=k, optimizer="LazyGreedy", stopIfZeroGain=False, stopIfNegativeGain=False, verbose=False)
     return [i for i, _ in sel]

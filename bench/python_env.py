@@ -5,7 +5,8 @@ MetaDrive 0.4.3, in one command (issue 13 §4). Not a test; run it on a quiet ma
 
 Each figure is env steps per second over `--steps` steps (the vector env's: steps of all its
 copies), with actions drawn beforehand (uniform in the action box, throttle forward-biased so
-episodes last), resets included. The vector env runs on `--threads` Rust threads
+episodes last), resets included, after `--warmup` untimed steps (the steady state of a long run:
+the 20 Tut-Hard maps are built once per process, on first use). The vector env runs on `--threads` Rust threads
 (RAYON_NUM_THREADS, set before crest_rl is imported). Real MetaDrive runs in a subprocess (it
 allows one engine per process) for `--metadrive-steps` steps.
 """
@@ -39,7 +40,7 @@ def actions(n, rows, seed=0):
     return a
 
 
-def single(steps):
+def single(steps, warmup):
     import gymnasium as gym
 
     import crest_rl  # noqa: F401
@@ -47,6 +48,10 @@ def single(steps):
     env = gym.make("crest_rl/MetaDrive-Tut-Hard-v0").unwrapped  # no checker wrappers: the raw loop
     acts = actions(steps, 1)[:, 0]
     env.reset(seed=0)
+    for k in range(warmup):
+        _, _, te, tr, _ = env.step(acts[k % steps])
+        if te or tr:
+            env.reset()
     t = time.perf_counter()
     for k in range(steps):
         _, _, te, tr, _ = env.step(acts[k])
@@ -55,13 +60,15 @@ def single(steps):
     return steps / (time.perf_counter() - t)
 
 
-def vector(n, steps):
+def vector(n, steps, warmup):
     import crest_rl
 
     venv = crest_rl.CrestVectorEnv("MetaDrive-Tut-Hard-v0", num_envs=n)
     iters = max(1, steps // n)
     acts = actions(iters, n)
     venv.reset(seed=0)
+    for k in range(max(1, warmup // n)):
+        venv.step(acts[k % iters])
     t = time.perf_counter()
     for k in range(iters):
         venv.step(acts[k])
@@ -94,12 +101,13 @@ def main():
     p.add_argument("--steps", type=int, default=20000, help="env steps per clone measurement")
     p.add_argument("--metadrive-steps", type=int, default=1000, help="env steps of real MetaDrive (0 skips it)")
     p.add_argument("--threads", type=int, default=2, help="Rust threads of the vector env")
+    p.add_argument("--warmup", type=int, default=12800, help="untimed env steps before each clone measurement")
     p.add_argument("--json", action="store_true", help="one JSON object instead of a table")
     a = p.parse_args()
     os.environ["RAYON_NUM_THREADS"] = str(a.threads)
-    rows = [("single env.step loop (clone)", single(a.steps))]
+    rows = [("single env.step loop (clone)", single(a.steps, a.warmup))]
     for n in (8, 64, 256):
-        rows.append((f"vector env, {n} envs, {a.threads} threads (clone)", vector(n, a.steps * 4)))
+        rows.append((f"vector env, {n} envs, {a.threads} threads (clone)", vector(n, a.steps * 4, a.warmup)))
     if a.metadrive_steps > 0:
         out = subprocess.run([sys.executable, "-c", METADRIVE, str(a.metadrive_steps)], capture_output=True, text=True, check=True)
         rows.append(("single env.step loop (MetaDrive 0.4.3)", float(out.stdout.strip().splitlines()[-1])))
