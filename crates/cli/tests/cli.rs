@@ -319,6 +319,19 @@ fn eval_runs_a_trained_run_and_the_expert() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
+/// Resumes the stopped run `b` and checks it ends exactly as the uninterrupted run `a`: the same
+/// episodes, progress rows (but the clock) and final checkpoint.
+fn resume_equals(a: &Path, b: &Path) {
+    let out = run(&["train", "--resume", b.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(read(&a.join("episodes.csv")), read(&b.join("episodes.csv")));
+    assert_eq!(without_clock(&read(&a.join("progress.csv"))), without_clock(&read(&b.join("progress.csv"))));
+    assert_eq!(
+        std::fs::read(a.join("checkpoints/final.safetensors")).unwrap(),
+        std::fs::read(b.join("checkpoints/final.safetensors")).unwrap()
+    );
+}
+
 /// issue 5 §5: a run killed midway and resumed with `--resume` ends exactly as the uninterrupted run.
 fn killed_and_resumed_equals_uninterrupted(name: &str, args: &[&str]) {
     let (a, b) = (tmp(&format!("{name}-whole")), tmp(&format!("{name}-killed")));
@@ -350,14 +363,7 @@ fn killed_and_resumed_equals_uninterrupted(name: &str, args: &[&str]) {
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(!b.join("summary.json").exists(), "killed before the end");
-    let out = run(&["train", "--resume", b.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-    assert_eq!(read(&a.join("episodes.csv")), read(&b.join("episodes.csv")));
-    assert_eq!(without_clock(&read(&a.join("progress.csv"))), without_clock(&read(&b.join("progress.csv"))));
-    assert_eq!(
-        std::fs::read(a.join("checkpoints/final.safetensors")).unwrap(),
-        std::fs::read(b.join("checkpoints/final.safetensors")).unwrap()
-    );
+    resume_equals(&a, &b);
     // A finished run cannot be resumed again.
     assert_eq!(run(&["train", "--resume", b.to_str().unwrap()]).status.code(), Some(2));
     for d in [a, b] {
@@ -642,14 +648,7 @@ fn sigint_and_sigterm_write_a_resume_checkpoint_and_exit_130_and_143() {
         assert_eq!(out.status.code(), Some(code), "{err}");
         assert!(err.contains(&format!("crest-rl train --resume {}", b.display())), "{err}");
         assert!(!b.join("summary.json").exists(), "stopped before the end");
-        let out = run(&["train", "--resume", b.to_str().unwrap()]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
-        assert_eq!(read(&a.join("episodes.csv")), read(&b.join("episodes.csv")));
-        assert_eq!(without_clock(&read(&a.join("progress.csv"))), without_clock(&read(&b.join("progress.csv"))));
-        assert_eq!(
-            std::fs::read(a.join("checkpoints/final.safetensors")).unwrap(),
-            std::fs::read(b.join("checkpoints/final.safetensors")).unwrap()
-        );
+        resume_equals(&a, &b);
         for d in [a, b] {
             let _ = std::fs::remove_dir_all(d);
         }
