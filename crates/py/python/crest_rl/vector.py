@@ -19,7 +19,8 @@ class CrestVectorEnv(gymnasium.vector.VectorEnv):
     threads when ``threaded`` (default). A copy whose episode ends is reset in the same step
     (``metadata["autoreset_mode"] == "SameStep"``): ``obs`` holds its next episode's first
     observation and ``info["final_obs"][i]`` (with ``info["_final_obs"][i]`` True) its last
-    one; a driving env's MetaDrive ``info`` of that last step is in ``info["final_info"]``.
+    one (rows whose ``_final_obs`` is False are stale); a driving env's MetaDrive ``info`` of that
+    last step is in ``info["final_info"]``.
     ``reset(seed=s)`` seeds copy i with s + i.
     """
 
@@ -63,7 +64,8 @@ class CrestVectorEnv(gymnasium.vector.VectorEnv):
         if done:
             mask = np.zeros(self.num_envs, np.bool_)
             mask[done] = True
-            info["final_obs"] = np.where(mask[:, None], self._final_obs, 0.0).astype(np.float32)
+            # Rows whose mask is False are stale: read only the finished copies' rows.
+            info["final_obs"] = self._final_obs.copy()
             info["_final_obs"] = mask
             final_info = np.full(self.num_envs, None, dtype=object)
             for i in done:
