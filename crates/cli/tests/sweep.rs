@@ -478,3 +478,39 @@ fn a_huge_map_is_refused_before_anything_is_written() {
     assert!(String::from_utf8_lossy(&r.stderr).contains("map must be 1..=100 blocks, got 999"));
     assert!(!out.exists());
 }
+
+#[test]
+fn a_sweep_told_to_stop_passes_it_to_its_runs_and_resumes() {
+    // issue 12 §1: SIGTERM to the sweep process alone reaches its `train` children, which write
+    // resume checkpoints where they stand; the sweep exits 143 and names `sweep --resume`; the
+    // resumed sweep continues each run from its checkpoint and finishes.
+    let out = tmp("sweep-stop");
+    let o = out.to_str().unwrap();
+    let mut args = vec!["sweep", "--algo", "td3", "--env", "Pendulum-v1", "--seeds", "1", "--steps", "40000", "--jobs", "1"];
+    for s in ["learning_starts=200", "hidden=[16,16]", "batch_size=32", "log_freq=200", "checkpoint_every=0"] {
+        args.extend(["--set", s]);
+    }
+    args.extend(["--out", o]);
+    let child = bin().args(&args).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap();
+    let progress = out.join("work/td3-s0/progress.csv");
+    let t0 = std::time::Instant::now();
+    while std::fs::read_to_string(&progress).map_or(0, |s| s.lines().count()) < 4 {
+        assert!(t0.elapsed().as_secs() < 120, "the run never logged");
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
+    // SAFETY: signalling our own child (the sweep process only, not its group).
+    unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGTERM) };
+    let r = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert_eq!(r.status.code(), Some(143), "{err}");
+    assert!(err.contains(&format!("crest-rl sweep --resume {o}")), "{err}");
+    let ckpts = entries(&out.join("work/td3-s0/checkpoints"));
+    assert!(ckpts.iter().any(|c| c.starts_with("step_")), "no resume checkpoint written on the stop: {ckpts:?}");
+    assert!(!out.join("runs/td3-s0").exists());
+    let r = run(&["sweep", "--resume", o]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.success(), "{err}");
+    assert!(err.contains("resumed from step"), "{err}");
+    assert!(out.join("runs/td3-s0/summary.json").is_file());
+    let _ = std::fs::remove_dir_all(&out);
+}
