@@ -514,3 +514,63 @@ fn a_sweep_told_to_stop_passes_it_to_its_runs_and_resumes() {
     assert!(out.join("runs/td3-s0/summary.json").is_file());
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn sweep_trace_and_output_bad_inputs_found_by_the_adversarial_sweep_are_refused() {
+    // issue 12: each of these ran (or overwrote, or failed late) before; now exit 2, one line.
+    let d = tmp("adv");
+    std::fs::create_dir_all(d.join("busy")).unwrap();
+    std::fs::write(d.join("busy/notes.txt"), b"mine").unwrap();
+    std::fs::write(d.join("exists.bin"), b"x").unwrap();
+    std::fs::write(d.join("long.csv"), "steering,throttle\n0.1,0.5,GARBAGE\n").unwrap();
+    std::fs::write(d.join("dup.csv"), "steering,steering,throttle\n0.1,0.2,0.5\n").unwrap();
+    let p = |n: &str| d.join(n).to_str().unwrap().to_string();
+    let base = ["sweep", "--algo", "td3", "--env", "Pendulum-v1", "--steps", "50", "--seeds", "1", "--set", "learning_starts=10"];
+    let with = |extra: &[&str]| base.iter().map(|s| s.to_string()).chain(extra.iter().map(|s| s.to_string())).collect::<Vec<_>>();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (with(&["--out", &p("busy")]), "is not empty and holds no sweep"),
+        (with(&["--grid", "gamma=0.9,,0.8", "--out", &p("g1")]), "every value must be non-empty"),
+        (with(&["--grid", "gamma=0.9", "--grid", "gamma=0.7", "--out", &p("g2")]), "--grid gamma is given twice"),
+        (
+            ["reproduce", "--preset", "quick", "--report-only", "--out", &p("empty")].iter().map(|s| s.to_string()).collect(),
+            "holds no finished run",
+        ),
+        (
+            ["trace", "--env", "MetaDrive-Tut-Easy-v0", "--seed", "1000", "--actions", &p("long.csv"), "--out", &p("t1.csv")]
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+            "row 1 has 3 fields",
+        ),
+        (
+            ["trace", "--env", "MetaDrive-Tut-Easy-v0", "--seed", "1000", "--actions", &p("dup.csv"), "--out", &p("t2.csv")]
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+            "column `steering` appears twice",
+        ),
+        (
+            ["bench", "coreset", "--n", "10", "--dim", "4", "--k", "2", "--runs", "1", "--dump", &p("exists.bin")]
+                .iter()
+                .map(|s| s.to_string())
+                .collect(),
+            "--dump",
+        ),
+        (
+            ["fidelity", "--seeds", "1000", "--steps", "5", "--out", &p("exists.bin")].iter().map(|s| s.to_string()).collect(),
+            "exists; choose a new file",
+        ),
+    ];
+    for (args, needle) in cases {
+        let r = bin().args(&args).output().unwrap();
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert_eq!(r.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle) && err.trim().lines().count() == 1, "{args:?}: `{err}` lacks `{needle}`");
+    }
+    assert_eq!(entries(&d.join("busy")), ["notes.txt"], "the busy folder was written into");
+    assert_eq!(std::fs::read(d.join("exists.bin")).unwrap(), b"x");
+    for n in ["g1", "g2", "empty", "t1.csv", "t2.csv"] {
+        assert!(!d.join(n).exists(), "{n} was written");
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}

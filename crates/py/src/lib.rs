@@ -215,6 +215,18 @@ impl NativeVecEnv {
         self.venv.len()
     }
 
+    /// `(low, high)` of one copy's observation box.
+    fn observation_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        let s = self.venv.first().observation_space();
+        (s.low.clone(), s.high.clone())
+    }
+
+    /// `(low, high)` of one copy's action box.
+    fn action_bounds(&self) -> (Vec<f32>, Vec<f32>) {
+        let s = self.venv.first().action_space();
+        (s.low.clone(), s.high.clone())
+    }
+
     /// Resets copy `i` with `seed + i` and writes the observations into `obs` `[n × obs_dim]`.
     fn reset(&mut self, py: Python<'_>, seed: u64, mut obs: PyReadwriteArray2<'_, f32>) -> PyResult<()> {
         let (n, d) = (self.venv.len(), self.venv.obs_dim());

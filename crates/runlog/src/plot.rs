@@ -257,6 +257,13 @@ pub struct IntervalRow {
     pub hi: f64,
 }
 
+impl IntervalRow {
+    /// A row drawing `e` (point and interval) under `label`.
+    pub fn new(label: String, color: [u8; 3], e: crate::stats::Estimate) -> Self {
+        Self { label, color, point: e.point, lo: e.lo, hi: e.hi }
+    }
+}
+
 /// rliable's interval plot: one horizontal bar per row from `lo` to `hi`, a tick at the point.
 #[derive(Debug, Clone, PartialEq)]
 pub struct IntervalChart {

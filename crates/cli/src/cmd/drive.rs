@@ -28,12 +28,11 @@ pub fn parse_seeds(text: &str) -> Result<std::ops::RangeInclusive<u64>, CliError
 }
 
 /// Bad input unless the scenario seeds `lo..=hi` lie in the env's scenarios (a seed outside
-/// them would silently stand for another scenario).
+/// them would silently stand for another scenario); `what` names the flag in the message.
 pub fn check_scenarios(env: &DriveEnv, id: &str, what: &str, lo: u64, hi: u64) -> Result<(), CliError> {
     let (first, n) = (env.config().start_seed, env.config().num_scenarios);
     let last = first + (n - 1);
     if lo < first || hi > last {
-        let what = if what == "--seed" { format!("--seed {lo}") } else { what.to_string() };
         return Err(CliError::input(format!(
             "{what} lies outside {id}'s scenarios {first}..{last} (set env num_scenarios / start_seed to widen them)"
         )));
@@ -118,7 +117,7 @@ pub fn trace(a: TraceArgs) -> Result<(), CliError> {
         std::fs::read_to_string(&a.actions).map_err(|e| CliError::input(format!("cannot read --actions {}: {e}", a.actions.display())))?;
     let actions = parse_actions(&text).map_err(|e| CliError::input(format!("--actions {}: {e}", a.actions.display())))?;
     crate::cmd::check_new_file("--out", &a.out)?;
-    check_scenarios(&env, &a.env, "--seed", a.seed, a.seed)?;
+    check_scenarios(&env, &a.env, &format!("--seed {}", a.seed), a.seed, a.seed)?;
     let mut obs = vec![0.0f32; env.observation_space().dim()];
     env.reset(Some(a.seed), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
     let mut header = vec!["step", "x", "y", "heading", "speed_km_h", "reward", "terminated", "truncated"];

@@ -74,19 +74,16 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         Some(dir) => Some(crate::cmd::eval::load_checkpoint(dir, a.checkpoint.as_deref())?),
         None => None,
     };
-    let (env_id, mut set) = match (&loaded, &a.env) {
-        (_, Some(e)) => (e.clone(), vec![]),
-        (Some((plan, _, _)), None) => (plan.run.env.clone(), plan.env.iter().map(|(k, v)| format!("{k}={v}")).collect()),
+    // With --run: the run's env keys, then --set; the run's env unless --env names another.
+    let env_id = match (&a.env, &loaded) {
+        (Some(e), _) => e.clone(),
+        (None, Some((plan, _, _))) => plan.run.env.clone(),
         (None, None) => return Err(CliError::input("--env is required without --run")),
     };
-    if let Some((plan, _, _)) = &loaded
-        && a.env.is_some()
-    {
-        set = plan.env.iter().map(|(k, v)| format!("{k}={v}")).collect();
-    }
+    let mut set: Vec<String> = loaded.iter().flat_map(|(plan, _, _)| plan.env.iter().map(|(k, v)| format!("{k}={v}"))).collect();
     set.extend(a.set.iter().cloned());
     let mut env = drive_env(&env_id, &set)?;
-    crate::cmd::drive::check_scenarios(&env, &env_id, "--seed", a.seed, a.seed)?;
+    crate::cmd::drive::check_scenarios(&env, &env_id, &format!("--seed {}", a.seed), a.seed, a.seed)?;
     let mut obs = vec![0.0f32; env.observation_space().dim()];
     env.reset(Some(a.seed), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
     let opts = RenderOptions { long_side_px: a.long_side, ..RenderOptions::default() };

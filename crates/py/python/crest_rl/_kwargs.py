@@ -1,4 +1,14 @@
-"""Keyword arguments to the ``key=value`` text the Rust envs parse (as the CLI's ``--set``)."""
+"""Keyword arguments to the ``key=value`` text the Rust envs parse (as the CLI's ``--set``),
+and the native envs' bounds to Gymnasium boxes."""
+
+import gymnasium
+import numpy as np
+
+
+def box(bounds):
+    """A float32 ``Box`` from the native ``(low, high)`` lists."""
+    low, high = bounds
+    return gymnasium.spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
 
 
 def _text(value):

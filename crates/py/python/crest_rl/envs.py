@@ -3,7 +3,7 @@
 import gymnasium
 import numpy as np
 
-from ._kwargs import flatten
+from ._kwargs import box, flatten
 from ._native import NativeEnv, is_driving
 
 
@@ -27,10 +27,8 @@ class CrestEnv(gymnasium.Env):
         self.env_id = env_id
         self.render_mode = render_mode
         self._native = NativeEnv(env_id, flatten(kwargs))
-        low, high = self._native.observation_bounds()
-        self.observation_space = gymnasium.spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
-        low, high = self._native.action_bounds()
-        self.action_space = gymnasium.spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
+        self.observation_space = box(self._native.observation_bounds())
+        self.action_space = box(self._native.action_bounds())
         self.max_episode_steps = self._native.max_episode_steps()
 
     def reset(self, *, seed=None, options=None):

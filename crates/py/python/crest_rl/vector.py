@@ -4,7 +4,7 @@ import gymnasium
 import numpy as np
 from gymnasium.vector.utils import batch_space
 
-from ._kwargs import flatten
+from ._kwargs import box, flatten
 from ._native import NativeVecEnv
 
 #: Gymnasium 1.1's name of the autoreset mode this env implements (1.0 has no such key).
@@ -30,13 +30,8 @@ class CrestVectorEnv(gymnasium.vector.VectorEnv):
         self.env_id = env_id
         self.num_envs = int(num_envs)
         self._native = NativeVecEnv(env_id, flatten(kwargs), self.num_envs, threaded)
-        from ._native import NativeEnv
-
-        probe = NativeEnv(env_id, flatten(kwargs))
-        low, high = probe.observation_bounds()
-        self.single_observation_space = gymnasium.spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
-        low, high = probe.action_bounds()
-        self.single_action_space = gymnasium.spaces.Box(np.array(low, np.float32), np.array(high, np.float32), dtype=np.float32)
+        self.single_observation_space = box(self._native.observation_bounds())
+        self.single_action_space = box(self._native.action_bounds())
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         d = self.single_observation_space.shape[0]

@@ -131,9 +131,6 @@ impl PpoConfig {
         if self.n_steps > crate::config::MAX_TRANSITIONS || self.batch_size > crate::config::MAX_TRANSITIONS {
             return Err(format!("ppo.n_steps and ppo.batch_size must be at most {}", crate::config::MAX_TRANSITIONS));
         }
-        if self.hidden.contains(&0) {
-            return Err("ppo.hidden widths must be ≥ 1".into());
-        }
         if !self.log_std_init.is_finite() {
             return Err("ppo.log_std_init must be finite".into());
         }

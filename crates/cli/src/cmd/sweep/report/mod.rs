@@ -341,13 +341,7 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
                     .iter()
                     .enumerate()
                     .filter(|(_, g)| g.runs > 0)
-                    .map(|(i, g)| IntervalRow {
-                        label: format!("{} (n={})", g.label, g.runs),
-                        color: PALETTE[i % PALETTE.len()],
-                        point: g.iqm.point,
-                        lo: g.iqm.lo,
-                        hi: g.iqm.hi,
-                    })
+                    .map(|(i, g)| IntervalRow::new(format!("{} (n={})", g.label, g.runs), PALETTE[i % PALETTE.len()], g.iqm))
                     .collect(),
                 x_range: (primary == Metric::Success).then_some([0.0, 1.0]),
                 reference: None,
@@ -363,13 +357,7 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
                     rows: improvement
                         .iter()
                         .enumerate()
-                        .map(|(i, p)| IntervalRow {
-                            label: format!("{} > {}", p.x, p.y),
-                            color: PALETTE[i % PALETTE.len()],
-                            point: p.probability.point,
-                            lo: p.probability.lo,
-                            hi: p.probability.hi,
-                        })
+                        .map(|(i, p)| IntervalRow::new(format!("{} > {}", p.x, p.y), PALETTE[i % PALETTE.len()], p.probability))
                         .collect(),
                     x_range: Some([0.0, 1.0]),
                     reference: Some(0.5),
