@@ -82,6 +82,60 @@ impl UpdateStats {
     }
 }
 
+/// One on-policy iteration's diagnostics, which `progress.csv` logs after the paper's columns
+/// (rows of off-policy runs leave them empty). Means over the iteration's minibatch updates,
+/// except where a line says the rollout.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OnPolicyDiagnostics {
+    /// 1-based iteration number.
+    pub iteration: u64,
+    /// Estimate of KL(old ‖ new), mean of `(r − 1) − log r`.
+    pub approx_kl: f32,
+    /// Fraction of samples whose ratio left `[1 − clip, 1 + clip]`.
+    pub clip_fraction: f32,
+    /// Mean policy entropy [nats].
+    pub entropy: f32,
+    /// Mean log-std of the policy over the rollout's observations, at collection (NaN if it has none).
+    pub log_std: f32,
+    /// `1 − Var(R − V)/Var(R)` of the rollout's value estimates.
+    pub explained_variance: f32,
+    /// Mean of the rollout's GAE advantages, before any normalisation.
+    pub adv_mean: f32,
+    /// Standard deviation (unbiased) of the rollout's GAE advantages, before any normalisation.
+    pub adv_std: f32,
+    /// Joint gradient norm before clipping.
+    pub grad_norm: f32,
+    /// Fraction of the rollout's sampled action coordinates outside the action box (clipped by the env).
+    pub action_outside: f32,
+}
+
+impl OnPolicyDiagnostics {
+    /// The values as numbers (for resume checkpoints).
+    pub fn to_f64s(&self) -> Vec<f64> {
+        let f = [self.approx_kl, self.clip_fraction, self.entropy, self.log_std, self.explained_variance, self.adv_mean, self.adv_std];
+        std::iter::once(self.iteration as f64)
+            .chain(f.into_iter().map(f64::from))
+            .chain([self.grad_norm as f64, self.action_outside as f64])
+            .collect()
+    }
+
+    /// Inverse of [`OnPolicyDiagnostics::to_f64s`]; `None` unless there are exactly ten values.
+    pub fn from_f64s(v: &[f64]) -> Option<Self> {
+        (v.len() == 10).then(|| OnPolicyDiagnostics {
+            iteration: v[0] as u64,
+            approx_kl: v[1] as f32,
+            clip_fraction: v[2] as f32,
+            entropy: v[3] as f32,
+            log_std: v[4] as f32,
+            explained_variance: v[5] as f32,
+            adv_mean: v[6] as f32,
+            adv_std: v[7] as f32,
+            grad_norm: v[8] as f32,
+            action_outside: v[9] as f32,
+        })
+    }
+}
+
 /// An off-policy learner: a deterministic policy plus an update rule.
 pub trait Agent {
     /// Deterministic actions for `n` observations `[n × obs_dim]`, written to `out` `[n × act_dim]`.

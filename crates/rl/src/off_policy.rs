@@ -127,6 +127,8 @@ pub struct ProgressRow {
     pub updates: u64,
     /// The batch sampler's statistics (coreset samplers only).
     pub sampler: Option<SamplerStats>,
+    /// The latest iteration's diagnostics (on-policy runs only, once an iteration has finished).
+    pub on_policy: Option<crate::OnPolicyDiagnostics>,
 }
 
 /// One evaluation of the deterministic policy.
@@ -472,6 +474,7 @@ pub fn train_from(
                         update: last_stats,
                         updates,
                         sampler: sampler.stats(),
+                        on_policy: None,
                     };
                     hooks.on_progress(&row).map_err(LoopError::Hook)?;
                     progress_rows += 1;

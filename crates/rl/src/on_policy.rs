@@ -11,7 +11,7 @@
 use crate::config::ConfigError;
 use crate::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopError, LoopState, ProgressRow, Recent, RunSummary};
 use crate::rollout::{RolloutBuffer, explained_variance};
-use crate::{Agent, UpdateStats, mean, resume, rng_stream};
+use crate::{Agent, OnPolicyDiagnostics, UpdateStats, mean, resume, rng_stream};
 use crest_env::VecEnv;
 use crest_nn::{CheckpointError, TensorMap};
 use rand::seq::SliceRandom;
@@ -66,8 +66,13 @@ pub struct OnPolicySchedule {
     pub gae_lambda: f32,
     /// Passes over each rollout.
     pub n_epochs: usize,
-    /// Transitions per minibatch (the last minibatch of a pass may be smaller, as SB3).
+    /// Transitions per minibatch.
     pub batch_size: usize,
+    /// Drop the last, smaller minibatch of each pass (torch's `BatchSampler(drop_last=True)`,
+    /// the course) instead of training on it (SB3).
+    pub drop_last: bool,
+    /// Normalise the advantages once over the whole rollout before the epochs (the course).
+    pub normalize_rollout_advantages: bool,
 }
 
 /// One minibatch of a rollout, gathered in shuffled order.
@@ -154,9 +159,33 @@ pub struct IterationStats {
     pub mean_return: f32,
     /// Mean reward of the rollout.
     pub mean_reward: f32,
+    /// Mean log-std of the rollout's sampled actions (NaN if the policy has none).
+    pub log_std: f32,
+    /// Mean of the rollout's GAE advantages, before normalisation.
+    pub adv_mean: f32,
+    /// Unbiased standard deviation of the rollout's GAE advantages, before normalisation.
+    pub adv_std: f32,
+    /// Fraction of the rollout's sampled action coordinates outside the action box.
+    pub action_outside: f32,
 }
 
 impl IterationStats {
+    /// The columns `progress.csv` logs after the paper's.
+    pub fn diagnostics(&self) -> OnPolicyDiagnostics {
+        OnPolicyDiagnostics {
+            iteration: self.iteration,
+            approx_kl: self.update.approx_kl,
+            clip_fraction: self.update.clip_fraction,
+            entropy: self.update.entropy,
+            log_std: self.log_std,
+            explained_variance: self.explained_variance,
+            adv_mean: self.adv_mean,
+            adv_std: self.adv_std,
+            grad_norm: self.update.grad_norm,
+            action_outside: self.action_outside,
+        }
+    }
+
     /// The off-policy columns of `progress.csv`: `critic_loss` = value loss, `actor_loss` = policy
     /// loss, `target_q` = mean GAE return, `current_q1` = mean value, `reward` = mean reward.
     pub fn as_update_stats(&self) -> UpdateStats {
@@ -181,6 +210,10 @@ pub trait OnPolicyAgent {
     /// Samples actions for `n` (normalised) observations: writes the unclipped actions
     /// `[n × act_dim]`, their log-probabilities `[n]` and the values `[n]`.
     fn sample(&mut self, obs: &[f32], n: usize, rng: &mut ChaCha8Rng, actions: &mut [f32], log_probs: &mut [f32], values: &mut [f32]);
+    /// Mean log-std of the actions sampled since the last call, if the policy has a log-std.
+    fn take_sampled_log_std(&mut self) -> Option<f64> {
+        None
+    }
     /// Values of `n` (normalised) observations into `out` `[n]`.
     fn values(&mut self, obs: &[f32], n: usize, out: &mut [f32]);
     /// Deterministic actions (the mean, clipped to the action box) for `n` raw observations.
@@ -287,6 +320,8 @@ pub fn train_from(
     let mut recent = Recent::default();
     let (mut t, mut episodes, mut updates, mut log_count, mut iteration) = (0u64, 0u64, 0u64, 0u64, 0u64);
     let mut last_stats: Option<UpdateStats> = None;
+    let mut last_diag: Option<OnPolicyDiagnostics> = None;
+    let mut outside = 0usize;
     let (mut next_eval, mut next_ckpt) = (cfg.eval_every, cfg.checkpoint_every);
     let (mut progress_rows, mut eval_rows) = (0u64, 0u64);
     if let Some(m) = resume {
@@ -295,6 +330,10 @@ pub fn train_from(
         [t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows] = st.counters;
         (elapsed_before, ep_return, ep_len, recent, last_stats) = (st.elapsed, st.ep_return, st.ep_len, st.recent, st.last_stats);
         iteration = resume::get_u64s(m, "loop.iteration", 1).map_err(bad)?[0];
+        // Checkpoints written before the diagnostics columns lack the key.
+        if m.contains_key("loop.last_diagnostics") {
+            last_diag = OnPolicyDiagnostics::from_f64s(&resume::get_f64s(m, "loop.last_diagnostics").map_err(bad)?);
+        }
         explore_rng = resume::get_rng(m, "loop.rng.explore").map_err(bad)?;
         shuffle_rng = resume::get_rng(m, "loop.rng.shuffle").map_err(bad)?;
         // The policy's view of the current observations, as normalised when they arrived.
@@ -319,6 +358,7 @@ pub fn train_from(
             }
             for (k, (c, &v)) in clipped.iter_mut().zip(acts).enumerate() {
                 *c = v.clamp(space.low[k % a], space.high[k % a]);
+                outside += (*c != v) as usize;
             }
             envs.step(&clipped)?;
             fin_rows.clear();
@@ -365,6 +405,7 @@ pub fn train_from(
                             update: last_stats,
                             updates,
                             sampler: None,
+                            on_policy: last_diag,
                         };
                         hooks.on_progress(&row).map_err(LoopError::Hook)?;
                         progress_rows += 1;
@@ -389,12 +430,21 @@ pub fn train_from(
         agent.values(&obs, n, &mut last_values);
         buf.compute_gae(&last_values, sched.gamma, sched.gae_lambda);
         let rows = buf.rows();
+        let (adv_mean, adv_std) = mean_std(&buf.advantages[..rows]);
+        if sched.normalize_rollout_advantages {
+            // As the course: (A − mean) / max(std, 1e-4), the std unbiased as torch's.
+            let sd = adv_std.max(1e-4);
+            buf.advantages[..rows].iter_mut().for_each(|x| *x = (*x - adv_mean) / sd);
+        }
         let (mut sum, mut count) = (OnPolicyStats::default(), 0usize);
         for _ in 0..sched.n_epochs {
             order.clear();
             order.extend(0..rows);
             order.shuffle(&mut shuffle_rng);
             for idx in order.chunks(batch_size) {
+                if sched.drop_last && idx.len() < batch_size {
+                    continue;
+                }
                 mb.gather(&buf, idx);
                 let s = agent.update(&mb);
                 if !s.is_finite() {
@@ -433,9 +483,15 @@ pub fn train_from(
             mean_value: mean(&buf.values[..rows]),
             mean_return: mean(&buf.returns[..rows]),
             mean_reward: mean(&buf.rewards[..rows]),
+            log_std: agent.take_sampled_log_std().map_or(f32::NAN, |v| v as f32),
+            adv_mean,
+            adv_std,
+            action_outside: outside as f32 / (rows * a).max(1) as f32,
         };
+        outside = 0;
         if count > 0 {
             last_stats = Some(it.as_update_stats());
+            last_diag = Some(it.diagnostics());
         }
         if let Some(f) = on_iteration.as_deref_mut() {
             f(&it);
@@ -471,6 +527,7 @@ pub fn train_from(
             };
             st.write(&mut m, &states);
             resume::put_u64s(&mut m, "loop.iteration", &[iteration]);
+            resume::put_f64s(&mut m, "loop.last_diagnostics", &last_diag.map(|d| d.to_f64s()).unwrap_or_default());
             resume::put_rng(&mut m, "loop.rng.explore", &explore_rng);
             resume::put_rng(&mut m, "loop.rng.shuffle", &shuffle_rng);
             resume::put_f64s(&mut m, "loop.obs", &obs.iter().map(|&v| v as f64).collect::<Vec<_>>());
@@ -496,4 +553,12 @@ pub fn train_from(
         wall_s: elapsed_before + start.elapsed().as_secs_f64(),
         sampler: None,
     })
+}
+
+/// Mean and unbiased standard deviation (as torch's `.std()`), accumulated in f64.
+fn mean_std(x: &[f32]) -> (f32, f32) {
+    let n = x.len();
+    let m = x.iter().map(|&v| v as f64).sum::<f64>() / n.max(1) as f64;
+    let var = x.iter().map(|&v| (v as f64 - m).powi(2)).sum::<f64>() / n.saturating_sub(1).max(1) as f64;
+    (m as f32, var.sqrt() as f32)
 }

@@ -138,7 +138,8 @@ pub fn preset(name: &str, algo: Algo, env: &str) -> Option<TrainConfig> {
             _ => (PpoConfig { normalize_obs: true, ..PpoConfig::default() }, OnPolicyConfig::default()),
         };
         cfg.ppo = Some(ppo);
-        cfg.on_policy = Some(OnPolicyConfig { timeout_as_terminal: name == "paper", ..on });
+        // The course's `done = terminated or truncated`: a time-out is not bootstrapped.
+        cfg.on_policy = Some(OnPolicyConfig { timeout_as_terminal: matches!(name, "paper" | "ddpg-s"), ..on });
         return Some(cfg);
     }
     let (lp, gamma, lr, hidden, delay_ddpg) = match name {

@@ -293,7 +293,15 @@ struct Probe {
 
 impl OnPolicyAgent for Probe {
     fn schedule(&self) -> on_policy::OnPolicySchedule {
-        on_policy::OnPolicySchedule { n_steps: 3, gamma: 1.0, gae_lambda: 1.0, n_epochs: 1, batch_size: 3 }
+        on_policy::OnPolicySchedule {
+            n_steps: 3,
+            gamma: 1.0,
+            gae_lambda: 1.0,
+            n_epochs: 1,
+            batch_size: 3,
+            drop_last: false,
+            normalize_rollout_advantages: false,
+        }
     }
     fn normalize_obs(&mut self, raw: &[f32], _: usize, _: bool, out: &mut [f32]) {
         out.copy_from_slice(raw)

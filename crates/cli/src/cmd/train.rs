@@ -13,8 +13,9 @@ use crest_runlog::csv::Cell;
 use crest_runlog::{CsvWriter, ProgressBar, RunDir};
 use std::path::{Path, PathBuf};
 
-/// The paper's progress.csv columns, in its order, then ours.
-pub const PROGRESS_COLUMNS: [&str; 17] = [
+/// The paper's progress.csv columns, in its order, then ours: the sampler's, then an on-policy
+/// run's per-iteration diagnostics (empty for off-policy runs; [`crest_algo::OnPolicyDiagnostics`]).
+pub const PROGRESS_COLUMNS: [&str; 27] = [
     "log_dir",
     "frame_per_second",
     "episode_reward",
@@ -32,6 +33,16 @@ pub const PROGRESS_COLUMNS: [&str; 17] = [
     "selection_share",
     "mean_weight",
     "distinct_since_refresh",
+    "iteration",
+    "approx_kl",
+    "clip_fraction",
+    "entropy",
+    "log_std",
+    "explained_variance",
+    "adv_mean",
+    "adv_std",
+    "grad_norm",
+    "action_outside",
 ];
 /// eval.csv columns.
 pub const EVAL_COLUMNS: [&str; 3] = ["total_steps", "mean_return", "success_rate"];
@@ -369,7 +380,7 @@ impl Hooks for RunLog {
     }
 
     fn on_progress(&mut self, r: &ProgressRow) -> Result<(), String> {
-        let u = r.update;
+        let (u, d) = (r.update, r.on_policy);
         self.success = r.success_rate;
         let f = |v: Option<f32>| v.map_or(f64::NAN, f64::from);
         let sel = r.sampler.map(|s| s.selection_s / r.total_time.max(1e-9));
@@ -393,6 +404,25 @@ impl Hooks for RunLog {
                 ],
             )
             .map_err(|e| format!("{}: {e}", self.tb.path().display()))?;
+        if let Some(d) = d {
+            let v = |x: f32| x as f64;
+            self.tb
+                .scalars(
+                    r.total_steps,
+                    &[
+                        ("on_policy/approx_kl", v(d.approx_kl)),
+                        ("on_policy/clip_fraction", v(d.clip_fraction)),
+                        ("on_policy/entropy", v(d.entropy)),
+                        ("on_policy/log_std", v(d.log_std)),
+                        ("on_policy/explained_variance", v(d.explained_variance)),
+                        ("on_policy/adv_mean", v(d.adv_mean)),
+                        ("on_policy/adv_std", v(d.adv_std)),
+                        ("on_policy/grad_norm", v(d.grad_norm)),
+                        ("on_policy/action_outside", v(d.action_outside)),
+                    ],
+                )
+                .map_err(|e| format!("{}: {e}", self.tb.path().display()))?;
+        }
         self.progress
             .row(&[
                 self.log_dir.as_str().into(),
@@ -412,6 +442,16 @@ impl Hooks for RunLog {
                 r.sampler.map(|s| s.selection_s / r.total_time.max(1e-9)).into(),
                 r.sampler.map(|s| s.mean_weight).into(),
                 r.sampler.map(|s| s.distinct_since_refresh).into(),
+                d.map(|d| d.iteration).into(),
+                d.map(|d| d.approx_kl).into(),
+                d.map(|d| d.clip_fraction).into(),
+                d.map(|d| d.entropy).into(),
+                d.map(|d| d.log_std).into(),
+                d.map(|d| d.explained_variance).into(),
+                d.map(|d| d.adv_mean).into(),
+                d.map(|d| d.adv_std).into(),
+                d.map(|d| d.grad_norm).into(),
+                d.map(|d| d.action_outside).into(),
             ])
             .map_err(|e| format!("progress.csv: {e}"))
     }

@@ -15,6 +15,11 @@ class CrestEnv(gymnasium.Env):
     is the env's own (``terminated`` or ``truncated`` as MetaDrive's config says), so no
     ``TimeLimit`` is added. ``render_mode="rgb_array"``: ``render()`` returns the top-down
     picture, ``[height, width, 3]`` uint8.
+
+    An env that was never seeded draws its first seed from Gymnasium's ``np_random``, which is
+    seeded from OS entropy, as MetaDrive draws an unseeded reset's scenario from entropy. So
+    unseeded copies in several processes do not all replay one scenario sequence; later
+    unseeded resets continue the env's own stream from that seed.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -30,11 +35,15 @@ class CrestEnv(gymnasium.Env):
         self.observation_space = box(self._native.observation_bounds())
         self.action_space = box(self._native.action_bounds())
         self.max_episode_steps = self._native.max_episode_steps()
+        self._seeded = False
 
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
         if seed is not None and seed < 0:
             raise ValueError(f"seed must be non-negative, got {seed}")
+        if seed is None and not self._seeded:
+            seed = int(self.np_random.integers(0, 2**63 - 1))
+        self._seeded = True
         return self._native.reset(seed)
 
     def step(self, action):

@@ -86,18 +86,26 @@ crate::config_struct! {
         pub vf_coef: f32 = 0.5,
         /// Clip the joint L2 norm of all gradients to this before the Adam step (0 = no clipping).
         pub max_grad_norm: f32 = 0.5,
-        /// Normalise the advantages of each minibatch to mean 0, std 1.
+        /// Normalise the advantages to mean 0, std 1 (per minibatch unless advantage_norm_per_rollout).
         pub normalize_advantage: bool = true,
+        /// With normalize_advantage: once over the whole rollout with the std floored at 1e-4 (the course), not per minibatch with std + 1e-8 (SB3).
+        pub advantage_norm_per_rollout: bool = false,
+        /// Skip the last, smaller minibatch of each epoch (torch BatchSampler drop_last, the course) instead of training on it (SB3).
+        pub drop_last_batch: bool = false,
         /// Hidden layer widths of the policy and of the value network.
         pub hidden: Vec<usize> = vec![64, 64],
         /// Hidden-layer activation: tanh or relu.
         pub activation: HiddenActivation = HiddenActivation::Tanh,
         /// Weight init: orthogonal or normc.
         pub init: PpoInit = PpoInit::Orthogonal,
+        /// Scale of the value head's initial weights: its orthogonal gain or normc row norm (SB3/CleanRL 1.0, the course 0.01).
+        pub vf_head_init: f32 = 1.0,
         /// Log-std: state_independent (a parameter) or state_dependent (policy head output).
         pub log_std: LogStdMode = LogStdMode::StateIndependent,
         /// Initial log-std (the parameter's value, or the log-std head's bias).
         pub log_std_init: f32 = 0.0,
+        /// Clamp a state-dependent log-std to [−20, 2] (SB3, SAC); the course leaves it unbounded.
+        pub clamp_log_std: bool = true,
         /// Normalise observations by running mean and std (SB3 VecNormalize, observations only).
         pub normalize_obs: bool = false,
         /// Clip normalised observations to ±this.
@@ -134,17 +142,28 @@ impl PpoConfig {
         if !self.log_std_init.is_finite() {
             return Err("ppo.log_std_init must be finite".into());
         }
+        if !(self.vf_head_init.is_finite() && self.vf_head_init > 0.0) {
+            return Err(format!("ppo.vf_head_init must be positive, got {}", self.vf_head_init));
+        }
         Ok(())
     }
 }
 
-/// The course's/paper's PPO (baselines.md): 10 envs × 2,000 steps per iteration, lr 5e-5,
-/// 10 epochs, minibatch 256, clip 0.2, γ 0.99, λ 0.95, normc init, 256-256 ReLU, state-dependent
-/// log-std, value weight 1.0, entropy weight 0, gradient-norm clip 10, normalised advantages,
-/// no observation normalisation. Adam ε is left at 1e-5 (the course's value is not recorded).
+/// The course's/paper's PPO, detail for detail as its code (`core/ppo_trainer.py`,
+/// `core/network.py`, `core/buffer.py` of CAWorks-ChrisA/ActorCriticSummarization): 10 envs ×
+/// 2,000 steps per iteration, lr 5e-5, Adam ε 1e-8 (torch's default), 10 epochs, minibatch 256
+/// with the last partial one dropped, clip 0.2, γ 0.99, λ 0.95, normc init (value head 0.01, as
+/// `build_one_mlp` gives both networks), 256-256 ReLU, an unclamped state-dependent log-std,
+/// value weight 1.0, entropy weight 0, one gradient-norm clip at 10 over both networks,
+/// advantages normalised once per rollout, no reward or observation scaling.
 pub fn paper_settings() -> (PpoConfig, OnPolicyConfig) {
     let ppo = PpoConfig {
         lr: 5e-5,
+        adam_eps: 1e-8,
+        vf_head_init: 0.01,
+        clamp_log_std: false,
+        advantage_norm_per_rollout: true,
+        drop_last_batch: true,
         n_steps: 2000,
         batch_size: 256,
         n_epochs: 10,
@@ -202,6 +221,8 @@ pub struct Ppo {
     low: Vec<f32>,
     high: Vec<f32>,
     act_dim: usize,
+    /// Sum and count of the log-stds of the actions sampled since the last report.
+    sampled_log_std: (f64, usize),
     s: Scratch,
 }
 
@@ -224,12 +245,13 @@ struct Scratch {
     norm: Vec<f32>,
 }
 
-fn inits(init: PpoInit) -> (Init, Init) {
+/// (policy, value) inits; `vf_head` scales the value head.
+fn inits(init: PpoInit, vf_head: f32) -> (Init, Init) {
     match init {
         PpoInit::Orthogonal => {
-            (Init::Orthogonal { gain: 2f32.sqrt(), last_gain: 0.01 }, Init::Orthogonal { gain: 2f32.sqrt(), last_gain: 1.0 })
+            (Init::Orthogonal { gain: 2f32.sqrt(), last_gain: 0.01 }, Init::Orthogonal { gain: 2f32.sqrt(), last_gain: vf_head })
         }
-        PpoInit::Normc => (Init::Normc { std: 1.0, last_std: 0.01 }, Init::Normc { std: 1.0, last_std: 1.0 }),
+        PpoInit::Normc => (Init::Normc { std: 1.0, last_std: 0.01 }, Init::Normc { std: 1.0, last_std: vf_head }),
     }
 }
 
@@ -245,7 +267,7 @@ impl Ppo {
             HiddenActivation::Tanh => Activation::Tanh,
             HiddenActivation::Relu => Activation::Relu,
         };
-        let (pi_init, vf_init) = inits(cfg.init);
+        let (pi_init, vf_init) = inits(cfg.init, cfg.vf_head_init);
         let head = if cfg.log_std == LogStdMode::StateDependent { 2 * a } else { a };
         let sizes = |out: usize| -> Vec<usize> { std::iter::once(obs_dim).chain(cfg.hidden.iter().copied()).chain([out]).collect() };
         let mut policy = Mlp::new(&sizes(head), act, Activation::Identity, pi_init, rng);
@@ -271,6 +293,7 @@ impl Ppo {
             low: action_space.low.clone(),
             high: action_space.high.clone(),
             act_dim: a,
+            sampled_log_std: (0.0, 0),
             cfg,
             s: Scratch::default(),
         })
@@ -299,10 +322,11 @@ impl Ppo {
                 lstd.chunks_exact_mut(a).for_each(|r| r.copy_from_slice(&self.log_std));
             }
             LogStdMode::StateDependent => {
+                let (lo, hi) = if self.cfg.clamp_log_std { LOG_STD_BOUNDS } else { (f32::NEG_INFINITY, f32::INFINITY) };
                 for (b, row) in out.chunks_exact(2 * a).enumerate() {
                     mean[b * a..(b + 1) * a].copy_from_slice(&row[..a]);
                     for j in 0..a {
-                        lstd[b * a + j] = row[a + j].clamp(LOG_STD_BOUNDS.0, LOG_STD_BOUNDS.1);
+                        lstd[b * a + j] = row[a + j].clamp(lo, hi);
                     }
                 }
             }
@@ -316,7 +340,8 @@ impl Ppo {
     pub fn loss_and_grads(&mut self, mb: &Minibatch) -> OnPolicyStats {
         let (b, a) = (mb.size, self.act_dim);
         let c = &self.cfg;
-        let (clip, clip_vf, ent_coef, vf_coef, mode) = (c.clip_range, c.clip_range_vf, c.ent_coef, c.vf_coef, c.log_std);
+        let (clip, clip_vf, ent_coef, vf_coef, mode, clamp) =
+            (c.clip_range, c.clip_range_vf, c.ent_coef, c.vf_coef, c.log_std, c.clamp_log_std);
         if b == 0 {
             self.pi_grads.fill(0.0);
             self.vf_grads.fill(0.0);
@@ -324,11 +349,12 @@ impl Ppo {
             return OnPolicyStats::default();
         }
         let inv = 1.0 / b as f32;
-        // ALGO LOGIC: advantage normalisation per minibatch (unbiased std, as torch's .std()).
+        // ALGO LOGIC: advantage normalisation per minibatch (unbiased std, as torch's .std());
+        // per rollout, the loop has done it already.
         let s = &mut self.s;
         s.adv.clear();
         s.adv.extend_from_slice(&mb.advantages);
-        if c.normalize_advantage && b > 1 {
+        if c.normalize_advantage && !c.advantage_norm_per_rollout && b > 1 {
             let m = s.adv.iter().map(|&x| x as f64).sum::<f64>() / b as f64;
             let var = s.adv.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / (b - 1) as f64;
             let sd = var.sqrt() as f32;
@@ -379,7 +405,7 @@ impl Ppo {
                     s.d_out[2 * k * a..(2 * k + 1) * a].copy_from_slice(&s.d_mean[k * a..(k + 1) * a]);
                     for j in 0..a {
                         let raw = out[2 * k * a + a + j];
-                        let inside = (LOG_STD_BOUNDS.0..=LOG_STD_BOUNDS.1).contains(&raw);
+                        let inside = !clamp || (LOG_STD_BOUNDS.0..=LOG_STD_BOUNDS.1).contains(&raw);
                         s.d_out[(2 * k + 1) * a + j] = if inside { s.d_lstd[k * a + j] } else { 0.0 };
                     }
                 }
@@ -443,7 +469,15 @@ impl Ppo {
 impl OnPolicyAgent for Ppo {
     fn schedule(&self) -> OnPolicySchedule {
         let c = &self.cfg;
-        OnPolicySchedule { n_steps: c.n_steps, gamma: c.gamma, gae_lambda: c.gae_lambda, n_epochs: c.n_epochs, batch_size: c.batch_size }
+        OnPolicySchedule {
+            n_steps: c.n_steps,
+            gamma: c.gamma,
+            gae_lambda: c.gae_lambda,
+            n_epochs: c.n_epochs,
+            batch_size: c.batch_size,
+            drop_last: c.drop_last_batch,
+            normalize_rollout_advantages: c.normalize_advantage && c.advantage_norm_per_rollout,
+        }
     }
 
     fn normalize_obs(&mut self, raw: &[f32], n: usize, update: bool, out: &mut [f32]) {
@@ -467,7 +501,14 @@ impl OnPolicyAgent for Ppo {
             *x = m + l.exp() * e;
         }
         gaussian_log_prob(actions, &s.mean, &s.lstd, log_probs);
+        self.sampled_log_std.0 += s.lstd.iter().map(|&l| l as f64).sum::<f64>();
+        self.sampled_log_std.1 += s.lstd.len();
         values.copy_from_slice(self.value.forward(obs, n, &mut self.vf_cache));
+    }
+
+    fn take_sampled_log_std(&mut self) -> Option<f64> {
+        let (sum, count) = std::mem::take(&mut self.sampled_log_std);
+        (count > 0).then(|| sum / count as f64)
     }
 
     fn values(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
