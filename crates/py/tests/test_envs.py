@@ -34,6 +34,23 @@ def test_check_env_passes(env_id):
     env.close()
 
 
+def test_an_unseeded_env_draws_its_first_scenario_from_np_random():
+    # MetaDrive draws an unseeded reset's scenario from OS entropy, so the course's 10 unseeded
+    # copies (one per process) do not share one scenario sequence. crest_rl draws the first seed
+    # from Gymnasium's np_random (entropy unless set); here it is set, so the test is exact.
+    def first_obs(k):
+        env = gym.make("crest_rl/MetaDrive-Tut-Hard-v0").unwrapped
+        env.np_random = np.random.default_rng(k)
+        obs, _ = env.reset()
+        return obs, env.reset()[0]
+
+    runs = [first_obs(k) for k in range(8)]
+    for a, b in zip(runs[0], first_obs(0)):
+        np.testing.assert_array_equal(a, b)
+    distinct = {r[0].tobytes() for r in runs}
+    assert len(distinct) >= 4, f"8 np_random seeds gave only {len(distinct)} distinct first scenarios"
+
+
 def test_render_gives_the_top_down_picture():
     env = gym.make("crest_rl/MetaDrive-Tut-Hard-v0", render_mode="rgb_array")
     env.reset(seed=1003)
