@@ -2,7 +2,7 @@
 //! and loaded into a small TD3 agent, as `train --resume` and `eval` do.
 #![no_main]
 use crest_cli::args::ConfigFlags;
-use crest_cli::cmd::train::Learner;
+use crest_cli::cmd::common::Learner;
 use libfuzzer_sys::fuzz_target;
 use std::sync::OnceLock;
 

@@ -760,7 +760,7 @@ fn the_checkpoint_metadata_runs_the_actor_in_numpy() {
         // crest-rl's own actions.
         let plan = crest_cli::spec::from_file(&d.join("config.toml")).unwrap();
         let space = crest_env::BoxSpace::new(vec![-2.0], vec![2.0]);
-        let mut learner = crest_cli::cmd::train::Learner::build(&plan, 3, &space).unwrap();
+        let mut learner = crest_cli::cmd::common::Learner::build(&plan, 3, &space).unwrap();
         learner.import(&map).unwrap();
         let mut ours = vec![0.0f32; 6];
         learner.act(&obs, 6, &mut ours);

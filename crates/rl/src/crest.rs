@@ -22,10 +22,10 @@
 //!   check interval becomes T = ⌈κ₀/κ · interval_mul⌉ updates and the next selection draws
 //!   P = min(T · batch_num_mul, max_num_sets) random sets.
 
-use crate::Agent;
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::crest_model::{QuadraticModel, model_is_off};
 use crate::sampler::{BatchSampler, SamplerKind, SamplerStats};
+use crate::{Agent, CoresetCritic};
 use crest_coreset::{DiversityStart, Kernel, Optimizer, SelectConfig, Selector, WeightMode};
 use rand::Rng;
 use rand::seq::SliceRandom;
@@ -308,7 +308,7 @@ impl CrestSampler {
     }
 
     /// Draws the random sets, embeds them, selects and snapshots the coresets.
-    fn refresh(&mut self, buffer: &ReplayBuffer, agent: &mut dyn Agent, rng: &mut ChaCha8Rng) -> Result<(), String> {
+    fn refresh(&mut self, buffer: &ReplayBuffer, agent: &mut dyn CoresetCritic, rng: &mut ChaCha8Rng) -> Result<(), String> {
         let c = &self.cfg;
         let (sets, size, k) = (self.stats.next_num_sets as usize, c.set_size, c.coreset_size);
         // Random sets with replacement (np.random.randint in the paper's code).
@@ -334,9 +334,7 @@ impl CrestSampler {
                 self.row_of[i] = r as u32;
             }
             buffer.gather(&self.unique, &mut self.embed_batch);
-            let dim = agent
-                .embed(&self.embed_batch, c.paper_embedding, &mut self.embeddings)
-                .ok_or("this algorithm has no gradient embeddings for the crest sampler")?;
+            let dim = agent.embed(&self.embed_batch, c.paper_embedding, &mut self.embeddings);
             let select_cfg = c.select_config();
             for s in 0..sets {
                 let set = &self.all[s * size..(s + 1) * size];
@@ -371,8 +369,7 @@ impl CrestSampler {
     /// The adaptive rule's state after a selection: the check set (distinct indices of the random
     /// sets, weight 1), the coreset union with mean-one weights, their fixed TD targets, and the
     /// quadratic model of the coreset loss.
-    fn build_model(&mut self, buffer: &ReplayBuffer, agent: &mut dyn Agent, rng: &mut ChaCha8Rng) -> Result<(), String> {
-        const NO_LOSS: &str = "this algorithm exposes no critic loss for the adaptive crest sampler";
+    fn build_model(&mut self, buffer: &ReplayBuffer, agent: &mut dyn CoresetCritic, rng: &mut ChaCha8Rng) -> Result<(), String> {
         self.unique.clear();
         self.unique.extend_from_slice(&self.all);
         self.unique.sort_unstable();
@@ -392,9 +389,8 @@ impl CrestSampler {
         let scale = if sum > 0.0 { (self.model_batch.size as f64 / sum) as f32 } else { 1.0 };
         self.model_batch.weight.iter_mut().for_each(|w| *w *= scale);
 
-        if !agent.td_targets(&self.check_batch, &mut self.check_y) || !agent.td_targets(&self.model_batch, &mut self.model_y) {
-            return Err(NO_LOSS.into());
-        }
+        agent.td_targets(&self.check_batch, &mut self.check_y);
+        agent.td_targets(&self.model_batch, &mut self.model_y);
         let c = &self.cfg;
         self.model = QuadraticModel::build(agent, &self.model_batch, &self.model_y, c.hessian_probes, c.hessian_step, c.hessian_rms, rng)
             .ok_or("the quadratic model of the crest sampler failed (no critic loss, or a non-finite one)")?;
@@ -416,12 +412,12 @@ impl CrestSampler {
 
     /// CREST's check: whether the quadratic model mispredicts the random sets' loss at the
     /// critic's current parameters by more than the threshold (recorded in the stats).
-    fn model_is_off(&mut self, agent: &mut dyn Agent) -> Result<bool, String> {
-        const NO_LOSS: &str = "this algorithm exposes no critic loss for the adaptive crest sampler";
-        if self.cfg.check_current_targets && !agent.td_targets(&self.check_batch, &mut self.check_y) {
-            return Err(NO_LOSS.into());
+    fn model_is_off(&mut self, agent: &mut dyn CoresetCritic) -> Result<bool, String> {
+        const NO_LOSS: &str = "the quadratic model cannot predict at the critic's parameters, or the check loss failed";
+        if self.cfg.check_current_targets {
+            agent.td_targets(&self.check_batch, &mut self.check_y);
         }
-        let l_hat = agent.critic_params().and_then(|p| self.model.predict(p)).ok_or(NO_LOSS)?;
+        let l_hat = self.model.predict(agent.critic_params()).ok_or(NO_LOSS)?;
         let l_true = agent.critic_loss(&self.check_batch, &self.check_y, None).ok_or(NO_LOSS)? as f64;
         self.stats.last_model_error = (l_true - l_hat).abs() / l_true;
         Ok(model_is_off(l_true, l_hat, self.cfg.adaptive_threshold))
@@ -436,6 +432,7 @@ impl BatchSampler for CrestSampler {
         let since = self.prepared - self.last_refresh;
         let scheduled = self.stats.refreshes == 0 || since >= self.cfg.refresh_every;
         let checked = !scheduled && self.cfg.adaptive && since.is_multiple_of(self.stats.check_interval.max(1));
+        let agent = agent.coreset().ok_or("this algorithm exposes no critic for the crest sampler")?;
         let adaptive = checked && self.model_is_off(agent)?;
         if scheduled || adaptive {
             self.refresh(buffer, agent, rng)?;

@@ -15,7 +15,7 @@
 //! - δ is read as `θ_now − θ₀` from the parameters, not accumulated from `−η g_t` (so Adam's
 //!   steps and CREST's 2× gradient quirk do not matter).
 
-use crate::Agent;
+use crate::CoresetCritic;
 use crate::buffer::Batch;
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
@@ -85,7 +85,7 @@ impl QuadraticModel {
     /// critic loss or the loss is not finite.
     /// `probes`, `step` and `rms` are those of [`hutchinson_diagonal`].
     pub fn build(
-        agent: &mut dyn Agent,
+        agent: &mut dyn CoresetCritic,
         batch: &Batch,
         y: &[f32],
         probes: usize,
@@ -93,7 +93,7 @@ impl QuadraticModel {
         rms: bool,
         rng: &mut ChaCha8Rng,
     ) -> Option<Self> {
-        let theta0 = agent.critic_params()?.to_vec();
+        let theta0 = agent.critic_params().to_vec();
         let mut g = Vec::new();
         let l0 = agent.critic_loss(batch, y, Some(&mut g))?;
         if !l0.is_finite() || g.len() != theta0.len() {
@@ -101,7 +101,7 @@ impl QuadraticModel {
         }
         let mut c = Vec::new();
         let grad_at = |point: &[f32], grad: &mut Vec<f32>| {
-            let params = agent.critic_params()?;
+            let params = agent.critic_params();
             if params.len() != point.len() {
                 return None;
             }
@@ -109,7 +109,7 @@ impl QuadraticModel {
             agent.critic_loss(batch, y, Some(grad)).map(|_| ())
         };
         let ok = hutchinson_diagonal(&theta0, probes, step, rms, rng, grad_at, &mut c);
-        agent.critic_params()?.copy_from_slice(&theta0);
+        agent.critic_params().copy_from_slice(&theta0);
         ok?;
         Some(Self { theta0, l0: l0 as f64, g, c })
     }

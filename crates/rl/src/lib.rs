@@ -155,33 +155,32 @@ pub trait Agent {
     fn actor_spec(&self) -> Option<actor_spec::ActorSpec> {
         None
     }
-    /// Per-sample last-layer gradient embeddings of `batch` for coreset selection, written to
-    /// `out` `[batch.size × dim]`; returns `dim`, or `None` if the agent has none.
+    /// The critic CREST's sampler reads, if the agent exposes one (DDPG, TD3, SAC).
+    fn coreset(&mut self) -> Option<&mut dyn CoresetCritic> {
+        None
+    }
+}
+
+/// What the CREST sampler needs from an off-policy agent: per-sample gradient embeddings
+/// (crest.md §1.3) and, for its quadratic loss model (crest.md §2.6), the critic's parameters,
+/// TD targets and loss. "The critic" is DDPG's critic, or the first critic of TD3 and SAC; the
+/// TD target is the one that critic is trained on, without exploration or smoothing noise, and
+/// the embedding's critic block uses that same target.
+pub trait CoresetCritic {
+    /// Per-sample last-layer gradient embeddings of `batch`, written to `out`
+    /// `[batch.size × dim]`; returns `dim`.
     ///
     /// `paper_variant` adds the DDPG-S code's side effect, `−h_c(s, π(s))`, to the critic block
     /// (crest.md §1.3).
-    fn embed(&mut self, _batch: &Batch, _paper_variant: bool, _out: &mut Vec<f32>) -> Option<usize> {
-        None
-    }
-
-    // CREST's quadratic loss model (crest.md §2.6) reads the critic through the three methods
-    // below. "The critic" is DDPG's critic, or the first critic of TD3 and SAC.
-
-    /// The critic's flat parameters, to read and perturb; `None` if the agent exposes none.
-    fn critic_params(&mut self) -> Option<&mut [f32]> {
-        None
-    }
-    /// The TD targets of `batch` under the current target networks, without exploration or
-    /// smoothing noise, written to `y` `[batch.size]`; `false` if the agent has none.
-    fn td_targets(&mut self, _batch: &Batch, _y: &mut Vec<f32>) -> bool {
-        false
-    }
+    fn embed(&mut self, batch: &Batch, paper_variant: bool, out: &mut Vec<f32>) -> usize;
+    /// The critic's flat parameters, to read and perturb.
+    fn critic_params(&mut self) -> &mut [f32];
+    /// The TD targets of `batch` under the current target networks, written to `y` `[batch.size]`.
+    fn td_targets(&mut self, batch: &Batch, y: &mut Vec<f32>);
     /// The critic's weighted TD loss `(1/B) Σ_b w_b (Q(s_b, a_b) − y_b)²` at its current
     /// parameters, with the targets `y` held fixed; when `grad` is given, ∂L/∂(critic params) is
-    /// written into it (resized). `None` if the agent has no such loss or `y` has the wrong length.
-    fn critic_loss(&mut self, _batch: &Batch, _y: &[f32], _grad: Option<&mut Vec<f32>>) -> Option<f32> {
-        None
-    }
+    /// written into it (resized). `None` if `y` has the wrong length.
+    fn critic_loss(&mut self, batch: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32>;
 }
 
 /// Stream `k` of the run seeded by `seed`: independent, reproducible RNGs per component

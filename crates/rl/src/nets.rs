@@ -203,42 +203,37 @@ impl<N: HasMlp + Clone> Trained<N> {
     }
 }
 
-/// Scratch space of [`last_layer_embedding`].
+/// Scratch space of [`last_layer_embedding`] (and of the caller's TD targets, `y`).
 #[derive(Debug, Clone, Default)]
 pub struct EmbedScratch {
-    y: Vec<f32>,
+    /// The TD targets of the batch being embedded.
+    pub y: Vec<f32>,
     q: Vec<f32>,
     h_sa: Vec<f32>,
     d_q: Vec<f32>,
     d_act: Vec<f32>,
 }
 
-/// The per-sample last-layer gradients of the DDPG losses, for every transition of `b`
+/// The per-sample last-layer gradients of the DDPG-style losses, for every transition of `b`
 /// (crest.md §1.3), written to `out` `[n × (H_c + act_dim·H_a)]`; returns the width.
 ///
-/// - critic block: `∂(Q − y)²/∂w_c = 2 (Q(s,a) − y) h_c(s,a)`, with `y = r + γ(1 − d) Q'(s', μ'(s'))`;
-///   `paper_variant` subtracts `h_c(s, π(s))`, as the paper's code ends up storing;
+/// - critic block: `∂(Q − y)²/∂w_c = 2 (Q(s,a) − y) h_c(s,a)`, with `y` the TD targets the
+///   critic is trained on (the caller's `CoresetCritic::td_targets`); `paper_variant` subtracts
+///   `h_c(s, π(s))`, as the paper's code ends up storing;
 /// - actor block: `∂(−Q(s, π(s)))/∂W_a = −[∂Q/∂a ⊙ m (1 − tanh² z)] h_a(s)ᵀ`, row-major.
 ///
 /// Biases are left out, as in the paper's code. The networks' caches are overwritten.
-#[allow(clippy::too_many_arguments)]
 pub fn last_layer_embedding(
     actor: &mut Actor,
-    actor_target: &mut Actor,
     critic: &mut Critic,
-    critic_target: &mut Critic,
     b: &crate::buffer::Batch,
-    gamma: f32,
+    y: &[f32],
     paper_variant: bool,
     scratch: &mut EmbedScratch,
     out: &mut Vec<f32>,
 ) -> usize {
     let n = b.size;
     let a = critic.act_dim;
-    let next_act = actor_target.forward(&b.next_obs, n);
-    let q_next = critic_target.forward(&b.next_obs, next_act, n);
-    scratch.y.clear();
-    scratch.y.extend((0..n).map(|i| b.rew[i] + gamma * (1.0 - b.done[i]) * q_next[i]));
     scratch.q.clear();
     scratch.q.extend_from_slice(critic.forward(&b.obs, &b.act, n));
     scratch.h_sa.clear();
@@ -262,7 +257,7 @@ pub fn last_layer_embedding(
     out.resize(n * width, 0.0);
     for i in 0..n {
         let row = &mut out[i * width..(i + 1) * width];
-        let g = 2.0 * (scratch.q[i] - scratch.y[i]);
+        let g = 2.0 * (scratch.q[i] - y[i]);
         for (k, r) in row[..hc].iter_mut().enumerate() {
             *r = g * scratch.h_sa[i * hc + k] - if paper_variant { h_spi[i * hc + k] } else { 0.0 };
         }

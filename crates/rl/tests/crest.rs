@@ -41,24 +41,13 @@ fn embeddings_match_finite_differences_of_the_per_sample_losses() {
     let mut critic = Critic::new(obs, act, &[8, 6], &mut rng);
     let mut critic_t = Critic::new(obs, act, &[8, 6], &mut rng);
     let b = random_batch(n, obs, act, 2);
-    let mut out = Vec::new();
-    let width = last_layer_embedding(
-        &mut actor,
-        &mut actor_t,
-        &mut critic,
-        &mut critic_t,
-        &b,
-        gamma,
-        false,
-        &mut EmbedScratch::default(),
-        &mut out,
-    );
-    assert_eq!(width, 6 + act * 6);
-
     // The TD targets, computed once and then held fixed, as in the per-sample critic loss.
     let next = actor_t.forward(&b.next_obs, n).to_vec();
     let qn = critic_t.forward(&b.next_obs, &next, n).to_vec();
     let y: Vec<f32> = (0..n).map(|i| b.rew[i] + gamma * qn[i]).collect();
+    let mut out = Vec::new();
+    let width = last_layer_embedding(&mut actor, &mut critic, &b, &y, false, &mut EmbedScratch::default(), &mut out);
+    assert_eq!(width, 6 + act * 6);
     let critic_last = *critic.net.layers().last().unwrap();
     let actor_last = *actor.net.layers().last().unwrap();
     for i in 0..n {
@@ -99,7 +88,7 @@ fn embeddings_match_finite_differences_of_the_per_sample_losses() {
 
     // The paper's variant subtracts h_c(s, π(s)) from the critic block, and nothing else changes.
     let mut paper = Vec::new();
-    last_layer_embedding(&mut actor, &mut actor_t, &mut critic, &mut critic_t, &b, gamma, true, &mut EmbedScratch::default(), &mut paper);
+    last_layer_embedding(&mut actor, &mut critic, &b, &y, true, &mut EmbedScratch::default(), &mut paper);
     let pi = actor.forward(&b.obs, n).to_vec();
     critic.forward(&b.obs, &pi, n);
     let h = critic.last_hidden().to_vec();
@@ -219,19 +208,73 @@ fn new_transitions_enter_batches_only_when_asked() {
     assert!(batch.index[8..].iter().all(|&i| i >= 500) && batch.weight[8..] == [1.0; 4]);
 }
 
+/// Issue 15's decision: TD3-S embeds the loss its first critic is trained on. TD3's critics
+/// regress on the clipped double-Q target `r + γ(1 − d) min(Q1', Q2')(s', μ'(s'))` (crest.md
+/// §1.3 defines the embedding as the gradient of the critic's own TD loss); before, the
+/// embedding recomputed DDPG's target from Q1' alone. The smoothing noise is left out, so that
+/// the embedding is a function of the transition (as SAC's at ε = 0).
+#[test]
+fn td3_s_embeds_the_clipped_double_q_target_its_critic_trains_on() {
+    use crest_algo::algo::{Td3, Td3Config};
+    let space = BoxSpace::uniform(1, -2.0, 2.0);
+    let mut agent = Td3::new(Td3Config { hidden: vec![6, 5], gamma: 0.9, ..Td3Config::default() }, 3, &space, &mut rng_stream(4, 0));
+    let (n, h) = (12, 5);
+    // Fresh critics' heads are near zero, so Q1' ≈ Q2'; lowering Q2's target head bias by 0.5
+    // makes the two targets tell apart.
+    let mut map = TensorMap::new();
+    Agent::export(&agent, &mut map);
+    let (_, bias) = map.iter_mut().filter(|(k, t)| k.starts_with("qf2_target") && t.shape == [1]).last().unwrap();
+    bias.data = crest_nn::checkpoint::Data::F32(vec![-0.5]);
+    agent.import(&map).unwrap();
+    let b = random_batch(n, 3, 1, 21);
+    let mut out = Vec::new();
+    let width = agent.embed(&b, false, &mut out);
+    assert_eq!(width, h + h);
+    // The targets by hand, from the exported target networks.
+    let mut y = Vec::new();
+    agent.td_targets(&b, &mut y);
+    let mut map = TensorMap::new();
+    Agent::export(&agent, &mut map);
+    let critic_of = |name: &str| {
+        let mut c = Critic::new(3, 1, &[6, 5], &mut rng_stream(0, 0));
+        c.net.import(name, &map).unwrap();
+        c
+    };
+    let mut actor_t = Actor::new(3, &[6, 5], &space, &mut rng_stream(0, 0));
+    actor_t.net.import("actor_target", &map).unwrap();
+    let (mut q1, mut q1t, mut q2t) = (critic_of("qf1"), critic_of("qf1_target"), critic_of("qf2_target"));
+    let next = actor_t.forward(&b.next_obs, n).to_vec();
+    let a1 = q1t.forward(&b.next_obs, &next, n).to_vec();
+    let a2 = q2t.forward(&b.next_obs, &next, n).to_vec();
+    let q = q1.forward(&b.obs, &b.act, n).to_vec();
+    let hid = q1.last_hidden().to_vec();
+    let mut differs = 0;
+    for i in 0..n {
+        let want = b.rew[i] + 0.9 * (1.0 - b.done[i]) * a1[i].min(a2[i]);
+        assert!((y[i] - want).abs() < 1e-5, "target {i}: {} vs {want}", y[i]);
+        let ddpg = b.rew[i] + 0.9 * (1.0 - b.done[i]) * a1[i];
+        differs += usize::from((want - ddpg).abs() > 1e-4);
+        for k in 0..h {
+            let g = 2.0 * (q[i] - want) * hid[i * h + k];
+            assert!((out[i * width + k] - g).abs() < 1e-4 + 1e-4 * g.abs(), "sample {i} critic {k}: {} vs {g}", out[i * width + k]);
+        }
+    }
+    assert!(differs > 0, "Q2' must undercut Q1' somewhere for the test to tell the targets apart");
+}
+
 #[test]
 fn agents_expose_embeddings_of_the_documented_width() {
     let mut agent = small_agent();
     let b = random_batch(5, 3, 1, 3);
     let mut out = Vec::new();
-    assert_eq!(agent.embed(&b, true, &mut out), Some(16 + 16));
+    assert_eq!(agent.embed(&b, true, &mut out), 16 + 16);
     assert_eq!(out.len(), 5 * 32);
 }
 
 // ---- CREST's adaptive re-selection (crest.md §2.6) ----
 
-use crest_algo::UpdateStats;
 use crest_algo::crest_model::{QuadraticModel, hutchinson_diagonal};
+use crest_algo::{CoresetCritic, UpdateStats};
 use crest_nn::{CheckpointError, TensorMap};
 
 /// On a separable quartic the Hessian is diagonal, so one Rademacher probe gives the diagonal up
@@ -269,11 +312,11 @@ fn hutchinson_approaches_the_exact_diagonal_of_a_critic_loss() {
     let mut b = random_batch(16, 3, 1, 13);
     b.weight = (0..16).map(|i| 0.5 + (i % 3) as f32).collect();
     let mut y = Vec::new();
-    assert!(agent.td_targets(&b, &mut y));
+    agent.td_targets(&b, &mut y);
     // A small step keeps ReLU kinks out of the differences at this point.
     let step = 1e-4f32;
     let model = QuadraticModel::build(&mut agent, &b, &y, 20_000, step, false, &mut rng_stream(14, 9)).unwrap();
-    let theta = agent.critic_params().unwrap().to_vec();
+    let theta = agent.critic_params().to_vec();
     assert_eq!(theta, model.theta0, "the parameters are restored");
     assert_eq!(model.l0 as f32, agent.critic_loss(&b, &y, None).unwrap());
 
@@ -282,12 +325,12 @@ fn hutchinson_approaches_the_exact_diagonal_of_a_critic_loss() {
     let mut exact = vec![0.0f32; p];
     for k in 0..p {
         let at = |agent: &mut Ddpg, v: f32, g: &mut Vec<f32>| {
-            agent.critic_params().unwrap()[k] = v;
+            agent.critic_params()[k] = v;
             agent.critic_loss(&b, &y, Some(g)).unwrap()
         };
         let up = at(&mut agent, theta[k] + step, &mut g_up);
         let down = at(&mut agent, theta[k] - step, &mut g_down);
-        agent.critic_params().unwrap()[k] = theta[k];
+        agent.critic_params()[k] = theta[k];
         exact[k] = (g_up[k] - g_down[k]) / (2.0 * step);
         let fd = (up - down) / (2.0 * step);
         assert!((model.g[k] - fd).abs() < 1e-3 + 1e-2 * fd.abs(), "gradient {k}: {} vs {fd}", model.g[k]);
@@ -338,13 +381,23 @@ impl Agent for Toy {
     fn import(&mut self, _map: &TensorMap) -> Result<(), CheckpointError> {
         Ok(())
     }
-    fn critic_params(&mut self) -> Option<&mut [f32]> {
-        Some(&mut self.theta)
+    fn coreset(&mut self) -> Option<&mut dyn CoresetCritic> {
+        Some(self)
     }
-    fn td_targets(&mut self, batch: &Batch, y: &mut Vec<f32>) -> bool {
+}
+
+/// The toy loss as CREST's critic; it is only used with the random selector, which embeds nothing.
+impl CoresetCritic for Toy {
+    fn embed(&mut self, _batch: &Batch, _paper_variant: bool, out: &mut Vec<f32>) -> usize {
+        out.clear();
+        0
+    }
+    fn critic_params(&mut self) -> &mut [f32] {
+        &mut self.theta
+    }
+    fn td_targets(&mut self, batch: &Batch, y: &mut Vec<f32>) {
         y.clear();
         y.resize(batch.size, 0.0);
-        true
     }
     fn critic_loss(&mut self, batch: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
         if y.len() != batch.size {
@@ -500,7 +553,7 @@ fn the_adaptive_sampler_needs_a_critic_loss_and_valid_knobs() {
     };
     let mut s = CrestSampler::new(cfg.clone());
     let err = s.prepare(&buf, &mut NoLoss(small_agent()), &mut rng_stream(1, 2)).unwrap_err();
-    assert!(err.contains("critic loss"), "{err}");
+    assert!(err.contains("exposes no critic"), "{err}");
     assert!(SamplerConfig { check_every: 0, ..cfg.clone() }.validate().is_err());
     assert!(SamplerConfig { adaptive_threshold: -1.0, ..cfg.clone() }.validate().is_err());
     assert!(SamplerConfig { hessian_step: 0.0, ..cfg }.validate().is_err());

@@ -6,7 +6,7 @@ use crest_algo::buffer::Batch;
 use crest_algo::crest::{CrestSampler, SamplerConfig};
 use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopConfig, LoopParts, ProgressRow};
 use crest_algo::sampler::{BatchSampler, SamplerKind, Uniform};
-use crest_algo::{Agent, rng_stream};
+use crest_algo::{Agent, CoresetCritic, rng_stream};
 use crest_env::{BoxSpace, VecEnv};
 use crest_nn::TensorMap;
 use rand::Rng;
@@ -164,15 +164,15 @@ fn embeddings_match_finite_differences_of_the_per_sample_losses() {
         index: (0..n).collect(),
     };
     let mut out = Vec::new();
-    let width = sac.embed(&b, false, &mut out).unwrap();
+    let width = sac.embed(&b, false, &mut out);
     assert_eq!(width, width_h + act * width_h);
     let mut y = Vec::new();
-    assert!(sac.td_targets(&b, &mut y));
+    sac.td_targets(&b, &mut y);
 
     // Central difference of `loss` in parameter `p` of `params`; None on a kink.
     fn slope(sac: &mut Sac, actor: bool, p: usize, loss: &mut dyn FnMut(&mut Sac) -> f64) -> Option<f64> {
         fn param(sac: &mut Sac, actor: bool, p: usize) -> &mut f32 {
-            if actor { &mut sac.actor_mut().net.params[p] } else { &mut sac.critic_params().unwrap()[p] }
+            if actor { &mut sac.actor_mut().net.params[p] } else { &mut sac.critic_params()[p] }
         }
         let orig = *param(sac, actor, p);
         let base = loss(sac);
@@ -183,7 +183,7 @@ fn embeddings_match_finite_differences_of_the_per_sample_losses() {
         *param(sac, actor, p) = orig;
         (((up - base) - (base - down)).abs() <= 1e-2 * H as f64 + 1e-6).then_some((up - down) / (2.0 * H as f64))
     }
-    let critic_w = sac.critic_params().unwrap().len() - (width_h + 1);
+    let critic_w = sac.critic_params().len() - (width_h + 1);
     let actor_w = sac.actor().net.layers().last().unwrap().w;
     let (mut checked, mut kinks) = (0, 0);
     for i in 0..n {

@@ -2,55 +2,13 @@
 
 use crate::CliError;
 use crate::args::{BenchSimArgs, MapsArgs, TraceArgs};
+use crate::cmd::common::{check_scenarios, drive_env, parse_seeds};
 use crest_algo::rng_stream;
 use crest_env::drive::DriveEnv;
 use crest_env::{Env, Event};
 use crest_runlog::csv::Cell;
 use rand::Rng;
 use std::time::Instant;
-
-/// Parses `A..B` (inclusive, as in "seeds 1000..1019"), `A..=B`, or a single seed.
-pub fn parse_seeds(text: &str) -> Result<std::ops::RangeInclusive<u64>, CliError> {
-    let bad = || CliError::input(format!("--seeds expects A..B (inclusive) or a single seed, got `{text}`"));
-    let (a, b) = match text.split_once("..") {
-        Some((a, b)) => (a, b.trim_start_matches('=')),
-        None => (text, text),
-    };
-    let (a, b): (u64, u64) = (a.trim().parse().map_err(|_| bad())?, b.trim().parse().map_err(|_| bad())?);
-    if a > b {
-        return Err(bad());
-    }
-    const MAX_SEEDS: u64 = 100_000;
-    if b - a >= MAX_SEEDS {
-        return Err(CliError::input(format!("--seeds {text} spans {} seeds; at most {MAX_SEEDS} at a time", (b - a).saturating_add(1))));
-    }
-    Ok(a..=b)
-}
-
-/// Bad input unless the scenario seeds `lo..=hi` lie in the env's scenarios (a seed outside
-/// them would silently stand for another scenario); `what` names the flag in the message.
-pub fn check_scenarios(env: &DriveEnv, id: &str, what: &str, lo: u64, hi: u64) -> Result<(), CliError> {
-    let (first, n) = (env.config().start_seed, env.config().num_scenarios);
-    let last = first + (n - 1);
-    if lo < first || hi > last {
-        return Err(CliError::input(format!(
-            "{what} lies outside {id}'s scenarios {first}..{last} (set env num_scenarios / start_seed to widen them)"
-        )));
-    }
-    Ok(())
-}
-
-/// The driving env `id` with `key=value` overrides, or a clear error for other ids.
-pub fn drive_env(id: &str, set: &[String]) -> Result<DriveEnv, CliError> {
-    let pairs: Vec<(&str, &str)> = set
-        .iter()
-        .map(|kv| kv.split_once('=').ok_or_else(|| CliError::input(format!("--set expects KEY=VALUE, got `{kv}`"))))
-        .collect::<Result<_, _>>()?;
-    if crest_env::drive::DriveConfig::preset(id).is_none() {
-        return Err(CliError::input(format!("`{id}` is not a driving env (see `crest-rl envs`)")));
-    }
-    DriveEnv::from_id(id, pairs).map_err(|e| CliError::input(e.to_string()))
-}
 
 /// One scenario of `crest-rl maps`.
 #[derive(serde::Serialize)]
@@ -180,7 +138,7 @@ pub fn bench_sim(a: BenchSimArgs) -> Result<(), CliError> {
     if a.steps == 0 {
         return Err(CliError::input("--steps must be positive"));
     }
-    let mut env = crate::cmd::train::open_env(&a.env, &[])?;
+    let mut env = crate::cmd::common::open_env(&a.env, &[])?;
     let (d, k) = (env.observation_space().dim(), env.action_space().dim());
     let space = env.action_space().clone();
     let mut obs = vec![0.0f32; d];

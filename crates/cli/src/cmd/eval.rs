@@ -2,7 +2,7 @@
 
 use crate::CliError;
 use crate::args::EvalArgs;
-use crate::cmd::train::{Learner, make_envs};
+use crate::cmd::common::{Learner, make_envs};
 use crest_algo::off_policy::termination_reason;
 use crest_algo::presets::RunPlan;
 use crest_env::Env;
@@ -137,7 +137,7 @@ fn episodes(env_id: &str, keys: &[(&str, &str)], driver: &mut Driver, n: usize, 
     } else if matches!(driver, Driver::Expert(_)) {
         return Err(CliError::input(format!("the expert drives only driving envs, not {env_id}")));
     } else {
-        EvalEnv::Other(crate::cmd::train::open_env(env_id, keys)?)
+        EvalEnv::Other(crate::cmd::common::open_env(env_id, keys)?)
     };
     let (d, k) = (env.get().observation_space().dim(), env.get().action_space().dim());
     let (mut obs, mut act) = (vec![0.0f32; d], vec![0.0f32; k]);

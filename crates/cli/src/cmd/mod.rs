@@ -1,6 +1,7 @@
 //! One module per subcommand.
 
 mod bench;
+pub mod common;
 pub mod drive;
 mod envs;
 pub mod eval;
@@ -17,18 +18,7 @@ use crate::args::{BenchCommand, Cli, Command};
 /// The most threads a command may use.
 pub const MAX_THREADS: usize = 1024;
 
-/// Checks a file a command is about to create: bad input (exit 2) if it exists or its folder
-/// does not, before any work starts.
-pub fn check_new_file(flag: &str, path: &std::path::Path) -> Result<(), CliError> {
-    if path.exists() {
-        return Err(CliError::input(format!("{flag} {} exists; choose a new file", path.display())));
-    }
-    let parent = path.parent().filter(|d| !d.as_os_str().is_empty()).unwrap_or(std::path::Path::new("."));
-    if !parent.is_dir() {
-        return Err(CliError::input(format!("{flag} {}: {} is not a directory", path.display(), parent.display())));
-    }
-    Ok(())
-}
+pub use common::check_new_file;
 
 /// Runs the parsed command.
 pub fn run(cli: Cli) -> Result<(), CliError> {

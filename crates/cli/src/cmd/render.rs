@@ -3,8 +3,8 @@
 
 use crate::CliError;
 use crate::args::{PolicyKind, RenderArgs, ViewKind};
-use crate::cmd::drive::drive_env;
-use crate::cmd::train::Learner;
+use crate::cmd::common::Learner;
+use crate::cmd::common::drive_env;
 use crest_algo::rng_stream;
 use crest_env::Env;
 use crest_env::drive::DriveEnv;
@@ -83,7 +83,7 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     let mut set: Vec<String> = loaded.iter().flat_map(|(plan, _, _)| plan.env.iter().map(|(k, v)| format!("{k}={v}"))).collect();
     set.extend(a.set.iter().cloned());
     let mut env = drive_env(&env_id, &set)?;
-    crate::cmd::drive::check_scenarios(&env, &env_id, &format!("--seed {}", a.seed), a.seed, a.seed)?;
+    crate::cmd::common::check_scenarios(&env, &env_id, &format!("--seed {}", a.seed), a.seed, a.seed)?;
     let mut obs = vec![0.0f32; env.observation_space().dim()];
     env.reset(Some(a.seed), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
     let opts = RenderOptions { long_side_px: a.long_side, ..RenderOptions::default() };

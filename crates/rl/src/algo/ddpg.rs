@@ -10,7 +10,7 @@
 use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
 use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding, td_loss};
-use crate::{Agent, UpdateStats, mean};
+use crate::{Agent, CoresetCritic, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::{CheckpointError, TensorMap, loss};
 use rand_chacha::ChaCha8Rng;
@@ -140,23 +140,8 @@ impl Agent for Ddpg {
         self.critic.export("critic", map);
     }
 
-    fn embed(&mut self, b: &Batch, paper_variant: bool, out: &mut Vec<f32>) -> Option<usize> {
-        let (a, c) = (&mut self.actor, &mut self.critic);
-        let g = self.cfg.gamma;
-        Some(last_layer_embedding(&mut a.online, &mut a.target, &mut c.online, &mut c.target, b, g, paper_variant, &mut self.embed, out))
-    }
-
-    fn critic_params(&mut self) -> Option<&mut [f32]> {
-        Some(&mut self.critic.online.net.params)
-    }
-
-    fn td_targets(&mut self, b: &Batch, y: &mut Vec<f32>) -> bool {
-        self.td_target(b, y);
-        true
-    }
-
-    fn critic_loss(&mut self, b: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
-        td_loss(&mut self.critic.online, b, y, &mut self.d_q, grad)
+    fn coreset(&mut self) -> Option<&mut dyn CoresetCritic> {
+        Some(self)
     }
 
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
@@ -165,5 +150,28 @@ impl Agent for Ddpg {
         }
         self.actor.import("actor", map)?;
         self.critic.import("critic", map)
+    }
+}
+
+impl CoresetCritic for Ddpg {
+    fn embed(&mut self, b: &Batch, paper_variant: bool, out: &mut Vec<f32>) -> usize {
+        let mut y = std::mem::take(&mut self.embed.y);
+        self.td_target(b, &mut y);
+        let w = last_layer_embedding(&mut self.actor.online, &mut self.critic.online, b, &y, paper_variant, &mut self.embed, out);
+        self.embed.y = y;
+        w
+    }
+
+    fn critic_params(&mut self) -> &mut [f32] {
+        &mut self.critic.online.net.params
+    }
+
+    /// `y = r + γ (1 − done) Q'(s', μ'(s'))`, the update's target.
+    fn td_targets(&mut self, b: &Batch, y: &mut Vec<f32>) {
+        self.td_target(b, y);
+    }
+
+    fn critic_loss(&mut self, b: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
+        td_loss(&mut self.critic.online, b, y, &mut self.d_q, grad)
     }
 }

@@ -25,7 +25,7 @@ use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
 use crate::nets::{Critic, Trained, td_loss};
 use crate::nets_gaussian::SquashedGaussianActor;
-use crate::{Agent, UpdateStats, mean};
+use crate::{Agent, CoresetCritic, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::checkpoint::take;
 use crest_nn::{Adam, AdamConfig, CheckpointError, Tensor, TensorMap, loss};
@@ -334,6 +334,27 @@ impl Agent for Sac {
         map.insert("log_alpha_adam.step".into(), Tensor::vector(crest_nn::checkpoint::Data::I64(vec![self.alpha_opt.t as i64])));
     }
 
+    fn coreset(&mut self) -> Option<&mut dyn CoresetCritic> {
+        Some(self)
+    }
+
+    fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
+        if map.contains_key("sac.updates") {
+            self.updates = crate::resume::get_u64s(map, "sac.updates", 1)?[0];
+        }
+        self.actor.net.import("actor", map)?;
+        self.actor_opt.import(&self.actor.net, "actor_adam", map)?;
+        self.q1.import("qf1", map)?;
+        self.q2.import("qf2", map)?;
+        self.log_alpha = take(map, "log_alpha", &[1])?[0];
+        self.alpha_opt.m[0] = take(map, "log_alpha_adam.exp_avg", &[1])?[0];
+        self.alpha_opt.v[0] = take(map, "log_alpha_adam.exp_avg_sq", &[1])?[0];
+        self.alpha_opt.t = crest_nn::checkpoint::take_i64(map, "log_alpha_adam.step")? as u64;
+        Ok(())
+    }
+}
+
+impl CoresetCritic for Sac {
     /// Per-sample last-layer gradients of SAC's two losses at zero policy noise (`ε = 0`, the
     /// sample `ã = tanh μ(s)` in env units; the trait gives no RNG, and ε = 0 makes the embedding
     /// a function of the transition), `[n × (H_c + A·H_a)]`:
@@ -345,7 +366,7 @@ impl Agent for Sac {
     ///   layer weight (row-major, biases and the log-std head left out):
     ///   `[∂L/∂μ_j] h_a(s)ᵀ` with `∂L/∂μ_j = −∂min Q/∂a_j · m_j (1 − ã_j²) + α · 2ã_j(1 − ã_j²)/(1 − ã_j² + 1e-6)`
     ///   in terms of the squashed `ã_j ∈ [−1, 1]` and the half-range `m_j`.
-    fn embed(&mut self, b: &Batch, paper_variant: bool, out: &mut Vec<f32>) -> Option<usize> {
+    fn embed(&mut self, b: &Batch, paper_variant: bool, out: &mut Vec<f32>) -> usize {
         let (n, a, alpha) = (b.size, self.actor.act_dim(), self.alpha());
         let mut y = std::mem::take(&mut self.s.y);
         self.soft_targets(b, None, &mut y);
@@ -397,36 +418,20 @@ impl Agent for Sac {
             }
         }
         self.s.y = y;
-        Some(width)
+        width
     }
 
-    fn critic_params(&mut self) -> Option<&mut [f32]> {
-        Some(&mut self.q1.online.net.params)
+    fn critic_params(&mut self) -> &mut [f32] {
+        &mut self.q1.online.net.params
     }
 
-    /// The soft target at zero policy noise, `a' = tanh μ(s')` (see [`Agent::embed`] for `Sac`).
-    fn td_targets(&mut self, b: &Batch, y: &mut Vec<f32>) -> bool {
+    /// The soft target at zero policy noise, `a' = tanh μ(s')` (see [`CoresetCritic::embed`] for `Sac`).
+    fn td_targets(&mut self, b: &Batch, y: &mut Vec<f32>) {
         self.soft_targets(b, None, y);
-        true
     }
 
     /// The first critic's TD loss.
     fn critic_loss(&mut self, b: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
         td_loss(&mut self.q1.online, b, y, &mut self.s.d_q, grad)
-    }
-
-    fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
-        if map.contains_key("sac.updates") {
-            self.updates = crate::resume::get_u64s(map, "sac.updates", 1)?[0];
-        }
-        self.actor.net.import("actor", map)?;
-        self.actor_opt.import(&self.actor.net, "actor_adam", map)?;
-        self.q1.import("qf1", map)?;
-        self.q2.import("qf2", map)?;
-        self.log_alpha = take(map, "log_alpha", &[1])?[0];
-        self.alpha_opt.m[0] = take(map, "log_alpha_adam.exp_avg", &[1])?[0];
-        self.alpha_opt.v[0] = take(map, "log_alpha_adam.exp_avg_sq", &[1])?[0];
-        self.alpha_opt.t = crest_nn::checkpoint::take_i64(map, "log_alpha_adam.step")? as u64;
-        Ok(())
     }
 }

@@ -9,7 +9,7 @@
 use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
 use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding, td_loss};
-use crate::{Agent, UpdateStats, mean};
+use crate::{Agent, CoresetCritic, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::{CheckpointError, TensorMap, loss};
 use rand_chacha::ChaCha8Rng;
@@ -189,32 +189,8 @@ impl Agent for Td3 {
         self.q2.export("qf2", map);
     }
 
-    fn embed(&mut self, b: &Batch, paper_variant: bool, out: &mut Vec<f32>) -> Option<usize> {
-        let (a, c) = (&mut self.actor, &mut self.q1);
-        let g = self.cfg.gamma;
-        Some(last_layer_embedding(&mut a.online, &mut a.target, &mut c.online, &mut c.target, b, g, paper_variant, &mut self.embed, out))
-    }
-
-    fn critic_params(&mut self) -> Option<&mut [f32]> {
-        Some(&mut self.q1.online.net.params)
-    }
-
-    /// The clipped double-Q target without the smoothing noise:
-    /// `y = r + γ (1 − done) min(Q1'(s', μ'(s')), Q2'(s', μ'(s')))`.
-    fn td_targets(&mut self, b: &Batch, y: &mut Vec<f32>) -> bool {
-        let n = b.size;
-        self.next_act.clear();
-        self.next_act.extend_from_slice(self.actor.target.forward(&b.next_obs, n));
-        let q1n = self.q1.target.forward(&b.next_obs, &self.next_act, n);
-        let q2n = self.q2.target.forward(&b.next_obs, &self.next_act, n);
-        y.clear();
-        y.extend((0..n).map(|i| b.rew[i] + self.cfg.gamma * (1.0 - b.done[i]) * q1n[i].min(q2n[i])));
-        true
-    }
-
-    /// The first critic's TD loss.
-    fn critic_loss(&mut self, b: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
-        td_loss(&mut self.q1.online, b, y, &mut self.d_q, grad)
+    fn coreset(&mut self) -> Option<&mut dyn CoresetCritic> {
+        Some(self)
     }
 
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
@@ -224,5 +200,38 @@ impl Agent for Td3 {
         self.actor.import("actor", map)?;
         self.q1.import("qf1", map)?;
         self.q2.import("qf2", map)
+    }
+}
+
+impl CoresetCritic for Td3 {
+    /// The embedding of the first critic, whose critic block uses the target Q1 is trained on:
+    /// the clipped double-Q target of [`CoresetCritic::td_targets`] (not DDPG's `Q1'` alone).
+    fn embed(&mut self, b: &Batch, paper_variant: bool, out: &mut Vec<f32>) -> usize {
+        let mut y = std::mem::take(&mut self.embed.y);
+        self.td_targets(b, &mut y);
+        let w = last_layer_embedding(&mut self.actor.online, &mut self.q1.online, b, &y, paper_variant, &mut self.embed, out);
+        self.embed.y = y;
+        w
+    }
+
+    fn critic_params(&mut self) -> &mut [f32] {
+        &mut self.q1.online.net.params
+    }
+
+    /// The clipped double-Q target without the smoothing noise:
+    /// `y = r + γ (1 − done) min(Q1'(s', μ'(s')), Q2'(s', μ'(s')))`.
+    fn td_targets(&mut self, b: &Batch, y: &mut Vec<f32>) {
+        let n = b.size;
+        self.next_act.clear();
+        self.next_act.extend_from_slice(self.actor.target.forward(&b.next_obs, n));
+        let q1n = self.q1.target.forward(&b.next_obs, &self.next_act, n);
+        let q2n = self.q2.target.forward(&b.next_obs, &self.next_act, n);
+        y.clear();
+        y.extend((0..n).map(|i| b.rew[i] + self.cfg.gamma * (1.0 - b.done[i]) * q1n[i].min(q2n[i])));
+    }
+
+    /// The first critic's TD loss.
+    fn critic_loss(&mut self, b: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
+        td_loss(&mut self.q1.online, b, y, &mut self.d_q, grad)
     }
 }

@@ -1,53 +1,19 @@
 //! `crest-rl train`: resolve the config, open the run directory, run the loop, write the summary.
 
+mod log;
+
+pub use log::{EPISODE_COLUMNS, EVAL_COLUMNS, PROGRESS_COLUMNS};
+
 use crate::CliError;
 use crate::args::TrainArgs;
-use crest_algo::algo::{Ddpg, Ppo, Sac, Td3};
-use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopParts, ProgressRow};
-use crest_algo::on_policy::{self, OnPolicyAgent, OnPolicyParts};
-use crest_algo::presets::{LearnerPlan, OffPolicyAlgo, RunPlan};
-use crest_algo::{Agent, rng_stream};
-use crest_env::{BoxSpace, VecEnv};
-use crest_nn::{TensorMap, checkpoint};
-use crest_runlog::csv::Cell;
+use crate::cmd::common::{Learner, make_envs, open_env};
+use crest_algo::off_policy::{self, LoopParts};
+use crest_algo::on_policy::{self, OnPolicyParts};
+use crest_algo::presets::{LearnerPlan, RunPlan};
+use crest_nn::checkpoint;
 use crest_runlog::{CsvWriter, ProgressBar, RunDir};
+use log::RunLog;
 use std::path::{Path, PathBuf};
-
-/// The paper's progress.csv columns, in its order, then ours: the sampler's, then an on-policy
-/// run's per-iteration diagnostics (empty for off-policy runs; [`crest_algo::OnPolicyDiagnostics`]).
-pub const PROGRESS_COLUMNS: [&str; 27] = [
-    "log_dir",
-    "frame_per_second",
-    "episode_reward",
-    "total_steps",
-    "total_episodes",
-    "total_time",
-    "target_q",
-    "actor_loss",
-    "critic_loss",
-    "success_rate",
-    "current_q1",
-    "reward",
-    "current_q2",
-    "updates",
-    "selection_share",
-    "mean_weight",
-    "distinct_since_refresh",
-    "iteration",
-    "approx_kl",
-    "clip_fraction",
-    "entropy",
-    "log_std",
-    "explained_variance",
-    "adv_mean",
-    "adv_std",
-    "grad_norm",
-    "action_outside",
-];
-/// eval.csv columns.
-pub const EVAL_COLUMNS: [&str; 3] = ["total_steps", "mean_return", "success_rate"];
-/// episodes.csv columns.
-pub const EPISODE_COLUMNS: [&str; 6] = ["episode", "total_steps", "return", "length", "success", "termination"];
 
 /// `crest-rl train`: trains one run (or resumes one) and writes its run directory.
 pub fn run(a: TrainArgs) -> Result<(), CliError> {
@@ -215,17 +181,6 @@ pub fn print_config(a: crate::args::ConfigFlags) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Env `id` with the env config keys `keys`: built in, or through the Python bridge for
-/// `gym:<id>` and `metadrive:<id>`.
-pub fn open_env(id: &str, keys: &[(&str, &str)]) -> Result<Box<dyn crest_env::Env>, CliError> {
-    let r = if crest_bridge::is_bridge_id(id) {
-        crest_bridge::make(id, keys.iter().copied())
-    } else {
-        crest_env::make_with(id, keys.iter().copied())
-    };
-    r.map_err(|e| CliError::input(e.to_string()))
-}
-
 /// Refuses a run whose replay buffer or rollout alone would not fit in the memory available
 /// now (`MemAvailable` of /proc/meminfo): an allocation that fails aborts the process, after
 /// the run directory was written.
@@ -273,60 +228,6 @@ fn probe_first_step(id: &str, keys: &[(&str, &str)]) -> Result<(), CliError> {
     })
 }
 
-/// `n` copies of env `id` with the env config keys `keys`.
-pub fn make_envs(id: &str, keys: &[(&str, &str)], n: usize, threaded: bool) -> Result<VecEnv, CliError> {
-    if crest_bridge::is_bridge_id(id) {
-        return crest_bridge::make_vec(id, keys.iter().copied(), n, threaded).map_err(|e| CliError::input(e.to_string()));
-    }
-    let envs = (0..n).map(|_| open_env(id, keys)).collect::<Result<Vec<_>, _>>()?;
-    Ok(VecEnv::new(envs, threaded))
-}
-
-/// The agent of a run, by loop kind.
-pub enum Learner {
-    /// DDPG, DDPG-S, TD3, SAC.
-    Off(Box<dyn Agent>),
-    /// PPO.
-    On(Box<dyn OnPolicyAgent>),
-}
-
-impl Learner {
-    /// Fresh networks for the plan's algorithm, initialised from RNG stream 0 of the run seed.
-    pub fn build(plan: &RunPlan, obs_dim: usize, space: &BoxSpace) -> Result<Learner, CliError> {
-        let mut rng = rng_stream(plan.run.seed, 0);
-        Ok(match &plan.learner {
-            LearnerPlan::OffPolicy { algo: OffPolicyAlgo::Ddpg(c), .. } => {
-                Learner::Off(Box::new(Ddpg::new(c.clone(), obs_dim, space, &mut rng)))
-            }
-            LearnerPlan::OffPolicy { algo: OffPolicyAlgo::Td3(c), .. } => {
-                Learner::Off(Box::new(Td3::new(c.clone(), obs_dim, space, &mut rng)))
-            }
-            LearnerPlan::OffPolicy { algo: OffPolicyAlgo::Sac(c), .. } => {
-                Learner::Off(Box::new(Sac::new(c.clone(), obs_dim, space, &mut rng)))
-            }
-            LearnerPlan::OnPolicy { ppo, .. } => Learner::On(Box::new(
-                Ppo::new(ppo.clone(), obs_dim, space, &mut rng).map_err(|e| CliError::input(format!("invalid [ppo] config: {e}")))?,
-            )),
-        })
-    }
-
-    /// Loads parameters and optimiser state saved by a run.
-    pub fn import(&mut self, map: &TensorMap) -> Result<(), crest_nn::CheckpointError> {
-        match self {
-            Learner::Off(agent) => agent.import(map),
-            Learner::On(agent) => agent.import(map),
-        }
-    }
-
-    /// Deterministic actions for `n` observations.
-    pub fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
-        match self {
-            Learner::Off(agent) => agent.act(obs, n, out),
-            Learner::On(agent) => agent.act(obs, n, out),
-        }
-    }
-}
-
 /// A checkpoint's `__metadata__` (text, as safetensors requires): the run's config.toml (so a
 /// resume or eval can tell an edit), and what code outside crest-rl needs to run the actor:
 /// `crest.algo`, `crest.env`, `crest.obs_dim`, `crest.act_dim`, and `crest.actor`, the JSON of
@@ -347,141 +248,6 @@ fn checkpoint_metadata(plan: &RunPlan, learner: &Learner, obs_dim: usize, act_di
         m.insert("crest.actor".to_string(), serde_json::to_string(&spec).expect("actor specs serialise"));
     }
     m
-}
-
-/// The loop's hooks, writing the run directory.
-struct RunLog {
-    dir: RunDir,
-    progress: CsvWriter,
-    episodes: CsvWriter,
-    eval: CsvWriter,
-    /// TensorBoard events: the progress rows' numbers and the evaluations.
-    tb: crest_runlog::tfevents::EventWriter,
-    log_dir: String,
-    bar: ProgressBar,
-    /// The latest progress row's success rate, for the progress line.
-    success: f64,
-    /// The `__metadata__` of every checkpoint (see [`checkpoint_metadata`]).
-    meta: std::collections::BTreeMap<String, String>,
-}
-
-impl Hooks for RunLog {
-    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), String> {
-        self.episodes
-            .row(&[
-                ep.episode.into(),
-                ep.total_steps.into(),
-                ep.ret.into(),
-                ep.length.into(),
-                ep.success.into(),
-                ep.termination.as_str().into(),
-            ])
-            .map_err(|e| format!("episodes.csv: {e}"))
-    }
-
-    fn on_progress(&mut self, r: &ProgressRow) -> Result<(), String> {
-        let (u, d) = (r.update, r.on_policy);
-        self.success = r.success_rate;
-        let f = |v: Option<f32>| v.map_or(f64::NAN, f64::from);
-        let sel = r.sampler.map(|s| s.selection_s / r.total_time.max(1e-9));
-        self.tb
-            .scalars(
-                r.total_steps,
-                &[
-                    ("rollout/episode_reward", r.episode_reward),
-                    ("rollout/success_rate", r.success_rate),
-                    ("time/frame_per_second", r.frame_per_second),
-                    ("train/target_q", f(u.map(|u| u.target_q))),
-                    ("train/actor_loss", f(u.and_then(|u| u.actor_loss))),
-                    ("train/critic_loss", f(u.map(|u| u.critic_loss))),
-                    ("train/current_q1", f(u.map(|u| u.current_q1))),
-                    ("train/current_q2", f(u.and_then(|u| u.current_q2))),
-                    ("train/reward", f(u.map(|u| u.reward))),
-                    ("train/updates", r.updates as f64),
-                    ("crest/selection_share", sel.unwrap_or(f64::NAN)),
-                    ("crest/mean_weight", r.sampler.map_or(f64::NAN, |s| s.mean_weight)),
-                    ("crest/distinct_since_refresh", r.sampler.map_or(f64::NAN, |s| s.distinct_since_refresh as f64)),
-                ],
-            )
-            .map_err(|e| format!("{}: {e}", self.tb.path().display()))?;
-        if let Some(d) = d {
-            let v = |x: f32| x as f64;
-            self.tb
-                .scalars(
-                    r.total_steps,
-                    &[
-                        ("on_policy/approx_kl", v(d.approx_kl)),
-                        ("on_policy/clip_fraction", v(d.clip_fraction)),
-                        ("on_policy/entropy", v(d.entropy)),
-                        ("on_policy/log_std", v(d.log_std)),
-                        ("on_policy/explained_variance", v(d.explained_variance)),
-                        ("on_policy/adv_mean", v(d.adv_mean)),
-                        ("on_policy/adv_std", v(d.adv_std)),
-                        ("on_policy/grad_norm", v(d.grad_norm)),
-                        ("on_policy/action_outside", v(d.action_outside)),
-                    ],
-                )
-                .map_err(|e| format!("{}: {e}", self.tb.path().display()))?;
-        }
-        self.progress
-            .row(&[
-                self.log_dir.as_str().into(),
-                Cell::Int(r.frame_per_second as i64),
-                r.episode_reward.into(),
-                r.total_steps.into(),
-                r.total_episodes.into(),
-                r.total_time.into(),
-                u.map(|u| u.target_q).into(),
-                u.and_then(|u| u.actor_loss).into(),
-                u.map(|u| u.critic_loss).into(),
-                r.success_rate.into(),
-                u.map(|u| u.current_q1).into(),
-                u.map(|u| u.reward).into(),
-                u.and_then(|u| u.current_q2).into(),
-                r.updates.into(),
-                r.sampler.map(|s| s.selection_s / r.total_time.max(1e-9)).into(),
-                r.sampler.map(|s| s.mean_weight).into(),
-                r.sampler.map(|s| s.distinct_since_refresh).into(),
-                d.map(|d| d.iteration).into(),
-                d.map(|d| d.approx_kl).into(),
-                d.map(|d| d.clip_fraction).into(),
-                d.map(|d| d.entropy).into(),
-                d.map(|d| d.log_std).into(),
-                d.map(|d| d.explained_variance).into(),
-                d.map(|d| d.adv_mean).into(),
-                d.map(|d| d.adv_std).into(),
-                d.map(|d| d.grad_norm).into(),
-                d.map(|d| d.action_outside).into(),
-            ])
-            .map_err(|e| format!("progress.csv: {e}"))
-    }
-
-    fn on_eval(&mut self, ev: &EvalRecord) -> Result<(), String> {
-        self.tb
-            .scalars(ev.total_steps, &[("eval/mean_return", ev.mean_return), ("eval/success_rate", ev.success_rate)])
-            .map_err(|e| format!("{}: {e}", self.tb.path().display()))?;
-        self.eval.row(&[ev.total_steps.into(), ev.mean_return.into(), ev.success_rate.into()]).map_err(|e| format!("eval.csv: {e}"))
-    }
-
-    fn on_checkpoint(&mut self, total_steps: u64, tensors: &TensorMap, last: bool) -> Result<(), String> {
-        let name = if last { "checkpoints/final.safetensors".to_string() } else { format!("checkpoints/step_{total_steps}.safetensors") };
-        self.dir.write_atomic(&name, &checkpoint::encode_with(tensors, &self.meta)).map_err(|e| e.to_string())?;
-        if !last {
-            // Keep only the newest resume checkpoint: with the replay buffer inside, they are large.
-            if let Ok((_, older)) = latest_checkpoint_before(self.dir.path(), total_steps) {
-                let _ = std::fs::remove_file(older);
-            }
-        }
-        Ok(())
-    }
-
-    fn on_tick(&mut self, total_steps: u64, recent_return: f64) {
-        self.bar.update(total_steps, recent_return, self.success);
-    }
-
-    fn stop_requested(&mut self) -> bool {
-        crate::signals::received().is_some()
-    }
 }
 
 /// `step_<N>.safetensors` files of a run, by step.
