@@ -6,11 +6,10 @@
 //! `cargo run --release -p crest-algo --example ppo_pendulum [steps] [seeds…]`
 
 use crest_algo::algo::ppo::{Ppo, pendulum_settings};
-use crest_algo::off_policy::{EpisodeRecord, EvalRecord, Hooks, ProgressRow};
+use crest_algo::bookkeeping::{EpisodeRecord, Hooks};
 use crest_algo::on_policy::{self, OnPolicyParts};
 use crest_algo::rng_stream;
 use crest_env::VecEnv;
-use crest_nn::TensorMap;
 
 /// Keeps the finished episodes.
 #[derive(Default)]
@@ -19,15 +18,6 @@ struct Episodes(Vec<EpisodeRecord>);
 impl Hooks for Episodes {
     fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), String> {
         self.0.push(ep.clone());
-        Ok(())
-    }
-    fn on_progress(&mut self, _: &ProgressRow) -> Result<(), String> {
-        Ok(())
-    }
-    fn on_eval(&mut self, _: &EvalRecord) -> Result<(), String> {
-        Ok(())
-    }
-    fn on_checkpoint(&mut self, _: u64, _: &TensorMap, _: bool) -> Result<(), String> {
         Ok(())
     }
 }

@@ -7,29 +7,16 @@
 //! last-10 returns −207.9, −147.4, −153.0 for seeds 0, 1, 2 after 20k steps, 150–180 s each.
 
 use crest_algo::algo::{Sac, SacConfig};
-use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopConfig, LoopParts, ProgressRow};
+use crest_algo::bookkeeping::Hooks;
+use crest_algo::off_policy::{self, LoopConfig, LoopParts};
 use crest_algo::rng_stream;
 use crest_algo::sampler::Uniform;
 use crest_env::VecEnv;
-use crest_nn::TensorMap;
 
 /// Discards everything the loop reports.
 struct Quiet;
 
-impl Hooks for Quiet {
-    fn on_episode(&mut self, _: &EpisodeRecord) -> Result<(), String> {
-        Ok(())
-    }
-    fn on_progress(&mut self, _: &ProgressRow) -> Result<(), String> {
-        Ok(())
-    }
-    fn on_eval(&mut self, _: &EvalRecord) -> Result<(), String> {
-        Ok(())
-    }
-    fn on_checkpoint(&mut self, _: u64, _: &TensorMap, _: bool) -> Result<(), String> {
-        Ok(())
-    }
-}
+impl Hooks for Quiet {}
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();

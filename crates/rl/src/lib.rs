@@ -12,6 +12,7 @@
 
 pub mod actor_spec;
 pub mod algo;
+pub mod bookkeeping;
 pub mod buffer;
 pub mod config;
 pub mod crest;
@@ -136,10 +137,15 @@ impl OnPolicyDiagnostics {
     }
 }
 
-/// An off-policy learner: a deterministic policy plus an update rule.
-pub trait Agent {
-    /// Deterministic actions for `n` observations `[n × obs_dim]`, written to `out` `[n × act_dim]`.
+/// A deterministic policy: what evaluation, rendering and `eval` run.
+pub trait Policy {
+    /// Deterministic actions for `n` raw observations `[n × obs_dim]`, written to `out`
+    /// `[n × act_dim]` (within the action box).
     fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]);
+}
+
+/// An off-policy learner: a deterministic policy plus an update rule.
+pub trait Agent: Policy {
     /// Exploration actions of a stochastic policy (SAC samples π); returns `false` when the agent
     /// has none, and the loop then adds Gaussian noise to [`Agent::act`] instead.
     fn explore(&mut self, _obs: &[f32], _n: usize, _rng: &mut ChaCha8Rng, _out: &mut [f32]) -> bool {

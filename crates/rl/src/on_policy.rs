@@ -3,20 +3,18 @@
 //! collect `n_steps` from every env with the current stochastic policy → GAE(λ) →
 //! `n_epochs` passes of shuffled minibatch updates → log, until the step budget is spent.
 //! This file is plumbing (CleanRL's `TRY NOT TO MODIFY`); the algorithm lives in `algo/ppo.rs`.
-//! It does no IO: it reports through the same [`Hooks`] as the off-policy loop, with the same
-//! [`EpisodeRecord`]s, [`ProgressRow`]s (the paper's rule: a row at an episode end once more
-//! than `log_freq` steps passed) and [`RunSummary`]. A run does whole rollouts, so it stops
-//! at the first rollout end at or past the budget (SB3's `learn`).
+//! It does no IO: it reports through the same [`Hooks`] as the off-policy loop, and keeps its
+//! counters, schedules and resume state in the same [`Tally`]. A run does whole rollouts, so it
+//! stops at the first rollout end at or past the budget (SB3's `learn`).
 
+use crate::bookkeeping::{Hooks, LoopError, RunSummary, Schedule, Tally};
 use crate::config::ConfigError;
-use crate::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopError, LoopState, ProgressRow, Recent, RunSummary};
 use crate::rollout::{RolloutBuffer, explained_variance};
-use crate::{Agent, OnPolicyDiagnostics, UpdateStats, mean, resume, rng_stream};
+use crate::{OnPolicyDiagnostics, Policy, UpdateStats, mean, resume, rng_stream};
 use crest_env::VecEnv;
 use crest_nn::{CheckpointError, TensorMap};
 use rand::seq::SliceRandom;
 use rand_chacha::ChaCha8Rng;
-use std::time::Instant;
 
 crate::config_struct! {
     /// Settings of the on-policy loop, shared by every on-policy algorithm.
@@ -136,6 +134,30 @@ pub struct OnPolicyStats {
 }
 
 impl OnPolicyStats {
+    /// Adds `o` field by field.
+    pub fn add(&mut self, o: &OnPolicyStats) {
+        self.loss += o.loss;
+        self.policy_loss += o.policy_loss;
+        self.value_loss += o.value_loss;
+        self.entropy += o.entropy;
+        self.approx_kl += o.approx_kl;
+        self.clip_fraction += o.clip_fraction;
+        self.grad_norm += o.grad_norm;
+    }
+
+    /// Every field divided by `c` (the mean of `c` added statistics).
+    pub fn divided(&self, c: f32) -> OnPolicyStats {
+        OnPolicyStats {
+            loss: self.loss / c,
+            policy_loss: self.policy_loss / c,
+            value_loss: self.value_loss / c,
+            entropy: self.entropy / c,
+            approx_kl: self.approx_kl / c,
+            clip_fraction: self.clip_fraction / c,
+            grad_norm: self.grad_norm / c,
+        }
+    }
+
     /// Whether every statistic is finite.
     pub fn is_finite(&self) -> bool {
         [self.loss, self.policy_loss, self.value_loss, self.entropy, self.approx_kl, self.grad_norm].iter().all(|v| v.is_finite())
@@ -201,7 +223,7 @@ impl IterationStats {
 }
 
 /// An on-policy learner: a stochastic policy with a value function, and a minibatch update rule.
-pub trait OnPolicyAgent {
+pub trait OnPolicyAgent: Policy {
     /// The rollout and update schedule.
     fn schedule(&self) -> OnPolicySchedule;
     /// Writes the policy's view of `n` raw observations into `out` (same length); `update`
@@ -216,8 +238,6 @@ pub trait OnPolicyAgent {
     }
     /// Values of `n` (normalised) observations into `out` `[n]`.
     fn values(&mut self, obs: &[f32], n: usize, out: &mut [f32]);
-    /// Deterministic actions (the mean, clipped to the action box) for `n` raw observations.
-    fn act(&mut self, raw_obs: &[f32], n: usize, out: &mut [f32]);
     /// One gradient step on a minibatch.
     fn update(&mut self, mb: &Minibatch) -> OnPolicyStats;
     /// Adds every parameter, optimiser and normalisation tensor to `map`.
@@ -228,30 +248,6 @@ pub trait OnPolicyAgent {
     fn actor_spec(&self) -> Option<crate::actor_spec::ActorSpec> {
         None
     }
-}
-
-/// Lets [`off_policy::evaluate`] run an on-policy agent's deterministic policy; never updated.
-struct Deterministic<'a>(&'a mut dyn OnPolicyAgent);
-
-impl Agent for Deterministic<'_> {
-    fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
-        self.0.act(obs, n, out)
-    }
-    fn update(&mut self, _: &crate::buffer::Batch, _: &mut ChaCha8Rng) -> UpdateStats {
-        // Evaluation never trains; a no-op keeps the adapter total.
-        UpdateStats { critic_loss: 0.0, actor_loss: None, target_q: 0.0, current_q1: 0.0, current_q2: None, reward: 0.0 }
-    }
-    fn export(&self, map: &mut TensorMap) {
-        self.0.export(map)
-    }
-    fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
-        self.0.import(map)
-    }
-}
-
-/// Runs `episodes` episodes of the agent's deterministic policy; returns (mean return, success rate).
-pub fn evaluate(agent: &mut dyn OnPolicyAgent, env: &mut VecEnv, episodes: usize, seed: u64) -> Result<(f64, f64), LoopError> {
-    off_policy::evaluate(&mut Deterministic(agent), env, episodes, seed)
 }
 
 /// Everything the loop needs besides the agent.
@@ -295,8 +291,6 @@ pub fn train_from(
     resume: Option<&TensorMap>,
 ) -> Result<RunSummary, LoopError> {
     let OnPolicyParts { envs, mut eval_env, hooks, mut on_iteration } = parts;
-    let start = Instant::now();
-    let mut elapsed_before = 0.0f64;
     let (n, d, a) = (envs.len(), envs.obs_dim(), envs.act_dim());
     let space = envs.first().action_space().clone();
     let sched = agent.schedule();
@@ -308,44 +302,45 @@ pub fn train_from(
     let mut mb = Minibatch::default();
     let mut order: Vec<usize> = Vec::with_capacity(n_steps * n);
     let mut obs = vec![0.0f32; n * d];
-    if resume.is_none() {
-        envs.reset(seed)?;
-        agent.normalize_obs(&envs.obs, n, true, &mut obs);
-    }
+    let mut iteration = 0u64;
+    let mut last_diag: Option<OnPolicyDiagnostics> = None;
+    let schedule = Schedule { log_freq: cfg.log_freq, eval_every: cfg.eval_every, checkpoint_every: cfg.checkpoint_every };
+    let mut tally = match resume {
+        None => {
+            envs.reset(seed)?;
+            agent.normalize_obs(&envs.obs, n, true, &mut obs);
+            Tally::new(n, schedule)
+        }
+        Some(m) => {
+            let bad = |e: CheckpointError| LoopError::Resume(e.to_string());
+            let tally = Tally::resume(m, envs, schedule)?;
+            iteration = resume::get_u64s(m, "loop.iteration", 1).map_err(bad)?[0];
+            // Checkpoints written before the diagnostics columns lack the key.
+            if m.contains_key("loop.last_diagnostics") {
+                last_diag = OnPolicyDiagnostics::from_f64s(&resume::get_f64s(m, "loop.last_diagnostics").map_err(bad)?);
+            }
+            explore_rng = resume::get_rng(m, "loop.rng.explore").map_err(bad)?;
+            shuffle_rng = resume::get_rng(m, "loop.rng.shuffle").map_err(bad)?;
+            // The policy's view of the current observations, as normalised when they arrived.
+            let saved = resume::get_f64s(m, "loop.obs").map_err(bad)?;
+            if saved.len() != n * d {
+                return Err(LoopError::Resume(format!(
+                    "the checkpoint holds {} observation values, this run needs {}",
+                    saved.len(),
+                    n * d
+                )));
+            }
+            obs.iter_mut().zip(&saved).for_each(|(o, &v)| *o = v as f32);
+            agent.import(m).map_err(bad)?;
+            tally
+        }
+    };
     let mut clipped = vec![0.0f32; n * a];
+    let mut outside = 0usize;
     let (mut fin_rows, mut fin_obs, mut fin_values) = (Vec::new(), Vec::new(), Vec::new());
     let mut last_values = vec![0.0f32; n];
-    let mut ep_return = vec![0.0f64; n];
-    let mut ep_len = vec![0u64; n];
-    let mut recent = Recent::default();
-    let (mut t, mut episodes, mut updates, mut log_count, mut iteration) = (0u64, 0u64, 0u64, 0u64, 0u64);
-    let mut last_stats: Option<UpdateStats> = None;
-    let mut last_diag: Option<OnPolicyDiagnostics> = None;
-    let mut outside = 0usize;
-    let (mut next_eval, mut next_ckpt) = (cfg.eval_every, cfg.checkpoint_every);
-    let (mut progress_rows, mut eval_rows) = (0u64, 0u64);
-    if let Some(m) = resume {
-        let bad = |e: CheckpointError| LoopError::Resume(e.to_string());
-        let st = LoopState::read(m, envs)?;
-        [t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows] = st.counters;
-        (elapsed_before, ep_return, ep_len, recent, last_stats) = (st.elapsed, st.ep_return, st.ep_len, st.recent, st.last_stats);
-        iteration = resume::get_u64s(m, "loop.iteration", 1).map_err(bad)?[0];
-        // Checkpoints written before the diagnostics columns lack the key.
-        if m.contains_key("loop.last_diagnostics") {
-            last_diag = OnPolicyDiagnostics::from_f64s(&resume::get_f64s(m, "loop.last_diagnostics").map_err(bad)?);
-        }
-        explore_rng = resume::get_rng(m, "loop.rng.explore").map_err(bad)?;
-        shuffle_rng = resume::get_rng(m, "loop.rng.shuffle").map_err(bad)?;
-        // The policy's view of the current observations, as normalised when they arrived.
-        let saved = resume::get_f64s(m, "loop.obs").map_err(bad)?;
-        if saved.len() != n * d {
-            return Err(LoopError::Resume(format!("the checkpoint holds {} observation values, this run needs {}", saved.len(), n * d)));
-        }
-        obs.iter_mut().zip(&saved).for_each(|(o, &v)| *o = v as f32);
-        agent.import(m).map_err(bad)?;
-    }
 
-    while t < steps {
+    while tally.t < steps {
         // TRY NOT TO MODIFY: collect n_steps × n_envs transitions with the current policy.
         buf.clear();
         while let Some(step) = buf.next_step() {
@@ -354,7 +349,7 @@ pub fn train_from(
             agent.sample(&obs, n, &mut explore_rng, &mut buf.actions[lo * a..hi * a], &mut buf.log_probs[lo..hi], &mut buf.values[lo..hi]);
             let acts = &buf.actions[lo * a..hi * a];
             if let Some(k) = acts.iter().position(|v| !v.is_finite()) {
-                return Err(LoopError::Diverged(format!("the policy produced a non-finite action at step {t} (coordinate {k})")));
+                return Err(LoopError::Diverged(format!("the policy produced a non-finite action at step {} (coordinate {k})", tally.t)));
             }
             for (k, (c, &v)) in clipped.iter_mut().zip(acts).enumerate() {
                 *c = v.clamp(space.low[k % a], space.high[k % a]);
@@ -365,7 +360,6 @@ pub fn train_from(
             fin_obs.clear();
             for i in 0..n {
                 let s = envs.steps[i];
-                t += 1;
                 buf.rewards[lo + i] = s.reward as f32;
                 buf.dones[lo + i] = s.done() as u8 as f32;
                 // TRY NOT TO MODIFY: CRUCIAL step easy to overlook — a time-out is bootstrapped
@@ -374,43 +368,7 @@ pub fn train_from(
                     fin_rows.push(i);
                     fin_obs.extend_from_slice(&envs.final_obs[i * d..(i + 1) * d]);
                 }
-                ep_return[i] += s.reward;
-                ep_len[i] += 1;
-                if s.done() {
-                    episodes += 1;
-                    let success = s.info.events.is_success();
-                    recent.push(ep_return[i], success);
-                    let ep = EpisodeRecord {
-                        episode: episodes,
-                        total_steps: t,
-                        ret: ep_return[i],
-                        length: ep_len[i],
-                        success,
-                        termination: off_policy::termination_reason(s.info.events, s.terminated),
-                    };
-                    hooks.on_episode(&ep).map_err(LoopError::Hook)?;
-                    ep_return[i] = 0.0;
-                    ep_len[i] = 0;
-                    // The paper's rule: a row at an episode end once more than `log_freq` steps passed.
-                    if t.saturating_sub(log_count * cfg.log_freq) > cfg.log_freq {
-                        log_count = t / cfg.log_freq.max(1);
-                        let elapsed = elapsed_before + start.elapsed().as_secs_f64();
-                        let row = ProgressRow {
-                            frame_per_second: t as f64 / elapsed.max(1e-9),
-                            episode_reward: Recent::mean(&recent.returns, 100),
-                            total_steps: t,
-                            total_episodes: episodes,
-                            total_time: elapsed,
-                            success_rate: Recent::mean(&recent.successes, 100),
-                            update: last_stats,
-                            updates,
-                            sampler: None,
-                            on_policy: last_diag,
-                        };
-                        hooks.on_progress(&row).map_err(LoopError::Hook)?;
-                        progress_rows += 1;
-                    }
-                }
+                tally.step(i, &s, hooks, || (None, last_diag))?;
             }
             if !fin_rows.is_empty() {
                 let m = fin_rows.len();
@@ -423,7 +381,7 @@ pub fn train_from(
                 }
             }
             agent.normalize_obs(&envs.obs, n, true, &mut obs);
-            hooks.on_tick(t, Recent::mean(&recent.returns, 10));
+            hooks.on_tick(tally.t, tally.recent_return());
         }
 
         // ALGO LOGIC: advantages and returns, then n_epochs passes of shuffled minibatches.
@@ -448,37 +406,18 @@ pub fn train_from(
                 mb.gather(&buf, idx);
                 let s = agent.update(&mb);
                 if !s.is_finite() {
-                    return Err(LoopError::Diverged(format!("a loss became non-finite at update {updates}: {s:?}")));
+                    return Err(LoopError::Diverged(format!("a loss became non-finite at update {}: {s:?}", tally.updates)));
                 }
-                updates += 1;
+                tally.updates += 1;
                 count += 1;
-                for (acc, v) in [
-                    (&mut sum.loss, s.loss),
-                    (&mut sum.policy_loss, s.policy_loss),
-                    (&mut sum.value_loss, s.value_loss),
-                    (&mut sum.entropy, s.entropy),
-                    (&mut sum.approx_kl, s.approx_kl),
-                    (&mut sum.clip_fraction, s.clip_fraction),
-                    (&mut sum.grad_norm, s.grad_norm),
-                ] {
-                    *acc += v;
-                }
+                sum.add(&s);
             }
         }
         iteration += 1;
-        let c = count.max(1) as f32;
         let it = IterationStats {
             iteration,
-            total_steps: t,
-            update: OnPolicyStats {
-                loss: sum.loss / c,
-                policy_loss: sum.policy_loss / c,
-                value_loss: sum.value_loss / c,
-                entropy: sum.entropy / c,
-                approx_kl: sum.approx_kl / c,
-                clip_fraction: sum.clip_fraction / c,
-                grad_norm: sum.grad_norm / c,
-            },
+            total_steps: tally.t,
+            update: sum.divided(count.max(1) as f32),
             explained_variance: explained_variance(&buf.values[..rows], &buf.returns[..rows]),
             mean_value: mean(&buf.values[..rows]),
             mean_return: mean(&buf.returns[..rows]),
@@ -490,69 +429,32 @@ pub fn train_from(
         };
         outside = 0;
         if count > 0 {
-            last_stats = Some(it.as_update_stats());
+            tally.last_stats = Some(it.as_update_stats());
             last_diag = Some(it.diagnostics());
         }
         if let Some(f) = on_iteration.as_deref_mut() {
             f(&it);
         }
 
-        if cfg.eval_every > 0 && t >= next_eval {
-            while next_eval <= t {
-                next_eval += cfg.eval_every;
-            }
-            if let Some(ev) = eval_env.as_deref_mut() {
-                let (mean_return, success_rate) = evaluate(agent, ev, cfg.eval_episodes, seed.wrapping_add(1_000_003).wrapping_add(t))?;
-                hooks.on_eval(&EvalRecord { total_steps: t, mean_return, success_rate }).map_err(LoopError::Hook)?;
-                eval_rows += 1;
-            }
+        if tally.eval_due()
+            && let Some(ev) = eval_env.as_deref_mut()
+        {
+            tally.evaluate(agent, ev, cfg.eval_episodes, seed, hooks)?;
         }
-        // A resume checkpoint when one is due or a stop was asked for, if every env can be saved.
-        let stop = hooks.stop_requested() && t < steps;
-        let due = stop || (cfg.checkpoint_every > 0 && t >= next_ckpt && t < steps);
-        if let Some(states) = due.then(|| envs.snapshot()).flatten() {
-            while cfg.checkpoint_every > 0 && next_ckpt <= t {
-                next_ckpt += cfg.checkpoint_every;
-            }
-            let mut m = TensorMap::new();
-            agent.export(&mut m);
-            let st = LoopState {
-                counters: [t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows],
-                update_credit: 0.0,
-                elapsed: elapsed_before + start.elapsed().as_secs_f64(),
-                ep_return: ep_return.clone(),
-                ep_len: ep_len.clone(),
-                recent: recent.clone(),
-                last_stats,
-            };
-            st.write(&mut m, &states);
-            resume::put_u64s(&mut m, "loop.iteration", &[iteration]);
-            resume::put_f64s(&mut m, "loop.last_diagnostics", &last_diag.map(|d| d.to_f64s()).unwrap_or_default());
-            resume::put_rng(&mut m, "loop.rng.explore", &explore_rng);
-            resume::put_rng(&mut m, "loop.rng.shuffle", &shuffle_rng);
-            resume::put_f64s(&mut m, "loop.obs", &obs.iter().map(|&v| v as f64).collect::<Vec<_>>());
-            hooks.on_checkpoint(t, &m, false).map_err(LoopError::Hook)?;
-            if stop {
-                return Err(LoopError::Interrupted { total_steps: t, saved: true });
-            }
-        } else if stop {
-            return Err(LoopError::Interrupted { total_steps: t, saved: false });
-        }
+        tally.checkpoint(steps, envs, hooks, |m| {
+            agent.export(m);
+            resume::put_u64s(m, "loop.iteration", &[iteration]);
+            resume::put_f64s(m, "loop.last_diagnostics", &last_diag.map(|d| d.to_f64s()).unwrap_or_default());
+            resume::put_rng(m, "loop.rng.explore", &explore_rng);
+            resume::put_rng(m, "loop.rng.shuffle", &shuffle_rng);
+            resume::put_f64s(m, "loop.obs", &obs.iter().map(|&v| v as f64).collect::<Vec<_>>());
+            Ok(())
+        })?;
     }
 
     let mut map = TensorMap::new();
     agent.export(&mut map);
-    hooks.on_checkpoint(t, &map, true).map_err(LoopError::Hook)?;
-    Ok(RunSummary {
-        total_steps: t,
-        episodes,
-        episode_reward: Recent::mean(&recent.returns, 100),
-        success_rate: Recent::mean(&recent.successes, 100),
-        last10_reward: Recent::mean(&recent.returns, 10),
-        updates,
-        wall_s: elapsed_before + start.elapsed().as_secs_f64(),
-        sampler: None,
-    })
+    tally.finish(&map, hooks, None)
 }
 
 /// Mean and unbiased standard deviation (as torch's `.std()`), accumulated in f64.

@@ -274,7 +274,7 @@ fn agents_expose_embeddings_of_the_documented_width() {
 // ---- CREST's adaptive re-selection (crest.md §2.6) ----
 
 use crest_algo::crest_model::{QuadraticModel, hutchinson_diagonal};
-use crest_algo::{CoresetCritic, UpdateStats};
+use crest_algo::{CoresetCritic, Policy, UpdateStats};
 use crest_nn::{CheckpointError, TensorMap};
 
 /// On a separable quartic the Hessian is diagonal, so one Rademacher probe gives the diagonal up
@@ -369,10 +369,13 @@ impl Toy {
     }
 }
 
-impl Agent for Toy {
+impl Policy for Toy {
     fn act(&mut self, _obs: &[f32], _n: usize, out: &mut [f32]) {
         out.fill(0.0);
     }
+}
+
+impl Agent for Toy {
     fn update(&mut self, _batch: &Batch, _rng: &mut rand_chacha::ChaCha8Rng) -> UpdateStats {
         self.theta.iter_mut().for_each(|t| *t += self.drift);
         UpdateStats { critic_loss: 0.0, actor_loss: None, target_q: 0.0, current_q1: 0.0, current_q2: None, reward: 0.0 }
@@ -526,10 +529,12 @@ fn adapt_schedule_sets_the_check_interval_and_set_count_from_the_curvature() {
 #[test]
 fn the_adaptive_sampler_needs_a_critic_loss_and_valid_knobs() {
     struct NoLoss(Ddpg);
-    impl Agent for NoLoss {
+    impl Policy for NoLoss {
         fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
             self.0.act(obs, n, out)
         }
+    }
+    impl Agent for NoLoss {
         fn update(&mut self, batch: &Batch, rng: &mut rand_chacha::ChaCha8Rng) -> UpdateStats {
             self.0.update(batch, rng)
         }

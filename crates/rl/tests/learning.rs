@@ -5,12 +5,12 @@
 //! of these settings. The threshold −400 over the last 10 episodes cannot be met by chance.
 
 use crest_algo::algo::{Ddpg, DdpgConfig, Td3, Td3Config};
+use crest_algo::bookkeeping::{EpisodeRecord, Hooks, ProgressRow};
 use crest_algo::crest::{CrestSampler, SamplerConfig};
-use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopConfig, LoopParts, ProgressRow};
+use crest_algo::off_policy::{self, LoopConfig, LoopParts};
 use crest_algo::sampler::{BatchSampler, SamplerKind, Uniform};
 use crest_algo::{Agent, rng_stream};
 use crest_env::VecEnv;
-use crest_nn::TensorMap;
 
 #[derive(Default)]
 struct Quiet {
@@ -25,12 +25,6 @@ impl Hooks for Quiet {
     }
     fn on_progress(&mut self, _: &ProgressRow) -> Result<(), String> {
         self.progress_rows += 1;
-        Ok(())
-    }
-    fn on_eval(&mut self, _: &EvalRecord) -> Result<(), String> {
-        Ok(())
-    }
-    fn on_checkpoint(&mut self, _: u64, _: &TensorMap, _: bool) -> Result<(), String> {
         Ok(())
     }
 }

@@ -5,9 +5,9 @@
 #![allow(clippy::needless_range_loop)]
 
 use crest_algo::algo::ppo::{HiddenActivation, LogStdMode, Ppo, PpoConfig, PpoInit};
-use crest_algo::off_policy::{EpisodeRecord, EvalRecord, Hooks, ProgressRow};
+use crest_algo::bookkeeping::{EpisodeRecord, Hooks, ProgressRow};
 use crest_algo::on_policy::{self, IterationStats, Minibatch, OnPolicyAgent, OnPolicyConfig, OnPolicyParts};
-use crest_algo::rng_stream;
+use crest_algo::{Policy, rng_stream};
 use crest_env::{BoxSpace, VecEnv};
 use crest_nn::TensorMap;
 use rand::Rng;
@@ -205,9 +205,6 @@ impl Hooks for Quiet {
         self.progress_rows += 1;
         Ok(())
     }
-    fn on_eval(&mut self, _: &EvalRecord) -> Result<(), String> {
-        Ok(())
-    }
     fn on_checkpoint(&mut self, _: u64, _: &TensorMap, _: bool) -> Result<(), String> {
         self.checkpoints += 1;
         Ok(())
@@ -291,6 +288,12 @@ struct Probe {
     returns: Vec<f32>,
 }
 
+impl crest_algo::Policy for Probe {
+    fn act(&mut self, _: &[f32], _: usize, out: &mut [f32]) {
+        out.fill(0.0)
+    }
+}
+
 impl OnPolicyAgent for Probe {
     fn schedule(&self) -> on_policy::OnPolicySchedule {
         on_policy::OnPolicySchedule {
@@ -313,9 +316,6 @@ impl OnPolicyAgent for Probe {
     }
     fn values(&mut self, obs: &[f32], _: usize, out: &mut [f32]) {
         out.copy_from_slice(obs)
-    }
-    fn act(&mut self, _: &[f32], _: usize, out: &mut [f32]) {
-        out.fill(0.0)
     }
     fn update(&mut self, mb: &Minibatch) -> on_policy::OnPolicyStats {
         self.returns.extend_from_slice(&mb.returns);

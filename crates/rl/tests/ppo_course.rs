@@ -3,7 +3,7 @@
 //! `core/network.py`), and the per-iteration diagnostics that `progress.csv` logs.
 
 use crest_algo::algo::ppo::{LogStdMode, Ppo, PpoConfig, PpoInit};
-use crest_algo::off_policy::{EpisodeRecord, EvalRecord, Hooks, ProgressRow};
+use crest_algo::bookkeeping::{Hooks, ProgressRow};
 use crest_algo::on_policy::{self, IterationStats, Minibatch, OnPolicyAgent, OnPolicyConfig, OnPolicyParts, OnPolicySchedule};
 use crest_algo::presets::{Algo, preset};
 use crest_algo::{OnPolicyDiagnostics, rng_stream};
@@ -48,6 +48,12 @@ struct Probe {
     sizes: Vec<usize>,
 }
 
+impl crest_algo::Policy for Probe {
+    fn act(&mut self, _: &[f32], _: usize, out: &mut [f32]) {
+        out.fill(0.0)
+    }
+}
+
 impl OnPolicyAgent for Probe {
     fn schedule(&self) -> OnPolicySchedule {
         self.sched
@@ -61,9 +67,6 @@ impl OnPolicyAgent for Probe {
         v.fill(0.0);
     }
     fn values(&mut self, _: &[f32], _: usize, out: &mut [f32]) {
-        out.fill(0.0)
-    }
-    fn act(&mut self, _: &[f32], _: usize, out: &mut [f32]) {
         out.fill(0.0)
     }
     fn update(&mut self, mb: &Minibatch) -> on_policy::OnPolicyStats {
@@ -81,17 +84,8 @@ impl OnPolicyAgent for Probe {
 struct Rows(Vec<Option<OnPolicyDiagnostics>>);
 
 impl Hooks for Rows {
-    fn on_episode(&mut self, _: &EpisodeRecord) -> Result<(), String> {
-        Ok(())
-    }
     fn on_progress(&mut self, row: &ProgressRow) -> Result<(), String> {
         self.0.push(row.on_policy);
-        Ok(())
-    }
-    fn on_eval(&mut self, _: &EvalRecord) -> Result<(), String> {
-        Ok(())
-    }
-    fn on_checkpoint(&mut self, _: u64, _: &TensorMap, _: bool) -> Result<(), String> {
         Ok(())
     }
 }

@@ -2,11 +2,12 @@
 //! learning run on Pendulum-v1 with a seed known to work (see learning.rs for the threshold).
 
 use crest_algo::algo::{Sac, SacConfig};
+use crest_algo::bookkeeping::{EpisodeRecord, Hooks};
 use crest_algo::buffer::Batch;
 use crest_algo::crest::{CrestSampler, SamplerConfig};
-use crest_algo::off_policy::{self, EpisodeRecord, EvalRecord, Hooks, LoopConfig, LoopParts, ProgressRow};
+use crest_algo::off_policy::{self, LoopConfig, LoopParts};
 use crest_algo::sampler::{BatchSampler, SamplerKind, Uniform};
-use crest_algo::{Agent, CoresetCritic, rng_stream};
+use crest_algo::{Agent, CoresetCritic, Policy, rng_stream};
 use crest_env::{BoxSpace, VecEnv};
 use crest_nn::TensorMap;
 use rand::Rng;
@@ -97,15 +98,6 @@ struct Quiet {
 impl Hooks for Quiet {
     fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), String> {
         self.episodes.push(ep.clone());
-        Ok(())
-    }
-    fn on_progress(&mut self, _: &ProgressRow) -> Result<(), String> {
-        Ok(())
-    }
-    fn on_eval(&mut self, _: &EvalRecord) -> Result<(), String> {
-        Ok(())
-    }
-    fn on_checkpoint(&mut self, _: u64, _: &TensorMap, _: bool) -> Result<(), String> {
         Ok(())
     }
 }

@@ -3,7 +3,7 @@
 use crate::CliError;
 use crate::args::EvalArgs;
 use crate::cmd::common::{Learner, make_envs};
-use crest_algo::off_policy::termination_reason;
+use crest_algo::bookkeeping::termination_reason;
 use crest_algo::presets::RunPlan;
 use crest_env::Env;
 use crest_nn::TensorMap;

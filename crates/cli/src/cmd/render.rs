@@ -151,7 +151,7 @@ fn animate(env: &mut DriveEnv, obs: &mut [f32], driver: &mut Driver, a: &RenderA
         events = s.info.events.iter().map(|e| e.name()).collect::<Vec<_>>().join(", ");
         if s.done() {
             push(env, step, reward, ret, &events)?;
-            break crest_algo::off_policy::termination_reason(s.info.events, s.terminated);
+            break crest_algo::bookkeeping::termination_reason(s.info.events, s.terminated);
         }
     };
     eprintln!("episode of scenario {}: {step} steps, return {ret:.1}, ended by {reason} ({who})", env.scenario().unwrap_or(a.seed));

@@ -10,7 +10,7 @@
 use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
 use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding, td_loss};
-use crate::{Agent, CoresetCritic, UpdateStats, mean};
+use crate::{Agent, CoresetCritic, Policy, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::{CheckpointError, TensorMap, loss};
 use rand_chacha::ChaCha8Rng;
@@ -87,11 +87,13 @@ impl Ddpg {
     }
 }
 
-impl Agent for Ddpg {
+impl Policy for Ddpg {
     fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
         out.copy_from_slice(self.actor.online.forward(obs, n));
     }
+}
 
+impl Agent for Ddpg {
     fn update(&mut self, b: &Batch, _rng: &mut ChaCha8Rng) -> UpdateStats {
         // ALGO LOGIC: the TD target y = r + γ (1 − done) Q'(s', μ'(s')), without gradients.
         let mut y = std::mem::take(&mut self.y);

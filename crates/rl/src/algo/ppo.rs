@@ -17,6 +17,7 @@
 //! Logged per minibatch ([`OnPolicyStats`]): `loss`, `policy_loss`, `value_loss`, `entropy`,
 //! `approx_kl`, `clip_fraction`, `grad_norm`; per iteration also `explained_variance`.
 
+use crate::Policy;
 use crate::on_policy::{Minibatch, OnPolicyAgent, OnPolicyConfig, OnPolicySchedule, OnPolicyStats};
 use crate::rollout::RunningMeanStd;
 use crest_env::BoxSpace;
@@ -466,6 +467,21 @@ impl Ppo {
     }
 }
 
+impl Policy for Ppo {
+    /// The mean, clipped to the action box, of the normalised observations.
+    fn act(&mut self, raw_obs: &[f32], n: usize, out: &mut [f32]) {
+        let mut norm = std::mem::take(&mut self.s.norm);
+        norm.resize(raw_obs.len(), 0.0);
+        self.normalize_obs(raw_obs, n, false, &mut norm);
+        self.distribution(&norm, n);
+        self.s.norm = norm;
+        let a = self.act_dim;
+        for (k, (o, &m)) in out.iter_mut().zip(&self.s.mean).enumerate() {
+            *o = m.clamp(self.low[k % a], self.high[k % a]);
+        }
+    }
+}
+
 impl OnPolicyAgent for Ppo {
     fn schedule(&self) -> OnPolicySchedule {
         let c = &self.cfg;
@@ -513,18 +529,6 @@ impl OnPolicyAgent for Ppo {
 
     fn values(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
         out.copy_from_slice(self.value.forward(obs, n, &mut self.vf_cache));
-    }
-
-    fn act(&mut self, raw_obs: &[f32], n: usize, out: &mut [f32]) {
-        let mut norm = std::mem::take(&mut self.s.norm);
-        norm.resize(raw_obs.len(), 0.0);
-        self.normalize_obs(raw_obs, n, false, &mut norm);
-        self.distribution(&norm, n);
-        self.s.norm = norm;
-        let a = self.act_dim;
-        for (k, (o, &m)) in out.iter_mut().zip(&self.s.mean).enumerate() {
-            *o = m.clamp(self.low[k % a], self.high[k % a]);
-        }
     }
 
     fn update(&mut self, mb: &Minibatch) -> OnPolicyStats {

@@ -25,7 +25,7 @@ use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
 use crate::nets::{Critic, Trained, td_loss};
 use crate::nets_gaussian::SquashedGaussianActor;
-use crate::{Agent, CoresetCritic, UpdateStats, mean};
+use crate::{Agent, CoresetCritic, Policy, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::checkpoint::take;
 use crest_nn::{Adam, AdamConfig, CheckpointError, Tensor, TensorMap, loss};
@@ -250,11 +250,13 @@ fn critic_step(c: &mut Trained<Critic>, b: &Batch, y: &[f32], d_q: &mut [f32], m
     (l, mean_q)
 }
 
-impl Agent for Sac {
+impl Policy for Sac {
     fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
         out.copy_from_slice(self.actor.deterministic(obs, n));
     }
+}
 
+impl Agent for Sac {
     fn explore(&mut self, obs: &[f32], n: usize, rng: &mut ChaCha8Rng, out: &mut [f32]) -> bool {
         Sac::explore(self, obs, n, rng, out);
         true

@@ -9,7 +9,7 @@
 use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
 use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding, td_loss};
-use crate::{Agent, CoresetCritic, UpdateStats, mean};
+use crate::{Agent, CoresetCritic, Policy, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::{CheckpointError, TensorMap, loss};
 use rand_chacha::ChaCha8Rng;
@@ -106,11 +106,13 @@ fn critic_step(c: &mut Trained<Critic>, b: &Batch, y: &[f32], d_q: &mut [f32], m
     (l, mean_q)
 }
 
-impl Agent for Td3 {
+impl Policy for Td3 {
     fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
         out.copy_from_slice(self.actor.online.forward(obs, n));
     }
+}
 
+impl Agent for Td3 {
     fn update(&mut self, b: &Batch, rng: &mut ChaCha8Rng) -> UpdateStats {
         let (n, cfg) = (b.size, &self.cfg);
         let a = self.space.dim();

@@ -1,7 +1,7 @@
 //! The run directory's logs: the training loop's hooks write progress.csv, episodes.csv,
 //! eval.csv, the TensorBoard events and the checkpoints.
 
-use crest_algo::off_policy::{EpisodeRecord, EvalRecord, Hooks, ProgressRow};
+use crest_algo::bookkeeping::{EpisodeRecord, EvalRecord, Hooks, ProgressRow};
 use crest_nn::{TensorMap, checkpoint};
 use crest_runlog::csv::Cell;
 use crest_runlog::{CsvWriter, ProgressBar, RunDir};

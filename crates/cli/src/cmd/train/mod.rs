@@ -7,6 +7,7 @@ pub use log::{EPISODE_COLUMNS, EVAL_COLUMNS, PROGRESS_COLUMNS};
 use crate::CliError;
 use crate::args::TrainArgs;
 use crate::cmd::common::{Learner, make_envs, open_env};
+use crest_algo::bookkeeping::{self, LoopError};
 use crest_algo::off_policy::{self, LoopParts};
 use crest_algo::on_policy::{self, OnPolicyParts};
 use crest_algo::presets::{LearnerPlan, RunPlan};
@@ -81,7 +82,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         }
         Some((locked, map)) => {
             let dir = locked.clone();
-            let rows = off_policy::logged_rows(map).map_err(|e| CliError::input(format!("not a resume checkpoint: {e}")))?;
+            let rows = bookkeeping::logged_rows(map).map_err(|e| CliError::input(format!("not a resume checkpoint: {e}")))?;
             let reopen = |name: &str, header: &[&str], n: u64| {
                 CsvWriter::resume(&dir.file(name), header, n).map_err(|e| CliError::input(format!("cannot resume {name}: {e}")))
             };
@@ -121,7 +122,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
     };
     hooks.bar.finish();
     let s = result.map_err(|e| match (e, crate::signals::received()) {
-        (off_policy::LoopError::Interrupted { total_steps, saved }, Some(sig)) => {
+        (LoopError::Interrupted { total_steps, saved }, Some(sig)) => {
             let how = if saved {
                 format!("resume it with: crest-rl train --resume {}", dir.path().display())
             } else {
