@@ -8,10 +8,10 @@ use crate::CliError;
 use crate::args::ConfigFlags;
 use crest_algo::algo::{DdpgConfig, PpoConfig, SacConfig, Td3Config};
 use crest_algo::config::FieldDoc;
-use crest_algo::crest::SamplerConfig;
 use crest_algo::off_policy::LoopConfig;
 use crest_algo::on_policy::OnPolicyConfig;
 use crest_algo::presets::{self, Algo, RunPlan, RunSection, TrainConfig};
+use crest_algo::sampler::crest::SamplerConfig;
 use toml::Value;
 
 /// Every config section with its keys, for `train --help` and for resolving bare `--set` keys.

@@ -15,8 +15,6 @@ pub mod algo;
 pub mod bookkeeping;
 pub mod buffer;
 pub mod config;
-pub mod crest;
-pub mod crest_model;
 pub mod nets;
 pub mod nets_gaussian;
 pub mod off_policy;

@@ -20,7 +20,7 @@ crate::config_struct! {
     pub struct LoopConfig {
         /// Replay buffer capacity [transitions] (allocated up to the step budget only).
         pub buffer_size: usize = 1_000_000,
-        /// Transitions per training batch.
+        /// Transitions per training batch of the uniform sampler (a crest sampler trains on sampler.coreset_size instead).
         pub batch_size: usize = 256,
         /// Env steps of uniform-random actions before the first update.
         pub learning_starts: u64 = 10_000,

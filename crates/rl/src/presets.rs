@@ -15,10 +15,10 @@
 
 use crate::algo::{DdpgConfig, PpoConfig, SacConfig, Td3Config};
 use crate::config::ConfigError;
-use crate::crest::SamplerConfig;
 use crate::off_policy::LoopConfig;
 use crate::on_policy::OnPolicyConfig;
 use crate::sampler::SamplerKind;
+use crate::sampler::crest::SamplerConfig;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 

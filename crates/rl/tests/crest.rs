@@ -5,8 +5,8 @@
 
 use crest_algo::algo::{Ddpg, DdpgConfig};
 use crest_algo::buffer::{Batch, ReplayBuffer};
-use crest_algo::crest::{ChoiceKind, CrestSampler, SamplerConfig, SelectorKind};
 use crest_algo::nets::{Actor, Critic, EmbedScratch, last_layer_embedding};
+use crest_algo::sampler::crest::{ChoiceKind, CrestSampler, SamplerConfig, SelectorKind};
 use crest_algo::sampler::{BatchSampler, SamplerKind};
 use crest_algo::{Agent, rng_stream};
 use crest_env::BoxSpace;
@@ -273,7 +273,7 @@ fn agents_expose_embeddings_of_the_documented_width() {
 
 // ---- CREST's adaptive re-selection (crest.md §2.6) ----
 
-use crest_algo::crest_model::{QuadraticModel, hutchinson_diagonal};
+use crest_algo::sampler::crest_model::{QuadraticModel, hutchinson_diagonal};
 use crest_algo::{CoresetCritic, Policy, UpdateStats};
 use crest_nn::{CheckpointError, TensorMap};
 

@@ -6,8 +6,8 @@
 
 use crest_algo::algo::{Ddpg, DdpgConfig, Td3, Td3Config};
 use crest_algo::bookkeeping::{EpisodeRecord, Hooks, ProgressRow};
-use crest_algo::crest::{CrestSampler, SamplerConfig};
 use crest_algo::off_policy::{self, LoopConfig, LoopParts};
+use crest_algo::sampler::crest::{CrestSampler, SamplerConfig};
 use crest_algo::sampler::{BatchSampler, SamplerKind, Uniform};
 use crest_algo::{Agent, rng_stream};
 use crest_env::VecEnv;

@@ -4,8 +4,8 @@
 use crest_algo::algo::{Sac, SacConfig};
 use crest_algo::bookkeeping::{EpisodeRecord, Hooks};
 use crest_algo::buffer::Batch;
-use crest_algo::crest::{CrestSampler, SamplerConfig};
 use crest_algo::off_policy::{self, LoopConfig, LoopParts};
+use crest_algo::sampler::crest::{CrestSampler, SamplerConfig};
 use crest_algo::sampler::{BatchSampler, SamplerKind, Uniform};
 use crest_algo::{Agent, CoresetCritic, Policy, rng_stream};
 use crest_env::{BoxSpace, VecEnv};

@@ -22,9 +22,9 @@
 //!   check interval becomes T = ⌈κ₀/κ · interval_mul⌉ updates and the next selection draws
 //!   P = min(T · batch_num_mul, max_num_sets) random sets.
 
+use super::crest_model::{QuadraticModel, model_is_off};
+use super::{BatchSampler, SamplerKind, SamplerStats};
 use crate::buffer::{Batch, ReplayBuffer};
-use crate::crest_model::{QuadraticModel, model_is_off};
-use crate::sampler::{BatchSampler, SamplerKind, SamplerStats};
 use crate::{Agent, CoresetCritic};
 use crest_coreset::{DiversityStart, Kernel, Optimizer, SelectConfig, Selector, WeightMode};
 use rand::Rng;
@@ -104,7 +104,7 @@ pub enum ChoiceKind {
 crate::config_struct! {
     /// The batch sampler and, for `kind = "crest"`, the coreset recipe (defaults: the paper's code, crest.md §1.4–1.6).
     pub struct SamplerConfig {
-        /// Sampler: uniform (batches of loop.batch_size) or crest (weighted coresets).
+        /// Sampler: uniform (batches of loop.batch_size) or crest (weighted coresets of coreset_size; loop.batch_size is then unused). `--algo ddpg-s` is DDPG with crest; `--sampler crest` sets this key for any off-policy algorithm.
         pub kind: SamplerKind = SamplerKind::Uniform,
         /// Updates between coreset refreshes.
         pub refresh_every: u64 = 2500,
@@ -162,9 +162,14 @@ crate::config_struct! {
 }
 
 impl SamplerConfig {
-    /// The `crest-coreset` settings this config asks for.
-    pub fn select_config(&self) -> SelectConfig {
-        SelectConfig {
+    /// The `crest-coreset` settings this config asks for; `None` for the random selector, which selects nothing.
+    pub fn select_config(&self) -> Option<SelectConfig> {
+        let selector = match self.selector {
+            SelectorKind::FacilityLocation => Selector::FacilityLocation,
+            SelectorKind::MaxDiversity => Selector::MaxDiversity { start: DiversityStart::Random },
+            SelectorKind::Random => return None,
+        };
+        Some(SelectConfig {
             kernel: match self.kernel {
                 KernelKind::Exp => Kernel::SubmodlibExp,
                 KernelKind::MaxMinusD => Kernel::CraigMaxMinus,
@@ -178,11 +183,8 @@ impl SamplerConfig {
                 WeightKind::Raw => WeightMode::Raw,
                 WeightKind::MeanOne => WeightMode::MeanOne,
             },
-            selector: match self.selector {
-                SelectorKind::MaxDiversity => Selector::MaxDiversity { start: DiversityStart::Random },
-                _ => Selector::FacilityLocation,
-            },
-        }
+            selector,
+        })
     }
 
     /// Checks the values, naming the first bad key.
@@ -238,6 +240,8 @@ impl SamplerConfig {
 /// The CREST sampler's state between refreshes.
 pub struct CrestSampler {
     cfg: SamplerConfig,
+    /// The coreset crate's recipe, mapped once from `cfg` (`None`: the random selector).
+    select: Option<SelectConfig>,
     coresets: Vec<Batch>,
     prepared: u64,
     last_refresh: u64,
@@ -273,12 +277,14 @@ impl CrestSampler {
     /// A sampler that selects at the first update and then every `refresh_every`.
     pub fn new(cfg: SamplerConfig) -> Self {
         let stats = SamplerStats { check_interval: cfg.check_every, next_num_sets: cfg.num_sets as u64, ..SamplerStats::default() };
+        let select = cfg.select_config();
         let workspace = match cfg.distances {
             DistanceKind::Auto => crest_coreset::Workspace::new(),
             DistanceKind::F32 => crest_coreset::Workspace::with_path(crest_coreset::KernelPath::detect_f32()),
         };
         Self {
             cfg,
+            select,
             coresets: Vec::new(),
             prepared: 0,
             next: 0,
@@ -316,39 +322,43 @@ impl CrestSampler {
         self.all.extend((0..sets * size).map(|_| rng.random_range(0..buffer.len())));
 
         self.coresets.resize_with(sets, Batch::default);
-        if c.selector == SelectorKind::Random {
-            let w = if c.weights == WeightKind::Raw { size as f32 / k as f32 } else { 1.0 };
-            for (s, coreset) in self.coresets.iter_mut().enumerate() {
-                buffer.gather(&self.all[s * size..s * size + k], coreset);
-                coreset.weight.fill(w);
-            }
-        } else {
-            // Embed each distinct index once (the sets overlap when the buffer is small).
-            self.unique.clear();
-            self.unique.extend_from_slice(&self.all);
-            self.unique.sort_unstable();
-            self.unique.dedup();
-            self.row_of.clear();
-            self.row_of.resize(buffer.len(), u32::MAX);
-            for (r, &i) in self.unique.iter().enumerate() {
-                self.row_of[i] = r as u32;
-            }
-            buffer.gather(&self.unique, &mut self.embed_batch);
-            let dim = agent.embed(&self.embed_batch, c.paper_embedding, &mut self.embeddings);
-            let select_cfg = c.select_config();
-            for s in 0..sets {
-                let set = &self.all[s * size..(s + 1) * size];
-                self.features.clear();
-                for &i in set {
-                    let r = self.row_of[i] as usize;
-                    self.features.extend_from_slice(&self.embeddings[r * dim..(r + 1) * dim]);
+        match self.select {
+            None => {
+                let w = if c.weights == WeightKind::Raw { size as f32 / k as f32 } else { 1.0 };
+                for (s, coreset) in self.coresets.iter_mut().enumerate() {
+                    buffer.gather(&self.all[s * size..s * size + k], coreset);
+                    coreset.weight.fill(w);
                 }
-                let sel =
-                    self.workspace.select(&self.features, size, dim, k, &select_cfg, rng).map_err(|e| format!("coreset selection: {e}"))?;
-                self.picked.clear();
-                self.picked.extend(sel.indices.iter().map(|&p| set[p]));
-                buffer.gather(&self.picked, &mut self.coresets[s]);
-                self.coresets[s].weight.copy_from_slice(&sel.weights);
+            }
+            Some(select_cfg) => {
+                // Embed each distinct index once (the sets overlap when the buffer is small).
+                self.unique.clear();
+                self.unique.extend_from_slice(&self.all);
+                self.unique.sort_unstable();
+                self.unique.dedup();
+                self.row_of.clear();
+                self.row_of.resize(buffer.len(), u32::MAX);
+                for (r, &i) in self.unique.iter().enumerate() {
+                    self.row_of[i] = r as u32;
+                }
+                buffer.gather(&self.unique, &mut self.embed_batch);
+                let dim = agent.embed(&self.embed_batch, c.paper_embedding, &mut self.embeddings);
+                for s in 0..sets {
+                    let set = &self.all[s * size..(s + 1) * size];
+                    self.features.clear();
+                    for &i in set {
+                        let r = self.row_of[i] as usize;
+                        self.features.extend_from_slice(&self.embeddings[r * dim..(r + 1) * dim]);
+                    }
+                    let sel = self
+                        .workspace
+                        .select(&self.features, size, dim, k, &select_cfg, rng)
+                        .map_err(|e| format!("coreset selection: {e}"))?;
+                    self.picked.clear();
+                    self.picked.extend(sel.indices.iter().map(|&p| set[p]));
+                    buffer.gather(&self.picked, &mut self.coresets[s]);
+                    self.coresets[s].weight.copy_from_slice(&sel.weights);
+                }
             }
         }
         if c.choice == ChoiceKind::ShuffledUnion {

@@ -2,11 +2,24 @@
 //!
 //! A sampler fills a [`Batch`], weights included, so the coreset variant of any off-policy
 //! algorithm differs from the original by the sampler alone (`--sampler crest`).
+//!
+//! - `uniform.rs`: uniform batches (SB3's and CleanRL's default);
+//! - `crest.rs`: CREST coresets (the paper's DDPG-S), with its `SamplerConfig`;
+//! - `crest_model.rs`: CREST's quadratic model of the critic loss (its adaptive re-selection).
+//!
+//! `SamplerConfig` holds the kind and CREST's recipe in one flat `[sampler]` section, so that
+//! every existing config.toml, sweep grid and `--set sampler.…` key stays valid; its keys other
+//! than `kind` apply to `kind = "crest"` only.
+
+pub mod crest;
+pub mod crest_model;
+mod uniform;
+
+pub use uniform::Uniform;
 
 use crate::Agent;
 use crate::buffer::{Batch, ReplayBuffer};
-use crate::crest::CrestSampler;
-use rand::Rng;
+use crest::{CrestSampler, SamplerConfig};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -57,20 +70,6 @@ pub trait BatchSampler {
     }
 }
 
-/// Uniform sampling with replacement, every weight 1 (SB3's and CleanRL's default).
-#[derive(Debug, Clone, Default)]
-pub struct Uniform {
-    index: Vec<usize>,
-}
-
-impl BatchSampler for Uniform {
-    fn sample(&mut self, buffer: &ReplayBuffer, batch_size: usize, rng: &mut ChaCha8Rng, batch: &mut Batch) {
-        self.index.clear();
-        self.index.extend((0..batch_size).map(|_| rng.random_range(0..buffer.len())));
-        buffer.gather(&self.index, batch);
-    }
-}
-
 /// Which sampler a run uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -83,7 +82,7 @@ pub enum SamplerKind {
 }
 
 /// Builds the sampler `cfg` describes.
-pub fn make(cfg: &crate::crest::SamplerConfig) -> Box<dyn BatchSampler> {
+pub fn make(cfg: &SamplerConfig) -> Box<dyn BatchSampler> {
     match cfg.kind {
         SamplerKind::Uniform => Box::new(Uniform::default()),
         SamplerKind::Crest => Box::new(CrestSampler::new(cfg.clone())),
