@@ -16,7 +16,7 @@ use crest_env::VecEnv;
 struct Episodes(Vec<EpisodeRecord>);
 
 impl Hooks for Episodes {
-    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), String> {
+    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), crest_algo::bookkeeping::HookError> {
         self.0.push(ep.clone());
         Ok(())
     }

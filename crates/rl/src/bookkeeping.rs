@@ -6,7 +6,7 @@
 //! reports (episodes, progress rows, evaluations, checkpoints); the CLI implements it with the
 //! run-log writers. Nothing here does IO.
 
-use crate::sampler::SamplerStats;
+use crate::sampler::{SamplerError, SamplerStats};
 use crate::{OnPolicyDiagnostics, Policy, UpdateStats, resume};
 use crest_env::{EnvError, Step, VecEnv};
 use crest_nn::TensorMap;
@@ -66,23 +66,26 @@ pub struct EvalRecord {
     pub success_rate: f64,
 }
 
+/// What a [`Hooks`] method failed with (a log writer's IO error, say).
+pub type HookError = Box<dyn std::error::Error + Send + Sync>;
+
 /// What a loop reports; the CLI implements it with the run-log writers. Every method has a
 /// default that ignores the report.
 pub trait Hooks {
     /// An episode finished.
-    fn on_episode(&mut self, _ep: &EpisodeRecord) -> Result<(), String> {
+    fn on_episode(&mut self, _ep: &EpisodeRecord) -> Result<(), HookError> {
         Ok(())
     }
     /// A progress row is due.
-    fn on_progress(&mut self, _row: &ProgressRow) -> Result<(), String> {
+    fn on_progress(&mut self, _row: &ProgressRow) -> Result<(), HookError> {
         Ok(())
     }
     /// An evaluation finished.
-    fn on_eval(&mut self, _ev: &EvalRecord) -> Result<(), String> {
+    fn on_eval(&mut self, _ev: &EvalRecord) -> Result<(), HookError> {
         Ok(())
     }
     /// A checkpoint is due; `last` marks the final one.
-    fn on_checkpoint(&mut self, _total_steps: u64, _tensors: &TensorMap, _last: bool) -> Result<(), String> {
+    fn on_checkpoint(&mut self, _total_steps: u64, _tensors: &TensorMap, _last: bool) -> Result<(), HookError> {
         Ok(())
     }
     /// Called once per loop iteration with the env steps so far (for a progress bar).
@@ -104,7 +107,7 @@ pub enum LoopError {
     /// A loss or action became NaN or infinite.
     Diverged(String),
     /// The batch sampler failed (e.g. coreset selection on non-finite embeddings).
-    Sampler(String),
+    Sampler(SamplerError),
     /// A resume checkpoint could not be used.
     Resume(String),
     /// [`Hooks::stop_requested`] said stop.
@@ -389,7 +392,7 @@ impl Tally {
             success,
             termination: termination_reason(s.info.events, s.terminated),
         };
-        hooks.on_episode(&ep).map_err(LoopError::Hook)?;
+        hooks.on_episode(&ep).map_err(|e| LoopError::Hook(e.to_string()))?;
         self.ep_return[i] = 0.0;
         self.ep_len[i] = 0;
         let log_freq = self.sched.log_freq;
@@ -409,7 +412,7 @@ impl Tally {
                 sampler,
                 on_policy,
             };
-            hooks.on_progress(&row).map_err(LoopError::Hook)?;
+            hooks.on_progress(&row).map_err(|e| LoopError::Hook(e.to_string()))?;
             self.progress_rows += 1;
         }
         Ok(true)
@@ -441,7 +444,7 @@ impl Tally {
         hooks: &mut dyn Hooks,
     ) -> Result<(), LoopError> {
         let (mean_return, success_rate) = evaluate(policy, env, episodes, seed.wrapping_add(1_000_003).wrapping_add(self.t))?;
-        hooks.on_eval(&EvalRecord { total_steps: self.t, mean_return, success_rate }).map_err(LoopError::Hook)?;
+        hooks.on_eval(&EvalRecord { total_steps: self.t, mean_return, success_rate }).map_err(|e| LoopError::Hook(e.to_string()))?;
         self.eval_rows += 1;
         Ok(())
     }
@@ -486,13 +489,13 @@ impl Tally {
             last_stats: self.last_stats,
         };
         st.write(&mut m, &states);
-        hooks.on_checkpoint(self.t, &m, false).map_err(LoopError::Hook)?;
+        hooks.on_checkpoint(self.t, &m, false).map_err(|e| LoopError::Hook(e.to_string()))?;
         if stop { Err(LoopError::Interrupted { total_steps: self.t, saved: true }) } else { Ok(()) }
     }
 
     /// The final checkpoint (`tensors`, the agent's) and the run's totals.
     pub fn finish(&self, tensors: &TensorMap, hooks: &mut dyn Hooks, sampler: Option<SamplerStats>) -> Result<RunSummary, LoopError> {
-        hooks.on_checkpoint(self.t, tensors, true).map_err(LoopError::Hook)?;
+        hooks.on_checkpoint(self.t, tensors, true).map_err(|e| LoopError::Hook(e.to_string()))?;
         Ok(RunSummary {
             total_steps: self.t,
             episodes: self.episodes,

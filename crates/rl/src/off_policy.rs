@@ -144,7 +144,7 @@ pub fn train_from(
             update_rng = resume::get_rng(m, "loop.rng.update").map_err(bad)?;
             agent.import(m).map_err(bad)?;
             buffer.import(m).map_err(bad)?;
-            sampler.import(m).map_err(LoopError::Resume)?;
+            sampler.import(m).map_err(LoopError::Sampler)?;
             tally
         }
     };
@@ -211,7 +211,7 @@ pub fn train_from(
         tally.checkpoint(steps, envs, hooks, |m| {
             agent.export(m);
             buffer.export(m);
-            sampler.export(m).map_err(LoopError::Resume)?;
+            sampler.export(m);
             resume::put_rng(m, "loop.rng.explore", &explore_rng);
             resume::put_rng(m, "loop.rng.sample", &sample_rng);
             resume::put_rng(m, "loop.rng.update", &update_rng);

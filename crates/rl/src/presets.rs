@@ -286,7 +286,7 @@ impl RunPlan {
         }
         let learner = if let (Some(lp), Some(ppo)) = (on_policy, ppo) {
             lp.check()?;
-            ppo.validate().map_err(ConfigError)?;
+            ppo.validate()?;
             let rollout = ppo.n_steps * lp.num_envs;
             if rollout > crate::config::MAX_TRANSITIONS {
                 return Err(ConfigError::new(format!(
@@ -304,7 +304,7 @@ impl RunPlan {
         } else {
             let (lp, sampler) = (off_policy.expect("checked above"), sampler.expect("checked above"));
             lp.check()?;
-            sampler.validate().map_err(ConfigError)?;
+            sampler.validate()?;
             if algo == Algo::DdpgS && sampler.kind != SamplerKind::Crest {
                 return Err(ConfigError::new("algo ddpg-s needs sampler.kind = \"crest\" (use --algo ddpg for uniform batches)"));
             }

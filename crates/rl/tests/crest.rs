@@ -512,7 +512,7 @@ fn adapt_schedule_sets_the_check_interval_and_set_count_from_the_curvature() {
     assert_eq!(p_end, (t_end * 2).min(9));
     // The knob needs the adaptive rule.
     let bad = SamplerConfig { kind: SamplerKind::Crest, adapt_schedule: true, ..SamplerConfig::default() };
-    assert!(bad.validate().unwrap_err().contains("adaptive"));
+    assert!(bad.validate().unwrap_err().to_string().contains("adaptive"));
     for (interval_mul, batch_num_mul, key) in [(0.0, 5, "interval_mul"), (f64::NAN, 5, "interval_mul"), (1.0, 0, "batch_num_mul")] {
         let bad = SamplerConfig {
             kind: SamplerKind::Crest,
@@ -522,7 +522,7 @@ fn adapt_schedule_sets_the_check_interval_and_set_count_from_the_curvature() {
             batch_num_mul,
             ..SamplerConfig::default()
         };
-        assert!(bad.validate().unwrap_err().contains(key), "{key}");
+        assert!(bad.validate().unwrap_err().to_string().contains(key), "{key}");
     }
 }
 
@@ -558,7 +558,7 @@ fn the_adaptive_sampler_needs_a_critic_loss_and_valid_knobs() {
     };
     let mut s = CrestSampler::new(cfg.clone());
     let err = s.prepare(&buf, &mut NoLoss(small_agent()), &mut rng_stream(1, 2)).unwrap_err();
-    assert!(err.contains("exposes no critic"), "{err}");
+    assert_eq!(err, crest_algo::sampler::SamplerError::NoCritic);
     assert!(SamplerConfig { check_every: 0, ..cfg.clone() }.validate().is_err());
     assert!(SamplerConfig { adaptive_threshold: -1.0, ..cfg.clone() }.validate().is_err());
     assert!(SamplerConfig { hessian_step: 0.0, ..cfg }.validate().is_err());

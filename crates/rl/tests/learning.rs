@@ -19,11 +19,11 @@ struct Quiet {
 }
 
 impl Hooks for Quiet {
-    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), String> {
+    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), crest_algo::bookkeeping::HookError> {
         self.episodes.push(ep.clone());
         Ok(())
     }
-    fn on_progress(&mut self, _: &ProgressRow) -> Result<(), String> {
+    fn on_progress(&mut self, _: &ProgressRow) -> Result<(), crest_algo::bookkeeping::HookError> {
         self.progress_rows += 1;
         Ok(())
     }

@@ -196,16 +196,16 @@ struct Quiet {
 }
 
 impl Hooks for Quiet {
-    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), String> {
+    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), crest_algo::bookkeeping::HookError> {
         self.episodes.push(ep.clone());
         Ok(())
     }
-    fn on_progress(&mut self, row: &ProgressRow) -> Result<(), String> {
+    fn on_progress(&mut self, row: &ProgressRow) -> Result<(), crest_algo::bookkeeping::HookError> {
         assert!(row.update.is_none() || row.updates > 0);
         self.progress_rows += 1;
         Ok(())
     }
-    fn on_checkpoint(&mut self, _: u64, _: &TensorMap, _: bool) -> Result<(), String> {
+    fn on_checkpoint(&mut self, _: u64, _: &TensorMap, _: bool) -> Result<(), crest_algo::bookkeeping::HookError> {
         self.checkpoints += 1;
         Ok(())
     }

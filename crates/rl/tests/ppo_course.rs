@@ -84,7 +84,7 @@ impl OnPolicyAgent for Probe {
 struct Rows(Vec<Option<OnPolicyDiagnostics>>);
 
 impl Hooks for Rows {
-    fn on_progress(&mut self, row: &ProgressRow) -> Result<(), String> {
+    fn on_progress(&mut self, row: &ProgressRow) -> Result<(), crest_algo::bookkeeping::HookError> {
         self.0.push(row.on_policy);
         Ok(())
     }
@@ -197,7 +197,7 @@ fn the_value_head_init_scale_is_a_knob() {
         assert!((norm - scale).abs() < 1e-5 * scale.max(1.0), "{scale}: {norm}");
     }
     let bad = PpoConfig { vf_head_init: 0.0, ..PpoConfig::default() };
-    assert!(bad.validate().unwrap_err().contains("ppo.vf_head_init"));
+    assert!(bad.validate().unwrap_err().to_string().contains("ppo.vf_head_init"));
 }
 
 /// The `paper` preset is the course's code, detail for detail; `ddpg-s` gives PPO the same.

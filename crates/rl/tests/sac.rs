@@ -96,7 +96,7 @@ struct Quiet {
 }
 
 impl Hooks for Quiet {
-    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), String> {
+    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), crest_algo::bookkeeping::HookError> {
         self.episodes.push(ep.clone());
         Ok(())
     }

@@ -18,6 +18,7 @@
 //! `approx_kl`, `clip_fraction`, `grad_norm`; per iteration also `explained_variance`.
 
 use crate::Policy;
+use crate::config::ConfigError;
 use crate::on_policy::{Minibatch, OnPolicyAgent, OnPolicyConfig, OnPolicySchedule, OnPolicyStats};
 use crate::rollout::RunningMeanStd;
 use crest_env::BoxSpace;
@@ -116,10 +117,10 @@ crate::config_struct! {
 
 impl PpoConfig {
     /// Checks that the settings can run.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         let pos = [("lr", self.lr), ("adam_eps", self.adam_eps), ("clip_range", self.clip_range), ("clip_obs", self.clip_obs)];
         if let Some((k, v)) = pos.iter().find(|(_, v)| !(v.is_finite() && *v > 0.0)) {
-            return Err(format!("ppo.{k} must be positive, got {v}"));
+            return Err(ConfigError(format!("ppo.{k} must be positive, got {v}")));
         }
         let nonneg = [
             ("clip_range_vf", self.clip_range_vf),
@@ -128,23 +129,26 @@ impl PpoConfig {
             ("max_grad_norm", self.max_grad_norm),
         ];
         if let Some((k, v)) = nonneg.iter().find(|(_, v)| !(v.is_finite() && *v >= 0.0)) {
-            return Err(format!("ppo.{k} must be ≥ 0, got {v}"));
+            return Err(ConfigError(format!("ppo.{k} must be ≥ 0, got {v}")));
         }
         if !(0.0..=1.0).contains(&self.gamma) || !(0.0..=1.0).contains(&self.gae_lambda) {
-            return Err(format!("ppo.gamma and ppo.gae_lambda must lie in [0, 1], got {} and {}", self.gamma, self.gae_lambda));
+            return Err(ConfigError(format!(
+                "ppo.gamma and ppo.gae_lambda must lie in [0, 1], got {} and {}",
+                self.gamma, self.gae_lambda
+            )));
         }
         if self.n_steps == 0 || self.batch_size == 0 || self.n_epochs == 0 {
-            return Err("ppo.n_steps, ppo.batch_size and ppo.n_epochs must be ≥ 1".into());
+            return Err(ConfigError::new("ppo.n_steps, ppo.batch_size and ppo.n_epochs must be ≥ 1"));
         }
-        crate::config::check_hidden("ppo", &self.hidden).map_err(|e| e.to_string())?;
+        crate::config::check_hidden("ppo", &self.hidden)?;
         if self.n_steps > crate::config::MAX_TRANSITIONS || self.batch_size > crate::config::MAX_TRANSITIONS {
-            return Err(format!("ppo.n_steps and ppo.batch_size must be at most {}", crate::config::MAX_TRANSITIONS));
+            return Err(ConfigError(format!("ppo.n_steps and ppo.batch_size must be at most {}", crate::config::MAX_TRANSITIONS)));
         }
         if !self.log_std_init.is_finite() {
-            return Err("ppo.log_std_init must be finite".into());
+            return Err(ConfigError::new("ppo.log_std_init must be finite"));
         }
         if !(self.vf_head_init.is_finite() && self.vf_head_init > 0.0) {
-            return Err(format!("ppo.vf_head_init must be positive, got {}", self.vf_head_init));
+            return Err(ConfigError(format!("ppo.vf_head_init must be positive, got {}", self.vf_head_init)));
         }
         Ok(())
     }
@@ -258,11 +262,11 @@ fn inits(init: PpoInit, vf_head: f32) -> (Init, Init) {
 
 impl Ppo {
     /// Fresh networks for the given spaces, initialised from `rng` (policy first, then value).
-    pub fn new(cfg: PpoConfig, obs_dim: usize, action_space: &BoxSpace, rng: &mut ChaCha8Rng) -> Result<Self, String> {
+    pub fn new(cfg: PpoConfig, obs_dim: usize, action_space: &BoxSpace, rng: &mut ChaCha8Rng) -> Result<Self, ConfigError> {
         cfg.validate()?;
         let a = action_space.dim();
         if obs_dim == 0 || a == 0 {
-            return Err(format!("PPO needs non-empty observations and actions, got {obs_dim} and {a}"));
+            return Err(ConfigError(format!("PPO needs non-empty observations and actions, got {obs_dim} and {a}")));
         }
         let act = match cfg.activation {
             HiddenActivation::Tanh => Activation::Tanh,

@@ -23,8 +23,9 @@
 //!   P = min(T · batch_num_mul, max_num_sets) random sets.
 
 use super::crest_model::{QuadraticModel, model_is_off};
-use super::{BatchSampler, SamplerKind, SamplerStats};
+use super::{BatchSampler, SamplerError, SamplerKind, SamplerStats};
 use crate::buffer::{Batch, ReplayBuffer};
+use crate::config::ConfigError;
 use crate::{Agent, CoresetCritic};
 use crest_coreset::{DiversityStart, Kernel, Optimizer, SelectConfig, Selector, WeightMode};
 use rand::Rng;
@@ -188,7 +189,7 @@ impl SamplerConfig {
     }
 
     /// Checks the values, naming the first bad key.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         if self.kind == SamplerKind::Uniform {
             return Ok(());
         }
@@ -199,38 +200,38 @@ impl SamplerConfig {
             ("coreset_size", self.coreset_size),
         ] {
             if v == 0 {
-                return Err(format!("sampler.{k} must be positive"));
+                return Err(ConfigError(format!("sampler.{k} must be positive")));
             }
         }
         if self.sparse_k > self.set_size {
-            return Err(format!("sampler.sparse_k ({}) exceeds sampler.set_size ({})", self.sparse_k, self.set_size));
+            return Err(ConfigError(format!("sampler.sparse_k ({}) exceeds sampler.set_size ({})", self.sparse_k, self.set_size)));
         }
         if self.coreset_size > self.set_size {
-            return Err(format!("sampler.coreset_size ({}) exceeds sampler.set_size ({})", self.coreset_size, self.set_size));
+            return Err(ConfigError(format!("sampler.coreset_size ({}) exceeds sampler.set_size ({})", self.coreset_size, self.set_size)));
         }
         if !(self.epsilon > 0.0 && self.epsilon < 1.0) {
-            return Err(format!("sampler.epsilon must lie in (0, 1), got {}", self.epsilon));
+            return Err(ConfigError(format!("sampler.epsilon must lie in (0, 1), got {}", self.epsilon)));
         }
         if self.adaptive {
             if self.check_every == 0 {
-                return Err("sampler.check_every must be positive".into());
+                return Err(ConfigError::new("sampler.check_every must be positive"));
             }
             if !(self.adaptive_threshold.is_finite() && self.adaptive_threshold > 0.0) {
-                return Err(format!("sampler.adaptive_threshold must be positive, got {}", self.adaptive_threshold));
+                return Err(ConfigError(format!("sampler.adaptive_threshold must be positive, got {}", self.adaptive_threshold)));
             }
             if !(self.hessian_step.is_finite() && self.hessian_step > 0.0) {
-                return Err(format!("sampler.hessian_step must be positive, got {}", self.hessian_step));
+                return Err(ConfigError(format!("sampler.hessian_step must be positive, got {}", self.hessian_step)));
             }
         }
         if self.adapt_schedule {
             if !self.adaptive {
-                return Err("sampler.adapt_schedule needs sampler.adaptive = true".into());
+                return Err(ConfigError::new("sampler.adapt_schedule needs sampler.adaptive = true"));
             }
             if !(self.interval_mul.is_finite() && self.interval_mul > 0.0) {
-                return Err(format!("sampler.interval_mul must be positive, got {}", self.interval_mul));
+                return Err(ConfigError(format!("sampler.interval_mul must be positive, got {}", self.interval_mul)));
             }
             if self.batch_num_mul == 0 || self.max_num_sets == 0 {
-                return Err("sampler.batch_num_mul and sampler.max_num_sets must be positive".into());
+                return Err(ConfigError::new("sampler.batch_num_mul and sampler.max_num_sets must be positive"));
             }
         }
         Ok(())
@@ -314,7 +315,7 @@ impl CrestSampler {
     }
 
     /// Draws the random sets, embeds them, selects and snapshots the coresets.
-    fn refresh(&mut self, buffer: &ReplayBuffer, agent: &mut dyn CoresetCritic, rng: &mut ChaCha8Rng) -> Result<(), String> {
+    fn refresh(&mut self, buffer: &ReplayBuffer, agent: &mut dyn CoresetCritic, rng: &mut ChaCha8Rng) -> Result<(), SamplerError> {
         let c = &self.cfg;
         let (sets, size, k) = (self.stats.next_num_sets as usize, c.set_size, c.coreset_size);
         // Random sets with replacement (np.random.randint in the paper's code).
@@ -350,10 +351,7 @@ impl CrestSampler {
                         let r = self.row_of[i] as usize;
                         self.features.extend_from_slice(&self.embeddings[r * dim..(r + 1) * dim]);
                     }
-                    let sel = self
-                        .workspace
-                        .select(&self.features, size, dim, k, &select_cfg, rng)
-                        .map_err(|e| format!("coreset selection: {e}"))?;
+                    let sel = self.workspace.select(&self.features, size, dim, k, &select_cfg, rng).map_err(SamplerError::Selection)?;
                     self.picked.clear();
                     self.picked.extend(sel.indices.iter().map(|&p| set[p]));
                     buffer.gather(&self.picked, &mut self.coresets[s]);
@@ -379,7 +377,7 @@ impl CrestSampler {
     /// The adaptive rule's state after a selection: the check set (distinct indices of the random
     /// sets, weight 1), the coreset union with mean-one weights, their fixed TD targets, and the
     /// quadratic model of the coreset loss.
-    fn build_model(&mut self, buffer: &ReplayBuffer, agent: &mut dyn CoresetCritic, rng: &mut ChaCha8Rng) -> Result<(), String> {
+    fn build_model(&mut self, buffer: &ReplayBuffer, agent: &mut dyn CoresetCritic, rng: &mut ChaCha8Rng) -> Result<(), SamplerError> {
         self.unique.clear();
         self.unique.extend_from_slice(&self.all);
         self.unique.sort_unstable();
@@ -403,7 +401,7 @@ impl CrestSampler {
         agent.td_targets(&self.model_batch, &mut self.model_y);
         let c = &self.cfg;
         self.model = QuadraticModel::build(agent, &self.model_batch, &self.model_y, c.hessian_probes, c.hessian_step, c.hessian_rms, rng)
-            .ok_or("the quadratic model of the crest sampler failed (no critic loss, or a non-finite one)")?;
+            .ok_or(SamplerError::LossModel("no critic loss, or a non-finite one"))?;
         // CREST §2.6: the curvature norm sets the next check interval and number of random sets.
         let kappa = self.model.c.iter().map(|&v| (v as f64) * (v as f64)).sum::<f64>().sqrt();
         self.stats.kappa = kappa;
@@ -422,8 +420,8 @@ impl CrestSampler {
 
     /// CREST's check: whether the quadratic model mispredicts the random sets' loss at the
     /// critic's current parameters by more than the threshold (recorded in the stats).
-    fn model_is_off(&mut self, agent: &mut dyn CoresetCritic) -> Result<bool, String> {
-        const NO_LOSS: &str = "the quadratic model cannot predict at the critic's parameters, or the check loss failed";
+    fn model_is_off(&mut self, agent: &mut dyn CoresetCritic) -> Result<bool, SamplerError> {
+        const NO_LOSS: SamplerError = SamplerError::LossModel("it cannot predict at the critic's parameters, or the check loss failed");
         if self.cfg.check_current_targets {
             agent.td_targets(&self.check_batch, &mut self.check_y);
         }
@@ -435,14 +433,14 @@ impl CrestSampler {
 }
 
 impl BatchSampler for CrestSampler {
-    fn prepare(&mut self, buffer: &ReplayBuffer, agent: &mut dyn Agent, rng: &mut ChaCha8Rng) -> Result<(), String> {
+    fn prepare(&mut self, buffer: &ReplayBuffer, agent: &mut dyn Agent, rng: &mut ChaCha8Rng) -> Result<(), SamplerError> {
         // The paper's trigger: train calls 1, 1 + refresh_every, 1 + 2·refresh_every, … (without
         // adaptive re-selections; each one restarts this clock).
         let t = Instant::now();
         let since = self.prepared - self.last_refresh;
         let scheduled = self.stats.refreshes == 0 || since >= self.cfg.refresh_every;
         let checked = !scheduled && self.cfg.adaptive && since.is_multiple_of(self.stats.check_interval.max(1));
-        let agent = agent.coreset().ok_or("this algorithm exposes no critic for the crest sampler")?;
+        let agent = agent.coreset().ok_or(SamplerError::NoCritic)?;
         let adaptive = checked && self.model_is_off(agent)?;
         if scheduled || adaptive {
             self.refresh(buffer, agent, rng)?;
@@ -500,12 +498,11 @@ impl BatchSampler for CrestSampler {
         Some(self.stats)
     }
 
-    fn export(&self, map: &mut crest_nn::TensorMap) -> Result<(), String> {
+    fn export(&self, map: &mut crest_nn::TensorMap) {
         self.export_state(map);
-        Ok(())
     }
 
-    fn import(&mut self, map: &crest_nn::TensorMap) -> Result<(), String> {
+    fn import(&mut self, map: &crest_nn::TensorMap) -> Result<(), SamplerError> {
         self.import_state(map)
     }
 }
@@ -537,12 +534,16 @@ impl CrestSampler {
         resume::put_u64s(map, &format!("{name}.index"), &b.index.iter().map(|&i| i as u64).collect::<Vec<_>>());
     }
 
-    fn batch_import(map: &crest_nn::TensorMap, name: &str) -> Result<Batch, String> {
+    fn batch_import(map: &crest_nn::TensorMap, name: &str) -> Result<Batch, SamplerError> {
         let get = |k: &str| {
-            map.get(&format!("{name}.{k}")).and_then(|t| t.f32s()).map(<[f32]>::to_vec).ok_or(format!("checkpoint lacks `{name}.{k}`"))
+            let missing = || SamplerError::Checkpoint(format!("no `{name}.{k}`"));
+            map.get(&format!("{name}.{k}")).and_then(|t| t.f32s()).map(<[f32]>::to_vec).ok_or_else(missing)
         };
-        let index: Vec<usize> =
-            resume::get_u64_vec(map, &format!("{name}.index")).map_err(|e| e.to_string())?.into_iter().map(|i| i as usize).collect();
+        let index: Vec<usize> = resume::get_u64_vec(map, &format!("{name}.index"))
+            .map_err(|e| SamplerError::Checkpoint(e.to_string()))?
+            .into_iter()
+            .map(|i| i as usize)
+            .collect();
         let b = Batch {
             size: index.len(),
             obs: get("obs")?,
@@ -554,7 +555,7 @@ impl CrestSampler {
             index,
         };
         if b.rew.len() != b.size || b.weight.len() != b.size || b.done.len() != b.size {
-            return Err(format!("checkpoint batch `{name}` is inconsistent"));
+            return Err(SamplerError::Checkpoint(format!("batch `{name}` is inconsistent")));
         }
         Ok(b)
     }
@@ -604,12 +605,12 @@ impl CrestSampler {
     }
 
     /// Restores what [`CrestSampler::export_state`] wrote.
-    pub fn import_state(&mut self, map: &crest_nn::TensorMap) -> Result<(), String> {
-        let e = |e: crest_nn::CheckpointError| e.to_string();
+    pub fn import_state(&mut self, map: &crest_nn::TensorMap) -> Result<(), SamplerError> {
+        let e = |e: crest_nn::CheckpointError| SamplerError::Checkpoint(e.to_string());
         let c = resume::get_u64s(map, "sampler.counters", 8).map_err(e)?;
         let f = resume::get_f64s(map, "sampler.floats").map_err(e)?;
         if f.len() != 4 {
-            return Err("checkpoint sampler state is inconsistent".into());
+            return Err(SamplerError::Checkpoint("inconsistent".into()));
         }
         self.coresets = (0..c[0]).map(|k| Self::batch_import(map, &format!("sampler.coreset.{k}"))).collect::<Result<_, _>>()?;
         (self.prepared, self.last_refresh, self.next, self.refresh_len) = (c[1], c[2], c[3] as usize, c[4] as usize);
@@ -619,7 +620,7 @@ impl CrestSampler {
         (self.stats.check_interval, self.stats.next_num_sets) = (sched[0], sched[1]);
         let kappa = resume::get_f64s(map, "sampler.kappa").map_err(e)?;
         if kappa.len() != 2 {
-            return Err("checkpoint sampler state is inconsistent".into());
+            return Err(SamplerError::Checkpoint("inconsistent".into()));
         }
         self.stats.kappa = kappa[0];
         self.kappa0 = (!kappa[1].is_nan()).then_some(kappa[1]);
@@ -629,7 +630,10 @@ impl CrestSampler {
         self.model_batch = Self::batch_import(map, "sampler.model_batch")?;
         self.check_batch = Self::batch_import(map, "sampler.check_batch")?;
         let vec = |k: &str| {
-            map.get(&format!("sampler.{k}")).and_then(|t| t.f32s()).map(<[f32]>::to_vec).ok_or(format!("checkpoint lacks `sampler.{k}`"))
+            map.get(&format!("sampler.{k}"))
+                .and_then(|t| t.f32s())
+                .map(<[f32]>::to_vec)
+                .ok_or_else(|| SamplerError::Checkpoint(format!("no `sampler.{k}`")))
         };
         (self.model_y, self.check_y) = (vec("model_y")?, vec("check_y")?);
         (self.model.theta0, self.model.g, self.model.c) = (vec("theta0")?, vec("g")?, vec("c")?);

@@ -20,6 +20,7 @@ pub use uniform::Uniform;
 use crate::Agent;
 use crate::buffer::{Batch, ReplayBuffer};
 use crest::{CrestSampler, SamplerConfig};
+use crest_nn::TensorMap;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
@@ -46,11 +47,37 @@ pub struct SamplerStats {
     pub kappa: f64,
 }
 
+/// Why a sampler failed.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SamplerError {
+    /// The algorithm exposes no critic for CREST ([`Agent::coreset`] is `None`).
+    NoCritic,
+    /// Coreset selection failed (e.g. on non-finite embeddings).
+    Selection(crest_coreset::SelectError),
+    /// The adaptive rule's quadratic loss model could not be built or evaluated.
+    LossModel(&'static str),
+    /// A resume checkpoint's sampler state is missing or inconsistent.
+    Checkpoint(String),
+}
+
+impl std::fmt::Display for SamplerError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SamplerError::NoCritic => write!(f, "this algorithm exposes no critic for the crest sampler"),
+            SamplerError::Selection(e) => write!(f, "coreset selection: {e}"),
+            SamplerError::LossModel(why) => write!(f, "the crest sampler's loss model: {why}"),
+            SamplerError::Checkpoint(why) => write!(f, "the checkpoint's sampler state: {why}"),
+        }
+    }
+}
+
+impl std::error::Error for SamplerError {}
+
 /// Draws training batches.
 pub trait BatchSampler {
     /// Called before every update with the agent, so a sampler can refresh its state (e.g.
     /// select coresets on the agent's gradient embeddings). The default does nothing.
-    fn prepare(&mut self, _buffer: &ReplayBuffer, _agent: &mut dyn Agent, _rng: &mut ChaCha8Rng) -> Result<(), String> {
+    fn prepare(&mut self, _buffer: &ReplayBuffer, _agent: &mut dyn Agent, _rng: &mut ChaCha8Rng) -> Result<(), SamplerError> {
         Ok(())
     }
     /// Fills `batch` with a batch of transitions from `buffer` (`batch_size` of them for
@@ -61,11 +88,9 @@ pub trait BatchSampler {
         None
     }
     /// Adds the sampler's state to a resume checkpoint (nothing for stateless samplers).
-    fn export(&self, _map: &mut crest_nn::TensorMap) -> Result<(), String> {
-        Ok(())
-    }
+    fn export(&self, _map: &mut TensorMap) {}
     /// Restores what [`BatchSampler::export`] wrote.
-    fn import(&mut self, _map: &crest_nn::TensorMap) -> Result<(), String> {
+    fn import(&mut self, _map: &TensorMap) -> Result<(), SamplerError> {
         Ok(())
     }
 }

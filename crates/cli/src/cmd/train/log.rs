@@ -1,7 +1,7 @@
 //! The run directory's logs: the training loop's hooks write progress.csv, episodes.csv,
 //! eval.csv, the TensorBoard events and the checkpoints.
 
-use crest_algo::bookkeeping::{EpisodeRecord, EvalRecord, Hooks, ProgressRow};
+use crest_algo::bookkeeping::{EpisodeRecord, EvalRecord, HookError, Hooks, ProgressRow};
 use crest_nn::{TensorMap, checkpoint};
 use crest_runlog::csv::Cell;
 use crest_runlog::{CsvWriter, ProgressBar, RunDir};
@@ -59,7 +59,7 @@ pub(super) struct RunLog {
 }
 
 impl Hooks for RunLog {
-    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), String> {
+    fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), HookError> {
         self.episodes
             .row(&[
                 ep.episode.into(),
@@ -69,10 +69,10 @@ impl Hooks for RunLog {
                 ep.success.into(),
                 ep.termination.as_str().into(),
             ])
-            .map_err(|e| format!("episodes.csv: {e}"))
+            .map_err(|e| HookError::from(format!("episodes.csv: {e}")))
     }
 
-    fn on_progress(&mut self, r: &ProgressRow) -> Result<(), String> {
+    fn on_progress(&mut self, r: &ProgressRow) -> Result<(), HookError> {
         let (u, d) = (r.update, r.on_policy);
         self.success = r.success_rate;
         let f = |v: Option<f32>| v.map_or(f64::NAN, f64::from);
@@ -96,7 +96,7 @@ impl Hooks for RunLog {
                     ("crest/distinct_since_refresh", r.sampler.map_or(f64::NAN, |s| s.distinct_since_refresh as f64)),
                 ],
             )
-            .map_err(|e| format!("{}: {e}", self.tb.path().display()))?;
+            .map_err(|e| HookError::from(format!("{}: {e}", self.tb.path().display())))?;
         if let Some(d) = d {
             let v = |x: f32| x as f64;
             self.tb
@@ -114,7 +114,7 @@ impl Hooks for RunLog {
                         ("on_policy/action_outside", v(d.action_outside)),
                     ],
                 )
-                .map_err(|e| format!("{}: {e}", self.tb.path().display()))?;
+                .map_err(|e| HookError::from(format!("{}: {e}", self.tb.path().display())))?;
         }
         self.progress
             .row(&[
@@ -146,17 +146,19 @@ impl Hooks for RunLog {
                 d.map(|d| d.grad_norm).into(),
                 d.map(|d| d.action_outside).into(),
             ])
-            .map_err(|e| format!("progress.csv: {e}"))
+            .map_err(|e| HookError::from(format!("progress.csv: {e}")))
     }
 
-    fn on_eval(&mut self, ev: &EvalRecord) -> Result<(), String> {
+    fn on_eval(&mut self, ev: &EvalRecord) -> Result<(), HookError> {
         self.tb
             .scalars(ev.total_steps, &[("eval/mean_return", ev.mean_return), ("eval/success_rate", ev.success_rate)])
-            .map_err(|e| format!("{}: {e}", self.tb.path().display()))?;
-        self.eval.row(&[ev.total_steps.into(), ev.mean_return.into(), ev.success_rate.into()]).map_err(|e| format!("eval.csv: {e}"))
+            .map_err(|e| HookError::from(format!("{}: {e}", self.tb.path().display())))?;
+        self.eval
+            .row(&[ev.total_steps.into(), ev.mean_return.into(), ev.success_rate.into()])
+            .map_err(|e| HookError::from(format!("eval.csv: {e}")))
     }
 
-    fn on_checkpoint(&mut self, total_steps: u64, tensors: &TensorMap, last: bool) -> Result<(), String> {
+    fn on_checkpoint(&mut self, total_steps: u64, tensors: &TensorMap, last: bool) -> Result<(), HookError> {
         let name = if last { "checkpoints/final.safetensors".to_string() } else { format!("checkpoints/step_{total_steps}.safetensors") };
         self.dir.write_atomic(&name, &checkpoint::encode_with(tensors, &self.meta)).map_err(|e| e.to_string())?;
         if !last {
