@@ -5,6 +5,7 @@
 
 pub mod args;
 pub mod cmd;
+pub mod keys;
 pub mod signals;
 pub mod spec;
 

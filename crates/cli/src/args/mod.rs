@@ -57,7 +57,7 @@ pub enum Command {
 
 /// Parses the process arguments; `train --help` lists every config key with its doc line.
 pub fn parse() -> Cli {
-    let cmd = Cli::command().mut_subcommand("train", |c| c.after_long_help(crate::spec::config_help()));
+    let cmd = Cli::command().mut_subcommand("train", |c| c.after_long_help(crate::keys::config_help()));
     let matches = cmd.get_matches();
     Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit())
 }
