@@ -1,5 +1,5 @@
 """Exports MetaDrive scenarios to JSON and replays action sequences in them, for
-`crest-rl fidelity` (crates/cli/src/cmd/fidelity.rs), which runs it with the venv's Python:
+`crest-rl fidelity` (crates/cli/src/cmd/fidelity.rs runs it for the crest-fidelity crate) with the venv's Python:
 
     .venv/bin/python python/export_scenario.py REQUEST.json OUT.json
 

@@ -33,8 +33,7 @@
 //! for each of its 16 columns, the bytes `4r..4r+4` of that column's point, i.e. the A tile
 //! transposed as 16 × 16 32-bit words. Per output tile and step of `k`: three A loads, three
 //! B loads and six tile multiplies, into three accumulators (all eight tile registers).
-//! Measured on one core: 77% of the multiply rate with the operands in L1, about 43% in the
-//! whole product (the operands stream from L2).
+//! (Its measured share of the multiply rate is in `bench/README.md`.)
 //!
 //! The OS must let the process use the tile data state. [`available`] asks once with
 //! `arch_prctl(ARCH_REQ_XCOMP_PERM, XFEATURE_XTILEDATA)`, the only system call of this crate

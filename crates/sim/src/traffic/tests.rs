@@ -1,5 +1,7 @@
+use super::spawn::slots;
 use super::*;
-use crate::road::{MapConfig, MapSpec, generate};
+use crate::road::{MapConfig, MapSpec, Node, RoadKey, generate};
+use rand::SeedableRng;
 
 /// MetaDrive 0.4.3 traffic counts of Tut-Hard seeds 1000-1019 (spec §1.1).
 const METADRIVE_HARD_COUNTS: [usize; 20] = [9, 7, 9, 12, 13, 12, 10, 11, 8, 10, 8, 8, 9, 8, 5, 12, 10, 7, 10, 8];
@@ -32,7 +34,7 @@ fn per_block_counts_follow_the_formula() {
         let map = generate(seed, &MapConfig::default()).unwrap();
         let t = traffic(seed, &map, &cfg);
         for bi in 1..map.blocks.len() {
-            let roads = intermediate_spawn_roads(&map, bi, false);
+            let roads = map.intermediate_spawn_roads(bi, false);
             let (cand, total) = slots(&map.network, &roads);
             let expect = block_vehicle_count(total, 0.1).min(cand.len());
             let got = t.all_cars().iter().filter(|c| c.block as usize == bi).count();
@@ -41,7 +43,7 @@ fn per_block_counts_follow_the_formula() {
         // Every car is on one of its block's candidate lanes, at a 10 m slot, parked.
         for c in t.all_cars() {
             assert_eq!(c.state(), CarState::Parked);
-            let roads = intermediate_spawn_roads(&map, c.block as usize, false);
+            let roads = map.intermediate_spawn_roads(c.block as usize, false);
             assert!(roads.contains(&map.network.lane_road(c.lane())));
             let s = c.lane_coordinates().0;
             assert!((s / VEHICLE_GAP - (s / VEHICLE_GAP).round()).abs() < 1e-9);
@@ -62,13 +64,13 @@ fn known_block_counts() {
     // The last X: three 35 m approach roads of 3 lanes -> 31 slots -> 3 cars.
     let cfg = MapConfig { map: MapSpec::Sequence("X".into()), ..MapConfig::default() };
     let map = generate(3, &cfg).unwrap();
-    let roads = intermediate_spawn_roads(&map, 1, false);
+    let roads = map.intermediate_spawn_roads(1, false);
     assert_eq!(roads.len(), 3);
     assert_eq!(traffic(3, &map, &TrafficConfig::default()).all_cars().len(), 3);
     // A T in the middle keeps one free arm: 2 cars; the following S adds its own.
     let cfg = MapConfig { map: MapSpec::Sequence("TS".into()), ..MapConfig::default() };
     let map = generate(3, &cfg).unwrap();
-    assert_eq!(intermediate_spawn_roads(&map, 1, false).len(), 1);
+    assert_eq!(map.intermediate_spawn_roads(1, false).len(), 1);
 }
 
 use crate::road::BlockParams;

@@ -13,6 +13,7 @@ mod first;
 mod intersection;
 mod ramp;
 mod roundabout;
+mod spawn;
 mod straight;
 
 use super::lane::{Lane, LineType};
