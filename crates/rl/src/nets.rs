@@ -251,21 +251,60 @@ pub fn last_layer_embedding(
     critic.backward_to_action(&scratch.d_q, &mut scratch.d_act);
     let h_spi = critic.last_hidden();
     let (h_a, t, scale) = (actor.last_hidden(), actor.squashed(), actor.scale());
-    let ha = h_a.len() / n.max(1);
+    let minus_one = |_: usize| -1.0f32;
+    let paper = paper_variant.then_some((h_spi, &minus_one as &dyn Fn(usize) -> f32));
+    let delta = |i: usize, j: usize| {
+        let tj = t[i * a + j];
+        -scratch.d_act[i * a + j] * scale[j] * (1.0 - tj * tj)
+    };
+    write_embedding_rows(EmbeddingRows { q: &scratch.q, y, h_sa: &scratch.h_sa, paper, h_a, act_dim: a }, delta, out)
+}
+
+/// The paper variant's extra critic term `c(i) · h_c(s_i, π(s_i))`: the activations
+/// `[n × H_c]` and the coefficient per sample.
+pub type PaperTerm<'a> = (&'a [f32], &'a dyn Fn(usize) -> f32);
+
+/// What [`write_embedding_rows`] reads, per sample `i` of `n = q.len()`.
+pub struct EmbeddingRows<'a> {
+    /// The critic's `Q(s_i, a_i)`.
+    pub q: &'a [f32],
+    /// The TD targets.
+    pub y: &'a [f32],
+    /// The critic's last hidden layer at `(s_i, a_i)`, `[n × H_c]`.
+    pub h_sa: &'a [f32],
+    /// The paper variant's extra critic term; `None` without it.
+    pub paper: Option<PaperTerm<'a>>,
+    /// The actor's last hidden layer, `[n × H_a]`.
+    pub h_a: &'a [f32],
+    /// Action coordinates.
+    pub act_dim: usize,
+}
+
+/// Writes the rows `[critic block | actor block]` of a gradient embedding into `out`
+/// `[n × (H_c + act_dim·H_a)]` and returns the width: the critic block is
+/// `2 (q_i − y_i) h_sa_i` (plus the paper term), the actor block `δ(i, j) h_a_i` per action
+/// coordinate `j`, row-major.
+pub fn write_embedding_rows(r: EmbeddingRows, delta: impl Fn(usize, usize) -> f32, out: &mut Vec<f32>) -> usize {
+    let n = r.q.len();
+    let (hc, ha, a) = (r.h_sa.len() / n.max(1), r.h_a.len() / n.max(1), r.act_dim);
     let width = hc + a * ha;
     out.clear();
     out.resize(n * width, 0.0);
     for i in 0..n {
         let row = &mut out[i * width..(i + 1) * width];
-        let g = 2.0 * (scratch.q[i] - y[i]);
-        for (k, r) in row[..hc].iter_mut().enumerate() {
-            *r = g * scratch.h_sa[i * hc + k] - if paper_variant { h_spi[i * hc + k] } else { 0.0 };
+        let g = 2.0 * (r.q[i] - r.y[i]);
+        let h_sa = &r.h_sa[i * hc..(i + 1) * hc];
+        match r.paper {
+            Some((h_spi, c)) => {
+                let (c, h_spi) = (c(i), &h_spi[i * hc..(i + 1) * hc]);
+                row[..hc].iter_mut().zip(h_sa.iter().zip(h_spi)).for_each(|(x, (&h, &p))| *x = g * h + c * p);
+            }
+            None => row[..hc].iter_mut().zip(h_sa).for_each(|(x, &h)| *x = g * h),
         }
         for j in 0..a {
-            let tj = t[i * a + j];
-            let delta = -scratch.d_act[i * a + j] * scale[j] * (1.0 - tj * tj);
+            let d = delta(i, j);
             let dst = &mut row[hc + j * ha..hc + (j + 1) * ha];
-            dst.iter_mut().zip(&h_a[i * ha..(i + 1) * ha]).for_each(|(d, &h)| *d = delta * h);
+            dst.iter_mut().zip(&r.h_a[i * ha..(i + 1) * ha]).for_each(|(x, &h)| *x = d * h);
         }
     }
     width

@@ -4,6 +4,9 @@
 // Finite differences perturb parameters by index; index loops read best here.
 #![allow(clippy::needless_range_loop)]
 
+mod common;
+
+use common::Ticker;
 use crest_algo::algo::ppo::{HiddenActivation, LogStdMode, Ppo, PpoConfig, PpoInit};
 use crest_algo::bookkeeping::{EpisodeRecord, Hooks, ProgressRow};
 use crest_algo::on_policy::{self, IterationStats, Minibatch, OnPolicyAgent, OnPolicyConfig, OnPolicyParts};
@@ -252,37 +255,6 @@ fn paper_settings_match_the_baselines_table() {
     assert_eq!(d.num_envs, 1);
 }
 
-/// Counts steps since reset (observation `[k]`), reward 0, truncated after 3 steps.
-struct Counter {
-    k: f32,
-    space: BoxSpace,
-}
-
-impl crest_env::Env for Counter {
-    fn id(&self) -> &str {
-        "Counter"
-    }
-    fn observation_space(&self) -> &BoxSpace {
-        &self.space
-    }
-    fn action_space(&self) -> &BoxSpace {
-        &self.space
-    }
-    fn max_episode_steps(&self) -> usize {
-        3
-    }
-    fn reset(&mut self, _: Option<u64>, obs: &mut [f32]) -> Result<crest_env::Info, crest_env::EnvError> {
-        self.k = 0.0;
-        obs[0] = 0.0;
-        Ok(crest_env::Info::default())
-    }
-    fn step(&mut self, _: &[f32], obs: &mut [f32]) -> Result<crest_env::Step, crest_env::EnvError> {
-        self.k += 1.0;
-        obs[0] = self.k;
-        Ok(crest_env::Step { truncated: self.k >= 3.0, ..crest_env::Step::default() })
-    }
-}
-
 /// `V(s) = s`, actions 0; records the value targets it is trained on.
 struct Probe {
     returns: Vec<f32>,
@@ -334,7 +306,7 @@ impl OnPolicyAgent for Probe {
 fn truncation_bootstraps_from_the_final_observation() {
     for (timeout_as_terminal, want) in [(false, 3.0f32), (true, 0.0)] {
         let space = BoxSpace::uniform(1, -10.0, 10.0);
-        let mut envs = VecEnv::new(vec![Box::new(Counter { k: 0.0, space })], false);
+        let mut envs = VecEnv::new(vec![Box::new(Ticker { k: 0.0, space, horizon: 3.0, reward: |_| 0.0 })], false);
         let mut probe = Probe { returns: Vec::new() };
         let mut hooks = Quiet::default();
         let lc = OnPolicyConfig { timeout_as_terminal, ..OnPolicyConfig::default() };

@@ -10,36 +10,8 @@ use crest_algo::{OnPolicyDiagnostics, rng_stream};
 use crest_env::{BoxSpace, VecEnv};
 use crest_nn::TensorMap;
 
-/// Observation `[k]` (steps since reset), reward `k²/10` (so advantages vary), truncated after 7 steps.
-struct Ramp {
-    k: f32,
-    space: BoxSpace,
-}
-
-impl crest_env::Env for Ramp {
-    fn id(&self) -> &str {
-        "Ramp"
-    }
-    fn observation_space(&self) -> &BoxSpace {
-        &self.space
-    }
-    fn action_space(&self) -> &BoxSpace {
-        &self.space
-    }
-    fn max_episode_steps(&self) -> usize {
-        7
-    }
-    fn reset(&mut self, _: Option<u64>, obs: &mut [f32]) -> Result<crest_env::Info, crest_env::EnvError> {
-        self.k = 0.0;
-        obs[0] = 0.0;
-        Ok(crest_env::Info::default())
-    }
-    fn step(&mut self, _: &[f32], obs: &mut [f32]) -> Result<crest_env::Step, crest_env::EnvError> {
-        self.k += 1.0;
-        obs[0] = self.k;
-        Ok(crest_env::Step { reward: (self.k * self.k / 10.0) as f64, truncated: self.k >= 7.0, ..crest_env::Step::default() })
-    }
-}
+mod common;
+use common::Ticker;
 
 /// `V(s) = 0`; actions `5` on odd steps since reset, `0` on even ones; records every minibatch.
 struct Probe {
@@ -90,13 +62,16 @@ impl Hooks for Rows {
     }
 }
 
-/// One 13-step rollout of one `Ramp` env with minibatches of 4, one epoch; returns the probe
+/// One 13-step rollout of one `Ticker` env (reward k²/10, so advantages vary; 7-step episodes) with minibatches of 4, one epoch; returns the probe
 /// and the iteration's statistics.
 fn probe_run(drop_last: bool, normalize_rollout_advantages: bool) -> (Probe, IterationStats) {
     let sched =
         OnPolicySchedule { n_steps: 13, gamma: 0.9, gae_lambda: 0.8, n_epochs: 1, batch_size: 4, drop_last, normalize_rollout_advantages };
     let mut probe = Probe { sched, advantages: Vec::new(), sizes: Vec::new() };
-    let mut envs = VecEnv::new(vec![Box::new(Ramp { k: 0.0, space: BoxSpace::uniform(1, -1.0, 1.0) })], false);
+    let mut envs = VecEnv::new(
+        vec![Box::new(Ticker { k: 0.0, space: BoxSpace::uniform(1, -1.0, 1.0), horizon: 7.0, reward: |k| (k * k / 10.0) as f64 })],
+        false,
+    );
     let mut hooks = Rows::default();
     let mut its = Vec::new();
     let mut record = |it: &IterationStats| its.push(*it);

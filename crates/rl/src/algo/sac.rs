@@ -23,7 +23,7 @@
 
 use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
-use crate::nets::{Critic, Trained, td_loss};
+use crate::nets::{Critic, EmbeddingRows, Trained, td_loss, write_embedding_rows};
 use crate::nets_gaussian::SquashedGaussianActor;
 use crate::{Agent, CoresetCritic, Policy, UpdateStats, mean};
 use crest_env::BoxSpace;
@@ -377,7 +377,6 @@ impl CoresetCritic for Sac {
         s.q.extend_from_slice(self.q1.online.forward(&b.obs, &b.act, n));
         s.h_sa.clear();
         s.h_sa.extend_from_slice(self.q1.online.last_hidden());
-        let hc = s.h_sa.len() / n.max(1);
 
         // ALGO LOGIC: the actor loss per sample at ε = 0, back to the actions and log π.
         s.zeros.clear();
@@ -403,22 +402,10 @@ impl CoresetCritic for Sac {
         s.d_mu.clear();
         s.d_mu.extend(d_out.chunks_exact(2 * a).flat_map(|row| &row[..a]));
         let (h_a, h_spi) = (self.actor.last_hidden(), self.q1.online.last_hidden());
-        let ha = h_a.len() / n.max(1);
-        let width = hc + a * ha;
-        out.clear();
-        out.resize(n * width, 0.0);
-        for i in 0..n {
-            let row = &mut out[i * width..(i + 1) * width];
-            let g = 2.0 * (s.q[i] - y[i]);
-            for (k, r) in row[..hc].iter_mut().enumerate() {
-                *r = g * s.h_sa[i * hc + k] + if paper_variant { s.d_q[i] * h_spi[i * hc + k] } else { 0.0 };
-            }
-            for j in 0..a {
-                let delta = s.d_mu[i * a + j];
-                let dst = &mut row[hc + j * ha..hc + (j + 1) * ha];
-                dst.iter_mut().zip(&h_a[i * ha..(i + 1) * ha]).for_each(|(d, &h)| *d = delta * h);
-            }
-        }
+        let d_q = |i: usize| s.d_q[i];
+        let paper = paper_variant.then_some((h_spi, &d_q as &dyn Fn(usize) -> f32));
+        let rows = EmbeddingRows { q: &s.q, y: &y, h_sa: &s.h_sa, paper, h_a, act_dim: a };
+        let width = write_embedding_rows(rows, |i, j| s.d_mu[i * a + j], out);
         self.s.y = y;
         width
     }

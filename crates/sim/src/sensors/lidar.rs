@@ -70,13 +70,9 @@ impl Lidar {
     /// `num_lasers` normalised distances into `out` (only `min(out.len(), num_lasers)` are
     /// written; the caller excludes the ego's own box).
     pub fn scan(&self, origin: Vec2, heading: f64, boxes: &[Obb], out: &mut [f32]) {
-        let n = self.rays.len().min(out.len());
-        let out = &mut out[..n];
-        out.fill(1.0);
         let range = self.cfg.distance;
-        if n == 0 || !(range > 0.0 && range.is_finite()) || !(origin.x.is_finite() && origin.y.is_finite() && heading.is_finite()) {
-            return;
-        }
+        let Some(out) = super::begin_scan(out, self.rays.len(), range, origin, heading) else { return };
+        let n = out.len();
         let inv_range = 1.0 / range;
         let total = self.rays.len() as i64;
         for b in boxes {

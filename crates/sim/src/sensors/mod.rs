@@ -19,6 +19,17 @@ pub use lidar::{Lidar, LidarConfig};
 pub use road_lines::{DetectorConfig, DistanceDetector, LineKind, RoadLines};
 pub use side_detector::SideDetector;
 
+/// The start every scan shares: `out[..min(out.len(), rays)]` filled with 1.0 (no hit), or
+/// `None` when there is nothing to cast (no rays, a range that is not positive and finite, a
+/// non-finite pose) and the scan is done.
+pub(crate) fn begin_scan(out: &mut [f32], rays: usize, range: f64, origin: crate::geom::Vec2, heading: f64) -> Option<&mut [f32]> {
+    let n = rays.min(out.len());
+    let out = &mut out[..n];
+    out.fill(1.0);
+    let castable = n > 0 && range > 0.0 && range.is_finite() && origin.x.is_finite() && origin.y.is_finite() && heading.is_finite();
+    castable.then_some(out)
+}
+
 /// Unit ray directions relative to the sensor heading: ray `i` at `offset + i*2*pi/n` [rad],
 /// counter-clockwise (MetaDrive `_get_lidar_range`), as `(cos, sin)` pairs.
 pub(crate) fn ray_table(n: usize, offset: f64) -> Vec<(f64, f64)> {

@@ -258,13 +258,9 @@ impl DistanceDetector {
     /// Scans from `origin` [m] with heading `heading` [rad] and writes
     /// `min(out.len(), num_lasers)` values hit distance / range (1.0 = no hit) into `out`.
     pub fn scan(&mut self, lines: &RoadLines, origin: Vec2, heading: f64, out: &mut [f32]) {
-        let n = self.rays.len().min(out.len());
-        let out = &mut out[..n];
-        out.fill(1.0);
         let range = self.cfg.distance;
-        if n == 0 || !(range > 0.0 && range.is_finite()) || !(origin.x.is_finite() && origin.y.is_finite() && heading.is_finite()) {
-            return;
-        }
+        let Some(out) = super::begin_scan(out, self.rays.len(), range, origin, heading) else { return };
+        let n = out.len();
         let reach = Aabb { min: origin, max: origin }.expand(range);
         let best = &mut self.best[..n];
         best.fill(range);
