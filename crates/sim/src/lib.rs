@@ -8,6 +8,7 @@ pub mod expert;
 pub mod geom;
 pub mod import;
 pub mod navigation;
+pub mod np_random;
 pub mod road;
 pub mod sensors;
 pub mod traffic;
