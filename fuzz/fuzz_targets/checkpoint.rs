@@ -16,7 +16,7 @@ fn plan() -> &'static crest_algo::presets::RunPlan {
 
 fuzz_target!(|data: &[u8]| {
     let Ok((map, _meta)) = crest_nn::checkpoint::decode_with(data) else { return };
-    let _ = crest_algo::off_policy::logged_rows(&map);
+    let _ = crest_algo::bookkeeping::logged_rows(&map);
     for name in ["loop.rng.explore", "loop.rng.sample", "loop.rng.update"] {
         let _ = crest_algo::resume::get_rng(&map, name);
     }

@@ -71,6 +71,33 @@ fn without_clock(csv: &str) -> Vec<String> {
         .collect()
 }
 
+/// A run started before the PPO diagnostics columns (a 17-column progress.csv) resumes with
+/// its own header and keeps writing 17-column rows, equal to the uninterrupted run's first 17.
+#[test]
+fn a_run_with_the_older_progress_columns_resumes_with_them() {
+    let (whole, cut) = (tmp("old-columns-whole"), tmp("old-columns-cut"));
+    let extra = ["--set", "loop.checkpoint_every=600"];
+    for d in [&whole, &cut] {
+        let out = train("td3", "5", d, &extra);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    // Make `cut` an unfinished run of the old layout: no summary, no final checkpoint, the
+    // progress rows its step-600 checkpoint covers, 17 columns each.
+    std::fs::remove_file(cut.join("summary.json")).unwrap();
+    std::fs::remove_file(cut.join("checkpoints/final.safetensors")).unwrap();
+    let narrow = |t: &str| t.lines().map(|l| l.split(',').take(17).collect::<Vec<_>>().join(",") + "\n").collect::<String>();
+    std::fs::write(cut.join("progress.csv"), narrow(&read(&cut.join("progress.csv")))).unwrap();
+    let out = run(&["train", "--resume", cut.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let resumed = read(&cut.join("progress.csv"));
+    assert!(resumed.lines().all(|l| l.split(',').count() == 17), "{resumed}");
+    assert!(resumed.lines().count() >= 3);
+    assert_eq!(without_clock(&resumed), without_clock(&narrow(&read(&whole.join("progress.csv")))));
+    assert_eq!(read(&cut.join("episodes.csv")), read(&whole.join("episodes.csv")));
+    let _ = std::fs::remove_dir_all(&whole);
+    let _ = std::fs::remove_dir_all(&cut);
+}
+
 #[test]
 fn the_same_seed_gives_identical_logs_and_another_seed_does_not() {
     let (a, b, c) = (tmp("det-a"), tmp("det-b"), tmp("det-c"));

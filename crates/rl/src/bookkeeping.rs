@@ -367,19 +367,19 @@ impl Tally {
 
     /// Counts env copy `i`'s step `s`; at an episode's end reports it and, by the paper's rule
     /// (a row at an episode end once more than `log_freq` steps passed), a progress row, whose
-    /// loop-specific columns `extra` gives. Returns whether the episode ended.
+    /// loop-specific columns `extra` gives.
     pub fn step(
         &mut self,
         i: usize,
         s: &Step,
         hooks: &mut dyn Hooks,
         extra: impl FnOnce() -> (Option<SamplerStats>, Option<OnPolicyDiagnostics>),
-    ) -> Result<bool, LoopError> {
+    ) -> Result<(), LoopError> {
         self.t += 1;
         self.ep_return[i] += s.reward;
         self.ep_len[i] += 1;
         if !s.done() {
-            return Ok(false);
+            return Ok(());
         }
         self.episodes += 1;
         let success = s.info.events.is_success();
@@ -415,7 +415,7 @@ impl Tally {
             hooks.on_progress(&row).map_err(|e| LoopError::Hook(e.to_string()))?;
             self.progress_rows += 1;
         }
-        Ok(true)
+        Ok(())
     }
 
     /// Mean return of the last ≤ 10 episodes (for the progress bar).

@@ -1,14 +1,15 @@
 //! `crest-algo`: the reinforcement-learning algorithms of crest-rl.
 //!
 //! - [`algo`]: DDPG, TD3 and SAC, one readable file each, implementing [`Agent`];
-//! - [`off_policy`]: the shared loop (warm-up, exploration, replay, updates, logging hooks);
-//! - [`on_policy`]: the PPO loop (rollouts, GAE, epochs of minibatches), same hooks;
+//! - [`off_policy`]: the off-policy loop (warm-up, exploration, replay, updates);
+//! - [`on_policy`]: the PPO loop (rollouts, GAE, epochs of minibatches, diagnostics);
+//! - [`bookkeeping`]: what both loops share: counters, schedules, resume state, [`bookkeeping::Hooks`];
 //! - [`rollout`]: the rollout buffer, GAE(λ) and running observation statistics;
 //! - [`buffer`]: the struct-of-arrays replay ring and weighted [`buffer::Batch`]es;
 //! - [`sampler`]: how batches are drawn ([`sampler::Uniform`]; coreset samplers plug in here);
 //! - [`presets`]: the `paper`, `zoo` and `cleanrl` settings.
 //!
-//! This crate does no IO: the loop reports through [`off_policy::Hooks`].
+//! This crate does no IO: the loops report through [`bookkeeping::Hooks`].
 
 pub mod actor_spec;
 pub mod algo;
@@ -104,7 +105,7 @@ pub struct OnPolicyDiagnostics {
     pub adv_std: f32,
     /// Joint gradient norm before clipping.
     pub grad_norm: f32,
-    /// Fraction of the rollout's sampled action coordinates outside the action box (clipped by the env).
+    /// Fraction of the rollout's sampled action coordinates outside the action box (clipped before the env step).
     pub action_outside: f32,
 }
 
@@ -145,7 +146,7 @@ pub trait Policy {
 /// An off-policy learner: a deterministic policy plus an update rule.
 pub trait Agent: Policy {
     /// Exploration actions of a stochastic policy (SAC samples π); returns `false` when the agent
-    /// has none, and the loop then adds Gaussian noise to [`Agent::act`] instead.
+    /// has none, and the loop then adds Gaussian noise to [`Policy::act`] instead.
     fn explore(&mut self, _obs: &[f32], _n: usize, _rng: &mut ChaCha8Rng, _out: &mut [f32]) -> bool {
         false
     }
@@ -155,7 +156,7 @@ pub trait Agent: Policy {
     fn export(&self, map: &mut TensorMap);
     /// Restores what [`Agent::export`] wrote.
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError>;
-    /// How [`Agent::act`] computes from the exported tensors (for the checkpoint's metadata).
+    /// How [`Policy::act`] computes from the exported tensors (for the checkpoint's metadata).
     fn actor_spec(&self) -> Option<actor_spec::ActorSpec> {
         None
     }

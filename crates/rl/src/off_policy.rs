@@ -144,7 +144,7 @@ pub fn train_from(
             update_rng = resume::get_rng(m, "loop.rng.update").map_err(bad)?;
             agent.import(m).map_err(bad)?;
             buffer.import(m).map_err(bad)?;
-            sampler.import(m).map_err(LoopError::Sampler)?;
+            sampler.import(m).map_err(|e| LoopError::Resume(e.to_string()))?;
             tally
         }
     };

@@ -244,7 +244,7 @@ pub trait OnPolicyAgent: Policy {
     fn export(&self, map: &mut TensorMap);
     /// Restores what [`OnPolicyAgent::export`] wrote.
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError>;
-    /// How [`OnPolicyAgent::act`] computes from the exported tensors (for the checkpoint's metadata).
+    /// How [`Policy::act`] computes from the exported tensors (for the checkpoint's metadata).
     fn actor_spec(&self) -> Option<crate::actor_spec::ActorSpec> {
         None
     }
@@ -281,7 +281,7 @@ pub fn train(
 /// statistics, RNG states, counters, env states, the normalised current observations) is
 /// written at the end of the first rollout after each `checkpoint_every` steps at which every
 /// env can be saved (a driving env only at an episode's first step). Its keys and counters are
-/// laid out as the off-policy loop's, so [`off_policy::logged_rows`] reads both.
+/// laid out as the off-policy loop's, so [`crate::bookkeeping::logged_rows`] reads both.
 pub fn train_from(
     agent: &mut dyn OnPolicyAgent,
     parts: OnPolicyParts,

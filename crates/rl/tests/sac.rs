@@ -133,7 +133,7 @@ fn one(b: &Batch, i: usize, obs: usize, act: usize) -> Batch {
     }
 }
 
-/// `Agent::embed` for SAC: the critic block is ∂(Q1(s,a) − y)²/∂w_c1 with the soft target at zero
+/// `CoresetCritic::embed` for SAC: the critic block is ∂(Q1(s,a) − y)²/∂w_c1 with the soft target at zero
 /// noise held fixed, the policy block ∂(α log π(ã|s) − min Q(s, ã))/∂W_μ at ε = 0; both checked
 /// per sample against central differences of those losses (coordinates on a kink skipped).
 #[test]

@@ -4,18 +4,22 @@
 //! Separate policy and value MLPs; a diagonal Gaussian policy whose log-std is either one
 //! state-independent parameter vector (SB3/CleanRL) or the second half of the policy head's
 //! output (the course's/paper's); the clipped surrogate, a value loss with optional clipping,
-//! an entropy bonus, per-minibatch advantage normalisation, one gradient-norm clip over all
-//! parameters together, Adam with ε = 1e-5 (both references), orthogonal or normc init, and
+//! an entropy bonus, advantage normalisation per minibatch (SB3) or per rollout (the course),
+//! one gradient-norm clip over all parameters together, Adam (ε 1e-5 as both references by
+//! default, 1e-8 in the `paper` preset as torch's default), orthogonal or normc init, and
 //! optional running observation normalisation (SB3 `VecNormalize`, observations only).
 //!
 //! Differences from the references: the value loss is `mean((V − R)²)` as SB3 (CleanRL adds a
 //! factor ½); with `clip_range_vf > 0` it is the PPO2/CleanRL `mean(max((V − R)², (V_clip − R)²))`
 //! (SB3 uses `(V_clip − R)²` alone); a state-dependent log-std is clamped to [−20, 2] (gradient
-//! zero outside); normc gives the value head a row norm of 1.0 (OpenAI baselines) and the
-//! policy head 0.01; the learning rate is constant. Actions are sampled in env units and
+//! zero outside) unless `clamp_log_std = false` (the course); normc gives the policy head a row
+//! norm of 0.01 and the value head `vf_head_init` (1.0 as OpenAI baselines, 0.01 as the
+//! course); the learning rate is constant. Actions are sampled in env units and
 //! clipped to the box only when sent to the env (the log-probability is of the unclipped action).
 //! Logged per minibatch ([`OnPolicyStats`]): `loss`, `policy_loss`, `value_loss`, `entropy`,
-//! `approx_kl`, `clip_fraction`, `grad_norm`; per iteration also `explained_variance`.
+//! `approx_kl`, `clip_fraction`, `grad_norm`; per iteration also `explained_variance`, the mean
+//! log-std of the sampled actions, the advantages' mean and std and the fraction of actions
+//! outside the box ([`crate::OnPolicyDiagnostics`], progress.csv's last columns).
 
 use crate::Policy;
 use crate::config::ConfigError;

@@ -9,7 +9,7 @@
 //!
 //! Differences from the references:
 //! - none in exploration: the shared loop asks [`Agent::explore`], which samples π as SB3 and
-//!   CleanRL do; [`Agent::act`] is the deterministic `tanh(μ)` used for evaluation;
+//!   CleanRL do; [`Policy::act`] is the deterministic `tanh(μ)` used for evaluation;
 //! - log-std bounded as CleanRL, `−5 + 3.5(tanh(raw) + 1)` in [−5, 2] (SB3 clips to [−20, 2]);
 //! - α loss SB3's `−log α·(log π + H̄)` (CleanRL's `−α·(log π + H̄)` scales the same gradient by α);
 //! - log π is that of the action in [−1, 1] (SB3); CleanRL's `log(scale·(1 − a²) + 1e-6)` lowers

@@ -2,7 +2,7 @@
 //!
 //! Every `refresh_every` updates (crest.md §1.4): draw `num_sets` random sets of `set_size`
 //! buffer indices with replacement, embed them with the agent's per-sample last-layer
-//! gradients ([`Agent::embed`], §1.3), select `coreset_size` elements per set by facility
+//! gradients ([`crate::CoresetCritic::embed`], §1.3), select `coreset_size` elements per set by facility
 //! location (`crest-coreset`), and snapshot each coreset's transitions with their cluster-count
 //! weights. Each update then trains on one coreset (§1.5). Every unusual choice of the paper's
 //! code is a knob whose default is the paper's value.

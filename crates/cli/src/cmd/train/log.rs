@@ -37,6 +37,9 @@ pub const PROGRESS_COLUMNS: [&str; 27] = [
     "grad_norm",
     "action_outside",
 ];
+/// The columns of runs started before the PPO diagnostics (issue 14): such a run is resumed
+/// with its own header, and its rows stay that wide.
+pub const PROGRESS_COLUMNS_BEFORE_DIAGNOSTICS: usize = 17;
 /// eval.csv columns.
 pub const EVAL_COLUMNS: [&str; 3] = ["total_steps", "mean_return", "success_rate"];
 /// episodes.csv columns.
@@ -46,6 +49,8 @@ pub const EPISODE_COLUMNS: [&str; 6] = ["episode", "total_steps", "return", "len
 pub(super) struct RunLog {
     pub(super) dir: RunDir,
     pub(super) progress: CsvWriter,
+    /// Cells per progress.csv row (the file's header width).
+    pub(super) progress_width: usize,
     pub(super) episodes: CsvWriter,
     pub(super) eval: CsvWriter,
     /// TensorBoard events: the progress rows' numbers and the evaluations.
@@ -116,37 +121,37 @@ impl Hooks for RunLog {
                 )
                 .map_err(|e| HookError::from(format!("{}: {e}", self.tb.path().display())))?;
         }
-        self.progress
-            .row(&[
-                self.log_dir.as_str().into(),
-                Cell::Int(r.frame_per_second as i64),
-                r.episode_reward.into(),
-                r.total_steps.into(),
-                r.total_episodes.into(),
-                r.total_time.into(),
-                u.map(|u| u.target_q).into(),
-                u.and_then(|u| u.actor_loss).into(),
-                u.map(|u| u.critic_loss).into(),
-                r.success_rate.into(),
-                u.map(|u| u.current_q1).into(),
-                u.map(|u| u.reward).into(),
-                u.and_then(|u| u.current_q2).into(),
-                r.updates.into(),
-                r.sampler.map(|s| s.selection_s / r.total_time.max(1e-9)).into(),
-                r.sampler.map(|s| s.mean_weight).into(),
-                r.sampler.map(|s| s.distinct_since_refresh).into(),
-                d.map(|d| d.iteration).into(),
-                d.map(|d| d.approx_kl).into(),
-                d.map(|d| d.clip_fraction).into(),
-                d.map(|d| d.entropy).into(),
-                d.map(|d| d.log_std).into(),
-                d.map(|d| d.explained_variance).into(),
-                d.map(|d| d.adv_mean).into(),
-                d.map(|d| d.adv_std).into(),
-                d.map(|d| d.grad_norm).into(),
-                d.map(|d| d.action_outside).into(),
-            ])
-            .map_err(|e| HookError::from(format!("progress.csv: {e}")))
+        let cells = [
+            self.log_dir.as_str().into(),
+            Cell::Int(r.frame_per_second as i64),
+            r.episode_reward.into(),
+            r.total_steps.into(),
+            r.total_episodes.into(),
+            r.total_time.into(),
+            u.map(|u| u.target_q).into(),
+            u.and_then(|u| u.actor_loss).into(),
+            u.map(|u| u.critic_loss).into(),
+            r.success_rate.into(),
+            u.map(|u| u.current_q1).into(),
+            u.map(|u| u.reward).into(),
+            u.and_then(|u| u.current_q2).into(),
+            r.updates.into(),
+            r.sampler.map(|s| s.selection_s / r.total_time.max(1e-9)).into(),
+            r.sampler.map(|s| s.mean_weight).into(),
+            r.sampler.map(|s| s.distinct_since_refresh).into(),
+            d.map(|d| d.iteration).into(),
+            d.map(|d| d.approx_kl).into(),
+            d.map(|d| d.clip_fraction).into(),
+            d.map(|d| d.entropy).into(),
+            d.map(|d| d.log_std).into(),
+            d.map(|d| d.explained_variance).into(),
+            d.map(|d| d.adv_mean).into(),
+            d.map(|d| d.adv_std).into(),
+            d.map(|d| d.grad_norm).into(),
+            d.map(|d| d.action_outside).into(),
+        ];
+        // A run started before the diagnostics columns keeps its narrower file when resumed.
+        self.progress.row(&cells[..self.progress_width]).map_err(|e| HookError::from(format!("progress.csv: {e}")))
     }
 
     fn on_eval(&mut self, ev: &EvalRecord) -> Result<(), HookError> {

@@ -2,7 +2,7 @@
 
 mod log;
 
-pub use log::{EPISODE_COLUMNS, EVAL_COLUMNS, PROGRESS_COLUMNS};
+pub use log::{EPISODE_COLUMNS, EVAL_COLUMNS, PROGRESS_COLUMNS, PROGRESS_COLUMNS_BEFORE_DIAGNOSTICS};
 
 use crate::CliError;
 use crate::args::TrainArgs;
@@ -67,6 +67,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
 
     // Everything is validated: only now is anything written.
     let io = |e: crest_runlog::RunDirError| CliError::runtime(e.to_string());
+    let mut progress_width = PROGRESS_COLUMNS.len();
     let (dir, [progress, episodes, eval]) = match &resume {
         None => {
             let dir = RunDir::create(a.out.as_ref().expect("clap requires --out without --resume"))
@@ -86,8 +87,13 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             let reopen = |name: &str, header: &[&str], n: u64| {
                 CsvWriter::resume(&dir.file(name), header, n).map_err(|e| CliError::input(format!("cannot resume {name}: {e}")))
             };
+            let old = PROGRESS_COLUMNS[..PROGRESS_COLUMNS_BEFORE_DIAGNOSTICS].join(",");
+            let first = std::fs::read_to_string(dir.file("progress.csv")).ok().and_then(|t| t.lines().next().map(str::to_string));
+            if first.as_deref() == Some(old.as_str()) {
+                progress_width = PROGRESS_COLUMNS_BEFORE_DIAGNOSTICS;
+            }
             let files = [
-                reopen("progress.csv", &PROGRESS_COLUMNS, rows.progress)?,
+                reopen("progress.csv", &PROGRESS_COLUMNS[..progress_width], rows.progress)?,
                 reopen("episodes.csv", &EPISODE_COLUMNS, rows.episodes)?,
                 reopen("eval.csv", &EVAL_COLUMNS, rows.eval)?,
             ];
@@ -98,6 +104,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         .map_err(|e| CliError::runtime(format!("cannot create the TensorBoard event file: {e}")))?;
     let mut hooks = RunLog {
         progress,
+        progress_width,
         episodes,
         eval,
         tb,
