@@ -339,8 +339,11 @@ def main():
         except WorkerError as e:
             error(e.code, str(e))
         except Exception as e:  # noqa: BLE001 - every env failure goes back to Rust
-            traceback.print_exc(file=sys.stderr)
-            error(RUNTIME, "%s: %s" % (type(e).__name__, e))
+            # The traceback travels in the reply itself: read from stderr, it could arrive after
+            # the reply (a race the Rust side cannot close).
+            tb = traceback.format_exc()
+            sys.stderr.write(tb)
+            error(RUNTIME, "%s: %s\n%s" % (type(e).__name__, e, tb.rstrip()))
 
 
 if __name__ == "__main__":

@@ -123,6 +123,12 @@ fn worker_error(id: &str, code: u8, message: &str, worker: &Worker) -> EnvError 
         protocol::CODE_MISSING_PACKAGE => {
             EnvError::Runtime(format!("{id}: {message}; run scripts/setup-python to install the pinned Python packages"))
         }
+        // A Python exception arrives with its traceback (lines after the first), indented here.
+        _ if message.contains('\n') => {
+            let (first, rest) = message.split_once('\n').unwrap_or((message, ""));
+            let tb: Vec<String> = rest.lines().map(|l| format!("  {l}")).collect();
+            EnvError::Runtime(format!("{id}: {first}\n{}", tb.join("\n")))
+        }
         _ => EnvError::Runtime(format!("{id}: {message}\n{}", worker.stderr_tail())),
     }
 }
