@@ -3,6 +3,9 @@
 
     .venv/bin/python python/np_random_fixtures.py
 
+Also MetaDrive's `get_np_random(seed)` (metadrive-simulator 0.4.3) for a few seeds: its
+key and 10^4 `randint(0, 10000)` draws.
+
 For each seed and method: 10^5 draws from a fresh `np.random.RandomState(seed)`, stored as the
 FNV-1a 64 hash of their little-endian bytes (float64 or int64) plus the first 8 values, so the
 fixture stays small. numpy 1.26.4 (the venv's pin).
@@ -59,11 +62,24 @@ def main():
         series("normal_scalar_2_0.5", lambda rs: [rs.normal(2.0, 0.5) for _ in range(N)]),
         series("mixed", mixed),
     ]
-    out = {"numpy": np.__version__, "n": N, "p": P5, "series": dict(cases)}
+    out = {"numpy": np.__version__, "n": N, "p": P5, "series": dict(cases), "metadrive": metadrive_seeds()}
     path = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "crates", "sim", "tests", "fixtures", "np_random.json")
     with open(path, "w") as f:
         json.dump(out, f, indent=1)
     print("wrote", os.path.normpath(path))
+
+
+def metadrive_seeds():
+    """MetaDrive's get_np_random(seed) (init_by_array of a SHA-512-derived key): the key and
+    the hash of 10^4 randint(0, 10000) draws, per seed."""
+    from metadrive.utils.random_utils import _int_list_from_bigint, get_np_random, hash_seed
+
+    out = {}
+    for seed in [0, 1, 5, 999, 1000, 1019, 2**32 + 7, 2**63 - 1]:
+        rs = get_np_random(seed)
+        v = np.array([rs.randint(0, 10000) for _ in range(10_000)], dtype=np.int64)
+        out[str(seed)] = {"key": _int_list_from_bigint(hash_seed(seed)), "fnv": fnv(v.tobytes()), "head": v[:8].tolist()}
+    return out
 
 
 def shuffled(rs, n):

@@ -102,3 +102,22 @@ fn the_generator_is_mt19937_seeded_by_init_genrand() {
     // np.random.RandomState(0).random_sample() == 0.5488135039273248
     assert_eq!(RandomState::new(0).random_sample(), 0.548_813_503_927_324_8);
 }
+
+/// MetaDrive's `get_np_random(seed)`: the SHA-512-derived key and 10^4 `randint(0, 10000)`
+/// draws of the `init_by_array`-seeded generator, against metadrive-simulator 0.4.3.
+#[test]
+fn metadrive_seeding_matches_get_np_random() {
+    let fx: Value = serde_json::from_str(FIXTURE).unwrap();
+    let seeds = fx["metadrive"].as_object().unwrap();
+    assert!(seeds.len() >= 8);
+    for (seed, want) in seeds {
+        let seed: u64 = seed.parse().unwrap();
+        let key: Vec<u32> = want["key"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap() as u32).collect();
+        assert_eq!(crest_sim::np_random::metadrive_key(seed), key, "seed {seed}: key");
+        let mut rs = RandomState::metadrive(seed);
+        let v: Vec<i64> = (0..10_000).map(|_| rs.randint(0, 10_000)).collect();
+        let head: Vec<i64> = want["head"].as_array().unwrap().iter().map(|x| x.as_i64().unwrap()).collect();
+        assert_eq!(v[..8], head[..], "seed {seed}: first draws");
+        assert_eq!(fnv(v.iter().flat_map(|x| x.to_le_bytes())), want["fnv"].as_str().unwrap(), "seed {seed}: all draws");
+    }
+}
