@@ -225,3 +225,33 @@ fn hard_route_length_statistics() {
     let share = c as f64 / total as f64;
     assert!((0.25..0.37).contains(&share), "C share {share}");
 }
+
+/// issue 16 §2: with `seed_exact`, the map of a Tut-Hard seed is MetaDrive 0.4.3's: the same
+/// block string (20/20), route length within 1e-6 m, lane count and width, and destination
+/// (19/20; fixture: `python/export_scenario.py` on seeds 1000–1019).
+#[test]
+fn seed_exact_maps_are_metadrives_for_tut_hard_1000_to_1019() {
+    let fx: serde_json::Value = serde_json::from_str(include_str!("fixtures/metadrive_tut_hard_maps.json")).unwrap();
+    // Seed 1004's second block (R) took 3 constructs in MetaDrive and 1 here: its first two
+    // parameter draws pass the clone's crossing test but not MetaDrive's (docs/fidelity.md).
+    const KNOWN_GAPS: [u64; 1] = [1004];
+    let cfg = MapConfig { seed_exact: true, ..hard() };
+    let mut same = 0;
+    for sc in fx["scenarios"].as_array().unwrap() {
+        let seed = sc["seed"].as_u64().unwrap();
+        let map = generate(seed, &cfg).unwrap();
+        let blocks = sc["blocks"].as_str().unwrap();
+        assert_eq!(map.block_string(), blocks, "seed {seed}: blocks");
+        if KNOWN_GAPS.contains(&seed) {
+            assert_eq!(map.blocks[2].trials, 1, "seed {seed}: the known gap changed; update the test and docs");
+            continue;
+        }
+        let want = sc["route_length"].as_f64().unwrap();
+        assert!((map.route.length - want).abs() < 1e-6, "seed {seed}: route {} vs MetaDrive {want}", map.route.length);
+        assert_eq!((map.lane_num, map.lane_width), (sc["lane_num"].as_u64().unwrap() as usize, sc["lane_width"].as_f64().unwrap()));
+        let dest = sc["destination"].as_array().unwrap();
+        assert_eq!(map.destination.to.to_string(), dest[1].as_str().unwrap(), "seed {seed}: destination");
+        same += 1;
+    }
+    assert_eq!(same, 19);
+}

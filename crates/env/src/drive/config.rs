@@ -302,6 +302,8 @@ config_struct! {
         random_lane_width: bool = false,
         /// Draw the lane count per scenario from {2, 3}.
         random_lane_num: bool = false,
+        /// crest-rl's key: draw maps as MetaDrive 0.4.3 does (numpy's RandomState seeded like get_np_random), so a seed gives MetaDrive's block string, block parameters and destination (docs/metadrive-draws.md; spawns and traffic are not seed-exact yet).
+        crest_seed_exact_map: bool = false,
         /// Cache generated maps per seed.
         store_map: bool = true,
         /// Fraction of 10 m lane slots that get a traffic vehicle, in [0, 1] [-] (spec §7.2).

@@ -145,6 +145,7 @@ impl DriveEnv {
             exit_length: cfg.map_config.exit_length,
             random_lane_width: cfg.random_lane_width,
             random_lane_num: cfg.random_lane_num,
+            seed_exact: cfg.crest_seed_exact_map,
         };
         let traffic = TrafficConfig {
             density: cfg.traffic_density,

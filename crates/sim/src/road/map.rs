@@ -14,6 +14,7 @@
 
 use super::block::{self, BlockParams, BlockType, BuiltBlock, Socket};
 use super::network::{Node, RoadId, RoadKey, RoadNetwork};
+use crate::np_random::RandomState;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::fmt;
@@ -47,12 +48,24 @@ pub struct MapConfig {
     pub random_lane_width: bool,
     /// If true, the lane count is drawn per scenario from {2, 3}.
     pub random_lane_num: bool,
+    /// Draw as MetaDrive 0.4.3 does, from numpy's `RandomState` seeded by `get_np_random`, so
+    /// that a seed gives MetaDrive's map (block types, sockets, parameters, retries,
+    /// destination); false: the clone's own ChaCha8 draws (the same distributions).
+    pub seed_exact: bool,
 }
 
 impl Default for MapConfig {
     /// MetaDriveEnv defaults: 3 random blocks, 3 lanes of 3.5 m, 50 m first block.
     fn default() -> Self {
-        Self { map: MapSpec::Blocks(3), lane_width: 3.5, lane_num: 3, exit_length: 50.0, random_lane_width: false, random_lane_num: false }
+        Self {
+            map: MapSpec::Blocks(3),
+            lane_width: 3.5,
+            lane_num: 3,
+            exit_length: 50.0,
+            random_lane_width: false,
+            random_lane_num: false,
+            seed_exact: false,
+        }
     }
 }
 
@@ -141,9 +154,27 @@ impl Map {
 struct Entry {
     kind: BlockType,
     socket: Socket,
-    rng: ChaCha8Rng,
+    rng: BlockRng,
     trials: u32,
 }
+
+/// A block's own parameter stream.
+enum BlockRng {
+    /// The clone's: parameters drawn one by one.
+    ChaCha(Box<ChaCha8Rng>),
+    /// MetaDrive's `K = get_np_random(k)`: each construct draws `r = K.randint(0, 10^6)` and
+    /// uses the first double of `get_np_random(r)` for all parameters.
+    Numpy(Box<RandomState>),
+}
+
+/// The map's block-level stream (MetaDrive's `B`, the map manager's `get_np_random(seed)`).
+enum MapRng {
+    ChaCha(Box<ChaCha8Rng>),
+    Numpy(Box<RandomState>),
+}
+
+/// MetaDrive's V2 block probabilities in its dict order (C, S, r, R, X, T, O).
+const V2_P: [f64; 7] = [0.3, 0.1, 0.1, 0.1, 0.15, 0.15, 0.1];
 
 #[derive(Clone, Copy, PartialEq, Eq)]
 enum Step {
@@ -155,9 +186,22 @@ enum Step {
 
 /// Generates the map of scenario `seed` for `cfg`.
 pub fn generate(seed: u64, cfg: &MapConfig) -> Result<Map, MapError> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let lane_width = if cfg.random_lane_width { rng.random_range(3.0..4.5) } else { cfg.lane_width };
-    let lane_num = if cfg.random_lane_num { rng.random_range(2..=3) } else { cfg.lane_num };
+    let mut rng = if cfg.seed_exact {
+        MapRng::Numpy(Box::new(RandomState::metadrive(seed)))
+    } else {
+        MapRng::ChaCha(Box::new(ChaCha8Rng::seed_from_u64(seed)))
+    };
+    let (lane_width, lane_num) = match &mut rng {
+        MapRng::ChaCha(r) => (
+            if cfg.random_lane_width { r.random_range(3.0..4.5) } else { cfg.lane_width },
+            if cfg.random_lane_num { r.random_range(2..=3) } else { cfg.lane_num },
+        ),
+        // PGMapManager.add_random_to_map: rand()·(4.5 − 3.0) + 3.0, then randint(2, 4).
+        MapRng::Numpy(r) => (
+            if cfg.random_lane_width { r.random_sample() * (4.5 - 3.0) + 3.0 } else { cfg.lane_width },
+            if cfg.random_lane_num { r.randint(2, 4) as usize } else { cfg.lane_num },
+        ),
+    };
     if !(1..=5).contains(&lane_num) {
         return Err(MapError::BadConfig("lane_num must be in 1..=5"));
     }
@@ -181,7 +225,13 @@ pub fn generate(seed: u64, cfg: &MapConfig) -> Result<Map, MapError> {
     // One trial: sample fresh parameters and build; keep the block only if it fits.
     let construct = |e: &mut Entry, built: &mut Vec<BuiltBlock>| -> bool {
         e.trials += 1;
-        let params = BlockParams::sample(e.kind, cfg.exit_length, &mut e.rng);
+        let params = match &mut e.rng {
+            BlockRng::ChaCha(r) => BlockParams::sample(e.kind, cfg.exit_length, r),
+            BlockRng::Numpy(k) => {
+                let r = k.randint(0, 1_000_000) as u64;
+                BlockParams::from_metadrive_draw(e.kind, cfg.exit_length, RandomState::metadrive(r).random_sample())
+            }
+        };
         let (b, ok) = block::build(built.len() as u16, e.kind, params, e.socket, built);
         if ok {
             built.push(b);
@@ -196,13 +246,25 @@ pub fn generate(seed: u64, cfg: &MapConfig) -> Result<Map, MapError> {
         }
         match step {
             Step::Forward => {
-                let kind = match &sequence {
-                    Some(s) => s[stack.len()],
-                    None => BlockType::sample_v2(&mut rng),
-                };
                 let last = built.last().expect("first block");
-                let socket = last.sockets[rng.random_range(0..last.sockets.len())];
-                let mut e = Entry { kind, socket, rng: ChaCha8Rng::seed_from_u64(rng.random()), trials: 0 };
+                let n_sockets = last.sockets.len();
+                // MetaDrive's order: block type (int maps only), socket, block seed.
+                let (kind, socket, block_rng) = match &mut rng {
+                    MapRng::ChaCha(r) => {
+                        let kind = sequence.as_ref().map_or_else(|| BlockType::sample_v2(r), |s| s[stack.len()]);
+                        let socket = last.sockets[r.random_range(0..n_sockets)];
+                        (kind, socket, BlockRng::ChaCha(Box::new(ChaCha8Rng::seed_from_u64(r.random()))))
+                    }
+                    MapRng::Numpy(b) => {
+                        let kind = sequence.as_ref().map_or_else(|| BlockType::V2_DISTRIBUTION[b.choice_p(&V2_P)].0, |s| s[stack.len()]);
+                        let socket = last.sockets[b.choice(n_sockets)];
+                        let mut k = RandomState::metadrive(b.randint(0, 10_000) as u64);
+                        // The block constructor samples once; construct_block samples again.
+                        k.randint(0, 1_000_000);
+                        (kind, socket, BlockRng::Numpy(Box::new(k)))
+                    }
+                };
+                let mut e = Entry { kind, socket, rng: block_rng, trials: 0 };
                 let ok = construct(&mut e, &mut built);
                 stack.push(e);
                 step = if ok { Step::Forward } else { Step::DestructCurrent };
@@ -233,11 +295,18 @@ pub fn generate(seed: u64, cfg: &MapConfig) -> Result<Map, MapError> {
             }
         }
     }
-    assemble(seed, lane_width, lane_num, built, &stack)
+    assemble(seed, lane_width, lane_num, built, &stack, cfg.seed_exact)
 }
 
 /// Builds the [`Map`] value: network, blocks, destination and route.
-fn assemble(seed: u64, lane_width: f64, lane_num: usize, built: Vec<BuiltBlock>, stack: &[Entry]) -> Result<Map, MapError> {
+fn assemble(
+    seed: u64,
+    lane_width: f64,
+    lane_num: usize,
+    built: Vec<BuiltBlock>,
+    stack: &[Entry],
+    seed_exact: bool,
+) -> Result<Map, MapError> {
     let network = RoadNetwork::from_roads(built.iter().flat_map(|b| b.roads.iter().map(move |r| (r.key, b.index, r.lanes.as_slice()))));
     let blocks: Vec<MapBlock> = built
         .iter()
@@ -249,14 +318,19 @@ fn assemble(seed: u64, lane_width: f64, lane_num: usize, built: Vec<BuiltBlock>,
             trials: if i == 0 { 1 } else { stack[i - 1].trials },
         })
         .collect();
-    // Destination: a socket of the last block, drawn from a stream of its own.
-    let mut nav_rng = ChaCha8Rng::seed_from_u64(seed);
-    nav_rng.set_stream(1);
+    // Destination: a socket of the last block, drawn from a stream of its own (MetaDrive's
+    // navigation: `get_np_random(seed).choice(last block's sockets)`).
     let start = Node::first(0);
     let last = blocks.last().expect("first block");
-    let candidates: Vec<Socket> = last.sockets.iter().copied().filter(|s| !s.has_node(start)).collect();
-    let pool = if candidates.is_empty() { last.sockets.clone() } else { candidates };
-    let destination = pool[nav_rng.random_range(0..pool.len())].positive;
+    let destination = if seed_exact {
+        last.sockets[RandomState::metadrive(seed).choice(last.sockets.len())].positive
+    } else {
+        let mut nav_rng = ChaCha8Rng::seed_from_u64(seed);
+        nav_rng.set_stream(1);
+        let candidates: Vec<Socket> = last.sockets.iter().copied().filter(|s| !s.has_node(start)).collect();
+        let pool = if candidates.is_empty() { last.sockets.clone() } else { candidates };
+        pool[nav_rng.random_range(0..pool.len())].positive
+    };
     let nodes = network.shortest_path(start, destination.to).ok_or(MapError::NoRoute)?;
     let roads = network.path_roads(&nodes);
     let length = roads.iter().map(|&r| network.road_lanes(r)[0].length).sum();

@@ -172,6 +172,32 @@ impl BlockParams {
     }
 }
 
+impl BlockParams {
+    /// The parameters MetaDrive 0.4.3 draws for a block of type `kind` from one uniform `u`:
+    /// every sub-space of a block's `ParameterSpace` is seeded alike, so all of them see the
+    /// same `u` (`docs/metadrive-draws.md` §2). Each continuous value is `low + (high − low)·u`
+    /// rounded to float32 (MetaDrive's `Box` spaces are float32); integer spaces take the
+    /// `floor` of it over `[low, high + 1)`.
+    pub fn from_metadrive_draw(kind: BlockType, exit_length: f64, u: f64) -> Self {
+        let int = |low: f64, high: f64| low + (high - low) * u;
+        let lin = |low: f64, high: f64| int(low, high) as f32 as f64;
+        match kind {
+            BlockType::First => Self::First { length: exit_length },
+            BlockType::Straight => Self::Straight { length: lin(40.0, 80.0) },
+            BlockType::Curve => Self::Curve {
+                length: lin(40.0, 80.0),
+                radius: lin(25.0, 60.0),
+                angle_deg: lin(45.0, 135.0),
+                clockwise: int(0.0, 2.0).floor() == 1.0,
+            },
+            BlockType::InRamp | BlockType::OutRamp => Self::Ramp { length: lin(20.0, 40.0), extension_length: lin(20.0, 40.0) },
+            BlockType::Intersection => Self::Intersection,
+            BlockType::TIntersection => Self::TIntersection { t_type: int(0.0, 3.0).floor() as u8 },
+            BlockType::Roundabout => Self::Roundabout { exit_radius: lin(5.0, 15.0), inner_radius: lin(15.0, 45.0) },
+        }
+    }
+}
+
 /// A pair of opposite roads where the next block can attach: it continues `positive`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Socket {
