@@ -391,6 +391,7 @@ pub fn import(spec: &ScenarioSpec) -> Result<Scenario, ImportError> {
         blocks,
         destination,
         route: Route { nodes, roads, length },
+        seed_exact: false,
     };
     Ok(Scenario { map: Arc::new(map), ego, traffic })
 }

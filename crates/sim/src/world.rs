@@ -197,7 +197,10 @@ impl World {
         let n = net.road(spawn_road).lane_count();
         let mut ego_rng = ChaCha8Rng::seed_from_u64(map.seed);
         ego_rng.set_stream(2);
-        let k = if e.random_spawn_lane { ego_rng.random_range(0..n) } else { e.spawn_lane_index };
+        let drawn = ego_rng.random_range(0..n);
+        // MetaDrive's agent manager: `get_np_random(seed).randint(lane count)`, its first draw.
+        let drawn = if map.seed_exact { crate::np_random::RandomState::metadrive(map.seed).randint(0, n as i64) as usize } else { drawn };
+        let k = if e.random_spawn_lane { drawn } else { e.spawn_lane_index };
         if k >= n {
             return Err(SimError::BadConfig("spawn_lane_index >= lane count"));
         }

@@ -227,8 +227,8 @@ fn hard_route_length_statistics() {
 }
 
 /// issue 16 §2: with `seed_exact`, the map of a Tut-Hard seed is MetaDrive 0.4.3's: the same
-/// block string (20/20), route length within 1e-6 m, lane count and width, and destination
-/// (19/20; fixture: `python/export_scenario.py` on seeds 1000–1019).
+/// block string and ego spawn lane (20/20), route length within 1e-6 m, lane count and width,
+/// and destination (19/20; fixture: `python/export_scenario.py` on seeds 1000–1019).
 #[test]
 fn seed_exact_maps_are_metadrives_for_tut_hard_1000_to_1019() {
     let fx: serde_json::Value = serde_json::from_str(include_str!("fixtures/metadrive_tut_hard_maps.json")).unwrap();
@@ -242,6 +242,10 @@ fn seed_exact_maps_are_metadrives_for_tut_hard_1000_to_1019() {
         let map = generate(seed, &cfg).unwrap();
         let blocks = sc["blocks"].as_str().unwrap();
         assert_eq!(map.block_string(), blocks, "seed {seed}: blocks");
+        // The ego's spawn lane (the agent manager's first draw), for every seed, 1004 included.
+        let world = crest_sim::world::World::from_map(std::sync::Arc::new(map.clone()), seed, &Default::default()).unwrap();
+        let spawn = world.network().lane_index(world.spawn_lane());
+        assert_eq!(spawn.id as u64, sc["spawn_lane"][2].as_u64().unwrap(), "seed {seed}: spawn lane");
         if KNOWN_GAPS.contains(&seed) {
             assert_eq!(map.blocks[2].trials, 1, "seed {seed}: the known gap changed; update the test and docs");
             continue;

@@ -41,6 +41,7 @@ fn chain_map(basics: &[Lane]) -> Map {
         blocks: vec![],
         destination: *keys.last().unwrap(),
         route: Route { nodes, roads, length },
+        seed_exact: false,
     }
 }
 

@@ -21,6 +21,7 @@ fn straight_map() -> Map {
         blocks: vec![],
         destination: key,
         route: Route { nodes: vec![key.from, key.to], roads: vec![RoadId(0)], length: 100.0 },
+        seed_exact: false,
     }
 }
 

@@ -136,6 +136,9 @@ pub struct Map {
     pub destination: RoadKey,
     /// Route from (">", ">>") to the destination.
     pub route: Route,
+    /// Drawn as MetaDrive does ([`MapConfig::seed_exact`]); the world then also draws the
+    /// ego's spawn lane as MetaDrive does.
+    pub seed_exact: bool,
 }
 
 impl Map {
@@ -334,5 +337,5 @@ fn assemble(
     let nodes = network.shortest_path(start, destination.to).ok_or(MapError::NoRoute)?;
     let roads = network.path_roads(&nodes);
     let length = roads.iter().map(|&r| network.road_lanes(r)[0].length).sum();
-    Ok(Map { seed, lane_width, lane_num, network, blocks, destination, route: Route { nodes, roads, length } })
+    Ok(Map { seed, lane_width, lane_num, network, blocks, destination, route: Route { nodes, roads, length }, seed_exact })
 }
