@@ -227,14 +227,11 @@ fn hard_route_length_statistics() {
 }
 
 /// issue 16 §2: with `seed_exact`, the map of a Tut-Hard seed is MetaDrive 0.4.3's: the same
-/// block string and ego spawn lane (20/20), route length within 1e-6 m, lane count and width,
-/// and destination (19/20; fixture: `python/export_scenario.py` on seeds 1000–1019).
+/// block string, ego spawn lane, route length within 1e-6 m, lane count and width, and
+/// destination, for all 20 seeds ( fixture: `python/export_scenario.py` on seeds 1000–1019).
 #[test]
 fn seed_exact_maps_are_metadrives_for_tut_hard_1000_to_1019() {
     let fx: serde_json::Value = serde_json::from_str(include_str!("fixtures/metadrive_tut_hard_maps.json")).unwrap();
-    // Seed 1004's second block (R) took 3 constructs in MetaDrive and 1 here: its first two
-    // parameter draws pass the clone's crossing test but not MetaDrive's (docs/fidelity.md).
-    const KNOWN_GAPS: [u64; 1] = [1004];
     let cfg = MapConfig { seed_exact: true, ..hard() };
     let mut same = 0;
     for sc in fx["scenarios"].as_array().unwrap() {
@@ -246,10 +243,6 @@ fn seed_exact_maps_are_metadrives_for_tut_hard_1000_to_1019() {
         let world = crest_sim::world::World::from_map(std::sync::Arc::new(map.clone()), seed, &Default::default()).unwrap();
         let spawn = world.network().lane_index(world.spawn_lane());
         assert_eq!(spawn.id as u64, sc["spawn_lane"][2].as_u64().unwrap(), "seed {seed}: spawn lane");
-        if KNOWN_GAPS.contains(&seed) {
-            assert_eq!(map.blocks[2].trials, 1, "seed {seed}: the known gap changed; update the test and docs");
-            continue;
-        }
         let want = sc["route_length"].as_f64().unwrap();
         assert!((map.route.length - want).abs() < 1e-6, "seed {seed}: route {} vs MetaDrive {want}", map.route.length);
         assert_eq!((map.lane_num, map.lane_width), (sc["lane_num"].as_u64().unwrap() as usize, sc["lane_width"].as_f64().unwrap()));
@@ -257,5 +250,5 @@ fn seed_exact_maps_are_metadrives_for_tut_hard_1000_to_1019() {
         assert_eq!(map.destination.to.to_string(), dest[1].as_str().unwrap(), "seed {seed}: destination");
         same += 1;
     }
-    assert_eq!(same, 19);
+    assert_eq!(same, 20);
 }

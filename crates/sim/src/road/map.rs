@@ -235,7 +235,7 @@ pub fn generate(seed: u64, cfg: &MapConfig) -> Result<Map, MapError> {
                 BlockParams::from_metadrive_draw(e.kind, cfg.exit_length, RandomState::metadrive(r).random_sample())
             }
         };
-        let (b, ok) = block::build(built.len() as u16, e.kind, params, e.socket, built);
+        let (b, ok) = block::build(built.len() as u16, e.kind, params, e.socket, built, cfg.seed_exact);
         if ok {
             built.push(b);
         }

@@ -405,8 +405,16 @@ pub(crate) fn bend_straight_at(
 }
 
 /// Builds a block of type `kind` with `params` on `socket` of the last of `prev`;
-/// returns the block and whether it avoids crossing the previous blocks.
-pub(crate) fn build(index: u16, kind: BlockType, params: BlockParams, socket: Socket, prev: &[BuiltBlock]) -> (BuiltBlock, bool) {
+/// returns the block and whether it avoids crossing the previous blocks. `metadrive_tapers`:
+/// ramp tapers along world +x as MetaDrive's `create_extension` builds them (see `ramp.rs`).
+pub(crate) fn build(
+    index: u16,
+    kind: BlockType,
+    params: BlockParams,
+    socket: Socket,
+    prev: &[BuiltBlock],
+    metadrive_tapers: bool,
+) -> (BuiltBlock, bool) {
     let mut ctx = BlockCtx::new(index, kind, prev);
     let ok = match params {
         BlockParams::First { .. } => unreachable!("the first block is built by first::build"),
@@ -416,9 +424,9 @@ pub(crate) fn build(index: u16, kind: BlockType, params: BlockParams, socket: So
         }
         BlockParams::Ramp { length, extension_length } => {
             if kind == BlockType::InRamp {
-                ramp::build_in(&mut ctx, socket, length, extension_length)
+                ramp::build_in(&mut ctx, socket, length, extension_length, metadrive_tapers)
             } else {
-                ramp::build_out(&mut ctx, socket, length, extension_length)
+                ramp::build_out(&mut ctx, socket, length, extension_length, metadrive_tapers)
             }
         }
         BlockParams::Intersection => intersection::build(&mut ctx, socket, None),

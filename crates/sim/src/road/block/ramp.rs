@@ -13,6 +13,7 @@
 //! `[None, SolidWhite]`.
 
 use super::{BlockCtx, Lines, Socket, bend_straight};
+use crate::geom::Vec2;
 use crate::road::lane::{Lane, LineType, WidthProfile};
 use crate::road::network::RoadKey;
 
@@ -57,7 +58,7 @@ fn ramp_road(ctx: &mut BlockCtx, key: RoadKey, lane: Lane) -> bool {
 }
 
 /// Builds an on-ramp with acceleration lane `length` [m] and taper `extension` [m].
-pub(crate) fn build_in(ctx: &mut BlockCtx, socket: Socket, length: f64, extension: f64) -> bool {
+pub(crate) fn build_in(ctx: &mut BlockCtx, socket: Socket, length: f64, extension: f64, metadrive_tapers: bool) -> bool {
     let lanes = ctx.lanes(socket.positive);
     let n = lanes.len();
     let w = lanes[0].width_at(0.0);
@@ -101,16 +102,18 @@ pub(crate) fn build_in(ctx: &mut BlockCtx, socket: Socket, length: f64, extensio
     ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 3), extend.to), ramp_lane(bend2));
     let acc_lane = ramp_lane(acc_lane).with_lines(LineType::None, LineType::SolidWhite);
     ok &= ramp_road(ctx, RoadKey::new(extend.to, ctx.node(1, 4)), acc_lane);
-    // Taper merging into the rightmost main lane (not tested, as in MetaDrive).
-    let taper = Lane::straight(acc_lane.end(), acc_lane.position(acc_lane.length + extension, -w), w)
-        .with_profile(WidthProfile::Shrink)
-        .with_lines(LineType::None, LineType::SolidWhite);
+    // Taper merging into the rightmost main lane (not tested, as in MetaDrive; with
+    // `metadrive_tapers` along world +x from the acceleration lane's end, as MetaDrive's).
+    let taper_end =
+        if metadrive_tapers { acc_lane.end() + Vec2::new(extension, 0.0) } else { acc_lane.position(acc_lane.length + extension, -w) };
+    let taper =
+        Lane::straight(acc_lane.end(), taper_end, w).with_profile(WidthProfile::Shrink).with_lines(LineType::None, LineType::SolidWhite);
     ctx.add_road(RoadKey::new(ctx.node(1, 4), acc.to), vec![taper]);
     ok
 }
 
 /// Builds an off-ramp with deceleration lane `length` [m] and taper `extension` [m].
-pub(crate) fn build_out(ctx: &mut BlockCtx, socket: Socket, length: f64, extension: f64) -> bool {
+pub(crate) fn build_out(ctx: &mut BlockCtx, socket: Socket, length: f64, extension: f64, metadrive_tapers: bool) -> bool {
     let lanes = ctx.lanes(socket.positive);
     let n = lanes.len();
     let w = lanes[0].width_at(0.0);
@@ -136,10 +139,18 @@ pub(crate) fn build_out(ctx: &mut BlockCtx, socket: Socket, length: f64, extensi
     set_right_lines(ctx, extend.neg(), neg_left, LineType::Side);
     ctx.sockets.push(Socket::from_positive(extend));
 
-    // Part 1: taper, deceleration lane, then the ramp leaving to the right.
-    let taper = Lane::straight(dec_right.start(), dec_right.position(extension, w), w)
-        .with_profile(WidthProfile::Extend)
-        .with_lines(LineType::None, LineType::SolidWhite);
+    // Part 1: taper, deceleration lane, then the ramp leaving to the right. MetaDrive's taper
+    // (`create_extension`) runs from one lane right of the main road's start along world +x,
+    // whatever the road's heading, and the deceleration lane starts where it ends; with
+    // `metadrive_tapers` so does this one, else it follows the road.
+    let taper = if metadrive_tapers {
+        let start = dec_right.position(0.0, w);
+        Lane::straight(start, start + Vec2::new(extension, 0.0), w)
+    } else {
+        Lane::straight(dec_right.start(), dec_right.position(extension, w), w)
+    }
+    .with_profile(WidthProfile::Extend)
+    .with_lines(LineType::None, LineType::SolidWhite);
     ctx.add_road(RoadKey::new(dec.from, ctx.node(1, 0)), vec![taper]);
     let deacc = Lane::straight(taper.end(), dec_right.position(dec_right.length, w), w).with_lines(LineType::None, LineType::SolidWhite);
     ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 0), dec.to), deacc);

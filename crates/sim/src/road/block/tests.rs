@@ -37,7 +37,7 @@ fn curve_lanes_are_concentric() {
     for clockwise in [false, true] {
         let prev = first(3);
         let params = BlockParams::Curve { length: 50.0, radius: 30.0, angle_deg: 90.0, clockwise };
-        let (b, ok) = build(1, BlockType::Curve, params, prev[0].sockets[0], &prev);
+        let (b, ok) = build(1, BlockType::Curve, params, prev[0].sockets[0], &prev, false);
         assert!(ok);
         let arc = &b.roads[0];
         let (r_right, a, cw) = arc.lanes[2].arc().unwrap();
@@ -61,7 +61,7 @@ fn curve_lanes_are_concentric() {
 #[test]
 fn intersection_topology() {
     let prev = first(3);
-    let (x, ok) = build(1, BlockType::Intersection, BlockParams::Intersection, prev[0].sockets[0], &prev);
+    let (x, ok) = build(1, BlockType::Intersection, BlockParams::Intersection, prev[0].sockets[0], &prev, false);
     assert!(ok);
     assert_eq!(x.sockets.len(), 3);
     // 4 arms x 3 turning roads + 3 exits x 2 directions.
@@ -93,7 +93,7 @@ fn intersection_topology() {
 fn t_intersection_removes_one_arm() {
     for t in 0..3u8 {
         let prev = first(2);
-        let (b, ok) = build(1, BlockType::TIntersection, BlockParams::TIntersection { t_type: t }, prev[0].sockets[0], &prev);
+        let (b, ok) = build(1, BlockType::TIntersection, BlockParams::TIntersection { t_type: t }, prev[0].sockets[0], &prev, false);
         assert!(ok);
         assert_eq!(b.sockets.len(), 2);
         // 3 arms x 2 turning roads + 2 exits x 2.
@@ -109,7 +109,7 @@ fn t_intersection_removes_one_arm() {
 fn roundabout_ring_closes() {
     let prev = first(3);
     let params = BlockParams::Roundabout { exit_radius: 10.0, inner_radius: 30.0 };
-    let (b, ok) = build(1, BlockType::Roundabout, params, prev[0].sockets[0], &prev);
+    let (b, ok) = build(1, BlockType::Roundabout, params, prev[0].sockets[0], &prev, false);
     assert!(ok);
     assert_eq!(b.sockets.len(), 3);
     let find = |k: RoadKey| b.roads.iter().find(|r| r.key == k).unwrap();
@@ -128,7 +128,7 @@ fn ramps_connect() {
     for kind in [BlockType::InRamp, BlockType::OutRamp] {
         let prev = first(3);
         let params = BlockParams::Ramp { length: 30.0, extension_length: 25.0 };
-        let (b, ok) = build(1, kind, params, prev[0].sockets[0], &prev);
+        let (b, ok) = build(1, kind, params, prev[0].sockets[0], &prev, false);
         assert!(ok, "{kind:?}");
         assert_eq!(b.sockets.len(), 1);
         // Every one-lane ramp road starts where its predecessor ends.
@@ -154,6 +154,6 @@ fn crossing_detected() {
     // the first block's own negative road is not rejected.
     let prev_socket = prev[0].sockets[0];
     let back = Socket { positive: prev_socket.negative, negative: prev_socket.positive };
-    let (_, ok) = build(1, BlockType::Straight, BlockParams::Straight { length: 50.0 }, back, &prev);
+    let (_, ok) = build(1, BlockType::Straight, BlockParams::Straight { length: 50.0 }, back, &prev, false);
     assert!(ok);
 }
