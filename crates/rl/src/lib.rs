@@ -112,11 +112,18 @@ pub struct OnPolicyDiagnostics {
 impl OnPolicyDiagnostics {
     /// The values as numbers (for resume checkpoints).
     pub fn to_f64s(&self) -> Vec<f64> {
-        let f = [self.approx_kl, self.clip_fraction, self.entropy, self.log_std, self.explained_variance, self.adv_mean, self.adv_std];
-        std::iter::once(self.iteration as f64)
-            .chain(f.into_iter().map(f64::from))
-            .chain([self.grad_norm as f64, self.action_outside as f64])
-            .collect()
+        vec![
+            self.iteration as f64,
+            self.approx_kl as f64,
+            self.clip_fraction as f64,
+            self.entropy as f64,
+            self.log_std as f64,
+            self.explained_variance as f64,
+            self.adv_mean as f64,
+            self.adv_std as f64,
+            self.grad_norm as f64,
+            self.action_outside as f64,
+        ]
     }
 
     /// Inverse of [`OnPolicyDiagnostics::to_f64s`]; `None` unless there are exactly ten values.

@@ -189,16 +189,18 @@ impl RandomState {
     /// `choice(len(p), p=p)`: an index drawn with probabilities `p` (normalised by their sum,
     /// as numpy's `cdf /= cdf[-1]`); `p` must be non-empty.
     pub fn choice_p(&mut self, p: &[f64]) -> usize {
+        assert!(!p.is_empty(), "choice_p of an empty p");
         let u = self.random_sample();
-        let mut cdf = Vec::with_capacity(p.len());
+        // cumsum(p) / cumsum(p)[-1], summed in the same order twice instead of stored.
+        let last: f64 = p.iter().fold(0.0, |acc, &x| acc + x);
         let mut acc = 0.0;
-        for &x in p {
-            acc += x;
-            cdf.push(acc);
-        }
-        let last = *cdf.last().expect("choice_p of an empty p");
         // searchsorted(side='right'): the first index whose cdf exceeds u.
-        cdf.iter().position(|&c| c / last > u).unwrap_or(p.len() - 1)
+        p.iter()
+            .position(|&x| {
+                acc += x;
+                acc / last > u
+            })
+            .unwrap_or(p.len() - 1)
     }
 
     /// `choice(n, k, replace=False)`: the first `k` of `permutation(n)`.

@@ -75,6 +75,19 @@ pub struct Td3 {
 }
 
 impl Td3 {
+    /// `y = r + γ (1 − done) min(Q1'(s', a'), Q2'(s', a'))` for the next actions `a'` in
+    /// `self.next_act` (the update's smoothed ones, or `td_targets`' noise-free ones). The twin
+    /// critics are independent, so the two passes run on two threads when the pool has them
+    /// (`rayon::join` runs both closures in turn on one thread).
+    fn clipped_double_q_target(&mut self, b: &Batch, y: &mut Vec<f32>) {
+        let n = b.size;
+        let (q1t, q2t, next_act) = (&mut self.q1.target, &mut self.q2.target, &self.next_act);
+        rayon::join(|| q1t.forward(&b.next_obs, next_act, n).len(), || q2t.forward(&b.next_obs, next_act, n).len());
+        let (q1n, q2n) = (self.q1.target.output(), self.q2.target.output());
+        y.clear();
+        y.extend((0..n).map(|i| b.rew[i] + self.cfg.gamma * (1.0 - b.done[i]) * q1n[i].min(q2n[i])));
+    }
+
     /// Fresh networks for the given spaces, initialised from `rng`.
     pub fn new(cfg: Td3Config, obs_dim: usize, action_space: &BoxSpace, rng: &mut ChaCha8Rng) -> Self {
         let a = action_space.dim();
@@ -127,13 +140,10 @@ impl Agent for Td3 {
             *v = (*v + eps).clamp(self.space.low[j], self.space.high[j]);
         }
         // ALGO LOGIC: clipped double-Q target y = r + γ (1 − done) min(Q1'(s', a'), Q2'(s', a')).
-        // The twin critics are independent, so each pair of passes runs on two threads when the
-        // pool has them (`rayon::join` runs both closures in turn on one thread).
-        let (q1t, q2t, next_act) = (&mut self.q1.target, &mut self.q2.target, &self.next_act);
-        rayon::join(|| q1t.forward(&b.next_obs, next_act, n).len(), || q2t.forward(&b.next_obs, next_act, n).len());
-        let (q1n, q2n) = (self.q1.target.output(), self.q2.target.output());
-        self.y.clear();
-        self.y.extend((0..n).map(|i| b.rew[i] + cfg.gamma * (1.0 - b.done[i]) * q1n[i].min(q2n[i])));
+        let mut y = std::mem::take(&mut self.y);
+        self.clipped_double_q_target(b, &mut y);
+        self.y = y;
+        let cfg = &self.cfg;
 
         // ALGO LOGIC: both critics regress on the same target.
         self.d_q.resize(n, 0.0);
@@ -223,13 +233,9 @@ impl CoresetCritic for Td3 {
     /// The clipped double-Q target without the smoothing noise:
     /// `y = r + γ (1 − done) min(Q1'(s', μ'(s')), Q2'(s', μ'(s')))`.
     fn td_targets(&mut self, b: &Batch, y: &mut Vec<f32>) {
-        let n = b.size;
         self.next_act.clear();
-        self.next_act.extend_from_slice(self.actor.target.forward(&b.next_obs, n));
-        let q1n = self.q1.target.forward(&b.next_obs, &self.next_act, n);
-        let q2n = self.q2.target.forward(&b.next_obs, &self.next_act, n);
-        y.clear();
-        y.extend((0..n).map(|i| b.rew[i] + self.cfg.gamma * (1.0 - b.done[i]) * q1n[i].min(q2n[i])));
+        self.next_act.extend_from_slice(self.actor.target.forward(&b.next_obs, b.size));
+        self.clipped_double_q_target(b, y);
     }
 
     /// The first critic's TD loss.
