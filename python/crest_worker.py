@@ -188,7 +188,8 @@ class Hosted:
         # bit-identical trajectories only from a fresh engine: a seeded reset of a used env
         # rebuilds it (~0.7 s) unless `crest_exact_reset=false`.
         self.exact_reset = bool(cfg.pop("crest_exact_reset", True))
-        # MetaDrive's own maps are what crest_seed_exact_map imitates: nothing to pass on.
+        # MetaDrive's own scenarios are what crest_seed_exact imitates: nothing to pass on.
+        cfg.pop("crest_seed_exact", None)
         cfg.pop("crest_seed_exact_map", None)
         self.used = False
         try:

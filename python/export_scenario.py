@@ -254,6 +254,7 @@ def main():
     cfg = nested_config(METADRIVE_IDS[env_id], req.get("overrides", []))
     cfg.pop("truncate_as_terminate", None)
     cfg.pop("crest_exact_reset", None)
+    cfg.pop("crest_seed_exact", None)
     cfg.pop("crest_seed_exact_map", None)
     cfg.setdefault("log_level", 40)
     env = MetaDriveEnv(cfg)

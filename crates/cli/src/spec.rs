@@ -87,9 +87,21 @@ pub fn resolve_text(a: &ConfigFlags, config_text: Option<&str>) -> Result<RunPla
             }
         }
     }
-    let cfg: TrainConfig =
+    let mut cfg: TrainConfig =
         tree.try_into().map_err(|e: toml::de::Error| CliError::input(format!("invalid config: {}", one_line(&e.to_string()))))?;
+    pin_seed_exact(&mut cfg, true);
     RunPlan::new(cfg).map_err(|e| CliError::input(e.to_string()))
+}
+
+/// Writes a driving env's seed-exact setting ([`SEED_EXACT_KEY`]) into the run's config when
+/// it is not set there: `default` for a new run (the current default, so that a later change
+/// of the default never changes the run), `false` for a run directory written before the key
+/// existed, when the clone's own draws were the only ones.
+fn pin_seed_exact(cfg: &mut TrainConfig, default: bool) {
+    let set = cfg.env.keys().any(|k| crest_env::drive::DriveConfig::is_seed_exact_key(k));
+    if !set && crest_env::drive::DriveConfig::preset(&cfg.run.env).is_some() {
+        cfg.env.insert(crest_env::drive::SEED_EXACT_KEY.into(), default.to_string());
+    }
 }
 
 fn one_line(s: &str) -> String {
@@ -235,7 +247,8 @@ pub fn check_unchanged(
 ) -> Result<(), CliError> {
     let Some(stored) = meta.get(CONFIG_KEY) else { return Ok(()) };
     let bad = |e: String| CliError::input(format!("{}: its stored config does not parse: {e}", ckpt.display()));
-    let then_cfg: TrainConfig = toml::from_str(stored).map_err(|e| bad(e.to_string()))?;
+    let mut then_cfg: TrainConfig = toml::from_str(stored).map_err(|e| bad(e.to_string()))?;
+    pin_seed_exact(&mut then_cfg, false);
     let now_cfg = plan.config();
     if then_cfg == now_cfg {
         return Ok(());
@@ -275,10 +288,12 @@ fn diff(a: &Value, b: &Value, at: &str, out: &mut Vec<String>) {
     }
 }
 
-/// Reads a run's fully resolved `config.toml`.
+/// Reads a run's fully resolved `config.toml` (a driving env's run written before seed-exact
+/// scenarios existed keeps the clone's own draws, see [`pin_seed_exact`]).
 pub fn from_file(path: &std::path::Path) -> Result<RunPlan, CliError> {
     let text = std::fs::read_to_string(path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
-    let cfg: TrainConfig =
+    let mut cfg: TrainConfig =
         toml::from_str(&text).map_err(|e| CliError::input(format!("{}: {}", path.display(), one_line(&e.to_string()))))?;
+    pin_seed_exact(&mut cfg, false);
     RunPlan::new(cfg).map_err(|e| CliError::input(format!("{}: {e}", path.display())))
 }

@@ -19,6 +19,7 @@
 //! same exact test the env uses.
 
 use crate::geom::{Obb, Vec2, wrap_angle};
+use crate::np_random::RandomState;
 use crate::road::{LaneId, Map, MapConfig, MapError, RoadNetwork, generate, line_contacts};
 use crate::traffic::{EgoView, Traffic, TrafficConfig, TrafficError};
 use crate::vehicle::{KinematicState, Vehicle, VehicleClass, VehicleParams};
@@ -186,7 +187,8 @@ impl World {
     /// Builds the scenario on an already generated (e.g. cached) map. Ego spawn lane and
     /// parameters come from `map.seed`; traffic from `traffic_seed` (pass `map.seed` to
     /// reproduce [`World::new`], another value for MetaDrive's `random_traffic = True`).
-    /// `cfg.map` is ignored.
+    /// A seed-exact map ([`Map::seed_exact`]) gets MetaDrive 0.4.3's spawn lane, ego
+    /// parameters and traffic, draw for draw. `cfg.map` is ignored.
     pub fn from_map(map: Arc<Map>, traffic_seed: u64, cfg: &WorldConfig) -> Result<World, SimError> {
         let e = &cfg.ego;
         if !(e.spawn_longitude.is_finite() && e.spawn_lateral.is_finite()) {
@@ -197,15 +199,24 @@ impl World {
         let n = net.road(spawn_road).lane_count();
         let mut ego_rng = ChaCha8Rng::seed_from_u64(map.seed);
         ego_rng.set_stream(2);
-        let drawn = ego_rng.random_range(0..n);
-        // MetaDrive's agent manager: `get_np_random(seed).randint(lane count)`, its first draw.
-        let drawn = if map.seed_exact { crate::np_random::RandomState::metadrive(map.seed).randint(0, n as i64) as usize } else { drawn };
+        // MetaDrive's engine stream: the ego's vehicle seed is its first draw, then one per
+        // traffic car (`docs/metadrive-draws.md` §3).
+        let mut engine = map.seed_exact.then(|| RandomState::metadrive(map.seed));
+        let drawn = match engine {
+            // The agent manager's first draw: `get_np_random(seed).randint(lane count)`.
+            Some(_) => RandomState::metadrive(map.seed).randint(0, n as i64) as usize,
+            None => ego_rng.random_range(0..n),
+        };
         let k = if e.random_spawn_lane { drawn } else { e.spawn_lane_index };
         if k >= n {
             return Err(SimError::BadConfig("spawn_lane_index >= lane count"));
         }
         let spawn_lane = net.road(spawn_road).lane_id(k);
-        let params = if e.random_params { e.class.sample_params(&mut ego_rng) } else { e.class.nominal_params() };
+        let params = match (&mut engine, e.random_params) {
+            (_, false) => e.class.nominal_params(),
+            (Some(engine), true) => e.class.metadrive_params(engine),
+            (None, true) => e.class.sample_params(&mut ego_rng),
+        };
         let lane = net.lane(spawn_lane);
         let ego = EgoSpawn {
             lane: spawn_lane,
@@ -213,9 +224,14 @@ impl World {
             heading: lane.heading_at(e.spawn_longitude),
             params,
         };
-        let mut traffic_rng = ChaCha8Rng::seed_from_u64(traffic_seed);
-        traffic_rng.set_stream(3);
-        let traffic = Traffic::new(&map, &cfg.traffic, &mut traffic_rng)?;
+        let traffic = match engine {
+            Some(engine) => Traffic::metadrive(&map, &cfg.traffic, traffic_seed, engine)?,
+            None => {
+                let mut traffic_rng = ChaCha8Rng::seed_from_u64(traffic_seed);
+                traffic_rng.set_stream(3);
+                Traffic::new(&map, &cfg.traffic, &mut traffic_rng)?
+            }
+        };
         Ok(Self::from_parts(map, &ego, traffic))
     }
 

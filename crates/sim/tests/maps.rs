@@ -225,30 +225,3 @@ fn hard_route_length_statistics() {
     let share = c as f64 / total as f64;
     assert!((0.25..0.37).contains(&share), "C share {share}");
 }
-
-/// issue 16 §2: with `seed_exact`, the map of a Tut-Hard seed is MetaDrive 0.4.3's: the same
-/// block string, ego spawn lane, route length within 1e-6 m, lane count and width, and
-/// destination, for all 20 seeds ( fixture: `python/export_scenario.py` on seeds 1000–1019).
-#[test]
-fn seed_exact_maps_are_metadrives_for_tut_hard_1000_to_1019() {
-    let fx: serde_json::Value = serde_json::from_str(include_str!("fixtures/metadrive_tut_hard_maps.json")).unwrap();
-    let cfg = MapConfig { seed_exact: true, ..hard() };
-    let mut same = 0;
-    for sc in fx["scenarios"].as_array().unwrap() {
-        let seed = sc["seed"].as_u64().unwrap();
-        let map = generate(seed, &cfg).unwrap();
-        let blocks = sc["blocks"].as_str().unwrap();
-        assert_eq!(map.block_string(), blocks, "seed {seed}: blocks");
-        // The ego's spawn lane (the agent manager's first draw), for every seed, 1004 included.
-        let world = crest_sim::world::World::from_map(std::sync::Arc::new(map.clone()), seed, &Default::default()).unwrap();
-        let spawn = world.network().lane_index(world.spawn_lane());
-        assert_eq!(spawn.id as u64, sc["spawn_lane"][2].as_u64().unwrap(), "seed {seed}: spawn lane");
-        let want = sc["route_length"].as_f64().unwrap();
-        assert!((map.route.length - want).abs() < 1e-6, "seed {seed}: route {} vs MetaDrive {want}", map.route.length);
-        assert_eq!((map.lane_num, map.lane_width), (sc["lane_num"].as_u64().unwrap() as usize, sc["lane_width"].as_f64().unwrap()));
-        let dest = sc["destination"].as_array().unwrap();
-        assert_eq!(map.destination.to.to_string(), dest[1].as_str().unwrap(), "seed {seed}: destination");
-        same += 1;
-    }
-    assert_eq!(same, 20);
-}

@@ -302,8 +302,8 @@ config_struct! {
         random_lane_width: bool = false,
         /// Draw the lane count per scenario from {2, 3}.
         random_lane_num: bool = false,
-        /// crest-rl's key: draw maps as MetaDrive 0.4.3 does (numpy's RandomState seeded like get_np_random), so a seed gives MetaDrive's block string, block parameters and destination (docs/metadrive-draws.md; spawns and traffic are not seed-exact yet).
-        crest_seed_exact_map: bool = false,
+        /// crest-rl's key: draw each scenario as MetaDrive 0.4.3 does (numpy's RandomState seeded like get_np_random), so a seed gives MetaDrive's map, ego spawn and forces, and traffic (docs/metadrive-draws.md); false: the clone's own ChaCha8 draws of the same distributions (the only ones before 2026-12-22; alias crest_seed_exact_map).
+        crest_seed_exact: bool = true,
         /// Cache generated maps per seed.
         store_map: bool = true,
         /// Fraction of 10 m lane slots that get a traffic vehicle, in [0, 1] [-] (spec §7.2).
@@ -380,6 +380,9 @@ impl fmt::Display for DriveConfig {
     }
 }
 
+/// The env key of seed-exact scenarios ([`DriveConfig`]'s `crest_seed_exact`).
+pub const SEED_EXACT_KEY: &str = "crest_seed_exact";
+
 /// The drive env ids, in the order `crest-rl envs` lists them, with one line each.
 pub const DRIVE_IDS: [(&str, &str); 11] = [
     ("MetaDrive-v0", "MetaDriveEnv defaults (3 random blocks, traffic 0.1), horizon 1000 truncates (md-0.4.3/HEAD)"),
@@ -430,6 +433,7 @@ impl DriveConfig {
         let key = key.trim();
         let r = match key {
             "environment_num" => self.set_dotted("num_scenarios", value),
+            "crest_seed_exact_map" => self.set_dotted(SEED_EXACT_KEY, value),
             "lane_width" | "lane_num" | "exit_length" => self.set_dotted(&format!("map_config.{key}"), value),
             "truncate_as_terminate" => <bool as Leaf>::parse(value).map(|t| {
                 self.horizon_as = if t { HorizonAs::Terminated } else { HorizonAs::Truncated };
@@ -439,10 +443,15 @@ impl DriveConfig {
         r.map_err(EnvError::Config)
     }
 
+    /// Whether `key` sets [`SEED_EXACT_KEY`] (itself or its alias).
+    pub fn is_seed_exact_key(key: &str) -> bool {
+        matches!(key.trim(), SEED_EXACT_KEY | "crest_seed_exact_map")
+    }
+
     /// Whether [`DriveConfig::set`] knows `key` (whatever its value).
     pub fn knows(key: &str) -> bool {
         match key.trim() {
-            "environment_num" | "lane_width" | "lane_num" | "exit_length" | "truncate_as_terminate" => true,
+            "environment_num" | "lane_width" | "lane_num" | "exit_length" | "truncate_as_terminate" | "crest_seed_exact_map" => true,
             k => Self::has_dotted(k),
         }
     }

@@ -26,7 +26,7 @@ pub mod events;
 pub mod obs;
 pub mod reward;
 
-pub use config::{DRIVE_IDS, DriveConfig, HorizonAs, MapArg, TrafficMode};
+pub use config::{DRIVE_IDS, DriveConfig, HorizonAs, MapArg, SEED_EXACT_KEY, TrafficMode};
 pub use reward::RewardTerms;
 
 use crate::api::{BoxSpace, DriveInfo, Env, EnvError, Event, EventSet, Info, Step, validate_action};
@@ -145,7 +145,7 @@ impl DriveEnv {
             exit_length: cfg.map_config.exit_length,
             random_lane_width: cfg.random_lane_width,
             random_lane_num: cfg.random_lane_num,
-            seed_exact: cfg.crest_seed_exact_map,
+            seed_exact: cfg.crest_seed_exact,
         };
         let traffic = TrafficConfig {
             density: cfg.traffic_density,

@@ -124,6 +124,83 @@ impl Lane {
         }
     }
 
+    /// MetaDrive's `StraightLane(start, end, width)` to the last bit: length
+    /// `sqrt(dx² + dy²)` and direction `(end − start) / length` (where [`Lane::straight`]
+    /// takes `hypot` and a reciprocal). Seed-exact ramps need it: a nominally 20 m connector
+    /// is 19.99999999999998 m or 20.000000000000004 m in MetaDrive, one traffic slot or two.
+    pub fn straight_metadrive(start: Vec2, end: Vec2, width: f64) -> Self {
+        let d = end - start;
+        let length = (d.x * d.x + d.y * d.y).sqrt();
+        let dir = Vec2::new(d.x / length, d.y / length);
+        Self { shape: LaneShape::Straight { start, end, dir, heading: dir.angle() }, length, ..Self::straight(start, end, width) }
+    }
+
+    /// A straight lane's start and end points as given to its constructor (MetaDrive's
+    /// `lane.start`, `lane.end`; [`Lane::end`] is `position(length, 0)` instead).
+    pub fn straight_ends(&self) -> Option<(Vec2, Vec2)> {
+        match self.shape {
+            LaneShape::Straight { start, end, .. } => Some((start, end)),
+            LaneShape::Circular { .. } => None,
+        }
+    }
+
+    /// A straight lane's unit direction as stored (MetaDrive's `lane.direction`).
+    pub fn straight_direction(&self) -> Option<Vec2> {
+        match self.shape {
+            LaneShape::Straight { dir, .. } => Some(dir),
+            LaneShape::Circular { .. } => None,
+        }
+    }
+
+    /// MetaDrive's `CircularLane(center, radius, start_phase, angle, clockwise)` to the last
+    /// bit: `start_phase` wrapped to (−π, π] by numpy's floor modulo (`wrap_to_pi`), and the
+    /// length `|radius · (end_phase − start_phase)|` (where [`Lane::circular`] takes
+    /// `radius · angle`).
+    pub fn circular_metadrive(center: Vec2, radius: f64, start_phase: f64, angle: f64, clockwise: bool, width: f64) -> Self {
+        let mut start_phase = start_phase.rem_euclid(2.0 * std::f64::consts::PI);
+        if start_phase > std::f64::consts::PI {
+            start_phase -= 2.0 * std::f64::consts::PI;
+        }
+        let mut out = Self::circular(center, radius, start_phase, angle, clockwise, width);
+        out.length = (radius * (Self::end_phase(start_phase, angle, clockwise) - start_phase)).abs();
+        out
+    }
+
+    fn end_phase(start_phase: f64, angle: f64, clockwise: bool) -> f64 {
+        start_phase + if clockwise { -angle } else { angle }
+    }
+
+    /// MetaDrive's `ExtendStraightLane(self, extra)`: a straight lane from this straight
+    /// lane's stored end to `position(length + extra, 0)`, built by
+    /// [`Lane::straight_metadrive`]; a circular lane is extended by [`Lane::extend_straight`].
+    pub fn extend_straight_metadrive(&self, extra: f64) -> Self {
+        let Some((_, end)) = self.straight_ends() else { return self.extend_straight(extra) };
+        let mut out = Self::straight_metadrive(end, self.position(self.length + extra, 0.0), self.width);
+        out.lines = self.lines;
+        out.speed_limit_kmh = self.speed_limit_kmh;
+        out
+    }
+
+    /// One neighbour step of MetaDrive's `CreateRoadFrom`, `lateral` [m] to the right: a
+    /// straight lane gets start and end `position(0 | length, lateral)` and keeps its length
+    /// and direction (MetaDrive copies the lane and does not recompute them); a circular lane
+    /// gets radius `radius + lateral·dir` and its length recomputed.
+    pub fn side_metadrive(&self, lateral: f64) -> Self {
+        let mut out = *self;
+        match self.shape {
+            LaneShape::Straight { dir, heading, .. } => {
+                let (start, end) = (self.position(0.0, lateral), self.position(self.length, lateral));
+                out.shape = LaneShape::Straight { start, end, dir, heading };
+            }
+            LaneShape::Circular { center, radius, start_phase, angle, dir } => {
+                let radius = radius + lateral * dir;
+                out.shape = LaneShape::Circular { center, radius, start_phase, angle, dir };
+                out.length = (radius * (Self::end_phase(start_phase, angle, dir < 0.0) - start_phase)).abs();
+            }
+        }
+        out
+    }
+
     /// A circular lane around `center` [m] of radius `radius` [m], starting at polar angle
     /// `start_phase` [rad] and sweeping `angle` [rad] (> 0), clockwise or not.
     pub fn circular(center: Vec2, radius: f64, start_phase: f64, angle: f64, clockwise: bool, width: f64) -> Self {
@@ -297,6 +374,21 @@ impl Lane {
         out
     }
 
+    /// MetaDrive's `CreateAdverseRoad` reference lane: [`Lane::reversed_at`] built with
+    /// [`Lane::straight_metadrive`] / [`Lane::circular_metadrive`].
+    pub fn reversed_metadrive(&self, lateral: f64) -> Self {
+        let mut out = match self.shape {
+            LaneShape::Straight { .. } => {
+                Self::straight_metadrive(self.position(self.length, lateral), self.position(0.0, lateral), self.width)
+            }
+            LaneShape::Circular { center, radius, start_phase, angle, dir } => {
+                Self::circular_metadrive(center, radius + lateral * dir, start_phase + dir * angle, angle, dir > 0.0, self.width)
+            }
+        };
+        (out.profile, out.lines, out.speed_limit_kmh) = (self.profile, self.lines, self.speed_limit_kmh);
+        out
+    }
+
     /// The straight continuation of a straight lane: starts at this lane's end, same heading,
     /// `length` [m] long (MetaDrive's `ExtendStraightLane`).
     pub fn extend_straight(&self, length: f64) -> Self {
@@ -316,6 +408,14 @@ impl Lane {
         match self.shape {
             LaneShape::Straight { .. } => None,
             LaneShape::Circular { radius, angle, dir, .. } => Some((radius, angle, dir < 0.0)),
+        }
+    }
+
+    /// For an arc: its start phase [rad] (polar angle of the start around the centre).
+    pub fn arc_start_phase(&self) -> Option<f64> {
+        match self.shape {
+            LaneShape::Straight { .. } => None,
+            LaneShape::Circular { start_phase, .. } => Some(start_phase),
         }
     }
 

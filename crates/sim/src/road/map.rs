@@ -199,11 +199,15 @@ pub fn generate(seed: u64, cfg: &MapConfig) -> Result<Map, MapError> {
             if cfg.random_lane_width { r.random_range(3.0..4.5) } else { cfg.lane_width },
             if cfg.random_lane_num { r.random_range(2..=3) } else { cfg.lane_num },
         ),
-        // PGMapManager.add_random_to_map: rand()·(4.5 − 3.0) + 3.0, then randint(2, 4).
-        MapRng::Numpy(r) => (
-            if cfg.random_lane_width { r.random_sample() * (4.5 - 3.0) + 3.0 } else { cfg.lane_width },
-            if cfg.random_lane_num { r.randint(2, 4) as usize } else { cfg.lane_num },
-        ),
+        // PGMapManager.add_random_to_map: rand()·(4.5 − 3.0) + 3.0, then randint(2, 4), from
+        // the map manager's own stream (seeded like BIG's, but a separate generator).
+        MapRng::Numpy(_) => {
+            let mut m = RandomState::metadrive(seed);
+            (
+                if cfg.random_lane_width { m.random_sample() * (4.5 - 3.0) + 3.0 } else { cfg.lane_width },
+                if cfg.random_lane_num { m.randint(2, 4) as usize } else { cfg.lane_num },
+            )
+        }
     };
     if !(1..=5).contains(&lane_num) {
         return Err(MapError::BadConfig("lane_num must be in 1..=5"));

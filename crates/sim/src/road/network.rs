@@ -149,10 +149,26 @@ impl Node {
     pub const fn neg(self) -> Self {
         Self { negative: !self.negative, ..self }
     }
+    /// An end of decoration lane `k` of block `block` (`end` false: its start). MetaDrive puts
+    /// every ramp taper on one road `decoration -> decoration_` that joins no other road and
+    /// offers no spawn slots; here each taper is a one-lane road between its own two
+    /// decoration nodes, which print as MetaDrive's.
+    pub const fn decoration(block: u16, kind: u8, k: u8, end: bool) -> Self {
+        Self::new(block, kind, Self::DECORATION_PART, 2 * k + end as u8)
+    }
+    /// The `part` of decoration nodes.
+    const DECORATION_PART: u8 = u8::MAX;
+    /// Whether this is a decoration node ([`Node::decoration`]).
+    pub const fn is_decoration(self) -> bool {
+        self.part == Self::DECORATION_PART
+    }
 }
 
 impl fmt::Display for Node {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if self.is_decoration() {
+            return f.write_str(if self.road % 2 == 0 { "decoration" } else { "decoration_" });
+        }
         if self.negative {
             f.write_str("-")?;
         }
@@ -188,6 +204,10 @@ impl RoadKey {
     /// Whether this is a negative (opposite-direction) road (MetaDrive: start node has `-`).
     pub const fn is_negative(self) -> bool {
         self.from.negative
+    }
+    /// Whether this is a decoration road ([`Node::decoration`]).
+    pub const fn is_decoration(self) -> bool {
+        self.from.is_decoration()
     }
 }
 

@@ -39,6 +39,7 @@
 //! MetaDrive's `shortest_path`; sockets touching its start node are skipped); routes are
 //! computed at reset. Lanes connect when a lane of the next road starts at the lane's end.
 
+mod draws;
 pub mod idm;
 mod policy;
 mod route;
@@ -46,15 +47,16 @@ mod spawn;
 
 pub use spawn::block_vehicle_count;
 
+use draws::Draws;
 use policy::{Snap, act};
 use route::{LaneGraph, Routes, localize};
 use spawn::Trigger;
 
 use crate::geom::{Obb, Vec2};
+use crate::np_random::RandomState;
 use crate::road::{LaneId, Map, RoadId, RoadNetwork};
 use crate::vehicle::{KinematicState, Vehicle, VehicleClass, VehicleParams};
 use idm::Pid;
-use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::fmt;
 
@@ -256,14 +258,26 @@ pub struct Traffic {
     respawn_route_ids: Vec<u32>,
     routes: Routes,
     graph: LaneGraph,
-    rng: ChaCha8Rng,
+    draws: Draws,
+    /// [`TrafficConfig::random_params`], for respawned cars.
+    random_params: bool,
     snaps: Vec<Snap>,
 }
 
 impl Traffic {
     /// Spawns the traffic of `map` for `cfg`, drawing everything from `rng`.
     pub fn new(map: &Map, cfg: &TrafficConfig, rng: &mut ChaCha8Rng) -> Result<Self, TrafficError> {
-        Self::build(map, cfg, rng, None)
+        Self::build(map, cfg, Draws::from(rng), None)
+    }
+
+    /// Spawns the traffic of `map` for `cfg` as MetaDrive 0.4.3 does for scenario
+    /// `map.seed`, draw for draw: the traffic manager's stream seeded with `traffic_seed`
+    /// (`map.seed`, or another value for `random_traffic`) and the engine's stream `engine`,
+    /// which must already have given the ego its parameters (see [`crate::world::World::from_map`]).
+    /// Inverse traffic (`need_inverse_traffic`) keeps the clone's destinations.
+    pub fn metadrive(map: &Map, cfg: &TrafficConfig, traffic_seed: u64, engine: RandomState) -> Result<Self, TrafficError> {
+        let sockets = map.blocks.last().map_or(0, |b| b.sockets.len());
+        Self::build(map, cfg, Draws::metadrive(traffic_seed, engine, map.seed, sockets), None)
     }
 
     /// Traffic with the given cars instead of sampled ones (e.g. MetaDrive's initial states,
@@ -273,7 +287,7 @@ impl Traffic {
     /// from `rng`. In respawn mode every car is active from the start. `cfg.density` only
     /// matters for respawn recycling.
     pub fn from_cars(map: &Map, cfg: &TrafficConfig, rng: &mut ChaCha8Rng, cars: &[CarSpec]) -> Result<Self, TrafficError> {
-        Self::build(map, cfg, rng, Some(cars))
+        Self::build(map, cfg, Draws::from(rng), Some(cars))
     }
 
     /// Traffic mode.
@@ -391,7 +405,7 @@ impl Traffic {
             }
             let route = self.routes.get(self.cars[i].route);
             let merge = self.routes.merge_road(self.cars[i].route, self.cars[i].route_pos as usize);
-            let a = act(&mut self.cars[i], i, net, &self.graph, (route, merge), &self.snaps, &mut self.rng);
+            let a = act(&mut self.cars[i], i, net, &self.graph, (route, merge), &self.snaps, &mut self.draws);
             self.cars[i].action = a;
         }
     }
@@ -417,15 +431,19 @@ impl Traffic {
     }
 
     fn respawn(&mut self, i: usize, net: &RoadNetwork) {
-        let k = self.rng.random_range(0..self.respawn_lanes.len());
+        let (k, fraction) = self.draws.respawn_slot(self.respawn_lanes.len());
         let lane = self.respawn_lanes[k];
         let l = net.lane(lane);
-        let long = self.rng.random::<f64>() * l.length / 2.0;
+        let long = fraction * l.length / 2.0;
         let (a, b) = self.respawn_routes[k];
-        let route = self.respawn_route_ids[self.rng.random_range(a..b) as usize];
-        let timer = self.rng.random_range(0..idm::LANE_CHANGE_FREQ);
+        let route = self.respawn_route_ids[self.draws.respawn_route(a, b) as usize];
+        let params = self.draws.respawn_params(self.cars[i].class, self.random_params);
+        let timer = self.draws.spawn_timer(i);
         let c = &mut self.cars[i];
-        c.vehicle.reset(l.position(long, 0.0), l.heading_at(long));
+        match params {
+            Some(p) => c.vehicle = Vehicle::new(p, l.position(long, 0.0), l.heading_at(long)),
+            None => c.vehicle.reset(l.position(long, 0.0), l.heading_at(long)),
+        }
         c.lane = lane;
         c.lane_s = long;
         c.lane_r = 0.0;

@@ -2,12 +2,11 @@
 //! action, the lane-change policy, and the end of a step (`finish`). The IDM and PID formulas
 //! themselves are in `idm.rs`.
 
+use super::draws::Draws;
 use super::route::LaneGraph;
 use super::{TrafficCar, idm};
 use crate::geom::{Vec2, wrap_angle};
 use crate::road::{LaneId, RoadId, RoadNetwork};
-use rand::Rng;
-use rand_chacha::ChaCha8Rng;
 
 /// Snapshot of one object for the IDM's front/back search.
 #[derive(Debug, Clone, Copy)]
@@ -114,7 +113,7 @@ pub(super) fn act(
     g: &LaneGraph,
     (route, merge): (&[RoadId], Option<RoadId>),
     snaps: &[Snap],
-    rng: &mut ChaCha8Rng,
+    draws: &mut Draws,
 ) -> [f64; 2] {
     let pos = car.vehicle.position();
     let cur_road = route[car.route_pos as usize];
@@ -173,7 +172,7 @@ pub(super) fn act(
     } else {
         if net.lane_road(car.lane) == cur_road && car.lane != car.target {
             car.target = car.lane;
-            car.overtake_timer = rng.random_range(0..idm::LANE_CHANGE_FREQ / 2);
+            car.overtake_timer = draws.lane_change_timer(me);
         }
         true
     };

@@ -2,6 +2,7 @@
 //! slots every 10 m, the car count and classes, the trigger groups, and the respawn lanes.
 //! Which roads a block offers is the block's rule (`road/block/spawn.rs`).
 
+use super::draws::Draws;
 use super::idm::Pid;
 use super::route::{LaneGraph, Routes};
 use super::{
@@ -9,8 +10,7 @@ use super::{
 };
 use crate::road::{LaneId, Map, Node, RoadId, RoadKey, RoadNetwork, Socket};
 use crate::vehicle::{Vehicle, VehicleClass, VehicleParams};
-use rand::seq::SliceRandom;
-use rand::{Rng, SeedableRng};
+use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
 
@@ -58,7 +58,7 @@ pub(super) fn sample_class(rng: &mut ChaCha8Rng) -> VehicleClass {
 }
 
 impl Traffic {
-    pub(super) fn build(map: &Map, cfg: &TrafficConfig, rng: &mut ChaCha8Rng, given: Option<&[CarSpec]>) -> Result<Self, TrafficError> {
+    pub(super) fn build(map: &Map, cfg: &TrafficConfig, draws: Draws, given: Option<&[CarSpec]>) -> Result<Self, TrafficError> {
         if !(cfg.density.is_finite() && (0.0..=1.0).contains(&cfg.density)) {
             return Err(TrafficError::BadDensity(cfg.density));
         }
@@ -73,7 +73,8 @@ impl Traffic {
             respawn_route_ids: Vec::new(),
             routes: Routes::default(),
             graph: LaneGraph::build(net),
-            rng: ChaCha8Rng::seed_from_u64(rng.random()),
+            draws,
+            random_params: cfg.random_params,
             snaps: Vec::new(),
         };
         let reserve = |t: &mut Traffic| t.snaps = Vec::with_capacity(t.cars.len() + 1);
@@ -89,8 +90,13 @@ impl Traffic {
                 t.routes.push(net, &t.graph, &r)
             })
         };
-        // Destination candidates for a start node (sockets touching it are skipped).
+        // Destination candidates for a start node (sockets touching it are skipped; MetaDrive's
+        // draws give one socket for every car).
+        let fixed = t.draws.fixed_destination();
         let dest_candidates = |start: Node| -> Vec<usize> {
+            if let Some(d) = fixed {
+                return vec![d];
+            }
             let c: Vec<usize> = (0..dests.len()).filter(|&i| !dests[i].has_node(start)).collect();
             if c.is_empty() { (0..dests.len()).collect() } else { c }
         };
@@ -135,16 +141,15 @@ impl Traffic {
                 let (class, params) = match cp {
                     Some(cp) => cp,
                     None => {
-                        let class = sample_class(&mut t.rng);
-                        (class, if cfg.random_params { class.sample_params(&mut t.rng) } else { class.nominal_params() })
+                        let class = t.draws.class();
+                        (class, t.draws.params(class, cfg.random_params))
                     }
                 };
                 let l = net.lane(lane);
                 let road = net.lane_road(lane);
-                let cands = dest_candidates(net.road(road).key.from);
-                let d = cands[t.rng.random_range(0..cands.len())];
+                let d = t.draws.destination(&dest_candidates(net.road(road).key.from));
                 let route = route_for(t, road, d);
-                let timer = t.rng.random_range(0..idm::LANE_CHANGE_FREQ);
+                let timer = t.draws.spawn_timer(t.cars.len());
                 t.cars.push(TrafficCar {
                     vehicle: Vehicle::new(params, l.position(long, lat), l.heading_at(long)),
                     class,
@@ -190,7 +195,7 @@ impl Traffic {
                     let roads = map.intermediate_spawn_roads(bi, cfg.need_inverse_traffic);
                     let (mut cand, total) = slots(net, &roads);
                     let count = block_vehicle_count(total, cfg.density).min(cand.len());
-                    cand.shuffle(&mut t.rng);
+                    t.draws.shuffle(&mut cand);
                     let a = t.cars.len() as u32;
                     for &(lane, long) in &cand[..count] {
                         spawn(&mut t, lane, long, bi as u16, CarState::Parked);
@@ -205,7 +210,7 @@ impl Traffic {
                     let (mut cand, _) = slots(net, &[net.lane_road(lane)]);
                     cand.retain(|c| c.0 == lane);
                     let count = ((cand.len() as f64) * cfg.density).ceil() as usize;
-                    cand.shuffle(&mut t.rng);
+                    t.draws.shuffle(&mut cand);
                     let block = net.road(net.lane_road(lane)).block;
                     for &(l, long) in &cand[..count.min(cand.len())] {
                         spawn(&mut t, l, long, block, CarState::Active);

@@ -1,6 +1,7 @@
 //! Vehicle classes and their physical parameters (spec §3.3, MetaDrive 0.4.3
 //! `metadrive/component/vehicle/vehicle_type.py` and `metadrive/component/pg_space.py`).
 
+use crate::np_random::RandomState;
 use rand::Rng;
 
 /// The MetaDrive vehicle classes.
@@ -148,6 +149,20 @@ impl VehicleClass {
         let engine = self.engine_force_range().sample(rng);
         let brake = self.brake_force_range().sample(rng);
         self.params_with(engine, brake)
+    }
+
+    /// The parameters MetaDrive 0.4.3 gives a vehicle of this class spawned from the engine's
+    /// stream `engine`: the vehicle seed `v = engine.randint(0, 65536)`, its parameter-space
+    /// seed `r = get_np_random(v).randint(0, 10^6)`, and one double `u =
+    /// get_np_random(r).random_sample()` shared by both forces. MetaDrive's `BoxSpace(max,
+    /// min)` is built with the bounds swapped, so each force is `float32(hi + (lo − hi)·u)`
+    /// (`docs/metadrive-draws.md` §3).
+    pub fn metadrive_params(self, engine: &mut RandomState) -> VehicleParams {
+        let v = engine.randint(0, 65536) as u64;
+        let r = RandomState::metadrive(v).randint(0, 1_000_000) as u64;
+        let u = RandomState::metadrive(r).random_sample();
+        let draw = |range: ParamRange| (range.hi + (range.lo - range.hi) * u) as f32 as f64;
+        self.params_with(draw(self.engine_force_range()), draw(self.brake_force_range()))
     }
 
     /// Parameters of this class with the given engine force [N] and brake [N s per substep].

@@ -7,7 +7,7 @@
 //!     0 1   (socket)
 //! ```
 
-use super::{BlockCtx, Lines, Socket, bend_straight};
+use super::{BlockCtx, Lines, Socket};
 use crate::road::network::RoadKey;
 
 /// Builds a curve: rightmost-lane radius `radius` [m], swept `angle` [rad], then a straight
@@ -15,7 +15,7 @@ use crate::road::network::RoadKey;
 pub(crate) fn build(ctx: &mut BlockCtx, socket: Socket, length: f64, radius: f64, angle: f64, clockwise: bool) -> bool {
     let lanes = ctx.lanes(socket.positive);
     let n = lanes.len();
-    let (bend, straight) = bend_straight(&lanes[n - 1], length, radius, angle, clockwise);
+    let (bend, straight) = ctx.bend(&lanes[n - 1], length, radius, angle, clockwise);
     let arc = RoadKey::new(socket.positive.to, ctx.node(0, 0));
     let mut ok = ctx.road_from(bend, n, arc, true, Lines::ROAD, true);
     ok &= ctx.adverse(arc);

@@ -14,7 +14,7 @@
 //! lane, CW, radius 10, 90 deg); junction lines are NONE except the right turn's road edge.
 //! Arms 0-2 get a 35 m two-way exit road which is a socket.
 
-use super::{BlockCtx, Lines, Socket, bend_straight};
+use super::{BlockCtx, Lines, Socket};
 use crate::road::lane::{Lane, LineType};
 use crate::road::network::{Node, RoadKey};
 use std::f64::consts::FRAC_PI_2;
@@ -38,14 +38,14 @@ pub(crate) fn build(ctx: &mut BlockCtx, socket: Socket, removed_arm: Option<usiz
         let end = attach.to;
         // Left turn from lane 0.
         let left = &attach_lanes[0];
-        let (bend, _) = bend_straight(left, EXIT_PART_LENGTH, RADIUS + n as f64 * w, FRAC_PI_2, false);
+        let (bend, _) = ctx.bend(left, EXIT_PART_LENGTH, RADIUS + n as f64 * w, FRAC_PI_2, false);
         ctx.road_from(bend, n, RoadKey::new(end, target(2)), false, Lines::NONE, false);
         // Straight through.
         let len = 2.0 * RADIUS + (2 * n - 1) as f64 * w;
-        let through: Vec<Lane> = attach_lanes.iter().map(|l| l.extend_straight(len).with_lines(LineType::None, LineType::None)).collect();
+        let through: Vec<Lane> = attach_lanes.iter().map(|l| ctx.extend(l, len).with_lines(LineType::None, LineType::None)).collect();
         ctx.add_road(RoadKey::new(end, target(1)), through);
         // Right turn from the rightmost lane.
-        let (bend, exit_lane) = bend_straight(&attach_lanes[n - 1], EXIT_PART_LENGTH, RADIUS, FRAC_PI_2, true);
+        let (bend, exit_lane) = ctx.bend(&attach_lanes[n - 1], EXIT_PART_LENGTH, RADIUS, FRAC_PI_2, true);
         ok &= !ctx.crosses(&bend, 1.0);
         let right_lines = Lines { center: LineType::None, inner: LineType::None, side: LineType::Side };
         ctx.road_from(bend, n, RoadKey::new(end, target(0)), true, right_lines, false);

@@ -275,11 +275,28 @@ pub(crate) struct BlockCtx<'a> {
     pub roads: Vec<BlockRoad>,
     /// Sockets of this block.
     pub sockets: Vec<Socket>,
+    /// Build as MetaDrive does, to the last floating-point bit where it is followed
+    /// (seed-exact maps): [`BlockCtx::extend`], [`BlockCtx::bend`], [`BlockCtx::road_from`] and
+    /// the ramps' topology (`ramp.rs`).
+    pub metadrive: bool,
 }
 
 impl<'a> BlockCtx<'a> {
     pub fn new(index: u16, kind: BlockType, prev: &'a [BuiltBlock]) -> Self {
-        Self { index, kind: kind.id() as u8, prev, roads: Vec::new(), sockets: Vec::new() }
+        Self { index, kind: kind.id() as u8, prev, roads: Vec::new(), sockets: Vec::new(), metadrive: false }
+    }
+
+    /// `ExtendStraightLane`: [`Lane::extend_straight_metadrive`] when building as MetaDrive,
+    /// else [`Lane::extend_straight`].
+    pub fn extend(&self, lane: &Lane, length: f64) -> Lane {
+        if self.metadrive { lane.extend_straight_metadrive(length) } else { lane.extend_straight(length) }
+    }
+
+    /// `create_bend_straight`: [`bend_straight_metadrive`] when building as MetaDrive, else
+    /// [`bend_straight`].
+    pub fn bend(&self, prev: &Lane, following: f64, radius: f64, angle: f64, clockwise: bool) -> (Lane, Lane) {
+        let f = if self.metadrive { bend_straight_metadrive } else { bend_straight };
+        f(prev, following, radius, angle, clockwise)
     }
 
     /// Node `(part, road)` of this block.
@@ -307,6 +324,19 @@ impl<'a> BlockCtx<'a> {
     /// Removes road `key` of this block (if present).
     pub fn remove_road(&mut self, key: RoadKey) {
         self.roads.retain(|r| r.key != key);
+    }
+
+    /// Adds `lane` as the new rightmost lane of road `key` of this block.
+    pub fn push_lane(&mut self, key: RoadKey, lane: Lane) {
+        let road = self.roads.iter_mut().find(|r| r.key == key).expect("road of this block");
+        road.aabb = road.aabb.union(lane.aabb(0.5 * lane.width));
+        road.lanes.push(lane);
+    }
+
+    /// The key of this block's next decoration road ([`Node::decoration`]).
+    pub fn decoration(&self) -> RoadKey {
+        let k = self.roads.iter().filter(|r| r.key.is_decoration()).count() as u8;
+        RoadKey::new(Node::decoration(self.index, self.kind, k, false), Node::decoration(self.index, self.kind, k, true))
     }
 
     /// Mutable lanes of road `key` of this block.
@@ -347,7 +377,19 @@ impl<'a> BlockCtx<'a> {
     /// does not cross the previous blocks (`check` = false skips the test).
     pub fn road_from(&mut self, origin: Lane, n: usize, key: RoadKey, toward_left: bool, lines: Lines, check: bool) -> bool {
         let w = origin.width_at(0.0);
-        let mut lanes: Vec<Lane> = if toward_left {
+        let mut lanes: Vec<Lane> = if self.metadrive {
+            // MetaDrive steps from lane to lane (`Lane::side_metadrive`), away from `origin`.
+            let step = if toward_left { -w } else { w };
+            let mut side = vec![origin];
+            for _ in 1..n {
+                let next = side[side.len() - 1].side_metadrive(step);
+                side.push(next);
+            }
+            if toward_left {
+                side.reverse();
+            }
+            side
+        } else if toward_left {
             (0..n).map(|k| origin.offset(-((n - 1 - k) as f64) * w)).collect()
         } else {
             (0..n).map(|k| origin.offset(k as f64 * w)).collect()
@@ -373,7 +415,8 @@ impl<'a> BlockCtx<'a> {
         let n = lanes.len();
         let reference = lanes[n - 1];
         let w = reference.width_at(0.0);
-        let mirrored = reference.reversed_at(-((2 * n - 1) as f64) * w);
+        let lateral = -((2 * n - 1) as f64) * w;
+        let mirrored = if self.metadrive { reference.reversed_metadrive(lateral) } else { reference.reversed_at(lateral) };
         self.road_from(mirrored, n, key.neg(), true, Lines::ROAD, true)
     }
 
@@ -404,18 +447,49 @@ pub(crate) fn bend_straight_at(
     (bend, straight)
 }
 
+/// MetaDrive's `create_bend_straight`, operation for operation, after the straight lane `prev`
+/// (built as MetaDrive builds it, e.g. by [`Lane::straight_metadrive`]): an arc of `radius`
+/// [m] and `angle` [rad] from `prev`'s end, then a straight lane of `following` [m]. Seed-exact
+/// maps use it, because lengths must round as MetaDrive's do (see [`Lane::straight_metadrive`]).
+/// After a circular `prev` it falls back to [`bend_straight`].
+pub(crate) fn bend_straight_metadrive(prev: &Lane, following: f64, radius: f64, angle: f64, clockwise: bool) -> (Lane, Lane) {
+    use crate::geom::Vec2;
+    use std::f64::consts::PI;
+    let Some(dir) = prev.straight_direction() else { return bend_straight(prev, following, radius, angle, clockwise) };
+    let lateral = Vec2::new(dir.y, -dir.x);
+    let center = prev.position(prev.length, if clockwise { radius } else { -radius });
+    let bend = Lane::circular_metadrive(
+        center,
+        radius,
+        lateral.y.atan2(lateral.x) + if clockwise { PI } else { 0.0 },
+        angle,
+        clockwise,
+        prev.width,
+    );
+    let phase = bend.arc_start_phase().expect("a circular lane");
+    let direction = if clockwise { -1.0 } else { 1.0 };
+    let phi = direction * (2.0 * radius * angle / 2.0) / radius + phase;
+    let bend_end = Vec2::new(center.x + radius * phi.cos(), center.y + radius * phi.sin());
+    let v = bend_end - center;
+    let vl = (v.x * v.x + v.y * v.y).sqrt();
+    let next = if clockwise { Vec2::new(v.y / vl, -v.x / vl) } else { Vec2::new(-v.y / vl, v.x / vl) };
+    let following_end = Vec2::new(next.x * following + bend_end.x, next.y * following + bend_end.y);
+    (bend, Lane::straight_metadrive(bend_end, following_end, prev.width))
+}
+
 /// Builds a block of type `kind` with `params` on `socket` of the last of `prev`;
-/// returns the block and whether it avoids crossing the previous blocks. `metadrive_tapers`:
-/// ramp tapers along world +x as MetaDrive's `create_extension` builds them (see `ramp.rs`).
+/// returns the block and whether it avoids crossing the previous blocks. `metadrive`: build as
+/// MetaDrive does ([`BlockCtx::metadrive`]).
 pub(crate) fn build(
     index: u16,
     kind: BlockType,
     params: BlockParams,
     socket: Socket,
     prev: &[BuiltBlock],
-    metadrive_tapers: bool,
+    metadrive: bool,
 ) -> (BuiltBlock, bool) {
     let mut ctx = BlockCtx::new(index, kind, prev);
+    ctx.metadrive = metadrive;
     let ok = match params {
         BlockParams::First { .. } => unreachable!("the first block is built by first::build"),
         BlockParams::Straight { length } => straight::build(&mut ctx, socket, length),
@@ -424,9 +498,9 @@ pub(crate) fn build(
         }
         BlockParams::Ramp { length, extension_length } => {
             if kind == BlockType::InRamp {
-                ramp::build_in(&mut ctx, socket, length, extension_length, metadrive_tapers)
+                ramp::build_in(&mut ctx, socket, length, extension_length)
             } else {
-                ramp::build_out(&mut ctx, socket, length, extension_length, metadrive_tapers)
+                ramp::build_out(&mut ctx, socket, length, extension_length)
             }
         }
         BlockParams::Intersection => intersection::build(&mut ctx, socket, None),

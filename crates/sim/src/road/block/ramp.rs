@@ -11,8 +11,16 @@
 //! Main roads are two-way with `n` lanes; ramp pieces are one-lane roads of part 1.
 //! Assumption (MetaDrive's `create_extension` was not read): taper lanes have lines
 //! `[None, SolidWhite]`.
+//!
+//! With [`BlockCtx::metadrive`] (seed-exact maps) the ramps have MetaDrive's topology: the acceleration /
+//! deceleration lane is lane `n` of the main road beside it (the adverse road keeps `n`
+//! lanes), the taper is a decoration road ([`crate::road::Node::decoration`]) running along
+//! world +x as `create_extension` builds it, and the ramp's nodes are numbered as MetaDrive's.
+//! Without it the side lane and the taper are one-lane roads of their own (part 1, nodes
+//! `1_0` / `1_4`) and the taper follows the road: the clone's original maps, kept so that
+//! its default maps stay as they were.
 
-use super::{BlockCtx, Lines, Socket, bend_straight};
+use super::{BlockCtx, Lines, Socket};
 use crate::geom::Vec2;
 use crate::road::lane::{Lane, LineType, WidthProfile};
 use crate::road::network::RoadKey;
@@ -50,6 +58,16 @@ fn set_right_lines(ctx: &mut BlockCtx, key: RoadKey, left: LineType, right: Line
     lanes[last].lines = [left, right];
 }
 
+/// A straight ramp lane from `start` to `end`, built as MetaDrive builds it when `ctx` does.
+fn straight(ctx: &BlockCtx, start: Vec2, end: Vec2, width: f64) -> Lane {
+    if ctx.metadrive { Lane::straight_metadrive(start, end, width) } else { Lane::straight(start, end, width) }
+}
+
+/// The ramp's arc-then-straight pieces ([`BlockCtx::bend`]).
+fn bend(ctx: &BlockCtx, prev: &Lane, following: f64, clockwise: bool) -> (Lane, Lane) {
+    ctx.bend(prev, following, RADIUS, ANGLE_DEG.to_radians(), clockwise)
+}
+
 /// Adds the one-lane ramp road `key` made of `lane` and tests it (factor 0.95).
 fn ramp_road(ctx: &mut BlockCtx, key: RoadKey, lane: Lane) -> bool {
     let ok = !ctx.crosses(&lane, 0.95);
@@ -58,7 +76,8 @@ fn ramp_road(ctx: &mut BlockCtx, key: RoadKey, lane: Lane) -> bool {
 }
 
 /// Builds an on-ramp with acceleration lane `length` [m] and taper `extension` [m].
-pub(crate) fn build_in(ctx: &mut BlockCtx, socket: Socket, length: f64, extension: f64, metadrive_tapers: bool) -> bool {
+pub(crate) fn build_in(ctx: &mut BlockCtx, socket: Socket, length: f64, extension: f64) -> bool {
+    let metadrive_ramps = ctx.metadrive;
     let lanes = ctx.lanes(socket.positive);
     let n = lanes.len();
     let w = lanes[0].width_at(0.0);
@@ -68,7 +87,7 @@ pub(crate) fn build_in(ctx: &mut BlockCtx, socket: Socket, length: f64, extensio
     let mut ok = true;
 
     // Part 0: main road (extend, acceleration, socket).
-    let extend_lane = lanes[n - 1].extend_straight(longitude_len + IN_EXTRA_PART);
+    let extend_lane = ctx.extend(&lanes[n - 1], longitude_len + IN_EXTRA_PART);
     let extend = RoadKey::new(socket.positive.to, ctx.node(0, 0));
     ok &= ctx.road_from(extend_lane, n, extend, true, MAIN, true);
     let left = if one { LineType::SolidYellow } else { LineType::BrokenWhite };
@@ -77,13 +96,13 @@ pub(crate) fn build_in(ctx: &mut BlockCtx, socket: Socket, length: f64, extensio
     let neg_left = if one { LineType::None } else { LineType::BrokenWhite };
     set_right_lines(ctx, extend.neg(), neg_left, LineType::Side);
 
-    let acc_side = extend_lane.extend_straight(length + extension);
+    let acc_side = ctx.extend(&extend_lane, length + extension);
     let acc = RoadKey::new(extend.to, ctx.node(0, 1));
     ok &= ctx.road_from(acc_side, n, acc, true, MAIN, true);
     ok &= ctx.adverse(acc);
     set_right_lines(ctx, acc, left, LineType::BrokenWhite);
 
-    let socket_lane = acc_side.extend_straight(IN_SOCKET_LEN);
+    let socket_lane = ctx.extend(&acc_side, IN_SOCKET_LEN);
     let out = RoadKey::new(acc.to, ctx.node(0, 2));
     ok &= ctx.road_from(socket_lane, n, out, true, MAIN, true);
     ok &= ctx.adverse(out);
@@ -93,27 +112,37 @@ pub(crate) fn build_in(ctx: &mut BlockCtx, socket: Socket, length: f64, extensio
     let lateral = (1.0 - cos) * RADIUS * 2.0 + sin * CONNECT_PART_LEN + w;
     let start = extend_lane.position(IN_EXTRA_PART, lateral);
     let end = extend_lane.position(IN_EXTRA_PART + RAMP_LEN, lateral);
-    let straight = ramp_lane(Lane::straight(start, end, w));
-    ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 0), ctx.node(1, 1)), straight);
-    let (bend1, connect) = bend_straight(&straight, CONNECT_PART_LEN, RADIUS, ANGLE_DEG.to_radians(), false);
+    let straight = ramp_lane(straight(ctx, start, end, w));
+    ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 0), ctx.node(1, 1)), straight.clone());
+    let (bend1, connect) = bend(ctx, &straight, CONNECT_PART_LEN, false);
     ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 1), ctx.node(1, 2)), ramp_lane(bend1));
     ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 2), ctx.node(1, 3)), ramp_lane(connect));
-    let (bend2, acc_lane) = bend_straight(&connect, length, RADIUS, ANGLE_DEG.to_radians(), true);
+    let (bend2, acc_lane) = bend(ctx, &connect, length, true);
     ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 3), extend.to), ramp_lane(bend2));
-    let acc_lane = ramp_lane(acc_lane).with_lines(LineType::None, LineType::SolidWhite);
-    ok &= ramp_road(ctx, RoadKey::new(extend.to, ctx.node(1, 4)), acc_lane);
-    // Taper merging into the rightmost main lane (not tested, as in MetaDrive; with
-    // `metadrive_tapers` along world +x from the acceleration lane's end, as MetaDrive's).
+    // Taper merging into the rightmost main lane (not tested, as in MetaDrive).
     let taper_end =
-        if metadrive_tapers { acc_lane.end() + Vec2::new(extension, 0.0) } else { acc_lane.position(acc_lane.length + extension, -w) };
-    let taper =
-        Lane::straight(acc_lane.end(), taper_end, w).with_profile(WidthProfile::Shrink).with_lines(LineType::None, LineType::SolidWhite);
-    ctx.add_road(RoadKey::new(ctx.node(1, 4), acc.to), vec![taper]);
+        if metadrive_ramps { acc_lane.end() + Vec2::new(extension, 0.0) } else { acc_lane.position(acc_lane.length + extension, -w) };
+    let taper_lines = [LineType::None, LineType::SolidWhite];
+    if metadrive_ramps {
+        let acc_lane = ramp_lane(acc_lane).with_lines(LineType::BrokenWhite, LineType::SolidWhite);
+        ok &= !ctx.crosses(&acc_lane, 0.95);
+        let taper =
+            Lane::straight(acc_lane.end(), taper_end, w).with_profile(WidthProfile::Shrink).with_lines(taper_lines[0], taper_lines[1]);
+        ctx.push_lane(acc, acc_lane);
+        ctx.add_road(ctx.decoration(), vec![taper]);
+    } else {
+        let acc_lane = ramp_lane(acc_lane).with_lines(LineType::None, LineType::SolidWhite);
+        ok &= ramp_road(ctx, RoadKey::new(extend.to, ctx.node(1, 4)), acc_lane);
+        let taper =
+            Lane::straight(acc_lane.end(), taper_end, w).with_profile(WidthProfile::Shrink).with_lines(taper_lines[0], taper_lines[1]);
+        ctx.add_road(RoadKey::new(ctx.node(1, 4), acc.to), vec![taper]);
+    }
     ok
 }
 
 /// Builds an off-ramp with deceleration lane `length` [m] and taper `extension` [m].
-pub(crate) fn build_out(ctx: &mut BlockCtx, socket: Socket, length: f64, extension: f64, metadrive_tapers: bool) -> bool {
+pub(crate) fn build_out(ctx: &mut BlockCtx, socket: Socket, length: f64, extension: f64) -> bool {
+    let metadrive_ramps = ctx.metadrive;
     let lanes = ctx.lanes(socket.positive);
     let n = lanes.len();
     let w = lanes[0].width_at(0.0);
@@ -123,7 +152,7 @@ pub(crate) fn build_out(ctx: &mut BlockCtx, socket: Socket, length: f64, extensi
     let mut ok = true;
 
     // Part 0: main road (deceleration part, then the socket road).
-    let dec_lane = lanes[n - 1].extend_straight(length + extension);
+    let dec_lane = ctx.extend(&lanes[n - 1], length + extension);
     let dec = RoadKey::new(socket.positive.to, ctx.node(0, 0));
     ok &= ctx.road_from(dec_lane, n, dec, true, MAIN, true);
     ok &= ctx.adverse(dec);
@@ -131,7 +160,7 @@ pub(crate) fn build_out(ctx: &mut BlockCtx, socket: Socket, length: f64, extensi
     set_right_lines(ctx, dec, left, LineType::BrokenWhite);
     let dec_right = dec_lane;
 
-    let extend_lane = dec_right.extend_straight(longitude_len);
+    let extend_lane = ctx.extend(&dec_right, longitude_len);
     let extend = RoadKey::new(dec.to, ctx.node(0, 1));
     ok &= ctx.road_from(extend_lane, n, extend, true, MAIN, true);
     ok &= ctx.adverse(extend);
@@ -141,24 +170,37 @@ pub(crate) fn build_out(ctx: &mut BlockCtx, socket: Socket, length: f64, extensi
 
     // Part 1: taper, deceleration lane, then the ramp leaving to the right. MetaDrive's taper
     // (`create_extension`) runs from one lane right of the main road's start along world +x,
-    // whatever the road's heading, and the deceleration lane starts where it ends; with
-    // `metadrive_tapers` so does this one, else it follows the road.
-    let taper = if metadrive_tapers {
+    // whatever the road's heading, and the deceleration lane starts where it ends; so does
+    // this one when building as MetaDrive, else it follows the road.
+    let (taper_start, taper_end) = if metadrive_ramps {
         let start = dec_right.position(0.0, w);
-        Lane::straight(start, start + Vec2::new(extension, 0.0), w)
+        (start, start + Vec2::new(extension, 0.0))
     } else {
-        Lane::straight(dec_right.start(), dec_right.position(extension, w), w)
-    }
-    .with_profile(WidthProfile::Extend)
-    .with_lines(LineType::None, LineType::SolidWhite);
-    ctx.add_road(RoadKey::new(dec.from, ctx.node(1, 0)), vec![taper]);
-    let deacc = Lane::straight(taper.end(), dec_right.position(dec_right.length, w), w).with_lines(LineType::None, LineType::SolidWhite);
-    ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 0), dec.to), deacc);
-    let (bend1, connect) = bend_straight(&deacc, CONNECT_PART_LEN, RADIUS, ANGLE_DEG.to_radians(), true);
-    ok &= ramp_road(ctx, RoadKey::new(dec.to, ctx.node(1, 1)), ramp_lane(bend1));
-    ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 1), ctx.node(1, 2)), ramp_lane(connect));
-    let (bend2, straight) = bend_straight(&connect, RAMP_LEN, RADIUS, ANGLE_DEG.to_radians(), false);
-    ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 2), ctx.node(1, 3)), ramp_lane(bend2));
-    ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 3), ctx.node(1, 4)), ramp_lane(straight));
+        (dec_right.start(), dec_right.position(extension, w))
+    };
+    let taper =
+        Lane::straight(taper_start, taper_end, w).with_profile(WidthProfile::Extend).with_lines(LineType::None, LineType::SolidWhite);
+    let deacc_end = dec_right.position(dec_right.length, w);
+    // The ramp's nodes after the deceleration lane: MetaDrive's `1_0 ..`, or `1_1 ..` after
+    // the clone's own taper and deceleration roads.
+    let first = if metadrive_ramps {
+        let deacc = Lane::straight_metadrive(taper_end, deacc_end, w).with_lines(LineType::BrokenWhite, LineType::SolidWhite);
+        ok &= !ctx.crosses(&deacc, 0.95);
+        ctx.add_road(ctx.decoration(), vec![taper]);
+        ctx.push_lane(dec, deacc);
+        0
+    } else {
+        ctx.add_road(RoadKey::new(dec.from, ctx.node(1, 0)), vec![taper]);
+        let deacc = Lane::straight(taper.end(), deacc_end, w).with_lines(LineType::None, LineType::SolidWhite);
+        ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 0), dec.to), deacc);
+        1
+    };
+    let deacc = straight(ctx, if metadrive_ramps { taper_end } else { taper.end() }, deacc_end, w);
+    let (bend1, connect) = bend(ctx, &deacc, CONNECT_PART_LEN, true);
+    ok &= ramp_road(ctx, RoadKey::new(dec.to, ctx.node(1, first)), ramp_lane(bend1));
+    ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, first), ctx.node(1, first + 1)), ramp_lane(connect));
+    let (bend2, last) = bend(ctx, &connect, RAMP_LEN, false);
+    ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, first + 1), ctx.node(1, first + 2)), ramp_lane(bend2));
+    ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, first + 2), ctx.node(1, first + 3)), ramp_lane(last));
     ok
 }

@@ -12,7 +12,7 @@
 //! `((2n-1)*w/2 + r_exit) / cos(60 deg) - r_exit` (radii of the rightmost lane). Quarter 3 has no exit road: its exit arc ends at
 //! the socket's negative road, i.e. it leads back where we came from.
 
-use super::{BlockCtx, Lines, Socket, bend_straight, bend_straight_at};
+use super::{BlockCtx, Lines, Socket, bend_straight_at};
 use crate::road::lane::{Lane, LineType};
 use crate::road::network::RoadKey;
 
@@ -43,16 +43,27 @@ pub(crate) fn build(ctx: &mut BlockCtx, socket: Socket, exit_radius: f64, inner_
     let mut ok = true;
     for part in 0..4u8 {
         // Entry arc.
-        let (bend0, _) = bend_straight(&lanes[n - 1], 10.0, exit_radius, angle, true);
+        let (bend0, straight0) = ctx.bend(&lanes[n - 1], 10.0, exit_radius, angle, true);
         let k0 = RoadKey::new(attach.to, ctx.node(part, 0));
         ok &= ctx.road_from(bend0, n, k0, true, Lines::ROAD, true);
         junction_lines(ctx.lanes_mut(k0));
+        // MetaDrive continues each piece from a 5 m "tool lane" ending where the last straight
+        // starts; `ctx.metadrive` follows it to the bit, the clone's own maps from the arc's end.
+        let tool = |l: &Lane, back: f64| Lane::straight_metadrive(l.position(-back, 0.0), l.position(0.0, 0.0), w);
         // Big arc on the ring.
-        let bend1 = Lane::arc_from(bend0.end(), bend0.end_heading(), radius_big, 2.0 * angle - std::f64::consts::FRAC_PI_2, false, w);
+        let (bend1, ring_next) = if ctx.metadrive {
+            ctx.bend(&tool(&straight0, 5.0), 10.0, radius_big, (2.0 * ANGLE_DEG - 90.0).to_radians(), false)
+        } else {
+            (Lane::arc_from(bend0.end(), bend0.end_heading(), radius_big, 2.0 * angle - std::f64::consts::FRAC_PI_2, false, w), bend0)
+        };
         let k1 = RoadKey::new(k0.to, ctx.node(part, 1));
         ok &= ctx.road_from(bend1, n, k1, true, Lines::ROAD, true);
         // Exit arc and exit road.
-        let (bend2, exit_lane) = bend_straight_at(bend1.end(), bend1.end_heading(), w, EXIT_PART_LENGTH, exit_radius, angle, true);
+        let (bend2, exit_lane) = if ctx.metadrive {
+            ctx.bend(&tool(&ring_next, 5.0), EXIT_PART_LENGTH, exit_radius, angle, true)
+        } else {
+            bend_straight_at(bend1.end(), bend1.end_heading(), w, EXIT_PART_LENGTH, exit_radius, angle, true)
+        };
         let end2 = if part < 3 { ctx.node(part, 2) } else { socket.negative.from };
         let k2 = RoadKey::new(k1.to, end2);
         ok &= ctx.road_from(bend2, n, k2, true, Lines::ROAD, true);
@@ -63,7 +74,11 @@ pub(crate) fn build(ctx: &mut BlockCtx, socket: Socket, exit_radius: f64, inner_
             ctx.sockets.push(Socket::from_positive(exit));
         }
         // Ring arc to the next quarter (not checked, as in MetaDrive).
-        let bend3 = Lane::arc_from(bend1.end(), bend1.end_heading(), radius_ring, std::f64::consts::PI - 2.0 * angle, false, w);
+        let bend3 = if ctx.metadrive {
+            ctx.bend(&tool(&ring_next, 6.0), 5.0, radius_ring, (180.0 - 2.0 * ANGLE_DEG).to_radians(), false).0
+        } else {
+            Lane::arc_from(bend1.end(), bend1.end_heading(), radius_ring, std::f64::consts::PI - 2.0 * angle, false, w)
+        };
         let k3 = RoadKey::new(k1.to, ctx.node((part + 1) % 4, 0));
         ctx.road_from(bend3, n, k3, true, Lines::ROAD, false);
         for (k, l) in ctx.lanes_mut(k3).iter_mut().enumerate() {

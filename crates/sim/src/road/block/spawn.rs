@@ -39,7 +39,10 @@ impl Map {
         let own = |negative: bool| -> Vec<RoadId> {
             (0..net.roads().len() as u32)
                 .map(RoadId)
-                .filter(|&r| net.road(r).block as usize == bi && net.road(r).key.is_negative() == negative)
+                .filter(|&r| {
+                    let key = net.road(r).key;
+                    net.road(r).block as usize == bi && key.is_negative() == negative && !key.is_decoration()
+                })
                 .collect()
         };
         let mut roads = match b.kind {

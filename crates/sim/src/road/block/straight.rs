@@ -12,7 +12,7 @@ use crate::road::network::RoadKey;
 pub(crate) fn build(ctx: &mut BlockCtx, socket: Socket, length: f64) -> bool {
     let lanes = ctx.lanes(socket.positive);
     let basic = lanes[lanes.len() - 1];
-    let lane = basic.extend_straight(length).with_lines(LineType::BrokenWhite, LineType::Side);
+    let lane = ctx.extend(&basic, length).with_lines(LineType::BrokenWhite, LineType::Side);
     let key = RoadKey::new(socket.positive.to, ctx.node(0, 0));
     let mut ok = ctx.road_from(lane, lanes.len(), key, true, Lines::ROAD, true);
     ok &= ctx.adverse(key);

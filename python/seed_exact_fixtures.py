@@ -1,0 +1,135 @@
+"""Writes crates/sim/tests/fixtures/metadrive_seed_exact.json: what real MetaDrive 0.4.3 makes
+of each seed in six configurations, for the seed-exact test (crates/sim/tests/seed_exact.rs,
+issue 16 section 3). Run with the venv's Python from the repository root:
+
+    .venv/bin/python python/seed_exact_fixtures.py [OUT.json]
+
+Per seed the fixture keeps (a few hundred bytes):
+  hash          FNV-1a 64 of the scenario's exact description (below), as 16 hex digits;
+  route_length  navigation.total_length [m];
+  lane_width    the map's lane width [m];
+  ego           [x, y, heading] after reset [m, m, rad];
+  traffic       [count, sum of x, sum of y] of the traffic vehicles' positions after reset [m].
+For the first two seeds of each configuration it also keeps the description itself and every
+traffic vehicle's [x, y, heading], so that a mismatch can be read, not only detected.
+
+The description is one line, fields joined by ";", exact values only: the block string, the
+map's lane count, the number of roads and of lanes of the road network and of its decoration
+lanes (ramp tapers, on MetaDrive's one `decoration` road), the ego's spawn lane (from, to,
+index), the ego's engine and brake force (their float32 bits, 8 hex digits each),
+the destination node, then one entry per traffic vehicle in spawn order (trigger groups first
+block first): spawn lane, spawn longitude (a multiple of 10 m), class, engine and brake force.
+"""
+
+import json
+import os
+import struct
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from crest_worker import METADRIVE_IDS, nested_config  # noqa: E402
+from export_scenario import CLASSES, traffic_order  # noqa: E402
+
+# (name, env id, overrides as crest_worker takes them, seeds): issue 16 section 3.
+CONFIGS = [
+    ("default", "MetaDrive-v0", [["num_scenarios", "1000"]], range(0, 1000)),
+    ("tut-hard", "MetaDrive-Tut-Hard-v0", [], range(1000, 1020)),
+    ("tut-test", "MetaDrive-Tut-Test-v0", [], range(1000, 1050)),
+    ("map-5", "MetaDrive-v0", [["num_scenarios", "100"], ["map", "5"]], range(0, 100)),
+    ("traffic-density-0.3", "MetaDrive-v0", [["num_scenarios", "100"], ["traffic_density", "0.3"]], range(0, 100)),
+    ("random-lane-width", "MetaDrive-v0", [["num_scenarios", "100"], ["random_lane_width", "true"]], range(0, 100)),
+]
+FULL = 2
+
+
+def fnv1a64(text):
+    h = 0xCBF29CE484222325
+    for b in text.encode():
+        h = ((h ^ b) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return "%016x" % h
+
+
+def f32_hex(x):
+    return struct.pack(">f", x).hex()
+
+
+def forces(v):
+    return f32_hex(v.config["max_engine_force"]) + "," + f32_hex(v.config["max_brake_force"])
+
+
+def lane_key(index):
+    return "%s,%s,%d" % (index[0], index[1], int(index[2]))
+
+
+def describe(env):
+    m = env.current_map
+    g = m.road_network.graph
+    real = [(a, b) for a in g for b in g[a] if a != "decoration"]
+    lanes = sum(len(g[a][b]) for a, b in real)
+    decorations = sum(len(g[a][b]) for a in g for b in g[a] if a == "decoration")
+    ego = env.agent
+    parts = [
+        "blocks=" + "".join(b.ID for b in m.blocks),
+        "lane_num=%d" % int(env.config["map_config"]["lane_num"]),
+        "roads=%d" % len(real),
+        "lanes=%d" % lanes,
+        "decorations=%d" % decorations,
+        "ego=" + lane_key(ego.config["spawn_lane_index"]),
+        "ego_forces=" + forces(ego),
+        "destination=" + str(ego.navigation.final_road.end_node),
+    ]
+    cars = []
+    for v, _, _ in traffic_order(env):
+        long = float(v.config["spawn_longitude"])
+        assert long == round(long), long
+        cars.append("%s@%d:%s:%s" % (lane_key(v.config["spawn_lane_index"]), round(long),
+                                      CLASSES.get(type(v).__name__, type(v).__name__), forces(v)))
+    parts.append("traffic=" + "|".join(cars))
+    return ";".join(parts), [v for v, _, _ in traffic_order(env)]
+
+
+def main():
+    out_path = sys.argv[1] if len(sys.argv) > 1 else "crates/sim/tests/fixtures/metadrive_seed_exact.json"
+    real_stdout = os.dup(1)
+    os.dup2(2, 1)  # MetaDrive prints; keep them off our stdout
+    from importlib.metadata import version
+
+    from metadrive.envs.metadrive_env import MetaDriveEnv
+
+    out = {"metadrive_version": version("metadrive-simulator"), "configs": []}
+    for name, env_id, overrides, seeds in CONFIGS:
+        cfg = nested_config(METADRIVE_IDS[env_id], overrides)
+        cfg.pop("truncate_as_terminate", None)
+        cfg.update(log_level=40, store_map=False)
+        env = MetaDriveEnv(cfg)
+        rows, full = [], []
+        try:
+            for seed in seeds:
+                env.reset(seed=seed)
+                text, cars = describe(env)
+                ego = env.agent
+                row = {
+                    "seed": seed,
+                    "hash": fnv1a64(text),
+                    "route_length": float(ego.navigation.total_length),
+                    "lane_width": float(env.current_map.config["lane_width"]),
+                    "ego": [float(ego.position[0]), float(ego.position[1]), float(ego.heading_theta)],
+                    "traffic": [len(cars), sum(float(v.position[0]) for v in cars), sum(float(v.position[1]) for v in cars)],
+                }
+                rows.append(row)
+                if len(full) < FULL:
+                    full.append({"seed": seed, "description": text,
+                                 "traffic": [[float(v.position[0]), float(v.position[1]), float(v.heading_theta)] for v in cars]})
+                print("%s %d %s" % (name, seed, text.split(";")[0]), file=sys.stderr)
+        finally:
+            env.close()
+        out["configs"].append({"name": name, "env": env_id, "overrides": overrides, "seeds": rows, "full": full})
+    with open(out_path, "w") as f:
+        json.dump(out, f, separators=(",", ":"))
+        f.write("\n")
+    os.close(real_stdout)
+
+
+if __name__ == "__main__":
+    main()
