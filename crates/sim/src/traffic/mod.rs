@@ -274,7 +274,8 @@ impl Traffic {
     /// `map.seed`, draw for draw: the traffic manager's stream seeded with `traffic_seed`
     /// (`map.seed`, or another value for `random_traffic`) and the engine's stream `engine`,
     /// which must already have given the ego its parameters (see [`crate::world::World::from_map`]).
-    /// Inverse traffic (`need_inverse_traffic`) keeps the clone's destinations.
+    /// Inverse traffic (`need_inverse_traffic`) is not seed-exact: MetaDrive shuffles the
+    /// negative lanes first and routes their cars to the first block.
     pub fn metadrive(map: &Map, cfg: &TrafficConfig, traffic_seed: u64, engine: RandomState) -> Result<Self, TrafficError> {
         let sockets = map.blocks.last().map_or(0, |b| b.sockets.len());
         Self::build(map, cfg, Draws::metadrive(traffic_seed, engine, map.seed, sockets), None)
