@@ -22,7 +22,9 @@ pub enum Sequence {
     RandomFwd,
     /// The clone's expert on the imported map without traffic.
     Expert,
-    /// The expert with MetaDrive's traffic.
+    /// The clone's expert in the clone's own scenario of the seed, traffic included (with
+    /// seed-exact draws MetaDrive's map and traffic), its actions replayed in MetaDrive with
+    /// its traffic.
     #[serde(rename = "expert+traffic")]
     ExpertTraffic,
 }

@@ -37,7 +37,7 @@ pub fn run(seeds: &[u64], steps: usize, export: &mut Exporter, progress: &mut dy
     if real.scenarios.len() != seeds.len() {
         return Err(FidelityError::Export(format!("{} scenarios for {} seeds", real.scenarios.len(), seeds.len())));
     }
-    // 2. Map statistics of the clone's own generator.
+    // 2. Map statistics of the clone's own generator (seed-exact by default).
     let mut env = DriveEnv::from_id(ENV_ID, []).map_err(|e| clone_err(&e))?;
     let mut obs = vec![0.0f32; env.observation_space().dim()];
     let mut map_stats = Vec::new();
@@ -69,13 +69,15 @@ pub fn run(seeds: &[u64], steps: usize, export: &mut Exporter, progress: &mut dy
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let random: Vec<[f64; 2]> = (0..steps).map(|_| [rng.random_range(-1.0..=1.0), rng.random_range(-1.0..=1.0)]).collect();
         let fwd: Vec<[f64; 2]> = (0..steps).map(|_| [rng.random_range(-1.0..=1.0), rng.random_range(0.0..=1.0)]).collect();
-        let world =
-            |cfg: &TrafficConfig, with: bool| sc.world(cfg, seed, with).map_err(|e| FidelityError::Import { seed, why: e.to_string() });
+        let imported = || sc.world(&no_traffic, seed, false).map_err(|e| FidelityError::Import { seed, why: e.to_string() });
+        // The traffic run is the clone's own scenario (seed-exact: MetaDrive's map and traffic).
+        env.reset(Some(seed), &mut obs).map_err(|e| clone_err(&e))?;
+        let own = env.world().expect("reset builds a world").clone();
         let runs = [
-            run_clone(world(&no_traffic, false)?, Some(&random), steps, &drive_cfg),
-            run_clone(world(&no_traffic, false)?, Some(&fwd), steps, &drive_cfg),
-            run_clone(world(&no_traffic, false)?, None, steps, &drive_cfg),
-            run_clone(world(&traffic_cfg, true)?, None, steps, &drive_cfg),
+            run_clone(imported()?, Some(&random), steps, &drive_cfg),
+            run_clone(imported()?, Some(&fwd), steps, &drive_cfg),
+            run_clone(imported()?, None, steps, &drive_cfg),
+            run_clone(own, None, steps, &drive_cfg),
         ];
         // MetaDrive gets the whole random sequences; the experts' only as far as they drove.
         rollouts0.insert(seed.to_string(), vec![random, fwd, runs[2].actions.clone()]);

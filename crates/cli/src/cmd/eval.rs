@@ -37,6 +37,22 @@ struct Scores {
     mean_return: f64,
     std_return: f64,
     terminations: BTreeMap<String, usize>,
+    /// Every episode, in order (`--json` only), for per-scenario comparisons.
+    #[serde(rename = "per_episode")]
+    each: Vec<EpisodeScore>,
+}
+
+/// One evaluation episode.
+#[derive(Debug, serde::Serialize)]
+struct EpisodeScore {
+    /// The seed it was reset with (a driving env maps it into its scenario range).
+    reset_seed: u64,
+    /// The scenario it ran, for a driving env.
+    scenario: Option<u64>,
+    #[serde(rename = "return")]
+    ret: f64,
+    termination: String,
+    steps: usize,
 }
 
 /// A run's config and a checkpoint of it (`checkpoints/final.safetensors` unless given), checked:
@@ -84,9 +100,12 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
         _ => return Err(CliError::input("give exactly one of --run DIR and --expert")),
     };
     let keys: Vec<(&str, &str)> = env_keys.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
-    // By default one episode per scenario of a driving env (its whole set), else 20.
-    let count =
-        |env: &str| a.episodes.or_else(|| crest_env::drive::DriveConfig::preset(env).map(|c| c.num_scenarios as usize)).unwrap_or(20);
+    // By default one episode per scenario of a driving env (its whole set, real MetaDrive's
+    // `metadrive:ID` as ID's), else 20.
+    let count = |env: &str| {
+        let id = env.strip_prefix("metadrive:").unwrap_or(env);
+        a.episodes.or_else(|| crest_env::drive::DriveConfig::preset(id).map(|c| c.num_scenarios as usize)).unwrap_or(20)
+    };
     let held = episodes(&env_id, &keys, &mut driver, count(&env_id), a.seed)?;
     let training = match &train_env {
         Some(t) => Some(episodes(t, &keys, &mut driver, count(t), 0)?),
@@ -142,11 +161,16 @@ fn episodes(env_id: &str, keys: &[(&str, &str)], driver: &mut Driver, n: usize, 
     let (d, k) = (env.get().observation_space().dim(), env.get().action_space().dim());
     let (mut obs, mut act) = (vec![0.0f32; d], vec![0.0f32; k]);
     let (mut returns, mut successes, mut reasons) = (Vec::new(), 0usize, BTreeMap::<String, usize>::new());
+    let mut each = Vec::with_capacity(n);
     for ep in 0..n {
         // Episode `ep` resets with seed `seed + ep`; driving envs map it into their scenario range.
         env.get().reset(Some(seed + ep as u64), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
-        let mut ret = 0.0;
-        loop {
+        let scenario = match &env {
+            EvalEnv::Drive(de) => de.scenario(),
+            EvalEnv::Other(_) => None,
+        };
+        let (mut ret, mut steps) = (0.0, 0usize);
+        let termination = loop {
             match (&mut *driver, &env) {
                 (Driver::Trained(l), _) => l.act(&obs, 1, &mut act),
                 (Driver::Expert(x), EvalEnv::Drive(de)) => {
@@ -157,16 +181,19 @@ fn episodes(env_id: &str, keys: &[(&str, &str)], driver: &mut Driver, n: usize, 
             }
             let s = env.get().step(&act, &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
             ret += s.reward;
+            steps += 1;
             if s.done() {
                 successes += s.info.events.is_success() as usize;
-                *reasons.entry(termination_reason(s.info.events, s.terminated)).or_default() += 1;
-                break;
+                let reason = termination_reason(s.info.events, s.terminated);
+                *reasons.entry(reason.clone()).or_default() += 1;
+                break reason;
             }
-        }
+        };
         if let Driver::Expert(x) = driver {
             x.reset();
         }
         returns.push(ret);
+        each.push(EpisodeScore { reset_seed: seed + ep as u64, scenario, ret, termination, steps });
     }
     let count = returns.len() as f64;
     let mean = returns.iter().sum::<f64>() / count;
@@ -178,6 +205,7 @@ fn episodes(env_id: &str, keys: &[(&str, &str)], driver: &mut Driver, n: usize, 
         mean_return: mean,
         std_return: sd,
         terminations: reasons,
+        each,
     })
 }
 
