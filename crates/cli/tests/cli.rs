@@ -206,7 +206,7 @@ fn bad_input_gets_one_clear_line_and_exit_code_2() {
 }
 
 #[test]
-fn maps_lists_scenarios_and_their_statistics_match_metadrive_on_average() {
+fn maps_prints_metadrives_scenarios_and_the_clones_own_draws_match_on_average() {
     let out = run(&["maps", "--env", "MetaDrive-Tut-Hard-v0", "--seeds", "1000..1019", "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -216,12 +216,69 @@ fn maps_lists_scenarios_and_their_statistics_match_metadrive_on_average() {
     for k in ["blocks", "lane_num", "lane_width", "route_length", "traffic", "spawn_lane"] {
         assert!(rows[0].get(k).is_some(), "maps lacks {k}");
     }
-    // metadrive.md §1.1: real MetaDrive 0.4.3 averages 373.9 m of route and 9.3 cars on these seeds.
+    // Seed-exact by default (issue 16): MetaDrive 0.4.3's block strings and route lengths
+    // [m, one decimal] for Tut-Hard 1000–1019 (metadrive.md §1.1).
+    let metadrive = [
+        ("IRXX", 312.8),
+        ("ITOC", 300.0),
+        ("ISCC", 394.4),
+        ("ICOr", 433.1),
+        ("ICRC", 509.4),
+        ("ICOO", 366.1),
+        ("IrTC", 436.1),
+        ("IOrT", 415.5),
+        ("ICST", 375.0),
+        ("ITOR", 353.1),
+        ("ICRC", 313.7),
+        ("IOCX", 343.0),
+        ("ICXS", 387.6),
+        ("IXCO", 332.8),
+        ("ITXC", 253.6),
+        ("IOCC", 558.4),
+        ("IXRX", 309.3),
+        ("ICTC", 350.8),
+        ("ICCS", 437.8),
+        ("ITRX", 295.1),
+    ];
+    for (r, (blocks, route)) in rows.iter().zip(metadrive) {
+        assert_eq!(r["blocks"], blocks, "seed {}", r["seed"]);
+        assert!((r["route_length"].as_f64().unwrap() - route).abs() < 0.051, "seed {}: {}", r["seed"], r["route_length"]);
+    }
+    // The clone's own draws (`crest_seed_exact=false`) match MetaDrive only on average:
+    // 373.9 m of route and 9.3 cars over these seeds.
+    let out = run(&["maps", "--env", "MetaDrive-Tut-Hard-v0", "--seeds", "1000..1019", "--json", "--set", "crest_seed_exact=false"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = v.as_array().unwrap();
     let route = rows.iter().map(|r| r["route_length"].as_f64().unwrap()).sum::<f64>() / 20.0;
     let traffic = rows.iter().map(|r| r["traffic"].as_f64().unwrap()).sum::<f64>() / 20.0;
     assert!((route / 373.9 - 1.0).abs() < 0.15, "route length {route}");
     assert!((traffic / 9.3 - 1.0).abs() < 0.15, "traffic {traffic}");
     assert!(rows.iter().all(|r| r["blocks"].as_str().unwrap().starts_with('I') && r["blocks"].as_str().unwrap().len() == 4));
+    let same = rows.iter().zip(metadrive).filter(|(r, (b, _))| r["blocks"] == *b).count();
+    assert!(same < 5, "the clone's own draws are not MetaDrive's: {same}/20 block strings agree");
+}
+
+/// A new driving run pins the seed-exact key in its config.toml, and a run directory written
+/// before the key existed reads as the clone's own draws (so it resumes and evaluates on the
+/// scenarios it was trained on).
+#[test]
+fn runs_pin_seed_exact_scenarios_and_older_runs_keep_the_clones_draws() {
+    let out = run(&["config", "--algo", "td3", "--env", "MetaDrive-Tut-Hard-v0"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("crest_seed_exact = \"true\""));
+    let out = run(&["config", "--algo", "td3", "--env", "MetaDrive-Tut-Hard-v0", "--set", "env.crest_seed_exact_map=false"]);
+    let text = String::from_utf8_lossy(&out.stdout).to_string();
+    assert!(text.contains("crest_seed_exact_map = \"false\"") && !text.contains("crest_seed_exact = "), "{text}");
+    // An older run's config.toml: no key.
+    let d = tmp("legacy-config");
+    std::fs::create_dir_all(&d).unwrap();
+    let full = String::from_utf8_lossy(&run(&["config", "--algo", "td3", "--env", "MetaDrive-Tut-Hard-v0"]).stdout).to_string();
+    let legacy: String = full.lines().filter(|l| !l.starts_with("crest_seed_exact")).map(|l| format!("{l}\n")).collect();
+    std::fs::write(d.join("config.toml"), legacy).unwrap();
+    let plan = crest_cli::spec::from_file(&d.join("config.toml")).unwrap();
+    assert_eq!(plan.env.get("crest_seed_exact").map(String::as_str), Some("false"));
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]

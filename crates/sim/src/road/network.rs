@@ -167,7 +167,7 @@ impl Node {
 impl fmt::Display for Node {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         if self.is_decoration() {
-            return f.write_str(if self.road % 2 == 0 { "decoration" } else { "decoration_" });
+            return f.write_str(if self.road.is_multiple_of(2) { "decoration" } else { "decoration_" });
         }
         if self.negative {
             f.write_str("-")?;

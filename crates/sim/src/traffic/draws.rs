@@ -28,7 +28,7 @@ const MAX_RAND_INT: i64 = 65536;
 #[derive(Debug, Clone)]
 pub(super) enum Draws {
     /// The clone's own: one ChaCha8 stream for everything.
-    Own(ChaCha8Rng),
+    Own(Box<ChaCha8Rng>),
     /// MetaDrive's (see the module docs).
     MetaDrive(Box<MetaDriveDraws>),
 }
@@ -57,7 +57,7 @@ impl Draws {
     /// Shuffles spawn slots (`T.shuffle(potential_vehicle_configs)`).
     pub(super) fn shuffle<T>(&mut self, slots: &mut [T]) {
         match self {
-            Draws::Own(r) => slots.shuffle(r),
+            Draws::Own(r) => slots.shuffle(r.as_mut()),
             Draws::MetaDrive(d) => d.traffic.shuffle(slots),
         }
     }
@@ -74,7 +74,7 @@ impl Draws {
     pub(super) fn params(&mut self, class: VehicleClass, random: bool) -> VehicleParams {
         match self {
             _ if !random => class.nominal_params(),
-            Draws::Own(r) => class.sample_params(r),
+            Draws::Own(r) => class.sample_params(r.as_mut()),
             Draws::MetaDrive(d) => class.metadrive_params(&mut d.engine),
         }
     }
@@ -155,6 +155,6 @@ impl Draws {
 impl From<&mut ChaCha8Rng> for Draws {
     /// The clone's own stream, seeded from the first draw of `rng`.
     fn from(rng: &mut ChaCha8Rng) -> Self {
-        Draws::Own(ChaCha8Rng::seed_from_u64(rng.random()))
+        Draws::Own(Box::new(ChaCha8Rng::seed_from_u64(rng.random())))
     }
 }

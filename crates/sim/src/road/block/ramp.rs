@@ -113,7 +113,7 @@ pub(crate) fn build_in(ctx: &mut BlockCtx, socket: Socket, length: f64, extensio
     let start = extend_lane.position(IN_EXTRA_PART, lateral);
     let end = extend_lane.position(IN_EXTRA_PART + RAMP_LEN, lateral);
     let straight = ramp_lane(straight(ctx, start, end, w));
-    ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 0), ctx.node(1, 1)), straight.clone());
+    ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 0), ctx.node(1, 1)), straight);
     let (bend1, connect) = bend(ctx, &straight, CONNECT_PART_LEN, false);
     ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 1), ctx.node(1, 2)), ramp_lane(bend1));
     ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 2), ctx.node(1, 3)), ramp_lane(connect));
