@@ -64,6 +64,9 @@ pub struct Traj {
     pub actions: Vec<[f64; 2]>,
     /// Termination reason (`none` if it ran out of steps).
     pub reason: &'static str,
+    /// Per state, every traffic car's position [m] in spawn (MetaDrive's export) order, `None`
+    /// while it is not in the world.
+    pub cars: Vec<Vec<Option<Vec2>>>,
 }
 
 /// Termination reasons, MetaDrive's priority (crash before out of road).
@@ -79,7 +82,8 @@ pub fn run_clone(mut world: World, actions: Option<&[[f64; 2]]>, steps: usize, c
     let state = |w: &World| State { pos: w.ego().position(), heading: w.ego().heading(), speed_kmh: w.ego().speed_km_h() };
     let mut nav = Navigation::new(world.map(), world.ego().position(), world.ego().heading());
     let mut expert = Expert::new(&ExpertConfig::default());
-    let mut t = Traj { states: vec![state(&world)], actions: Vec::new(), reason: "none" };
+    let cars = |w: &World| -> Vec<Option<Vec2>> { w.traffic().all_cars().iter().map(|c| c.is_present().then(|| c.position())).collect() };
+    let mut t = Traj { states: vec![state(&world)], actions: Vec::new(), reason: "none", cars: vec![cars(&world)] };
     for k in 0..steps {
         let a = match actions {
             Some(a) => match a.get(k) {
@@ -92,6 +96,7 @@ pub fn run_clone(mut world: World, actions: Option<&[[f64; 2]]>, steps: usize, c
         nav.update(world.map(), world.ego().position(), world.ego().heading());
         t.actions.push(a);
         t.states.push(state(&world));
+        t.cars.push(cars(&world));
         let ev = step_events(&world, &nav, &crash, cfg);
         let (term, trunc) = reward::done(ev, cfg);
         if term || trunc {
@@ -105,9 +110,11 @@ pub fn run_clone(mut world: World, actions: Option<&[[f64; 2]]>, steps: usize, c
 
 /// A MetaDrive rollout as a trajectory.
 pub fn md_traj(steps: &[RecordedStep]) -> Traj {
-    let mut t = Traj { states: Vec::new(), actions: Vec::new(), reason: "none" };
+    let mut t = Traj { states: Vec::new(), actions: Vec::new(), reason: "none", cars: Vec::new() };
     for s in steps {
         t.states.push(State { pos: Vec2::new(s.x, s.y), heading: s.heading, speed_kmh: s.speed_kmh });
+        let cars = s.traffic.iter().flatten().map(|c| c.as_ref().filter(|c| c.len() >= 2).map(|c| Vec2::new(c[0], c[1])));
+        t.cars.push(cars.collect());
         if s.done() {
             let names: Vec<&str> = s.events.iter().filter(|(_, v)| **v).map(|(k, _)| k.as_str()).collect();
             t.reason = reason_of(&names);
@@ -125,6 +132,16 @@ pub struct Drift {
     pub pos_m: Option<f64>,
     /// |heading difference| [deg].
     pub heading_deg: Option<f64>,
+    /// Mean and max |position difference| [m] of the traffic cars in the world in both runs
+    /// (none when no car is, or a run records no traffic).
+    pub cars_m: Option<(f64, f64)>,
+}
+
+/// Mean and max |position difference| [m] at state `k` over the cars present in both runs.
+fn car_drift(a: &[Vec<Option<Vec2>>], b: &[Vec<Option<Vec2>>], k: usize) -> Option<(f64, f64)> {
+    let (a, b) = (a.get(k)?, b.get(k)?);
+    let d: Vec<f64> = a.iter().zip(b).filter_map(|(x, y)| Some(((*x)? - (*y)?).norm())).collect();
+    (!d.is_empty()).then(|| (d.iter().sum::<f64>() / d.len() as f64, d.iter().copied().fold(0.0, f64::max)))
 }
 
 /// Comparison of two trajectories of the same actions.
@@ -155,7 +172,8 @@ impl Comparison {
                 let (a, b) = (md.states[k], cl.states[k]);
                 ((a.pos - b.pos).norm(), wrap_angle(a.heading - b.heading).abs().to_degrees())
             });
-            Drift { step: k, pos_m: d.map(|d| d.0), heading_deg: d.map(|d| d.1) }
+            let cars_m = (k < n).then(|| car_drift(&md.cars, &cl.cars, k)).flatten();
+            Drift { step: k, pos_m: d.map(|d| d.0), heading_deg: d.map(|d| d.1), cars_m }
         });
         let speed_err_kmh =
             if n > 1 { (1..n).map(|k| (md.states[k].speed_kmh - cl.states[k].speed_kmh).abs()).sum::<f64>() / (n - 1) as f64 } else { 0.0 };

@@ -2,7 +2,7 @@
 //! The report holds measurements only; what they mean and what was fixed is in
 //! `docs/fidelity.md`.
 
-use crate::open_loop::{Comparison, Sequence};
+use crate::open_loop::{Comparison, DRIFT_AT, Sequence};
 use crate::replay::{ErrStat, OBS_GROUPS, ReplayStats, obs_dim_name};
 use serde::Serialize;
 use std::fmt::Write as _;
@@ -201,6 +201,20 @@ impl FidelityReport {
             let (sr, _, _) = mean_max(c.iter().map(|x| x.steps_real as f64));
             let (sc, _, _) = mean_max(c.iter().map(|x| x.steps_clone as f64));
             let _ = writeln!(o, "| {} | {} | {se:.2} | {agree}/{} | {sr:.0} / {sc:.0} |", seq.name(), cells.join(" | "), c.len());
+        }
+        let _ = writeln!(
+            o,
+            "\nTraffic cars in `expert+traffic` (the clone's own scenario against MetaDrive's): |position difference| [m] of \
+             the cars in the world in both runs, mean over cars and seeds / max, at step k (seeds where both got there):\n"
+        );
+        let traffic: Vec<&Comparison> = self.scenarios.iter().map(|s| &s.open_loop[Sequence::ExpertTraffic as usize]).collect();
+        let _ = writeln!(o, "| step | cars mean m | max m | seeds |");
+        let _ = writeln!(o, "|---|---|---|---|");
+        for j in 0..3 {
+            let at: Vec<(f64, f64)> = traffic.iter().filter_map(|c| c.drift[j].cars_m).collect();
+            let (m, _, n) = mean_max(at.iter().map(|x| x.0));
+            let (_, mx, _) = mean_max(at.iter().map(|x| x.1));
+            let _ = writeln!(o, "| {} | {} | {} | {n} |", DRIFT_AT[j], fmt_opt(m), fmt_opt(mx));
         }
         let names: Vec<&str> = Sequence::ALL.iter().map(|s| s.name()).collect();
         let _ = writeln!(o, "\nPer seed (position drift m @10/50/100, termination reason real / clone, steps real / clone):\n");
