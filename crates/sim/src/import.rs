@@ -17,7 +17,8 @@
 //! `-` prefixed for the negative direction. A road belongs to the larger block index of its
 //! two nodes (a block's first road starts at the previous block's socket node).
 //! MetaDrive's `decoration` → `decoration_` road (the ramp tapers, all in one road) becomes
-//! a road between two nodes of kind `D` and block [`DECORATION_BLOCK`].
+//! a road between two decoration nodes ([`Node::decoration`]) of block [`DECORATION_BLOCK`],
+//! whose taper lines the contact test draws as MetaDrive does.
 //! The crate stays free of serialisation: the caller parses the file into these structs.
 
 use crate::geom::Vec2;
@@ -195,7 +196,7 @@ pub fn parse_node(name: &str) -> Result<Node, ImportError> {
         None => (false, name),
     };
     let node = if body == DECORATION.0 || body == DECORATION.1 {
-        Node::new(DECORATION_BLOCK, b'D', 0, u8::from(body == DECORATION.1))
+        Node::decoration(DECORATION_BLOCK, b'D', 0, body == DECORATION.1)
     } else if !body.is_empty() && body.bytes().all(|b| b == b'>') {
         if body.len() > 3 {
             return Err(bad());

@@ -8,7 +8,8 @@ fn node_names() {
     assert_eq!(parse_node("->>>").unwrap(), Node::first(2).neg());
     assert_eq!(parse_node("12C3_4_").unwrap(), Node::new(12, b'C', 3, 4));
     assert_eq!(parse_node("-2X1_0_").unwrap(), Node::new(2, b'X', 1, 0).neg());
-    assert_eq!(parse_node("decoration_").unwrap(), Node::new(DECORATION_BLOCK, b'D', 0, 1));
+    assert_eq!(parse_node("decoration_").unwrap(), Node::decoration(DECORATION_BLOCK, b'D', 0, true));
+    assert_eq!(parse_node("decoration_").unwrap().to_string(), "decoration_");
     for bad in ["", ">>>>", "1C0_0", "C0_0_", "1C0__", "x"] {
         assert!(parse_node(bad).is_err(), "{bad}");
     }

@@ -17,10 +17,11 @@
 //! (exact). Arcs: the band is an annulus sector `ρ ∈ [ρ₀, ρ₁]` around the arc's centre; the
 //! footprint is clipped to the sector and touches the band if its distance range from the
 //! centre overlaps `[ρ₀, ρ₁]` (exact; arcs longer than π are split into two sectors).
-//! Broken lines count as continuous bands (their 1.5 m gaps are ignored). Lines of ramp
-//! tapers (width-varying lanes) are not tested: their centre line starts on the main lane's
-//! centre line, so their "edges" would cut through the main lane; their outer edge is left
-//! to the on-lane test. Allocation-free.
+//! Broken lines count as continuous bands (their 1.5 m gaps are ignored). Lines of the
+//! clone's own ramp tapers (width-varying lanes) are not tested: their centre line starts on
+//! the main lane's centre line, so their "edges" would cut through the main lane; their outer
+//! edge is left to the on-lane test. Seed-exact tapers (decoration roads) have MetaDrive's
+//! right line, tested wherever it lies ([`line_contacts`]). Allocation-free.
 
 use crate::geom::{Obb, Vec2};
 use crate::road::{Lane, LaneId, LaneShape, LineType, RoadNetwork, WidthProfile};
@@ -238,7 +239,24 @@ pub fn line_contacts(net: &RoadNetwork, footprint: &Obb) -> LineContacts {
     if !out.sidewalk {
         out.sidewalk = std::iter::once(footprint.center).chain(corners).any(|p| net.on_sidewalk(p));
     }
+    out.solid_white |= net.roads().iter().filter(|r| r.key.is_decoration()).any(|r| {
+        (0..r.lane_count()).map(|k| net.lane(r.lane_id(k))).any(|l| l.lines[1] != LineType::None && taper_line(l).overlaps(footprint))
+    });
     out
+}
+
+/// The right line of a seed-exact (MetaDrive) taper, a decoration lane: MetaDrive draws it at
+/// `min(w/2, width_at(s) − w/2)`, a straight segment from the left edge at the narrow end to
+/// the right edge at the wide end (`ExtendingLane.get_polyline`), wherever the taper points
+/// (after a curve it cuts across the main road). A band `2 · LINE_HALF_WIDTH` wide [m].
+fn taper_line(lane: &Lane) -> Obb {
+    let h = 0.5 * lane.width;
+    let (a, b) = match lane.profile {
+        WidthProfile::Shrink => (lane.position(0.0, h), lane.position(lane.length, -h)),
+        _ => (lane.position(0.0, -h), lane.position(lane.length, h)),
+    };
+    let d = b - a;
+    Obb::new((a + b) * 0.5, d.y.atan2(d.x), d.norm(), 2.0 * LINE_HALF_WIDTH)
 }
 
 #[cfg(test)]
