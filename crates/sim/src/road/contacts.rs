@@ -285,6 +285,32 @@ mod tests {
         Obb::new(Vec2::new(x, y), heading, 4.515, 1.852)
     }
 
+    /// MetaDrive 0.4.3 `ExtendingLane.get_polyline` (component/lane/extension_lane.py): a
+    /// taper's right line runs at `min(w/2, width_at(s) − w/2)`, from the narrow end's left edge
+    /// to the wide end's right edge. A seed-exact (decoration) taper laid along +x across the
+    /// road: a car on that diagonal touches a solid line, one clear of it does not, and the
+    /// same taper as an ordinary road (the clone's own maps) is not tested.
+    #[test]
+    fn seed_exact_taper_line_is_metadrives_diagonal() {
+        let taper = Lane::straight(Vec2::new(30.0, 0.0), Vec2::new(60.0, 0.0), W)
+            .with_profile(WidthProfile::Extend)
+            .with_lines(LineType::None, LineType::SolidWhite);
+        let deco = RoadKey::new(Node::decoration(1, b'R', 0, false), Node::decoration(1, b'R', 0, true));
+        let with = |key: RoadKey| {
+            let n = net();
+            let mut roads: Vec<(RoadKey, u16, Vec<Lane>)> =
+                n.roads().iter().map(|r| (r.key, r.block, (0..r.lane_count()).map(|k| *n.lane(r.lane_id(k))).collect())).collect();
+            roads.push((key, 1, vec![taper]));
+            RoadNetwork::from_roads(roads.iter().map(|(k, b, l)| (*k, *b, l.as_slice())))
+        };
+        // The line: (30, +1.75) to (60, −1.75) (r > 0 is right, −y here); at x = 45 it is at y = 0.
+        let on_line = car(45.0, 0.0, 0.0);
+        assert!(line_contacts(&with(deco), &on_line).solid_white);
+        assert!(!line_contacts(&with(deco), &car(80.0, 0.0, 0.0)).solid_white);
+        let own = RoadKey::new(Node::new(1, b'R', 1, 0), Node::new(1, b'R', 1, 1));
+        assert!(!line_contacts(&with(own), &on_line).solid_white);
+    }
+
     #[test]
     fn centred_car_touches_nothing() {
         let n = net();
