@@ -39,6 +39,11 @@ CONFIGS = [
     ("map-5", "MetaDrive-v0", [["num_scenarios", "100"], ["map", "5"]], range(0, 100)),
     ("traffic-density-0.3", "MetaDrive-v0", [["num_scenarios", "100"], ["traffic_density", "0.3"]], range(0, 100)),
     ("random-lane-width", "MetaDrive-v0", [["num_scenarios", "100"], ["random_lane_width", "true"]], range(0, 100)),
+    # Beyond the list: the other draws a scenario makes.
+    ("random-lane-num", "MetaDrive-v0", [["num_scenarios", "50"], ["random_lane_num", "true"], ["random_lane_width", "true"]], range(0, 50)),
+    ("block-string", "MetaDrive-v0", [["num_scenarios", "50"], ["map", "\"CrXRTOS\""]], range(0, 50)),
+    ("respawn", "MetaDrive-v0", [["num_scenarios", "50"], ["traffic_mode", "\"respawn\""]], range(0, 50)),
+    ("hybrid", "MetaDrive-v0", [["num_scenarios", "50"], ["traffic_mode", "\"hybrid\""], ["traffic_density", "0.2"]], range(0, 50)),
 ]
 FULL = 2
 

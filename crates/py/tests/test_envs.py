@@ -38,11 +38,15 @@ def test_an_unseeded_env_draws_its_first_scenario_from_np_random():
     # MetaDrive draws an unseeded reset's scenario from OS entropy, so the course's 10 unseeded
     # copies (one per process) do not share one scenario sequence. crest_rl draws the first seed
     # from Gymnasium's np_random (entropy unless set); here it is set, so the test is exact.
+    # A scenario is told apart by its first 60 observations driving straight ahead: MetaDrive's
+    # maps all start with the same first block, so a reset's observation alone shows little more
+    # than the spawn lane.
     def first_obs(k):
         env = gym.make("crest_rl/MetaDrive-Tut-Hard-v0").unwrapped
         env.np_random = np.random.default_rng(k)
         obs, _ = env.reset()
-        return obs, env.reset()[0]
+        seen = [obs] + [env.step(np.array([0.0, 0.5], dtype=np.float32))[0] for _ in range(60)]
+        return np.concatenate(seen), env.reset()[0]
 
     runs = [first_obs(k) for k in range(8)]
     for a, b in zip(runs[0], first_obs(0)):

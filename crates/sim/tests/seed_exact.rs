@@ -2,7 +2,9 @@
 //! against `fixtures/metadrive_seed_exact.json` (`python/seed_exact_fixtures.py`, which
 //! documents the description hashed per seed) in six configurations: seeds 0–999 of the
 //! default config, Tut-Hard 1000–1019, Tut-Test 1000–1049, `map=5`, `traffic_density=0.3`
-//! and `random_lane_width=True` (seeds 0–99 each).
+//! and `random_lane_width=True` (seeds 0–99 each), and beyond the issue's list
+//! `random_lane_num` (with `random_lane_width`), a block-string map, respawn and hybrid
+//! traffic (seeds 0–49 each).
 //!
 //! Per seed: the same block string, lane count, road and lane counts, ego spawn lane, ego and
 //! traffic forces, destination, traffic count, lanes, longitudes and classes (exactly, through
@@ -11,6 +13,7 @@
 //! pass through Bullet's float32 transforms, hence 1e-4 m and not 1e-6 m.
 
 use crest_sim::road::{LaneId, MapSpec, RoadNetwork};
+use crest_sim::traffic::TrafficMode;
 use crest_sim::world::{World, WorldConfig};
 use serde::Deserialize;
 
@@ -54,11 +57,20 @@ fn world_config(c: &Config) -> WorldConfig {
     let mut w = WorldConfig::default();
     w.map.seed_exact = true;
     for (key, value) in &c.overrides {
+        let text = value.trim_matches('"');
         match key.as_str() {
             "num_scenarios" => {}
-            "map" => w.map.map = MapSpec::Blocks(value.parse().unwrap()),
+            "map" => w.map.map = text.parse().map_or_else(|_| MapSpec::Sequence(text.to_string()), MapSpec::Blocks),
             "traffic_density" => w.traffic.density = value.parse().unwrap(),
             "random_lane_width" => w.map.random_lane_width = value.parse().unwrap(),
+            "random_lane_num" => w.map.random_lane_num = value.parse().unwrap(),
+            "traffic_mode" => {
+                w.traffic.mode = match text {
+                    "respawn" => TrafficMode::Respawn,
+                    "hybrid" => TrafficMode::Hybrid,
+                    _ => TrafficMode::Trigger,
+                }
+            }
             other => panic!("{}: override {other} has no world-config counterpart here", c.name),
         }
     }
@@ -107,11 +119,25 @@ fn describe(w: &World) -> String {
 }
 
 #[test]
-fn seed_exact_scenarios_are_metadrives_in_six_configurations() {
+fn seed_exact_scenarios_are_metadrives_in_every_fixture_configuration() {
     let fx = fixture();
     assert_eq!(fx.metadrive_version, "0.4.3");
     let names: Vec<&str> = fx.configs.iter().map(|c| c.name.as_str()).collect();
-    assert_eq!(names, ["default", "tut-hard", "tut-test", "map-5", "traffic-density-0.3", "random-lane-width"]);
+    assert_eq!(
+        names,
+        [
+            "default",
+            "tut-hard",
+            "tut-test",
+            "map-5",
+            "traffic-density-0.3",
+            "random-lane-width",
+            "random-lane-num",
+            "block-string",
+            "respawn",
+            "hybrid"
+        ]
+    );
     let mut report = Vec::new();
     for c in &fx.configs {
         let cfg = world_config(c);
