@@ -2,7 +2,9 @@
 of each seed in six configurations, for the seed-exact test (crates/sim/tests/seed_exact.rs,
 issue 16 section 3). Run with the venv's Python from the repository root:
 
-    .venv/bin/python python/seed_exact_fixtures.py [OUT.json]
+    .venv/bin/python python/seed_exact_fixtures.py [OUT.json [NAME ...]]
+
+With NAMEs only those configurations are exported, replacing theirs in an existing OUT.
 
 Per seed the fixture keeps (a few hundred bytes):
   hash          FNV-1a 64 of the scenario's exact description (below), as 16 hex digits;
@@ -76,7 +78,7 @@ def describe(env):
     ego = env.agent
     parts = [
         "blocks=" + "".join(b.ID for b in m.blocks),
-        "lane_num=%d" % int(env.config["map_config"]["lane_num"]),
+        "lane_num=%d" % int(m.config["lane_num"]),
         "roads=%d" % len(real),
         "lanes=%d" % lanes,
         "decorations=%d" % decorations,
@@ -102,8 +104,17 @@ def main():
 
     from metadrive.envs.metadrive_env import MetaDriveEnv
 
+    only = set(sys.argv[2:])
+    unknown = only - {c[0] for c in CONFIGS}
+    if unknown:
+        sys.exit("seed_exact_fixtures: unknown configuration(s): %s" % ", ".join(sorted(unknown)))
     out = {"metadrive_version": version("metadrive-simulator"), "configs": []}
+    if only and os.path.exists(out_path):
+        with open(out_path) as f:
+            out["configs"] = json.load(f)["configs"]
     for name, env_id, overrides, seeds in CONFIGS:
+        if only and name not in only:
+            continue
         cfg = nested_config(METADRIVE_IDS[env_id], overrides)
         cfg.pop("truncate_as_terminate", None)
         cfg.update(log_level=40, store_map=False)
@@ -129,7 +140,10 @@ def main():
                 print("%s %d %s" % (name, seed, text.split(";")[0]), file=sys.stderr)
         finally:
             env.close()
-        out["configs"].append({"name": name, "env": env_id, "overrides": overrides, "seeds": rows, "full": full})
+        entry = {"name": name, "env": env_id, "overrides": overrides, "seeds": rows, "full": full}
+        out["configs"] = [c for c in out["configs"] if c["name"] != name] + [entry]
+    order = [c[0] for c in CONFIGS]
+    out["configs"].sort(key=lambda c: order.index(c["name"]))
     with open(out_path, "w") as f:
         json.dump(out, f, separators=(",", ":"))
         f.write("\n")
