@@ -36,7 +36,9 @@
 //! # Routing
 //!
 //! Each car gets a route from its spawn road to a random socket of the last block (BFS,
-//! MetaDrive's `shortest_path`; sockets touching its start node are skipped); routes are
+//! MetaDrive's `shortest_path`; sockets touching its start node are skipped); with
+//! MetaDrive's draws ([`Traffic::metadrive`]) to the one socket every car gets, and a car born
+//! on a negative road back to the first block, as MetaDrive's navigation does. Routes are
 //! computed at reset. Lanes connect when a lane of the next road starts at the lane's end.
 
 mod draws;
@@ -275,7 +277,7 @@ impl Traffic {
     /// (`map.seed`, or another value for `random_traffic`) and the engine's stream `engine`,
     /// which must already have given the ego its parameters (see [`crate::world::World::from_map`]).
     /// Inverse traffic (`need_inverse_traffic`) is not seed-exact: MetaDrive shuffles the
-    /// negative lanes first and routes their cars to the first block.
+    /// negative lanes first.
     pub fn metadrive(map: &Map, cfg: &TrafficConfig, traffic_seed: u64, engine: RandomState) -> Result<Self, TrafficError> {
         let sockets = map.blocks.last().map_or(0, |b| b.sockets.len());
         Self::build(map, cfg, Draws::metadrive(traffic_seed, engine, map.seed, sockets), None)

@@ -78,13 +78,21 @@ impl Traffic {
             snaps: Vec::new(),
         };
         let reserve = |t: &mut Traffic| t.snaps = Vec::with_capacity(t.cars.len() + 1);
-        // Destinations: sockets of the last block.
+        // Destinations: sockets of the last block. With MetaDrive's draws a car born on a
+        // negative road (the respawn roads of X, T and O are negative) heads for the first
+        // block instead: its only socket's negative road, whose end is `->>`
+        // (`NodeNetworkNavigation.auto_assign_task`).
         let dests: Vec<Socket> = map.blocks.last().map(|b| b.sockets.clone()).unwrap_or_default();
+        let back = t.draws.fixed_destination().and(map.blocks.first().and_then(|b| b.sockets.first()).map(|s| s.negative.to));
+        let target = |road: RoadId, d: usize| match back {
+            Some(node) if net.road(road).key.is_negative() => node,
+            _ => dests[d].positive.to,
+        };
         let mut route_cache: HashMap<(RoadId, usize), u32> = HashMap::new();
         let mut route_for = |t: &mut Traffic, road: RoadId, d: usize| -> u32 {
             *route_cache.entry((road, d)).or_insert_with(|| {
                 let mut r = vec![road];
-                if let Some(nodes) = net.shortest_path(net.road(road).key.to, dests[d].positive.to) {
+                if let Some(nodes) = net.shortest_path(net.road(road).key.to, target(road, d)) {
                     r.extend(net.path_roads(&nodes));
                 }
                 t.routes.push(net, &t.graph, &r)
