@@ -210,11 +210,11 @@ impl FidelityReport {
         let traffic: Vec<&Comparison> = self.scenarios.iter().map(|s| &s.open_loop[Sequence::ExpertTraffic as usize]).collect();
         let _ = writeln!(o, "| step | cars mean m | max m | seeds |");
         let _ = writeln!(o, "|---|---|---|---|");
-        for j in 0..3 {
+        for (j, step) in DRIFT_AT.iter().enumerate() {
             let at: Vec<(f64, f64)> = traffic.iter().filter_map(|c| c.drift[j].cars_m).collect();
             let (m, _, n) = mean_max(at.iter().map(|x| x.0));
             let (_, mx, _) = mean_max(at.iter().map(|x| x.1));
-            let _ = writeln!(o, "| {} | {} | {} | {n} |", DRIFT_AT[j], fmt_opt(m), fmt_opt(mx));
+            let _ = writeln!(o, "| {step} | {} | {} | {n} |", fmt_opt(m), fmt_opt(mx));
         }
         let names: Vec<&str> = Sequence::ALL.iter().map(|s| s.name()).collect();
         let _ = writeln!(o, "\nPer seed (position drift m @10/50/100, termination reason real / clone, steps real / clone):\n");
