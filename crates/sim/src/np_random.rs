@@ -76,7 +76,7 @@ impl RandomState {
     /// MetaDrive's `get_np_random(seed)` (`metadrive/utils/random_utils.py`), which seeds every
     /// manager and the map generator of a scenario.
     pub fn metadrive(seed: u64) -> Self {
-        Self::from_key(&metadrive_key(seed))
+        Self::from_key(metadrive_key(seed).as_slice())
     }
 
     fn twist(&mut self) {
@@ -259,18 +259,41 @@ fn mask_of(v: u64) -> u64 {
     m
 }
 
-/// The `init_by_array` key MetaDrive derives from a seed: `_int_list_from_bigint(hash_seed(seed))`.
-pub fn metadrive_key(seed: u64) -> Vec<u32> {
-    let h = sha512(seed.to_string().as_bytes());
+/// The `init_by_array` key MetaDrive derives from a seed: `_int_list_from_bigint(hash_seed(seed))`,
+/// one or two 32-bit words. Allocation-free (traffic seeds streams during a step).
+pub fn metadrive_key(seed: u64) -> MetaDriveKey {
+    // The decimal digits of the seed, as `str(seed)`.
+    let (mut digits, mut n, mut x) = ([0u8; 20], 0usize, seed);
+    loop {
+        digits[19 - n] = b'0' + (x % 10) as u8;
+        n += 1;
+        x /= 10;
+        if x == 0 {
+            break;
+        }
+    }
+    let h = sha512(&digits[20 - n..]);
     let lo = u32::from_le_bytes([h[0], h[1], h[2], h[3]]);
     let hi = u32::from_le_bytes([h[4], h[5], h[6], h[7]]);
-    match (lo, hi) {
-        (lo, 0) => vec![lo],
-        (lo, hi) => vec![lo, hi],
+    MetaDriveKey { words: [lo, hi], len: if hi == 0 { 1 } else { 2 } }
+}
+
+/// A key of [`metadrive_key`]: its words, trailing zero word dropped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MetaDriveKey {
+    words: [u32; 2],
+    len: usize,
+}
+
+impl MetaDriveKey {
+    /// The key's words.
+    pub fn as_slice(&self) -> &[u32] {
+        &self.words[..self.len]
     }
 }
 
-/// SHA-512 (FIPS 180-4) of `data`: only for [`metadrive_key`], which needs 8 bytes of it.
+/// SHA-512 (FIPS 180-4) of `data` (at most 111 bytes: one block): only for [`metadrive_key`],
+/// which needs 8 bytes of it.
 fn sha512(data: &[u8]) -> [u8; 64] {
     const K: [u64; 80] = [
         0x428a2f98d728ae22,
@@ -364,12 +387,12 @@ fn sha512(data: &[u8]) -> [u8; 64] {
         0x1f83d9abfb41bd6b,
         0x5be0cd19137e2179,
     ];
-    let mut msg = data.to_vec();
-    msg.push(0x80);
-    while msg.len() % 128 != 112 {
-        msg.push(0);
-    }
-    msg.extend_from_slice(&((data.len() as u128) * 8).to_be_bytes());
+    // One padded block: `data`, 0x80, zeros, the bit length in the last 16 bytes.
+    assert!(data.len() <= 111, "sha512 here takes at most 111 bytes");
+    let mut msg = [0u8; 128];
+    msg[..data.len()].copy_from_slice(data);
+    msg[data.len()] = 0x80;
+    msg[112..].copy_from_slice(&((data.len() as u128) * 8).to_be_bytes());
     for block in msg.chunks_exact(128) {
         let mut w = [0u64; 80];
         for (t, c) in block.chunks_exact(8).enumerate() {

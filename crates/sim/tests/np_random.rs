@@ -113,7 +113,7 @@ fn metadrive_seeding_matches_get_np_random() {
     for (seed, want) in seeds {
         let seed: u64 = seed.parse().unwrap();
         let key: Vec<u32> = want["key"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap() as u32).collect();
-        assert_eq!(crest_sim::np_random::metadrive_key(seed), key, "seed {seed}: key");
+        assert_eq!(crest_sim::np_random::metadrive_key(seed).as_slice(), key.as_slice(), "seed {seed}: key");
         let mut rs = RandomState::metadrive(seed);
         let v: Vec<i64> = (0..10_000).map(|_| rs.randint(0, 10_000)).collect();
         let head: Vec<i64> = want["head"].as_array().unwrap().iter().map(|x| x.as_i64().unwrap()).collect();

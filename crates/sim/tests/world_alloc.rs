@@ -27,9 +27,13 @@ static A: Counting = Counting;
 
 #[test]
 fn world_step_does_not_allocate() {
-    for mode in [TrafficMode::Trigger, TrafficMode::Respawn, TrafficMode::Hybrid] {
+    // Both sources of draws: seed-exact respawns seed a new MetaDrive stream mid-step.
+    for (mode, seed_exact) in
+        [TrafficMode::Trigger, TrafficMode::Respawn, TrafficMode::Hybrid].into_iter().flat_map(|m| [(m, false), (m, true)])
+    {
         let mut cfg = WorldConfig::tut_hard();
         cfg.traffic.mode = mode;
+        cfg.map.seed_exact = seed_exact;
         for seed in [1000u64, 1003, 1017] {
             let mut w = World::new(seed, &cfg).unwrap();
             let before = ALLOCS.load(Ordering::Relaxed);
@@ -37,7 +41,7 @@ fn world_step_does_not_allocate() {
                 let s = ((k % 13) as f64 - 6.0) / 20.0;
                 std::hint::black_box(w.step([s, 0.6]));
             }
-            assert_eq!(ALLOCS.load(Ordering::Relaxed), before, "{mode:?} seed {seed}");
+            assert_eq!(ALLOCS.load(Ordering::Relaxed), before, "{mode:?} seed {seed} (seed-exact {seed_exact})");
         }
     }
 }

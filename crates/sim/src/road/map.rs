@@ -49,8 +49,10 @@ pub struct MapConfig {
     /// If true, the lane count is drawn per scenario from {2, 3}.
     pub random_lane_num: bool,
     /// Draw as MetaDrive 0.4.3 does, from numpy's `RandomState` seeded by `get_np_random`, so
-    /// that a seed gives MetaDrive's map (block types, sockets, parameters, retries,
-    /// destination); false: the clone's own ChaCha8 draws (the same distributions).
+    /// that a seed gives MetaDrive's scenario (the map, and through [`crate::world::World`] the
+    /// ego spawn and the traffic); false: the clone's own ChaCha8 draws (the same
+    /// distributions). The env turns it on by default (`crest_seed_exact`); this crate's
+    /// default stays false, which its statistical tests and snapshots are written against.
     pub seed_exact: bool,
 }
 
