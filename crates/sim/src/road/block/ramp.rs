@@ -77,7 +77,6 @@ fn ramp_road(ctx: &mut BlockCtx, key: RoadKey, lane: Lane) -> bool {
 
 /// Builds an on-ramp with acceleration lane `length` [m] and taper `extension` [m].
 pub(crate) fn build_in(ctx: &mut BlockCtx, socket: Socket, length: f64, extension: f64) -> bool {
-    let metadrive_ramps = ctx.metadrive;
     let lanes = ctx.lanes(socket.positive);
     let n = lanes.len();
     let w = lanes[0].width_at(0.0);
@@ -121,20 +120,17 @@ pub(crate) fn build_in(ctx: &mut BlockCtx, socket: Socket, length: f64, extensio
     ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 3), extend.to), ramp_lane(bend2));
     // Taper merging into the rightmost main lane (not tested, as in MetaDrive).
     let taper_end =
-        if metadrive_ramps { acc_lane.end() + Vec2::new(extension, 0.0) } else { acc_lane.position(acc_lane.length + extension, -w) };
-    let taper_lines = [LineType::None, LineType::SolidWhite];
-    if metadrive_ramps {
-        let acc_lane = ramp_lane(acc_lane).with_lines(LineType::BrokenWhite, LineType::SolidWhite);
+        if ctx.metadrive { acc_lane.end() + Vec2::new(extension, 0.0) } else { acc_lane.position(acc_lane.length + extension, -w) };
+    let acc_lane = ramp_lane(acc_lane);
+    let taper =
+        Lane::straight(acc_lane.end(), taper_end, w).with_profile(WidthProfile::Shrink).with_lines(LineType::None, LineType::SolidWhite);
+    if ctx.metadrive {
+        let acc_lane = acc_lane.with_lines(LineType::BrokenWhite, LineType::SolidWhite);
         ok &= !ctx.crosses(&acc_lane, 0.95);
-        let taper =
-            Lane::straight(acc_lane.end(), taper_end, w).with_profile(WidthProfile::Shrink).with_lines(taper_lines[0], taper_lines[1]);
         ctx.push_lane(acc, acc_lane);
         ctx.add_road(ctx.decoration(), vec![taper]);
     } else {
-        let acc_lane = ramp_lane(acc_lane).with_lines(LineType::None, LineType::SolidWhite);
-        ok &= ramp_road(ctx, RoadKey::new(extend.to, ctx.node(1, 4)), acc_lane);
-        let taper =
-            Lane::straight(acc_lane.end(), taper_end, w).with_profile(WidthProfile::Shrink).with_lines(taper_lines[0], taper_lines[1]);
+        ok &= ramp_road(ctx, RoadKey::new(extend.to, ctx.node(1, 4)), acc_lane.with_lines(LineType::None, LineType::SolidWhite));
         ctx.add_road(RoadKey::new(ctx.node(1, 4), acc.to), vec![taper]);
     }
     ok
@@ -142,7 +138,6 @@ pub(crate) fn build_in(ctx: &mut BlockCtx, socket: Socket, length: f64, extensio
 
 /// Builds an off-ramp with deceleration lane `length` [m] and taper `extension` [m].
 pub(crate) fn build_out(ctx: &mut BlockCtx, socket: Socket, length: f64, extension: f64) -> bool {
-    let metadrive_ramps = ctx.metadrive;
     let lanes = ctx.lanes(socket.positive);
     let n = lanes.len();
     let w = lanes[0].width_at(0.0);
@@ -172,7 +167,7 @@ pub(crate) fn build_out(ctx: &mut BlockCtx, socket: Socket, length: f64, extensi
     // (`create_extension`) runs from one lane right of the main road's start along world +x,
     // whatever the road's heading, and the deceleration lane starts where it ends; so does
     // this one when building as MetaDrive, else it follows the road.
-    let (taper_start, taper_end) = if metadrive_ramps {
+    let (taper_start, taper_end) = if ctx.metadrive {
         let start = dec_right.position(0.0, w);
         (start, start + Vec2::new(extension, 0.0))
     } else {
@@ -180,22 +175,20 @@ pub(crate) fn build_out(ctx: &mut BlockCtx, socket: Socket, length: f64, extensi
     };
     let taper =
         Lane::straight(taper_start, taper_end, w).with_profile(WidthProfile::Extend).with_lines(LineType::None, LineType::SolidWhite);
-    let deacc_end = dec_right.position(dec_right.length, w);
+    let deacc_start = if ctx.metadrive { taper_end } else { taper.end() };
+    let deacc = straight(ctx, deacc_start, dec_right.position(dec_right.length, w), w);
     // The ramp's nodes after the deceleration lane: MetaDrive's `1_0 ..`, or `1_1 ..` after
     // the clone's own taper and deceleration roads.
-    let first = if metadrive_ramps {
-        let deacc = Lane::straight_metadrive(taper_end, deacc_end, w).with_lines(LineType::BrokenWhite, LineType::SolidWhite);
+    let first = if ctx.metadrive {
         ok &= !ctx.crosses(&deacc, 0.95);
         ctx.add_road(ctx.decoration(), vec![taper]);
-        ctx.push_lane(dec, deacc);
+        ctx.push_lane(dec, deacc.with_lines(LineType::BrokenWhite, LineType::SolidWhite));
         0
     } else {
         ctx.add_road(RoadKey::new(dec.from, ctx.node(1, 0)), vec![taper]);
-        let deacc = Lane::straight(taper.end(), deacc_end, w).with_lines(LineType::None, LineType::SolidWhite);
-        ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 0), dec.to), deacc);
+        ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, 0), dec.to), deacc.with_lines(LineType::None, LineType::SolidWhite));
         1
     };
-    let deacc = straight(ctx, if metadrive_ramps { taper_end } else { taper.end() }, deacc_end, w);
     let (bend1, connect) = bend(ctx, &deacc, CONNECT_PART_LEN, true);
     ok &= ramp_road(ctx, RoadKey::new(dec.to, ctx.node(1, first)), ramp_lane(bend1));
     ok &= ramp_road(ctx, RoadKey::new(ctx.node(1, first), ctx.node(1, first + 1)), ramp_lane(connect));

@@ -52,17 +52,17 @@ pub(crate) fn build(ctx: &mut BlockCtx, socket: Socket, exit_radius: f64, inner_
         let tool = |l: &Lane, back: f64| Lane::straight_metadrive(l.position(-back, 0.0), l.position(0.0, 0.0), w);
         // Big arc on the ring.
         let (bend1, ring_next) = if ctx.metadrive {
-            ctx.bend(&tool(&straight0, 5.0), 10.0, radius_big, (2.0 * ANGLE_DEG - 90.0).to_radians(), false)
+            let (b, next) = ctx.bend(&tool(&straight0, 5.0), 10.0, radius_big, (2.0 * ANGLE_DEG - 90.0).to_radians(), false);
+            (b, Some(next))
         } else {
-            (Lane::arc_from(bend0.end(), bend0.end_heading(), radius_big, 2.0 * angle - std::f64::consts::FRAC_PI_2, false, w), bend0)
+            (Lane::arc_from(bend0.end(), bend0.end_heading(), radius_big, 2.0 * angle - std::f64::consts::FRAC_PI_2, false, w), None)
         };
         let k1 = RoadKey::new(k0.to, ctx.node(part, 1));
         ok &= ctx.road_from(bend1, n, k1, true, Lines::ROAD, true);
         // Exit arc and exit road.
-        let (bend2, exit_lane) = if ctx.metadrive {
-            ctx.bend(&tool(&ring_next, 5.0), EXIT_PART_LENGTH, exit_radius, angle, true)
-        } else {
-            bend_straight_at(bend1.end(), bend1.end_heading(), w, EXIT_PART_LENGTH, exit_radius, angle, true)
+        let (bend2, exit_lane) = match ring_next {
+            Some(next) => ctx.bend(&tool(&next, 5.0), EXIT_PART_LENGTH, exit_radius, angle, true),
+            None => bend_straight_at(bend1.end(), bend1.end_heading(), w, EXIT_PART_LENGTH, exit_radius, angle, true),
         };
         let end2 = if part < 3 { ctx.node(part, 2) } else { socket.negative.from };
         let k2 = RoadKey::new(k1.to, end2);
@@ -74,10 +74,9 @@ pub(crate) fn build(ctx: &mut BlockCtx, socket: Socket, exit_radius: f64, inner_
             ctx.sockets.push(Socket::from_positive(exit));
         }
         // Ring arc to the next quarter (not checked, as in MetaDrive).
-        let bend3 = if ctx.metadrive {
-            ctx.bend(&tool(&ring_next, 6.0), 5.0, radius_ring, (180.0 - 2.0 * ANGLE_DEG).to_radians(), false).0
-        } else {
-            Lane::arc_from(bend1.end(), bend1.end_heading(), radius_ring, std::f64::consts::PI - 2.0 * angle, false, w)
+        let bend3 = match ring_next {
+            Some(next) => ctx.bend(&tool(&next, 6.0), 5.0, radius_ring, (180.0 - 2.0 * ANGLE_DEG).to_radians(), false).0,
+            None => Lane::arc_from(bend1.end(), bend1.end_heading(), radius_ring, std::f64::consts::PI - 2.0 * angle, false, w),
         };
         let k3 = RoadKey::new(k1.to, ctx.node((part + 1) % 4, 0));
         ctx.road_from(bend3, n, k3, true, Lines::ROAD, false);
