@@ -218,29 +218,13 @@ fn maps_prints_metadrives_scenarios_and_the_clones_own_draws_match_on_average() 
     }
     // Seed-exact by default (issue 16): MetaDrive 0.4.3's block strings and route lengths
     // [m, one decimal] for Tut-Hard 1000–1019 (metadrive.md §1.1).
-    let metadrive = [
-        ("IRXX", 312.8),
-        ("ITOC", 300.0),
-        ("ISCC", 394.4),
-        ("ICOr", 433.1),
-        ("ICRC", 509.4),
-        ("ICOO", 366.1),
-        ("IrTC", 436.1),
-        ("IOrT", 415.5),
-        ("ICST", 375.0),
-        ("ITOR", 353.1),
-        ("ICRC", 313.7),
-        ("IOCX", 343.0),
-        ("ICXS", 387.6),
-        ("IXCO", 332.8),
-        ("ITXC", 253.6),
-        ("IOCC", 558.4),
-        ("IXRX", 309.3),
-        ("ICTC", 350.8),
-        ("ICCS", 437.8),
-        ("ITRX", 295.1),
-    ];
-    for (r, (blocks, route)) in rows.iter().zip(metadrive) {
+    let metadrive: Vec<(&str, f64)> = include_str!("../../sim/tests/fixtures/metadrive_tut_hard_1000_1019.csv")
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with("blocks"))
+        .map(|l| l.split_once(',').map(|(b, r)| (b, r.parse().unwrap())).unwrap())
+        .collect();
+    assert_eq!(metadrive.len(), 20);
+    for (r, &(blocks, route)) in rows.iter().zip(&metadrive) {
         assert_eq!(r["blocks"], blocks, "seed {}", r["seed"]);
         assert!((r["route_length"].as_f64().unwrap() - route).abs() < 0.051, "seed {}: {}", r["seed"], r["route_length"]);
     }
@@ -255,7 +239,7 @@ fn maps_prints_metadrives_scenarios_and_the_clones_own_draws_match_on_average() 
     assert!((route / 373.9 - 1.0).abs() < 0.15, "route length {route}");
     assert!((traffic / 9.3 - 1.0).abs() < 0.15, "traffic {traffic}");
     assert!(rows.iter().all(|r| r["blocks"].as_str().unwrap().starts_with('I') && r["blocks"].as_str().unwrap().len() == 4));
-    let same = rows.iter().zip(metadrive).filter(|(r, (b, _))| r["blocks"] == *b).count();
+    let same = rows.iter().zip(&metadrive).filter(|(r, (b, _))| r["blocks"] == *b).count();
     assert!(same < 5, "the clone's own draws are not MetaDrive's: {same}/20 block strings agree");
 }
 

@@ -4,29 +4,15 @@
 use crest_sim::geom::Vec2;
 use crest_sim::road::{LaneId, MapConfig, MapError, MapSpec, Node, RoadKey, generate};
 
-/// MetaDrive 0.4.3, Tut-Hard seeds 1000-1019: (block string, route length [m]) (spec §1.1).
-const METADRIVE_HARD: [(&str, f64); 20] = [
-    ("IRXX", 312.8),
-    ("ITOC", 300.0),
-    ("ISCC", 394.4),
-    ("ICOr", 433.1),
-    ("ICRC", 509.4),
-    ("ICOO", 366.1),
-    ("IrTC", 436.1),
-    ("IOrT", 415.5),
-    ("ICST", 375.0),
-    ("ITOR", 353.1),
-    ("ICRC", 313.7),
-    ("IOCX", 343.0),
-    ("ICXS", 387.6),
-    ("IXCO", 332.8),
-    ("ITXC", 253.6),
-    ("IOCC", 558.4),
-    ("IXRX", 309.3),
-    ("ICTC", 350.8),
-    ("ICCS", 437.8),
-    ("ITRX", 295.1),
-];
+/// MetaDrive 0.4.3, Tut-Hard seeds 1000-1019: (block string, route length [m]) (spec §1.1),
+/// shared with the CLI's `maps` test.
+fn metadrive_hard() -> Vec<(&'static str, f64)> {
+    include_str!("fixtures/metadrive_tut_hard_1000_1019.csv")
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.starts_with("blocks"))
+        .map(|l| l.split_once(',').map(|(b, r)| (b, r.parse().unwrap())).unwrap())
+        .collect()
+}
 
 fn hard() -> MapConfig {
     MapConfig::default()
@@ -206,7 +192,7 @@ fn spawn_lane_lookup() {
 /// target is within 15 %.
 #[test]
 fn hard_route_length_statistics() {
-    let mean_md = METADRIVE_HARD.iter().map(|x| x.1).sum::<f64>() / 20.0;
+    let mean_md = metadrive_hard().iter().map(|x| x.1).sum::<f64>() / 20.0;
     let lens: Vec<f64> = (1000..1020u64).map(|s| generate(s, &hard()).unwrap().route.length).collect();
     let mean = lens.iter().sum::<f64>() / 20.0;
     assert!((mean - mean_md).abs() / mean_md < 0.15, "mean {mean:.1} vs MetaDrive {mean_md:.1}");

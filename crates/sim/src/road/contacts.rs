@@ -239,9 +239,8 @@ pub fn line_contacts(net: &RoadNetwork, footprint: &Obb) -> LineContacts {
     if !out.sidewalk {
         out.sidewalk = std::iter::once(footprint.center).chain(corners).any(|p| net.on_sidewalk(p));
     }
-    out.solid_white |= net.roads().iter().filter(|r| r.key.is_decoration()).any(|r| {
-        (0..r.lane_count()).map(|k| net.lane(r.lane_id(k))).any(|l| l.lines[1] != LineType::None && taper_line(l).overlaps(footprint))
-    });
+    out.solid_white |=
+        net.decoration_lanes().iter().map(|&id| net.lane(id)).any(|l| l.lines[1] != LineType::None && taper_line(l).overlaps(footprint));
     out
 }
 

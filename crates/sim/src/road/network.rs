@@ -275,6 +275,8 @@ pub struct RoadNetwork {
     hull_range: Vec<(u32, u32)>,
     lookup: HashMap<RoadKey, RoadId>,
     out_edges: HashMap<Node, Vec<RoadId>>,
+    /// Lanes of decoration roads ([`Node::decoration`]: seed-exact and imported ramp tapers).
+    decoration_lanes: Vec<LaneId>,
     bounds: Option<Aabb>,
     grid: LaneGrid,
 }
@@ -408,6 +410,9 @@ impl RoadNetwork {
         assert!(self.lookup.insert(key, id).is_none(), "duplicate road {key}");
         self.roads.push(Road { key, block, first_lane: self.lanes.len() as u32, lane_count: lanes.len() as u32 });
         for l in lanes {
+            if key.is_decoration() {
+                self.decoration_lanes.push(LaneId(self.lanes.len() as u32));
+            }
             let b = l.aabb(0.0);
             self.lanes.push(*l);
             self.lane_road.push(id);
@@ -421,6 +426,11 @@ impl RoadNetwork {
         }
         self.out_edges.entry(key.from).or_default().push(id);
         id
+    }
+
+    /// Lanes of the decoration roads (ramp tapers drawn but never routed), in insertion order.
+    pub fn decoration_lanes(&self) -> &[LaneId] {
+        &self.decoration_lanes
     }
 
     /// All roads, in insertion order.

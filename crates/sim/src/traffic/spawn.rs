@@ -83,7 +83,8 @@ impl Traffic {
         // block instead: its only socket's negative road, whose end is `->>`
         // (`NodeNetworkNavigation.auto_assign_task`).
         let dests: Vec<Socket> = map.blocks.last().map(|b| b.sockets.clone()).unwrap_or_default();
-        let back = t.draws.fixed_destination().and(map.blocks.first().and_then(|b| b.sockets.first()).map(|s| s.negative.to));
+        let fixed = t.draws.fixed_destination();
+        let back = fixed.and(map.blocks.first().and_then(|b| b.sockets.first()).map(|s| s.negative.to));
         let target = |road: RoadId, d: usize| match back {
             Some(node) if net.road(road).key.is_negative() => node,
             _ => dests[d].positive.to,
@@ -100,7 +101,6 @@ impl Traffic {
         };
         // Destination candidates for a start node (sockets touching it are skipped; MetaDrive's
         // draws give one socket for every car).
-        let fixed = t.draws.fixed_destination();
         let dest_candidates = |start: Node| -> Vec<usize> {
             if let Some(d) = fixed {
                 return vec![d];
