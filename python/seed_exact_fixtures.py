@@ -20,7 +20,12 @@ map's lane count, the number of roads and of lanes of the road network and of it
 lanes (ramp tapers, on MetaDrive's one `decoration` road), the ego's spawn lane (from, to,
 index), the ego's engine and brake force (their float32 bits, 8 hex digits each),
 the destination node, then one entry per traffic vehicle in spawn order (trigger groups first
-block first): spawn lane, spawn longitude (a multiple of 10 m), class, engine and brake force.
+block first): spawn lane, spawn longitude (a multiple of 10 m), class, engine and brake force;
+then, only where the object manager placed something (accident_prob), one entry per static
+object in spawn order: its kind (Cone, Warning, Barrier, or a broken-down car's class and
+forces) and its lane. Such seeds also keep
+  objects       [count, sum of x, sum of y] of the objects' positions after reset [m],
+and their full entries every object's [x, y, heading].
 """
 
 import json
@@ -46,6 +51,14 @@ CONFIGS = [
     ("block-string", "MetaDrive-v0", [["num_scenarios", "50"], ["map", "\"CrXRTOS\""]], range(0, 50)),
     ("respawn", "MetaDrive-v0", [["num_scenarios", "50"], ["traffic_mode", "\"respawn\""]], range(0, 50)),
     ("hybrid", "MetaDrive-v0", [["num_scenarios", "50"], ["traffic_mode", "\"hybrid\""], ["traffic_density", "0.2"]], range(0, 50)),
+    ("inverse-traffic", "MetaDrive-v0", [["num_scenarios", "50"], ["need_inverse_traffic", "true"], ["traffic_density", "0.3"]],
+     range(0, 50)),
+    # Issue 16 section 5: static objects (SafeMetaDrive trains with accident_prob 0.8).
+    ("accident", "MetaDrive-v0", [["num_scenarios", "100"], ["accident_prob", "0.8"]], range(0, 100)),
+    ("accident-lanes", "MetaDrive-v0", [["num_scenarios", "50"], ["accident_prob", "1.0"], ["random_lane_num", "true"],
+                                        ["random_lane_width", "true"], ["traffic_density", "0.3"]], range(0, 50)),
+    ("accident-hybrid", "MetaDrive-v0", [["num_scenarios", "50"], ["accident_prob", "0.5"], ["traffic_mode", "\"hybrid\""],
+                                         ["traffic_density", "0.2"]], range(0, 50)),
 ]
 FULL = 2
 
@@ -93,7 +106,22 @@ def describe(env):
         cars.append("%s@%d:%s:%s" % (lane_key(v.config["spawn_lane_index"]), round(long),
                                       CLASSES.get(type(v).__name__, type(v).__name__), forces(v)))
     parts.append("traffic=" + "|".join(cars))
+    objects = static_objects(env)
+    if objects:
+        parts.append("objects=" + "|".join(object_entry(o) for o in objects))
     return ";".join(parts), [v for v, _, _ in traffic_order(env)]
+
+
+def static_objects(env):
+    manager = getattr(env.engine, "object_manager", None)
+    return list(manager.spawned_objects.values()) if manager is not None else []
+
+
+def object_entry(o):
+    if hasattr(o, "navigation"):  # a broken-down car
+        return "BrokenDown:%s:%s@%s" % (CLASSES.get(type(o).__name__, type(o).__name__), forces(o),
+                                       lane_key(o.config["spawn_lane_index"]))
+    return "%s@%s" % (type(o).__name__.replace("Traffic", ""), lane_key(o.lane.index))
 
 
 def main():
@@ -133,10 +161,17 @@ def main():
                     "ego": [float(ego.position[0]), float(ego.position[1]), float(ego.heading_theta)],
                     "traffic": [len(cars), sum(float(v.position[0]) for v in cars), sum(float(v.position[1]) for v in cars)],
                 }
+                objects = static_objects(env)
+                if objects:
+                    row["objects"] = [len(objects), sum(float(o.position[0]) for o in objects),
+                                      sum(float(o.position[1]) for o in objects)]
                 rows.append(row)
-                if len(full) < FULL:
-                    full.append({"seed": seed, "description": text,
-                                 "traffic": [[float(v.position[0]), float(v.position[1]), float(v.heading_theta)] for v in cars]})
+                if len(full) < FULL or (objects and len(full) < FULL + 1 and not any(f.get("objects") for f in full)):
+                    entry = {"seed": seed, "description": text,
+                             "traffic": [[float(v.position[0]), float(v.position[1]), float(v.heading_theta)] for v in cars]}
+                    if objects:
+                        entry["objects"] = [[float(o.position[0]), float(o.position[1]), float(o.heading_theta)] for o in objects]
+                    full.append(entry)
                 print("%s %d %s" % (name, seed, text.split(";")[0]), file=sys.stderr)
         finally:
             env.close()

@@ -89,18 +89,28 @@ pub fn resolve_text(a: &ConfigFlags, config_text: Option<&str>) -> Result<RunPla
     }
     let mut cfg: TrainConfig =
         tree.try_into().map_err(|e: toml::de::Error| CliError::input(format!("invalid config: {}", one_line(&e.to_string()))))?;
-    pin_seed_exact(&mut cfg, true);
+    pin_clone_behaviour(&mut cfg, true);
     RunPlan::new(cfg).map_err(|e| CliError::input(e.to_string()))
 }
 
-/// Writes a driving env's seed-exact setting ([`SEED_EXACT_KEY`]) into the run's config when
-/// it is not set there: `default` for a new run (the current default, so that a later change
-/// of the default never changes the run), `false` for a run directory written before the key
-/// existed, when the clone's own draws were the only ones.
-fn pin_seed_exact(cfg: &mut TrainConfig, default: bool) {
-    let set = cfg.env.keys().any(|k| crest_env::drive::DriveConfig::is_seed_exact_key(k));
-    if !set && crest_env::drive::DriveConfig::preset(&cfg.run.env).is_some() {
-        cfg.env.insert(crest_env::drive::SEED_EXACT_KEY.into(), default.to_string());
+/// Writes a driving env's clone-behaviour settings, seed-exact scenarios ([`SEED_EXACT_KEY`])
+/// and traffic collisions ([`TRAFFIC_BODIES_KEY`]), into the run's config where they are
+/// not set there: `default` for a new run (the current defaults, so that a later change of a
+/// default never changes the run), `false` for a run directory written before a key existed,
+/// when the clone behaved as `false` does.
+///
+/// [`SEED_EXACT_KEY`]: crest_env::drive::SEED_EXACT_KEY
+/// [`TRAFFIC_BODIES_KEY`]: crest_env::drive::TRAFFIC_BODIES_KEY
+fn pin_clone_behaviour(cfg: &mut TrainConfig, default: bool) {
+    use crest_env::drive::{DriveConfig, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY};
+    if DriveConfig::preset(&cfg.run.env).is_none() {
+        return;
+    }
+    if !cfg.env.keys().any(|k| DriveConfig::is_seed_exact_key(k)) {
+        cfg.env.insert(SEED_EXACT_KEY.into(), default.to_string());
+    }
+    if !cfg.env.keys().any(|k| k.trim() == TRAFFIC_BODIES_KEY) {
+        cfg.env.insert(TRAFFIC_BODIES_KEY.into(), default.to_string());
     }
 }
 
@@ -248,7 +258,7 @@ pub fn check_unchanged(
     let Some(stored) = meta.get(CONFIG_KEY) else { return Ok(()) };
     let bad = |e: String| CliError::input(format!("{}: its stored config does not parse: {e}", ckpt.display()));
     let mut then_cfg: TrainConfig = toml::from_str(stored).map_err(|e| bad(e.to_string()))?;
-    pin_seed_exact(&mut then_cfg, false);
+    pin_clone_behaviour(&mut then_cfg, false);
     let now_cfg = plan.config();
     if then_cfg == now_cfg {
         return Ok(());
@@ -289,11 +299,11 @@ fn diff(a: &Value, b: &Value, at: &str, out: &mut Vec<String>) {
 }
 
 /// Reads a run's fully resolved `config.toml` (a driving env's run written before seed-exact
-/// scenarios existed keeps the clone's own draws, see [`pin_seed_exact`]).
+/// scenarios existed keeps the clone's own draws, see [`pin_clone_behaviour`]).
 pub fn from_file(path: &std::path::Path) -> Result<RunPlan, CliError> {
     let text = std::fs::read_to_string(path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
     let mut cfg: TrainConfig =
         toml::from_str(&text).map_err(|e| CliError::input(format!("{}: {}", path.display(), one_line(&e.to_string()))))?;
-    pin_seed_exact(&mut cfg, false);
+    pin_clone_behaviour(&mut cfg, false);
     RunPlan::new(cfg).map_err(|e| CliError::input(format!("{}: {e}", path.display())))
 }

@@ -243,14 +243,16 @@ fn maps_prints_metadrives_scenarios_and_the_clones_own_draws_match_on_average() 
     assert!(same < 5, "the clone's own draws are not MetaDrive's: {same}/20 block strings agree");
 }
 
-/// A new driving run pins the seed-exact key in its config.toml, and a run directory written
-/// before the key existed reads as the clone's own draws (so it resumes and evaluates on the
-/// scenarios it was trained on).
+/// A new driving run pins the seed-exact and traffic-collision keys in its config.toml, and a
+/// run directory written before a key existed reads as the clone's behaviour then (its own
+/// draws, cars passing through each other), so it resumes and evaluates on the scenarios it
+/// was trained on.
 #[test]
 fn runs_pin_seed_exact_scenarios_and_older_runs_keep_the_clones_draws() {
     let out = run(&["config", "--algo", "td3", "--env", "MetaDrive-Tut-Hard-v0"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stdout).contains("crest_seed_exact = \"true\""));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("crest_traffic_bodies = \"true\""));
     let out = run(&["config", "--algo", "td3", "--env", "MetaDrive-Tut-Hard-v0", "--set", "env.crest_seed_exact_map=false"]);
     let text = String::from_utf8_lossy(&out.stdout).to_string();
     assert!(text.contains("crest_seed_exact_map = \"false\"") && !text.contains("crest_seed_exact = "), "{text}");
@@ -258,10 +260,17 @@ fn runs_pin_seed_exact_scenarios_and_older_runs_keep_the_clones_draws() {
     let d = tmp("legacy-config");
     std::fs::create_dir_all(&d).unwrap();
     let full = String::from_utf8_lossy(&run(&["config", "--algo", "td3", "--env", "MetaDrive-Tut-Hard-v0"]).stdout).to_string();
-    let legacy: String = full.lines().filter(|l| !l.starts_with("crest_seed_exact")).map(|l| format!("{l}\n")).collect();
-    std::fs::write(d.join("config.toml"), legacy).unwrap();
+    let legacy: String = full.lines().filter(|l| !l.starts_with("crest_")).map(|l| format!("{l}\n")).collect();
+    std::fs::write(d.join("config.toml"), &legacy).unwrap();
     let plan = crest_cli::spec::from_file(&d.join("config.toml")).unwrap();
     assert_eq!(plan.env.get("crest_seed_exact").map(String::as_str), Some("false"));
+    assert_eq!(plan.env.get("crest_traffic_bodies").map(String::as_str), Some("false"));
+    // One written between the two keys: seed-exact, no collisions.
+    let between: String = full.lines().filter(|l| !l.starts_with("crest_traffic")).map(|l| format!("{l}\n")).collect();
+    std::fs::write(d.join("config.toml"), between).unwrap();
+    let plan = crest_cli::spec::from_file(&d.join("config.toml")).unwrap();
+    assert_eq!(plan.env.get("crest_seed_exact").map(String::as_str), Some("true"));
+    assert_eq!(plan.env.get("crest_traffic_bodies").map(String::as_str), Some("false"));
     let _ = std::fs::remove_dir_all(&d);
 }
 
@@ -333,6 +342,14 @@ fn bench_sim_reports_steps_per_second_as_json() {
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v["steps_per_s"].as_f64().unwrap() > 0.0);
     assert_eq!(v["steps"], 2000);
+    // Env overrides: one error line and exit 2 for a malformed or unknown one.
+    let out = run(&["bench", "sim", "--steps", "200", "--set", "crest_traffic_bodies=false", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for bad in ["crest_traffic_bodies", "no_such_key=1"] {
+        let out = run(&["bench", "sim", "--steps", "200", "--set", bad]);
+        assert_eq!(out.status.code(), Some(2), "--set {bad}");
+        assert_eq!(String::from_utf8_lossy(&out.stderr).lines().count(), 1, "--set {bad}: one error line");
+    }
 }
 
 #[test]

@@ -169,6 +169,16 @@ impl Obb {
         })
     }
 
+    /// Whether the rectangle overlaps the disc of `radius` [m] around `center` [m] (touching
+    /// counts): the closest point of the rectangle is within `radius`.
+    pub fn overlaps_circle(&self, center: Vec2, radius: f64) -> bool {
+        let f = Vec2::from_heading(self.heading);
+        let p = center - self.center;
+        let dx = (p.dot(f).abs() - self.half_length).max(0.0);
+        let dy = (p.dot(f.perp()).abs() - self.half_width).max(0.0);
+        dx * dx + dy * dy <= radius * radius
+    }
+
     /// Distance [m] along the unit direction `dir` from `origin` to the rectangle's boundary,
     /// if the ray hits it within `max` [m] (0 when `origin` is inside). Slab test in the box frame.
     pub fn ray_hit(&self, origin: Vec2, dir: Vec2, max: f64) -> Option<f64> {
@@ -215,6 +225,17 @@ mod tests {
             assert!((-std::f64::consts::PI..std::f64::consts::PI).contains(&w));
             assert!(((a - w) / std::f64::consts::TAU).fract().abs() < 1e-9 || ((a - w) / std::f64::consts::TAU).fract().abs() > 1.0 - 1e-9);
         }
+    }
+
+    #[test]
+    fn obb_circle_overlap_is_the_closest_point_test() {
+        let a = Obb::new(Vec2::new(0.0, 0.0), std::f64::consts::FRAC_PI_2, 4.0, 2.0);
+        // Rotated 90°: the box spans |x| <= 1, |y| <= 2.
+        assert!(a.overlaps_circle(Vec2::new(1.4, 0.0), 0.5) && !a.overlaps_circle(Vec2::new(1.6, 0.0), 0.5));
+        assert!(a.overlaps_circle(Vec2::new(0.0, 2.4), 0.5) && !a.overlaps_circle(Vec2::new(0.0, 2.6), 0.5));
+        // Off a corner (1, 2) by (0.3, 0.3): 0.424 m away.
+        assert!(a.overlaps_circle(Vec2::new(1.3, 2.3), 0.43) && !a.overlaps_circle(Vec2::new(1.3, 2.3), 0.42));
+        assert!(a.overlaps_circle(Vec2::new(0.2, -0.3), 0.01), "a centre inside overlaps");
     }
 
     #[test]

@@ -9,6 +9,7 @@ pub mod geom;
 pub mod import;
 pub mod navigation;
 pub mod np_random;
+pub mod objects;
 pub mod road;
 pub mod sensors;
 pub mod traffic;

@@ -1,9 +1,11 @@
-//! One driving scenario: the map, the ego vehicle, the traffic and the ego's contacts.
+//! One driving scenario: the map, the ego vehicle, the traffic, the static objects and the
+//! ego's contacts.
 //!
 //! ```text
-//!   World::new(seed, cfg)        map = generate(seed); ego on road (">", ">>"), lane
-//!                                randint(lane_num) (or cfg.ego.spawn_lane_index), 5 m in;
-//!                                traffic spawned per block (parked in trigger mode)
+//!   World::new(seed, cfg)        map = generate(seed); static objects (accident_prob);
+//!                                ego on road (">", ">>"), lane randint(lane_num) (or
+//!                                cfg.ego.spawn_lane_index), 5 m in; traffic spawned per
+//!                                block (parked in trigger mode), off the objects' lanes
 //!   World::step([steer, thr])    1. traffic triggers + IDM decisions (pre-step state)
 //!                                2. ego physics (0.1 s), traffic physics
 //!                                3. traffic lane bookkeeping / removal
@@ -20,6 +22,7 @@
 
 use crate::geom::{Obb, Vec2, wrap_angle};
 use crate::np_random::RandomState;
+use crate::objects::{Footprint, ObjectConfig, ObjectDraws, Objects};
 use crate::road::{LaneId, Map, MapConfig, MapError, RoadNetwork, generate, line_contacts};
 use crate::traffic::{EgoView, Traffic, TrafficConfig, TrafficError};
 use crate::vehicle::{KinematicState, Vehicle, VehicleClass, VehicleParams};
@@ -85,6 +88,8 @@ pub struct WorldConfig {
     pub traffic: TrafficConfig,
     /// Ego vehicle.
     pub ego: EgoConfig,
+    /// Static objects (`accident_prob`).
+    pub objects: ObjectConfig,
 }
 
 impl WorldConfig {
@@ -137,7 +142,8 @@ pub struct Contacts {
     pub crash_vehicle: bool,
     /// Number of traffic cars overlapped.
     pub crashed_vehicles: u32,
-    /// The ego overlaps a static object (always false: no objects are placed yet).
+    /// The ego overlaps a static object (cone, warning tripod, barrier; a broken-down car
+    /// counts as a vehicle).
     pub crash_object: bool,
     /// The ego footprint overlaps a sidewalk band (beyond a `Side` road edge).
     pub crash_sidewalk: bool,
@@ -171,6 +177,7 @@ pub struct World {
     ego_lane: Option<LaneId>,
     spawn_lane: LaneId,
     traffic: Traffic,
+    objects: Objects,
     steps: u64,
     on_route: Vec<bool>,
     contacts: Contacts,
@@ -199,9 +206,23 @@ impl World {
         let n = net.road(spawn_road).lane_count();
         let mut ego_rng = ChaCha8Rng::seed_from_u64(map.seed);
         ego_rng.set_stream(2);
-        // MetaDrive's engine stream: the ego's vehicle seed is its first draw, then one per
-        // traffic car (`docs/metadrive-draws.md` §3).
+        // MetaDrive's engine stream gives one seed per spawned thing: first the static
+        // objects (the object manager resets before the agent and traffic managers), then
+        // the ego, then each traffic car (`docs/metadrive-draws.md` §3, §6). The traffic
+        // manager's stream gives the broken-down cars their classes before any traffic.
         let mut engine = map.seed_exact.then(|| RandomState::metadrive(map.seed));
+        let mut traffic_stream = map.seed_exact.then(|| RandomState::metadrive(traffic_seed));
+        let objects = match (&mut engine, &mut traffic_stream) {
+            (Some(engine), Some(traffic)) => {
+                let objects = Box::new(RandomState::metadrive(map.seed));
+                Objects::place(&map, &cfg.objects, &mut ObjectDraws::MetaDrive { objects, engine, traffic })
+            }
+            _ => {
+                let mut rng = ChaCha8Rng::seed_from_u64(map.seed);
+                rng.set_stream(4);
+                Objects::place(&map, &cfg.objects, &mut ObjectDraws::Own(&mut rng))
+            }
+        };
         let drawn = match engine {
             // The agent manager's first draw: `get_np_random(seed).randint(lane count)`.
             Some(_) => RandomState::metadrive(map.seed).randint(0, n as i64) as usize,
@@ -224,28 +245,42 @@ impl World {
             heading: lane.heading_at(e.spawn_longitude),
             params,
         };
-        let traffic = match engine {
-            Some(engine) => Traffic::metadrive(&map, &cfg.traffic, traffic_seed, engine)?,
-            None => {
+        let traffic = match (engine, traffic_stream) {
+            (Some(engine), Some(traffic)) => Traffic::metadrive(&map, &cfg.traffic, traffic, engine, &objects)?,
+            _ => {
                 let mut traffic_rng = ChaCha8Rng::seed_from_u64(traffic_seed);
                 traffic_rng.set_stream(3);
-                Traffic::new(&map, &cfg.traffic, &mut traffic_rng)?
+                Traffic::with_objects(&map, &cfg.traffic, &mut traffic_rng, &objects)?
             }
         };
-        Ok(Self::from_parts(map, &ego, traffic))
+        Ok(Self::assemble(map, &ego, traffic, objects))
     }
 
     /// Builds a scenario from explicit parts: a map, the ego's start state and traffic built
-    /// for that map (e.g. an imported MetaDrive scenario, see [`crate::import`]).
+    /// for that map (e.g. an imported MetaDrive scenario, see [`crate::import`]); no static
+    /// objects.
     pub fn from_parts(map: Arc<Map>, ego: &EgoSpawn, traffic: Traffic) -> World {
+        Self::assemble(map, ego, traffic, Objects::none())
+    }
+
+    fn assemble(map: Arc<Map>, ego: &EgoSpawn, traffic: Traffic, objects: Objects) -> World {
         let mut on_route = vec![false; map.network.roads().len()];
         for r in &map.route.roads {
             on_route[r.0 as usize] = true;
         }
         let vehicle = Vehicle::new(ego.params, ego.position, ego.heading);
         let spawn_lane = ego.lane;
-        let mut w =
-            World { map, ego: vehicle, ego_lane: Some(spawn_lane), spawn_lane, traffic, steps: 0, on_route, contacts: Contacts::default() };
+        let mut w = World {
+            map,
+            ego: vehicle,
+            ego_lane: Some(spawn_lane),
+            spawn_lane,
+            traffic,
+            objects,
+            steps: 0,
+            on_route,
+            contacts: Contacts::default(),
+        };
         w.ego_lane = w.locate_ego();
         w.contacts = w.compute_contacts();
         w
@@ -340,6 +375,28 @@ impl World {
         self.traffic.body_obbs()
     }
 
+    /// The static objects.
+    pub fn objects(&self) -> &Objects {
+        &self.objects
+    }
+
+    /// The static boxes as the lidar sees them (barriers, broken-down cars) [m, rad].
+    pub fn object_lidar_boxes(&self) -> impl Iterator<Item = Obb> + '_ {
+        self.objects.all().iter().filter_map(|o| match o.lidar_footprint() {
+            Footprint::Box(b) => Some(b),
+            Footprint::Circle(..) => None,
+        })
+    }
+
+    /// The static cylinders as the lidar sees them (cones, warning tripods), as `(centre
+    /// [m], radius [m])`.
+    pub fn object_lidar_circles(&self) -> impl Iterator<Item = (Vec2, f64)> + '_ {
+        self.objects.all().iter().filter_map(|o| match o.lidar_footprint() {
+            Footprint::Circle(c, r) => Some((c, r)),
+            Footprint::Box(_) => None,
+        })
+    }
+
     /// Env steps taken since construction.
     pub fn steps(&self) -> u64 {
         self.steps
@@ -380,6 +437,17 @@ impl World {
         for o in self.traffic.obbs() {
             if obb.overlaps(&o) {
                 c.crashed_vehicles += 1;
+            }
+        }
+        for o in self.objects.all() {
+            let hit = match o.footprint() {
+                Footprint::Circle(center, radius) => obb.overlaps_circle(center, radius),
+                Footprint::Box(b) => obb.overlaps(&b),
+            };
+            if hit && o.is_vehicle() {
+                c.crashed_vehicles += 1;
+            } else if hit {
+                c.crash_object = true;
             }
         }
         c.crash_vehicle = c.crashed_vehicles > 0;

@@ -62,6 +62,8 @@ fn block_sequences() {
     }
     let cfg = MapConfig { map: MapSpec::Sequence("SQ".into()), ..hard() };
     assert_eq!(generate(0, &cfg).unwrap_err(), MapError::UnknownBlock('Q'));
+    let cfg = MapConfig { map: MapSpec::Sequence("SY".into()), ..hard() };
+    assert_eq!(generate(0, &cfg).unwrap_err(), MapError::UnsupportedBlock('Y', "Split"));
     let cfg = MapConfig { lane_num: 0, ..hard() };
     assert!(matches!(generate(0, &cfg), Err(MapError::BadConfig(_))));
 }
@@ -210,4 +212,51 @@ fn hard_route_length_statistics() {
     }
     let share = c as f64 / total as f64;
     assert!((0.25..0.37).contains(&share), "C share {share}");
+}
+
+#[derive(serde::Deserialize)]
+struct BlockDist {
+    metadrive_version: String,
+    default_config: String,
+    versions: std::collections::BTreeMap<String, BlockDistVersion>,
+    sampled: BlockDistSampled,
+}
+
+#[derive(serde::Deserialize)]
+struct BlockDistVersion {
+    accepted: bool,
+    #[serde(default)]
+    blocks: Vec<(String, String, f64)>,
+}
+
+#[derive(serde::Deserialize)]
+struct BlockDistSampled {
+    seeds: usize,
+    counts: std::collections::BTreeMap<String, usize>,
+}
+
+/// Issue 16 §5: MetaDrive 0.4.3's BIG cannot draw the `y`/`Y` bottleneck blocks under any
+/// config (`fixtures/metadrive_block_dist.json`, `python/block_dist_fixture.py`): the only
+/// distribution it accepts ("v2", `blocks_prob_dist.py`; "v1" raises) gives them, and every
+/// other block the clone does not build, probability 0, and its 300 default maps place none.
+/// The clone samples the same distribution, and names those blocks in its error when a block
+/// string asks for one.
+#[test]
+fn bigs_block_distribution_is_metadrives_and_never_draws_the_unbuilt_blocks() {
+    let fx: BlockDist = serde_json::from_str(include_str!("fixtures/metadrive_block_dist.json")).unwrap();
+    assert_eq!((fx.metadrive_version.as_str(), fx.default_config.as_str()), ("0.4.3", "PGBlockDistConfig"));
+    let accepted: Vec<&String> = fx.versions.iter().filter(|(_, v)| v.accepted).map(|(k, _)| k).collect();
+    assert_eq!(accepted, ["v2"], "BIG has one distribution");
+    let v2 = &fx.versions["v2"].blocks;
+    let drawn: Vec<(char, f64)> = v2.iter().filter(|b| b.2 > 0.0).map(|(_, id, p)| (id.chars().next().unwrap(), *p)).collect();
+    let clone: Vec<(char, f64)> = crest_sim::road::BlockType::V2_DISTRIBUTION.iter().map(|(b, p)| (b.id(), *p)).collect();
+    assert_eq!(drawn, clone, "the clone samples MetaDrive's distribution, in its order");
+    let zero: Vec<(char, &str)> =
+        v2.iter().filter(|b| b.2 == 0.0).map(|(name, id, _)| (id.chars().next().unwrap(), name.as_str())).collect();
+    let unbuilt: Vec<(char, &str)> = crest_sim::road::BlockType::METADRIVE_UNBUILT.iter().map(|&(c, n)| (c, n)).collect();
+    assert_eq!(zero, unbuilt, "exactly the blocks of probability 0 are the ones the clone does not build");
+    assert!(zero.iter().any(|z| z.0 == 'y') && zero.iter().any(|z| z.0 == 'Y'));
+    // Sampled: only the drawn blocks, 3 per map.
+    assert_eq!(fx.sampled.counts.values().sum::<usize>(), 3 * fx.sampled.seeds);
+    assert!(fx.sampled.counts.keys().all(|id| drawn.iter().any(|d| id.starts_with(d.0))), "{:?}", fx.sampled.counts);
 }

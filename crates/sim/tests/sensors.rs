@@ -63,10 +63,11 @@ fn lidar_order_and_normalisation_spec_4_3() {
     assert!(close(out[0], 7.0 / 50.0, 1e-6));
 }
 
-/// Brute force over every ray with `Obb::ray_hit` agrees with the pruned scan.
-#[test]
-fn lidar_matches_brute_force_spec_4_3() {
-    let mut rng = ChaCha8Rng::seed_from_u64(7);
+/// Scans 200 random poses per lidar config against the boxes and cylinders `scene` draws
+/// (after the pose) and checks every ray against brute force: `Obb::ray_hit` for boxes, the
+/// ray–circle equation for cylinders.
+fn check_random_scans(seed: u64, mut scene: impl FnMut(&mut ChaCha8Rng) -> (Vec<Obb>, Vec<(Vec2, f64)>)) {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
     for cfg in [LidarConfig::default(), LidarConfig { num_lasers: 72, distance: 30.0, start_phase_offset: 0.3 }] {
         let lidar = Lidar::new(cfg);
         let n = cfg.num_lasers;
@@ -74,20 +75,62 @@ fn lidar_matches_brute_force_spec_4_3() {
         for _ in 0..200 {
             let origin = Vec2::new(rng.random_range(-20.0..20.0), rng.random_range(-20.0..20.0));
             let heading = rng.random_range(-PI..PI);
-            let boxes: Vec<Obb> = (0..20)
-                .map(|_| {
-                    let c = Vec2::new(rng.random_range(-70.0..70.0), rng.random_range(-70.0..70.0));
-                    Obb::new(c, rng.random_range(-PI..PI), rng.random_range(0.5..12.0), rng.random_range(0.5..3.0))
-                })
-                .collect();
+            let (boxes, circles) = scene(&mut rng);
             lidar.scan(origin, heading, &boxes, &mut out);
+            lidar.add_circles(origin, heading, &circles, &mut out);
             for (i, &v) in out.iter().enumerate() {
                 let dir = Vec2::from_heading(heading + cfg.start_phase_offset + i as f64 * TAU / n as f64);
-                let t = boxes.iter().filter_map(|b| b.ray_hit(origin, dir, cfg.distance)).fold(cfg.distance, f64::min);
+                let hit_circle = |&(c, r): &(Vec2, f64)| -> Option<f64> {
+                    // |o + t d - c| = r, smallest t >= 0 (0 inside).
+                    let p = origin - c;
+                    if p.norm() <= r {
+                        return Some(0.0);
+                    }
+                    let (b, k) = (p.dot(dir), p.dot(p) - r * r);
+                    let disc = b * b - k;
+                    (disc >= 0.0 && -b - disc.sqrt() >= 0.0).then(|| -b - disc.sqrt())
+                };
+                let t = boxes
+                    .iter()
+                    .filter_map(|b| b.ray_hit(origin, dir, cfg.distance))
+                    .chain(circles.iter().filter_map(hit_circle))
+                    .fold(cfg.distance, f64::min);
                 assert!(close(v, t / cfg.distance, 1e-6), "ray {i}: {v} vs {}", t / cfg.distance);
             }
         }
     }
+}
+
+/// Brute force over every ray with `Obb::ray_hit` agrees with the pruned scan.
+#[test]
+fn lidar_matches_brute_force_spec_4_3() {
+    check_random_scans(7, |rng| {
+        let boxes = (0..20)
+            .map(|_| {
+                let c = Vec2::new(rng.random_range(-70.0..70.0), rng.random_range(-70.0..70.0));
+                Obb::new(c, rng.random_range(-PI..PI), rng.random_range(0.5..12.0), rng.random_range(0.5..3.0))
+            })
+            .collect();
+        (boxes, Vec::new())
+    });
+}
+
+/// Cylinders (traffic cones, tripods): `add_circles` agrees with a brute-force ray–circle
+/// intersection on every ray, keeps the nearer of a box and a circle, and reads 0 from inside.
+#[test]
+fn lidar_circles_match_brute_force_spec_4_3() {
+    check_random_scans(11, |rng| {
+        let boxes = vec![Obb::new(Vec2::new(rng.random_range(-40.0..40.0), rng.random_range(-40.0..40.0)), 0.3, 4.0, 2.0)];
+        let circles = (0..30)
+            .map(|_| (Vec2::new(rng.random_range(-60.0..60.0), rng.random_range(-60.0..60.0)), rng.random_range(0.1..1.5)))
+            .collect();
+        (boxes, circles)
+    });
+    let lidar = Lidar::new(LidarConfig::default());
+    let mut out = [0f32; 240];
+    lidar.scan(Vec2::new(0.0, 0.0), 0.0, &[], &mut out);
+    lidar.add_circles(Vec2::new(0.0, 0.0), 0.0, &[(Vec2::new(0.1, 0.0), 0.5)], &mut out);
+    assert!(out.iter().all(|&v| v == 0.0), "inside a cylinder every ray reads 0");
 }
 
 /// Short output buffers, zero rays, NaN poses and noise never panic; noise stays in [0, 1].

@@ -183,6 +183,9 @@ pub struct BenchSimArgs {
     /// Seed of the first reset and of the random actions.
     #[arg(long, value_parser = clap::value_parser!(u64).range(..=i64::MAX as u64), default_value_t = 0)]
     pub seed: u64,
+    /// Override an env config key, e.g. `--set crest_traffic_bodies=false` (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Print one JSON object (key `steps_per_s`).
     #[arg(long)]
     pub json: bool,

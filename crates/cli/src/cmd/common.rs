@@ -53,12 +53,14 @@ pub fn check_scenarios(env: &DriveEnv, id: &str, what: &str, lo: u64, hi: u64) -
     Ok(())
 }
 
+/// `--set KEY=VALUE` arguments as `(key, value)` pairs.
+pub fn parse_sets(set: &[String]) -> Result<Vec<(&str, &str)>, CliError> {
+    set.iter().map(|kv| kv.split_once('=').ok_or_else(|| CliError::input(format!("--set expects KEY=VALUE, got `{kv}`")))).collect()
+}
+
 /// The driving env `id` with `key=value` overrides, or a clear error for other ids.
 pub fn drive_env(id: &str, set: &[String]) -> Result<DriveEnv, CliError> {
-    let pairs: Vec<(&str, &str)> = set
-        .iter()
-        .map(|kv| kv.split_once('=').ok_or_else(|| CliError::input(format!("--set expects KEY=VALUE, got `{kv}`"))))
-        .collect::<Result<_, _>>()?;
+    let pairs = parse_sets(set)?;
     if crest_env::drive::DriveConfig::preset(id).is_none() {
         return Err(CliError::input(format!("`{id}` is not a driving env (see `crest-rl envs`)")));
     }

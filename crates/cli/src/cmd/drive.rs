@@ -138,7 +138,8 @@ pub fn bench_sim(a: BenchSimArgs) -> Result<(), CliError> {
     if a.steps == 0 {
         return Err(CliError::input("--steps must be positive"));
     }
-    let mut env = crate::cmd::common::open_env(&a.env, &[])?;
+    let keys = crate::cmd::common::parse_sets(&a.set)?;
+    let mut env = crate::cmd::common::open_env(&a.env, &keys)?;
     let (d, k) = (env.observation_space().dim(), env.action_space().dim());
     let space = env.action_space().clone();
     let mut obs = vec![0.0f32; d];

@@ -9,7 +9,7 @@
 //!   `horizon=none`).
 //!
 //! Keys MetaDrive accepts that this clone cannot honour yet (`add_others_navi`,
-//! `random_agent_model`, `enable_reverse`, non-default vehicle models, static obstacles)
+//! `random_agent_model`, `enable_reverse`, non-default vehicle models, movable static objects)
 //! parse, and [`DriveConfig::validate`] rejects them with [`EnvError::Config`].
 
 use crate::api::EnvError;
@@ -304,6 +304,8 @@ config_struct! {
         random_lane_num: bool = false,
         /// crest-rl's key: draw each scenario as MetaDrive 0.4.3 does (numpy's RandomState seeded like get_np_random), so a seed gives MetaDrive's map, ego spawn and forces, and traffic (docs/metadrive-draws.md); false: the clone's own ChaCha8 draws of the same distributions (the only ones before 2026-12-22; alias crest_seed_exact_map).
         crest_seed_exact: bool = true,
+        /// crest-rl's key: traffic cars behave as MetaDrive's Bullet bodies: they collide with each other, chassis against chassis, and a car spawned active drops onto the road for 2 steps before it moves; false: they pass through each other and move at once (the only behaviour before 2026-12-22).
+        crest_traffic_bodies: bool = true,
         /// Cache generated maps per seed.
         store_map: bool = true,
         /// Fraction of 10 m lane slots that get a traffic vehicle, in [0, 1] [-] (spec §7.2).
@@ -314,9 +316,10 @@ config_struct! {
         random_traffic: bool = false,
         /// Also spawn traffic on opposite-direction lanes.
         need_inverse_traffic: bool = false,
-        /// Probability per block of a static obstacle scene [-] (only 0 supported).
+        /// Probability per straight, curve or ramp block of an accident scene (cones, a
+        /// barrier, or a broken-down car behind a warning tripod) [-].
         accident_prob: f64 = 0.0,
-        /// Static obstacles do not move.
+        /// Static obstacles do not move (only true is supported).
         static_traffic_object: bool = true,
         /// Spawn the ego on a uniformly random lane of the spawn road.
         random_spawn_lane_index: bool = true,
@@ -382,6 +385,8 @@ impl fmt::Display for DriveConfig {
 
 /// The env key of seed-exact scenarios ([`DriveConfig`]'s `crest_seed_exact`).
 pub const SEED_EXACT_KEY: &str = "crest_seed_exact";
+/// The env key of traffic cars as Bullet bodies: collisions and landing ([`DriveConfig`]'s `crest_traffic_bodies`).
+pub const TRAFFIC_BODIES_KEY: &str = "crest_traffic_bodies";
 
 /// The drive env ids, in the order `crest-rl envs` lists them, with one line each.
 pub const DRIVE_IDS: [(&str, &str); 11] = [
@@ -491,7 +496,10 @@ impl DriveConfig {
             (v.enable_reverse, "vehicle_config.enable_reverse"),
             (v.vehicle_model != "default", "vehicle_config.vehicle_model other than \"default\""),
             (self.random_agent_model, "random_agent_model"),
-            (self.accident_prob > 0.0, "accident_prob > 0 (static obstacles)"),
+            (
+                !self.static_traffic_object && self.accident_prob >= crest_sim::objects::MIN_ACCIDENT_PROB,
+                "static_traffic_object = false with accident_prob > 0 (objects pushed by collisions)",
+            ),
         ];
         if let Some((_, what)) = unsupported.iter().find(|(on, _)| *on) {
             return Err(EnvError::Config(format!("{what} is not supported by this clone yet")));
@@ -531,9 +539,9 @@ impl DriveConfig {
             return bad(format!("map must be at most {MAX_BLOCKS} blocks, got {}", s.chars().count()));
         }
         if let MapArg::Sequence(s) = &self.map
-            && let Some(c) = s.chars().find(|c| crest_sim::road::BlockType::from_id(*c).is_none())
+            && let Some(e) = s.chars().find_map(|c| crest_sim::road::BlockType::parse_id(c).err())
         {
-            return bad(format!("map: unknown block id {c:?} in {s:?}"));
+            return bad(format!("map {s:?}: {e}"));
         }
         let floats = [
             ("driving_reward", self.driving_reward),
@@ -681,6 +689,7 @@ mod tests {
             ("num_scenarios", "0"),
             ("horizon", "0"),
             ("map", "SZ"),
+            ("map", "SyC"),
             ("lane_num", "9"),
             ("lane_width", "0"),
             ("accident_prob", "2"),
@@ -696,6 +705,11 @@ mod tests {
         let zero = [("vehicle_config.lane_line_detector.num_lasers", "4"), ("vehicle_config.lane_line_detector.distance", "0")];
         assert!(ok.clone().with_overrides(zero).is_err());
         assert!(ok.clone().with_overrides([zero[1]]).is_ok(), "range 0 is fine while the detector is off");
+        // Static objects are supported, movable ones only while there are none.
+        assert!(ok.clone().with_overrides([("accident_prob", "0.8")]).is_ok());
+        let movable = [("accident_prob", "0.8"), ("static_traffic_object", "false")];
+        assert!(ok.clone().with_overrides(movable).is_err());
+        assert!(ok.clone().with_overrides([movable[1]]).is_ok(), "nothing to move without objects");
     }
 
     #[test]

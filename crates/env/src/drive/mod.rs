@@ -26,12 +26,13 @@ pub mod events;
 pub mod obs;
 pub mod reward;
 
-pub use config::{DRIVE_IDS, DriveConfig, HorizonAs, MapArg, SEED_EXACT_KEY, TrafficMode};
+pub use config::{DRIVE_IDS, DriveConfig, HorizonAs, MapArg, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY, TrafficMode};
 pub use reward::RewardTerms;
 
 use crate::api::{BoxSpace, DriveInfo, Env, EnvError, Event, EventSet, Info, Step, validate_action};
 use crest_sim::geom::{Obb, Vec2};
 use crest_sim::navigation::Navigation;
+use crest_sim::objects::{Footprint, ObjectConfig};
 use crest_sim::road::{Map, MapConfig, MapSpec, generate};
 use crest_sim::sensors::lidar::{Lidar, LidarConfig, add_noise};
 use crest_sim::sensors::{LaneLineDetector, RoadLines, SideDetector};
@@ -75,9 +76,11 @@ struct Episode {
     /// Lane lines and sidewalks of the map, for the side / lane-line detectors.
     lines: Arc<RoadLines>,
     nav: Navigation,
-    /// Traffic footprints at their body poses (one substep ahead of the reported ones), the
-    /// lidar's targets (reused buffer).
+    /// Traffic footprints at their body poses (one substep ahead of the reported ones) and
+    /// the static boxes (barriers, broken-down cars), the lidar's targets (reused buffer).
     boxes: Vec<Obb>,
+    /// The cones, the lidar's round targets.
+    circles: Vec<(Vec2, f64)>,
     episode_reward: f64,
     last_action: [f64; 2],
     last_heading: f64,
@@ -156,6 +159,7 @@ impl DriveEnv {
             },
             need_inverse_traffic: cfg.need_inverse_traffic,
             random_params: true,
+            bodies: cfg.crest_traffic_bodies,
         };
         let v = &cfg.vehicle_config;
         let ego = EgoConfig {
@@ -166,7 +170,7 @@ impl DriveEnv {
             spawn_longitude: v.spawn_longitude,
             spawn_lateral: v.spawn_lateral,
         };
-        let world_cfg = WorldConfig { map: map_cfg, traffic, ego };
+        let world_cfg = WorldConfig { map: map_cfg, traffic, ego, objects: ObjectConfig { accident_prob: cfg.accident_prob } };
         let l = &cfg.vehicle_config.lidar;
         let lidar = Lidar::new(LidarConfig { num_lasers: l.num_lasers, distance: l.distance, start_phase_offset: 0.0 });
         let (sd, ld) = (&v.side_detector, &v.lane_line_detector);
@@ -273,6 +277,7 @@ impl DriveEnv {
         let ego = ep.world.ego();
         let (pos, heading) = (ego.position(), ego.heading());
         self.lidar.scan(pos, heading, &ep.boxes, &mut self.lidar_buf);
+        self.lidar.add_circles(pos, heading, &ep.circles, &mut self.lidar_buf);
         let l = &self.cfg.vehicle_config.lidar;
         if l.gaussian_noise > 0.0 || l.dropout_prob > 0.0 {
             add_noise(&mut self.lidar_buf, l.gaussian_noise, l.dropout_prob, &mut self.noise_rng);
@@ -291,7 +296,13 @@ impl DriveEnv {
                 max_speed_km_h: ego.params().max_speed_km_h,
                 distance: l.distance,
             };
+            // Broken-down cars are vehicles to MetaDrive's `get_surrounding_vehicles`.
+            let broken = ep.world.objects().all().iter().filter(|o| o.is_vehicle());
             let cars = ep.world.traffic().cars().map(|c| (c.obb(), c.velocity() * 3.6));
+            let cars = cars.chain(broken.filter_map(|o| match o.footprint() {
+                Footprint::Box(b) => Some((b, Vec2::default())),
+                Footprint::Circle(..) => None,
+            }));
             obs::write_others(&me, cars, &mut self.others_scratch, &mut self.others_buf);
         }
         let parts = obs::ObsParts {
@@ -511,6 +522,7 @@ impl DriveEnv {
         let (pos, heading) = (ego.position(), ego.heading());
         ep.boxes.clear();
         ep.boxes.extend(ep.world.traffic_body_obbs());
+        ep.boxes.extend(ep.world.object_lidar_boxes());
         let map = ep.world.map();
         ep.nav.update(map, pos, heading);
         ep.last_action = a;
@@ -564,13 +576,16 @@ impl DriveEnv {
         let nav = Navigation::new(world.map(), ego.position(), ego.heading());
         let last_heading = ego.heading();
         let start_rngs = (self.rng.clone(), self.noise_rng.clone());
-        let (mut boxes, mut actions) = self.ep.take().map(|e| (e.boxes, e.actions)).unwrap_or_default();
+        let (mut boxes, mut circles, mut actions) = self.ep.take().map(|e| (e.boxes, e.circles, e.actions)).unwrap_or_default();
         boxes.clear();
+        circles.clear();
         actions.clear();
         // Room for a whole episode's actions, so that stepping does not allocate.
         actions.reserve(self.cfg.horizon.unwrap_or(1000).min(100_000));
-        boxes.reserve(world.traffic().all_cars().len());
+        boxes.reserve(world.traffic().all_cars().len() + world.objects().all().len());
         boxes.extend(world.traffic_body_obbs());
+        boxes.extend(world.object_lidar_boxes());
+        circles.extend(world.object_lidar_circles());
         self.ep = Some(Episode {
             scenario,
             traffic_seed,
@@ -578,6 +593,7 @@ impl DriveEnv {
             lines,
             nav,
             boxes,
+            circles,
             episode_reward: 0.0,
             last_action: [0.0, 0.0],
             last_heading,

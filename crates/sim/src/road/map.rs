@@ -76,6 +76,10 @@ impl Default for MapConfig {
 pub enum MapError {
     /// The block string has a character that is not a known block ID.
     UnknownBlock(char),
+    /// The block string names a MetaDrive block the clone does not build (its ID and
+    /// MetaDrive's class name): BIG never draws these (probability 0 in MetaDrive 0.4.3's
+    /// distribution), only a block string asks for them.
+    UnsupportedBlock(char, &'static str),
     /// Lane count outside 1..=5 or non-positive lane width / exit length.
     BadConfig(&'static str),
     /// BIG backtracked into the first block or ran out of steps.
@@ -88,6 +92,10 @@ impl fmt::Display for MapError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {
             Self::UnknownBlock(c) => write!(f, "unknown block id {c:?}"),
+            Self::UnsupportedBlock(c, name) => write!(
+                f,
+                "block id {c:?} (MetaDrive's {name}) is not built by this clone; MetaDrive's BIG never draws it (probability 0), only a block string asks for it"
+            ),
             Self::BadConfig(m) => write!(f, "bad map config: {m}"),
             Self::SearchFailed => f.write_str("block search failed"),
             Self::NoRoute => f.write_str("no route to the destination"),
@@ -221,8 +229,7 @@ pub fn generate(seed: u64, cfg: &MapConfig) -> Result<Map, MapError> {
     let (target, sequence) = match &cfg.map {
         MapSpec::Blocks(n) => (*n, None),
         MapSpec::Sequence(s) => {
-            let seq: Vec<BlockType> =
-                s.chars().map(|c| BlockType::from_id(c).ok_or(MapError::UnknownBlock(c))).collect::<Result<_, _>>()?;
+            let seq: Vec<BlockType> = s.chars().map(BlockType::parse_id).collect::<Result<_, _>>()?;
             (seq.len(), Some(seq))
         }
     };

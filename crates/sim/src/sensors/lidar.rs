@@ -74,7 +74,6 @@ impl Lidar {
         let Some(out) = super::begin_scan(out, self.rays.len(), range, origin, heading) else { return };
         let n = out.len();
         let inv_range = 1.0 / range;
-        let total = self.rays.len() as i64;
         for b in boxes {
             let p = b.center - origin;
             let d = p.norm();
@@ -100,13 +99,62 @@ impl Lidar {
                     }
                 }
             };
-            if d <= radius {
-                (0..n).for_each(&mut cast);
+            self.rays_towards(p, d, radius, heading, n, &mut cast);
+        }
+    }
+}
+
+impl Lidar {
+    /// Lowers the values a [`Lidar::scan`] wrote into `out` where a ray hits one of the
+    /// upright cylinders `(centre [m], radius [m])` first (traffic cones): exact 2-D
+    /// ray–circle intersections, with the same broad phase as boxes.
+    pub fn add_circles(&self, origin: Vec2, heading: f64, circles: &[(Vec2, f64)], out: &mut [f32]) {
+        let range = self.cfg.distance;
+        let n = out.len().min(self.rays.len());
+        if !(range.is_finite() && range > 0.0) || n == 0 {
+            return;
+        }
+        let inv_range = 1.0 / range;
+        let (hs, hc) = heading.sin_cos();
+        for &(center, radius) in circles {
+            let p = center - origin;
+            let d = p.norm();
+            if (d - radius).is_nan() || d - radius > range {
                 continue;
             }
-            let bearing = wrap_angle(p.y.atan2(p.x) - heading - self.cfg.start_phase_offset);
-            super::for_rays_in_cone(bearing, (radius / d).asin(), self.step, total, n, &mut cast);
+            let mut cast = |i: usize| {
+                let (ci, si) = self.rays[i];
+                let dir = Vec2::new(hc * ci - hs * si, hs * ci + hc * si);
+                // Closest approach along the ray, then back by the chord's half length.
+                let along = p.dot(dir);
+                let miss2 = p.dot(p) - along * along;
+                if miss2 > radius * radius || along < 0.0 && d > radius {
+                    return;
+                }
+                let t = if d <= radius { 0.0 } else { along - (radius * radius - miss2).sqrt() };
+                if t <= range {
+                    let v = (t * inv_range) as f32;
+                    if v < out[i] {
+                        out[i] = v;
+                    }
+                }
+            };
+            self.rays_towards(p, d, radius, heading, n, &mut cast);
         }
+    }
+}
+
+impl Lidar {
+    /// Calls `cast(i)` for the rays `i < n` that can hit a shape of circumradius `radius` [m]
+    /// whose centre is at `p` [m] from the sensor, `d = |p|` away: all of them from inside it,
+    /// else those within its angular span.
+    fn rays_towards(&self, p: Vec2, d: f64, radius: f64, heading: f64, n: usize, cast: &mut impl FnMut(usize)) {
+        if d <= radius {
+            (0..n).for_each(cast);
+            return;
+        }
+        let bearing = wrap_angle(p.y.atan2(p.x) - heading - self.cfg.start_phase_offset);
+        super::for_rays_in_cone(bearing, (radius / d).asin(), self.step, self.rays.len() as i64, n, cast);
     }
 }
 

@@ -47,11 +47,11 @@ pub(super) struct MetaDriveDraws {
 }
 
 impl Draws {
-    /// MetaDrive's streams: T seeded with `traffic_seed`, E as given (past the ego's draws),
+    /// MetaDrive's streams: T and E as given (past the objects' and the ego's draws),
     /// and the destination drawn for scenario `scenario_seed` among `sockets` sockets.
-    pub(super) fn metadrive(traffic_seed: u64, engine: RandomState, scenario_seed: u64, sockets: usize) -> Self {
+    pub(super) fn metadrive(traffic: RandomState, engine: RandomState, scenario_seed: u64, sockets: usize) -> Self {
         let destination = if sockets == 0 { 0 } else { RandomState::metadrive(scenario_seed).choice(sockets) };
-        Draws::MetaDrive(Box::new(MetaDriveDraws { traffic: RandomState::metadrive(traffic_seed), engine, idm: Vec::new(), destination }))
+        Draws::MetaDrive(Box::new(MetaDriveDraws { traffic, engine, idm: Vec::new(), destination }))
     }
 
     /// Shuffles spawn slots (`T.shuffle(potential_vehicle_configs)`).
@@ -62,11 +62,25 @@ impl Draws {
         }
     }
 
+    /// Whether these are MetaDrive's draws.
+    pub(super) fn is_metadrive(&self) -> bool {
+        matches!(self, Draws::MetaDrive(_))
+    }
+
+    /// Shuffles a block's negative roads before they join its candidates
+    /// (`need_inverse_traffic`: MetaDrive's `T.shuffle(neg_lanes)`); the clone's own draws
+    /// keep them in order.
+    pub(super) fn shuffle_inverse_roads<T>(&mut self, roads: &mut [T]) {
+        if let Draws::MetaDrive(d) = self {
+            d.traffic.shuffle(roads);
+        }
+    }
+
     /// A new car's class (`random_vehicle_type`).
     pub(super) fn class(&mut self) -> VehicleClass {
         match self {
             Draws::Own(r) => super::spawn::sample_class(r),
-            Draws::MetaDrive(d) => METADRIVE_CLASSES[d.traffic.choice_p(&METADRIVE_CLASS_P)],
+            Draws::MetaDrive(d) => metadrive_class(&mut d.traffic),
         }
     }
 
@@ -150,6 +164,11 @@ impl Draws {
             Draws::MetaDrive(d) => (d.traffic.randint(0, n as i64) as usize, d.traffic.random_sample()),
         }
     }
+}
+
+/// MetaDrive's `random_vehicle_type`, drawn from the traffic manager's stream `traffic`.
+pub(crate) fn metadrive_class(traffic: &mut RandomState) -> VehicleClass {
+    METADRIVE_CLASSES[traffic.choice_p(&METADRIVE_CLASS_P)]
 }
 
 impl From<&mut ChaCha8Rng> for Draws {

@@ -30,8 +30,16 @@
 //! the model stays exactly at rest), so only triggered cars cost anything; a kinematic
 //! lane-following model would save too little to lose the shared dynamics (the measurements
 //! are in `bench/README.md`).
-//! Cars do not collide with each other (no contact response); only the ego's contacts are
-//! reported, by [`crate::world::World`].
+//! Cars are MetaDrive's Bullet bodies ([`TrafficConfig::bodies`]). They collide with each
+//! other: when two can touch within a step, all cars are stepped substep by substep with a
+//! chassis contact between substeps ([`crate::vehicle::resolve_contact`]); otherwise each car
+//! steps on its own, the same arithmetic. And a car spawned active drops onto the road for
+//! [`LANDING_STEPS`] steps before it moves. The ego's contacts are facts reported by
+//! [`crate::world::World`]; the ego does not push or get pushed.
+//!
+//! With MetaDrive's draws, cars leaving the road in the same step respawn in the order of
+//! MetaDrive's `_traffic_vehicles` list ([`Traffic::metadrive_order`]), which decides which
+//! car gets which of the traffic stream's respawn draws.
 //!
 //! # Routing
 //!
@@ -47,7 +55,9 @@ mod policy;
 mod route;
 mod spawn;
 
+pub(crate) use draws::metadrive_class;
 pub use spawn::block_vehicle_count;
+pub(crate) use spawn::sample_class;
 
 use draws::Draws;
 use policy::{Snap, act};
@@ -56,8 +66,9 @@ use spawn::Trigger;
 
 use crate::geom::{Obb, Vec2};
 use crate::np_random::RandomState;
+use crate::objects::Objects;
 use crate::road::{LaneId, Map, RoadId, RoadNetwork};
-use crate::vehicle::{KinematicState, Vehicle, VehicleClass, VehicleParams};
+use crate::vehicle::{DECISION_REPEAT, KinematicState, StepControls, Vehicle, VehicleClass, VehicleParams, resolve_contact};
 use idm::Pid;
 use rand_chacha::ChaCha8Rng;
 use std::fmt;
@@ -69,6 +80,14 @@ pub const TRAFFIC_CLASSES: [(VehicleClass, f64); 4] =
     [(VehicleClass::S, 0.2), (VehicleClass::M, 0.3), (VehicleClass::L, 0.3), (VehicleClass::XL, 0.2)];
 /// Two lanes connect when the first one's end is this close to the second one's start [m].
 const CONNECT_TOLERANCE: f64 = 0.1;
+/// Env steps a car spawned active spends dropping onto the road, its wheels off the ground:
+/// MetaDrive spawns traffic 0.85 m up and its speed stays 0 for two steps (measured,
+/// `docs/fidelity.md`).
+pub const LANDING_STEPS: u8 = 2;
+/// Two cars whose centres are closer than this at the start of a step may touch during it:
+/// both circumradii (3.1 m for XL), what both can travel in 0.1 s below 90 km/h, and 1 m to
+/// spare [m].
+const PAIR_DISTANCE: f64 = 2.0 * 3.1 + 2.0 * 2.5 + 1.0;
 /// Densities below this spawn nothing (MetaDrive: `abs(density) < 1e-2`).
 const MIN_DENSITY: f64 = 1e-2;
 
@@ -98,12 +117,19 @@ pub struct TrafficConfig {
     /// Sample each car's engine / brake forces from its class ranges (default true, as
     /// MetaDrive); false uses the range midpoints.
     pub random_params: bool,
+    /// Cars behave as MetaDrive's Bullet bodies: they collide with each other, chassis
+    /// against chassis ([`crate::vehicle::resolve_contact`] after every substep; a parked or
+    /// landing car is immovable), and a car spawned active (respawn mode, respawns) drops
+    /// onto the road for [`LANDING_STEPS`] steps before its wheels grip. False: cars pass
+    /// through each other and grip at once (the only behaviour before 2026-12-22). Default
+    /// true.
+    pub bodies: bool,
 }
 
 impl Default for TrafficConfig {
     /// MetaDriveEnv defaults: density 0.1, trigger mode, no inverse traffic, random forces.
     fn default() -> Self {
-        Self { density: 0.1, mode: TrafficMode::Trigger, need_inverse_traffic: false, random_params: true }
+        Self { density: 0.1, mode: TrafficMode::Trigger, need_inverse_traffic: false, random_params: true, bodies: true }
     }
 }
 
@@ -152,6 +178,8 @@ pub struct TrafficCar {
     vehicle: Vehicle,
     class: VehicleClass,
     state: CarState,
+    /// Steps left before a freshly spawned car's wheels grip ([`LANDING_STEPS`]).
+    landing: u8,
     block: u16,
     /// Current lane (localisation) and the car's `(s, r)` on it [m].
     lane: LaneId,
@@ -264,23 +292,48 @@ pub struct Traffic {
     /// [`TrafficConfig::random_params`], for respawned cars.
     random_params: bool,
     snaps: Vec<Snap>,
+    /// The static objects as the front search sees them (after the cars and the ego).
+    object_snaps: Vec<Snap>,
+    /// [`TrafficConfig::bodies`].
+    bodies: bool,
+    /// This step's car pairs close enough to touch (`(i, j, j cannot move this step)`), and every car's
+    /// controls for the step (reused buffers).
+    pairs: Vec<(usize, usize, bool)>,
+    controls: Vec<Option<StepControls>>,
+    /// With MetaDrive's draws, the active cars in the order of MetaDrive's
+    /// `_traffic_vehicles` (spawn order as they join, a respawned car moved to the end), the
+    /// order in which cars leaving in the same step respawn and draw; and this step's leavers.
+    /// Empty with the clone's own draws, which go by car index.
+    metadrive_order: Vec<usize>,
+    leavers: Vec<usize>,
 }
 
 impl Traffic {
     /// Spawns the traffic of `map` for `cfg`, drawing everything from `rng`.
     pub fn new(map: &Map, cfg: &TrafficConfig, rng: &mut ChaCha8Rng) -> Result<Self, TrafficError> {
-        Self::build(map, cfg, Draws::from(rng), None)
+        Self::build(map, cfg, Draws::from(rng), None, &Objects::none())
+    }
+
+    /// [`Traffic::new`] around static objects: no car spawns on their lanes (trigger and
+    /// hybrid mode), and cars brake for them as for a stopped car.
+    pub fn with_objects(map: &Map, cfg: &TrafficConfig, rng: &mut ChaCha8Rng, objects: &Objects) -> Result<Self, TrafficError> {
+        Self::build(map, cfg, Draws::from(rng), None, objects)
     }
 
     /// Spawns the traffic of `map` for `cfg` as MetaDrive 0.4.3 does for scenario
-    /// `map.seed`, draw for draw: the traffic manager's stream seeded with `traffic_seed`
-    /// (`map.seed`, or another value for `random_traffic`) and the engine's stream `engine`,
-    /// which must already have given the ego its parameters (see [`crate::world::World::from_map`]).
-    /// Inverse traffic (`need_inverse_traffic`) is not seed-exact: MetaDrive shuffles the
-    /// negative lanes first.
-    pub fn metadrive(map: &Map, cfg: &TrafficConfig, traffic_seed: u64, engine: RandomState) -> Result<Self, TrafficError> {
+    /// `map.seed`, draw for draw: `traffic` is the traffic manager's stream (seeded with
+    /// `map.seed`, or another value for `random_traffic`, and past the broken-down cars'
+    /// classes) and `engine` the engine's, which must already have given the static objects
+    /// and the ego their seeds (see [`crate::world::World::from_map`]).
+    pub fn metadrive(
+        map: &Map,
+        cfg: &TrafficConfig,
+        traffic: RandomState,
+        engine: RandomState,
+        objects: &Objects,
+    ) -> Result<Self, TrafficError> {
         let sockets = map.blocks.last().map_or(0, |b| b.sockets.len());
-        Self::build(map, cfg, Draws::metadrive(traffic_seed, engine, map.seed, sockets), None)
+        Self::build(map, cfg, Draws::metadrive(traffic, engine, map.seed, sockets), None, objects)
     }
 
     /// Traffic with the given cars instead of sampled ones (e.g. MetaDrive's initial states,
@@ -290,7 +343,14 @@ impl Traffic {
     /// from `rng`. In respawn mode every car is active from the start. `cfg.density` only
     /// matters for respawn recycling.
     pub fn from_cars(map: &Map, cfg: &TrafficConfig, rng: &mut ChaCha8Rng, cars: &[CarSpec]) -> Result<Self, TrafficError> {
-        Self::build(map, cfg, Draws::from(rng), Some(cars))
+        Self::build(map, cfg, Draws::from(rng), Some(cars), &Objects::none())
+    }
+
+    /// With MetaDrive's draws, the active cars in the order of MetaDrive's
+    /// `_traffic_vehicles` list (a respawned car moves to its end), in which cars leaving in
+    /// the same step respawn; empty with the clone's own draws.
+    pub fn metadrive_order(&self) -> &[usize] {
+        &self.metadrive_order
     }
 
     /// Traffic mode.
@@ -356,10 +416,14 @@ impl Traffic {
             None => c.state = CarState::Removed,
             Some(p) => {
                 c.vehicle.set_state(p);
-                if c.state == CarState::Removed {
+                let back = c.state == CarState::Removed;
+                if back {
                     c.state = CarState::Active;
                 }
                 (c.lane_s, c.lane_r) = net.lane(c.lane).local_coordinates(p.position);
+                if back && self.draws.is_metadrive() && !self.metadrive_order.contains(&i) {
+                    self.metadrive_order.push(i);
+                }
             }
         }
     }
@@ -370,10 +434,68 @@ impl Traffic {
     /// actions in `before_step`). Does not allocate.
     pub fn step(&mut self, net: &RoadNetwork, ego: &EgoView) {
         self.before_step(net, ego);
-        for c in self.cars.iter_mut().filter(|c| c.state == CarState::Active) {
-            c.vehicle.step(c.action);
+        self.find_pairs();
+        // Moving this step: active cars on their wheels (a landing car counts down instead).
+        let moving = |c: &mut TrafficCar| {
+            let landed = c.landing == 0;
+            c.landing = c.landing.saturating_sub(1);
+            c.state == CarState::Active && landed
+        };
+        if self.pairs.is_empty() {
+            for c in self.cars.iter_mut().filter(|c| c.state == CarState::Active) {
+                if moving(c) {
+                    c.vehicle.step(c.action);
+                }
+            }
+        } else {
+            // Substep by substep, contacts resolved between substeps (as Bullet's world step).
+            for (c, ctl) in self.cars.iter_mut().zip(self.controls.iter_mut()) {
+                *ctl = (c.state == CarState::Active && moving(c)).then(|| c.vehicle.begin_step(c.action));
+            }
+            for _ in 0..DECISION_REPEAT {
+                for (c, ctl) in self.cars.iter_mut().zip(&self.controls) {
+                    if let Some(ctl) = ctl {
+                        c.vehicle.substep(ctl);
+                    }
+                }
+                for &(i, j, parked) in &self.pairs {
+                    let [a, b] = self.cars.get_disjoint_mut([i, j]).expect("pairs are of two distinct cars");
+                    resolve_contact(&mut a.vehicle, &mut b.vehicle, parked);
+                }
+            }
+            for (c, ctl) in self.cars.iter_mut().zip(&self.controls) {
+                if ctl.is_some() {
+                    c.vehicle.end_step();
+                }
+            }
         }
         self.after_step(net);
+    }
+
+    /// The pairs of an active car and another present one that can touch during this step:
+    /// centres closer than [`PAIR_DISTANCE`].
+    fn find_pairs(&mut self) {
+        self.pairs.clear();
+        if !self.bodies {
+            return;
+        }
+        for (i, a) in self.cars.iter().enumerate() {
+            if a.state != CarState::Active || a.landing > 0 {
+                continue;
+            }
+            let pa = a.vehicle.body_position();
+            for (j, b) in self.cars.iter().enumerate() {
+                // Parked and landing cars do not move this step: immovable, whatever their index.
+                let fixed = b.state == CarState::Parked || (b.state == CarState::Active && b.landing > 0);
+                if !(fixed || (b.state == CarState::Active && j > i)) {
+                    continue;
+                }
+                let d = b.vehicle.body_position() - pa;
+                if d.dot(d) < PAIR_DISTANCE * PAIR_DISTANCE {
+                    self.pairs.push((i, j, fixed));
+                }
+            }
+        }
     }
 
     fn before_step(&mut self, net: &RoadNetwork, ego: &EgoView) {
@@ -382,9 +504,12 @@ impl Traffic {
             && let Some(l) = ego.lane
             && tr.road == Some(net.lane_road(l))
         {
-            for c in &mut self.cars[tr.cars.0 as usize..tr.cars.1 as usize] {
-                if c.state == CarState::Parked {
-                    c.state = CarState::Active;
+            for i in tr.cars.0 as usize..tr.cars.1 as usize {
+                if self.cars[i].state == CarState::Parked {
+                    self.cars[i].state = CarState::Active;
+                    if self.draws.is_metadrive() {
+                        self.metadrive_order.push(i);
+                    }
                 }
             }
             self.next_trigger += 1;
@@ -402,6 +527,7 @@ impl Traffic {
         }
         let ego_s = ego.lane.map_or(0.0, |l| net.lane(l).local_coordinates(ego.position).0);
         self.snaps.push(Snap { pos: ego.position, vel: ego.velocity, speed_kmh: ego.velocity.norm() * 3.6, lane: ego.lane, s: ego_s });
+        self.snaps.extend_from_slice(&self.object_snaps);
         for i in 0..self.cars.len() {
             if self.cars[i].state != CarState::Active {
                 continue;
@@ -414,21 +540,32 @@ impl Traffic {
     }
 
     fn after_step(&mut self, net: &RoadNetwork) {
-        for i in 0..self.cars.len() {
+        // Localise every active car, then remove or respawn the ones off their lanes, in
+        // MetaDrive's list order with its draws, else by index.
+        self.leavers.clear();
+        let metadrive = self.draws.is_metadrive();
+        let n = if metadrive { self.metadrive_order.len() } else { self.cars.len() };
+        for k in 0..n {
+            let i = if metadrive { self.metadrive_order[k] } else { k };
             if self.cars[i].state != CarState::Active {
                 continue;
             }
-            let on_lane = {
-                let route = self.routes.get(self.cars[i].route);
-                localize(&mut self.cars[i], net, &self.graph, route)
-            };
-            if on_lane {
-                continue;
+            let route = self.routes.get(self.cars[i].route);
+            if !localize(&mut self.cars[i], net, &self.graph, route) {
+                self.leavers.push(i);
             }
+        }
+        for k in 0..self.leavers.len() {
+            let i = self.leavers[k];
             if self.mode == TrafficMode::Trigger || self.respawn_routes.is_empty() {
                 self.cars[i].state = CarState::Removed;
+                self.metadrive_order.retain(|&j| j != i);
             } else {
                 self.respawn(i, net);
+                if let Some(p) = self.metadrive_order.iter().position(|&j| j == i) {
+                    self.metadrive_order.remove(p);
+                    self.metadrive_order.push(i);
+                }
             }
         }
     }
@@ -459,6 +596,7 @@ impl Traffic {
         c.overtake_timer = timer;
         c.action = [0.0; 2];
         c.state = CarState::Active;
+        c.landing = if self.bodies { LANDING_STEPS } else { 0 };
     }
 }
 

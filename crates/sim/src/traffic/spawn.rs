@@ -4,10 +4,14 @@
 
 use super::draws::Draws;
 use super::idm::Pid;
+use super::policy::Snap;
 use super::route::{LaneGraph, Routes};
 use super::{
-    CarSpec, CarState, MIN_DENSITY, TRAFFIC_CLASSES, Traffic, TrafficCar, TrafficConfig, TrafficError, TrafficMode, VEHICLE_GAP, idm,
+    CarSpec, CarState, LANDING_STEPS, MIN_DENSITY, TRAFFIC_CLASSES, Traffic, TrafficCar, TrafficConfig, TrafficError, TrafficMode,
+    VEHICLE_GAP, idm,
 };
+use crate::geom::Vec2;
+use crate::objects::Objects;
 use crate::road::{LaneId, Map, Node, RoadId, RoadKey, RoadNetwork, Socket};
 use crate::vehicle::{Vehicle, VehicleClass, VehicleParams};
 use rand::Rng;
@@ -45,7 +49,7 @@ pub fn block_vehicle_count(total_length: f64, density: f64) -> usize {
     ((total_length / VEHICLE_GAP).floor() * density).floor().max(0.0) as usize
 }
 
-pub(super) fn sample_class(rng: &mut ChaCha8Rng) -> VehicleClass {
+pub(crate) fn sample_class(rng: &mut ChaCha8Rng) -> VehicleClass {
     let u: f64 = rng.random();
     let mut acc = 0.0;
     for (c, p) in TRAFFIC_CLASSES {
@@ -58,7 +62,13 @@ pub(super) fn sample_class(rng: &mut ChaCha8Rng) -> VehicleClass {
 }
 
 impl Traffic {
-    pub(super) fn build(map: &Map, cfg: &TrafficConfig, draws: Draws, given: Option<&[CarSpec]>) -> Result<Self, TrafficError> {
+    pub(super) fn build(
+        map: &Map,
+        cfg: &TrafficConfig,
+        draws: Draws,
+        given: Option<&[CarSpec]>,
+        objects: &Objects,
+    ) -> Result<Self, TrafficError> {
         if !(cfg.density.is_finite() && (0.0..=1.0).contains(&cfg.density)) {
             return Err(TrafficError::BadDensity(cfg.density));
         }
@@ -76,8 +86,29 @@ impl Traffic {
             draws,
             random_params: cfg.random_params,
             snaps: Vec::new(),
+            object_snaps: objects
+                .all()
+                .iter()
+                .map(|o| Snap { pos: o.position, vel: Vec2::default(), speed_kmh: 0.0, lane: Some(o.lane), s: o.lane_s })
+                .collect(),
+            bodies: cfg.bodies,
+            pairs: Vec::new(),
+            controls: Vec::new(),
+            metadrive_order: Vec::new(),
+            leavers: Vec::new(),
         };
-        let reserve = |t: &mut Traffic| t.snaps = Vec::with_capacity(t.cars.len() + 1);
+        let reserve = |t: &mut Traffic| {
+            let n = t.cars.len();
+            t.snaps = Vec::with_capacity(n + 1 + t.object_snaps.len());
+            t.controls = vec![None; n];
+            t.pairs = Vec::with_capacity(8 * n);
+            t.leavers = Vec::with_capacity(n);
+            t.metadrive_order = Vec::with_capacity(n);
+            // MetaDrive's list starts with the cars active from the start, in spawn order.
+            if t.draws.is_metadrive() {
+                t.metadrive_order.extend((0..n).filter(|&i| t.cars[i].state == CarState::Active));
+            }
+        };
         // Destinations: sockets of the last block. With MetaDrive's draws a car born on a
         // negative road (the respawn roads of X, T and O are negative) heads for the first
         // block instead: its only socket's negative road, whose end is `->>`
@@ -158,10 +189,14 @@ impl Traffic {
                 let d = t.draws.destination(&dest_candidates(net.road(road).key.from));
                 let route = route_for(t, road, d);
                 let timer = t.draws.spawn_timer(t.cars.len());
+                // A sampled car spawned active drops onto the road first (given cars carry
+                // their recorded state).
+                let landing = if cfg.bodies && state == CarState::Active && cp.is_none() { LANDING_STEPS } else { 0 };
                 t.cars.push(TrafficCar {
                     vehicle: Vehicle::new(params, l.position(long, lat), l.heading_at(long)),
                     class,
                     state,
+                    landing,
                     block,
                     lane,
                     lane_s: long,
@@ -200,8 +235,15 @@ impl Traffic {
         match cfg.mode {
             TrafficMode::Trigger | TrafficMode::Hybrid => {
                 for bi in 1..map.blocks.len() {
-                    let roads = map.intermediate_spawn_roads(bi, cfg.need_inverse_traffic);
+                    let mut roads = map.intermediate_spawn_roads(bi, false);
+                    if cfg.need_inverse_traffic {
+                        let mut inverse = map.inverse_spawn_roads(bi);
+                        t.draws.shuffle_inverse_roads(&mut inverse);
+                        roads.extend(inverse);
+                    }
                     let (mut cand, total) = slots(net, &roads);
+                    // MetaDrive counts the accident lanes' length but offers none of their slots.
+                    cand.retain(|(lane, _)| !objects.accident_lanes().contains(lane));
                     let count = block_vehicle_count(total, cfg.density).min(cand.len());
                     t.draws.shuffle(&mut cand);
                     let a = t.cars.len() as u32;

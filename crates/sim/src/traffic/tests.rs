@@ -148,7 +148,10 @@ fn run_all_active(seed: u64, steps: usize, cfg: &TrafficConfig) -> (Map, Traffic
 
 #[test]
 fn active_traffic_drives_its_route_on_the_lanes() {
-    let cfg = TrafficConfig::default();
+    // Every block's cars at once is more than MetaDrive ever drives together; their contacts
+    // at junctions shove cars off their lanes, which is not what this test is about
+    // (`tests/collisions.rs` is).
+    let cfg = TrafficConfig { bodies: false, ..TrafficConfig::default() };
     let mut cruising = 0;
     let mut total = 0;
     for seed in 1000..1020u64 {

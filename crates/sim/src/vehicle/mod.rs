@@ -57,8 +57,10 @@
 //! cost of 1.92; the fit reaches 1.33. Measured gaps per trace are asserted in
 //! `crates/sim/tests/vehicle_dynamics.rs`.
 
+mod contact;
 mod params;
 
+pub use contact::{CHASSIS_FRICTION, resolve_contact};
 pub use params::{ParamRange, VehicleClass, VehicleParams};
 
 use crate::geom::{Vec2, wrap_angle};
@@ -222,6 +224,17 @@ pub struct Vehicle {
 }
 
 /// Clips an action component to [-1, 1]; NaN becomes 0.
+/// What every substep of one env step applies ([`Vehicle::begin_step`]): the engine force
+/// [N] and brake [N s] per wheel, and each wheel's (forward, axle) directions and inverse
+/// effective masses.
+#[derive(Debug, Clone, Copy)]
+pub struct StepControls {
+    engine: f64,
+    brake: f64,
+    dirs: [(Vec2, Vec2); 4],
+    inv_m: [(f64, f64); 4],
+}
+
 fn clip_action(a: f64) -> f64 {
     if a.is_nan() { 0.0 } else { a.clamp(-1.0, 1.0) }
 }
@@ -361,6 +374,18 @@ impl Vehicle {
     /// One env step (0.1 s): clips `action = [steering, throttle_brake]` to [-1, 1]² and holds
     /// it for [`DECISION_REPEAT`] substeps. Does not allocate.
     pub fn step(&mut self, action: [f64; 2]) {
+        let c = self.begin_step(action);
+        for _ in 0..DECISION_REPEAT {
+            self.substep(&c);
+        }
+        self.end_step();
+    }
+
+    /// The first part of [`Vehicle::step`], for stepping several vehicles substep by substep
+    /// (e.g. to resolve their contacts between substeps, [`resolve_contact`]): takes the
+    /// action and returns what every substep of this env step applies. Then call
+    /// [`Vehicle::substep`] [`DECISION_REPEAT`] times and [`Vehicle::end_step`] once.
+    pub fn begin_step(&mut self, action: [f64; 2]) -> StepControls {
         let steering = clip_action(action[0]);
         let tb = clip_action(action[1]);
         self.steering = steering;
@@ -385,14 +410,18 @@ impl Vehicle {
                 self.d.inv_m_rear[k - 2]
             };
         }
-        for _ in 0..DECISION_REPEAT {
-            self.substep(engine, brake, &dirs, &inv_m);
-        }
+        StepControls { engine, brake, dirs, inv_m }
+    }
+
+    /// The end of [`Vehicle::step`], after its substeps.
+    pub fn end_step(&mut self) {
         self.body_heading = wrap_angle(self.body_heading);
         self.heading = wrap_angle(self.heading);
     }
 
-    fn substep(&mut self, engine: f64, brake: f64, dirs: &[(Vec2, Vec2); 4], inv_m: &[(f64, f64); 4]) {
+    /// One physics substep ([`PHYSICS_DT`]) under `c` (from [`Vehicle::begin_step`]).
+    pub fn substep(&mut self, c: &StepControls) {
+        let (engine, brake, dirs, inv_m) = (c.engine, c.brake, &c.dirs, &c.inv_m);
         let dt = PHYSICS_DT;
         let d = &self.d;
         // Reported pose lags one substep (motion-state interpolation latency).

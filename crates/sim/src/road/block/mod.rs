@@ -87,6 +87,27 @@ impl BlockType {
         })
     }
 
+    /// MetaDrive 0.4.3's block classes that its distribution gives probability 0, by ID
+    /// (`blocks_prob_dist.py`, checked in `tests/maps.rs`); the clone does not build them.
+    pub const METADRIVE_UNBUILT: [(char, &'static str); 8] = [
+        ('f', "InFork"),
+        ('F', "OutFork"),
+        ('y', "Merge"),
+        ('Y', "Split"),
+        ('P', "ParkingLot"),
+        ('$', "TollGate"),
+        ('B', "Bidirection"),
+        ('U', "StdInterSectionWithUTurn"),
+    ];
+
+    /// A block string's character as a block type, or why it is none.
+    pub fn parse_id(c: char) -> Result<Self, super::MapError> {
+        Self::from_id(c).ok_or_else(|| match Self::METADRIVE_UNBUILT.iter().find(|(id, _)| *id == c) {
+            Some(&(id, name)) => super::MapError::UnsupportedBlock(id, name),
+            None => super::MapError::UnknownBlock(c),
+        })
+    }
+
     /// Samples a block type from [`BlockType::V2_DISTRIBUTION`].
     pub fn sample_v2(rng: &mut impl Rng) -> Self {
         let u: f64 = rng.random();

@@ -31,24 +31,50 @@ impl Map {
         }
     }
 
-    /// Candidate spawn roads of block `bi` in trigger / hybrid mode (see the module docs).
+    /// Candidate spawn roads of block `bi` in trigger / hybrid mode (see the module docs),
+    /// with `inverse` (`need_inverse_traffic`) followed by [`Map::inverse_spawn_roads`].
     pub fn intermediate_spawn_roads(&self, bi: usize, inverse: bool) -> Vec<RoadId> {
+        let mut roads = self.forward_spawn_roads(bi);
+        if inverse {
+            roads.extend(self.inverse_spawn_roads(bi));
+        }
+        roads
+    }
+
+    /// The negative roads of an S, C, r or R block `bi`, which `need_inverse_traffic` adds to
+    /// its candidate spawn roads (MetaDrive's `get_negative_lanes`, which MetaDrive shuffles
+    /// first); none for other blocks.
+    pub fn inverse_spawn_roads(&self, bi: usize) -> Vec<RoadId> {
+        let net = &self.network;
+        if !matches!(self.blocks[bi].kind, BlockType::Straight | BlockType::Curve | BlockType::InRamp | BlockType::OutRamp) {
+            return Vec::new();
+        }
+        (0..net.roads().len() as u32)
+            .map(RoadId)
+            .filter(|&r| {
+                let key = net.road(r).key;
+                net.road(r).block as usize == bi && key.is_negative() && !key.is_decoration()
+            })
+            .collect()
+    }
+
+    fn forward_spawn_roads(&self, bi: usize) -> Vec<RoadId> {
         let net = &self.network;
         let b = &self.blocks[bi];
         let respawn: Vec<RoadId> = self.respawn_roads(bi).into_iter().filter_map(|k| net.road_id(k)).collect();
-        let own = |negative: bool| -> Vec<RoadId> {
+        let own = || -> Vec<RoadId> {
             (0..net.roads().len() as u32)
                 .map(RoadId)
                 .filter(|&r| {
                     let key = net.road(r).key;
-                    net.road(r).block as usize == bi && key.is_negative() == negative && !key.is_decoration()
+                    net.road(r).block as usize == bi && !key.is_negative() && !key.is_decoration()
                 })
                 .collect()
         };
-        let mut roads = match b.kind {
+        match b.kind {
             BlockType::First => Vec::new(),
             BlockType::Straight | BlockType::Curve | BlockType::OutRamp | BlockType::InRamp => {
-                let mut r = own(false);
+                let mut r = own();
                 for x in &respawn {
                     if !r.contains(x) {
                         r.push(*x);
@@ -72,10 +98,6 @@ impl Map {
                 }
                 r
             }
-        };
-        if inverse && matches!(b.kind, BlockType::Straight | BlockType::Curve | BlockType::InRamp | BlockType::OutRamp) {
-            roads.extend(own(true));
         }
-        roads
     }
 }
