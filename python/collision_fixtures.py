@@ -14,10 +14,13 @@ with the set velocities, from which the clone starts), plus the steps at which M
 `crash_vehicle` flag was set on either car.
 """
 
-import json
 import math
 import os
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from export_scenario import write_fixture  # noqa: E402
 
 SETTLE = 10
 STEPS = 40
@@ -90,9 +93,7 @@ def main():
             env.engine.clear_objects([c.id for c in cars], force_destroy=True)
     finally:
         env.close()
-    with open(out_path, "w") as f:
-        json.dump(out, f, separators=(",", ":"))
-        f.write("\n")
+    write_fixture(out_path, out)
 
 
 if __name__ == "__main__":

@@ -48,6 +48,25 @@ EVENTS = ("crash_vehicle", "crash_object", "crash_building", "crash_sidewalk", "
 CLASSES = {"DefaultVehicle": "default", "SVehicle": "s", "MVehicle": "m", "LVehicle": "l", "XLVehicle": "xl"}
 
 
+def write_fixture(path, data, compact=True):
+    """Writes `data` to `path` as one JSON document and a newline (the test fixtures' format;
+    `compact` drops the spaces after separators)."""
+    with open(path, "w") as f:
+        json.dump(data, f, separators=(",", ":") if compact else None)
+        f.write("\n")
+
+
+def braking_respawn_env(seeds):
+    """MetaDriveEnv defaults with respawn traffic at density 0.3 (cars drive from the start,
+    whatever the ego does) over `seeds`, for fixtures in which the ego brakes at its spawn: its
+    crashes and exits do not end the episode. Imports MetaDrive, so call it after redirecting
+    stdout."""
+    from metadrive.envs.metadrive_env import MetaDriveEnv
+
+    return MetaDriveEnv(dict(num_scenarios=len(seeds), start_seed=seeds[0], traffic_mode="respawn", traffic_density=0.3,
+                             log_level=40, horizon=None, crash_vehicle_done=False, out_of_road_done=False))
+
+
 def fl(x):
     return [float(x[0]), float(x[1])]
 

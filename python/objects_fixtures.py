@@ -20,7 +20,6 @@ Per seed the fixture keeps:
                   (value = distance / 50 m, 5 decimals; every other ray reads 1).
 """
 
-import json
 import math
 import os
 import sys
@@ -28,6 +27,7 @@ import sys
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 from crest_worker import METADRIVE_IDS  # noqa: E402
+from export_scenario import write_fixture  # noqa: E402
 
 SEEDS = range(0, 30)
 MAX_STEPS = 400
@@ -87,9 +87,7 @@ def main():
             print("seed %d lane %d end %s lidar records %d" % (seed, k, end, len(lidar)), file=sys.stderr)
     finally:
         env.close()
-    with open(out_path, "w") as f:
-        json.dump(out, f, separators=(",", ":"))
-        f.write("\n")
+    write_fixture(out_path, out)
 
 
 if __name__ == "__main__":

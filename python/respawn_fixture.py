@@ -11,13 +11,12 @@ order, are that step's respawns in draw order. Per seed: [step, spawn lane "from
 spawn longitude [m], class key] per respawn.
 """
 
-import json
 import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from export_scenario import CLASSES  # noqa: E402
+from export_scenario import CLASSES, braking_respawn_env, write_fixture  # noqa: E402
 
 SEEDS = range(0, 10)
 STEPS = 300
@@ -26,10 +25,7 @@ STEPS = 300
 def main():
     out_path = sys.argv[1] if len(sys.argv) > 1 else "crates/sim/tests/fixtures/metadrive_respawns.json"
     os.dup2(2, 1)  # MetaDrive prints; keep them off our stdout
-    from metadrive.envs.metadrive_env import MetaDriveEnv
-
-    env = MetaDriveEnv(dict(num_scenarios=len(SEEDS), start_seed=SEEDS[0], traffic_mode="respawn", traffic_density=0.3,
-                            log_level=40, horizon=None, crash_vehicle_done=False, out_of_road_done=False))
+    env = braking_respawn_env(SEEDS)
     out = []
     try:
         for seed in SEEDS:
@@ -49,9 +45,7 @@ def main():
             print(seed, len(events), file=sys.stderr)
     finally:
         env.close()
-    with open(out_path, "w") as f:
-        json.dump(out, f, separators=(",", ":"))
-        f.write("\n")
+    write_fixture(out_path, out)
 
 
 if __name__ == "__main__":

@@ -11,9 +11,12 @@ over steps), contact car-steps (of those, the ones whose `crash_vehicle` flag is
 more than 6 m from the ego, i.e. touching another traffic car)].
 """
 
-import json
 import os
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+from export_scenario import braking_respawn_env, write_fixture  # noqa: E402
 
 SEEDS = range(0, 20)
 STEPS = 300
@@ -24,10 +27,7 @@ def main():
     os.dup2(2, 1)  # MetaDrive prints; keep them off our stdout
     from importlib.metadata import version
 
-    from metadrive.envs.metadrive_env import MetaDriveEnv
-
-    env = MetaDriveEnv(dict(num_scenarios=len(SEEDS), start_seed=SEEDS[0], traffic_mode="respawn", traffic_density=0.3,
-                            log_level=40, horizon=None, crash_vehicle_done=False, out_of_road_done=False))
+    env = braking_respawn_env(SEEDS)
     rows = []
     try:
         for seed in SEEDS:
@@ -46,9 +46,7 @@ def main():
         env.close()
     out = {"metadrive_version": version("metadrive-simulator"), "traffic_mode": "respawn", "traffic_density": 0.3,
            "steps": STEPS, "seeds": rows}
-    with open(out_path, "w") as f:
-        json.dump(out, f)
-        f.write("\n")
+    write_fixture(out_path, out, compact=False)
 
 
 if __name__ == "__main__":

@@ -79,7 +79,7 @@ struct Episode {
     /// Traffic footprints at their body poses (one substep ahead of the reported ones) and
     /// the static boxes (barriers, broken-down cars), the lidar's targets (reused buffer).
     boxes: Vec<Obb>,
-    /// The cones, the lidar's round targets.
+    /// The cones and warning tripods at their lidar radii, the lidar's round targets.
     circles: Vec<(Vec2, f64)>,
     episode_reward: f64,
     last_action: [f64; 2],

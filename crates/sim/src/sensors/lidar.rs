@@ -102,11 +102,9 @@ impl Lidar {
             self.rays_towards(p, d, radius, heading, n, &mut cast);
         }
     }
-}
 
-impl Lidar {
     /// Lowers the values a [`Lidar::scan`] wrote into `out` where a ray hits one of the
-    /// upright cylinders `(centre [m], radius [m])` first (traffic cones): exact 2-D
+    /// upright cylinders `(centre [m], radius [m])` first (cones, warning tripods): exact 2-D
     /// ray–circle intersections, with the same broad phase as boxes.
     pub fn add_circles(&self, origin: Vec2, heading: f64, circles: &[(Vec2, f64)], out: &mut [f32]) {
         let range = self.cfg.distance;
@@ -142,9 +140,7 @@ impl Lidar {
             self.rays_towards(p, d, radius, heading, n, &mut cast);
         }
     }
-}
 
-impl Lidar {
     /// Calls `cast(i)` for the rays `i < n` that can hit a shape of circumradius `radius` [m]
     /// whose centre is at `p` [m] from the sensor, `d = |p|` away: all of them from inside it,
     /// else those within its angular span.

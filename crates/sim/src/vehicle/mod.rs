@@ -223,7 +223,6 @@ pub struct Vehicle {
     throttle_brake: f64,
 }
 
-/// Clips an action component to [-1, 1]; NaN becomes 0.
 /// What every substep of one env step applies ([`Vehicle::begin_step`]): the engine force
 /// [N] and brake [N s] per wheel, and each wheel's (forward, axle) directions and inverse
 /// effective masses.
@@ -235,6 +234,7 @@ pub struct StepControls {
     inv_m: [(f64, f64); 4],
 }
 
+/// Clips an action component to [-1, 1]; NaN becomes 0.
 fn clip_action(a: f64) -> f64 {
     if a.is_nan() { 0.0 } else { a.clamp(-1.0, 1.0) }
 }
