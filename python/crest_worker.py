@@ -72,6 +72,16 @@ class WorkerError(Exception):
         self.code = code
 
 
+def drop_clone_keys(cfg):
+    """Removes the clone's own keys from a MetaDrive config: every `crest_` key
+    (`crest_seed_exact`, its alias `crest_seed_exact_map`, `crest_traffic_bodies`, ...) says
+    how the clone imitates MetaDrive, which real MetaDrive is, so none is passed on (a trained
+    run's config pins them, and MetaDrive rejects keys it does not know). Call it after taking
+    the worker's own `crest_exact_reset`."""
+    for key in [k for k in cfg if k.startswith("crest_")]:
+        del cfg[key]
+
+
 def parse_value(text):
     """`key=value` text as a Python value: JSON when it parses (numbers, true/false/null,
     lists, quoted strings), Python-style `True`/`False`/`None`, else the text itself."""
@@ -188,9 +198,7 @@ class Hosted:
         # bit-identical trajectories only from a fresh engine: a seeded reset of a used env
         # rebuilds it (~0.7 s) unless `crest_exact_reset=false`.
         self.exact_reset = bool(cfg.pop("crest_exact_reset", True))
-        # MetaDrive's own scenarios are what crest_seed_exact imitates: nothing to pass on.
-        cfg.pop("crest_seed_exact", None)
-        cfg.pop("crest_seed_exact_map", None)
+        drop_clone_keys(cfg)
         self.used = False
         try:
             from metadrive.envs.metadrive_env import MetaDriveEnv

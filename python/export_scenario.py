@@ -42,7 +42,7 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
-from crest_worker import METADRIVE_IDS, nested_config, jsonable  # noqa: E402
+from crest_worker import METADRIVE_IDS, drop_clone_keys, jsonable, nested_config  # noqa: E402
 
 EVENTS = ("crash_vehicle", "crash_object", "crash_building", "crash_sidewalk", "out_of_road", "arrive_dest", "max_step")
 CLASSES = {"DefaultVehicle": "default", "SVehicle": "s", "MVehicle": "m", "LVehicle": "l", "XLVehicle": "xl"}
@@ -272,9 +272,7 @@ def main():
     env_id = req.get("env", "MetaDrive-Tut-Hard-v0")
     cfg = nested_config(METADRIVE_IDS[env_id], req.get("overrides", []))
     cfg.pop("truncate_as_terminate", None)
-    cfg.pop("crest_exact_reset", None)
-    cfg.pop("crest_seed_exact", None)
-    cfg.pop("crest_seed_exact_map", None)
+    drop_clone_keys(cfg)
     cfg.setdefault("log_level", 40)
     env = MetaDriveEnv(cfg)
     try:

@@ -692,6 +692,40 @@ fn eval_defaults_to_held_out_scenarios_beside_the_training_set() {
 }
 
 #[test]
+fn a_run_trained_on_the_clone_evaluates_on_real_metadrive() {
+    // issue 16 §4: `eval --env metadrive:ID` scores a clone-trained run on real MetaDrive. The
+    // run's config pins the clone's own keys (crest_seed_exact, crest_traffic_bodies), which
+    // the worker must not hand to MetaDrive: it rejects keys it does not know.
+    common::venv_python();
+    let d = tmp("eval-real");
+    let out = run(&[
+        "train",
+        "--algo",
+        "td3",
+        "--env",
+        "MetaDrive-Tut-Hard-v0",
+        "--steps",
+        "300",
+        "--set",
+        "learning_starts=100",
+        "--set",
+        "hidden=[8,8]",
+        "--set",
+        "batch_size=32",
+        "--out",
+        d.to_str().unwrap(),
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let config = read(&d.join("config.toml"));
+    assert!(config.contains("crest_traffic_bodies = \"true\"") && config.contains("crest_seed_exact = \"true\""), "{config}");
+    let out = run(&["eval", "--run", d.to_str().unwrap(), "--env", "metadrive:MetaDrive-Tut-Hard-v0", "--episodes", "1", "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!((v["env"].as_str(), v["episodes"].as_u64()), (Some("metadrive:MetaDrive-Tut-Hard-v0"), Some(1)), "{v}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn envs_names_the_bridged_families_and_the_driving_config_keys() {
     let out = run(&["envs"]);
     let text = String::from_utf8_lossy(&out.stdout);
