@@ -113,6 +113,10 @@ fn two_car_contacts_follow_metadrives() {
         let first = touched.first().copied().unwrap_or(usize::MAX);
         assert!(first.abs_diff(c.crash_steps[0]) <= 1, "{}: first contact {first} vs {}", c.name, c.crash_steps[0]);
         better += usize::from(ep < bp && ev < bv);
+        // Within a metre of MetaDrive on average (docs/fidelity.md: 0.00-0.67 m), but for the
+        // oblique hit, whose spin the tyre model damps (3.39 m against 5.23 m without contacts).
+        let bound = if c.name == "oblique" { 0.75 * bp } else { 1.0 };
+        assert!(ep < bound, "{}: mean position error {ep:.2} m, bound {bound:.2} m", c.name);
     }
     let collided = fx.cases.iter().filter(|c| !c.crash_steps.is_empty()).count();
     assert!(collided >= 6, "the fixture collides: {collided}");
