@@ -654,29 +654,20 @@ fn bench_coreset_runs_on_every_available_path() {
     assert_eq!(run(&["bench", "coreset", "--path", "gpu"]).status.code(), Some(2));
 }
 
+/// A 300-step TD3 run on the clone's Tut-Hard in `d`, enough to evaluate.
+fn train_tut_hard_briefly(d: &Path) {
+    let (env, o) = ("MetaDrive-Tut-Hard-v0", d.to_str().unwrap());
+    let sets = ["--set", "learning_starts=100", "--set", "hidden=[8,8]", "--set", "batch_size=32"];
+    let out = run(&[&["train", "--algo", "td3", "--env", env, "--steps", "300", "--out", o][..], &sets].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
 /// A Tut-Hard run is evaluated by default on scenarios disjoint from its 20 training maps
 /// (Tut-HeldOut, 1020–1049), one episode each, with its training maps reported beside.
 #[test]
 fn eval_defaults_to_held_out_scenarios_beside_the_training_set() {
     let d = tmp("eval-held-out");
-    let out = run(&[
-        "train",
-        "--algo",
-        "td3",
-        "--env",
-        "MetaDrive-Tut-Hard-v0",
-        "--steps",
-        "300",
-        "--set",
-        "learning_starts=100",
-        "--set",
-        "hidden=[8,8]",
-        "--set",
-        "batch_size=32",
-        "--out",
-        d.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    train_tut_hard_briefly(&d);
     let out = run(&["eval", "--run", d.to_str().unwrap(), "--json"]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
@@ -698,24 +689,7 @@ fn a_run_trained_on_the_clone_evaluates_on_real_metadrive() {
     // the worker must not hand to MetaDrive: it rejects keys it does not know.
     common::venv_python();
     let d = tmp("eval-real");
-    let out = run(&[
-        "train",
-        "--algo",
-        "td3",
-        "--env",
-        "MetaDrive-Tut-Hard-v0",
-        "--steps",
-        "300",
-        "--set",
-        "learning_starts=100",
-        "--set",
-        "hidden=[8,8]",
-        "--set",
-        "batch_size=32",
-        "--out",
-        d.to_str().unwrap(),
-    ]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    train_tut_hard_briefly(&d);
     let config = read(&d.join("config.toml"));
     assert!(config.contains("crest_traffic_bodies = \"true\"") && config.contains("crest_seed_exact = \"true\""), "{config}");
     let out = run(&["eval", "--run", d.to_str().unwrap(), "--env", "metadrive:MetaDrive-Tut-Hard-v0", "--episodes", "1", "--json"]);
