@@ -30,6 +30,8 @@ pub struct ReplayBuffer {
     act_dim: usize,
     len: usize,
     head: usize,
+    /// Transitions pushed since the buffer was made, overwritten ones included.
+    pushed: u64,
     obs: Vec<f32>,
     act: Vec<f32>,
     rew: Vec<f32>,
@@ -47,6 +49,7 @@ impl ReplayBuffer {
             act_dim,
             len: 0,
             head: 0,
+            pushed: 0,
             obs: vec![0.0; capacity * obs_dim],
             act: vec![0.0; capacity * act_dim],
             rew: vec![0.0; capacity],
@@ -67,6 +70,14 @@ impl ReplayBuffer {
     pub fn capacity(&self) -> usize {
         self.capacity
     }
+    /// The slot the next transition is written to.
+    pub fn head(&self) -> usize {
+        self.head
+    }
+    /// Transitions pushed so far, overwritten ones included.
+    pub fn pushed(&self) -> u64 {
+        self.pushed
+    }
     /// Observation length.
     pub fn obs_dim(&self) -> usize {
         self.obs_dim
@@ -86,6 +97,7 @@ impl ReplayBuffer {
         self.done[i] = if terminal { 1.0 } else { 0.0 };
         self.head = (self.head + 1) % self.capacity;
         self.len = (self.len + 1).min(self.capacity);
+        self.pushed += 1;
     }
 
     /// Fills `batch` with the transitions at `index` (each `< len()`), weights set to 1.
@@ -125,6 +137,7 @@ impl ReplayBuffer {
         put("next_obs", d, &self.next_obs);
         put("done", 1, &self.done);
         crate::resume::put_u64s(map, "replay.counters", &[self.len as u64, self.head as u64]);
+        crate::resume::put_u64s(map, "replay.pushed", &[self.pushed]);
     }
 
     /// Restores what [`ReplayBuffer::export`] wrote into a buffer of the same capacity and widths.
@@ -145,6 +158,11 @@ impl ReplayBuffer {
         self.next_obs[..n * d].copy_from_slice(&take("next_obs", d)?);
         self.done[..n].copy_from_slice(&take("done", 1)?);
         (self.len, self.head) = (n, head);
+        // Checkpoints written before the count existed: every stored transition was pushed once.
+        self.pushed = match map.contains_key("replay.pushed") {
+            true => crate::resume::get_u64s(map, "replay.pushed", 1)?[0],
+            false => n as u64,
+        };
         Ok(())
     }
 }

@@ -167,8 +167,13 @@ pub trait Agent: Policy {
     fn actor_spec(&self) -> Option<actor_spec::ActorSpec> {
         None
     }
-    /// The critic CREST's sampler reads, if the agent exposes one (DDPG, TD3, SAC).
+    /// The critic CREST's and LaBER's samplers read, if the agent exposes one (DDPG, TD3, SAC).
     fn coreset(&mut self) -> Option<&mut dyn CoresetCritic> {
+        None
+    }
+    /// The per-sample TD errors `Q(s, a) − y` of the last [`Agent::update`]'s batch, before its
+    /// gradient step ("the critic" as in [`CoresetCritic`]); prioritized replay's priorities.
+    fn last_td_errors(&self) -> Option<&[f32]> {
         None
     }
 }
@@ -193,6 +198,9 @@ pub trait CoresetCritic {
     /// parameters, with the targets `y` held fixed; when `grad` is given, ∂L/∂(critic params) is
     /// written into it (resized). `None` if `y` has the wrong length.
     fn critic_loss(&mut self, batch: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32>;
+    /// The TD errors `Q(s_b, a_b) − y_b` of `batch` under the current networks, the targets as
+    /// [`CoresetCritic::td_targets`], written to `out` `[batch.size]` (LaBER's surrogate priorities).
+    fn td_errors(&mut self, batch: &Batch, out: &mut Vec<f32>);
 }
 
 /// Stream `k` of the run seeded by `seed`: independent, reproducible RNGs per component

@@ -327,3 +327,28 @@ pub fn td_loss(critic: &mut Critic, b: &crate::buffer::Batch, y: &[f32], d_q: &m
     }
     Some(l)
 }
+
+/// One critic's weighted MSE step towards `y` (TD3's and SAC's twin critics); writes the
+/// per-sample TD errors `Q(s, a) − y` before the step to `td`. Returns (loss, mean Q).
+pub fn critic_step(
+    c: &mut Trained<Critic>,
+    b: &crate::buffer::Batch,
+    y: &[f32],
+    d_q: &mut [f32],
+    td: &mut Vec<f32>,
+    max_grad_norm: f32,
+) -> (f32, f32) {
+    let q = c.online.forward(&b.obs, &b.act, b.size);
+    let mean_q = crate::mean(q);
+    td_errors_into(q, y, td);
+    let l = crest_nn::loss::weighted_mse(q, y, &b.weight, d_q);
+    c.online.backward(d_q, &mut c.grads);
+    c.step(max_grad_norm);
+    (l, mean_q)
+}
+
+/// `td[i] = q[i] − y[i]`, the TD errors prioritized replay and LaBER score transitions by.
+pub fn td_errors_into(q: &[f32], y: &[f32], td: &mut Vec<f32>) {
+    td.clear();
+    td.extend(q.iter().zip(y).map(|(q, y)| q - y));
+}

@@ -51,6 +51,11 @@ pub const MAX_ENVS: usize = 1024;
 pub const MAX_UPDATES_PER_STEP: f64 = 1000.0;
 
 impl LoopConfig {
+    /// About how many updates a run of `steps` env steps makes: `(steps − learning_starts) × updates_per_step`.
+    pub fn planned_updates(&self, steps: u64) -> u64 {
+        (steps.saturating_sub(self.learning_starts) as f64 * self.updates_per_step).round() as u64
+    }
+
     /// Checks that the loop can run, naming the first bad key.
     pub fn check(&self) -> Result<(), ConfigError> {
         for (name, v) in [("buffer_size", self.buffer_size), ("batch_size", self.batch_size), ("num_envs", self.num_envs)] {
@@ -195,6 +200,7 @@ pub fn train_from(
                 sampler.prepare(&buffer, agent, &mut sample_rng).map_err(LoopError::Sampler)?;
                 sampler.sample(&buffer, cfg.batch_size, &mut sample_rng, &mut batch);
                 let stats = agent.update(&batch, &mut update_rng);
+                sampler.after_update(&batch, agent.last_td_errors());
                 if !stats.is_finite() {
                     return Err(LoopError::Diverged(format!("a loss became non-finite at update {}: {stats:?}", tally.updates)));
                 }

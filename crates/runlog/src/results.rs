@@ -29,7 +29,7 @@ pub struct RunSummary {
     pub wall_s: f64,
     /// Env steps per second of wall time.
     pub steps_per_s: f64,
-    /// Time spent selecting coresets [s] (CREST sampler only).
+    /// Time spent choosing batches beyond uniform draws [s]: CREST's selections, LaBER's scoring (those samplers only).
     #[serde(default)]
     pub selection_s: Option<f64>,
     /// Share of the wall time spent selecting coresets.
@@ -38,6 +38,10 @@ pub struct RunSummary {
     /// Coreset refreshes.
     #[serde(default)]
     pub coreset_refreshes: Option<u64>,
+    /// The CPU the run (its last process, for a resumed run) trained on: model name and the
+    /// vector extensions that change its kernels, e.g. `Intel(R) Xeon(R) … (avx2, avx512f)`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cpu: Option<String>,
 }
 
 impl RunSummary {

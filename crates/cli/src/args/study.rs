@@ -93,12 +93,15 @@ pub struct SweepArgs {
 /// `crest-rl reproduce`.
 #[derive(Debug, clap::Args)]
 pub struct ReproduceArgs {
-    /// paper (DDPG, DDPG-S, TD3 100k steps; PPO 1M), paper-ablation (the appendix's DDPG-S variants and a no-selection control), or quick (a demo in minutes).
+    /// paper (DDPG, DDPG-S, TD3 100k steps; PPO 1M), paper-ablation (the appendix's DDPG-S variants and a no-selection control), quick (a demo in minutes), study (DDPG-S against DDPG, batches of 64, random subsets, LaBER, PER, TD3, TD3-S, PPO, scored on held-out maps on the clone and real MetaDrive) or study-smoke (the study's arms at test size).
     #[arg(long, default_value = "paper")]
     pub preset: String,
-    /// Seeds per algorithm, 0 to N-1 (default: 1 for quick, 3 otherwise).
+    /// Seeds per algorithm, 0 to N-1 (default: 1 for quick, 3 for paper and paper-ablation; the study: 10 for DDPG and the DDPG-S comparisons, 5 for the rest).
     #[arg(long)]
     pub seeds: Option<u64>,
+    /// Run only these arms of the preset, by key (comma-separated, e.g. ddpg,ddpg-s; default: all).
+    #[arg(long, value_delimiter = ',')]
+    pub arms: Vec<String>,
     /// Runs at a time on the local backend (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,

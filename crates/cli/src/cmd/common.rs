@@ -131,3 +131,16 @@ impl Learner {
         }
     }
 }
+
+/// This machine's CPU as `model name (extensions)`, from /proc/cpuinfo: the extensions are those
+/// that select different kernels (avx2, avx512f, amx_tile); `None` where /proc/cpuinfo is absent.
+pub fn cpu_description() -> Option<String> {
+    let text = std::fs::read_to_string("/proc/cpuinfo").ok()?;
+    let field = |name: &str| {
+        text.lines().find(|l| l.split(':').next().is_some_and(|k| k.trim() == name)).and_then(|l| l.split_once(':')).map(|(_, v)| v.trim())
+    };
+    let model = field("model name")?;
+    let flags: Vec<&str> = field("flags").unwrap_or_default().split_whitespace().collect();
+    let ext: Vec<&str> = ["avx2", "avx512f", "amx_tile"].into_iter().filter(|f| flags.contains(f)).collect();
+    Some(format!("{model} ({})", if ext.is_empty() { "no avx2".to_string() } else { ext.join(", ") }))
+}

@@ -1,11 +1,14 @@
 //! `crest-rl reproduce`: the paper's comparison as named sweep presets: `paper` (DDPG, DDPG-S,
-//! TD3 for 100k steps, PPO for 1M), `paper-ablation` (the appendix's DDPG-S variants) and
-//! `quick` (a demo in minutes). Each is a [`SweepPlan`] run by `crest-rl sweep`'s code, so the
-//! runs, resumption, backends and report are the sweep's.
+//! TD3 for 100k steps, PPO for 1M), `paper-ablation` (the appendix's DDPG-S variants), `quick`
+//! (a demo in minutes), `study` (DDPG-S against DDPG and the controls that explain a
+//! difference: uniform and random batches of 64, LaBER, prioritized replay; TD3, TD3-S and PPO;
+//! every final policy scored on the held-out maps on the clone and on real MetaDrive) and
+//! `study-smoke` (the study's arms at a size for tests). Each is a [`SweepPlan`] run by
+//! `crest-rl sweep`'s code, so the runs, resumption, backends and report are the sweep's.
 
 use crate::CliError;
 use crate::args::{ReproduceArgs, SweepArgs};
-use crate::cmd::sweep::{self, GroupSpec, PaperRow, SweepPlan};
+use crate::cmd::sweep::{self, GroupSpec, PaperRow, RunOrder, SweepPlan};
 
 /// The groups of a reproduce preset, with the paper's published numbers (baselines.md, "The
 /// paper's experiment").
@@ -18,6 +21,7 @@ fn plan(preset: &str, env: &str, seeds: u64) -> Result<SweepPlan, CliError> {
         steps: Some(steps),
         sets: sets.iter().map(|s| s.to_string()).collect(),
         paper,
+        seeds: None,
     };
     let row = |success: f64, reward: f64, samples: u64, wall_s: Option<f64>| {
         Some(PaperRow { success: success.is_finite().then_some(success), reward: Some(reward), samples: Some(samples), wall_s })
@@ -60,7 +64,8 @@ fn plan(preset: &str, env: &str, seeds: u64) -> Result<SweepPlan, CliError> {
                 job("PPO", "ppo", "ppo", 50_000, &["ppo.n_steps=1000"], ppo),
             ]
         }
-        other => return Err(CliError::input(format!("unknown reproduce preset `{other}` (expected paper, paper-ablation, quick)"))),
+        "study" | "study-smoke" => return Ok(study(preset, env, seeds)),
+        other => return Err(CliError::input(format!("unknown reproduce preset `{other}` (expected {})", PRESETS.join(", ")))),
     };
     Ok(SweepPlan {
         title: format!("crest-rl reproduce --preset {preset} on {env}"),
@@ -68,15 +73,93 @@ fn plan(preset: &str, env: &str, seeds: u64) -> Result<SweepPlan, CliError> {
         seeds,
         threads: 1,
         groups,
+        order: Default::default(),
+        evals: vec![],
+        eval_episodes: None,
     })
 }
 
+/// The reproduce presets.
+pub const PRESETS: [&str; 5] = ["paper", "paper-ablation", "quick", "study", "study-smoke"];
+
+/// The seeds of each study arm when `--seeds` is not given: ten for DDPG, DDPG-S and the
+/// controls of its batch (the comparison the study decides), five for the rest.
+pub const STUDY_SEEDS: (u64, u64) = (10, 5);
+
+/// The study's arms (`study`), or the same arms at a size for tests (`study-smoke`): 3,000
+/// steps, 32-unit networks, a 1,000-step warm-up, selections every 500 updates from sets of 200,
+/// and one evaluation episode per env. `seeds` = 0: each arm's own count ([`STUDY_SEEDS`]).
+fn study(preset: &str, env: &str, seeds: u64) -> SweepPlan {
+    let base = GroupSpec {
+        label: String::new(),
+        key: String::new(),
+        algo: String::new(),
+        preset: Some("paper".into()),
+        steps: None,
+        sets: vec![],
+        paper: None,
+        seeds: None,
+    };
+    let smoke = preset == "study-smoke";
+    let (many, few) = if seeds > 0 { (seeds, seeds) } else { STUDY_SEEDS };
+    let small: &[&str] = if smoke { &["hidden=[32,32]", "loop.learning_starts=1000"] } else { &[] };
+    let crest_small: &[&str] = if smoke { &["sampler.refresh_every=500", "sampler.set_size=200", "sampler.num_sets=3"] } else { &[] };
+    let arm = |label: &str, key: &str, algo: &str, sets: &[&str], crest: bool, n: u64| {
+        let mut all: Vec<String> = small.iter().chain(if crest { crest_small } else { &[] }).map(|s| s.to_string()).collect();
+        all.extend(sets.iter().map(|s| s.to_string()));
+        let steps = if smoke { 3_000 } else { 100_000 };
+        GroupSpec { label: label.into(), key: key.into(), algo: algo.into(), steps: Some(steps), sets: all, seeds: Some(n), ..base.clone() }
+    };
+    let mut groups = vec![
+        arm("DDPG", "ddpg", "ddpg", &[], false, many),
+        arm("DDPG-S", "ddpg-s", "ddpg-s", &[], true, many),
+        arm("DDPG-U64", "ddpg-u64", "ddpg", &["loop.batch_size=64"], false, many),
+        arm("DDPG-R64", "ddpg-r64", "ddpg-s", &["sampler.selector=random"], true, many),
+        arm("DDPG-LaBER", "ddpg-laber", "ddpg", &["sampler.kind=laber", "loop.batch_size=64"], false, many),
+        arm("DDPG-PER", "ddpg-per", "ddpg", &["sampler.kind=per"], false, few),
+        arm("TD3", "td3", "td3", &[], false, few),
+        arm("TD3-S", "td3-s", "td3", &["sampler.kind=crest"], true, few),
+    ];
+    let ppo_sets: &[&str] = if smoke { &["ppo.n_steps=200", "hidden=[32,32]"] } else { &[] };
+    groups.push(GroupSpec {
+        label: "PPO".into(),
+        key: "ppo".into(),
+        algo: "ppo".into(),
+        steps: Some(if smoke { 4_000 } else { 1_000_000 }),
+        sets: ppo_sets.iter().map(|s| s.to_string()).collect(),
+        seeds: Some(few),
+        ..base
+    });
+    let held_out = "MetaDrive-Tut-HeldOut-v0";
+    SweepPlan {
+        title: format!("crest-rl reproduce --preset {preset} on {env}"),
+        envs: vec![env.to_string()],
+        seeds: many.max(few),
+        threads: 1,
+        groups,
+        order: RunOrder::SeedMajor,
+        evals: vec![held_out.to_string(), format!("metadrive:{held_out}")],
+        eval_episodes: smoke.then_some(1),
+    }
+}
+
 pub fn run(a: ReproduceArgs) -> Result<(), CliError> {
-    let seeds = a.seeds.unwrap_or(if a.preset == "quick" { 1 } else { 3 });
-    if seeds == 0 {
+    if a.seeds == Some(0) {
         return Err(CliError::input("--seeds must be positive"));
     }
-    let plan = plan(&a.preset, &a.env, seeds)?;
+    let seeds = match a.preset.as_str() {
+        "study" | "study-smoke" => a.seeds.unwrap_or(0),
+        "quick" => a.seeds.unwrap_or(1),
+        _ => a.seeds.unwrap_or(3),
+    };
+    let mut plan = plan(&a.preset, &a.env, seeds)?;
+    if !a.arms.is_empty() {
+        let known: Vec<String> = plan.groups.iter().map(|g| g.key.clone()).collect();
+        if let Some(bad) = a.arms.iter().find(|k| !known.contains(k)) {
+            return Err(CliError::input(format!("--arms: preset {} has no arm `{bad}` (its arms: {})", a.preset, known.join(", "))));
+        }
+        plan.groups.retain(|g| a.arms.contains(&g.key));
+    }
     plan.check()?;
     if a.out.join("sweep.toml").exists() && SweepPlan::load(&a.out)? != plan {
         return Err(CliError::input(format!("{} holds a different sweep (its sweep.toml); choose another --out", a.out.display())));

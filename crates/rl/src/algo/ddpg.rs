@@ -9,7 +9,7 @@
 
 use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
-use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding, td_loss};
+use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding, td_errors_into, td_loss};
 use crate::{Agent, CoresetCritic, Policy, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::{CheckpointError, TensorMap, loss};
@@ -53,6 +53,8 @@ pub struct Ddpg {
     critic: Trained<Critic>,
     updates: u64,
     y: Vec<f32>,
+    /// The last update's TD errors `Q(s, a) − y`, before its critic step.
+    td: Vec<f32>,
     d_q: Vec<f32>,
     d_act: Vec<f32>,
     embed: EmbedScratch,
@@ -69,6 +71,7 @@ impl Ddpg {
             cfg,
             updates: 0,
             y: Vec::new(),
+            td: Vec::new(),
             d_q: Vec::new(),
             d_act: Vec::new(),
             embed: EmbedScratch::default(),
@@ -106,6 +109,7 @@ impl Agent for Ddpg {
         self.d_q.resize(n, 0.0);
         let critic_loss = loss::weighted_mse(q, &self.y, &b.weight, &mut self.d_q);
         let current_q1 = mean(q);
+        td_errors_into(q, &self.y, &mut self.td);
         self.critic.online.backward(&self.d_q, &mut self.critic.grads);
         self.critic.step(cfg.max_grad_norm);
         self.updates += 1;
@@ -146,6 +150,10 @@ impl Agent for Ddpg {
         Some(self)
     }
 
+    fn last_td_errors(&self) -> Option<&[f32]> {
+        Some(&self.td)
+    }
+
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
         if map.contains_key("ddpg.updates") {
             self.updates = crate::resume::get_u64s(map, "ddpg.updates", 1)?[0];
@@ -175,5 +183,12 @@ impl CoresetCritic for Ddpg {
 
     fn critic_loss(&mut self, b: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
         td_loss(&mut self.critic.online, b, y, &mut self.d_q, grad)
+    }
+
+    fn td_errors(&mut self, b: &Batch, out: &mut Vec<f32>) {
+        let mut y = std::mem::take(&mut self.embed.y);
+        self.td_target(b, &mut y);
+        td_errors_into(self.critic.online.forward(&b.obs, &b.act, b.size), &y, out);
+        self.embed.y = y;
     }
 }

@@ -23,12 +23,12 @@
 
 use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
-use crate::nets::{Critic, EmbeddingRows, Trained, td_loss, write_embedding_rows};
+use crate::nets::{Critic, EmbeddingRows, Trained, critic_step, td_errors_into, td_loss, write_embedding_rows};
 use crate::nets_gaussian::SquashedGaussianActor;
 use crate::{Agent, CoresetCritic, Policy, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::checkpoint::take;
-use crest_nn::{Adam, AdamConfig, CheckpointError, Tensor, TensorMap, loss};
+use crest_nn::{Adam, AdamConfig, CheckpointError, Tensor, TensorMap};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -101,6 +101,9 @@ struct Scratch {
     pi: Vec<f32>,
     logp: Vec<f32>,
     y: Vec<f32>,
+    /// The last update's TD errors of the first critic and of the second.
+    td: Vec<f32>,
+    td2: Vec<f32>,
     q_pi: Vec<f32>,
     d_q: Vec<f32>,
     d_q2: Vec<f32>,
@@ -240,16 +243,6 @@ impl Sac {
     }
 }
 
-/// One critic's weighted MSE step towards `y`; returns (loss, mean Q).
-fn critic_step(c: &mut Trained<Critic>, b: &Batch, y: &[f32], d_q: &mut [f32], max_grad_norm: f32) -> (f32, f32) {
-    let q = c.online.forward(&b.obs, &b.act, b.size);
-    let mean_q = mean(q);
-    let l = loss::weighted_mse(q, y, &b.weight, d_q);
-    c.online.backward(d_q, &mut c.grads);
-    c.step(max_grad_norm);
-    (l, mean_q)
-}
-
 impl Policy for Sac {
     fn act(&mut self, obs: &[f32], n: usize, out: &mut [f32]) {
         out.copy_from_slice(self.actor.deterministic(obs, n));
@@ -273,8 +266,8 @@ impl Agent for Sac {
         // ALGO LOGIC: both critics regress on the same target.
         let s = &mut self.s;
         s.d_q.resize(n, 0.0);
-        let (l1, mq1) = critic_step(&mut self.q1, b, &s.y, &mut s.d_q, max_grad_norm);
-        let (l2, mq2) = critic_step(&mut self.q2, b, &s.y, &mut s.d_q, max_grad_norm);
+        let (l1, mq1) = critic_step(&mut self.q1, b, &s.y, &mut s.d_q, &mut s.td, max_grad_norm);
+        let (l2, mq2) = critic_step(&mut self.q2, b, &s.y, &mut s.d_q, &mut s.td2, max_grad_norm);
         self.updates += 1;
         let mut stats = UpdateStats {
             critic_loss: l1 + l2,
@@ -338,6 +331,11 @@ impl Agent for Sac {
 
     fn coreset(&mut self) -> Option<&mut dyn CoresetCritic> {
         Some(self)
+    }
+
+    /// The first critic's TD errors.
+    fn last_td_errors(&self) -> Option<&[f32]> {
+        Some(&self.s.td)
     }
 
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
@@ -422,5 +420,13 @@ impl CoresetCritic for Sac {
     /// The first critic's TD loss.
     fn critic_loss(&mut self, b: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
         td_loss(&mut self.q1.online, b, y, &mut self.s.d_q, grad)
+    }
+
+    /// The first critic's TD errors towards the noise-free soft target.
+    fn td_errors(&mut self, b: &Batch, out: &mut Vec<f32>) {
+        let mut y = std::mem::take(&mut self.s.y);
+        self.soft_targets(b, None, &mut y);
+        td_errors_into(self.q1.online.forward(&b.obs, &b.act, b.size), &y, out);
+        self.s.y = y;
     }
 }

@@ -8,7 +8,7 @@
 
 use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
-use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding, td_loss};
+use crate::nets::{Actor, Critic, EmbedScratch, Trained, critic_step, last_layer_embedding, td_errors_into, td_loss};
 use crate::{Agent, CoresetCritic, Policy, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::{CheckpointError, TensorMap, loss};
@@ -66,6 +66,9 @@ pub struct Td3 {
     updates: u64,
     next_act: Vec<f32>,
     y: Vec<f32>,
+    /// The last update's TD errors of the first critic and of the second.
+    td: Vec<f32>,
+    td2: Vec<f32>,
     d_q: Vec<f32>,
     d_q2: Vec<f32>,
     d_act: Vec<f32>,
@@ -100,6 +103,8 @@ impl Td3 {
             updates: 0,
             next_act: Vec::new(),
             y: Vec::new(),
+            td: Vec::new(),
+            td2: Vec::new(),
             d_q: Vec::new(),
             d_q2: Vec::new(),
             d_act: Vec::new(),
@@ -107,16 +112,6 @@ impl Td3 {
             embed: EmbedScratch::default(),
         }
     }
-}
-
-/// One critic's weighted MSE step towards `y`; returns (loss, mean Q).
-fn critic_step(c: &mut Trained<Critic>, b: &Batch, y: &[f32], d_q: &mut [f32], max_grad_norm: f32) -> (f32, f32) {
-    let q = c.online.forward(&b.obs, &b.act, b.size);
-    let mean_q = mean(q);
-    let l = loss::weighted_mse(q, y, &b.weight, d_q);
-    c.online.backward(d_q, &mut c.grads);
-    c.step(max_grad_norm);
-    (l, mean_q)
 }
 
 impl Policy for Td3 {
@@ -150,10 +145,11 @@ impl Agent for Td3 {
         self.d_q2.resize(n, 0.0);
         let actor_step = (self.updates + 1).is_multiple_of(cfg.policy_delay.max(1) as u64);
         let (q1, q2, y, d1, d2, clip) = (&mut self.q1, &mut self.q2, &self.y, &mut self.d_q, &mut self.d_q2, cfg.max_grad_norm);
+        let (td1, td2) = (&mut self.td, &mut self.td2);
         // μ(s) of the delayed actor step does not depend on the critics, so it is computed beside them.
         let (actor, pi) = (&mut self.actor.online, &mut self.pi);
         let ((l1, mq1), (l2, mq2)) = rayon::join(
-            || rayon::join(|| critic_step(q1, b, y, d1, clip), || critic_step(q2, b, y, d2, clip)),
+            || rayon::join(|| critic_step(q1, b, y, d1, td1, clip), || critic_step(q2, b, y, d2, td2, clip)),
             || {
                 if actor_step {
                     pi.clear();
@@ -205,6 +201,11 @@ impl Agent for Td3 {
         Some(self)
     }
 
+    /// The first critic's TD errors.
+    fn last_td_errors(&self) -> Option<&[f32]> {
+        Some(&self.td)
+    }
+
     fn import(&mut self, map: &TensorMap) -> Result<(), CheckpointError> {
         if map.contains_key("td3.updates") {
             self.updates = crate::resume::get_u64s(map, "td3.updates", 1)?[0];
@@ -241,5 +242,13 @@ impl CoresetCritic for Td3 {
     /// The first critic's TD loss.
     fn critic_loss(&mut self, b: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
         td_loss(&mut self.q1.online, b, y, &mut self.d_q, grad)
+    }
+
+    /// The first critic's TD errors towards the noise-free clipped double-Q target.
+    fn td_errors(&mut self, b: &Batch, out: &mut Vec<f32>) {
+        let mut y = std::mem::take(&mut self.embed.y);
+        self.td_targets(b, &mut y);
+        td_errors_into(self.q1.online.forward(&b.obs, &b.act, b.size), &y, out);
+        self.embed.y = y;
     }
 }

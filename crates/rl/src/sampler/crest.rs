@@ -23,6 +23,7 @@
 //!   P = min(T · batch_num_mul, max_num_sets) random sets.
 
 use super::crest_model::{QuadraticModel, model_is_off};
+use super::laber::LaberWeights;
 use super::{BatchSampler, SamplerError, SamplerKind, SamplerStats};
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::config::ConfigError;
@@ -105,7 +106,7 @@ pub enum ChoiceKind {
 crate::config_struct! {
     /// The batch sampler and, for `kind = "crest"`, the coreset recipe (defaults: the paper's code, crest.md §1.4–1.6).
     pub struct SamplerConfig {
-        /// Sampler: uniform (batches of loop.batch_size) or crest (weighted coresets of coreset_size; loop.batch_size is then unused). `--algo ddpg-s` is DDPG with crest; `--sampler crest` sets this key for any off-policy algorithm.
+        /// Sampler: uniform (batches of loop.batch_size), crest (weighted coresets of coreset_size; loop.batch_size is then unused), laber (LaBER, batches of loop.batch_size) or per (prioritized replay, batches of loop.batch_size). `--algo ddpg-s` is DDPG with crest; `--sampler K` sets this key for any off-policy algorithm.
         pub kind: SamplerKind = SamplerKind::Uniform,
         /// Updates between coreset refreshes.
         pub refresh_every: u64 = 2500,
@@ -159,6 +160,18 @@ crate::config_struct! {
         pub batch_num_mul: usize = 5,
         /// Cap on P (CREST caps it at the steps per epoch).
         pub max_num_sets: usize = 100,
+        /// LaBER's m: each update scores a uniform batch of laber_batch_mul × loop.batch_size (Lahire et al. 2022: 4).
+        pub laber_batch_mul: usize = 4,
+        /// LaBER's weights: mean (LaBER-mean, mean(p)/p_i, the paper's best) or max (LaBER-max, normalised by the largest).
+        pub laber_weights: LaberWeights = LaberWeights::Mean,
+        /// Prioritized replay's α: P(i) ∝ (|δ_i| + per_eps)^α (Schaul et al. 2016, proportional: 0.6).
+        pub per_alpha: f64 = 0.6,
+        /// Prioritized replay's β at the first update, annealed linearly to 1 (Schaul et al. 2016: 0.4).
+        pub per_beta0: f64 = 0.4,
+        /// Updates over which β reaches 1 (0 = the run's planned updates, (run.steps − loop.learning_starts) × loop.updates_per_step).
+        pub per_beta_updates: u64 = 0,
+        /// Prioritized replay's ε, added to |δ| so that no priority is zero.
+        pub per_eps: f64 = 1e-6,
     }
 }
 
@@ -190,8 +203,30 @@ impl SamplerConfig {
 
     /// Checks the values, naming the first bad key.
     pub fn validate(&self) -> Result<(), ConfigError> {
-        if self.kind == SamplerKind::Uniform {
-            return Ok(());
+        match self.kind {
+            SamplerKind::Uniform => return Ok(()),
+            SamplerKind::Laber => {
+                if !(1..=MAX_LABER_MUL).contains(&self.laber_batch_mul) {
+                    return Err(ConfigError(format!(
+                        "sampler.laber_batch_mul must lie in 1..={MAX_LABER_MUL}, got {}",
+                        self.laber_batch_mul
+                    )));
+                }
+                return Ok(());
+            }
+            SamplerKind::Per => {
+                if !(self.per_alpha.is_finite() && (0.0..=1.0).contains(&self.per_alpha)) {
+                    return Err(ConfigError(format!("sampler.per_alpha must lie in [0, 1], got {}", self.per_alpha)));
+                }
+                if !(self.per_beta0.is_finite() && (0.0..=1.0).contains(&self.per_beta0)) {
+                    return Err(ConfigError(format!("sampler.per_beta0 must lie in [0, 1], got {}", self.per_beta0)));
+                }
+                if !(self.per_eps.is_finite() && self.per_eps > 0.0) {
+                    return Err(ConfigError(format!("sampler.per_eps must be positive, got {}", self.per_eps)));
+                }
+                return Ok(());
+            }
+            SamplerKind::Crest => {}
         }
         for (k, v) in [
             ("refresh_every", self.refresh_every as usize),
@@ -237,6 +272,9 @@ impl SamplerConfig {
         Ok(())
     }
 }
+
+/// The largest `sampler.laber_batch_mul`: a large batch is scored on every update.
+pub const MAX_LABER_MUL: usize = 64;
 
 /// The CREST sampler's state between refreshes.
 pub struct CrestSampler {

@@ -5,16 +5,23 @@
 //!
 //! - `uniform.rs`: uniform batches (SB3's and CleanRL's default);
 //! - `crest.rs`: CREST coresets (the paper's DDPG-S), with its `SamplerConfig`;
-//! - `crest_model.rs`: CREST's quadratic model of the critic loss (its adaptive re-selection).
+//! - `crest_model.rs`: CREST's quadratic model of the critic loss (its adaptive re-selection);
+//! - `laber.rs`: LaBER, a large uniform batch down-sampled by TD error (Lahire et al. 2022);
+//! - `prioritized.rs`: proportional prioritized replay with a sum tree (Schaul et al. 2016).
 //!
-//! `SamplerConfig` holds the kind and CREST's recipe in one flat `[sampler]` section, so that
-//! every existing config.toml, sweep grid and `--set sampler.…` key stays valid; its keys other
-//! than `kind` apply to `kind = "crest"` only.
+//! `SamplerConfig` holds the kind and every sampler's knobs in one flat `[sampler]` section, so
+//! that every existing config.toml, sweep grid and `--set sampler.…` key stays valid: the
+//! `laber_*` keys apply to `kind = "laber"`, the `per_*` keys to `kind = "per"`, the others to
+//! `kind = "crest"`.
 
 pub mod crest;
 pub mod crest_model;
+pub mod laber;
+pub mod prioritized;
 mod uniform;
 
+pub use laber::Laber;
+pub use prioritized::Prioritized;
 pub use uniform::Uniform;
 
 use crate::Agent;
@@ -83,6 +90,11 @@ pub trait BatchSampler {
     /// Fills `batch` with a batch of transitions from `buffer` (`batch_size` of them for
     /// uniform sampling; a coreset sampler uses its coreset size).
     fn sample(&mut self, buffer: &ReplayBuffer, batch_size: usize, rng: &mut ChaCha8Rng, batch: &mut Batch);
+    /// Called after every update with the batch it trained on and, where the agent reports
+    /// them, that batch's per-sample TD errors before the gradient step
+    /// ([`Agent::last_td_errors`]); prioritized replay sets its priorities here. The default
+    /// does nothing.
+    fn after_update(&mut self, _batch: &Batch, _td_errors: Option<&[f32]>) {}
     /// Statistics so far; `None` for samplers with nothing to report.
     fn stats(&self) -> Option<SamplerStats> {
         None
@@ -104,12 +116,24 @@ pub enum SamplerKind {
     /// CREST coresets refreshed every `refresh_every` updates (DDPG-S); with `selector = "random"`
     /// the same schedule with random subsets, the control for the effect of selection.
     Crest,
+    /// LaBER (Lahire et al. 2022): a uniform batch of `laber_batch_mul × loop.batch_size`
+    /// down-sampled to `loop.batch_size` in proportion to |TD error|, importance-weighted.
+    Laber,
+    /// Proportional prioritized replay (Schaul et al. 2016) of `loop.batch_size`, priorities
+    /// (|TD error| + `per_eps`)^`per_alpha`, weights annealed from `per_beta0` to 1.
+    Per,
 }
 
-/// Builds the sampler `cfg` describes.
-pub fn make(cfg: &SamplerConfig) -> Box<dyn BatchSampler> {
+/// Builds the sampler `cfg` describes for batches of `batch_size` (`loop.batch_size`) over a
+/// run of about `planned_updates` updates (prioritized replay anneals β over them).
+pub fn make(cfg: &SamplerConfig, batch_size: usize, planned_updates: u64) -> Box<dyn BatchSampler> {
     match cfg.kind {
         SamplerKind::Uniform => Box::new(Uniform::default()),
         SamplerKind::Crest => Box::new(CrestSampler::new(cfg.clone())),
+        SamplerKind::Laber => Box::new(Laber::new(cfg.laber_batch_mul, cfg.laber_weights, batch_size)),
+        SamplerKind::Per => {
+            let horizon = if cfg.per_beta_updates > 0 { cfg.per_beta_updates } else { planned_updates };
+            Box::new(Prioritized::new(cfg.per_alpha, cfg.per_beta0, cfg.per_eps, horizon))
+        }
     }
 }

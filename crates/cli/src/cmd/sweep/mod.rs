@@ -20,14 +20,14 @@ mod plan;
 pub mod report;
 mod task;
 
-pub use plan::{GroupSpec, PaperRow, RunSpec, SweepPlan};
+pub use plan::{GroupSpec, PaperRow, RunOrder, RunSpec, SweepPlan};
 
 use crate::CliError;
 use crate::args::{SweepArgs, SweepBackend};
 use plan::{env_slug, plan_from_args};
 use std::path::Path;
 use std::time::Instant;
-use task::{exe, is_finished, run_local, run_task};
+use task::{exe, is_finished, missing_evals, run_evals, run_local, run_task};
 
 pub fn run(a: SweepArgs) -> Result<(), CliError> {
     if let Some(k) = a.task {
@@ -37,6 +37,9 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
         let run = runs.get(k).ok_or_else(|| CliError::input(format!("--task {k} is out of range: the sweep has {} runs", runs.len())))?;
         let outcome = run_task(&plan, run, &dir, &exe()?)?;
         eprintln!("{}: {outcome}", run.name);
+        for (id, why) in run_evals(&plan, run, &dir, &exe()?) {
+            eprintln!("{}: evaluation on {id} failed: {why}", run.name);
+        }
         return Ok(());
     }
     let (plan, out) = match (&a.resume, &a.out) {
@@ -89,13 +92,20 @@ pub fn start(plan: &SweepPlan, out: &Path, a: &SweepArgs) -> Result<(), CliError
             .map_err(|e| CliError::runtime(format!("cannot write {}: {e}", out.join("sweep.toml").display())))?;
     }
     let runs = plan.runs();
-    let todo: Vec<RunSpec> = runs.iter().filter(|r| !is_finished(out, r)).cloned().collect();
+    let mut todo: Vec<RunSpec> = runs.iter().filter(|r| !is_finished(out, r)).cloned().collect();
+    if !a.report_only && a.backend == SweepBackend::Local {
+        // Finished runs still missing an evaluation (one that failed before) go through the
+        // pool again: their training is skipped, their evaluations retried.
+        todo.extend(missing_evals(plan, out, &runs));
+        todo.sort_by_key(|r| r.index);
+    }
     let start = Instant::now();
     let mut failed = Vec::new();
     if a.report_only {
         eprintln!("sweep: report only, from the {} finished runs in {}", runs.len() - todo.len(), out.display());
     } else {
-        eprintln!("sweep: {} runs to do ({} already finished)", todo.len(), runs.len() - todo.len());
+        let finished = runs.iter().filter(|r| is_finished(out, r)).count();
+        eprintln!("sweep: {} runs to do ({finished} already finished)", runs.len() - finished);
         match a.backend {
             SweepBackend::Local => {
                 let jobs =

@@ -42,6 +42,27 @@ pub struct GroupSpec {
     /// The paper's numbers for this configuration, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub paper: Option<PaperRow>,
+    /// Seeds 0 to seeds − 1 of this configuration (default: the sweep's `seeds`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seeds: Option<u64>,
+}
+
+/// The order in which the local backend starts a sweep's runs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RunOrder {
+    /// The most expensive runs first, so that the last ones to finish are short.
+    #[default]
+    LongestFirst,
+    /// Seed 0 of every configuration, then seed 1, …, so that a sweep stopped part-way has
+    /// about as many seeds of every configuration.
+    SeedMajor,
+}
+
+impl RunOrder {
+    fn is_default(&self) -> bool {
+        *self == RunOrder::LongestFirst
+    }
 }
 
 /// A whole sweep, as `OUT/sweep.toml` holds it.
@@ -58,6 +79,17 @@ pub struct SweepPlan {
     pub threads: usize,
     /// The configurations.
     pub groups: Vec<GroupSpec>,
+    /// The order the local backend starts runs in.
+    #[serde(default, skip_serializing_if = "RunOrder::is_default")]
+    pub order: RunOrder,
+    /// Env ids every finished run's final policy is evaluated on (`crest-rl eval --run R --env
+    /// ID --json`, written to `runs/<name>/eval-<ID>.json`), e.g. held-out scenarios on the clone
+    /// and on real MetaDrive (`metadrive:ID`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub evals: Vec<String>,
+    /// Episodes of each of those evaluations (default: `eval`'s, one per scenario).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eval_episodes: Option<usize>,
 }
 
 /// One run of a sweep: task `index` of the plan.
@@ -81,13 +113,23 @@ impl SweepPlan {
         let mut v = Vec::new();
         for env in &self.envs {
             for (g, group) in self.groups.iter().enumerate() {
-                for seed in 0..self.seeds {
+                for seed in 0..self.group_seeds(g) {
                     let stem = if self.envs.len() > 1 { format!("{}-{}", group.key, env_slug(env)) } else { group.key.clone() };
                     v.push(RunSpec { index: v.len(), name: format!("{stem}-s{seed}"), group: g, env: env.clone(), seed });
                 }
             }
         }
         v
+    }
+
+    /// Seeds of group `g`: its own count, else the sweep's.
+    pub fn group_seeds(&self, g: usize) -> u64 {
+        self.groups[g].seeds.unwrap_or(self.seeds)
+    }
+
+    /// Where the evaluation of `run` on env `id` goes, inside its run directory.
+    pub fn eval_file(id: &str) -> String {
+        format!("eval-{}.json", env_slug(id))
     }
 
     /// The config flags of `run`'s `train`.
@@ -131,14 +173,20 @@ impl SweepPlan {
 
     /// Checks every run's config (as `train` would) before anything is written.
     pub fn check(&self) -> Result<(), CliError> {
-        if self.seeds == 0 || self.threads == 0 || self.envs.is_empty() || self.groups.is_empty() {
+        if self.seeds == 0
+            || self.threads == 0
+            || self.envs.is_empty()
+            || self.groups.is_empty()
+            || self.groups.iter().any(|g| g.seeds == Some(0))
+        {
             return Err(CliError::input("a sweep needs at least one algorithm, one env, one seed and one thread per run"));
         }
         if self.threads > crate::cmd::MAX_THREADS {
             return Err(CliError::input(format!("--threads must lie in 1..={}, got {}", crate::cmd::MAX_THREADS, self.threads)));
         }
         const MAX_RUNS: u64 = 100_000;
-        let n = (self.envs.len() as u64).checked_mul(self.groups.len() as u64).and_then(|n| n.checked_mul(self.seeds));
+        let per_env = (0..self.groups.len()).try_fold(0u64, |n, g| n.checked_add(self.group_seeds(g)));
+        let n = per_env.and_then(|n| n.checked_mul(self.envs.len() as u64));
         if n.is_none_or(|n| n > MAX_RUNS) {
             return Err(CliError::input(format!("the sweep has more than {MAX_RUNS} runs")));
         }
@@ -302,7 +350,7 @@ pub(super) fn plan_from_args(a: &SweepArgs) -> Result<SweepPlan, CliError> {
             }
             let mut s = sets.clone();
             s.extend(combo.iter().map(|(k, v)| format!("{k}={v}")));
-            groups.push(GroupSpec { label, key, algo: algo.clone(), preset: preset.clone(), steps, sets: s, paper: None });
+            groups.push(GroupSpec { label, key, algo: algo.clone(), preset: preset.clone(), steps, sets: s, paper: None, seeds: None });
         }
     }
     Ok(SweepPlan {
@@ -311,5 +359,8 @@ pub(super) fn plan_from_args(a: &SweepArgs) -> Result<SweepPlan, CliError> {
         seeds: a.seeds.or(req.seeds).unwrap_or(3),
         threads: a.threads.or(req.threads).unwrap_or(1),
         groups,
+        order: RunOrder::default(),
+        evals: vec![],
+        eval_episodes: None,
     })
 }

@@ -1,6 +1,7 @@
 //! One run of a sweep ([`run_task`]: the same code on every backend) and the local backend's
 //! process pool.
 
+use super::plan::RunOrder;
 use super::{RunSpec, SweepPlan};
 use crate::CliError;
 use std::collections::VecDeque;
@@ -113,6 +114,54 @@ pub fn run_task(plan: &SweepPlan, run: &RunSpec, out: &Path, exe: &Path) -> Resu
     Ok(TaskOutcome::Finished { resumed_from, wall_s: started.elapsed().as_secs_f64() })
 }
 
+/// Evaluates the finished `run` on each of the plan's `evals` it has no result for yet
+/// (`crest-rl eval --run runs/<name> --env ID --json`, written atomically to
+/// `runs/<name>/eval-<ID>.json`). A failed evaluation writes nothing, appends its message to
+/// `logs/<name>.log` and is returned as `(id, why)`: the run stays finished, and the next
+/// `sweep --resume` tries again.
+pub fn run_evals(plan: &SweepPlan, run: &RunSpec, out: &Path, exe: &Path) -> Vec<(String, String)> {
+    let dir = out.join("runs").join(&run.name);
+    let mut failed = Vec::new();
+    for id in &plan.evals {
+        let path = dir.join(SweepPlan::eval_file(id));
+        if path.is_file() {
+            continue;
+        }
+        let mut argv = vec!["eval".to_string(), "--run".into(), dir.display().to_string(), "--env".into(), id.clone(), "--json".into()];
+        if let Some(n) = plan.eval_episodes {
+            argv.extend(["--episodes".into(), n.to_string()]);
+        }
+        let result = Command::new(exe)
+            .args(&argv)
+            .stdin(Stdio::null())
+            .output()
+            .map_err(|e| format!("cannot start crest-rl eval: {e}"))
+            .and_then(|o| match o.status.success() {
+                true => Ok(o.stdout),
+                false => Err(format!("{} ({})", String::from_utf8_lossy(&o.stderr).trim(), o.status)),
+            })
+            .and_then(|json| crest_runlog::write_atomic(&path, &json).map_err(|e| format!("cannot write {}: {e}", path.display())));
+        if let Err(why) = result {
+            let log = out.join("logs").join(format!("{}.log", run.name));
+            if let Ok(mut f) = std::fs::OpenOptions::new().create(true).append(true).open(&log) {
+                use std::io::Write;
+                let _ = writeln!(f, "eval on {id} failed: {why}");
+            }
+            failed.push((id.clone(), why));
+        }
+    }
+    failed
+}
+
+/// The runs of `todo` whose evaluations are incomplete although their training finished.
+pub(super) fn missing_evals(plan: &SweepPlan, out: &Path, runs: &[RunSpec]) -> Vec<RunSpec> {
+    runs.iter()
+        .filter(|r| is_finished(out, r))
+        .filter(|r| plan.evals.iter().any(|id| !out.join("runs").join(&r.name).join(SweepPlan::eval_file(id)).is_file()))
+        .cloned()
+        .collect()
+}
+
 /// Waits for a `train` child; once this process is asked to stop, asks the child too
 /// (SIGTERM: it writes a resume checkpoint and exits), so a stop sent to the sweep alone
 /// reaches its runs. A Ctrl-C at a terminal reaches them directly as well.
@@ -146,7 +195,10 @@ fn cost(plan: &SweepPlan, r: &RunSpec) -> f64 {
 
 /// The local backend: `jobs` runs at a time, each a `train` child process. Returns the failed runs.
 pub(super) fn run_local(plan: &SweepPlan, out: &Path, mut todo: Vec<RunSpec>, jobs: usize) -> Result<Vec<String>, CliError> {
-    todo.sort_by(|x, y| cost(plan, y).total_cmp(&cost(plan, x)).then(x.index.cmp(&y.index)));
+    match plan.order {
+        RunOrder::LongestFirst => todo.sort_by(|x, y| cost(plan, y).total_cmp(&cost(plan, x)).then(x.index.cmp(&y.index))),
+        RunOrder::SeedMajor => todo.sort_by_key(|r| (r.seed, r.group, r.index)),
+    }
     let total = todo.len();
     let exe = exe()?;
     let queue = Mutex::new(VecDeque::from(todo));
@@ -162,8 +214,12 @@ pub(super) fn run_local(plan: &SweepPlan, out: &Path, mut todo: Vec<RunSpec>, jo
                     }
                     let Some(run) = queue.lock().expect("queue").pop_front() else { break };
                     let r = run_task(plan, &run, out, &exe);
+                    let evals = if r.is_ok() { run_evals(plan, &run, out, &exe) } else { vec![] };
                     let mut d = done.lock().expect("counter");
                     *d += 1;
+                    for (id, why) in &evals {
+                        eprintln!("[{}/{total}] {}: evaluation on {id} failed: {why}", *d, run.name);
+                    }
                     match r {
                         Ok(o) => eprintln!("[{}/{total}] {}: {o} (elapsed {:.0} s)", *d, run.name, t0.elapsed().as_secs_f64()),
                         Err(e) => {

@@ -117,7 +117,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
     let (steps, seed, from) = (plan.run.steps, plan.run.seed, resume.as_ref().map(|(_, m)| m));
     let result = match (&mut learner, &plan.learner) {
         (Learner::Off(agent), LearnerPlan::OffPolicy { lp, sampler, .. }) => {
-            let mut sampler = crest_algo::sampler::make(sampler);
+            let mut sampler = crest_algo::sampler::make(sampler, lp.batch_size, lp.planned_updates(steps));
             let parts = LoopParts { envs: &mut envs, eval_env: eval_env.as_mut(), sampler: sampler.as_mut(), hooks: &mut hooks };
             off_policy::train_from(agent.as_mut(), parts, lp, steps, seed, from)
         }
@@ -168,6 +168,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         selection_s: s.sampler.map(|x| x.selection_s),
         selection_share: s.sampler.map(|x| x.selection_s / s.wall_s.max(1e-9)),
         coreset_refreshes: s.sampler.map(|x| x.refreshes),
+        cpu: crate::cmd::common::cpu_description(),
     };
     dir.write_atomic("summary.json", &crest_runlog::to_json(&summary)).map_err(io)?;
     eprintln!(
