@@ -52,7 +52,8 @@ impl RunSummary {
     }
 }
 
-/// A learning curve: `(total_steps, episode_reward, success_rate)` per progress row.
+/// A learning curve: `(total_steps, episode_reward, success_rate)` per progress row, and where
+/// the log has them, the gradient updates and the wall time so far.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Curve {
     /// Env steps of each row.
@@ -61,6 +62,10 @@ pub struct Curve {
     pub reward: Vec<f64>,
     /// Success rate over the last 100 episodes at each row.
     pub success: Vec<f64>,
+    /// Gradient updates so far at each row (NaN where the log has no `updates` column).
+    pub updates: Vec<f64>,
+    /// Wall time since the run started at each row [s] (the `total_time` column; NaN where absent).
+    pub time: Vec<f64>,
 }
 
 /// Reads a `progress.csv` in our schema or the paper's (see [`parse_curve`]).
@@ -77,6 +82,7 @@ pub fn parse_curve(text: &str, name: &str) -> Result<Curve, String> {
     let header: Vec<&str> = lines.next().ok_or_else(|| format!("{name} is empty"))?.split(',').collect();
     let col = |col: &str| header.iter().position(|h| *h == col).ok_or_else(|| format!("{name} has no `{col}` column"));
     let (si, ri, ci) = (col("total_steps")?, col("episode_reward")?, col("success_rate")?);
+    let (ui, ti) = (col("updates").ok(), col("total_time").ok());
     let mut c = Curve::default();
     for (k, line) in lines.enumerate().filter(|(_, l)| !l.trim().is_empty()) {
         let f: Vec<&str> = line.split(',').collect();
@@ -87,6 +93,8 @@ pub fn parse_curve(text: &str, name: &str) -> Result<Curve, String> {
         c.steps.push(num(si)?);
         c.reward.push(num(ri)?);
         c.success.push(num(ci)?);
+        c.updates.push(ui.map_or(Ok(f64::NAN), num)?);
+        c.time.push(ti.map_or(Ok(f64::NAN), num)?);
     }
     Ok(c)
 }

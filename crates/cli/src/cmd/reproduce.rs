@@ -8,7 +8,7 @@
 
 use crate::CliError;
 use crate::args::{ReproduceArgs, SweepArgs};
-use crate::cmd::sweep::{self, GroupSpec, PaperRow, RunOrder, SweepPlan};
+use crate::cmd::sweep::{self, Comparison, GroupSpec, PaperRow, RunOrder, SweepPlan};
 
 /// The groups of a reproduce preset, with the paper's published numbers (baselines.md, "The
 /// paper's experiment").
@@ -75,6 +75,7 @@ fn plan(preset: &str, env: &str, seeds: u64) -> Result<SweepPlan, CliError> {
         groups,
         order: Default::default(),
         evals: vec![],
+        comparison: None,
         eval_episodes: None,
     })
 }
@@ -139,6 +140,10 @@ fn study(preset: &str, env: &str, seeds: u64) -> SweepPlan {
         groups,
         order: RunOrder::SeedMajor,
         evals: vec![held_out.to_string(), format!("metadrive:{held_out}")],
+        comparison: Some(Comparison {
+            arm: "ddpg-s".into(),
+            against: ["ddpg", "ddpg-u64", "ddpg-r64", "ddpg-laber", "ddpg-per"].map(String::from).to_vec(),
+        }),
         eval_episodes: smoke.then_some(1),
     }
 }
@@ -159,6 +164,11 @@ pub fn run(a: ReproduceArgs) -> Result<(), CliError> {
             return Err(CliError::input(format!("--arms: preset {} has no arm `{bad}` (its arms: {})", a.preset, known.join(", "))));
         }
         plan.groups.retain(|g| a.arms.contains(&g.key));
+        // The comparison keeps the controls that are left; without its arm there is none.
+        if let Some(c) = &mut plan.comparison {
+            c.against.retain(|k| a.arms.contains(k));
+        }
+        plan.comparison = plan.comparison.take().filter(|c| a.arms.contains(&c.arm) && !c.against.is_empty());
     }
     plan.check()?;
     if a.out.join("sweep.toml").exists() && SweepPlan::load(&a.out)? != plan {

@@ -20,7 +20,7 @@ mod plan;
 pub mod report;
 mod task;
 
-pub use plan::{GroupSpec, PaperRow, RunOrder, RunSpec, SweepPlan};
+pub use plan::{Comparison, GroupSpec, PaperRow, RunOrder, RunSpec, SweepPlan};
 
 use crate::CliError;
 use crate::args::{SweepArgs, SweepBackend};

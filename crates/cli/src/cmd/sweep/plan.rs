@@ -47,6 +47,16 @@ pub struct GroupSpec {
     pub seeds: Option<u64>,
 }
 
+/// A focused comparison: one configuration against its controls, by group key.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Comparison {
+    /// The configuration under test (e.g. `ddpg-s`).
+    pub arm: String,
+    /// The configurations it is compared with, the first being the main one (e.g. `ddpg`).
+    pub against: Vec<String>,
+}
+
 /// The order in which the local backend starts a sweep's runs.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -87,6 +97,10 @@ pub struct SweepPlan {
     /// and on real MetaDrive (`metadrive:ID`).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub evals: Vec<String>,
+    /// One configuration compared with each of its controls in the report (P(arm > control) on
+    /// every score, the power statement); without it the report compares every pair.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub comparison: Option<Comparison>,
     /// Episodes of each of those evaluations (default: `eval`'s, one per scenario).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub eval_episodes: Option<usize>,
@@ -204,6 +218,11 @@ impl SweepPlan {
                     g.key
                 )));
             }
+        }
+        if let Some(c) = &self.comparison
+            && let Some(k) = std::iter::once(&c.arm).chain(&c.against).find(|k| !self.groups.iter().any(|g| &g.key == *k))
+        {
+            return Err(CliError::input(format!("the sweep's comparison names `{k}`, which is none of its groups' keys")));
         }
         let mut names: Vec<String> = self.runs().into_iter().map(|r| r.name).collect();
         names.sort();
@@ -361,6 +380,7 @@ pub(super) fn plan_from_args(a: &SweepArgs) -> Result<SweepPlan, CliError> {
         groups,
         order: RunOrder::default(),
         evals: vec![],
+        comparison: None,
         eval_episodes: None,
     })
 }

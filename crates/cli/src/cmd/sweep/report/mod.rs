@@ -4,6 +4,7 @@
 //! IQM sample-efficiency curves, performance profiles; reference logs in their own panel).
 
 mod figures;
+mod study;
 
 use super::{RunSpec, SweepPlan};
 use crate::CliError;
@@ -95,6 +96,17 @@ struct EnvStats {
     confidence: f64,
     groups: Vec<GroupStats>,
     improvement: Vec<Improvement>,
+    /// Deterministic success of the final policies on each evaluation env (`evals`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    held_out: Vec<study::HeldOut>,
+    /// The focused comparison's P(arm > control) and Δ IQM on every score.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    versus: Vec<study::Versus>,
+    /// Seeds needed against the first control.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    power: Option<study::Power>,
+    /// Wall time and selection share per configuration.
+    cost: Vec<study::Cost>,
 }
 
 fn ci(e: &Estimate, d: usize) -> String {
@@ -214,7 +226,7 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
         // Probability of improvement.
         let mut improvement = Vec::new();
         let ready: Vec<&GroupStats> = groups.iter().filter(|g| g.runs > 0).collect();
-        if ready.len() > 1 {
+        if ready.len() > 1 && plan.comparison.is_none() {
             let _ = writeln!(md, "\n### Probability of improvement ({})\n", primary.name());
             let _ = writeln!(
                 md,
@@ -228,22 +240,18 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
             // X is the later-listed configuration (a variant against its baseline: DDPG-S > DDPG).
             for (i, y) in ready.iter().enumerate() {
                 for x in &ready[i + 1..] {
+                    let runs = (x.runs, y.runs);
+                    let verdict = study::verdict(&x.label, &y.label, runs, None);
+                    if runs.0 < study::MIN_RUNS_FOR_VERDICT || runs.1 < study::MIN_RUNS_FOR_VERDICT {
+                        let _ = writeln!(md, "| {} | {} | – | {verdict} |", x.label, y.label);
+                        sentences.push(format!("- {} against {}: {verdict}.", x.label, y.label));
+                        continue;
+                    }
                     let p = boot.probability_of_improvement(std::slice::from_ref(&x.scores), std::slice::from_ref(&y.scores));
-                    let verdict = if p.lo > 0.5 {
-                        format!("{} beats {}", x.label, y.label)
-                    } else if p.hi < 0.5 {
-                        format!("{} beats {}", y.label, x.label)
-                    } else {
-                        "no detectable difference".to_string()
-                    };
+                    let verdict = study::verdict(&x.label, &y.label, runs, Some(&p));
                     let _ = writeln!(md, "| {} | {} | {} | {verdict} |", x.label, y.label, ci(&p, 2));
-                    let how = if p.lo > 0.5 || p.hi < 0.5 {
-                        "the interval excludes 0.5"
-                    } else {
-                        "the interval contains 0.5, so this is not settled"
-                    };
                     sentences.push(format!(
-                        "- {} > {} with probability {:.2} [{:.2}, {:.2}] over {} and {} seeds: {how}.",
+                        "- P({} > {}) = {:.2} [{:.2}, {:.2}] over {} and {} seeds: {verdict}.",
                         x.label, y.label, p.point, p.lo, p.hi, x.runs, y.runs
                     ));
                     improvement.push(Improvement { x: x.label.clone(), y: y.label.clone(), metric: primary, probability: p });
@@ -254,6 +262,10 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
                 let _ = writeln!(md, "{s}");
             }
         }
+        let held_out = study::held_out(&mut md, plan, out, &env_runs, &boot);
+        let versus = if primary == Metric::Success { study::comparisons(&mut md, plan, &groups, &held_out, &boot) } else { vec![] };
+        let power = study::power(&mut md, &versus);
+        let cost = study::cost(&mut md, plan, &summaries);
         // Figures.
         let curves: Vec<Vec<Curve>> = (0..plan.groups.len())
             .map(|g| {
@@ -374,7 +386,17 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
             write_figure(out, name, fig)?;
             let _ = writeln!(md, "![{name}]({name}.png)\n\n*{caption}*\n");
         }
-        all_stats.push(EnvStats { env: env.clone(), bootstrap_reps: reps, confidence: 0.95, groups, improvement });
+        all_stats.push(EnvStats {
+            env: env.clone(),
+            bootstrap_reps: reps,
+            confidence: 0.95,
+            groups,
+            improvement,
+            held_out,
+            versus,
+            power,
+            cost,
+        });
     }
     let _ = writeln!(
         md,
