@@ -574,3 +574,62 @@ fn sweep_trace_and_output_bad_inputs_found_by_the_adversarial_sweep_are_refused(
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Issue 23's acceptance: the study's arms at a smoke size (2 seeds, 3,000 steps; PPO 4,000)
+/// write every report section, the real-MetaDrive column included, and `--report-only`
+/// rebuilds `stats.json` byte for byte. Two seeds are too few for any verdict to count.
+#[test]
+fn the_study_at_smoke_size_writes_every_section_and_scores_on_real_metadrive() {
+    venv_python();
+    let out = tmp("study-smoke");
+    let o = run(&["reproduce", "--preset", "study-smoke", "--seeds", "2", "--jobs", "2", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let arms = ["ddpg", "ddpg-s", "ddpg-u64", "ddpg-r64", "ddpg-laber", "ddpg-per", "td3", "td3-s", "ppo"];
+    let mut names: Vec<String> = arms.iter().flat_map(|a| (0..2).map(move |s| format!("{a}-s{s}"))).collect();
+    names.sort();
+    assert_eq!(entries(&out.join("runs")), names);
+    for r in &names {
+        let d = out.join("runs").join(r);
+        let real: serde_json::Value = serde_json::from_str(&read(&d.join("eval-metadrive_MetaDrive-Tut-HeldOut-v0.json"))).unwrap();
+        assert_eq!((real["env"].as_str(), real["episodes"].as_u64()), (Some("metadrive:MetaDrive-Tut-HeldOut-v0"), Some(1)), "{r}: {real}");
+        assert!(d.join("eval-MetaDrive-Tut-HeldOut-v0.json").is_file(), "{r}");
+        let config = read(&d.join("config.toml"));
+        if r.starts_with("ddpg-laber") {
+            assert!(config.contains("kind = \"laber\"") && config.contains("batch_size = 64"), "{config}");
+        }
+        if r.starts_with("ddpg-per") {
+            assert!(config.contains("kind = \"per\""), "{config}");
+        }
+    }
+    let md = read(&out.join("results.md"));
+    for needle in [
+        "### Deterministic success of the final policy on `MetaDrive-Tut-HeldOut-v0`",
+        "### Deterministic success of the final policy on `metadrive:MetaDrive-Tut-HeldOut-v0`",
+        "### DDPG-S against each control",
+        "| final training success (the paper's metric) | DDPG-LaBER | 2, 2 |",
+        "| held-out success on `metadrive:MetaDrive-Tut-HeldOut-v0` | DDPG-PER | 2, 2 |",
+        "### How many seeds settle DDPG-S against DDPG",
+        "the question is not settled",
+        "### Cost per configuration",
+        "iqm_success_samples.png",
+        "iqm_success_time.png",
+    ] {
+        assert!(md.contains(needle), "results.md lacks `{needle}`:\n{md}");
+    }
+    // Two seeds decide nothing: no row may claim an unqualified win.
+    assert!(!md.contains("(the interval excludes 0.5)"), "{md}");
+    let stats: serde_json::Value = serde_json::from_str(&read(&out.join("stats.json"))).unwrap();
+    let env = &stats[0];
+    assert_eq!(env["held_out"].as_array().unwrap().len(), 2, "{env}");
+    // Five controls × (training success + two held-out envs).
+    assert_eq!(env["versus"].as_array().unwrap().len(), 15, "{env}");
+    assert!(env["power"]["settled"].as_str().unwrap().starts_with("not settled"), "{env}");
+    for f in ["iqm_success_samples.png", "iqm_success_time.png", "profile_success.png"] {
+        assert!(out.join(f).is_file(), "{f}");
+    }
+    let before = read(&out.join("stats.json"));
+    let again = run(&["reproduce", "--preset", "study-smoke", "--seeds", "2", "--report-only", "--out", out.to_str().unwrap()]);
+    assert!(again.status.success(), "{}", String::from_utf8_lossy(&again.stderr));
+    assert_eq!(read(&out.join("stats.json")), before, "--report-only changed stats.json");
+    let _ = std::fs::remove_dir_all(out);
+}

@@ -40,6 +40,37 @@ struct View<'a> {
     cs: usize,
 }
 
+thread_local! {
+    /// Floating-point operations of the products this thread asked for (2·m·n·k each).
+    static FLOPS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
+/// The floating-point operations (2·m·n·k per product) of every matrix product the calling
+/// thread has asked for so far, whichever threads computed the pieces. The difference of two
+/// readings is the product FLOPs of the work between them: a training step's FLOP floor is
+/// that count divided by [`sgemm_peak`].
+pub fn flops() -> u64 {
+    FLOPS.with(|f| f.get())
+}
+
+/// The measured sgemm rate of this machine [FLOP/s]: the best of `reps` timed `n×n×n`
+/// products through the same kernels (and [`threads`]) as training, after one untimed call.
+/// The paper-size update's products are smaller (256×261×256), so its ratio to this floor
+/// includes their lower efficiency: that is the point of the ratio.
+pub fn sgemm_peak(n: usize, reps: usize) -> f64 {
+    let a: Vec<f32> = (0..n * n).map(|i| ((i * 7919 % 1000) as f32 - 500.0) / 1000.0).collect();
+    let mut out = vec![0.0f32; n * n];
+    x_wt(n, n, n, &a, &a, &mut out);
+    let best = (0..reps.max(1))
+        .map(|_| {
+            let t = std::time::Instant::now();
+            x_wt(n, n, n, &a, &a, &mut out);
+            t.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min);
+    2.0 * (n * n * n) as f64 / best.max(1e-12)
+}
+
 /// `dst[m×n] (=|+=) lhs[m×k] · rhs[k×n]`, with `dst` row-major and contiguous.
 fn product(m: usize, n: usize, k: usize, dst: &mut [f32], accumulate: bool, lhs: View, rhs: View) {
     assert!(dst.len() >= m * n, "dst too small");
@@ -55,6 +86,7 @@ fn product(m: usize, n: usize, k: usize, dst: &mut [f32], accumulate: bool, lhs:
     let need = |v: &View, r: usize, c: usize| (r - 1) * v.rs + (c - 1) * v.cs < v.data.len();
     assert!(need(&lhs, m, k), "lhs too small");
     assert!(need(&rhs, k, n), "rhs too small");
+    FLOPS.with(|f| f.set(f.get() + 2 * (m * n * k) as u64));
     split(m, n, k, Dst(dst.as_mut_ptr()), n, accumulate, lhs, rhs);
 }
 

@@ -122,6 +122,20 @@ impl TrainConfig {
     fn bare(run: RunSection, env: BTreeMap<String, String>) -> TrainConfig {
         TrainConfig { run, env, off_policy: None, on_policy: None, ddpg: None, td3: None, sac: None, ppo: None, sampler: None }
     }
+
+    /// Transitions in each gradient update's batch: `sampler.coreset_size` under CREST,
+    /// `ppo.batch_size` for PPO (its last minibatch of a pass may be smaller unless dropped),
+    /// `loop.batch_size` otherwise (LaBER's scored large batch is not trained on). `None` when
+    /// the config has no learner section.
+    pub fn gradient_batch(&self) -> Option<usize> {
+        if let Some(ppo) = &self.ppo {
+            return Some(ppo.batch_size);
+        }
+        match &self.sampler {
+            Some(s) if s.kind == SamplerKind::Crest => Some(s.coreset_size),
+            _ => self.off_policy.as_ref().map(|l| l.batch_size),
+        }
+    }
 }
 
 /// The configuration `preset` gives `algo` on `env`; `None` for an unknown preset.
@@ -402,5 +416,18 @@ mod tests {
         assert_eq!(default_preset("MetaDrive-Tut-Hard-v0"), "paper");
         assert_eq!(default_preset("gym:Pendulum-v1"), "zoo");
         assert_eq!(default_preset("metadrive:MetaDrive-Tut-Hard-v0"), "paper");
+    }
+
+    /// The samples each update trains on: DDPG-S's coreset of 64, DDPG's batch of 256, PPO's minibatch of 256.
+    #[test]
+    fn gradient_batch_names_what_the_gradient_sees() {
+        let env = "MetaDrive-Tut-Hard-v0";
+        assert_eq!(preset("paper", Algo::DdpgS, env).unwrap().gradient_batch(), Some(64));
+        assert_eq!(preset("paper", Algo::Ddpg, env).unwrap().gradient_batch(), Some(256));
+        assert_eq!(preset("paper", Algo::Ppo, env).unwrap().gradient_batch(), Some(256));
+        let mut laber = preset("paper", Algo::Ddpg, env).unwrap();
+        laber.sampler.as_mut().unwrap().kind = SamplerKind::Laber;
+        laber.off_policy.as_mut().unwrap().batch_size = 64;
+        assert_eq!(laber.gradient_batch(), Some(64));
     }
 }

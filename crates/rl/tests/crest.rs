@@ -402,6 +402,10 @@ impl CoresetCritic for Toy {
         y.clear();
         y.resize(batch.size, 0.0);
     }
+    fn td_errors(&mut self, batch: &Batch, out: &mut Vec<f32>) {
+        out.clear();
+        out.resize(batch.size, 0.0);
+    }
     fn critic_loss(&mut self, batch: &Batch, y: &[f32], grad: Option<&mut Vec<f32>>) -> Option<f32> {
         if y.len() != batch.size {
             return None;

@@ -11,8 +11,6 @@ use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 use std::time::Instant;
 
-/// The DDPG update of spec/nn.md: actor 259→h→h→2 (tanh), critic 261→h→h→1, Adam on both,
-/// Polyak on both targets, one random batch reused.
 /// Largest `bench update --batch` [rows].
 const MAX_BENCH_BATCH: usize = 65_536;
 /// Largest `bench coreset --n` [points]: its distance matrix is n × n floats (1.6 GB here).
@@ -20,6 +18,13 @@ const MAX_BENCH_SET: usize = 20_000;
 /// Largest `bench coreset --dim`.
 const MAX_BENCH_DIM: usize = 65_536;
 
+/// Side of the square products that measure the machine's sgemm peak.
+const PEAK_N: usize = 1024;
+
+/// The paper's DDPG update: actor 259→h→h→2 (tanh), critic 261→h→h→1, Adam on both, Polyak
+/// on both targets, one random batch reused. Prints the median time per update, its product
+/// FLOPs (counted, not estimated), this machine's measured sgemm peak, and their ratio: the
+/// update's time over its FLOP floor.
 pub fn update(a: BenchUpdateArgs) -> Result<(), CliError> {
     if a.hidden == 0 || a.batch == 0 || a.iters == 0 {
         return Err(CliError::input("--hidden, --batch and --iters must be positive"));
@@ -47,7 +52,10 @@ pub fn update(a: BenchUpdateArgs) -> Result<(), CliError> {
         index: (0..n).collect(),
     };
     let mut urng = rng_stream(0, 3);
-    for _ in 0..20 {
+    let f0 = crest_nn::matmul::flops();
+    agent.update(&batch, &mut urng);
+    let flops = crest_nn::matmul::flops() - f0;
+    for _ in 0..19 {
         agent.update(&batch, &mut urng);
     }
     let mut times: Vec<f64> = (0..a.iters)
@@ -59,17 +67,25 @@ pub fn update(a: BenchUpdateArgs) -> Result<(), CliError> {
         .collect();
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
+    let peak = crest_nn::matmul::sgemm_peak(PEAK_N, 5);
+    let floor_us = flops as f64 / peak * 1e6;
+    let cpu = crate::cmd::common::cpu_description().unwrap_or_else(|| "unknown CPU".into());
     if a.json {
-        println!(
-            "{}",
-            serde_json::json!({"median_us": median, "hidden": a.hidden, "batch": a.batch, "threads": a.threads, "iters": a.iters})
-        );
+        let json = serde_json::json!({
+            "median_us": median, "hidden": a.hidden, "batch": a.batch, "threads": a.threads, "iters": a.iters,
+            "flops": flops, "sgemm_gflops": peak / 1e9, "floor_us": floor_us, "floor_ratio": median / floor_us, "cpu": cpu,
+        });
+        println!("{json}");
     } else {
         println!(
-            "DDPG update, obs 259, action 2, hidden {h}-{h}, batch {}: median {median:.0} µs over {} updates ({} thread(s))",
+            "DDPG update, obs 259, action 2, hidden {h}-{h}, batch {}: median {median:.0} µs over {} updates ({} thread(s)); \
+             {:.3} GFLOP of products, sgemm peak {:.1} GFLOP/s ({PEAK_N}³), floor {floor_us:.0} µs, {:.2}× the floor; {cpu}",
             a.batch,
             a.iters,
             a.threads,
+            flops as f64 / 1e9,
+            peak / 1e9,
+            median / floor_us,
             h = a.hidden
         );
     }
@@ -126,16 +142,31 @@ pub fn coreset(a: BenchCoresetArgs) -> Result<(), CliError> {
     }
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
+    // The selection's floor: its upper-triangle Gram (n(n+1)/2 dot products of length dim) at
+    // this machine's sgemm peak; the kNN, the greedy and the weights add no products.
+    let flops = (a.n * (a.n + 1) / 2 * a.dim * 2) as u64;
+    let peak = crest_nn::matmul::sgemm_peak(PEAK_N, 5);
+    let floor_ms = flops as f64 / peak * 1e3;
+    let cpu = crate::cmd::common::cpu_description().unwrap_or_else(|| "unknown CPU".into());
     if a.json {
         let json = serde_json::json!({
             "median_ms": median, "min_ms": times[0], "runs": a.runs, "n": a.n, "dim": a.dim, "k": a.k,
             "path": format!("{path:?}"), "gain": sel.gain, "evaluations": sel.evaluations, "indices": sel.indices, "weights": sel.weights,
+            "flops": flops, "sgemm_gflops": peak / 1e9, "floor_ms": floor_ms, "floor_ratio": median / floor_ms, "cpu": cpu,
         });
         println!("{json}");
     } else {
         println!(
-            "coreset selection, n {} dim {} k {}: median {median:.2} ms, min {:.2} ms over {} runs (1 thread, {path:?} Gram; gain {:.4})",
-            a.n, a.dim, a.k, times[0], a.runs, sel.gain
+            "coreset selection, n {} dim {} k {}: median {median:.2} ms, min {:.2} ms over {} runs (1 thread, {path:?} Gram; gain {:.4}); \
+             Gram floor {floor_ms:.1} ms at the sgemm peak {:.1} GFLOP/s, {:.2}× the floor; {cpu}",
+            a.n,
+            a.dim,
+            a.k,
+            times[0],
+            a.runs,
+            sel.gain,
+            peak / 1e9,
+            median / floor_ms
         );
     }
     Ok(())

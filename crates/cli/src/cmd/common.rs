@@ -142,5 +142,11 @@ pub fn cpu_description() -> Option<String> {
     let model = field("model name")?;
     let flags: Vec<&str> = field("flags").unwrap_or_default().split_whitespace().collect();
     let ext: Vec<&str> = ["avx2", "avx512f", "amx_tile"].into_iter().filter(|f| flags.contains(f)).collect();
-    Some(format!("{model} ({})", if ext.is_empty() { "no avx2".to_string() } else { ext.join(", ") }))
+    // One model name covers several cores ("AMD EPYC" has been Zen 3, 4 and 5): the family and
+    // model numbers tell them apart.
+    let id = match (field("cpu family"), field("model")) {
+        (Some(f), Some(m)) => format!("family {f} model {m}; "),
+        _ => String::new(),
+    };
+    Some(format!("{model} ({id}{})", if ext.is_empty() { "no avx2".to_string() } else { ext.join(", ") }))
 }

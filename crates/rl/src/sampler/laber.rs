@@ -160,6 +160,40 @@ mod tests {
         for (&j, &w) in l.picked.iter().zip(&l.weight) {
             assert!((w as f64 - (1.0 / p[j]) / max_inv).abs() < 1e-6);
         }
-        assert!(l.weight.iter().any(|&w| w == 1.0));
+        assert!(l.weight.contains(&1.0));
+    }
+
+    /// The loop's path: `prepare` scores a uniform large batch of mul × batch with the agent's
+    /// own TD errors, `sample` hands over the drawn transitions of the buffer with their weights.
+    #[test]
+    fn prepare_scores_the_large_batch_with_the_critics_td_errors() {
+        use crate::algo::{Ddpg, DdpgConfig};
+        let mut rng = crate::rng_stream(0, 0);
+        let cfg = DdpgConfig { hidden: vec![8, 8], ..DdpgConfig::default() };
+        let mut agent = Ddpg::new(cfg, 3, &crest_env::BoxSpace::uniform(1, -1.0, 1.0), &mut rng);
+        let mut buffer = ReplayBuffer::new(500, 3, 1);
+        for k in 0..300 {
+            let x = [k as f32 / 300.0, (k % 7) as f32 - 3.0, (k % 3) as f32];
+            buffer.push(&x, &[((k % 5) as f32 - 2.0) / 2.0], (k % 11) as f32 - 5.0, &x, k % 50 == 0);
+        }
+        let mut l = Laber::new(4, LaberWeights::Mean, 16);
+        let mut srng = ChaCha8Rng::seed_from_u64(5);
+        l.prepare(&buffer, &mut agent, &mut srng).unwrap();
+        assert_eq!((l.large.size, l.td.len(), l.picked.len()), (64, 64, 16));
+        let mut td = Vec::new();
+        agent.coreset().unwrap().td_errors(&l.large, &mut td);
+        assert_eq!(td, l.td, "the scores are the critic's TD errors on the large batch");
+        let mean = td.iter().map(|d| d.abs() as f64 + LABER_EPS).sum::<f64>() / 64.0;
+        let mut batch = Batch::default();
+        l.sample(&buffer, 16, &mut srng, &mut batch);
+        let mut expect = Batch::default();
+        buffer.gather(&l.index, &mut expect);
+        for (k, &j) in l.picked.iter().enumerate() {
+            assert_eq!(batch.index[k], l.large.index[j]);
+            assert_eq!(batch.obs[3 * k..3 * k + 3], expect.obs[3 * k..3 * k + 3]);
+            let w = mean / (td[j].abs() as f64 + LABER_EPS);
+            assert!((batch.weight[k] as f64 - w).abs() < 1e-5 * w, "weight {k}");
+        }
+        assert!(l.stats.selection_s > 0.0);
     }
 }

@@ -123,7 +123,11 @@ impl Prioritized {
     /// Gives every transition pushed since the last call the largest priority so far.
     fn sync(&mut self, buffer: &ReplayBuffer) {
         if self.tree.leaves < buffer.capacity() {
-            self.tree = SumTree::new(buffer.capacity());
+            // Grown once: on the first call, or after `import` sized the tree to what was saved.
+            let old = std::mem::replace(&mut self.tree, SumTree::new(buffer.capacity()));
+            for i in (0..old.leaves).filter(|&i| old.get(i) > 0.0) {
+                self.tree.set(i, old.get(i));
+            }
         }
         let cap = buffer.capacity() as u64;
         let fresh = buffer.pushed().saturating_sub(self.synced).min(cap);
@@ -232,5 +236,59 @@ mod tests {
         assert_eq!((count[1], count[6]), (0, 0), "zero leaves are never drawn");
         // Prefix boundaries by hand: [0, 0.5) → 0, [0.5, 2.5) → 2, [2.5, 3.5) → 3, …
         assert_eq!([t.find(0.0), t.find(0.49), t.find(0.5), t.find(2.49), t.find(2.5), t.find(3.6), t.find(7.7)], [0, 0, 2, 2, 3, 4, 5]);
+    }
+
+    fn push(buffer: &mut ReplayBuffer, n: usize) {
+        for k in 0..n {
+            let x = buffer.pushed() as f32 + k as f32;
+            buffer.push(&[x], &[0.0], 0.0, &[x], false);
+        }
+    }
+
+    /// Algorithm 1, line 6: a new transition enters with the largest priority so far, also
+    /// after the buffer wraps onto old slots; priorities follow |δ| + ε to the power α; and a
+    /// sampler saved and restored mid-run draws exactly what the uninterrupted one draws.
+    #[test]
+    fn new_transitions_get_the_max_priority_and_a_restored_sampler_draws_the_same() {
+        let mut buffer = ReplayBuffer::new(100, 1, 1);
+        let mut per = Prioritized::new(0.5, 0.4, 0.01, 1_000);
+        push(&mut buffer, 60);
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let mut batch = Batch::default();
+        per.sample(&buffer, 8, &mut rng, &mut batch);
+        assert!(batch.index.iter().all(|&i| i < 60) && batch.weight.iter().all(|&w| w == 1.0), "equal priorities: weight 1");
+        // δ = 3 for the batch: p = (3 + 0.01)^0.5; the rest keep the initial max priority 1.
+        per.after_update(&batch, Some(&[3.0; 8]));
+        let p = 3.01f64.sqrt();
+        assert!(batch.index.iter().all(|&i| (per.tree.get(i) - p).abs() < 1e-12));
+        assert_eq!(per.max_priority, 3.01);
+        // 50 more wrap the buffer: slots 60–99 and 0–9 get the new maximum, 3.01^0.5.
+        push(&mut buffer, 50);
+        per.sync(&buffer);
+        assert!((60..100).chain(0..10).all(|i| (per.tree.get(i) - p).abs() < 1e-12));
+        assert_eq!(per.synced, 110);
+
+        // Saved while the buffer is far from full (the saved tree is smaller than the buffer).
+        let mut buffer = ReplayBuffer::new(1000, 1, 1);
+        let mut per = Prioritized::new(0.5, 0.4, 0.01, 1_000);
+        push(&mut buffer, 110);
+        per.sample(&buffer, 8, &mut rng, &mut batch);
+        per.after_update(&batch, Some(&[3.0, 0.5, 0.0, 1.0, 2.0, 0.1, 0.2, 4.0]));
+        let mut saved = TensorMap::new();
+        per.export(&mut saved);
+        let mut restored = Prioritized::new(0.5, 0.4, 0.01, 1_000);
+        restored.import(&saved).unwrap();
+        push(&mut buffer, 5);
+        let (mut a, mut b) = (ChaCha8Rng::seed_from_u64(9), ChaCha8Rng::seed_from_u64(9));
+        let (mut ba, mut bb) = (Batch::default(), Batch::default());
+        for round in 0..20 {
+            per.sample(&buffer, 16, &mut a, &mut ba);
+            restored.sample(&buffer, 16, &mut b, &mut bb);
+            assert_eq!((&ba.index, &ba.weight), (&bb.index, &bb.weight), "round {round}");
+            let td: Vec<f32> = (0..16).map(|k| (k + round) as f32 * 0.1).collect();
+            per.after_update(&ba, Some(&td));
+            restored.after_update(&bb, Some(&td));
+        }
+        assert!(ba.weight.iter().any(|&w| w < 1.0), "unequal priorities give weights below 1");
     }
 }

@@ -14,21 +14,71 @@ pub(super) fn metric_slug(m: Metric) -> &'static str {
     }
 }
 
-/// IQM over seeds on a grid of 60 steps per group (of `members`), with a bootstrap band.
-pub(super) fn iqm_curves(plan: &SweepPlan, curves: &[Vec<Curve>], members: &[usize], m: Metric, env: &str, boot: &Bootstrap) -> Figure {
+/// What an IQM curve's x axis counts.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum Axis {
+    /// Env steps (`total_steps`).
+    Steps,
+    /// Transitions the gradients were computed on: the group's gradient batch × updates so far.
+    Samples,
+    /// Wall-clock seconds since the run started, selection included (`total_time`).
+    Time,
+}
+
+impl Axis {
+    pub(super) fn slug(self) -> &'static str {
+        match self {
+            Axis::Steps => "",
+            Axis::Samples => "_samples",
+            Axis::Time => "_time",
+        }
+    }
+    fn label(self) -> &'static str {
+        match self {
+            Axis::Steps => "env steps",
+            Axis::Samples => "samples used in gradients (batch × updates)",
+            Axis::Time => "wall-clock time [s]",
+        }
+    }
+    /// The x value of each row of `c`; `None` when the log lacks the column (or `batch`).
+    fn xs(self, c: &Curve, batch: Option<usize>) -> Option<Vec<f64>> {
+        let v: Vec<f64> = match self {
+            Axis::Steps => c.steps.clone(),
+            Axis::Samples => {
+                let b = batch? as f64;
+                c.updates.iter().map(|u| u * b).collect()
+            }
+            Axis::Time => c.time.clone(),
+        };
+        v.iter().all(|x| x.is_finite()).then_some(v)
+    }
+}
+
+/// IQM over seeds on a grid of 60 points of `axis` per group (of `members`), with a bootstrap
+/// band; `batch[g]` is group g's gradient batch (for [`Axis::Samples`]).
+pub(super) fn iqm_curves(
+    plan: &SweepPlan,
+    curves: &[Vec<Curve>],
+    batch: &[Option<usize>],
+    members: &[usize],
+    (m, axis): (Metric, Axis),
+    env: &str,
+    boot: &Bootstrap,
+) -> Figure {
     let series = members
         .iter()
         .enumerate()
         .map(|(i, &k)| {
-            let (g, cs) = (&plan.groups[k], &curves[k]);
-            let end = cs.iter().filter_map(|c| c.steps.last().copied()).fold(f64::INFINITY, f64::min);
-            let start = cs.iter().filter_map(|c| c.steps.first().copied()).fold(0.0f64, f64::max);
+            let g = &plan.groups[k];
+            let cs: Vec<(Vec<f64>, &Curve)> = curves[k].iter().filter_map(|c| Some((axis.xs(c, batch[k])?, c))).collect();
+            let end = cs.iter().filter_map(|(x, _)| x.last().copied()).fold(f64::INFINITY, f64::min);
+            let start = cs.iter().filter_map(|(x, _)| x.first().copied()).fold(0.0f64, f64::max);
             let (mut x, mut y, mut lo, mut hi) = (vec![], vec![], vec![], vec![]);
             if end.is_finite() && end > start {
                 let grid: Vec<f64> = (0..=60).map(|k| start + (end - start) * k as f64 / 60.0).collect();
                 let at: Vec<Vec<f64>> = grid
                     .iter()
-                    .map(|&s| cs.iter().filter_map(|c| interpolate(&c.steps, m.curve(c), s)).filter(|v| v.is_finite()).collect())
+                    .map(|&s| cs.iter().filter_map(|(xs, c)| interpolate(xs, m.curve(c), s)).filter(|v| v.is_finite()).collect())
                     .collect();
                 let small = Bootstrap { reps: boot.reps.min(500), ..*boot };
                 for (s, vals) in grid.iter().zip(&at) {
@@ -42,12 +92,20 @@ pub(super) fn iqm_curves(plan: &SweepPlan, curves: &[Vec<Curve>], members: &[usi
                     hi.push(e.hi);
                 }
             }
-            Series { label: format!("{} (n={})", g.label, cs.len()), color: PALETTE[i % PALETTE.len()], x, y, lo, hi, dashed: false }
+            Series {
+                label: format!("{} (n={})", g.label, cs.len()),
+                color: PALETTE[i % PALETTE.len()],
+                x,
+                y,
+                lo,
+                hi,
+                dashed: i >= PALETTE.len(),
+            }
         })
         .collect();
     Figure {
         title: format!("{env}: IQM of {}", m.name()),
-        x_label: "env steps".into(),
+        x_label: axis.label().into(),
         y_label: format!("IQM {}", m.name()),
         series,
         caption: String::new(),
@@ -80,7 +138,7 @@ pub(super) fn profile(groups: &[GroupStats], m: Metric, env: &str, boot: &Bootst
                 y: est.iter().map(|e| e.point).collect(),
                 lo: est.iter().map(|e| e.lo).collect(),
                 hi: est.iter().map(|e| e.hi).collect(),
-                dashed: false,
+                dashed: i >= PALETTE.len(),
             }
         })
         .collect();

@@ -12,7 +12,7 @@ use crate::cmd::plot::{Group, PALETTE, figures, write_figure, write_intervals};
 use crest_runlog::plot::{IntervalChart, IntervalRow};
 use crest_runlog::results::{Curve, RunSummary, read_curve};
 use crest_runlog::stats::{Aggregate, Bootstrap, Estimate};
-use figures::{iqm_curves, metric_slug, profile};
+use figures::{Axis, iqm_curves, metric_slug, profile};
 use serde::Serialize;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -266,6 +266,9 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
         let versus = if primary == Metric::Success { study::comparisons(&mut md, plan, &groups, &held_out, &boot) } else { vec![] };
         let power = study::power(&mut md, &versus);
         let cost = study::cost(&mut md, plan, &summaries);
+        if env == &plan.envs[0] {
+            study::floors(&mut md, out);
+        }
         // Figures.
         let curves: Vec<Vec<Curve>> = (0..plan.groups.len())
             .map(|g| {
@@ -274,6 +277,17 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
                     .filter(|r| r.group == g)
                     .filter_map(|r| read_curve(&out.join("runs").join(&r.name).join("progress.csv")).ok())
                     .collect()
+            })
+            .collect();
+        // Each group's gradient batch, from its first finished run's config.toml.
+        let batch: Vec<Option<usize>> = (0..plan.groups.len())
+            .map(|g| {
+                env_runs
+                    .iter()
+                    .filter(|r| r.group == g)
+                    .find_map(|r| std::fs::read_to_string(out.join("runs").join(&r.name).join("config.toml")).ok())
+                    .and_then(|t| toml::from_str::<crest_algo::presets::TrainConfig>(&t).ok())
+                    .and_then(|c| c.gradient_batch())
             })
             .collect();
         let slug = super::env_slug(env);
@@ -310,10 +324,29 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
             for &m in metrics {
                 figs.push((
                     format!("{stem}iqm_{}{tag}", metric_slug(m)),
-                    iqm_curves(plan, &curves, &members, m, &title, &boot),
+                    iqm_curves(plan, &curves, &batch, &members, (m, Axis::Steps), &title, &boot),
                     "IQM sample-efficiency curve: interquartile mean over seeds at each step; band: its 95% bootstrap interval.",
                 ));
             }
+        }
+        // Against the data the gradients saw and against wall-clock time, every budget shares a
+        // panel: that is the comparison these views exist for.
+        let all: Vec<usize> = (0..plan.groups.len()).collect();
+        for (axis, caption) in [
+            (
+                Axis::Samples,
+                "IQM over seeds against the transitions the gradients were computed on (each group's gradient batch × its updates so far); band: 95% bootstrap interval.",
+            ),
+            (
+                Axis::Time,
+                "IQM over seeds against wall-clock seconds since the run started (selection included, on the CPU each run names in its summary); band: 95% bootstrap interval.",
+            ),
+        ] {
+            figs.push((
+                format!("{stem}iqm_{}{}", metric_slug(primary), axis.slug()),
+                iqm_curves(plan, &curves, &batch, &all, (primary, axis), env, &boot),
+                caption,
+            ));
         }
         figs.push((
             format!("{stem}profile_{}", metric_slug(primary)),

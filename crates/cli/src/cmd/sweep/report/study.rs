@@ -332,6 +332,77 @@ pub fn cost(md: &mut String, plan: &SweepPlan, summaries: &[Vec<RunSummary>]) ->
     all
 }
 
+/// One `crest-rl bench update --json` or `bench coreset --json` measurement kept beside a
+/// study (`bench/*.json`): a timing against its FLOP floor on the CPU that made it.
+#[derive(Debug, Clone, serde::Deserialize)]
+struct FloorMeasurement {
+    cpu: String,
+    sgemm_gflops: f64,
+    floor_ratio: f64,
+    flops: u64,
+    #[serde(default)]
+    median_us: Option<f64>,
+    #[serde(default)]
+    median_ms: Option<f64>,
+    #[serde(default)]
+    hidden: Option<usize>,
+    #[serde(default)]
+    batch: Option<usize>,
+    #[serde(default)]
+    path: Option<String>,
+}
+
+/// The update's and the selection's time against their FLOP floors, from the `bench/*.json`
+/// files in `out` (timings stay out of `stats.json`, which `--report-only` rebuilds byte for
+/// byte from the runs). Writes nothing when there are none.
+pub fn floors(md: &mut String, out: &Path) {
+    let mut files: Vec<_> = std::fs::read_dir(out.join("bench"))
+        .map(|d| d.filter_map(|e| e.ok()).map(|e| e.path()).filter(|p| p.extension().is_some_and(|x| x == "json")).collect())
+        .unwrap_or_default();
+    files.sort();
+    let rows: Vec<(String, FloorMeasurement)> = files
+        .iter()
+        .filter_map(|p| {
+            let m = serde_json::from_str(&std::fs::read_to_string(p).ok()?).ok()?;
+            Some((p.file_name()?.to_string_lossy().to_string(), m))
+        })
+        .collect();
+    if rows.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        md,
+        "
+### Time against the FLOP floor
+"
+    );
+    let _ = writeln!(
+        md,
+        "The floor is the work's matrix-product FLOPs (counted for the update; the upper-triangle Gram for a selection) \
+         divided by the machine's sgemm peak (the best of five 1024³ products on one thread), both measured by the same \
+         `crest-rl bench` command on the CPU named. A ratio of 1 would mean every cycle went to products at the peak rate.\n"
+    );
+    let _ = writeln!(md, "| file | what | time | GFLOP | sgemm peak [GFLOP/s] | × floor | CPU |");
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    for (name, m) in rows {
+        let (what, time) = match (m.median_us, m.median_ms) {
+            (Some(us), _) => {
+                (format!("DDPG update, hidden {}, batch {}", m.hidden.unwrap_or(0), m.batch.unwrap_or(0)), format!("{us:.0} µs"))
+            }
+            (_, Some(ms)) => (format!("one selection ({} Gram)", m.path.as_deref().unwrap_or("?")), format!("{ms:.1} ms")),
+            _ => continue,
+        };
+        let _ = writeln!(
+            md,
+            "| `{name}` | {what} | {time} | {:.3} | {:.1} | {:.2} | {} |",
+            m.flops as f64 / 1e9,
+            m.sgemm_gflops,
+            m.floor_ratio,
+            m.cpu
+        );
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
