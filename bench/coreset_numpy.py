@@ -1,11 +1,12 @@
 """Straightforward numpy version of one DDPG-S coreset selection, to compare with
 `crest-rl bench coreset` (same data with `--dump PATH`, then `--features PATH` here).
 
-Same recipe as crates/coreset (crest.md §1.4, §6.1): n = 2000 points in 768-d, budget k = 64,
-plain Euclidean distances through a matmul (‖x‖² + ‖y‖² − 2xᵀy, clamped at 0), submodlib's
-kernel exp(−d/D) with D = dim, kNN sparsification (each row keeps itself and its K − 1 = 127
-nearest others), facility location maximised by lazy greedy (heapq of stale upper bounds; ties
-to the smaller index) or naive greedy, then raw cluster-count weights.
+Same recipe as crates/coreset (docs/coreset-selection.md#selection, #weights): n = 2000 points
+in 768-d, budget k = 64, plain Euclidean distances through a matmul (‖x‖² + ‖y‖² − 2xᵀy,
+clamped at 0), submodlib's kernel exp(−d/D) with D = dim, kNN sparsification (each row keeps
+itself and its K − 1 = 127 nearest others), facility location maximised by lazy greedy (heapq
+of stale upper bounds; ties to the smaller index) or naive greedy, then raw cluster-count
+weights.
 
 Setup and run (OpenBLAS threading left as it is):
 
@@ -14,7 +15,7 @@ Setup and run (OpenBLAS threading left as it is):
 
 `--features PATH` reads raw little-endian f32 written by `crest-rl bench coreset --dump PATH` (same data
 as the Rust run, so the selected indices can be compared); otherwise it draws the same kind of
-synthetic data (40 Gaussian clusters, crest.md §5). Prints one JSON line with the median time.
+synthetic data (40 Gaussian clusters, docs/coreset-selection.md#cost). Prints one JSON line with the median time.
 """
 
 import argparse

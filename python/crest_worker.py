@@ -38,7 +38,7 @@ import traceback
 
 UNKNOWN_ID, BAD_CONFIG, RUNTIME, MISSING_PACKAGE = 1, 2, 3, 4
 
-# The course env ids (CS260R 2023 Fall, `assignment3/core/utils.py`; spec metadrive.md §1.1):
+# The course env ids (CS260R 2023 Fall, `assignment3/core/utils.py`; docs/metadrive-task.md#env-ids):
 # MetaDriveEnv with these keys, everything else MetaDrive's defaults. `environment_num` of the
 # course code is `num_scenarios` in metadrive-simulator 0.4.3. The course ran md-0.4.1.2, where
 # reaching the horizon *terminates* the episode; `truncate_as_terminate` (plus the worker's

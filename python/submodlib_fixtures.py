@@ -31,7 +31,7 @@ CASES = [
 
 
 def crest_weights(sijs, order):
-    """CREST's `faciliy_location_order` weights (crest.md §1.4 step 5)."""
+    """CREST's `faciliy_location_order` weights (docs/coreset-selection.md#weights)."""
     s = sijs.toarray() if hasattr(sijs, "toarray") else np.asarray(sijs)
     sub = s[:, order]
     w = np.zeros(len(order))

@@ -9,8 +9,8 @@
 //! - `gym:<Gymnasium id>`: `gymnasium.make(id, **overrides)`, e.g. `gym:Pendulum-v1`,
 //!   `gym:HalfCheetah-v5`; `key=value` overrides become `make`'s keyword arguments.
 //! - `metadrive:<id>`: `MetaDriveEnv(config)`, with the ids of [`METADRIVE_IDS`]: the course's
-//!   `MetaDrive-Tut-*` (metadrive.md §1.1) and `MetaDrive-v0` (MetaDrive's defaults, horizon
-//!   1000); `key=value` overrides set config keys (dotted keys reach nested dicts, e.g.
+//!   `MetaDrive-Tut-*` (docs/metadrive-task.md#env-ids) and `MetaDrive-v0` (MetaDrive's defaults,
+//!   horizon 1000); `key=value` overrides set config keys (dotted keys reach nested dicts, e.g.
 //!   `vehicle_config.lidar.num_lasers=120`; values parse as JSON, else are strings).
 //!
 //! Only Box observation and action spaces are bridged; actions are clipped to the action

@@ -1,5 +1,5 @@
-//! The `metadrive:` ids the worker registers are the course's (metadrive.md §1.1), and the
-//! Rust list of ids matches the worker's table. Reads the table without starting MetaDrive.
+//! The `metadrive:` ids the worker registers are the course's (docs/metadrive-task.md#env-ids),
+//! and the Rust list of ids matches the worker's table. Reads the table without starting MetaDrive.
 
 mod common;
 

@@ -217,7 +217,7 @@ fn maps_prints_metadrives_scenarios_and_the_clones_own_draws_match_on_average() 
         assert!(rows[0].get(k).is_some(), "maps lacks {k}");
     }
     // Seed-exact by default (issue 16): MetaDrive 0.4.3's block strings and route lengths
-    // [m, one decimal] for Tut-Hard 1000–1019 (metadrive.md §1.1).
+    // [m, one decimal] for Tut-Hard 1000–1019 (docs/metadrive-task.md#env-ids).
     let metadrive: Vec<(&str, f64)> = include_str!("../../sim/tests/fixtures/metadrive_tut_hard_1000_1019.csv")
         .lines()
         .filter(|l| !l.starts_with('#') && !l.starts_with("blocks"))
@@ -623,8 +623,8 @@ fn resume_refuses_what_it_cannot_continue() {
 }
 
 /// `bench coreset` on every Gram path this CPU has: one JSON object naming the path that ran,
-/// and the same selection from each on the benchmark's clustered data (crest.md §1.4's
-/// recipe); a path name it does not know is refused with exit code 2.
+/// and the same selection from each on the benchmark's clustered data (the recipe of
+/// docs/coreset-selection.md#selection); a path name it does not know is refused with exit code 2.
 #[test]
 fn bench_coreset_runs_on_every_available_path() {
     let mut selections = Vec::new();

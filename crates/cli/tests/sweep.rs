@@ -36,7 +36,7 @@ fn a_local_sweep_writes_every_run_the_statistics_and_resumes_as_a_no_op() {
     // Nothing is left in progress: only finished runs, moved whole.
     assert!(entries(&out.join("work")).is_empty(), "{:?}", entries(&out.join("work")));
     let md = read(&out.join("results.md"));
-    for needle in ["IQM", "probability of improvement", "TD3 (tau=0.005)", "TD3 (tau=0.02)", "with probability"] {
+    for needle in ["IQM", "probability of improvement", "TD3 (tau=0.005)", "TD3 (tau=0.02)", "P(TD3 (tau=0.02) > TD3 (tau=0.005)) = "] {
         assert!(md.contains(needle), "results.md lacks `{needle}`:\n{md}");
     }
     // Pendulum has no success rate: no success-rate figure.

@@ -89,7 +89,8 @@ mod tests {
     use rand::{Rng, SeedableRng};
 
     /// Distances against a naive difference loop, on every kernel path.
-    /// Source: crest.md §5 ("the GEMM trick ‖x‖²+‖y‖²−2xᵀy") and §1.4 (plain Euclidean d).
+    /// Source: docs/coreset-selection.md, #cost (the GEMM trick ‖x‖²+‖y‖²−2xᵀy) and #selection
+    /// (plain Euclidean d).
     #[test]
     fn distances_match_naive_loop() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
@@ -114,7 +115,7 @@ mod tests {
     }
 
     /// Exact duplicate rows are at distance exactly 0 (random subsets are drawn with
-    /// replacement, crest.md §1.4 step 2, so duplicates happen).
+    /// replacement, docs/coreset-selection.md#schedule, so duplicates happen).
     #[test]
     fn duplicates_at_zero() {
         let x = [0.3f32, -1.7, 2.5, 0.3, -1.7, 2.5, 1.0, 1.0, 1.0];

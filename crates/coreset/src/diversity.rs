@@ -1,7 +1,8 @@
 //! The DDPG-S paper's §3 selector, "Greedy CoreSet Selection for Maximized Intra-set
 //! Diversity": start from an initial element, then repeatedly add the point with the largest
-//! **average Euclidean distance to the already chosen points** (crest.md §1.9 item 1). The
-//! paper's code does not use it (it runs facility location); it is offered as an alternative.
+//! **average Euclidean distance to the already chosen points**
+//! (docs/coreset-selection.md#paper-text-and-code). The paper's code does not use it (it runs
+//! facility location); it is offered as an alternative.
 
 use rand::Rng;
 
@@ -75,7 +76,7 @@ mod tests {
     /// Points on a line at 0, 1, 2, 10, 11. From 0: farthest is 11 (index 4); then averages
     /// to {0, 11}: 1 → 5.5, 2 → 5.5, 10 → 5.5 — a three-way tie, the smaller index (1) wins;
     /// then to {0, 11, 1}: 2 → 12/3, 10 → 20/3, so 10 (index 3).
-    /// Source: crest.md §1.9 item 1 (the paper's §3 definition).
+    /// Source: the paper's §3 definition (docs/coreset-selection.md#paper-text-and-code).
     #[test]
     fn hand_made_line() {
         let x = [0.0f32, 1.0, 2.0, 10.0, 11.0];

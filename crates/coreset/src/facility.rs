@@ -13,7 +13,7 @@ use crate::SelectError;
 use crate::similarity::Similarity;
 
 /// Memoised facility-location state: `b_i = max_{j∈S} s_ij` (0 for the empty set), as in
-/// submodlib's `similarityWithNearestInEffectiveX` (crest.md §1.4).
+/// submodlib's `similarityWithNearestInEffectiveX` (docs/coreset-selection.md#selection).
 #[derive(Clone, Debug)]
 pub struct FacilityLocation<'a> {
     sim: &'a Similarity,
@@ -108,7 +108,7 @@ fn dense_gain(col: &[f32], best: &[f32]) -> f64 {
 pub enum Optimizer {
     /// Minoux lazy greedy with a max-heap of stale upper bounds; same selection as
     /// [`Optimizer::Naive`], far fewer gain evaluations. **The default** of CREST and DDPG-S
-    /// (submodlib `"LazyGreedy"`, crest.md §1.4, §2.3).
+    /// (submodlib `"LazyGreedy"`, docs/coreset-selection.md#selection).
     Lazy,
     /// Evaluates every remaining candidate each round: `O(k·n)` gains. The reference.
     Naive,
@@ -139,7 +139,7 @@ pub struct GreedyOutput {
     pub order: Vec<usize>,
     /// `f(S)` of the selected set.
     pub value: f64,
-    /// Number of marginal-gain evaluations (the cost measure of crest.md §5).
+    /// Number of marginal-gain evaluations (the cost measure of docs/coreset-selection.md#cost).
     pub evaluations: usize,
 }
 
@@ -292,7 +292,8 @@ mod tests {
 
     /// Lazy greedy selects exactly what naive greedy selects, on random data of several seeds
     /// and sizes, dense and sparse, both kernels, and on coarse data full of exact ties.
-    /// Source: crest.md §5 ("identical selection to naive, for both kernels") and §6.1 step 3.
+    /// Source: docs/coreset-selection.md#cost (lazy greedy selected as naive did, for both
+    /// kernels).
     #[test]
     fn lazy_equals_naive() {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
@@ -325,7 +326,8 @@ mod tests {
     }
 
     /// ε → 0 makes the sample cover all remaining candidates, so stochastic greedy is naive
-    /// (hence lazy) greedy. Source: crest.md §5 (sample size (n/k)·log(1/ε)).
+    /// (hence lazy) greedy. Source: docs/coreset-selection.md#selection (sample size
+    /// (n/k)·log(1/ε)).
     #[test]
     fn stochastic_tiny_epsilon_equals_lazy() {
         let mut rng = ChaCha8Rng::seed_from_u64(5);

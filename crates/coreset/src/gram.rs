@@ -564,7 +564,7 @@ mod tests {
     }
 
     /// Every available path, on awkward sizes (edges of every tile shape), against a naive
-    /// f64 loop. Source: crest.md §5 (the GEMM trick needs an exact `XᵀX`).
+    /// f64 loop. Source: docs/coreset-selection.md#cost (the GEMM trick needs an exact `XᵀX`).
     #[test]
     fn all_paths_match_naive_loop() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);

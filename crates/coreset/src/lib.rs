@@ -1,5 +1,5 @@
 //! `crest-coreset`: weighted coreset selection by facility location, as in CREST (Yang, Kang,
-//! Mirzasoleiman, ICML 2023), CRAIG and the DDPG-S / ACS paper (crest.md §1.4, §2.3, §6.1).
+//! Mirzasoleiman, ICML 2023), CRAIG and the DDPG-S / ACS paper (docs/coreset-selection.md).
 //!
 //! Pure math: a feature matrix (row-major `f32`, `n × dim`) and a budget in, ordered indices,
 //! per-element weights and the objective value out. No RL types, no IO, no global RNG (the only
@@ -133,11 +133,11 @@ impl std::error::Error for SelectError {}
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum Selector {
     /// Facility location (representativeness, k-medoid-like). **What the CREST and DDPG-S code
-    /// run** (crest.md §1.4, §2.3).
+    /// run** (docs/coreset-selection.md#selection).
     FacilityLocation,
     /// The DDPG-S paper's §3 text: greedy maximisation of the average distance to the chosen
-    /// points (crest.md §1.9 item 1). Ignores the optimiser; the kernel is used for the weights
-    /// and the reported `gain` only.
+    /// points (docs/coreset-selection.md#paper-text-and-code). Ignores the optimiser; the kernel is
+    /// used for the weights and the reported `gain` only.
     MaxDiversity {
         /// How the first element is chosen.
         start: DiversityStart,
@@ -161,8 +161,8 @@ pub struct SelectConfig {
 }
 
 impl SelectConfig {
-    /// DDPG-S / ACS as run by its code (crest.md §1.4, §6.3): `exp(−d/D)`, sparse K = 128, lazy
-    /// greedy, raw cluster counts, facility location.
+    /// DDPG-S / ACS as run by its code (docs/coreset-selection.md#selection): `exp(−d/D)`, sparse
+    /// K = 128, lazy greedy, raw cluster counts, facility location.
     pub fn acs() -> Self {
         Self {
             kernel: Kernel::SubmodlibExp,
@@ -173,14 +173,14 @@ impl SelectConfig {
         }
     }
 
-    /// CREST per-class selection (crest.md §2.3–2.5, §6.2): dense `exp(−d/C)`, lazy greedy,
-    /// weights normalised to mean 1 (CREST normalises over the union of its mini-batch coresets;
-    /// for one call that is this).
+    /// CREST per-class selection (docs/coreset-selection.md#selection, #weights): dense
+    /// `exp(−d/C)`, lazy greedy, weights normalised to mean 1 (CREST normalises over the union of
+    /// its mini-batch coresets; for one call that is this).
     pub fn crest() -> Self {
         Self { sparse_k: None, weights: WeightMode::MeanOne, ..Self::acs() }
     }
 
-    /// CRAIG (crest.md §3): dense `max d − d`, lazy greedy, raw counts.
+    /// CRAIG (docs/coreset-selection.md#selection): dense `max d − d`, lazy greedy, raw counts.
     pub fn craig() -> Self {
         Self { kernel: Kernel::CraigMaxMinus, sparse_k: None, ..Self::acs() }
     }
@@ -354,8 +354,9 @@ mod tests {
     }
 
     /// Dense exp kernel: every point has positive similarity to every medoid, so the raw
-    /// weights are cluster sizes summing to the set size n. Source: crest.md §2.4 ("always true
-    /// in dense mode") and §1.4 step 5 (Σγ ≤ 2000, equality when nobody is skipped).
+    /// weights are cluster sizes summing to the set size n. Source:
+    /// docs/coreset-selection.md#weights (every similarity is positive in dense mode; Σγ ≤ 2000,
+    /// equality when nobody is skipped).
     #[test]
     fn dense_weights_sum_to_n() {
         let mut rng = ChaCha8Rng::seed_from_u64(0);
@@ -474,8 +475,9 @@ mod tests {
     }
 
     /// The AMX path selects what the AVX-512 path selects on the benchmark's shape (random
-    /// sets of 2000 points in 768 dimensions, the paper's DDPG-S selection, crest.md §1.4),
-    /// with uniform and with heavy-tailed features; weights differ only through f32-level ties.
+    /// sets of 2000 points in 768 dimensions, the paper's DDPG-S selection,
+    /// docs/coreset-selection.md#selection), with uniform and with heavy-tailed features; weights
+    /// differ only through f32-level ties.
     #[test]
     fn amx_and_avx512_select_the_same() {
         if !(KernelPath::Amx.available() && KernelPath::Avx512.available()) {

@@ -7,16 +7,18 @@ use crate::SelectError;
 pub enum Kernel {
     /// submodlib's `euclidean_similarity`: `s = exp(−d / D)` with `D` the feature dimension
     /// (768 in DDPG-S, #classes in CREST). **The default** of both CREST and DDPG-S
-    /// (crest.md §1.4, §2.3). Nearly flat when distances are much smaller than `D` (§5).
+    /// (docs/coreset-selection.md#selection). Nearly flat when distances are much smaller than `D`
+    /// (#cost there).
     SubmodlibExp,
     /// `s = exp(−d / scale)` with an explicit scale (more contrast than `SubmodlibExp` when
-    /// distances are small, crest.md §5 "kernel-scale caveat"). `scale` must be finite and > 0.
+    /// distances are small, docs/coreset-selection.md#cost, "Kernel scale"). `scale` must be finite
+    /// and > 0.
     Exp {
         /// The length scale replacing `D`.
         scale: f32,
     },
     /// CRAIG / apricot: `s = max d − d`, with the maximum over all pairs of the set
-    /// (crest.md §3, §6.1 step 2).
+    /// (docs/coreset-selection.md#selection).
     CraigMaxMinus,
 }
 
@@ -74,7 +76,8 @@ pub enum Similarity {
         /// `s[i·n + j]`.
         s: Vec<f32>,
     },
-    /// Top-`K` per row (crest.md §1.4: submodlib sparse mode, `num_neighbors = 128`).
+    /// Top-`K` per row (docs/coreset-selection.md#selection: submodlib sparse mode,
+    /// `num_neighbors = 128`).
     Sparse(SparseSim),
 }
 
@@ -468,7 +471,7 @@ mod tests {
 
     /// submodlib `euclidean_similarity` on its own test features (helper.cpp `main`:
     /// (4.5,13.5), (5,13.5), (5.5,13.5)): d = 0.5 and 1.0, D = 2, so s = e^(−0.25), e^(−0.5).
-    /// CRAIG: max d − d = 1 − d. Source: crest.md §1.4 (kernel), §3 (CRAIG similarity).
+    /// CRAIG: max d − d = 1 − d. Source: docs/coreset-selection.md#selection (both kernels).
     #[test]
     fn kernel_values_by_hand() {
         let x = [4.5f32, 13.5, 5.0, 13.5, 5.5, 13.5];
@@ -494,8 +497,8 @@ mod tests {
     }
 
     /// Sparse kNN keeps self plus the K − 1 nearest others, exactly (against a full sort),
-    /// with consistent row and column views. Source: crest.md §1.4 ("row i keeps only its 128
-    /// largest similarities (its own entry s_ii = 1 included)").
+    /// with consistent row and column views. Source: docs/coreset-selection.md#selection (row i
+    /// keeps its 128 largest similarities, its own entry s_ii = 1 included).
     #[test]
     fn sparse_knn_keeps_self_and_k_neighbours() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);

@@ -1,16 +1,17 @@
-//! Per-element weights: the size of each selected element's cluster (crest.md §1.4 step 5,
-//! §2.4, §6.1 step 4).
+//! Per-element weights: the size of each selected element's cluster
+//! (docs/coreset-selection.md#weights).
 
 use crate::similarity::Similarity;
 
 /// What the cluster counts are turned into.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum WeightMode {
-    /// Raw counts `γ_j` (mean ≈ n/k). **The DDPG-S default** (crest.md §1.4: "ACS does not
-    /// normalize these weights") and what CREST's selection routine returns per subset.
+    /// Raw counts `γ_j` (mean ≈ n/k). **The DDPG-S default** (its code does not normalise
+    /// them, docs/coreset-selection.md#weights) and what CREST's selection routine returns per
+    /// subset.
     Raw,
     /// `γ · k / Σγ`, mean 1: what CREST's trainer and CRAIG's deep-net trainer apply
-    /// (crest.md §2.5, §3).
+    /// (docs/coreset-selection.md#weights).
     MeanOne,
 }
 
@@ -78,7 +79,7 @@ mod tests {
 
     /// Two groups on a line; medoids 1 and 4: {0,1,2} → 1, {3,4,5,6} → 4; the point 2.5 sits
     /// in the middle (tie) and goes to the earlier selected. Sparse K = 2 drops point 6's link
-    /// to any medoid. Source: crest.md §1.4 step 5 / §6.1 step 4.
+    /// to any medoid. Source: docs/coreset-selection.md#weights.
     #[test]
     fn counts_by_hand() {
         let x = [0.0f32, 1.0, 2.0, 4.0, 5.0, 6.0, 9.0];

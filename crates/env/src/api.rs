@@ -139,7 +139,8 @@ pub struct Info {
     pub drive: Option<DriveInfo>,
 }
 
-/// The numeric keys of MetaDrive's step `info` (spec §5.4) that [`EventSet`] does not hold.
+/// The numeric keys of MetaDrive's step `info` (docs/metadrive-task.md#info) that [`EventSet`] does
+/// not hold.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct DriveInfo {
     /// Scenario seed of the episode (`env_seed`).

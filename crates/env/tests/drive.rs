@@ -1,5 +1,7 @@
 //! The MetaDrive task end to end: every registered drive id passes the env checker, stepping
-//! does not allocate, and the events / rewards of scripted drives follow spec §5.
+//! does not allocate, and the events / rewards of scripted drives follow docs/metadrive-task.md
+//! (#reward, #events-and-termination). The `#…` references in this file are sections of
+//! docs/metadrive-task.md.
 
 use crest_env::drive::{DRIVE_IDS, DriveConfig, DriveEnv, HorizonAs};
 use crest_env::{Env, Event, check::check_env, make, make_with, registry};
@@ -109,7 +111,7 @@ fn overrides_and_bad_input() {
 }
 
 #[test]
-fn scenario_selection_spec_2_4() {
+fn reset_seed_picks_the_scenario_and_unseeded_draws_are_seeded() {
     let mut env = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", []).unwrap();
     let mut obs = vec![0.0; 259];
     let info = env.reset(Some(1005), &mut obs).unwrap();
@@ -131,12 +133,12 @@ fn scenario_selection_spec_2_4() {
 }
 
 #[test]
-fn driving_forward_earns_progress_reward_spec_5_1() {
+fn driving_forward_earns_progress_and_speed_reward() {
     // Without traffic: MetaDrive's own seed 1000 parks a car in lidar range of the spawn.
     let mut env = DriveEnv::from_id("MetaDrive-Tut-Easy-v0", [("traffic_density", "0")]).unwrap();
     let mut obs = vec![0.0; 259];
     env.reset(Some(0), &mut obs).unwrap();
-    // At rest the observation matches §4.1: speed (0+1)/81, steering/actions 0.5, yaw 0.
+    // At rest the observation matches #ego-state: speed (0+1)/81, steering/actions 0.5, yaw 0.
     assert!((obs[3] - 1.0 / 81.0).abs() < 1e-6 && obs[4] == 0.5 && obs[5] == 0.5 && obs[6] == 0.5 && obs[7] == 0.0);
     assert!(obs[19..].iter().all(|&v| v == 1.0), "free road: lidar sees nothing");
     let mut total = 0.0;
@@ -145,7 +147,7 @@ fn driving_forward_earns_progress_reward_spec_5_1() {
         let s = env.step(&[0.0, 1.0], &mut obs).unwrap();
         let p1 = env.ego().unwrap().position();
         let d = env.drive_info_check(s);
-        // §5.1 on a straight along +x: Δs = Δx, speed term 0.1·v/80.
+        // #reward on a straight along +x: Δs = Δx, speed term 0.1·v/80.
         let expect = (p1.x - p0.x) + 0.1 * env.ego().unwrap().speed_km_h() / 80.0;
         assert!((s.reward - expect).abs() < 1e-9, "{} vs {expect}", s.reward);
         assert_eq!(d.step_reward, s.reward);
@@ -169,7 +171,7 @@ impl InfoCheck for DriveEnv {
 }
 
 #[test]
-fn leaving_the_road_terminates_with_penalty_spec_5_2() {
+fn leaving_the_road_terminates_with_penalty_and_cost() {
     let mut env = DriveEnv::from_id("MetaDrive-Tut-Easy-v0", []).unwrap();
     let mut obs = vec![0.0; 259];
     env.reset(Some(0), &mut obs).unwrap();
@@ -188,7 +190,7 @@ fn leaving_the_road_terminates_with_penalty_spec_5_2() {
 }
 
 #[test]
-fn lane_keeping_arrives_on_free_roads_spec_5_3() {
+fn lane_keeping_arrives_on_free_roads() {
     // (env, seed-exact, fewest arrivals): the slow lane keeper reaches the end of most of the
     // clone's own maps, but only 8 of MetaDrive's 20 Tut-Hard maps, whose first junctions turn
     // right more often: it leaves the road in the 10 m right turn. Real MetaDrive agrees: the
@@ -222,7 +224,7 @@ fn lane_keeping_arrives_on_free_roads_spec_5_3() {
 }
 
 #[test]
-fn traffic_is_seen_and_crashes_end_episodes_spec_4_3_5_2() {
+fn traffic_is_seen_and_crashes_end_episodes() {
     let mut env = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", []).unwrap();
     let mut obs = vec![0.0; 259];
     let (mut crashes, mut seen) = (0, false);
@@ -237,7 +239,8 @@ fn traffic_is_seen_and_crashes_end_episodes_spec_4_3_5_2() {
                 if e.contains(Event::CrashVehicle) {
                     crashes += 1;
                     assert!(s.terminated && s.info.drive.unwrap().crash);
-                    // §5.2: arrive_dest (+10) first, then out_of_road or crash_vehicle (−5 each).
+                    // #reward: arrive_dest (+10) first, then out_of_road or crash_vehicle
+                    // (−5 each).
                     let expect = if e.contains(Event::ArriveDest) { 10.0 } else { -5.0 };
                     assert_eq!(s.reward, expect);
                     assert_eq!(s.info.drive.unwrap().cost, 1.0);
@@ -251,7 +254,7 @@ fn traffic_is_seen_and_crashes_end_episodes_spec_4_3_5_2() {
 }
 
 #[test]
-fn horizon_semantics_spec_5_3() {
+fn horizon_truncates_or_terminates_as_configured() {
     let run = |horizon_as: HorizonAs| {
         let cfg = DriveConfig { horizon: Some(20), horizon_as, ..DriveConfig::preset("MetaDrive-Tut-Easy-v0").unwrap() };
         let mut env = DriveEnv::new("t", cfg).unwrap();
@@ -274,7 +277,8 @@ fn horizon_semantics_spec_5_3() {
     assert_eq!(make("MetaDrive-Tut-Easy-v0").unwrap().max_episode_steps(), 200);
 }
 
-/// Side detector, lane-line detector and nearest-vehicle options (spec §4.3, §4.4).
+/// Side detector, lane-line detector and nearest-vehicle options (docs/metadrive-task.md#lidar,
+/// #side-and-lane-line-detectors).
 const SENSORS: [(&str, &str); 3] = [
     ("vehicle_config.side_detector.num_lasers", "30"),
     ("vehicle_config.lane_line_detector.num_lasers", "12"),
@@ -282,7 +286,7 @@ const SENSORS: [(&str, &str); 3] = [
 ];
 
 #[test]
-fn sensor_options_set_obs_length_spec_4() {
+fn sensor_options_set_obs_length() {
     let cases: [(&[(&str, &str)], usize); 5] = [
         (&SENSORS[..1], 259 - 2 + 30),
         (&SENSORS[1..2], 259 - 1 + 12),
@@ -316,7 +320,7 @@ fn easy_rightmost(extra: &[(&str, &str)], longitude: &str) -> (DriveEnv, Vec<f32
 }
 
 #[test]
-fn side_detector_sees_road_edge_and_centre_line_spec_4_4() {
+fn side_detector_sees_road_edge_and_centre_line() {
     // 4 rays from heading + 90°, counter-clockwise: left, back, right, forward; range 50 m.
     // Solid lines and sidewalks only: left → centre line, right → road edge.
     let (_, obs) = easy_rightmost(&[("vehicle_config.side_detector.num_lasers", "4")], "6.5");
@@ -329,7 +333,7 @@ fn side_detector_sees_road_edge_and_centre_line_spec_4_4() {
 }
 
 #[test]
-fn lane_line_detector_sees_broken_dashes_spec_4_4() {
+fn lane_line_detector_sees_broken_dashes() {
     // Range 20 m; its 4 points replace idx 8. Broken dashes cover s in [6, 7.5] (3 m period):
     // at s = 6.5 the left ray hits the broken line, at s = 5 it passes a gap and reaches the
     // centre line.
@@ -344,7 +348,7 @@ fn lane_line_detector_sees_broken_dashes_spec_4_4() {
 }
 
 #[test]
-fn num_others_describes_the_nearest_cars_spec_4_3() {
+fn num_others_describes_the_nearest_cars() {
     // 4 values per car between the navigation (idx 9–18) and the lidar: relative position
     // (forward, left) / 50 and relative velocity / 80 km/h, each (x + 1) / 2; missing → 0.
     let mut env = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", [("vehicle_config.lidar.num_others", "2")]).unwrap();

@@ -179,8 +179,9 @@ pub trait Agent: Policy {
 }
 
 /// What the CREST sampler needs from an off-policy agent: per-sample gradient embeddings
-/// (crest.md §1.3) and, for its quadratic loss model (crest.md §2.6), the critic's parameters,
-/// TD targets and loss. "The critic" is DDPG's critic, or the first critic of TD3 and SAC; the
+/// (docs/coreset-selection.md#embeddings) and, for its quadratic loss model
+/// (docs/coreset-selection.md#adaptive-re-selection), the critic's parameters, TD targets and
+/// loss. "The critic" is DDPG's critic, or the first critic of TD3 and SAC; the
 /// TD target is the one that critic is trained on, without exploration or smoothing noise, and
 /// the embedding's critic block uses that same target.
 pub trait CoresetCritic {
@@ -188,7 +189,7 @@ pub trait CoresetCritic {
     /// `[batch.size × dim]`; returns `dim`.
     ///
     /// `paper_variant` adds the DDPG-S code's side effect, `−h_c(s, π(s))`, to the critic block
-    /// (crest.md §1.3).
+    /// (docs/coreset-selection.md#embeddings).
     fn embed(&mut self, batch: &Batch, paper_variant: bool, out: &mut Vec<f32>) -> usize;
     /// The critic's flat parameters, to read and perturb.
     fn critic_params(&mut self) -> &mut [f32];

@@ -215,7 +215,8 @@ pub struct EmbedScratch {
 }
 
 /// The per-sample last-layer gradients of the DDPG-style losses, for every transition of `b`
-/// (crest.md §1.3), written to `out` `[n × (H_c + act_dim·H_a)]`; returns the width.
+/// (docs/coreset-selection.md#embeddings), written to `out` `[n × (H_c + act_dim·H_a)]`; returns
+/// the width.
 ///
 /// - critic block: `∂(Q − y)²/∂w_c = 2 (Q(s,a) − y) h_c(s,a)`, with `y` the TD targets the
 ///   critic is trained on (the caller's `CoresetCritic::td_targets`); `paper_variant` subtracts

@@ -1,7 +1,8 @@
 //! Named settings and the fully resolved run configuration.
 //!
-//! - `paper`: the paper's DDPG/TD3 settings (baselines.md): 256-256, lr 5e-5, batch 256,
-//!   10k warm-up, noise 0.1, γ 0.99, τ 0.005, time-outs stored as terminal, as its code did;
+//! - `paper`: the paper's DDPG/TD3 settings (docs/baseline-settings.md): 256-256, lr 5e-5,
+//!   batch 256, 10k warm-up, noise 0.1, γ 0.99, τ 0.005, time-outs stored as terminal, as its
+//!   code did;
 //! - `zoo`: RL Baselines3 Zoo's tuned Pendulum settings: γ 0.98, lr 1e-3, 400-300, buffer 200k,
 //!   10k warm-up, noise 0.1;
 //! - `cleanrl`: CleanRL's defaults: 256-256, lr 3e-4, buffer 1e6, 25k warm-up, noise 0.1,
@@ -380,7 +381,8 @@ impl RunPlan {
 mod tests {
     use super::*;
 
-    /// baselines.md, "Hyperparameters actually used" and RL Zoo's Pendulum settings.
+    /// docs/baseline-settings.md: the paper's DDPG/TD3 settings (its repository's `train_ACS.py`,
+    /// the course's `train_td3.py`) and RL Zoo's Pendulum settings (`hyperparams/td3.yml`).
     #[test]
     fn presets_carry_the_published_numbers() {
         let p = preset("paper", Algo::Ddpg, "MetaDrive-Tut-Hard-v0").unwrap();
@@ -398,7 +400,8 @@ mod tests {
         let c = preset("cleanrl", Algo::Td3, "Pendulum-v1").unwrap().td3.unwrap();
         assert_eq!((c.actor_lr, c.policy_noise, c.noise_clip, c.policy_delay), (3e-4, 0.2, 0.5, 2));
         assert!(preset("nope", Algo::Td3, "Pendulum-v1").is_none());
-        // crest.md §1.6: every 2,500 updates, 15 sets of 2,000, 64 per set, sparse kNN exp(−d/768), raw weights.
+        // docs/coreset-selection.md (#schedule, #selection, #weights): every 2,500 updates, 15 sets
+        // of 2,000, 64 per set, sparse kNN exp(−d/768), raw weights.
         let s = preset("paper", Algo::DdpgS, "MetaDrive-Tut-Hard-v0").unwrap().sampler.unwrap();
         assert_eq!(
             (s.kind, s.refresh_every, s.num_sets, s.set_size, s.coreset_size, s.sparse_k),
@@ -407,7 +410,8 @@ mod tests {
         assert!(s.paper_embedding && s.new_per_batch == 0);
         assert_eq!(preset("ddpg-s", Algo::Td3, "Pendulum-v1").unwrap().sampler.unwrap().kind, SamplerKind::Crest);
         assert_eq!(preset("paper", Algo::Ddpg, "Pendulum-v1").unwrap().sampler.unwrap().kind, SamplerKind::Uniform);
-        // baselines.md: the course's PPO, 10 envs × 2,000 steps, lr 5e-5, minibatch 256.
+        // docs/baseline-settings.md#ppo: the course's PPO (`train_ppo.py`), 10 envs × 2,000 steps,
+        // lr 5e-5, minibatch 256.
         let p = preset("paper", Algo::Ppo, "MetaDrive-Tut-Hard-v0").unwrap();
         assert!(p.off_policy.is_none() && p.sampler.is_none());
         let (pp, on) = (p.ppo.unwrap(), p.on_policy.unwrap());

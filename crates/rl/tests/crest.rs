@@ -1,4 +1,5 @@
-//! The CREST sampler and the gradient embeddings it selects on (crest.md §1.3–1.5).
+//! The CREST sampler and the gradient embeddings it selects on (docs/coreset-selection.md,
+//! #embeddings and #schedule).
 
 // Finite differences perturb parameters by index; index loops read best here.
 #![allow(clippy::needless_range_loop)]
@@ -29,8 +30,9 @@ fn random_batch(n: usize, obs: usize, act: usize, seed: u64) -> Batch {
     }
 }
 
-/// crest.md §1.3: the critic block is ∂(Q(s,a) − y)²/∂w_c with y held fixed, the actor block is
-/// ∂(−Q(s, π(s)))/∂W_a; both checked per sample against central differences of those losses.
+/// docs/coreset-selection.md#embeddings: the critic block is ∂(Q(s,a) − y)²/∂w_c with y held
+/// fixed, the actor block is ∂(−Q(s, π(s)))/∂W_a; both checked per sample against central
+/// differences of those losses.
 #[test]
 fn embeddings_match_finite_differences_of_the_per_sample_losses() {
     let (obs, act, n, gamma) = (3, 2, 4, 0.9);
@@ -120,8 +122,9 @@ fn small_agent() -> Ddpg {
     Ddpg::new(DdpgConfig { hidden: vec![16, 16], ..DdpgConfig::default() }, 3, &space, &mut rng_stream(0, 0))
 }
 
-/// crest.md §1.4–1.5: refresh on train calls 1, 1 + R, …; coresets of `coreset_size` with raw
-/// cluster-count weights summing to at most the set size; one coreset per update.
+/// docs/coreset-selection.md#schedule: refresh on train calls 1, 1 + R, …; coresets of
+/// `coreset_size` with raw cluster-count weights summing to at most the set size; one coreset
+/// per update.
 #[test]
 fn the_sampler_refreshes_on_schedule_and_trains_on_weighted_coresets() {
     let buf = filled_buffer(3000);
@@ -209,10 +212,10 @@ fn new_transitions_enter_batches_only_when_asked() {
 }
 
 /// Issue 15's decision: TD3-S embeds the loss its first critic is trained on. TD3's critics
-/// regress on the clipped double-Q target `r + γ(1 − d) min(Q1', Q2')(s', μ'(s'))` (crest.md
-/// §1.3 defines the embedding as the gradient of the critic's own TD loss); before, the
-/// embedding recomputed DDPG's target from Q1' alone. The smoothing noise is left out, so that
-/// the embedding is a function of the transition (as SAC's at ε = 0).
+/// regress on the clipped double-Q target `r + γ(1 − d) min(Q1', Q2')(s', μ'(s'))`
+/// (docs/coreset-selection.md#embeddings defines the embedding as the gradient of the critic's
+/// own TD loss); before, the embedding recomputed DDPG's target from Q1' alone. The smoothing
+/// noise is left out, so that the embedding is a function of the transition (as SAC's at ε = 0).
 #[test]
 fn td3_s_embeds_the_clipped_double_q_target_its_critic_trains_on() {
     use crest_algo::algo::{Td3, Td3Config};
@@ -271,7 +274,7 @@ fn agents_expose_embeddings_of_the_documented_width() {
     assert_eq!(out.len(), 5 * 32);
 }
 
-// ---- CREST's adaptive re-selection (crest.md §2.6) ----
+// ---- CREST's adaptive re-selection (docs/coreset-selection.md#adaptive-re-selection) ----
 
 use crest_algo::sampler::crest_model::{QuadraticModel, hutchinson_diagonal};
 use crest_algo::{CoresetCritic, Policy, UpdateStats};
@@ -462,7 +465,8 @@ fn adaptive_reselection_triggers_only_when_the_loss_model_is_off() {
     assert_eq!((fixed.refreshes, fixed.adaptive_refreshes), (1, 0), "adaptive = false keeps the paper's schedule");
 }
 
-/// crest.md §2.6: κ = ‖c‖₂, T = ⌈κ₀/κ · interval_mul⌉, P = min(T · batch_num_mul, max_num_sets).
+/// docs/coreset-selection.md#adaptive-re-selection: κ = ‖c‖₂, T = ⌈κ₀/κ · interval_mul⌉,
+/// P = min(T · batch_num_mul, max_num_sets).
 /// On the quadratic toy the Hessian diagonal is (1 + k) everywhere, so κ = κ₀ and T = interval_mul;
 /// on the quartic c = 12(θ − 1)² shrinks as θ drifts towards 1, so T and P grow.
 #[test]

@@ -81,9 +81,10 @@ fn ddpg_s_learns_pendulum_in_12000_steps() {
     assert_eq!(st.refreshes, 12, "train calls 1, 1001, …, 11001 of 11,001");
 }
 
-/// DDPG-S with CREST's adaptive re-selection (crest.md §2.6): a smoke run that the check runs,
-/// re-selects on its own, and training stays finite. (Measured: on this run the TD loss leaves
-/// the quadratic model's 10% band at nearly every check, so it re-selects every `check_every`.)
+/// DDPG-S with CREST's adaptive re-selection (docs/coreset-selection.md#adaptive-re-selection):
+/// a smoke run that the check runs, re-selects on its own, and training stays finite.
+/// (Measured: on this run the TD loss leaves the quadratic model's 10% band at nearly every
+/// check, so it re-selects every `check_every`.)
 #[test]
 fn ddpg_s_with_adaptive_reselection_runs_on_pendulum() {
     let space = crest_env::make("Pendulum-v1").unwrap().action_space().clone();

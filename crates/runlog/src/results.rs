@@ -155,11 +155,12 @@ mod tests {
 
     #[test]
     fn paper_logs_parse() {
-        // A copy of shared/reference/paper-logs/tut-hard-ddpg-s.csv, so a bare clone tests it too.
+        // A copy of the paper's DDPG-S log (CAWorks-ChrisA/ActorCriticSummarization,
+        // `MetaDrive-Tut-Hard-v0/ACS/progress BEST SO FAR.csv`), so a bare clone tests it too.
         let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/paper-tut-hard-ddpg-s.csv");
         let c = read_curve(&p).unwrap();
         assert_eq!(c.steps.len(), 99);
-        assert!((c.reward.last().unwrap() - 282.02).abs() < 0.01, "the paper's final DDPG-S reward (baselines.md)");
+        assert!((c.reward.last().unwrap() - 282.02).abs() < 0.01, "the paper's final DDPG-S reward (docs/baseline-settings.md)");
         assert!((c.success.last().unwrap() - 0.51).abs() < 0.005, "the paper's final DDPG-S success rate");
     }
 }

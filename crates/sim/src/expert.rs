@@ -1,5 +1,6 @@
 //! A scripted expert driver for the ego: route-following lane keeping, lane changes where
-//! the route needs them, curve-speed planning and IDM car following (spec §7.3, §7.4).
+//! the route needs them, curve-speed planning and IDM car following
+//! (docs/metadrive-task.md#traffic).
 //!
 //! ```text
 //!   per env step (act):
@@ -39,9 +40,11 @@ const INF: u32 = u32::MAX / 4;
 /// Plan cost of entering a lane whose surface a tapered lane's solid line starts on
 /// (counted like this many lane changes).
 const HAZARD_COST: u32 = 4;
-/// Acceleration at full throttle from rest [m/s²] (spec §3.4: ≈ 2.76).
+/// Acceleration at full throttle from rest [m/s²] (docs/metadrive-task.md#measured-dynamics:
+/// ≈ 2.76).
 const ACC_MAX: f64 = 2.8;
-/// Deceleration at full brake [m/s²] (spec §3.4: ≈ 11 with the 89 N setting; lower bound).
+/// Deceleration at full brake [m/s²] (docs/metadrive-task.md#measured-dynamics: ≈ 11 with the 89 N
+/// setting; lower bound).
 const BRAKE_DECEL: f64 = 8.0;
 /// Cars closer than this [m] are checked for crossing conflicts.
 const CONFLICT_RADIUS: f64 = 35.0;

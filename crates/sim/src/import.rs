@@ -12,11 +12,11 @@
 //!   Scenario::world(&TrafficConfig, traffic_seed, with_traffic) -> World
 //! ```
 //!
-//! MetaDrive and the clone share lane conventions (spec §6.4), so lanes convert one to one.
-//! Node names follow MetaDrive: `>`, `>>`, `>>>` (first block), `{block}{ID}{part}_{road}_`,
-//! `-` prefixed for the negative direction. A road belongs to the larger block index of its
-//! two nodes (a block's first road starts at the previous block's socket node).
-//! MetaDrive's `decoration` → `decoration_` road (the ramp tapers, all in one road) becomes
+//! MetaDrive and the clone share lane conventions (docs/metadrive-task.md#roads-and-route), so
+//! lanes convert one to one. Node names follow MetaDrive: `>`, `>>`, `>>>` (first block),
+//! `{block}{ID}{part}_{road}_`, `-` prefixed for the negative direction. A road belongs to the
+//! larger block index of its two nodes (a block's first road starts at the previous block's socket
+//! node). MetaDrive's `decoration` → `decoration_` road (the ramp tapers, all in one road) becomes
 //! a road between two decoration nodes ([`Node::decoration`]) of block [`DECORATION_BLOCK`],
 //! whose taper lines the contact test draws as MetaDrive does.
 //! The crate stays free of serialisation: the caller parses the file into these structs.

@@ -1,6 +1,7 @@
 //! MetaDrive's route navigation (`NodeNetworkNavigation`, md-0.4.3): checkpoints, the
 //! reference-lane update rule, route completion, the destination test, and the road-derived
-//! parts of `LidarStateObservation` (spec §4.1 idx 0, 1, 2, 8 and §4.2 idx 9–18).
+//! parts of `LidarStateObservation` (docs/metadrive-task.md#ego-state idx 0, 1, 2, 8 and
+//! #navigation idx 9–18).
 //!
 //! ```text
 //!   checkpoints: n0 ──road 0──> n1 ──road 1──> n2 ── ... ──> nK      (Map::route)
@@ -373,9 +374,10 @@ impl Navigation {
         self.target
     }
 
-    /// The lane the dense reward projects on (spec §5.1): the current lane if it belongs to the
-    /// current reference road, else lane 0 of that road. The sign `positive_road` is +1 except
-    /// on a negative reference road when the current lane is off it: see [`Navigation::reward_sign`].
+    /// The lane the dense reward projects on (docs/metadrive-task.md#reward): the current lane if
+    /// it belongs to the current reference road, else lane 0 of that road. The sign `positive_road`
+    /// is +1 except on a negative reference road when the current lane is off it: see
+    /// [`Navigation::reward_sign`].
     pub fn reward_lane(&self, map: &Map) -> LaneId {
         if map.network.lane_road(self.current_lane) == self.current_road {
             self.current_lane
@@ -384,8 +386,8 @@ impl Navigation {
         }
     }
 
-    /// `positive_road` of spec §5.1: +1 if the current lane is on the reference road or the
-    /// reference road is positive, −1 otherwise.
+    /// `positive_road` of docs/metadrive-task.md#reward: +1 if the current lane is on the reference
+    /// road or the reference road is positive, −1 otherwise.
     pub fn reward_sign(&self, map: &Map) -> f64 {
         let net = &map.network;
         if net.lane_road(self.current_lane) == self.current_road || !net.road(self.current_road).key.is_negative() { 1.0 } else { -1.0 }

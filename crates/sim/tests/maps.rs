@@ -4,8 +4,8 @@
 use crest_sim::geom::Vec2;
 use crest_sim::road::{LaneId, MapConfig, MapError, MapSpec, Node, RoadKey, generate};
 
-/// MetaDrive 0.4.3, Tut-Hard seeds 1000-1019: (block string, route length [m]) (spec §1.1),
-/// shared with the CLI's `maps` test.
+/// MetaDrive 0.4.3, Tut-Hard seeds 1000-1019: (block string, route length [m])
+/// (docs/metadrive-task.md#env-ids), shared with the CLI's `maps` test.
 fn metadrive_hard() -> Vec<(&'static str, f64)> {
     include_str!("fixtures/metadrive_tut_hard_1000_1019.csv")
         .lines()
@@ -190,8 +190,8 @@ fn spawn_lane_lookup() {
 
 /// Route length statistics over the Tut-Hard scenarios (seeds 1000-1019, default config)
 /// vs MetaDrive 0.4.3's measured values. The maps differ (different RNG), so only the
-/// distribution is compared. Measured here: mean 378.3 m vs 373.9 m (+1.2 %); the spec's
-/// target is within 15 %.
+/// distribution is compared. Measured here: mean 378.3 m vs 373.9 m (+1.2 %); the test
+/// asks for within 15 %.
 #[test]
 fn hard_route_length_statistics() {
     let mean_md = metadrive_hard().iter().map(|x| x.1).sum::<f64>() / 20.0;

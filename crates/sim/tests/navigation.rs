@@ -1,5 +1,7 @@
-//! Navigation (spec §4.1 idx 0/1/2/8, §4.2 idx 9–18, §5.1 reference lane, §5.3 arrive_dest,
-//! §5.4 route_completion, §6.5 route) on hand-built roads and generated maps.
+//! Navigation (#ego-state idx 0/1/2/8, #navigation idx 9–18, #reward reference lane,
+//! #events-and-termination arrive_dest, #info route_completion, #roads-and-route route) on
+//! hand-built roads and generated maps. The `#…` references in this file are sections of
+//! docs/metadrive-task.md.
 
 use crest_sim::geom::Vec2;
 use crest_sim::navigation::{BORDER_NORM, Navigation};
@@ -76,9 +78,9 @@ fn rightmost(map: &Map, k: usize) -> Lane {
     lanes[lanes.len() - 1]
 }
 
-/// §4.1 idx 0, 1 ([measured] spawn on lane 2 of 3: 0.4861, 0.0972), idx 2, idx 8.
+/// #ego-state idx 0, 1 ([measured] spawn on lane 2 of 3: 0.4861, 0.0972), idx 2, idx 8.
 #[test]
-fn ego_road_obs_straight_spec_4_1() {
+fn ego_road_obs_on_a_straight() {
     let map = straight_map();
     let nav = Navigation::new(&map, Vec2::new(5.0, 0.0), 0.0);
     let o = nav.ego_road_obs(&map, Vec2::new(5.0, 0.0), 0.0);
@@ -101,9 +103,10 @@ fn ego_road_obs_straight_spec_4_1() {
     assert!(l < 0.0 && r > 10.5);
 }
 
-/// §4.2 idx 9–18 on a straight: [measured] checkpoint 3.5 m left and 5 m ahead -> 0.55, 0.535.
+/// #navigation idx 9–18 on a straight: [measured] checkpoint 3.5 m left and 5 m ahead
+/// -> 0.55, 0.535.
 #[test]
-fn navi_obs_straight_spec_4_2() {
+fn navi_obs_on_a_straight() {
     let map = straight_map();
     let nav = Navigation::new(&map, Vec2::new(5.0, 0.0), 0.0);
     let v = nav.navi_obs();
@@ -125,9 +128,9 @@ fn navi_obs_straight_spec_4_2() {
     assert!(close(out[5] as f64, 0.95, 1e-6) && close(out[6] as f64, 0.5, 1e-6));
 }
 
-/// §4.2 values 3–5 on an arc, and §4.1 idx 2 on an arc (radial normal).
+/// #navigation values 3–5 on an arc, and #ego-state idx 2 on an arc (radial normal).
 #[test]
-fn navi_obs_curve_spec_4_2() {
+fn navi_obs_on_a_curve() {
     let map = curve_map();
     let mut nav = Navigation::new(&map, Vec2::new(5.0, 0.0), 0.0);
     // Ahead on the spawn road: checkpoint 2 is the curve's end -> curve values in slots 2.
@@ -170,9 +173,9 @@ fn navi_obs_curve_spec_4_2() {
     assert!(close(v[7] as f64, 23.0 / 70.5, 1e-6));
 }
 
-/// §4.2 update rule: the reference road advances once the ego is < 5 m into the next road.
+/// #navigation update rule: the reference road advances once the ego is < 5 m into the next road.
 #[test]
-fn checkpoint_update_spec_4_2() {
+fn checkpoints_advance_within_5_m_of_the_next_road() {
     let map = straight_map();
     let mut nav = Navigation::new(&map, Vec2::new(5.0, 0.0), 0.0);
     assert_eq!(nav.target_checkpoints(), [0, 1]);
@@ -203,14 +206,14 @@ fn checkpoint_update_spec_4_2() {
     nav.update(&map, Vec2::new(60.0, -20.0), 0.0);
     assert!(!nav.on_lane());
     assert_eq!(nav.current_lane(), lane);
-    // Reward lane (§5.1): the current lane when it is on the reference road.
+    // Reward lane (#reward): the current lane when it is on the reference road.
     assert_eq!(nav.reward_lane(&map), lane);
     assert_eq!(nav.reward_sign(&map), 1.0);
 }
 
-/// §5.4 route_completion and §5.3 arrive_dest on a straight route.
+/// #info route_completion and #events-and-termination arrive_dest on a straight route.
 #[test]
-fn route_completion_and_arrival_spec_5() {
+fn route_completion_and_arrival_on_a_straight() {
     let map = straight_map();
     let mut nav = Navigation::new(&map, Vec2::new(5.0, 0.0), 0.0);
     assert!(close(nav.total_length(), 150.0, 1e-9));
@@ -233,8 +236,8 @@ fn route_completion_and_arrival_spec_5() {
     assert!(!nav.arrived(&map, Vec2::new(145.0, 0.0)));
 }
 
-/// §6.5 + §4.2 on generated maps: driving the route's rightmost lanes visits every road,
-/// completes ≈ 1 and arrives; no panics on bad input.
+/// #roads-and-route + #navigation on generated maps: driving the route's rightmost lanes visits
+/// every road, completes ≈ 1 and arrives; no panics on bad input.
 #[test]
 fn generated_routes_complete() {
     for seed in [0u64, 3, 1000, 1001, 1002, 1005, 1014] {

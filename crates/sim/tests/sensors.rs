@@ -1,5 +1,5 @@
-//! Lidar (spec §4.3, obs idx 19–258) and side / lane-line detectors (spec §4.4) on
-//! hand-built scenes.
+//! Lidar (#lidar, obs idx 19–258) and side / lane-line detectors (#side-and-lane-line-detectors)
+//! on hand-built scenes. The `#…` references in this file are sections of docs/metadrive-task.md.
 
 use crest_sim::geom::{Obb, Vec2};
 use crest_sim::road::{Lane, LineType, MapConfig, Node, RoadKey, RoadNetwork, generate};
@@ -13,9 +13,9 @@ fn close(a: f32, b: f64, tol: f64) -> bool {
     (a as f64 - b).abs() <= tol
 }
 
-/// §4.3: index 0 straight ahead, counter-clockwise, 1.5° apart, value = distance / 50.
+/// #lidar: index 0 straight ahead, counter-clockwise, 1.5° apart, value = distance / 50.
 #[test]
-fn lidar_order_and_normalisation_spec_4_3() {
+fn lidar_order_and_normalisation() {
     let lidar = Lidar::new(LidarConfig::default());
     assert_eq!(lidar.num_lasers(), 240);
     let mut out = [0f32; 240];
@@ -103,7 +103,7 @@ fn check_random_scans(seed: u64, mut scene: impl FnMut(&mut ChaCha8Rng) -> (Vec<
 
 /// Brute force over every ray with `Obb::ray_hit` agrees with the pruned scan.
 #[test]
-fn lidar_matches_brute_force_spec_4_3() {
+fn lidar_matches_brute_force() {
     check_random_scans(7, |rng| {
         let boxes = (0..20)
             .map(|_| {
@@ -118,7 +118,7 @@ fn lidar_matches_brute_force_spec_4_3() {
 /// Cylinders (traffic cones, tripods): `add_circles` agrees with a brute-force ray–circle
 /// intersection on every ray, keeps the nearer of a box and a circle, and reads 0 from inside.
 #[test]
-fn lidar_circles_match_brute_force_spec_4_3() {
+fn lidar_circles_match_brute_force() {
     check_random_scans(11, |rng| {
         let boxes = vec![Obb::new(Vec2::new(rng.random_range(-40.0..40.0), rng.random_range(-40.0..40.0)), 0.3, 4.0, 2.0)];
         let circles = (0..30)
@@ -135,7 +135,7 @@ fn lidar_circles_match_brute_force_spec_4_3() {
 
 /// Short output buffers, zero rays, NaN poses and noise never panic; noise stays in [0, 1].
 #[test]
-fn lidar_bad_input_and_noise_spec_4_3() {
+fn lidar_bad_input_and_noise() {
     let lidar = Lidar::new(LidarConfig::default());
     let b = [Obb::new(Vec2::new(12.0, 0.0), 0.0, 4.0, 2.0)];
     let mut short = [0f32; 10];
@@ -166,10 +166,10 @@ fn road() -> RoadNetwork {
     RoadNetwork::from_roads([(RoadKey::new(Node::first(0), Node::first(1)), 0, lanes.as_slice())])
 }
 
-/// §4.4 side detector: ray 0 left (heading + 90°) hits the yellow centre line's near face,
-/// the opposite ray the road edge; broken lines are invisible to it.
+/// #side-and-lane-line-detectors side detector: ray 0 left (heading + 90°) hits the yellow centre
+/// line's near face, the opposite ray the road edge; broken lines are invisible to it.
 #[test]
-fn side_detector_spec_4_4() {
+fn side_detector_sees_solid_lines_not_broken_ones() {
     let lines = RoadLines::new(&road());
     let mut det = SideDetector::new(2, 50.0);
     assert!(det.available() && !SideDetector::new(0, 50.0).available());
@@ -192,9 +192,10 @@ fn side_detector_spec_4_4() {
     assert_eq!((out4[1], out4[3]), (1.0, 1.0));
 }
 
-/// §4.4 lane-line detector: also sees broken-line dashes (1.5 m every 3 m).
+/// #side-and-lane-line-detectors lane-line detector: also sees broken-line dashes (1.5 m
+/// every 3 m).
 #[test]
-fn lane_line_detector_spec_4_4() {
+fn lane_line_detector_sees_broken_dashes() {
     let lines = RoadLines::new(&road());
     let mut det = LaneLineDetector::new(2, 20.0);
     let mut out = [0f32; 2];
@@ -213,7 +214,7 @@ fn lane_line_detector_spec_4_4() {
 
 /// Detectors on generated maps (arcs, junctions) stay in [0, 1] and see the road edges.
 #[test]
-fn detectors_on_generated_maps_spec_4_4() {
+fn detectors_on_generated_maps_stay_in_range() {
     for seed in [0u64, 1000, 1005] {
         let map = generate(seed, &MapConfig::default()).unwrap();
         let lines = RoadLines::new(&map.network);

@@ -1,5 +1,6 @@
 //! Vehicle dynamics vs real MetaDrive 0.4.3 traces (`tests/fixtures/dyn_*.csv`, recorded by
-//! `tests/fixtures/record_dynamics.py`), and the measured numbers of spec §3.4.
+//! `tests/fixtures/record_dynamics.py`), and the measured numbers of
+//! docs/metadrive-task.md#measured-dynamics.
 //!
 //! Each fixture's actions are replayed open loop from the recorded initial pose; the asserted
 //! tolerances are the measured gaps rounded up (roughly +25 %), so a regression shows.
@@ -267,12 +268,12 @@ fn default_car(engine: f64, brake: f64) -> Vehicle {
     Vehicle::new(VehicleClass::Default.params_with(engine, brake), Vec2::new(5.0, 0.0), 0.0)
 }
 
-/// Spec §3.4 [measured]: engine 759 N, full throttle from rest: 9.9, 19.9, 29.8, 49.7,
-/// 79.5 km/h after 1, 2, 3, 5, 8 s; then hovers 80.3–81 km/h. (The recorded 0.4.3 traces
-/// hover in 79.94–81.03 km/h: +0.99 km/h steps with the engine on, −0.13 km/h with it cut, so
-/// the saw tooth dips just below 80; asserted here as 79.85–81.05.)
+/// docs/metadrive-task.md#measured-dynamics [measured]: engine 759 N, full throttle from rest: 9.9,
+/// 19.9, 29.8, 49.7, 79.5 km/h after 1, 2, 3, 5, 8 s; then hovers 80.3–81 km/h. (The recorded 0.4.3
+/// traces hover in 79.94–81.03 km/h: +0.99 km/h steps with the engine on, −0.13 km/h with it cut,
+/// so the saw tooth dips just below 80; asserted here as 79.85–81.05.)
 #[test]
-fn spec_3_4_full_throttle_759() {
+fn full_throttle_759_n_matches_the_measured_speeds() {
     let mut v = default_car(759.46, 89.46);
     let mut speeds = Vec::new();
     for _ in 0..200 {
@@ -288,12 +289,13 @@ fn spec_3_4_full_throttle_759() {
     }
 }
 
-/// Spec §3.4 says 11.0 / 22.1 / 33.1 km/h at 1 / 2 / 3 s with 784 N. Re-measured on
-/// MetaDrive 0.4.3 (seed 1000, engine 783.99 N, `a=[0,1]`): 10.26 / 20.53 / 30.79 km/h —
-/// the acceleration is exactly 4·F/m, so the spec's 784 N line is not reproduced; this test
+/// An earlier measurement (docs/metadrive-task.md#measured-dynamics) gave 11.0 / 22.1 / 33.1 km/h
+/// at 1 / 2 / 3 s with 784 N. Re-measured on MetaDrive 0.4.3 (seed 1000, engine 783.99 N,
+/// `a=[0,1]`): 10.26 / 20.53 / 30.79 km/h — the acceleration is exactly 4·F/m, so that 784 N line
+/// is not reproduced; this test
 /// asserts the re-measured values.
 #[test]
-fn spec_3_4_full_throttle_784_remeasured() {
+fn full_throttle_784_n_matches_the_remeasured_speeds() {
     let mut v = default_car(783.99, 113.99);
     let mut speeds = Vec::new();
     for _ in 0..30 {
@@ -306,10 +308,10 @@ fn spec_3_4_full_throttle_784_remeasured() {
     }
 }
 
-/// Spec §3.4 [measured]: full brake (89 N setting) from 80.2 km/h: ~4.0 km/h per 0.1 s,
-/// stop in 20 steps (2 s).
+/// docs/metadrive-task.md#measured-dynamics [measured]: full brake (89 N setting) from 80.2 km/h:
+/// ~4.0 km/h per 0.1 s, stop in 20 steps (2 s).
 #[test]
-fn spec_3_4_full_brake_89() {
+fn full_brake_89_n_stops_in_about_20_steps() {
     let mut v = default_car(759.46, 89.46);
     while v.speed_km_h() < 80.2 {
         v.step([0.0, 1.0]);
@@ -329,10 +331,10 @@ fn spec_3_4_full_brake_89() {
     assert!((19..=22).contains(&steps), "stopped after {steps} steps");
 }
 
-/// Spec §3.4 [measured]: coasting with full left steer (`a=[+1, 0]`) from 24.9 km/h: yaw rate
-/// ramps 0.24 → 1.1 rad/s over 0.8 s, speed falls to 9 km/h in 3 s.
+/// docs/metadrive-task.md#measured-dynamics [measured]: coasting with full left steer (`a=[+1, 0]`)
+/// from 24.9 km/h: yaw rate ramps 0.24 → 1.1 rad/s over 0.8 s, speed falls to 9 km/h in 3 s.
 #[test]
-fn spec_3_4_coasting_full_steer() {
+fn coasting_full_steer_yaw_rate_and_speed() {
     let mut v = default_car(759.46, 89.46);
     while v.speed_km_h() < 24.9 {
         v.step([0.0, 1.0]);
@@ -349,10 +351,10 @@ fn spec_3_4_coasting_full_steer() {
     assert!((7.5..10.5).contains(&speed[29]), "speed at 3 s {}", speed[29]);
 }
 
-/// Spec §3.2: positive steering turns left (heading grows, +y); `a=[+1, 0.5]` for 20 steps
-/// turned the heading from 0 to +0.58 rad.
+/// docs/metadrive-task.md#time-and-actions, #measured-dynamics: positive steering turns left
+/// (heading grows, +y); `a=[+1, 0.5]` for 20 steps turned the heading from 0 to +0.58 rad.
 #[test]
-fn spec_3_2_steering_sign() {
+fn positive_steering_turns_left() {
     let mut v = default_car(759.46, 89.46);
     for _ in 0..20 {
         v.step([1.0, 0.5]);

@@ -122,7 +122,7 @@ pub struct FidelityArgs {
 /// `crest-rl bench …`.
 #[derive(Debug, Subcommand)]
 pub enum BenchCommand {
-    /// Time one DDPG update (obs 259, action 2, as spec/nn.md) and print the median µs.
+    /// Time one DDPG update (obs 259, action 2, as docs/nn-engine.md) and print the median µs.
     Update(BenchUpdateArgs),
     /// Env steps per second with random actions, resets included, on one thread.
     Sim(BenchSimArgs),

@@ -82,7 +82,7 @@ pub struct SweepArgs {
     /// Start no runs: write results.md and the plots from the finished runs.
     #[arg(long)]
     pub report_only: bool,
-    /// Directory of logs in the paper's CSV schema to plot in their own panel, e.g. ../shared/reference/paper-logs.
+    /// Directory of logs in the paper's CSV schema to plot in their own panel (copies of its repository's logs, e.g. tut-hard-ddpg-s.csv).
     #[arg(long)]
     pub reference: Option<PathBuf>,
     /// Bootstrap resamples of every confidence interval (seeded, so reports are reproducible).
@@ -117,7 +117,7 @@ pub struct ReproduceArgs {
     /// Output directory (sweep.toml, runs/, logs/, results.md, plots); finished runs in it are reused, unfinished ones resumed.
     #[arg(long, default_value = "runs/reproduce")]
     pub out: PathBuf,
-    /// Directory of logs in the paper's CSV schema to overlay, e.g. ../shared/reference/paper-logs.
+    /// Directory of logs in the paper's CSV schema to overlay (copies of its repository's logs, e.g. tut-hard-ddpg-s.csv).
     #[arg(long)]
     pub reference: Option<PathBuf>,
     /// Env id.

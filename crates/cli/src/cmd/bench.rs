@@ -67,7 +67,7 @@ pub fn update(a: BenchUpdateArgs) -> Result<(), CliError> {
         .collect();
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
-    let peak = crest_nn::matmul::sgemm_peak(PEAK_N, 5);
+    let peak = crest_nn::matmul::sgemm_peak(PEAK_N, 20);
     let floor_us = flops as f64 / peak * 1e6;
     let cpu = crate::cmd::common::cpu_description().unwrap_or_else(|| "unknown CPU".into());
     if a.json {
@@ -92,10 +92,10 @@ pub fn update(a: BenchUpdateArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// One coreset selection as DDPG-S makes it (crest.md §1.4: kNN-sparse K = 128, `exp(−d/D)`,
-/// lazy greedy, raw weights) on synthetic data (40 Gaussian clusters, centres N(0, 1), spread
-/// 0.5; crest.md §5), through a reused `Workspace` as the sampler keeps one. Prints the median
-/// wall time over `--runs` selections.
+/// One coreset selection as DDPG-S makes it (docs/coreset-selection.md#selection: kNN-sparse
+/// K = 128, `exp(−d/D)`, lazy greedy, raw weights) on synthetic data (40 Gaussian clusters,
+/// centres N(0, 1), spread 0.5; docs/coreset-selection.md#cost), through a reused `Workspace` as
+/// the sampler keeps one. Prints the median wall time over `--runs` selections.
 pub fn coreset(a: BenchCoresetArgs) -> Result<(), CliError> {
     if a.n == 0 || a.dim == 0 || a.runs == 0 || a.k == 0 || a.k > a.n {
         return Err(CliError::input("--n, --dim, --k and --runs must be positive, and --k at most --n"));
@@ -145,7 +145,7 @@ pub fn coreset(a: BenchCoresetArgs) -> Result<(), CliError> {
     // The selection's floor: its upper-triangle Gram (n(n+1)/2 dot products of length dim) at
     // this machine's sgemm peak; the kNN, the greedy and the weights add no products.
     let flops = (a.n * (a.n + 1) / 2 * a.dim * 2) as u64;
-    let peak = crest_nn::matmul::sgemm_peak(PEAK_N, 5);
+    let peak = crest_nn::matmul::sgemm_peak(PEAK_N, 20);
     let floor_ms = flops as f64 / peak * 1e3;
     let cpu = crate::cmd::common::cpu_description().unwrap_or_else(|| "unknown CPU".into());
     if a.json {

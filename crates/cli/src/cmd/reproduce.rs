@@ -10,8 +10,8 @@ use crate::CliError;
 use crate::args::{ReproduceArgs, SweepArgs};
 use crate::cmd::sweep::{self, Comparison, GroupSpec, PaperRow, RunOrder, SweepPlan};
 
-/// The groups of a reproduce preset, with the paper's published numbers (baselines.md, "The
-/// paper's experiment").
+/// The groups of a reproduce preset, with the paper's published numbers
+/// (docs/baseline-settings.md#the-papers-experiment).
 fn plan(preset: &str, env: &str, seeds: u64) -> Result<SweepPlan, CliError> {
     let job = |label: &str, key: &str, algo: &str, steps: u64, sets: &[&str], paper: Option<PaperRow>| GroupSpec {
         label: label.into(),

@@ -1,5 +1,6 @@
-//! `DriveConfig`: MetaDriveEnv's configuration keys (spec §2), with MetaDrive's names,
-//! defaults and units, and the course's `MetaDrive-Tut-*` presets (spec §1.1).
+//! `DriveConfig`: MetaDriveEnv's configuration keys (docs/metadrive-task.md#configuration), with
+//! MetaDrive's names, defaults and units, and the course's `MetaDrive-Tut-*` presets
+//! (docs/metadrive-task.md#env-ids).
 //!
 //! Two ways in, both strict about unknown keys as MetaDrive is:
 //! * serde (`#[serde(deny_unknown_fields)]`, missing keys take their default), e.g. from a TOML
@@ -170,7 +171,7 @@ impl Leaf for MapArg {
     }
 }
 
-/// MetaDrive's `traffic_mode` (spec §7.1).
+/// MetaDrive's `traffic_mode` (docs/metadrive-task.md#traffic).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum TrafficMode {
@@ -193,7 +194,8 @@ impl Leaf for TrafficMode {
     }
 }
 
-/// How reaching `horizon` ends the episode (spec §5.3 `max_step`).
+/// How reaching `horizon` ends the episode (docs/metadrive-task.md#events-and-termination
+/// `max_step`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum HorizonAs {
@@ -214,7 +216,7 @@ impl Leaf for HorizonAs {
 }
 
 config_struct! {
-    /// `map_config` (spec §2.1).
+    /// `map_config` (docs/metadrive-task.md#configuration).
     pub struct MapKeys {
         /// Lane width [m].
         lane_width: f64 = 3.5,
@@ -226,7 +228,7 @@ config_struct! {
 }
 
 config_struct! {
-    /// `vehicle_config.lidar` (spec §2.3, §4.3).
+    /// `vehicle_config.lidar` (docs/metadrive-task.md#configuration, #lidar).
     pub struct LidarKeys {
         /// Number of rays [count]; the observation has 19 + this many values (plus
         /// `4 · num_others`); 0 turns the lidar and the nearest-vehicle values off.
@@ -234,7 +236,8 @@ config_struct! {
         /// Ray length [m]; hit distances are divided by it.
         distance: f64 = 50.0,
         /// Nearest detected vehicles described in the observation, 4 values each between the
-        /// navigation and the lidar (spec §4.3) [count]; ignored when `num_lasers` is 0.
+        /// navigation and the lidar (docs/metadrive-task.md#lidar) [count]; ignored when
+        /// `num_lasers` is 0.
         num_others: usize = 0,
         /// Standard deviation of Gaussian noise added to each normalised ray value [-].
         gaussian_noise: f64 = 0.0,
@@ -246,7 +249,8 @@ config_struct! {
 }
 
 config_struct! {
-    /// `vehicle_config.side_detector` / `lane_line_detector` (spec §4.4).
+    /// `vehicle_config.side_detector` / `lane_line_detector`
+    /// (docs/metadrive-task.md#side-and-lane-line-detectors).
     pub struct DetectorKeys {
         /// Number of rays [count]; 0 (default) = off. When on, its points replace obs idx 0–1
         /// (side detector) or idx 8 (lane-line detector).
@@ -257,7 +261,8 @@ config_struct! {
 }
 
 config_struct! {
-    /// `vehicle_config`: the ego vehicle's parts used by this env (spec §2.3).
+    /// `vehicle_config`: the ego vehicle's parts used by this env
+    /// (docs/metadrive-task.md#configuration).
     pub struct VehicleKeys {
         /// Vehicle class key (only "default" supported for the ego).
         vehicle_model: String = "default".to_string(),
@@ -279,7 +284,8 @@ config_struct! {
 }
 
 config_struct! {
-    /// The MetaDriveEnv configuration (spec §2), md-0.4.3 defaults, plus `horizon_as`.
+    /// The MetaDriveEnv configuration (docs/metadrive-task.md#configuration), md-0.4.3 defaults,
+    /// plus `horizon_as`.
     ///
     /// `environment_num` (≤ 0.4.1.x) is accepted as an alias of `num_scenarios`, the top-level
     /// `lane_width` / `lane_num` as aliases of `map_config.*`, and `truncate_as_terminate=true`
@@ -308,7 +314,8 @@ config_struct! {
         crest_traffic_bodies: bool = true,
         /// Cache generated maps per seed.
         store_map: bool = true,
-        /// Fraction of 10 m lane slots that get a traffic vehicle, in [0, 1] [-] (spec §7.2).
+        /// Fraction of 10 m lane slots that get a traffic vehicle, in [0, 1] [-]
+        /// (docs/metadrive-task.md#traffic).
         traffic_density: f64 = 0.1,
         /// Traffic behaviour.
         traffic_mode: TrafficMode = TrafficMode::Trigger,
@@ -404,9 +411,9 @@ pub const DRIVE_IDS: [(&str, &str); 11] = [
 ];
 
 impl DriveConfig {
-    /// The preset of a registered drive id (spec §1.1; `MetaDrive-v0` = defaults with md-HEAD's
-    /// `horizon = 1000`, truncating); `None` for other ids. The Tut ids use the course's
-    /// md-0.4.1.2 semantics: the horizon terminates.
+    /// The preset of a registered drive id (docs/metadrive-task.md#env-ids; `MetaDrive-v0` =
+    /// defaults with md-HEAD's `horizon = 1000`, truncating); `None` for other ids. The Tut ids use
+    /// the course's md-0.4.1.2 semantics: the horizon terminates.
     pub fn preset(id: &str) -> Option<Self> {
         let d = Self::default();
         let tut = |start_seed: u64, n: u64, horizon: usize| Self {
@@ -470,17 +477,17 @@ impl DriveConfig {
         Ok(self)
     }
 
-    /// Observation length [count] (spec §4): 6 ego + side part (2 or side-detector rays) +
-    /// lane part (1 or lane-line-detector rays) + 10 navigation + (if the lidar is on)
-    /// `4 · num_others` + lidar rays.
+    /// Observation length [count] (docs/metadrive-task.md#observation): 6 ego + side part (2 or
+    /// side-detector rays) + lane part (1 or lane-line-detector rays) + 10 navigation + (if the
+    /// lidar is on) `4 · num_others` + lidar rays.
     pub fn obs_dim(&self) -> usize {
         let v = &self.vehicle_config;
         super::obs::obs_len(v.side_detector.num_lasers, v.lane_line_detector.num_lasers, v.lidar.num_lasers, v.lidar.num_others)
     }
 
-    /// Scenario seed for a `reset(Some(seed))` (spec §2.4): a seed inside
-    /// `[start_seed, start_seed + num_scenarios)` is used as is (MetaDrive's rule); any other
-    /// seed (Gymnasium-style small seeds, e.g. a vector env's `seed + i`) maps to
+    /// Scenario seed for a `reset(Some(seed))` (docs/metadrive-task.md#scenario-selection): a seed
+    /// inside `[start_seed, start_seed + num_scenarios)` is used as is (MetaDrive's rule); any
+    /// other seed (Gymnasium-style small seeds, e.g. a vector env's `seed + i`) maps to
     /// `start_seed + seed mod num_scenarios`.
     pub fn scenario_for_seed(&self, seed: u64) -> u64 {
         let n = self.num_scenarios.max(1);
@@ -609,14 +616,14 @@ mod tests {
 
     #[test]
     fn defaults_are_metadrive_0_4_3() {
-        // spec §2.1–§2.3.
+        // docs/metadrive-task.md#configuration.
         let c = DriveConfig::default();
         assert_eq!((c.start_seed, c.num_scenarios, c.horizon), (0, 1, None));
         assert_eq!(c.map, MapArg::Blocks(3));
         assert_eq!((c.map_config.lane_width, c.map_config.lane_num, c.map_config.exit_length), (3.5, 3, 50.0));
         assert_eq!((c.traffic_density, c.traffic_mode, c.random_traffic), (0.1, TrafficMode::Trigger, false));
         assert!(c.random_spawn_lane_index && !c.random_lane_width && !c.random_lane_num);
-        // spec §2.2.
+        // docs/metadrive-task.md#configuration.
         assert_eq!((c.success_reward, c.out_of_road_penalty, c.crash_vehicle_penalty, c.crash_object_penalty), (10.0, 5.0, 5.0, 5.0));
         assert_eq!((c.driving_reward, c.speed_reward, c.use_lateral_reward, c.crash_sidewalk_penalty), (1.0, 0.1, false, 0.0));
         assert!(c.out_of_road_done && c.on_continuous_line_done && !c.on_broken_line_done && !c.out_of_route_done);
@@ -628,7 +635,7 @@ mod tests {
     }
 
     #[test]
-    fn tut_presets_match_spec_1_1() {
+    fn presets_match_the_course_ids_and_metadrive_v0() {
         let p = |id: &str| DriveConfig::preset(id).unwrap();
         let e = p("MetaDrive-Tut-Easy-v0");
         assert_eq!((e.map.clone(), e.num_scenarios, e.horizon, e.start_seed), (MapArg::Sequence("S".into()), 1, Some(200), 1000));
@@ -713,8 +720,9 @@ mod tests {
     }
 
     #[test]
-    fn detectors_and_num_others_set_obs_dim_spec_4() {
-        // §4: side points replace 2 values, lane-line points 1, 4 per nearest vehicle.
+    fn detectors_and_num_others_set_obs_dim() {
+        // docs/metadrive-task.md#observation: side points replace 2 values, lane-line points 1, 4
+        // per nearest vehicle.
         let with = |kv: &[(&str, &str)]| DriveConfig::default().with_overrides(kv.iter().copied()).unwrap();
         let c = with(&[("vehicle_config.side_detector.num_lasers", "120")]);
         assert_eq!((c.obs_dim(), c.vehicle_config.side_detector.distance), (259 - 2 + 120, 50.0));
@@ -728,7 +736,7 @@ mod tests {
     }
 
     #[test]
-    fn scenario_selection_spec_2_4() {
+    fn scenario_for_seed_keeps_in_range_seeds_and_wraps_others() {
         let h = DriveConfig::preset("MetaDrive-Tut-Hard-v0").unwrap();
         assert_eq!(h.scenario_for_seed(1007), 1007);
         assert_eq!(h.scenario_for_seed(3), 1003);

@@ -1,5 +1,6 @@
-//! The geometric tests behind MetaDrive's out-of-road events (spec §5.3): which painted lines
-//! and sidewalks the ego's footprint touches.
+//! The geometric tests behind MetaDrive's out-of-road events
+//! (docs/metadrive-task.md#events-and-termination): which painted lines and sidewalks the ego's
+//! footprint touches.
 //!
 //! The implementation lives in `crest_sim::road::contacts` and is shared with
 //! `crest_sim::world::World` (one exact test for both): every line band ends with its lane

@@ -1,11 +1,13 @@
 //! The MetaDrive driving task on `crest-sim`: `MetaDrive-v0` and the course's
-//! `MetaDrive-Tut-*` ids (spec §1.1, §2, §4, §5).
+//! `MetaDrive-Tut-*` ids (docs/metadrive-task.md; the `#…` references below are its sections).
 //!
 //! * [`config`]: [`DriveConfig`], MetaDrive's keys and the id presets;
-//! * [`reward`]: reward, cost, termination (§5) as functions of named quantities;
-//! * [`obs`]: the `LidarStateObservation` (§4; 259 values by default, plus the optional side
-//!   / lane-line detectors and nearest-vehicle features);
-//! * [`events`]: footprint-vs-line / sidewalk contact tests behind `out_of_road` (§5.3);
+//! * [`reward`]: reward, cost, termination (#reward, #events-and-termination) as functions of
+//!   named quantities;
+//! * [`obs`]: the `LidarStateObservation` (#observation; 259 values by default, plus the optional
+//!   side / lane-line detectors and nearest-vehicle features);
+//! * [`events`]: footprint-vs-line / sidewalk contact tests behind `out_of_road`
+//!   (#events-and-termination);
 //! * [`DriveEnv`]: the [`Env`] tying them to the simulator.
 //!
 //! One step (0.1 s), in MetaDrive's order:
@@ -330,10 +332,10 @@ impl DriveEnv {
     }
 }
 
-/// This step's events (spec §5.3) from the state after the step: vehicle / object crashes
-/// from the world, lines and sidewalks from [`events::contacts`], the rest from the navigation.
-/// The events of a step: what `DriveEnv::step` reports, for callers that drive a `World` and
-/// `Navigation` themselves (e.g. `crest-rl fidelity`).
+/// This step's events (docs/metadrive-task.md#events-and-termination) from the state after the
+/// step: vehicle / object crashes from the world, lines and sidewalks from [`events::contacts`],
+/// the rest from the navigation. The events of a step: what `DriveEnv::step` reports, for callers
+/// that drive a `World` and `Navigation` themselves (e.g. `crest-rl fidelity`).
 pub fn step_events(world: &World, nav: &Navigation, crash: &SimContacts, cfg: &DriveConfig) -> EventSet {
     let map = world.map();
     let fp = world.ego_obb();

@@ -1,5 +1,6 @@
-//! `LidarStateObservation` (spec §4): ego values, 10 navigation values, the nearest
-//! vehicles, then the lidar, every value in [0, 1].
+//! `LidarStateObservation` (docs/metadrive-task.md#observation): ego values, 10 navigation values,
+//! the nearest vehicles, then the lidar, every value in [0, 1]. The `#…` references in this file are
+//! sections of docs/metadrive-task.md.
 //!
 //! ```text
 //!  default (259):
@@ -33,7 +34,7 @@ pub const MAX_LANE_WIDTH: f64 = 4.5;
 pub const MAX_LANE_NUM: f64 = 3.0;
 /// Normaliser of the distances to the road borders, `(MAX_LANE_NUM + 1)·MAX_LANE_WIDTH` = 18 [m].
 pub const BORDER_NORM: f64 = (MAX_LANE_NUM + 1.0) * MAX_LANE_WIDTH;
-/// `BaseVehicle.MAX_STEERING` [deg]: divides the *normalised* steering (the §4.1 quirk).
+/// `BaseVehicle.MAX_STEERING` [deg]: divides the *normalised* steering (the #ego-state quirk).
 pub const MAX_STEERING_NORM: f64 = 60.0;
 /// Yaw-rate normaliser: heading change per env step [rad] at which idx 7 saturates.
 pub const YAW_NORM: f64 = 0.1;
@@ -106,24 +107,24 @@ fn clip01_f32(x: f32) -> f32 {
     }
 }
 
-/// Speed value, idx 3 (§4.1): `clip01((speed_km_h + 1) / (max_speed_km_h + 1))`.
+/// Speed value, idx 3 (#ego-state): `clip01((speed_km_h + 1) / (max_speed_km_h + 1))`.
 pub fn speed_value(speed_km_h: f64, max_speed_km_h: f64) -> f32 {
     clip01((speed_km_h + 1.0) / (max_speed_km_h + 1.0))
 }
 
-/// Steering value, idx 4 (§4.1 quirk): `clip01((steering / 60 + 1) / 2)` of the *normalised*
+/// Steering value, idx 4 (#ego-state quirk): `clip01((steering / 60 + 1) / 2)` of the *normalised*
 /// steering, so it stays within 0.5 ± 0.0083.
 pub fn steering_value(steering: f64) -> f32 {
     clip01((steering / MAX_STEERING_NORM + 1.0) / 2.0)
 }
 
-/// Action value, idx 5–6 (§4.1): `clip01((a + 1) / 2)`.
+/// Action value, idx 5–6 (#ego-state): `clip01((a + 1) / 2)`.
 pub fn action_value(a: f64) -> f32 {
     clip01((a + 1.0) / 2.0)
 }
 
-/// Yaw-rate value, idx 7 (§4.1): `β = arccos(clip(cos(θ − θ_before), 0, 1))`, `clip01(β / 0.1)`
-/// (unsigned; saturates at 0.1 rad per step).
+/// Yaw-rate value, idx 7 (#ego-state): `β = arccos(clip(cos(θ − θ_before), 0, 1))`,
+/// `clip01(β / 0.1)` (unsigned; saturates at 0.1 rad per step).
 pub fn yaw_value(heading: f64, last_heading: f64) -> f32 {
     let cos_beta = (heading - last_heading).cos();
     clip01(cos_beta.clamp(0.0, 1.0).acos() / YAW_NORM)
@@ -151,7 +152,7 @@ impl Cursor<'_> {
     }
 }
 
-/// Observation length [count] (spec §4): side part (2 or `side_lasers`), 6 ego values, lane
+/// Observation length [count] (#observation): side part (2 or `side_lasers`), 6 ego values, lane
 /// part (1 or `lane_line_lasers`), 10 navigation values, then, if `lidar_lasers > 0`,
 /// `4 · num_others` nearest-vehicle values and the `lidar_lasers` rays.
 pub fn obs_len(side_lasers: usize, lane_line_lasers: usize, lidar_lasers: usize, num_others: usize) -> usize {
@@ -161,11 +162,11 @@ pub fn obs_len(side_lasers: usize, lane_line_lasers: usize, lidar_lasers: usize,
     6 + side + lane + NAVI_DIM + lidar
 }
 
-/// Writes the observation (§4) in MetaDrive's order: side part (idx 0–1 or the side-detector
-/// points), heading diff, speed, steering, last action, yaw rate, lane part (lateral offset or
-/// the lane-line-detector points), navigation, nearest vehicles, lidar; every value clipped to
-/// [0, 1] (NaN → 0). `out.len()` should be the sum of the parts' lengths (see [`obs_len`]); a
-/// shorter buffer gets the prefix that fits, a longer one keeps its tail.
+/// Writes the observation (#observation) in MetaDrive's order: side part (idx 0–1 or the
+/// side-detector points), heading diff, speed, steering, last action, yaw rate, lane part (lateral
+/// offset or the lane-line-detector points), navigation, nearest vehicles, lidar; every value
+/// clipped to [0, 1] (NaN → 0). `out.len()` should be the sum of the parts' lengths (see
+/// [`obs_len`]); a shorter buffer gets the prefix that fits, a longer one keeps its tail.
 pub fn write_obs(p: &ObsParts, out: &mut [f32]) {
     let mut c = Cursor { out, at: 0 };
     if p.side.is_empty() {
@@ -215,7 +216,7 @@ pub struct Other {
     pub features: [f32; OTHER_DIM],
 }
 
-/// Nearest-vehicle features (MetaDrive `Lidar.get_surrounding_vehicles_info`, spec §4.3,
+/// Nearest-vehicle features (MetaDrive `Lidar.get_surrounding_vehicles_info`, #lidar,
 /// `add_others_navi = False`): of the vehicles whose footprint comes within `ego.distance`
 /// of the ego centre, the `out.len() / 4` nearest by centre distance, each as
 /// `clip01((x_f / distance + 1) / 2)`, `clip01((y_l / distance + 1) / 2)`,
@@ -288,13 +289,14 @@ pub(crate) mod reference {
         pub steering: f64,
         /// The clipped action applied this step, `[steering, throttle]` (`[0, 0]` at reset) [-].
         pub last_action: [f64; 2],
-        /// The ego's current lane (`vehicle.lane`): idx 8 and the width `w` [m] of §4.1/§4.2.
+        /// The ego's current lane (`vehicle.lane`): idx 8 and the width `w` [m] of #ego-state and
+        /// #navigation.
         pub lane: &'a Lane,
         /// `current_ref_lanes[0]`: the leftmost lane of the current reference road.
         pub ref_first: &'a Lane,
         /// `current_ref_lanes[-1]`: the rightmost lane of the current reference road.
         pub ref_last: &'a Lane,
-        /// Lanes of the current reference road, `n` of §4 [count].
+        /// Lanes of the current reference road, `n` of #observation [count].
         pub ref_lane_num: usize,
         /// Lane 0 of the checkpoint roads: the current reference road, then the next route road
         /// (again the current one on the last road).
@@ -303,9 +305,9 @@ pub(crate) mod reference {
         pub lidar: &'a [f32],
     }
 
-    /// `heading_diff` (§4.1 idx 2): `0.5 + 0.5·clip(cos∠(heading, n_right), −1, 1)`, with `n_right`
-    /// the right normal of a straight lane, or for an arc the radial direction at `position`
-    /// pointing right of travel (outwards on a left turn, inwards on a right turn).
+    /// `heading_diff` (#ego-state idx 2): `0.5 + 0.5·clip(cos∠(heading, n_right), −1, 1)`, with
+    /// `n_right` the right normal of a straight lane, or for an arc the radial direction at
+    /// `position` pointing right of travel (outwards on a left turn, inwards on a right turn).
     pub fn heading_diff(lane: &Lane, position: Vec2, heading: f64) -> f64 {
         let lateral = match lane.shape {
             LaneShape::Straight { start, end, .. } => {
@@ -328,7 +330,7 @@ pub(crate) mod reference {
         cos.clamp(-1.0, 1.0) / 2.0 + 0.5
     }
 
-    /// Writes the ego part (§4.1, idx 0–8) into `out[..9]`.
+    /// Writes the ego part (#ego-state, idx 0–8) into `out[..9]`.
     pub fn write_ego(inp: &ObsInput, out: &mut [f32]) {
         let w = inp.lane.width;
         let n = inp.ref_lane_num as f64;
@@ -349,7 +351,7 @@ pub(crate) mod reference {
         out[8] = clip01((lat * 2.0 / MAX_LANE_WIDTH + 1.0) / 2.0);
     }
 
-    /// Writes the navigation part (§4.2) into `out[..10]`.
+    /// Writes the navigation part (#navigation) into `out[..10]`.
     pub fn write_navi(inp: &ObsInput, out: &mut [f32]) {
         let w = inp.lane.width;
         let n = inp.ref_lane_num as f64;
@@ -445,8 +447,8 @@ mod tests {
     }
 
     #[test]
-    fn idx0_1_border_distances_spec_4_1() {
-        // §4.1 [measured]: spawn on lane 2 of 3 (w 3.5): idx0 = 8.75/18, idx1 = 1.75/18.
+    fn idx0_1_border_distances_over_18_m_clipped() {
+        // #ego-state [measured]: spawn on lane 2 of 3 (w 3.5): idx0 = 8.75/18, idx1 = 1.75/18.
         let s = scene();
         let o = obs(&input(&s, 2, Vec2::new(5.0, 0.0)));
         assert!(close(o[0], 8.75 / 18.0) && close(o[1], 1.75 / 18.0), "{} {}", o[0], o[1]);
@@ -461,8 +463,8 @@ mod tests {
     }
 
     #[test]
-    fn idx2_heading_diff_spec_4_1() {
-        // §4.1: aligned = 0.5; equivalent to 0.5 + 0.5·sin(φ_lane − θ_v).
+    fn idx2_heading_diff_on_straights_and_arcs() {
+        // #ego-state: aligned = 0.5; equivalent to 0.5 + 0.5·sin(φ_lane − θ_v).
         let s = scene();
         let mut inp = input(&s, 2, Vec2::new(5.0, 0.0));
         assert!(close(obs(&inp)[2], 0.5));
@@ -485,8 +487,8 @@ mod tests {
     }
 
     #[test]
-    fn idx3_speed_spec_4_1() {
-        // §4.1: (v_kmh + 1)/81; rest → 0.0123; clipped at 1.
+    fn idx3_speed_over_max_speed_plus_one() {
+        // #ego-state: (v_kmh + 1)/81; rest → 0.0123; clipped at 1.
         let s = scene();
         let mut inp = input(&s, 2, Vec2::new(5.0, 0.0));
         assert!(close(obs(&inp)[3], 1.0 / 81.0));
@@ -497,8 +499,8 @@ mod tests {
     }
 
     #[test]
-    fn idx4_steering_quirk_spec_4_1() {
-        // §4.1 [measured]: 0.5083 after steering +1 (normalised steering divided by 60).
+    fn idx4_steering_divided_by_60_stays_near_half() {
+        // #ego-state [measured]: 0.5083 after steering +1 (normalised steering divided by 60).
         let s = scene();
         let mut inp = input(&s, 2, Vec2::new(5.0, 0.0));
         assert!(close(obs(&inp)[4], 0.5));
@@ -510,8 +512,8 @@ mod tests {
     }
 
     #[test]
-    fn idx5_6_last_action_spec_4_1() {
-        // §4.1: (a + 1)/2; 0.5 at reset.
+    fn idx5_6_last_action_mapped_to_unit_interval() {
+        // #ego-state: (a + 1)/2; 0.5 at reset.
         let s = scene();
         let mut inp = input(&s, 2, Vec2::new(5.0, 0.0));
         let o = obs(&inp);
@@ -522,8 +524,8 @@ mod tests {
     }
 
     #[test]
-    fn idx7_yaw_rate_spec_4_1() {
-        // §4.1: β = arccos(clip(cos Δθ, 0, 1)) / 0.1, unsigned, saturating at 1.
+    fn idx7_unsigned_yaw_rate_saturates_and_wraps() {
+        // #ego-state: β = arccos(clip(cos Δθ, 0, 1)) / 0.1, unsigned, saturating at 1.
         let s = scene();
         let mut inp = input(&s, 2, Vec2::new(5.0, 0.0));
         assert_eq!(obs(&inp)[7], 0.0);
@@ -540,8 +542,8 @@ mod tests {
     }
 
     #[test]
-    fn idx8_lateral_in_current_lane_spec_4_1() {
-        // §4.1: clip01((2d/4.5 + 1)/2), centred = 0.5, d positive to the right.
+    fn idx8_lateral_offset_in_current_lane() {
+        // #ego-state: clip01((2d/4.5 + 1)/2), centred = 0.5, d positive to the right.
         let s = scene();
         let o = obs(&input(&s, 1, Vec2::new(5.0, W)));
         assert!(close(o[8], 0.5));
@@ -552,8 +554,9 @@ mod tests {
     }
 
     #[test]
-    fn idx9_18_navigation_straight_spec_4_2() {
-        // §4.2 [measured]: spawn on lane 2, checkpoint 3.5 m left and 5 m ahead → 0.55, 0.535.
+    fn idx9_18_navigation_on_a_straight() {
+        // #navigation [measured]: spawn on lane 2, checkpoint 3.5 m left and 5 m ahead
+        // → 0.55, 0.535.
         let short: Vec<Lane> =
             (0..3).map(|k| Lane::straight(Vec2::new(0.0, (2 - k) as f64 * W), Vec2::new(10.0, (2 - k) as f64 * W), W)).collect();
         let s = scene();
@@ -575,8 +578,8 @@ mod tests {
     }
 
     #[test]
-    fn idx9_18_navigation_arcs_spec_4_2() {
-        // §4.2: arc → bend R/(60 + n·w); dir: clockwise → 1.0, counter-clockwise → 0.0;
+    fn idx9_18_navigation_on_arcs() {
+        // #navigation: arc → bend R/(60 + n·w); dir: clockwise → 1.0, counter-clockwise → 0.0;
         // angle (deg/135 + 1)/2.
         let s = scene();
         let right = Lane::arc_from(Vec2::new(100.0, 2.0 * W), 0.0, 40.0, 90f64.to_radians(), true, W);
@@ -593,8 +596,9 @@ mod tests {
     }
 
     #[test]
-    fn idx19_lidar_copy_and_clip_spec_4_3() {
-        // §4.3: value = hit distance / 50, 1.0 = no hit; index 0 ahead. Copied, clipped to [0, 1].
+    fn idx19_lidar_copied_and_clipped() {
+        // #lidar: value = hit distance / 50, 1.0 = no hit; index 0 ahead. Copied,
+        // clipped to [0, 1].
         let mut s = scene();
         s.lidar[0] = 0.25;
         s.lidar[5] = 1.5;
@@ -624,8 +628,8 @@ mod tests {
     }
 
     #[test]
-    fn write_obs_order_and_values_spec_4() {
-        // §4: 9 ego values, 10 navigation values, then the lidar; all in [0, 1].
+    fn write_obs_order_and_values() {
+        // #observation: 9 ego values, 10 navigation values, then the lidar; all in [0, 1].
         let navi = [0.55, 0.535, 0.0, 0.5, 0.5, 0.6, 0.5, 0.2, 1.0, 0.9];
         let mut lidar = vec![1.0f32; 240];
         lidar[3] = 0.3;
@@ -656,9 +660,9 @@ mod tests {
         assert_eq!(short[4], o[4]);
     }
     #[test]
-    fn detector_and_others_layout_spec_4_4() {
-        // §4.4: side points replace idx 0–1, lane-line points replace idx 8; §4.3: the
-        // nearest-vehicle values sit between the navigation and the lidar.
+    fn detector_and_nearest_vehicle_layout() {
+        // #side-and-lane-line-detectors: side points replace idx 0–1, lane-line points replace
+        // idx 8; #lidar: the nearest-vehicle values sit between the navigation and the lidar.
         let navi = [0.55, 0.535, 0.0, 0.5, 0.5, 0.6, 0.5, 0.2, 1.0, 0.9];
         let lidar = [0.25f32; 6];
         let side = [0.1f32, 0.2, 0.3];
@@ -685,7 +689,7 @@ mod tests {
     }
 
     #[test]
-    fn nearest_vehicle_features_spec_4_3() {
+    fn nearest_vehicle_features_in_the_ego_frame() {
         // Ego at the origin heading +y (90°) at 36 km/h; lidar range 50 m, top speed 80 km/h.
         let ego = OthersEgo {
             position: Vec2::new(0.0, 0.0),
@@ -723,7 +727,7 @@ mod tests {
     }
 
     #[test]
-    fn navigation_matches_reference_on_generated_maps_spec_4_1_4_2() {
+    fn navigation_matches_reference_on_generated_maps() {
         // Every index 0–18 of the production path (Navigation + vehicle values) equals the
         // independent re-derivation from lane geometry, along lane-keeping drives.
         use crest_sim::navigation::Navigation;

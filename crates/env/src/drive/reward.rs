@@ -1,13 +1,14 @@
-//! Reward, cost and termination of MetaDriveEnv (spec §5), as plain functions of the step's
-//! geometric quantities and events.
+//! Reward, cost and termination of MetaDriveEnv (docs/metadrive-task.md#reward and
+//! #events-and-termination), as plain functions of the step's geometric quantities and events.
+//! The `#…` references in this file are sections of docs/metadrive-task.md.
 //!
-//! * dense (§5.1): `driving_reward · Δs · f_lat · positive_road
+//! * dense (#reward): `driving_reward · Δs · f_lat · positive_road
 //!   + speed_reward · (speed_km_h / max_speed_km_h) · positive_road`;
-//! * terminal replacement (§5.2): the first of arrive_dest, out_of_road, crash_vehicle,
+//! * terminal replacement (#reward): the first of arrive_dest, out_of_road, crash_vehicle,
 //!   crash_object, crash_sidewalk *replaces* the dense value;
-//! * cost (§5.3): out_of_road, else crash_vehicle, else crash_object;
-//! * terminated (§5.3): arrive_dest ∨ (out_of_road ∧ out_of_road_done) ∨ (crash_vehicle ∧
-//!   crash_vehicle_done) ∨ (crash_object ∧ crash_object_done) ∨ crash_building.
+//! * cost (#events-and-termination): out_of_road, else crash_vehicle, else crash_object;
+//! * terminated (#events-and-termination): arrive_dest ∨ (out_of_road ∧ out_of_road_done) ∨
+//!   (crash_vehicle ∧ crash_vehicle_done) ∨ (crash_object ∧ crash_object_done) ∨ crash_building.
 
 use super::config::{DriveConfig, HorizonAs};
 use crate::api::{Event, EventSet};
@@ -21,7 +22,7 @@ pub struct RewardTerms {
     pub speed: f64,
     /// `driving + speed`, MetaDrive's `info["step_reward"]` [-].
     pub dense: f64,
-    /// The terminal value that replaced `dense`, if an event fired (§5.2) [-].
+    /// The terminal value that replaced `dense`, if an event fired (#reward) [-].
     pub terminal: Option<f64>,
     /// The reward returned: `terminal` if set, else `dense` [-].
     pub total: f64,
@@ -29,7 +30,7 @@ pub struct RewardTerms {
     pub cost: f64,
 }
 
-/// The §5.1 lateral factor `clip(1 − 2|d|/w, 0, 1)` (`d` lateral offset [m] on the reference
+/// The lateral factor (#reward) `clip(1 − 2|d|/w, 0, 1)` (`d` lateral offset [m] on the reference
 /// lane, `w` its width [m]) if `use_lateral_reward`, else 1. A non-positive width gives 0.
 pub fn lateral_factor(lateral: f64, lane_width: f64, use_lateral_reward: bool) -> f64 {
     if !use_lateral_reward {
@@ -41,7 +42,7 @@ pub fn lateral_factor(lateral: f64, lane_width: f64, use_lateral_reward: bool) -
     (1.0 - 2.0 * lateral.abs() / lane_width).clamp(0.0, 1.0)
 }
 
-/// The step's reward (spec §5.1–§5.2) and cost (§5.3).
+/// The step's reward (#reward) and cost (#events-and-termination).
 ///
 /// * `progress` — `s_t − s_{t−1}` [m]: longitudinal coordinates of the current and the previous
 ///   ego position, both on the current reference lane ℓ;
@@ -77,8 +78,8 @@ pub fn reward(
     RewardTerms { driving, speed, dense, terminal, total: terminal.unwrap_or(dense), cost: cost(events, cfg) }
 }
 
-/// The step's cost (spec §5.3): `out_of_road_cost` if out of road, else `crash_vehicle_cost`
-/// on a vehicle crash, else `crash_object_cost` on an object crash, else 0.
+/// The step's cost (#events-and-termination): `out_of_road_cost` if out of road, else
+/// `crash_vehicle_cost` on a vehicle crash, else `crash_object_cost` on an object crash, else 0.
 pub fn cost(events: EventSet, cfg: &DriveConfig) -> f64 {
     if events.contains(Event::OutOfRoad) {
         cfg.out_of_road_cost
@@ -91,9 +92,10 @@ pub fn cost(events: EventSet, cfg: &DriveConfig) -> f64 {
     }
 }
 
-/// `(terminated, truncated)` of a step with these events (spec §5.3). `MaxStep` terminates
-/// under [`HorizonAs::Terminated`] (md-0.4.1.2) and truncates under [`HorizonAs::Truncated`]
-/// (md-0.4.3); both flags can be set when an episode fails on its last step.
+/// `(terminated, truncated)` of a step with these events (#events-and-termination). `MaxStep`
+/// terminates under [`HorizonAs::Terminated`] (md-0.4.1.2) and truncates under
+/// [`HorizonAs::Truncated`] (md-0.4.3); both flags can be set when an episode fails on its last
+/// step.
 pub fn done(events: EventSet, cfg: &DriveConfig) -> (bool, bool) {
     let mut terminated = events.contains(Event::ArriveDest)
         || (events.contains(Event::OutOfRoad) && cfg.out_of_road_done)
@@ -123,8 +125,8 @@ mod tests {
     }
 
     #[test]
-    fn dense_reward_spec_5_1() {
-        // §5.1: r = 1.0·Δs + 0.1·v/80 with the defaults.
+    fn dense_reward_is_progress_plus_speed_term() {
+        // #reward: r = 1.0·Δs + 0.1·v/80 with the defaults.
         let c = DriveConfig::default();
         let r = reward(0.8, 40.0, 80.0, 1.0, 1.0, EventSet::EMPTY, &c);
         assert!(close(r.driving, 0.8) && close(r.speed, 0.05) && close(r.dense, 0.85) && close(r.total, 0.85));
@@ -139,8 +141,8 @@ mod tests {
     }
 
     #[test]
-    fn lateral_factor_spec_5_1() {
-        // §5.1: f_lat = clip(1 − 2|d|/w, 0, 1) if use_lateral_reward else 1.
+    fn lateral_factor_clips_and_is_off_by_default() {
+        // #reward: f_lat = clip(1 − 2|d|/w, 0, 1) if use_lateral_reward else 1.
         assert_eq!(lateral_factor(1.0, 3.5, false), 1.0);
         assert!(close(lateral_factor(0.0, 3.5, true), 1.0));
         assert!(close(lateral_factor(0.875, 3.5, true), 0.5));
@@ -150,7 +152,7 @@ mod tests {
     }
 
     #[test]
-    fn terminal_replacement_order_spec_5_2() {
+    fn terminal_values_replace_the_dense_reward_in_order() {
         let c = DriveConfig::default();
         let r = |e: &[Event]| reward(0.8, 40.0, 80.0, 1.0, 1.0, ev(e), &c);
         // 1. arrive_dest → +10, replacing (not adding to) the dense value.
@@ -171,8 +173,9 @@ mod tests {
     }
 
     #[test]
-    fn cost_spec_5_3() {
-        // §5.3: out_of_road → 1, elif crash_vehicle → 1, elif crash_object → 1, else 0.
+    fn cost_is_out_of_road_then_vehicle_then_object() {
+        // #events-and-termination: out_of_road → 1, elif crash_vehicle → 1, elif crash_object
+        // → 1, else 0.
         let c = DriveConfig { out_of_road_cost: 3.0, crash_vehicle_cost: 2.0, crash_object_cost: 1.5, ..DriveConfig::default() };
         assert_eq!(cost(ev(&[Event::OutOfRoad, Event::CrashVehicle]), &c), 3.0);
         assert_eq!(cost(ev(&[Event::CrashVehicle, Event::CrashObject]), &c), 2.0);
@@ -181,7 +184,7 @@ mod tests {
     }
 
     #[test]
-    fn termination_spec_5_3() {
+    fn termination_flags_and_horizon_semantics() {
         let c = DriveConfig::default();
         assert_eq!(done(ev(&[Event::ArriveDest]), &c), (true, false));
         assert_eq!(done(ev(&[Event::OutOfRoad]), &c), (true, false));

@@ -1,7 +1,7 @@
 //! DDPG — Lillicrap et al. 2016, <https://arxiv.org/abs/1509.02971>.
 //!
 //! Reference implementations: CleanRL `ddpg_continuous_action.py`, Stable-Baselines3 `DDPG`,
-//! and the course trainer the paper built on (baselines.md).
+//! and the course trainer the paper built on (docs/baseline-settings.md).
 //! Differences from the original paper: Gaussian (not Ornstein-Uhlenbeck) exploration noise,
 //! applied by the shared loop; no weight decay on the critic; optional delayed actor
 //! (`actor_every`, CleanRL uses 2). Every loss is weighted per sample by `Batch::weight`.

@@ -361,7 +361,7 @@ impl CoresetCritic for Sac {
     /// - critic block: `∂(Q1(s,a) − y)²/∂w_c1 = 2 (Q1(s,a) − y) h_c1(s,a)`, with the soft target
     ///   `y` of the update at ε = 0 for `a'`; `paper_variant` adds what the actor backward would
     ///   accumulate on Q1's head, `−h_c1(s, ã)` where `Q1(s, ã) ≤ Q2(s, ã)` (else 0), the
-    ///   analogue of DDPG-S's side effect (crest.md §1.3);
+    ///   analogue of DDPG-S's side effect (docs/coreset-selection.md#embeddings);
     /// - policy block: `∂(α log π(ã|s) − min_i Q_i(s, ã))/∂W_μ`, the mean head's rows of the last
     ///   layer weight (row-major, biases and the log-std head left out):
     ///   `[∂L/∂μ_j] h_a(s)ᵀ` with `∂L/∂μ_j = −∂min Q/∂a_j · m_j (1 − ã_j²) + α · 2ã_j(1 − ã_j²)/(1 − ã_j² + 1e-6)`

@@ -1,23 +1,25 @@
 //! The CREST coreset sampler: DDPG-S's data summarization as a pluggable [`BatchSampler`].
 //!
-//! Every `refresh_every` updates (crest.md §1.4): draw `num_sets` random sets of `set_size`
+//! The `#…` references below are sections of `docs/coreset-selection.md`.
+//!
+//! Every `refresh_every` updates (#schedule): draw `num_sets` random sets of `set_size`
 //! buffer indices with replacement, embed them with the agent's per-sample last-layer
-//! gradients ([`crate::CoresetCritic::embed`], §1.3), select `coreset_size` elements per set by facility
+//! gradients ([`crate::CoresetCritic::embed`], #embeddings), select `coreset_size` elements per set by facility
 //! location (`crest-coreset`), and snapshot each coreset's transitions with their cluster-count
-//! weights. Each update then trains on one coreset (§1.5). Every unusual choice of the paper's
+//! weights. Each update then trains on one coreset (#schedule). Every unusual choice of the paper's
 //! code is a knob whose default is the paper's value.
 //!
-//! With `adaptive = true`, CREST's re-selection rule (§2.6) is added to the schedule:
+//! With `adaptive = true`, CREST's re-selection rule (#adaptive-re-selection) is added to the schedule:
 //! - at each selection, [`QuadraticModel`] models the critic's TD loss on the union of the
-//!   coresets, weights rescaled to mean 1 (CREST §2.5, whatever `weights` says, so that `L₀`
+//!   coresets, weights rescaled to mean 1 (CREST, #weights; whatever `weights` says, so that `L₀`
 //!   estimates a mean per-sample loss), towards TD targets computed once at the selection;
 //! - every `check_every` updates after it, `L_true` = the *unweighted* TD loss on the distinct
-//!   indices of the current random sets (as CREST; note §2.6's inconsistency: `L₀` is the
+//!   indices of the current random sets (as CREST; note the inconsistency of its code: `L₀` is the
 //!   weighted coreset loss), towards the same targets unless `check_current_targets`, is compared
 //!   with `L̂` at the critic's current parameters; if `|L_true − L̂| > adaptive_threshold · L_true`,
 //!   the sampler re-selects at once;
 //! - every selection restarts the `refresh_every` clock, so selections are never further apart;
-//! - with `adapt_schedule = true` also CREST's schedule adaptation (§2.6): κ = ‖c‖₂ of each
+//! - with `adapt_schedule = true` also CREST's schedule adaptation (#adaptive-re-selection): κ = ‖c‖₂ of each
 //!   model's Hessian-diagonal estimate, κ₀ that of the first; after each later selection the
 //!   check interval becomes T = ⌈κ₀/κ · interval_mul⌉ updates and the next selection draws
 //!   P = min(T · batch_num_mul, max_num_sets) random sets.
@@ -104,7 +106,7 @@ pub enum ChoiceKind {
 }
 
 crate::config_struct! {
-    /// The batch sampler and, for `kind = "crest"`, the coreset recipe (defaults: the paper's code, crest.md §1.4–1.6).
+    /// The batch sampler and, for `kind = "crest"`, the coreset recipe (defaults: the paper's code, docs/coreset-selection.md).
     pub struct SamplerConfig {
         /// Sampler: uniform (batches of loop.batch_size), crest (weighted coresets of coreset_size; loop.batch_size is then unused), laber (LaBER, batches of loop.batch_size) or per (prioritized replay, batches of loop.batch_size). `--algo ddpg-s` is DDPG with crest; `--sampler K` sets this key for any off-policy algorithm.
         pub kind: SamplerKind = SamplerKind::Uniform,
@@ -136,7 +138,7 @@ crate::config_struct! {
         pub choice: ChoiceKind = ChoiceKind::Random,
         /// Transitions added since the last refresh mixed into every batch with weight 1 (0 = the paper: new data waits for the next refresh).
         pub new_per_batch: usize = 0,
-        /// CREST's adaptive re-selection (crest.md §2.6): also re-select when the quadratic model of the critic loss fails a check (false = the fixed schedule).
+        /// CREST's adaptive re-selection (docs/coreset-selection.md#adaptive-re-selection): also re-select when the quadratic model of the critic loss fails a check (false = the fixed schedule).
         pub adaptive: bool = false,
         /// Re-select when |L_true − L̂| > adaptive_threshold · L_true (CREST's check_thresh_factor).
         pub adaptive_threshold: f64 = 0.1,
@@ -440,7 +442,8 @@ impl CrestSampler {
         let c = &self.cfg;
         self.model = QuadraticModel::build(agent, &self.model_batch, &self.model_y, c.hessian_probes, c.hessian_step, c.hessian_rms, rng)
             .ok_or(SamplerError::LossModel("no critic loss, or a non-finite one"))?;
-        // CREST §2.6: the curvature norm sets the next check interval and number of random sets.
+        // CREST (docs/coreset-selection.md#adaptive-re-selection): the curvature norm sets the next
+        // check interval and number of random sets.
         let kappa = self.model.c.iter().map(|&v| (v as f64) * (v as f64)).sum::<f64>().sqrt();
         self.stats.kappa = kappa;
         if c.adapt_schedule {

@@ -1,4 +1,5 @@
-//! CREST's quadratic model of the coreset loss and its re-selection check (crest.md §2.6).
+//! CREST's quadratic model of the coreset loss and its re-selection check
+//! (docs/coreset-selection.md#adaptive-re-selection).
 //!
 //! At a selection, around the critic's parameters θ₀:
 //! `L̂(θ) = L₀ + δᵀg + ½ δᵀ(c ⊙ δ)`, `δ = θ − θ₀`, where `L₀` and `g` are the weighted coreset

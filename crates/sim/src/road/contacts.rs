@@ -1,5 +1,6 @@
-//! Exact footprint-vs-painted-line and sidewalk contact tests (spec §5.3), shared by
-//! [`crate::world::World`] and the env's out-of-road events.
+//! Exact footprint-vs-painted-line and sidewalk contact tests
+//! (docs/metadrive-task.md#events-and-termination), shared by [`crate::world::World`] and the env's
+//! out-of-road events.
 //!
 //! ```text
 //!          lane k, local frame (s along, r to the right)
@@ -327,7 +328,7 @@ mod tests {
     }
 
     #[test]
-    fn road_edge_and_sidewalk_spec_5_3() {
+    fn road_edge_and_sidewalk_contacts() {
         let n = net();
         // Right edge line at y = −1.75: body touches at y < −1.75 + 0.0375 + 0.926.
         assert!(line_contacts(&n, &car(50.0, -0.80, 0.0)).solid_white);

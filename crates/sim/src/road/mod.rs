@@ -3,7 +3,8 @@
 //! * [`lane`]: straight / circular lanes and their local coordinates;
 //! * [`network`]: the road graph (`(from, to)` roads of lanes), spatial queries, BFS routes;
 //! * [`block`]: MetaDrive's PG blocks (I, S, C, r, R, X, T, O);
-//! * [`contacts`]: exact footprint-vs-line / sidewalk contact tests (out of road, spec §5.3);
+//! * [`contacts`]: exact footprint-vs-line / sidewalk contact tests (out of road,
+//!   docs/metadrive-task.md#events-and-termination);
 //! * [`map`]: the BIG generator, `generate(seed, &MapConfig) -> Map`, destination and route.
 
 pub mod block;

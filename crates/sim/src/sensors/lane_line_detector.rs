@@ -1,6 +1,6 @@
-//! MetaDrive's `LaneLineDetector` (spec §4.4, disabled by default): like the side detector
-//! (ray 0 at heading + 90°, counter-clockwise) but also sees broken lane lines. When enabled,
-//! its points replace obs idx 8.
+//! MetaDrive's `LaneLineDetector` (docs/metadrive-task.md#side-and-lane-line-detectors, disabled by
+//! default): like the side detector (ray 0 at heading + 90°, counter-clockwise) but also sees
+//! broken lane lines. When enabled, its points replace obs idx 8.
 
 use super::road_lines::{DetectorConfig, DistanceDetector, LineKind, RoadLines};
 use crate::geom::Vec2;

@@ -1,5 +1,5 @@
-//! MetaDrive's `Lidar` (spec §4.3): `num_lasers` rays from the ego centre, ray `i` at
-//! `heading + start_phase_offset + i*2*pi/num_lasers` (index 0 straight ahead, increasing
+//! MetaDrive's `Lidar` (docs/metadrive-task.md#lidar): `num_lasers` rays from the ego centre, ray
+//! `i` at `heading + start_phase_offset + i*2*pi/num_lasers` (index 0 straight ahead, increasing
 //! counter-clockwise, i.e. to the left), value = hit distance / `distance`, 1.0 = no hit.
 //!
 //! ```text

@@ -1,4 +1,5 @@
-//! 2-D range sensors of MetaDrive's `LidarStateObservation` (spec §4.3, §4.4).
+//! 2-D range sensors of MetaDrive's `LidarStateObservation` (docs/metadrive-task.md#lidar,
+//! #side-and-lane-line-detectors).
 //!
 //! * [`lidar`]: 240 rays (default) against oriented boxes (vehicles, objects), obs idx 19–258;
 //! * [`road_lines`]: the static road geometry the detectors see (lane lines, sidewalks) and

@@ -1,5 +1,6 @@
 //! The static road geometry seen by MetaDrive's `SideDetector` / `LaneLineDetector`
-//! (spec §4.4, §5.3), and a ray caster over it.
+//! (docs/metadrive-task.md#side-and-lane-line-detectors, #events-and-termination), and a ray caster
+//! over it.
 //!
 //! Built once per map from the lanes' painted lines ([`LineType`]):
 //!
@@ -21,7 +22,8 @@ use crate::road::network::{SIDEWALK_GAP, SIDEWALK_WIDTH};
 use crate::road::{Lane, LaneShape, LineType, RoadNetwork};
 use std::f64::consts::TAU;
 
-/// Half of a lane line's box width [m] (`LANE_LINE_WIDTH / 4`, spec §5.3).
+/// Half of a lane line's box width [m] (`LANE_LINE_WIDTH / 4`,
+/// docs/metadrive-task.md#events-and-termination).
 pub const LANE_LINE_HALF_WIDTH: f64 = 0.0375;
 /// Length of one broken-line dash [m]; dashes repeat every `2 * STRIPE_LENGTH`
 /// (`DrivableAreaProperty.STRIPE_LENGTH`, read in md-0.2.x constants).

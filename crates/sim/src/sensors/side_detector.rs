@@ -1,6 +1,7 @@
-//! MetaDrive's `SideDetector` (spec §4.4, disabled by default): rays starting 90° to the left
-//! of the heading, counter-clockwise, against continuous lane lines (centre line, road edge,
-//! solid white) and sidewalks. When enabled, its points replace obs idx 0–1.
+//! MetaDrive's `SideDetector` (docs/metadrive-task.md#side-and-lane-line-detectors, disabled by
+//! default): rays starting 90° to the left of the heading, counter-clockwise, against continuous
+//! lane lines (centre line, road edge, solid white) and sidewalks. When enabled, its points replace
+//! obs idx 0–1.
 
 use super::road_lines::{DetectorConfig, DistanceDetector, LineKind, RoadLines};
 use crate::geom::Vec2;

@@ -1,4 +1,5 @@
-//! MetaDrive's IDM longitudinal law and PID lane keeping (spec §7.3, §7.4), as pure functions.
+//! MetaDrive's IDM longitudinal law and PID lane keeping (docs/metadrive-task.md#traffic), as
+//! pure functions.
 //!
 //! Units are those MetaDrive's `IDMPolicy` mixes: speeds in **km/h**, distances in **m**.
 //! With `v` the own speed [km/h], `v0` the target speed [km/h], `d` the centre-to-centre gap
@@ -123,7 +124,7 @@ mod tests {
 
     #[test]
     fn free_road_values() {
-        // §7.3: u = 1 − (v/30)^10.
+        // docs/metadrive-task.md#traffic: u = 1 − (v/30)^10.
         assert_eq!(acceleration(0.0, 30.0, None), 1.0);
         assert!((acceleration(15.0, 30.0, None) - (1.0 - 0.5f64.powi(10))).abs() < 1e-15);
         assert!(acceleration(30.0, 30.0, None).abs() < 1e-15);

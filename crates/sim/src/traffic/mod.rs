@@ -1,4 +1,4 @@
-//! Traffic: MetaDrive's `PGTrafficManager` + `IDMPolicy` (spec §7).
+//! Traffic: MetaDrive's `PGTrafficManager` + `IDMPolicy` (docs/metadrive-task.md#traffic).
 //!
 //! `mod.rs`: the types and the step; `spawn.rs`: spawning at reset; `policy.rs`: the IDM
 //! policy and lane changes; `idm.rs`: the IDM and PID formulas; `route.rs`: the lane graph,
@@ -91,7 +91,7 @@ const PAIR_DISTANCE: f64 = 2.0 * 3.1 + 2.0 * 2.5 + 1.0;
 /// Densities below this spawn nothing (MetaDrive: `abs(density) < 1e-2`).
 const MIN_DENSITY: f64 = 1e-2;
 
-/// How traffic is spawned and recycled (`traffic_mode`, spec §7.1).
+/// How traffic is spawned and recycled (`traffic_mode`, docs/metadrive-task.md#traffic).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum TrafficMode {
     /// Spawned on the respawn lanes of all blocks, all active; a car leaving the lanes

@@ -44,7 +44,7 @@ pub(super) fn slots(net: &RoadNetwork, roads: &[RoadId]) -> (Vec<(LaneId, f64)>,
 }
 
 /// MetaDrive's trigger-mode car count for candidate lanes of total length `total_length` [m]:
-/// `floor(floor(total_length / 10) * density)` (spec §7.2).
+/// `floor(floor(total_length / 10) * density)` (docs/metadrive-task.md#traffic).
 pub fn block_vehicle_count(total_length: f64, density: f64) -> usize {
     ((total_length / VEHICLE_GAP).floor() * density).floor().max(0.0) as usize
 }

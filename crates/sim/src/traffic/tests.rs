@@ -3,7 +3,7 @@ use super::*;
 use crate::road::{MapConfig, MapSpec, Node, RoadKey, generate};
 use rand::SeedableRng;
 
-/// MetaDrive 0.4.3 traffic counts of Tut-Hard seeds 1000-1019 (spec §1.1).
+/// MetaDrive 0.4.3 traffic counts of Tut-Hard seeds 1000-1019 (docs/metadrive-task.md#env-ids).
 const METADRIVE_HARD_COUNTS: [usize; 20] = [9, 7, 9, 12, 13, 12, 10, 11, 8, 10, 8, 8, 9, 8, 5, 12, 10, 7, 10, 8];
 
 fn traffic(seed: u64, map: &Map, cfg: &TrafficConfig) -> Traffic {
@@ -17,7 +17,7 @@ fn far_ego() -> EgoView {
 
 #[test]
 fn count_formula_by_hand() {
-    // §7.2: floor(floor(sum L / 10) * density).
+    // docs/metadrive-task.md#traffic: floor(floor(sum L / 10) * density).
     assert_eq!(block_vehicle_count(180.0, 0.1), 1); // Straight, 3 lanes x 60 m: 18 slots
     assert_eq!(block_vehicle_count(199.9, 0.1), 1);
     assert_eq!(block_vehicle_count(200.0, 0.1), 2);

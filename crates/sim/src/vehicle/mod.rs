@@ -1,5 +1,5 @@
 //! Vehicle dynamics: a planar approximation of the Bullet raycast vehicle that MetaDrive
-//! 0.4.3 drives (spec §3).
+//! 0.4.3 drives (docs/metadrive-task.md#time-and-actions).
 //!
 //! # Model
 //!
@@ -73,8 +73,8 @@ pub const DECISION_REPEAT: usize = 5;
 pub const STEP_DT: f64 = PHYSICS_DT * DECISION_REPEAT as f64;
 /// Gravity [m/s²].
 pub const GRAVITY: f64 = 9.81;
-/// Brake impulse per wheel and substep applied whenever throttle ≥ 0 [N s] (spec §3.2).
-/// Bullet ignores it while the engine force is non-zero.
+/// Brake impulse per wheel and substep applied whenever throttle ≥ 0 [N s]
+/// (docs/metadrive-task.md#time-and-actions). Bullet ignores it while the engine force is non-zero.
 pub const IDLE_BRAKE: f64 = 2.0;
 /// Bullet raycast-vehicle suspension rest length (Panda3D `create_wheel` default) [m].
 pub const SUSPENSION_REST_LENGTH: f64 = 0.4;
@@ -390,7 +390,8 @@ impl Vehicle {
         let tb = clip_action(action[1]);
         self.steering = steering;
         self.throttle_brake = tb;
-        // Engine cut-off is checked once per env step, on the speed before it (spec §3.2).
+        // Engine cut-off is checked once per env step, on the speed before it
+        // (docs/metadrive-task.md#time-and-actions).
         let (engine, brake) = if tb >= 0.0 {
             let e = if self.speed_km_h() > self.params.max_speed_km_h { 0.0 } else { self.params.max_engine_force * tb };
             (e, IDLE_BRAKE)

@@ -1,5 +1,5 @@
-//! Vehicle classes and their physical parameters (spec §3.3, MetaDrive 0.4.3
-//! `metadrive/component/vehicle/vehicle_type.py` and `metadrive/component/pg_space.py`).
+//! Vehicle classes and their physical parameters (docs/metadrive-task.md#vehicle-classes, MetaDrive
+//! 0.4.3 `metadrive/component/vehicle/vehicle_type.py` and `metadrive/component/pg_space.py`).
 
 use crate::np_random::RandomState;
 use rand::Rng;
@@ -91,7 +91,7 @@ impl VehicleParams {
 }
 
 impl VehicleClass {
-    /// All classes, in the order of the table in spec §3.3.
+    /// All classes, in the order of the table in docs/metadrive-task.md#vehicle-classes.
     pub const ALL: [VehicleClass; 6] =
         [VehicleClass::Default, VehicleClass::S, VehicleClass::M, VehicleClass::L, VehicleClass::XL, VehicleClass::StaticDefault];
 

@@ -8,7 +8,7 @@ fn hard(seed: u64) -> World {
 }
 
 #[test]
-fn ego_spawn_follows_spec() {
+fn ego_spawn_lane_and_pose_follow_metadrive() {
     let mut lanes = [0usize; 3];
     for seed in 1000..1060u64 {
         let w = hard(seed);

@@ -1,7 +1,7 @@
 //! Procedural road blocks (MetaDrive PG blocks) and the shared road-construction rules.
 //!
 //! A block is plugged into a *socket* of the previous block: the socket's positive road ends
-//! where the block starts. Construction follows MetaDrive (§6.4 of the spec):
+//! where the block starts. Construction follows MetaDrive (docs/metadrive-task.md#roads-and-route):
 //! * a block starts from the socket's rightmost ("basic") lane; a road's n lanes are that lane
 //!   offset leftwards by w each (straight: parallel, arc: radius ± w);
 //! * every positive road gets a mirrored negative road on its left ([`BlockCtx::adverse`]);

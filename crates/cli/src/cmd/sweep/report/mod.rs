@@ -105,12 +105,25 @@ struct EnvStats {
     /// Seeds needed against the first control.
     #[serde(skip_serializing_if = "Option::is_none")]
     power: Option<study::Power>,
-    /// Wall time and selection share per configuration.
-    cost: Vec<study::Cost>,
 }
 
+/// A point with its interval; a point alone (NaN bounds: one run) says that it has none.
 fn ci(e: &Estimate, d: usize) -> String {
-    if e.point.is_nan() { "–".into() } else { format!("{:.d$} [{:.d$}, {:.d$}]", e.point, e.lo, e.hi) }
+    match (e.point.is_nan(), e.lo.is_nan() || e.hi.is_nan()) {
+        (true, _) => "–".into(),
+        (false, true) => format!("{:.d$} (1 run, no interval)", e.point),
+        (false, false) => format!("{:.d$} [{:.d$}, {:.d$}]", e.point, e.lo, e.hi),
+    }
+}
+
+/// The bootstrap estimate of `m` over `scores`: NaN for none, and for one run the point with
+/// NaN bounds, since a resample of one value is no interval.
+fn estimate(boot: &Bootstrap, m: Aggregate, scores: &[f64]) -> Estimate {
+    match scores.len() {
+        0 => Estimate { point: f64::NAN, lo: f64::NAN, hi: f64::NAN },
+        1 => Estimate { point: scores[0], lo: f64::NAN, hi: f64::NAN },
+        _ => boot.aggregate(m, &[scores.to_vec()]),
+    }
 }
 
 fn opt(v: Option<f64>, d: usize) -> String {
@@ -176,13 +189,7 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
         let mut groups = Vec::new();
         for (g, sums) in plan.groups.iter().zip(&summaries) {
             let scores: Vec<f64> = sums.iter().filter_map(|s| primary.of(s)).filter(|v| v.is_finite()).collect();
-            let est = |m: Aggregate| {
-                if scores.is_empty() {
-                    Estimate { point: f64::NAN, lo: f64::NAN, hi: f64::NAN }
-                } else {
-                    boot.aggregate(m, std::slice::from_ref(&scores))
-                }
-            };
+            let est = |m: Aggregate| estimate(&boot, m, &scores);
             let gs = GroupStats {
                 label: g.label.clone(),
                 runs: scores.len(),
@@ -197,7 +204,7 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
             let mut row = format!("| {} | {} | {} | {} | {median} |", g.label, gs.runs, ci(&gs.iqm, d), ci(&gs.mean, d));
             if metrics.len() > 1 {
                 let r: Vec<f64> = sums.iter().filter_map(|s| s.episode_reward).filter(|v| v.is_finite()).collect();
-                let cell = if r.is_empty() { "–".into() } else { ci(&boot.aggregate(Aggregate::Iqm, &[r]), 1) };
+                let cell = ci(&estimate(&boot, Aggregate::Iqm, &r), 1);
                 row.push_str(&format!(" {cell} |"));
             }
             let wall: Vec<f64> = sums.iter().map(|s| s.wall_s).collect();
@@ -265,7 +272,9 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
         let held_out = study::held_out(&mut md, plan, out, &env_runs, &boot);
         let versus = if primary == Metric::Success { study::comparisons(&mut md, plan, &groups, &held_out, &boot) } else { vec![] };
         let power = study::power(&mut md, &versus);
-        let cost = study::cost(&mut md, plan, &summaries);
+        // Timings go to results.md only: they differ between two executions of the same runs,
+        // and stats.json must not.
+        study::cost(&mut md, plan, &summaries);
         if env == &plan.envs[0] {
             study::floors(&mut md, out);
         }
@@ -419,17 +428,7 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
             write_figure(out, name, fig)?;
             let _ = writeln!(md, "![{name}]({name}.png)\n\n*{caption}*\n");
         }
-        all_stats.push(EnvStats {
-            env: env.clone(),
-            bootstrap_reps: reps,
-            confidence: 0.95,
-            groups,
-            improvement,
-            held_out,
-            versus,
-            power,
-            cost,
-        });
+        all_stats.push(EnvStats { env: env.clone(), bootstrap_reps: reps, confidence: 0.95, groups, improvement, held_out, versus, power });
     }
     let _ = writeln!(
         md,

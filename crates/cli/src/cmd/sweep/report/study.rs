@@ -277,23 +277,8 @@ pub fn power(md: &mut String, versus: &[Versus]) -> Option<Power> {
     Some(Power { x: v.x.clone(), y: v.y.clone(), runs: v.runs, probability, seeds_for_0_1: seeds, settled })
 }
 
-/// Wall time and selection share of one configuration's finished runs.
-#[derive(Debug, Clone, Serialize)]
-pub struct Cost {
-    /// The group's label.
-    pub label: String,
-    /// Runs finished.
-    pub runs: usize,
-    /// Mean wall time per run [s] (the last process's, for a resumed run).
-    pub wall_s: Option<f64>,
-    /// Mean share of the wall time spent choosing batches (CREST's selections, LaBER's scoring).
-    pub selection_share: Option<f64>,
-    /// The CPUs the runs trained on.
-    pub cpus: Vec<String>,
-}
-
 /// The cost table: wall time per run, the share spent selecting, and the CPUs.
-pub fn cost(md: &mut String, plan: &SweepPlan, summaries: &[Vec<RunSummary>]) -> Vec<Cost> {
+pub fn cost(md: &mut String, plan: &SweepPlan, summaries: &[Vec<RunSummary>]) {
     let _ = writeln!(md, "\n### Cost per configuration\n");
     let _ = writeln!(
         md,
@@ -302,7 +287,6 @@ pub fn cost(md: &mut String, plan: &SweepPlan, summaries: &[Vec<RunSummary>]) ->
     );
     let _ = writeln!(md, "| algorithm | runs | wall time per run [s] | selection share | CPU |");
     let _ = writeln!(md, "|---|---|---|---|---|");
-    let mut all = Vec::new();
     for (g, sums) in plan.groups.iter().zip(summaries) {
         let range = |v: &[f64], f: &dyn Fn(f64) -> String| match v.len() {
             0 => "–".to_string(),
@@ -326,10 +310,7 @@ pub fn cost(md: &mut String, plan: &SweepPlan, summaries: &[Vec<RunSummary>]) ->
             range(&share, &|x| format!("{:.1}%", 100.0 * x)),
             if cpus.is_empty() { "–".into() } else { cpus.join("; ") }
         );
-        let avg = |v: &[f64]| (!v.is_empty()).then(|| crest_runlog::stats::mean(v));
-        all.push(Cost { label: g.label.clone(), runs: sums.len(), wall_s: avg(&wall), selection_share: avg(&share), cpus });
     }
-    all
 }
 
 /// One `crest-rl bench update --json` or `bench coreset --json` measurement kept beside a
@@ -379,7 +360,7 @@ pub fn floors(md: &mut String, out: &Path) {
     let _ = writeln!(
         md,
         "The floor is the work's matrix-product FLOPs (counted for the update; the upper-triangle Gram for a selection) \
-         divided by the machine's sgemm peak (the best of five 1024³ products on one thread), both measured by the same \
+         divided by the machine's sgemm peak (the best of twenty 1024³ products on one thread), both measured by the same \
          `crest-rl bench` command on the CPU named. A ratio of 1 would mean every cycle went to products at the peak rate.\n"
     );
     let _ = writeln!(md, "| file | what | time | GFLOP | sgemm peak [GFLOP/s] | × floor | CPU |");
