@@ -321,6 +321,9 @@ fn late_failures_and_unbounded_values_are_refused_up_front() {
         (&["--algo", "td3", "--steps", "4", "--set", "loop.num_envs=8"], "loop.num_envs (8) exceeds run.steps (4)"),
         (&["--algo", "ppo", "--set", "ppo.batch_size=100000"], "exceeds a rollout"),
         (&["--algo", "ddpg-s", "--set", "sampler.set_size=100"], "sampler.sparse_k (128) exceeds sampler.set_size (100)"),
+        // issue 27: these aborted with "memory allocation of 160000000000 bytes failed".
+        (&["--algo", "ddpg-s", "--set", "sampler.set_size=200000"], "sampler.set_size must be at most 20000"),
+        (&["--algo", "ddpg-s", "--set", "sampler.set_size=20000"], "× sampler.set_size must be at most 200000 points"),
         (&["--algo", "td3", "--threads", "100000"], "--threads must lie in 1..=1024"),
         (&["--algo", "td3", "--seed", "9223372036854775808"], "--seed must lie in 0..=2^63-1"),
     ];
@@ -347,6 +350,10 @@ fn late_failures_and_unbounded_values_are_refused_up_front() {
         assert!(err.contains(needle) && err.lines().count() == 1 && !out.exists(), "{text}: {err}");
     }
     let _ = std::fs::remove_file(&cfg);
+    // `config` resolves what `train` resolves, so it refuses the same sizes.
+    let r = run(&["config", "--algo", "ddpg-s", "--env", "Pendulum-v1", "--set", "sampler.set_size=200000"]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(r.status.code() == Some(2) && err.contains("sampler.set_size must be at most 20000") && r.stdout.is_empty(), "{err}");
     // `--set run.env=…` was silently overwritten by --env's default.
     let r = run(&["train", "--set", "env=Pendulum-v1", "--out", o]);
     let err = String::from_utf8_lossy(&r.stderr);

@@ -11,7 +11,7 @@ pub fn validate(features: &[f32], n: usize, dim: usize) -> Result<(), SelectErro
     if dim == 0 {
         return Err(SelectError::ZeroDim);
     }
-    if n > u32::MAX as usize {
+    if n > crate::MAX_POINTS {
         return Err(SelectError::TooLarge { n });
     }
     let expected = n.checked_mul(dim).ok_or(SelectError::TooLarge { n })?;

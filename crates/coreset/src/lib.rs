@@ -45,6 +45,10 @@ pub use gram::KernelPath;
 pub use similarity::{Kernel, Similarity, SparseSim};
 pub use weights::{WeightMode, cluster_weights};
 
+/// The most points one selection takes: its `n × n` distance matrix is built in memory
+/// (n² × 4 bytes, 1.6 GB at this size).
+pub const MAX_POINTS: usize = 20_000;
+
 /// Why a selection could not run.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SelectError {
@@ -114,7 +118,7 @@ impl fmt::Display for SelectError {
             Self::EmptySet => write!(f, "coreset selection needs at least one point (n = 0)"),
             Self::ZeroDim => write!(f, "feature dimension is 0"),
             Self::ShapeMismatch { len, n, dim } => write!(f, "feature slice has {len} values, expected n × dim = {n} × {dim}"),
-            Self::TooLarge { n } => write!(f, "n = {n} points is too many (indices are u32 and the n × n matrix must fit in memory)"),
+            Self::TooLarge { n } => write!(f, "n = {n} points is too many: at most {MAX_POINTS}, whose n × n distance matrix takes 1.6 GB"),
             Self::NonFinite { row, col } => write!(f, "feature ({row}, {col}) is NaN or infinite"),
             Self::Overflow { row } => write!(f, "squared norm of point {row} overflows f32; rescale the features"),
             Self::ZeroBudget => write!(f, "budget must be at least 1"),

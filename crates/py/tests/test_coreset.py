@@ -33,6 +33,9 @@ def test_bad_input_is_a_value_error():
         coreset.facility_location(np.full((10, 3), np.nan, np.float32), 2)
     with pytest.raises(ValueError, match="optimizer"):
         coreset.facility_location(x, 2, optimizer="greedy")
+    # issue 27: 200,000 points needed a 160 GB matrix and aborted the interpreter.
+    with pytest.raises(ValueError, match="at most 20000"):
+        coreset.facility_location(np.zeros((200000, 1), np.float32), 2)
 
 
 def test_stochastic_greedy_is_seeded():

@@ -14,7 +14,7 @@ use std::time::Instant;
 /// Largest `bench update --batch` [rows].
 const MAX_BENCH_BATCH: usize = 65_536;
 /// Largest `bench coreset --n` [points]: its distance matrix is n × n floats (1.6 GB here).
-const MAX_BENCH_SET: usize = 20_000;
+const MAX_BENCH_SET: usize = crest_coreset::MAX_POINTS;
 /// Largest `bench coreset --dim`.
 const MAX_BENCH_DIM: usize = 65_536;
 

@@ -240,6 +240,22 @@ impl SamplerConfig {
                 return Err(ConfigError(format!("sampler.{k} must be positive")));
             }
         }
+        // Sizes the sampler allocates from, bounded before anything runs: each set's n × n
+        // distance matrix, and one embedding row per point of all sets together.
+        if self.set_size > MAX_SET_SIZE {
+            return Err(ConfigError(format!(
+                "sampler.set_size must be at most {MAX_SET_SIZE} (each set's {n} × {n} distance matrix), got {}",
+                self.set_size,
+                n = self.set_size
+            )));
+        }
+        let most_sets = if self.adapt_schedule { self.num_sets.max(self.max_num_sets) } else { self.num_sets };
+        if most_sets.saturating_mul(self.set_size) > MAX_SELECTION_POINTS {
+            return Err(ConfigError(format!(
+                "sampler.num_sets (or max_num_sets) × sampler.set_size must be at most {MAX_SELECTION_POINTS} points to embed, got {} × {}",
+                most_sets, self.set_size
+            )));
+        }
         if self.sparse_k > self.set_size {
             return Err(ConfigError(format!("sampler.sparse_k ({}) exceeds sampler.set_size ({})", self.sparse_k, self.set_size)));
         }
@@ -277,6 +293,11 @@ impl SamplerConfig {
 
 /// The largest `sampler.laber_batch_mul`: a large batch is scored on every update.
 pub const MAX_LABER_MUL: usize = 64;
+/// Largest `sampler.set_size`: a set's distance matrix holds set_size² floats (1.6 GB here).
+pub const MAX_SET_SIZE: usize = crest_coreset::MAX_POINTS;
+/// Largest number of points one selection embeds (`num_sets × set_size`; with the paper's
+/// 768-wide embeddings, 0.6 GB).
+pub const MAX_SELECTION_POINTS: usize = 200_000;
 
 /// The CREST sampler's state between refreshes.
 pub struct CrestSampler {
