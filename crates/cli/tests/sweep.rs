@@ -640,3 +640,45 @@ fn the_study_at_smoke_size_writes_every_section_and_scores_on_real_metadrive() {
     assert_eq!(read(&out.join("stats.json")), before, "--report-only changed stats.json");
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// Issue 24: off a terminal the local backend prints one aggregate progress line every
+/// `--progress-every` seconds (runs done, the running runs' steps and steps/s, the share of the
+/// work, where the logs are), and no terminal control codes.
+#[test]
+fn a_sweep_off_a_terminal_prints_aggregate_progress_lines() {
+    let out = tmp("progress");
+    let t = std::time::Instant::now();
+    let o = run(&[
+        "sweep",
+        "--algo",
+        "td3",
+        "--env",
+        "Pendulum-v1",
+        "--seeds",
+        "2",
+        "--steps",
+        "30000",
+        "--set",
+        "learning_starts=200",
+        "--set",
+        "hidden=[16,16]",
+        "--progress-every",
+        "0.5",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let elapsed = t.elapsed().as_secs_f64();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.lines().next().unwrap().contains("each run's console output goes to"), "{err}");
+    let lines: Vec<&str> = err.lines().filter(|l| l.starts_with("sweep: ") && l.contains(" runs done, ")).collect();
+    assert!(!lines.is_empty(), "no progress line in {elapsed:.1} s:\n{err}");
+    assert!(lines.len() as f64 <= elapsed / 0.5 + 2.0, "{} lines in {elapsed:.1} s", lines.len());
+    for l in &lines {
+        assert!(l.contains("/2 runs done") && l.contains("% of the work") && l.contains("(each run's output: "), "{l}");
+    }
+    assert!(lines.iter().any(|l| l.contains("/30000 steps, ") && l.contains(" steps/s")), "{err}");
+    // Pendulum has no success rate, so none is shown; no escape codes off a terminal.
+    assert!(!err.contains("success(100)") && !err.contains('\x1b'), "{err}");
+    let _ = std::fs::remove_dir_all(out);
+}

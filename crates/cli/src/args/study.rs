@@ -76,6 +76,9 @@ pub struct SweepArgs {
     /// Runs at a time on the local backend (default: cores / --threads).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Seconds between the local backend's progress lines when stderr is not a terminal (on a terminal the lines are redrawn every second).
+    #[arg(long, default_value_t = 30.0, value_parser = progress_seconds)]
+    pub progress_every: f64,
     /// Threads of each run (train --threads; a Ray task's num_cpus; default 1).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -105,6 +108,9 @@ pub struct ReproduceArgs {
     /// Runs at a time on the local backend (default: the number of cores).
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Seconds between progress lines when stderr is not a terminal (as for sweep).
+    #[arg(long, default_value_t = 30.0, value_parser = progress_seconds)]
+    pub progress_every: f64,
     /// Where runs execute (as for sweep).
     #[arg(long, value_enum, default_value_t = SweepBackend::Local)]
     pub backend: SweepBackend,
@@ -142,4 +148,12 @@ pub struct PlotArgs {
     /// Title of the figures.
     #[arg(long, default_value = "learning curves")]
     pub title: String,
+}
+
+/// `--progress-every`: a finite number of seconds in [0.1, 86400].
+fn progress_seconds(v: &str) -> Result<f64, String> {
+    match v.parse::<f64>() {
+        Ok(s) if (0.1..=86_400.0).contains(&s) => Ok(s),
+        _ => Err(format!("expected seconds in [0.1, 86400], got `{v}`")),
+    }
 }

@@ -192,6 +192,7 @@ pub fn run(a: ReproduceArgs) -> Result<(), CliError> {
         ray_storage: a.ray_storage,
         ray_max_retries: 3,
         jobs: a.jobs,
+        progress_every: a.progress_every,
         threads: None,
         report_only: a.report_only,
         reference: a.reference,

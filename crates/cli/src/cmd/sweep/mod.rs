@@ -4,6 +4,7 @@
 //!
 //! - `plan.rs`: [`SweepPlan`] (what `sweep.toml` holds), its runs, and the flags' expansion;
 //! - `task.rs`: one run ([`task::run_task`]) and the local process pool;
+//! - `progress.rs`: the local pool's live progress lines;
 //! - `backends.rs`: the Ray driver and the Slurm job-array script;
 //! - `report.rs`: `results.md`, `stats.json` and the figures.
 //!
@@ -17,6 +18,7 @@
 
 mod backends;
 mod plan;
+mod progress;
 pub mod report;
 mod task;
 
@@ -105,12 +107,16 @@ pub fn start(plan: &SweepPlan, out: &Path, a: &SweepArgs) -> Result<(), CliError
         eprintln!("sweep: report only, from the {} finished runs in {}", runs.len() - todo.len(), out.display());
     } else {
         let finished = runs.iter().filter(|r| is_finished(out, r)).count();
-        eprintln!("sweep: {} runs to do ({finished} already finished)", runs.len() - finished);
+        eprintln!(
+            "sweep: {} runs to do ({finished} already finished); each run's console output goes to {}",
+            runs.len() - finished,
+            out.join("logs").join("<name>.log").display()
+        );
         match a.backend {
             SweepBackend::Local => {
                 let jobs =
                     a.jobs.unwrap_or_else(|| std::thread::available_parallelism().map_or(1, |n| n.get()) / plan.threads.max(1)).max(1);
-                failed = run_local(plan, out, todo, jobs)?;
+                failed = run_local(plan, out, todo, jobs, std::time::Duration::from_secs_f64(a.progress_every))?;
             }
             SweepBackend::Ray => failed = backends::run_ray(plan, out, &todo, a)?,
             SweepBackend::Slurm => {

@@ -2,13 +2,15 @@
 //! process pool.
 
 use super::plan::RunOrder;
+use super::progress::{Progress, cost};
 use super::{RunSpec, SweepPlan};
 use crate::CliError;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::sync::Mutex;
-use std::time::Instant;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
 
 /// Whether `run` has finished (its directory is under `runs/`).
 pub(super) fn is_finished(out: &Path, run: &RunSpec) -> bool {
@@ -182,54 +184,63 @@ fn wait_forwarding_stop(child: &mut std::process::Child) -> std::io::Result<std:
 
 /// Relative cost of one env step of an algorithm, from the paper preset's runs on
 /// MetaDrive-Tut-Hard-v0 (DDPG = 1): the longest runs start first.
-fn cost(plan: &SweepPlan, r: &RunSpec) -> f64 {
-    let g = &plan.groups[r.group];
-    let per_step = match g.algo.as_str() {
-        "td3" => 1.3,
-        "ddpg-s" => 0.65,
-        "ppo" => 0.03,
-        _ => 1.0,
-    };
-    g.steps.unwrap_or(1) as f64 * per_step
-}
-
-/// The local backend: `jobs` runs at a time, each a `train` child process. Returns the failed runs.
-pub(super) fn run_local(plan: &SweepPlan, out: &Path, mut todo: Vec<RunSpec>, jobs: usize) -> Result<Vec<String>, CliError> {
+/// The local backend: `jobs` runs at a time, each a `train` child process, with live progress
+/// on stderr (off a terminal, a line every `every`). Returns the failed runs.
+pub(super) fn run_local(
+    plan: &SweepPlan,
+    out: &Path,
+    mut todo: Vec<RunSpec>,
+    jobs: usize,
+    every: Duration,
+) -> Result<Vec<String>, CliError> {
     match plan.order {
         RunOrder::LongestFirst => todo.sort_by(|x, y| cost(plan, y).total_cmp(&cost(plan, x)).then(x.index.cmp(&y.index))),
         RunOrder::SeedMajor => todo.sort_by_key(|r| (r.seed, r.group, r.index)),
     }
-    let total = todo.len();
     let exe = exe()?;
+    let progress = Progress::new(plan, out, &todo, every);
+    let workers = jobs.min(todo.len().max(1));
     let queue = Mutex::new(VecDeque::from(todo));
     let failed = Mutex::new(Vec::new());
-    let done = Mutex::new(0usize);
-    let t0 = Instant::now();
+    let active = AtomicUsize::new(workers);
     std::thread::scope(|s| {
-        for _ in 0..jobs.min(total.max(1)) {
+        for _ in 0..workers {
             s.spawn(|| {
                 loop {
                     if crate::signals::received().is_some() {
                         break;
                     }
                     let Some(run) = queue.lock().expect("queue").pop_front() else { break };
+                    progress.started(&run);
                     let r = run_task(plan, &run, out, &exe);
                     let evals = if r.is_ok() { run_evals(plan, &run, out, &exe) } else { vec![] };
-                    let mut d = done.lock().expect("counter");
-                    *d += 1;
-                    for (id, why) in &evals {
-                        eprintln!("[{}/{total}] {}: evaluation on {id} failed: {why}", *d, run.name);
-                    }
-                    match r {
-                        Ok(o) => eprintln!("[{}/{total}] {}: {o} (elapsed {:.0} s)", *d, run.name, t0.elapsed().as_secs_f64()),
-                        Err(e) => {
-                            eprintln!("[{}/{total}] {} FAILED: {}", *d, run.name, e.message);
-                            failed.lock().expect("failed").push(run.name.clone());
-                        }
+                    progress.finished(&run, |d, total, elapsed| {
+                        let mut lines: Vec<String> =
+                            evals.iter().map(|(id, why)| format!("[{d}/{total}] {}: evaluation on {id} failed: {why}", run.name)).collect();
+                        lines.push(match &r {
+                            Ok(o) => format!("[{d}/{total}] {}: {o} (elapsed {elapsed:.0} s)", run.name),
+                            Err(e) => format!("[{d}/{total}] {} FAILED: {}", run.name, e.message),
+                        });
+                        lines
+                    });
+                    if r.is_err() {
+                        failed.lock().expect("failed").push(run.name.clone());
                     }
                 }
+                active.fetch_sub(1, Ordering::SeqCst);
             });
         }
+        // The monitor: a tick every interval while any worker runs.
+        s.spawn(|| {
+            let mut last = Instant::now();
+            while active.load(Ordering::SeqCst) > 0 {
+                std::thread::sleep(Duration::from_millis(100));
+                if last.elapsed() >= progress.interval() && active.load(Ordering::SeqCst) > 0 {
+                    progress.tick();
+                    last = Instant::now();
+                }
+            }
+        });
     });
     Ok(failed.into_inner().expect("failed"))
 }

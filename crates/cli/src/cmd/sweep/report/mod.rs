@@ -27,7 +27,7 @@ pub fn reference_prefix(env: &str) -> &'static str {
 }
 
 /// Whether episodes of `env` can succeed (driving envs), so success rate is a score.
-fn has_success(env: &str) -> bool {
+pub(super) fn has_success(env: &str) -> bool {
     let id = env.trim_start_matches("metadrive:");
     env.starts_with("metadrive:") || crest_env::drive::DriveConfig::preset(id).is_some()
 }
