@@ -6,7 +6,7 @@ The Rust CLI writes OUT/sweep.toml and a plan file, then runs
     python ray_sweep.py --address ADDR --exe /path/to/crest-rl --out OUT --plan PLAN.json
                         [--storage shared|archive] [--max-retries 3]
 
-PLAN.json: {"tasks": [{"index": 0, "name": "td3-Pendulum-v1-s0", "num_cpus": 1}, ...]}
+PLAN.json: {"tasks": [{"index": 0, "name": "td3-Pendulum-v1-seed0", "num_cpus": 1}, ...]}
 (num_cpus defaults to 1; names are plain file names, unique, as are the indices).
 
 --address: a Ray address, host:port of the head's GCS, or `auto` (RAY_ADDRESS, or the

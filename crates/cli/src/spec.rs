@@ -60,7 +60,8 @@ pub fn resolve_text(a: &ConfigFlags, config_text: Option<&str>) -> Result<RunPla
     let run = tree.get_mut("run").and_then(Value::as_table_mut).expect("run section");
     run.insert("algo".into(), Value::String(algo.name().into()));
     run.insert("env".into(), Value::String(env));
-    run.insert("preset".into(), Value::String(preset_name));
+    // An old preset name is recorded under the name it now has.
+    run.insert("preset".into(), Value::String(base.run.preset.clone()));
     if let Some(steps) = a.steps {
         if steps <= 0 {
             return Err(CliError::input(format!("--steps must be positive, got {steps}")));

@@ -76,7 +76,7 @@ fn sweep(out: &Path, extra: &[&str], env: &Value) -> Command {
     c
 }
 
-const RUNS: [&str; 4] = ["ddpg-s0", "ddpg-s1", "td3-s0", "td3-s1"];
+const RUNS: [&str; 4] = ["ddpg-seed0", "ddpg-seed1", "td3-seed0", "td3-seed1"];
 
 fn assert_same_runs(local: &Path, other: &Path) {
     assert_eq!(entries(&other.join("runs")), RUNS, "{}", other.display());

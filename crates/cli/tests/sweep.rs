@@ -21,7 +21,7 @@ fn sweep_args(out: &Path) -> Vec<String> {
     v
 }
 
-const RUNS: [&str; 4] = ["td3-tau=0.005-s0", "td3-tau=0.005-s1", "td3-tau=0.02-s0", "td3-tau=0.02-s1"];
+const RUNS: [&str; 4] = ["td3-tau=0.005-seed0", "td3-tau=0.005-seed1", "td3-tau=0.02-seed0", "td3-tau=0.02-seed1"];
 
 #[test]
 fn a_local_sweep_writes_every_run_the_statistics_and_resumes_as_a_no_op() {
@@ -499,7 +499,7 @@ fn a_sweep_told_to_stop_passes_it_to_its_runs_and_resumes() {
     }
     args.extend(["--out", o]);
     let child = bin().args(&args).stdout(std::process::Stdio::null()).stderr(std::process::Stdio::piped()).spawn().unwrap();
-    let progress = out.join("work/td3-s0/progress.csv");
+    let progress = out.join("work/td3-seed0/progress.csv");
     let t0 = std::time::Instant::now();
     while std::fs::read_to_string(&progress).map_or(0, |s| s.lines().count()) < 4 {
         assert!(t0.elapsed().as_secs() < 120, "the run never logged");
@@ -511,14 +511,14 @@ fn a_sweep_told_to_stop_passes_it_to_its_runs_and_resumes() {
     let err = String::from_utf8_lossy(&r.stderr);
     assert_eq!(r.status.code(), Some(143), "{err}");
     assert!(err.contains(&format!("crest-rl sweep --resume {o}")), "{err}");
-    let ckpts = entries(&out.join("work/td3-s0/checkpoints"));
+    let ckpts = entries(&out.join("work/td3-seed0/checkpoints"));
     assert!(ckpts.iter().any(|c| c.starts_with("step_")), "no resume checkpoint written on the stop: {ckpts:?}");
-    assert!(!out.join("runs/td3-s0").exists());
+    assert!(!out.join("runs/td3-seed0").exists());
     let r = run(&["sweep", "--resume", o]);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(r.status.success(), "{err}");
     assert!(err.contains("resumed from step"), "{err}");
-    assert!(out.join("runs/td3-s0/summary.json").is_file());
+    assert!(out.join("runs/td3-seed0/summary.json").is_file());
     let _ = std::fs::remove_dir_all(&out);
 }
 
@@ -592,7 +592,7 @@ fn the_study_at_smoke_size_writes_every_section_and_scores_on_real_metadrive() {
     let o = run(&["reproduce", "--preset", "study-smoke", "--seeds", "2", "--jobs", "2", "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let arms = ["ddpg", "ddpg-s", "ddpg-u64", "ddpg-r64", "ddpg-laber", "ddpg-per", "td3", "td3-s", "ppo"];
-    let mut names: Vec<String> = arms.iter().flat_map(|a| (0..2).map(move |s| format!("{a}-s{s}"))).collect();
+    let mut names: Vec<String> = arms.iter().flat_map(|a| (0..2).map(move |s| format!("{a}-seed{s}"))).collect();
     names.sort();
     assert_eq!(entries(&out.join("runs")), names);
     for r in &names {
@@ -680,5 +680,48 @@ fn a_sweep_off_a_terminal_prints_aggregate_progress_lines() {
     assert!(lines.iter().any(|l| l.contains("/30000 steps, ") && l.contains(" steps/s")), "{err}");
     // Pendulum has no success rate, so none is shown; no escape codes off a terminal.
     assert!(!err.contains("success(100)") && !err.contains('\x1b'), "{err}");
+    let _ = std::fs::remove_dir_all(out);
+}
+
+/// Issue 24: run directories are named `<arm>-seed<k>`; a sweep written before (its
+/// `sweep.toml` without `run_names`, its runs `<arm>-s<k>`) still resumes under its own names,
+/// is accepted by the command line that made it, and reports every run.
+#[test]
+fn sweeps_written_with_short_run_names_still_resume_and_report() {
+    let out = tmp("old-names");
+    let o = out.to_str().unwrap();
+    let args = [
+        "sweep",
+        "--algo",
+        "td3",
+        "--env",
+        "Pendulum-v1",
+        "--seeds",
+        "2",
+        "--steps",
+        "600",
+        "--set",
+        "learning_starts=200",
+        "--set",
+        "hidden=[8,8]",
+        "--out",
+        o,
+    ];
+    let first = run(&args);
+    assert!(first.status.success(), "{}", String::from_utf8_lossy(&first.stderr));
+    assert_eq!(entries(&out.join("runs")), ["td3-seed0", "td3-seed1"]);
+    // Turn it into what an older sweep wrote: no run_names, `-s<k>` names; td3-s1 unfinished.
+    let toml = read(&out.join("sweep.toml"));
+    assert!(toml.contains("run_names = \"seed\""), "{toml}");
+    std::fs::write(out.join("sweep.toml"), toml.replace("run_names = \"seed\"\n", "")).unwrap();
+    std::fs::rename(out.join("runs/td3-seed0"), out.join("runs/td3-s0")).unwrap();
+    std::fs::remove_dir_all(out.join("runs/td3-seed1")).unwrap();
+    let again = run(&args);
+    let err = String::from_utf8_lossy(&again.stderr);
+    assert!(again.status.success() && err.contains("1 runs to do (1 already finished)"), "{err}");
+    assert_eq!(entries(&out.join("runs")), ["td3-s0", "td3-s1"]);
+    let resumed = run(&["sweep", "--resume", o, "--report-only"]);
+    assert!(resumed.status.success(), "{}", String::from_utf8_lossy(&resumed.stderr));
+    assert!(read(&out.join("results.md")).contains("2 of 2 runs finished"));
     let _ = std::fs::remove_dir_all(out);
 }

@@ -54,8 +54,17 @@ impl Algo {
     }
 }
 
-/// The names `--preset` accepts (`ddpg-s` = `paper` with the CREST sampler, for any algorithm).
-pub const PRESETS: [&str; 4] = ["paper", "zoo", "cleanrl", "ddpg-s"];
+/// The names `--preset` accepts (`crest` = `paper` with the CREST sampler, for any algorithm).
+pub const PRESETS: [&str; 4] = ["paper", "zoo", "cleanrl", "crest"];
+
+/// Old preset names still accepted, with the preset each now means: `ddpg-s` read as
+/// "DDPG-S for any algorithm", which clashed with `--algo ddpg-s`.
+pub const PRESET_ALIASES: [(&str, &str); 1] = [("ddpg-s", "crest")];
+
+/// The preset `name` means (an alias resolved), or `None` for an unknown name.
+pub fn canonical_preset(name: &str) -> Option<&'static str> {
+    PRESETS.iter().copied().find(|p| *p == name).or_else(|| PRESET_ALIASES.iter().find(|(a, _)| *a == name).map(|(_, p)| *p))
+}
 
 /// The preset used when none is given: `zoo` for the classic-control ids, `paper` otherwise.
 pub fn default_preset(env_id: &str) -> &'static str {
@@ -141,24 +150,22 @@ impl TrainConfig {
 
 /// The configuration `preset` gives `algo` on `env`; `None` for an unknown preset.
 pub fn preset(name: &str, algo: Algo, env: &str) -> Option<TrainConfig> {
-    if !PRESETS.contains(&name) {
-        return None;
-    }
+    let name = canonical_preset(name)?;
     let run = RunSection { algo, env: env.to_string(), preset: name.to_string(), ..RunSection::default() };
     let mut cfg = TrainConfig::bare(run, BTreeMap::new());
     if algo == Algo::Ppo {
         let (ppo, on) = match name {
-            "paper" | "ddpg-s" => crate::algo::ppo::paper_settings(),
+            "paper" | "crest" => crate::algo::ppo::paper_settings(),
             "zoo" => crate::algo::ppo::pendulum_settings(),
             _ => (PpoConfig { normalize_obs: true, ..PpoConfig::default() }, OnPolicyConfig::default()),
         };
         cfg.ppo = Some(ppo);
         // The course's `done = terminated or truncated`: a time-out is not bootstrapped.
-        cfg.on_policy = Some(OnPolicyConfig { timeout_as_terminal: matches!(name, "paper" | "ddpg-s"), ..on });
+        cfg.on_policy = Some(OnPolicyConfig { timeout_as_terminal: matches!(name, "paper" | "crest"), ..on });
         return Some(cfg);
     }
     let (lp, gamma, lr, hidden, delay_ddpg) = match name {
-        "paper" | "ddpg-s" => (
+        "paper" | "crest" => (
             LoopConfig {
                 buffer_size: 1_000_000,
                 batch_size: 256,
@@ -186,7 +193,7 @@ pub fn preset(name: &str, algo: Algo, env: &str) -> Option<TrainConfig> {
             2,
         ),
     };
-    let crest = name == "ddpg-s" || algo == Algo::DdpgS;
+    let crest = name == "crest" || algo == Algo::DdpgS;
     cfg.sampler = Some(SamplerConfig { kind: if crest { SamplerKind::Crest } else { SamplerKind::Uniform }, ..SamplerConfig::default() });
     cfg.off_policy = Some(lp);
     match algo {
@@ -408,7 +415,10 @@ mod tests {
             (SamplerKind::Crest, 2500, 15, 2000, 64, 128)
         );
         assert!(s.paper_embedding && s.new_per_batch == 0);
-        assert_eq!(preset("ddpg-s", Algo::Td3, "Pendulum-v1").unwrap().sampler.unwrap().kind, SamplerKind::Crest);
+        assert_eq!(preset("crest", Algo::Td3, "Pendulum-v1").unwrap().sampler.unwrap().kind, SamplerKind::Crest);
+        // The old name still works and means the same preset, recorded under its new name.
+        let (old, new) = (preset("ddpg-s", Algo::Td3, "Pendulum-v1").unwrap(), preset("crest", Algo::Td3, "Pendulum-v1").unwrap());
+        assert_eq!((old.run.preset.as_str(), format!("{old:?}")), ("crest", format!("{new:?}")));
         assert_eq!(preset("paper", Algo::Ddpg, "Pendulum-v1").unwrap().sampler.unwrap().kind, SamplerKind::Uniform);
         // docs/baseline-settings.md#ppo: the course's PPO (`train_ppo.py`), 10 envs × 2,000 steps,
         // lr 5e-5, minibatch 256.

@@ -175,10 +175,10 @@ fn the_value_head_init_scale_is_a_knob() {
     assert!(bad.validate().unwrap_err().to_string().contains("ppo.vf_head_init"));
 }
 
-/// The `paper` preset is the course's code, detail for detail; `ddpg-s` gives PPO the same.
+/// The `paper` preset is the course's code, detail for detail; `crest` (and its old name `ddpg-s`) gives PPO the same.
 #[test]
 fn the_paper_preset_is_the_courses_ppo() {
-    for name in ["paper", "ddpg-s"] {
+    for name in ["paper", "crest", "ddpg-s"] {
         let cfg = preset(name, Algo::Ppo, "MetaDrive-Tut-Hard-v0").unwrap();
         let (p, l) = (cfg.ppo.unwrap(), cfg.on_policy.unwrap());
         // torch.optim.Adam's default ε; build_one_mlp's 0.01 value head; no clamp on the log-std.

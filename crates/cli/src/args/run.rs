@@ -46,13 +46,13 @@ pub struct ConfigFlags {
     /// A TOML config (e.g. a run's config.toml); its keys override the preset.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Preset the defaults come from: paper, zoo, cleanrl or ddpg-s (paper with the CREST sampler) (default: zoo for classic control, paper otherwise).
+    /// Preset the defaults come from: paper, zoo, cleanrl or crest (paper with the CREST sampler, for any algorithm; its old name ddpg-s is still accepted) (default: zoo for classic control, paper otherwise).
     #[arg(long)]
     pub preset: Option<String>,
     /// Override one config key, e.g. `--set loop.batch_size=64` or `--set gamma=0.95` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
-    /// Batch sampler: uniform or crest (CREST coresets; `--algo ddpg --sampler crest` = ddpg-s).
+    /// Batch sampler: uniform, crest (CREST coresets; `--algo ddpg --sampler crest` = ddpg-s), laber (LaBER) or per (prioritized replay); sets sampler.kind.
     #[arg(long)]
     pub sampler: Option<String>,
 }

@@ -8,7 +8,7 @@
 
 use crate::CliError;
 use crate::args::{ReproduceArgs, SweepArgs};
-use crate::cmd::sweep::{self, Comparison, GroupSpec, PaperRow, RunOrder, SweepPlan};
+use crate::cmd::sweep::{self, Comparison, GroupSpec, PaperRow, RunNames, RunOrder, SweepPlan};
 
 /// The groups of a reproduce preset, with the paper's published numbers
 /// (docs/baseline-settings.md#the-papers-experiment).
@@ -77,6 +77,7 @@ fn plan(preset: &str, env: &str, seeds: u64) -> Result<SweepPlan, CliError> {
         evals: vec![],
         comparison: None,
         eval_episodes: None,
+        run_names: RunNames::Seed,
     })
 }
 
@@ -145,6 +146,7 @@ fn study(preset: &str, env: &str, seeds: u64) -> SweepPlan {
             against: ["ddpg", "ddpg-u64", "ddpg-r64", "ddpg-laber", "ddpg-per"].map(String::from).to_vec(),
         }),
         eval_episodes: smoke.then_some(1),
+        run_names: RunNames::Seed,
     }
 }
 
@@ -171,8 +173,10 @@ pub fn run(a: ReproduceArgs) -> Result<(), CliError> {
         plan.comparison = plan.comparison.take().filter(|c| a.arms.contains(&c.arm) && !c.against.is_empty());
     }
     plan.check()?;
-    if a.out.join("sweep.toml").exists() && SweepPlan::load(&a.out)? != plan {
-        return Err(CliError::input(format!("{} holds a different sweep (its sweep.toml); choose another --out", a.out.display())));
+    if a.out.join("sweep.toml").exists() {
+        plan = plan.continues(SweepPlan::load(&a.out)?).ok_or_else(|| {
+            CliError::input(format!("{} holds a different sweep (its sweep.toml); choose another --out", a.out.display()))
+        })?;
     }
     let args = SweepArgs {
         algo: vec![],

@@ -10,10 +10,10 @@
 //!
 //! Layout of a sweep directory `OUT`:
 //! - `sweep.toml`: the [`SweepPlan`], so `sweep --resume OUT` and `sweep --task K OUT` need nothing else;
-//! - `work/<name>-s<seed>/`: runs in progress (resumed from their last resume checkpoint);
-//! - `runs/<name>-s<seed>/`: finished runs, moved there whole by one rename, so `runs/` never
-//!   holds a half-written run;
-//! - `logs/<name>-s<seed>.log`: each run's console output;
+//! - `work/<name>-seed<seed>/`: runs in progress (resumed from their last resume checkpoint);
+//! - `runs/<name>-seed<seed>/`: finished runs, moved there whole by one rename, so `runs/` never
+//!   holds a half-written run (a sweep.toml without `run_names` names them `<name>-s<seed>`);
+//! - `logs/<name>-seed<seed>.log`: each run's console output;
 //! - `results.md`, `stats.json` and the figures.
 
 mod backends;
@@ -22,7 +22,7 @@ mod progress;
 pub mod report;
 mod task;
 
-pub use plan::{Comparison, GroupSpec, PaperRow, RunOrder, RunSpec, SweepPlan};
+pub use plan::{Comparison, GroupSpec, PaperRow, RunNames, RunOrder, RunSpec, SweepPlan};
 
 use crate::CliError;
 use crate::args::{SweepArgs, SweepBackend};
@@ -53,16 +53,17 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
             if holds_other {
                 return Err(CliError::input(format!("--out {} is not empty and holds no sweep; choose a new folder", out.display())));
             }
-            if out.join("sweep.toml").exists() {
-                let old = SweepPlan::load(out)?;
-                if old != plan {
-                    return Err(CliError::input(format!(
+            let plan = if out.join("sweep.toml").exists() {
+                plan.continues(SweepPlan::load(out)?).ok_or_else(|| {
+                    CliError::input(format!(
                         "{} holds a different sweep (its sweep.toml); use --resume {} or another --out",
                         out.display(),
                         out.display()
-                    )));
-                }
-            }
+                    ))
+                })?
+            } else {
+                plan
+            };
             (plan, out.clone())
         }
         _ => return Err(CliError::input("give exactly one of --out DIR (a new sweep) and --resume DIR")),

@@ -75,6 +75,24 @@ impl RunOrder {
     }
 }
 
+/// How a sweep names its run directories.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RunNames {
+    /// `<key>-s<seed>`, what sweeps wrote before `seed` names (read when `sweep.toml` has no
+    /// `run_names`): DDPG's seed 0 is `ddpg-s0`, DDPG-S's `ddpg-s-s0`.
+    #[default]
+    Short,
+    /// `<key>-seed<seed>`, which no configuration key can be mistaken for.
+    Seed,
+}
+
+impl RunNames {
+    fn is_default(&self) -> bool {
+        *self == RunNames::Short
+    }
+}
+
 /// A whole sweep, as `OUT/sweep.toml` holds it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -104,6 +122,9 @@ pub struct SweepPlan {
     /// Episodes of each of those evaluations (default: `eval`'s, one per scenario).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub eval_episodes: Option<usize>,
+    /// How run directories are named (new sweeps: `seed`).
+    #[serde(default, skip_serializing_if = "RunNames::is_default")]
+    pub run_names: RunNames,
 }
 
 /// One run of a sweep: task `index` of the plan.
@@ -111,7 +132,7 @@ pub struct SweepPlan {
 pub struct RunSpec {
     /// Task index (`sweep --task K`, `SLURM_ARRAY_TASK_ID`).
     pub index: usize,
-    /// Run-directory name, `<key>[-<env>]-s<seed>`.
+    /// Run-directory name, `<key>[-<env>]-seed<seed>` (`-s<seed>` in sweeps written before).
     pub name: String,
     /// Index into [`SweepPlan::groups`].
     pub group: usize,
@@ -122,6 +143,13 @@ pub struct RunSpec {
 }
 
 impl SweepPlan {
+    /// The sweep to continue in a folder whose `sweep.toml` holds `existing`, when this plan
+    /// asks for the same runs: `existing` itself (so a sweep written before run names said
+    /// `seed` keeps its names); `None` for another sweep.
+    pub fn continues(&self, existing: SweepPlan) -> Option<SweepPlan> {
+        (SweepPlan { run_names: self.run_names, ..existing.clone() } == *self).then_some(existing)
+    }
+
     /// Every run, in task order: env-major, then group, then seed.
     pub fn runs(&self) -> Vec<RunSpec> {
         let mut v = Vec::new();
@@ -129,7 +157,11 @@ impl SweepPlan {
             for (g, group) in self.groups.iter().enumerate() {
                 for seed in 0..self.group_seeds(g) {
                     let stem = if self.envs.len() > 1 { format!("{}-{}", group.key, env_slug(env)) } else { group.key.clone() };
-                    v.push(RunSpec { index: v.len(), name: format!("{stem}-s{seed}"), group: g, env: env.clone(), seed });
+                    let tag = match self.run_names {
+                        RunNames::Short => "s",
+                        RunNames::Seed => "seed",
+                    };
+                    v.push(RunSpec { index: v.len(), name: format!("{stem}-{tag}{seed}"), group: g, env: env.clone(), seed });
                 }
             }
         }
@@ -382,5 +414,6 @@ pub(super) fn plan_from_args(a: &SweepArgs) -> Result<SweepPlan, CliError> {
         evals: vec![],
         comparison: None,
         eval_episodes: None,
+        run_names: RunNames::Seed,
     })
 }
