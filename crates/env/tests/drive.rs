@@ -547,7 +547,7 @@ fn a_snapshot_mid_episode_restores_the_same_episode() {
 
 #[test]
 fn a_snapshot_in_the_format_before_mid_episode_snapshots_still_restores() {
-    // Resume checkpoints written before 2026-12-18 hold (scenario, traffic seed, RNG, noise RNG).
+    // Resume checkpoints written before mid-episode snapshots (CHANGELOG.md) hold (scenario, traffic seed, RNG, noise RNG).
     let mut env = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", []).unwrap();
     let mut obs = vec![0.0f32; 259];
     env.reset(Some(1005), &mut obs).unwrap();

@@ -244,7 +244,7 @@ pub fn take_i64(map: &TensorMap, name: &str) -> Result<i64, CheckpointError> {
     let t = map.get(name).ok_or_else(|| CheckpointError::Missing(name.to_string()))?;
     match &t.data {
         Data::I64(v) if v.len() == 1 => Ok(v[0]),
-        // Checkpoints written before the typed tensors (2026-12-18) hold counters as F32.
+        // Checkpoints written before the typed tensors (CHANGELOG.md) hold counters as F32.
         Data::F32(v) if v.len() == 1 && v[0].is_finite() && v[0] >= 0.0 => Ok(v[0] as i64),
         _ => Err(CheckpointError::Mismatch {
             name: name.to_string(),

@@ -57,7 +57,7 @@ impl LoopConfig {
     }
 
     /// Checks that the loop can run, naming the first bad key.
-    pub fn check(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         for (name, v) in [("buffer_size", self.buffer_size), ("batch_size", self.batch_size), ("num_envs", self.num_envs)] {
             if v == 0 {
                 return Err(ConfigError::new(format!("loop.{name} must be positive")));

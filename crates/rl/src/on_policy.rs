@@ -39,7 +39,7 @@ crate::config_struct! {
 
 impl OnPolicyConfig {
     /// Checks that the loop can run, naming the first bad key.
-    pub fn check(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         if self.num_envs == 0 || self.log_freq == 0 {
             return Err(ConfigError::new("on_policy.num_envs and on_policy.log_freq must be positive"));
         }

@@ -307,7 +307,7 @@ impl RunPlan {
             }
         }
         let learner = if let (Some(lp), Some(ppo)) = (on_policy, ppo) {
-            lp.check()?;
+            lp.validate()?;
             ppo.validate()?;
             let rollout = ppo.n_steps * lp.num_envs;
             if rollout > crate::config::MAX_TRANSITIONS {
@@ -325,7 +325,7 @@ impl RunPlan {
             LearnerPlan::OnPolicy { lp, ppo }
         } else {
             let (lp, sampler) = (off_policy.expect("checked above"), sampler.expect("checked above"));
-            lp.check()?;
+            lp.validate()?;
             sampler.validate()?;
             if algo == Algo::DdpgS && sampler.kind != SamplerKind::Crest {
                 return Err(ConfigError::new("algo ddpg-s needs sampler.kind = \"crest\" (use --algo ddpg for uniform batches)"));
@@ -337,9 +337,9 @@ impl RunPlan {
                 _ => unreachable!("checked above"),
             };
             match &algo {
-                OffPolicyAlgo::Ddpg(d) => d.check()?,
-                OffPolicyAlgo::Td3(t) => t.check()?,
-                OffPolicyAlgo::Sac(s) => s.check()?,
+                OffPolicyAlgo::Ddpg(d) => d.validate()?,
+                OffPolicyAlgo::Td3(t) => t.validate()?,
+                OffPolicyAlgo::Sac(s) => s.validate()?,
             }
             LearnerPlan::OffPolicy { lp, sampler, algo }
         };

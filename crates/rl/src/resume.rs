@@ -22,7 +22,7 @@ fn mismatch(name: &str, expected: &str, t: &Tensor) -> CheckpointError {
     CheckpointError::Mismatch { name: name.to_string(), expected: expected.into(), found: t.dtype_name() }
 }
 
-/// The bytes of a record written before the typed tensors (2026-12-18): an `F32` vector whose
+/// The bytes of a record written before the typed tensors (CHANGELOG.md): an `F32` vector whose
 /// first slot holds the length and the rest the bytes, four to a slot.
 fn legacy_bytes(name: &str, v: &[f32]) -> Result<Vec<u8>, CheckpointError> {
     let corrupt = || CheckpointError::Corrupt(format!("tensor `{name}` is not a byte record"));
@@ -144,7 +144,7 @@ mod tests {
 
     #[test]
     fn records_written_before_the_typed_tensors_still_read() {
-        // The F32-packed records of checkpoints written before 2026-12-18 (length in the first
+        // The F32-packed records of checkpoints written before the typed tensors (length in the first
         // slot, then the bytes four to a slot), so older runs still evaluate and resume.
         let legacy = |bytes: &[u8]| {
             let mut v = vec![f32::from_bits(bytes.len() as u32)];

@@ -573,3 +573,57 @@ fn the_adaptive_sampler_needs_a_critic_loss_and_valid_knobs() {
     let mut agent = small_agent();
     assert_eq!(agent.critic_loss(&random_batch(4, 3, 1, 1), &[0.0; 3], None), None, "targets of the wrong length");
 }
+
+/// The sampler's checkpoint names each counter (`sampler.state.<name>`); one written by earlier
+/// versions, with the counters by position in `sampler.counters` and `sampler.floats`, restores
+/// the same state.
+#[test]
+fn sampler_checkpoints_name_their_counters_and_positional_ones_still_load() {
+    let buf = filled_buffer(500);
+    let mut agent = Toy { theta: vec![0.0; 6], quartic: true, drift: 0.1 };
+    let cfg = SamplerConfig {
+        kind: SamplerKind::Crest,
+        selector: SelectorKind::Random,
+        refresh_every: 7,
+        num_sets: 3,
+        set_size: 50,
+        sparse_k: 50,
+        coreset_size: 8,
+        adaptive: true,
+        check_every: 5,
+        ..SamplerConfig::default()
+    };
+    let mut s = CrestSampler::new(cfg.clone());
+    let (mut rng, mut batch) = (rng_stream(15, 2), Batch::default());
+    for _ in 0..30 {
+        s.prepare(&buf, &mut agent, &mut rng).unwrap();
+        s.sample(&buf, 64, &mut rng, &mut batch);
+        agent.update(&batch, &mut rng);
+    }
+    let mut named = TensorMap::new();
+    s.export_state(&mut named);
+    assert!(named.contains_key("sampler.state.prepared") && named.contains_key("sampler.state.model_l0"));
+    assert!(!named.contains_key("sampler.counters"));
+    // The earlier layout of the same state.
+    let mut positional = named.clone();
+    let counters =
+        ["coresets", "prepared", "last_refresh", "next", "refresh_len", "refreshes", "adaptive_refreshes", "distinct_since_refresh"];
+    let floats = ["selection_s", "mean_weight", "last_model_error", "model_l0"];
+    let key = |k: &str| format!("sampler.state.{k}");
+    let c: Vec<u64> = counters.iter().map(|k| crest_algo::resume::get_u64s(&named, &key(k), 1).unwrap()[0]).collect();
+    let f: Vec<f64> = floats.iter().map(|k| crest_algo::resume::get_f64s(&named, &key(k)).unwrap()[0]).collect();
+    for k in counters.iter().chain(&floats) {
+        positional.remove(&key(k));
+    }
+    crest_algo::resume::put_u64s(&mut positional, "sampler.counters", &c);
+    crest_algo::resume::put_f64s(&mut positional, "sampler.floats", &f);
+    for map in [&named, &positional] {
+        let mut restored = CrestSampler::new(cfg.clone());
+        restored.import_state(map).unwrap();
+        let mut again = TensorMap::new();
+        restored.export_state(&mut again);
+        // Debug text, since a NaN (no κ₀ yet) is not equal to itself.
+        assert!(format!("{again:?}") == format!("{named:?}"), "a restored sampler saves what it was given");
+        assert_eq!(restored.stats(), s.stats());
+    }
+}

@@ -172,7 +172,7 @@ pub fn run(a: ReproduceArgs) -> Result<(), CliError> {
         }
         plan.comparison = plan.comparison.take().filter(|c| a.arms.contains(&c.arm) && !c.against.is_empty());
     }
-    plan.check()?;
+    plan.validate()?;
     if a.out.join("sweep.toml").exists() {
         plan = plan.continues(SweepPlan::load(&a.out)?).ok_or_else(|| {
             CliError::input(format!("{} holds a different sweep (its sweep.toml); choose another --out", a.out.display()))

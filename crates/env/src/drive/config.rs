@@ -88,9 +88,10 @@ impl<T: Leaf> Leaf for Option<T> {
 }
 leaf_field!(bool, f64, u64, usize, String, Option<usize>, MapArg, TrafficMode, HorizonAs);
 
-/// Defines a config struct once: fields with docs and serde attributes, `Default`, the list of
+/// Defines a struct of MetaDrive-style config keys once (the learners' structs use
+/// `crest_algo::config_struct!`): fields with docs and serde attributes, `Default`, the list of
 /// keys, and the dotted-key setter.
-macro_rules! config_struct {
+macro_rules! metadrive_keys {
     (
         $(#[$smeta:meta])*
         pub struct $name:ident {
@@ -171,17 +172,8 @@ impl Leaf for MapArg {
     }
 }
 
-/// MetaDrive's `traffic_mode` (docs/metadrive-task.md#traffic).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum TrafficMode {
-    /// Vehicles are parked until the ego comes near, then drive once (default).
-    Trigger,
-    /// Vehicles drive from the start and respawn at their spawn points when done.
-    Respawn,
-    /// Trigger, then respawn.
-    Hybrid,
-}
+/// MetaDrive's `traffic_mode`: the simulator's own type, so one name means one thing.
+pub use crest_sim::traffic::TrafficMode;
 
 impl Leaf for TrafficMode {
     fn parse(v: &str) -> Result<Self, String> {
@@ -215,7 +207,7 @@ impl Leaf for HorizonAs {
     }
 }
 
-config_struct! {
+metadrive_keys! {
     /// `map_config` (docs/metadrive-task.md#configuration).
     pub struct MapKeys {
         /// Lane width [m].
@@ -227,7 +219,7 @@ config_struct! {
     }
 }
 
-config_struct! {
+metadrive_keys! {
     /// `vehicle_config.lidar` (docs/metadrive-task.md#configuration, #lidar).
     pub struct LidarKeys {
         /// Number of rays [count]; the observation has 19 + this many values (plus
@@ -248,7 +240,7 @@ config_struct! {
     }
 }
 
-config_struct! {
+metadrive_keys! {
     /// `vehicle_config.side_detector` / `lane_line_detector`
     /// (docs/metadrive-task.md#side-and-lane-line-detectors).
     pub struct DetectorKeys {
@@ -260,7 +252,7 @@ config_struct! {
     }
 }
 
-config_struct! {
+metadrive_keys! {
     /// `vehicle_config`: the ego vehicle's parts used by this env
     /// (docs/metadrive-task.md#configuration).
     pub struct VehicleKeys {
@@ -283,7 +275,7 @@ config_struct! {
     }
 }
 
-config_struct! {
+metadrive_keys! {
     /// The MetaDriveEnv configuration (docs/metadrive-task.md#configuration), md-0.4.3 defaults,
     /// plus `horizon_as`.
     ///
@@ -308,9 +300,9 @@ config_struct! {
         random_lane_width: bool = false,
         /// Draw the lane count per scenario from {2, 3}.
         random_lane_num: bool = false,
-        /// crest-rl's key: draw each scenario as MetaDrive 0.4.3 does (numpy's RandomState seeded like get_np_random), so a seed gives MetaDrive's map, ego spawn and forces, and traffic (docs/metadrive-draws.md); false: the clone's own ChaCha8 draws of the same distributions (the only ones before 2026-12-22; alias crest_seed_exact_map).
+        /// crest-rl's key: draw each scenario as MetaDrive 0.4.3 does (numpy's RandomState seeded like get_np_random), so a seed gives MetaDrive's map, ego spawn and forces, and traffic (docs/metadrive-draws.md); false: the clone's own ChaCha8 draws of the same distributions (the only ones before seed-exact scenarios, see CHANGELOG.md; alias crest_seed_exact_map).
         crest_seed_exact: bool = true,
-        /// crest-rl's key: traffic cars behave as MetaDrive's Bullet bodies: they collide with each other, chassis against chassis, and a car spawned active drops onto the road for 2 steps before it moves; false: they pass through each other and move at once (the only behaviour before 2026-12-22).
+        /// crest-rl's key: traffic cars behave as MetaDrive's Bullet bodies: they collide with each other, chassis against chassis, and a car spawned active drops onto the road for 2 steps before it moves; false: they pass through each other and move at once (the only behaviour before traffic bodies, see CHANGELOG.md).
         crest_traffic_bodies: bool = true,
         /// Cache generated maps per seed.
         store_map: bool = true,

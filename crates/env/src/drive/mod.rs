@@ -38,7 +38,7 @@ use crest_sim::objects::{Footprint, ObjectConfig};
 use crest_sim::road::{Map, MapConfig, MapSpec, generate};
 use crest_sim::sensors::lidar::{Lidar, LidarConfig, add_noise};
 use crest_sim::sensors::{LaneLineDetector, RoadLines, SideDetector};
-use crest_sim::traffic::{TrafficConfig, TrafficMode as SimTrafficMode};
+use crest_sim::traffic::TrafficConfig;
 use crest_sim::vehicle::{KinematicState, Vehicle, VehicleClass};
 use crest_sim::world::{Contacts as SimContacts, EgoConfig, World, WorldConfig};
 use rand::{Rng, SeedableRng};
@@ -154,11 +154,7 @@ impl DriveEnv {
         };
         let traffic = TrafficConfig {
             density: cfg.traffic_density,
-            mode: match cfg.traffic_mode {
-                TrafficMode::Trigger => SimTrafficMode::Trigger,
-                TrafficMode::Respawn => SimTrafficMode::Respawn,
-                TrafficMode::Hybrid => SimTrafficMode::Hybrid,
-            },
+            mode: cfg.traffic_mode,
             need_inverse_traffic: cfg.need_inverse_traffic,
             random_params: true,
             bodies: cfg.crest_traffic_bodies,
@@ -421,7 +417,7 @@ impl Env for DriveEnv {
         let mut r = crate::snapshot::Reader(state);
         let format = r.u64()?;
         if format != SNAPSHOT_FORMAT && state.len() == LEGACY_SNAPSHOT_LEN {
-            // Written before mid-episode snapshots (2026-12-18): an episode's first step,
+            // Written before mid-episode snapshots (CHANGELOG.md): an episode's first step,
             // (scenario, traffic seed, the RNGs after its first observation).
             let mut r = crate::snapshot::Reader(state);
             let (scenario, traffic_seed, rng, noise_rng) = (r.u64()?, r.u64()?, r.rng()?, r.rng()?);

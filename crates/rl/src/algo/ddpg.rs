@@ -6,6 +6,20 @@
 //! applied by the shared loop; no weight decay on the critic; optional delayed actor
 //! (`actor_every`, CleanRL uses 2). Every loss is weighted per sample by `Batch::weight`.
 //! Logged: `critic_loss`, `actor_loss`, `target_q`, `current_q1`, `reward` (batch means).
+//!
+//! DDPG-S is this file's DDPG with the CREST batch sampler (`--algo ddpg-s`, the paper's §4).
+//! Its path, hop by hop (docs/coreset-selection.md has the recipe):
+//! 1. [`crate::presets::preset`]: `Algo::DdpgS` = DDPG with `SamplerKind::Crest`.
+//! 2. [`crate::off_policy::train_from`]: before each update, `sampler.prepare` then
+//!    `sampler.sample` fill the batch; `agent.update` trains on it.
+//! 3. [`crate::sampler::crest::CrestSampler`]`::prepare`: every `refresh_every` updates,
+//!    `refresh` draws the random sets and embeds their points with
+//!    [`CoresetCritic::embed`] below, which calls [`crate::nets::last_layer_embedding`].
+//! 4. `crest_coreset::Workspace::select` per set: distances (`gram`), the kNN kernel
+//!    (`similarity`), lazy greedy on facility location (`facility`), cluster weights (`weights`).
+//! 5. `CrestSampler::sample`: one coreset per update, its weights in [`Batch::weight`].
+//! 6. `Ddpg::update` (`impl Agent` below): the weighted critic loss
+//!    ([`crate::nets::critic_step`]) and the actor step, as for plain DDPG.
 
 use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
@@ -37,7 +51,7 @@ crate::config_struct! {
 
 impl DdpgConfig {
     /// Checks that the settings can train, naming the first bad key.
-    pub fn check(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         check_common("ddpg", self.gamma, self.tau, &[self.actor_lr, self.critic_lr], &self.hidden, self.max_grad_norm)?;
         if self.actor_every == 0 {
             return Err(ConfigError::new("ddpg.actor_every must be positive"));

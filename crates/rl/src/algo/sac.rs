@@ -68,7 +68,7 @@ crate::config_struct! {
 
 impl SacConfig {
     /// Checks that the settings can train, naming the first bad key.
-    pub fn check(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         let lrs = [self.actor_lr, self.critic_lr, self.alpha_lr];
         check_common("sac", self.gamma, self.tau, &lrs, &self.hidden, self.max_grad_norm)?;
         if self.policy_frequency == 0 || self.target_update_interval == 0 {

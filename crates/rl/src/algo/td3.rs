@@ -41,7 +41,7 @@ crate::config_struct! {
 
 impl Td3Config {
     /// Checks that the settings can train, naming the first bad key.
-    pub fn check(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
         check_common("td3", self.gamma, self.tau, &[self.actor_lr, self.critic_lr], &self.hidden, self.max_grad_norm)?;
         if self.policy_delay == 0 {
             return Err(ConfigError::new("td3.policy_delay must be positive"));

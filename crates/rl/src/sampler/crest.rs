@@ -625,27 +625,36 @@ impl CrestSampler {
 
 use crate::resume;
 
+/// The sampler's counters in a checkpoint (`sampler.state.<name>`), in the order earlier
+/// versions wrote them by position into `sampler.counters`.
+const COUNTERS: [&str; 8] =
+    ["coresets", "prepared", "last_refresh", "next", "refresh_len", "refreshes", "adaptive_refreshes", "distinct_since_refresh"];
+/// Its floating-point state, likewise (formerly `sampler.floats`).
+const FLOATS: [&str; 4] = ["selection_s", "mean_weight", "last_model_error", "model_l0"];
+
 impl CrestSampler {
-    /// Adds the sampler's state to a resume checkpoint under `sampler.*`.
+    /// Adds the sampler's state to a resume checkpoint under `sampler.*`, one named key per
+    /// counter (`sampler.state.<name>`).
     pub fn export_state(&self, map: &mut crest_nn::TensorMap) {
         let s = &self.stats;
         let mut used: Vec<u64> = self.used.iter().map(|&i| i as u64).collect();
         used.sort_unstable();
-        resume::put_u64s(
-            map,
-            "sampler.counters",
-            &[
-                self.coresets.len() as u64,
-                self.prepared,
-                self.last_refresh,
-                self.next as u64,
-                self.refresh_len as u64,
-                s.refreshes,
-                s.adaptive_refreshes,
-                s.distinct_since_refresh,
-            ],
-        );
-        resume::put_f64s(map, "sampler.floats", &[s.selection_s, s.mean_weight, s.last_model_error, self.model.l0]);
+        let counters = [
+            self.coresets.len() as u64,
+            self.prepared,
+            self.last_refresh,
+            self.next as u64,
+            self.refresh_len as u64,
+            s.refreshes,
+            s.adaptive_refreshes,
+            s.distinct_since_refresh,
+        ];
+        for (name, v) in COUNTERS.iter().zip(counters) {
+            resume::put_u64s(map, &format!("sampler.state.{name}"), &[v]);
+        }
+        for (name, v) in FLOATS.iter().zip([s.selection_s, s.mean_weight, s.last_model_error, self.model.l0]) {
+            resume::put_f64s(map, &format!("sampler.state.{name}"), &[v]);
+        }
         resume::put_u64s(map, "sampler.schedule", &[s.check_interval, s.next_num_sets]);
         resume::put_f64s(map, "sampler.kappa", &[s.kappa, self.kappa0.unwrap_or(f64::NAN)]);
         resume::put_u64s(map, "sampler.used", &used);
@@ -666,12 +675,25 @@ impl CrestSampler {
         }
     }
 
-    /// Restores what [`CrestSampler::export_state`] wrote.
+    /// Restores what [`CrestSampler::export_state`] wrote, or what earlier versions wrote (the
+    /// counters by position in `sampler.counters` and `sampler.floats`).
     pub fn import_state(&mut self, map: &crest_nn::TensorMap) -> Result<(), SamplerError> {
         let e = |e: crest_nn::CheckpointError| SamplerError::Checkpoint(e.to_string());
-        let c = resume::get_u64s(map, "sampler.counters", 8).map_err(e)?;
-        let f = resume::get_f64s(map, "sampler.floats").map_err(e)?;
-        if f.len() != 4 {
+        let (c, f) = if map.contains_key("sampler.counters") {
+            let f = resume::get_f64s(map, "sampler.floats").map_err(e)?;
+            (resume::get_u64s(map, "sampler.counters", COUNTERS.len()).map_err(e)?, f)
+        } else {
+            let mut c = Vec::with_capacity(COUNTERS.len());
+            for name in COUNTERS {
+                c.push(resume::get_u64s(map, &format!("sampler.state.{name}"), 1).map_err(e)?[0]);
+            }
+            let mut f = Vec::with_capacity(FLOATS.len());
+            for name in FLOATS {
+                f.extend(resume::get_f64s(map, &format!("sampler.state.{name}")).map_err(e)?);
+            }
+            (c, f)
+        };
+        if f.len() != FLOATS.len() {
             return Err(SamplerError::Checkpoint("inconsistent".into()));
         }
         self.coresets = (0..c[0]).map(|k| Self::batch_import(map, &format!("sampler.coreset.{k}"))).collect::<Result<_, _>>()?;

@@ -91,8 +91,9 @@ const PAIR_DISTANCE: f64 = 2.0 * 3.1 + 2.0 * 2.5 + 1.0;
 /// Densities below this spawn nothing (MetaDrive: `abs(density) < 1e-2`).
 const MIN_DENSITY: f64 = 1e-2;
 
-/// How traffic is spawned and recycled (`traffic_mode`, docs/metadrive-task.md#traffic).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// How traffic is spawned and recycled: MetaDrive's `traffic_mode` (docs/metadrive-task.md#traffic).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum TrafficMode {
     /// Spawned on the respawn lanes of all blocks, all active; a car leaving the lanes
     /// respawns on a random respawn lane at longitude U[0, L/2) [m].
@@ -121,7 +122,7 @@ pub struct TrafficConfig {
     /// against chassis ([`crate::vehicle::resolve_contact`] after every substep; a parked or
     /// landing car is immovable), and a car spawned active (respawn mode, respawns) drops
     /// onto the road for [`LANDING_STEPS`] steps before its wheels grip. False: cars pass
-    /// through each other and grip at once (the only behaviour before 2026-12-22). Default
+    /// through each other and grip at once (the only behaviour before traffic bodies, see CHANGELOG.md). Default
     /// true.
     pub bodies: bool,
 }

@@ -48,7 +48,7 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
         (Some(dir), None) => (SweepPlan::load(dir)?, dir.clone()),
         (None, Some(out)) => {
             let plan = plan_from_args(&a)?;
-            plan.check()?;
+            plan.validate()?;
             let holds_other = std::fs::read_dir(out).is_ok_and(|mut d| d.next().is_some()) && !out.join("sweep.toml").exists();
             if holds_other {
                 return Err(CliError::input(format!("--out {} is not empty and holds no sweep; choose a new folder", out.display())));

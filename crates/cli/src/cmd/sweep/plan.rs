@@ -218,7 +218,7 @@ impl SweepPlan {
     }
 
     /// Checks every run's config (as `train` would) before anything is written.
-    pub fn check(&self) -> Result<(), CliError> {
+    pub fn validate(&self) -> Result<(), CliError> {
         if self.seeds == 0
             || self.threads == 0
             || self.envs.is_empty()
@@ -275,7 +275,7 @@ impl SweepPlan {
         let plan: SweepPlan = toml::from_str(&text).map_err(|e| {
             CliError::input(format!("{}: {}", path.display(), e.to_string().split_whitespace().collect::<Vec<_>>().join(" ")))
         })?;
-        plan.check()?;
+        plan.validate()?;
         Ok(plan)
     }
 }
