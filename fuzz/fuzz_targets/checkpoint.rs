@@ -10,7 +10,7 @@ fn plan() -> &'static crest_algo::presets::RunPlan {
     static PLAN: OnceLock<crest_algo::presets::RunPlan> = OnceLock::new();
     PLAN.get_or_init(|| {
         let flags = ConfigFlags { algo: Some("td3".into()), set: vec!["hidden=[4]".into()], ..ConfigFlags::default() };
-        crest_cli::spec::resolve_text(&flags, None).expect("td3 on Pendulum-v1 resolves")
+        crest_cli::resolve::resolve_text(&flags, None).expect("td3 on Pendulum-v1 resolves")
     })
 }
 

@@ -9,10 +9,10 @@ fuzz_target!(|data: &[u8]| {
     let mut parts = text.split("\n--set\n");
     let toml = parts.next().unwrap_or_default();
     let flags = ConfigFlags { set: parts.map(str::to_string).collect(), ..ConfigFlags::default() };
-    if let Ok(plan) = crest_cli::spec::resolve_text(&flags, Some(toml)) {
+    if let Ok(plan) = crest_cli::resolve::resolve_text(&flags, Some(toml)) {
         // What resolves must write back and read again as the same plan.
-        let written = crest_cli::spec::config_toml(&plan.config());
-        let again = crest_cli::spec::resolve_text(&ConfigFlags::default(), Some(&written)).expect("a written config reads back");
-        assert_eq!(crest_cli::spec::config_toml(&again.config()), written);
+        let written = crest_cli::resolve::config_toml(&plan.config());
+        let again = crest_cli::resolve::resolve_text(&ConfigFlags::default(), Some(&written)).expect("a written config reads back");
+        assert_eq!(crest_cli::resolve::config_toml(&again.config()), written);
     }
 });

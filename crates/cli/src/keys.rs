@@ -1,6 +1,6 @@
 //! Every config section and its keys: the table bare `--set` keys resolve against, and the
 //! text `train --help` ends with. Its own module, so that `args` (which prints the help) and
-//! `spec` (which resolves keys) both read it and neither imports the other.
+//! `resolve` (which resolves keys) both read it and neither imports the other.
 
 use crest_algo::algo::{DdpgConfig, PpoConfig, SacConfig, Td3Config};
 use crest_algo::config::FieldDoc;

@@ -6,8 +6,8 @@
 pub mod args;
 pub mod cmd;
 pub mod keys;
+pub mod resolve;
 pub mod signals;
-pub mod spec;
 
 use std::process::ExitCode;
 

@@ -262,13 +262,13 @@ fn runs_pin_seed_exact_scenarios_and_older_runs_keep_the_clones_draws() {
     let full = String::from_utf8_lossy(&run(&["config", "--algo", "td3", "--env", "MetaDrive-Tut-Hard-v0"]).stdout).to_string();
     let legacy: String = full.lines().filter(|l| !l.starts_with("crest_")).map(|l| format!("{l}\n")).collect();
     std::fs::write(d.join("config.toml"), &legacy).unwrap();
-    let plan = crest_cli::spec::from_file(&d.join("config.toml")).unwrap();
+    let plan = crest_cli::resolve::from_file(&d.join("config.toml")).unwrap();
     assert_eq!(plan.env.get("crest_seed_exact").map(String::as_str), Some("false"));
     assert_eq!(plan.env.get("crest_traffic_bodies").map(String::as_str), Some("false"));
     // One written between the two keys: seed-exact, no collisions.
     let between: String = full.lines().filter(|l| !l.starts_with("crest_traffic")).map(|l| format!("{l}\n")).collect();
     std::fs::write(d.join("config.toml"), between).unwrap();
-    let plan = crest_cli::spec::from_file(&d.join("config.toml")).unwrap();
+    let plan = crest_cli::resolve::from_file(&d.join("config.toml")).unwrap();
     assert_eq!(plan.env.get("crest_seed_exact").map(String::as_str), Some("true"));
     assert_eq!(plan.env.get("crest_traffic_bodies").map(String::as_str), Some("false"));
     let _ = std::fs::remove_dir_all(&d);
@@ -851,7 +851,7 @@ fn the_checkpoint_metadata_runs_the_actor_in_numpy() {
         assert_eq!(spec["action_scale"], serde_json::json!([2.0]), "{spec}");
         assert!(matches!(map[counter].data, crest_nn::checkpoint::Data::I64(ref v) if v[0] > 0), "{counter} is not a positive I64");
         // crest-rl's own actions.
-        let plan = crest_cli::spec::from_file(&d.join("config.toml")).unwrap();
+        let plan = crest_cli::resolve::from_file(&d.join("config.toml")).unwrap();
         let space = crest_env::BoxSpace::new(vec![-2.0], vec![2.0]);
         let mut learner = crest_cli::cmd::common::Learner::build(&plan, 3, &space).unwrap();
         learner.import(&map).unwrap();

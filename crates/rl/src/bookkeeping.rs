@@ -1,6 +1,6 @@
 //! What both training loops keep besides the agent, and what they report.
 //!
-//! [`Tally`] owns the counters (env steps, episodes, updates), each env copy's running return
+//! [`RunLedger`] owns the counters (env steps, episodes, updates), each env copy's running return
 //! and length, the window of recent episodes, the paper's progress-row rule, the evaluation
 //! and checkpoint schedule, the resume state and the run summary. [`Hooks`] is how a loop
 //! reports (episodes, progress rows, evaluations, checkpoints); the CLI implements it with the
@@ -276,7 +276,7 @@ impl LoopState {
     }
 }
 
-/// The schedule a [`Tally`] keeps: the loops' `log_freq`, `eval_every`, `checkpoint_every`.
+/// The schedule a [`RunLedger`] keeps: the loops' `log_freq`, `eval_every`, `checkpoint_every`.
 #[derive(Debug, Clone, Copy)]
 pub struct Schedule {
     /// A progress row at the first episode end after every this many env steps.
@@ -289,7 +289,7 @@ pub struct Schedule {
 
 /// The bookkeeping of one run: counters, running episodes, recent episodes, schedules.
 #[derive(Debug)]
-pub struct Tally {
+pub struct RunLedger {
     sched: Schedule,
     /// Env steps so far.
     pub t: u64,
@@ -313,10 +313,10 @@ pub struct Tally {
     start: Instant,
 }
 
-impl Tally {
+impl RunLedger {
     /// A fresh run over `n` env copies.
     pub fn new(n: usize, sched: Schedule) -> Self {
-        Tally {
+        RunLedger {
             sched,
             t: 0,
             episodes: 0,
@@ -340,7 +340,7 @@ impl Tally {
     pub fn resume(m: &TensorMap, envs: &mut VecEnv, sched: Schedule) -> Result<Self, LoopError> {
         let st = LoopState::read(m, envs)?;
         let [t, episodes, updates, log_count, next_eval, next_ckpt, progress_rows, eval_rows] = st.counters;
-        Ok(Tally {
+        Ok(RunLedger {
             sched,
             t,
             episodes,

@@ -130,7 +130,7 @@ impl Critic {
 
 /// A network with its optimiser, gradient buffer and Polyak-averaged target copy.
 #[derive(Debug, Clone)]
-pub struct Trained<N> {
+pub struct OnlineAndTarget<N> {
     /// The online network.
     pub online: N,
     /// The target network.
@@ -167,7 +167,7 @@ impl HasMlp for Critic {
     }
 }
 
-impl<N: HasMlp + Clone> Trained<N> {
+impl<N: HasMlp + Clone> OnlineAndTarget<N> {
     /// Wraps `online`; the target starts as an exact copy.
     pub fn new(online: N, lr: f32) -> Self {
         let n = online.mlp().num_params();
@@ -194,7 +194,7 @@ impl<N: HasMlp + Clone> Trained<N> {
         self.opt.export(self.online.mlp(), &format!("{name}_adam"), map);
     }
 
-    /// Loads what [`Trained::export`] wrote.
+    /// Loads what [`OnlineAndTarget::export`] wrote.
     pub fn import(&mut self, name: &str, map: &TensorMap) -> Result<(), CheckpointError> {
         self.online.mlp_mut().import(name, map)?;
         self.target.mlp_mut().import(&format!("{name}_target"), map)?;
@@ -332,7 +332,7 @@ pub fn td_loss(critic: &mut Critic, b: &crate::buffer::Batch, y: &[f32], d_q: &m
 /// One critic's weighted MSE step towards `y` (TD3's and SAC's twin critics); writes the
 /// per-sample TD errors `Q(s, a) − y` before the step to `td`. Returns (loss, mean Q).
 pub fn critic_step(
-    c: &mut Trained<Critic>,
+    c: &mut OnlineAndTarget<Critic>,
     b: &crate::buffer::Batch,
     y: &[f32],
     d_q: &mut [f32],

@@ -3,9 +3,9 @@
 //! collect (warm-up or noisy policy) → store → update → log, until the step budget is spent.
 //! This file is plumbing (CleanRL's `TRY NOT TO MODIFY`); the algorithms live in `algo/`.
 //! It does no IO: everything it reports goes through [`Hooks`]; the counters, schedules and
-//! resume state are a [`Tally`]'s.
+//! resume state are a [`RunLedger`]'s.
 
-use crate::bookkeeping::{Hooks, LoopError, RunSummary, Schedule, Tally};
+use crate::bookkeeping::{Hooks, LoopError, RunLedger, RunSummary, Schedule};
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::config::ConfigError;
 use crate::sampler::BatchSampler;
@@ -139,11 +139,11 @@ pub fn train_from(
     let mut tally = match resume {
         None => {
             envs.reset(seed)?;
-            Tally::new(n, sched)
+            RunLedger::new(n, sched)
         }
         Some(m) => {
             let bad = |e: crest_nn::CheckpointError| LoopError::Resume(e.to_string());
-            let tally = Tally::resume(m, envs, sched)?;
+            let tally = RunLedger::resume(m, envs, sched)?;
             explore_rng = resume::get_rng(m, "loop.rng.explore").map_err(bad)?;
             sample_rng = resume::get_rng(m, "loop.rng.sample").map_err(bad)?;
             update_rng = resume::get_rng(m, "loop.rng.update").map_err(bad)?;

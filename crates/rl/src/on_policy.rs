@@ -4,10 +4,10 @@
 //! `n_epochs` passes of shuffled minibatch updates → log, until the step budget is spent.
 //! This file is plumbing (CleanRL's `TRY NOT TO MODIFY`); the algorithm lives in `algo/ppo.rs`.
 //! It does no IO: it reports through the same [`Hooks`] as the off-policy loop, and keeps its
-//! counters, schedules and resume state in the same [`Tally`]. A run does whole rollouts, so it
+//! counters, schedules and resume state in the same [`RunLedger`]. A run does whole rollouts, so it
 //! stops at the first rollout end at or past the budget (SB3's `learn`).
 
-use crate::bookkeeping::{Hooks, LoopError, RunSummary, Schedule, Tally};
+use crate::bookkeeping::{Hooks, LoopError, RunLedger, RunSummary, Schedule};
 use crate::config::ConfigError;
 use crate::rollout::{RolloutBuffer, explained_variance};
 use crate::{OnPolicyDiagnostics, Policy, UpdateStats, mean, resume, rng_stream};
@@ -309,11 +309,11 @@ pub fn train_from(
         None => {
             envs.reset(seed)?;
             agent.normalize_obs(&envs.obs, n, true, &mut obs);
-            Tally::new(n, schedule)
+            RunLedger::new(n, schedule)
         }
         Some(m) => {
             let bad = |e: CheckpointError| LoopError::Resume(e.to_string());
-            let tally = Tally::resume(m, envs, schedule)?;
+            let tally = RunLedger::resume(m, envs, schedule)?;
             iteration = resume::get_u64s(m, "loop.iteration", 1).map_err(bad)?[0];
             // Checkpoints written before the diagnostics columns lack the key.
             if m.contains_key("loop.last_diagnostics") {

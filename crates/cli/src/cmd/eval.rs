@@ -58,11 +58,11 @@ struct EpisodeScore {
 /// A run's config and a checkpoint of it (`checkpoints/final.safetensors` unless given), checked:
 /// the checksum, the config unchanged since it was written, finite weights.
 pub fn load_checkpoint(dir: &Path, checkpoint: Option<&Path>) -> Result<(RunPlan, TensorMap, PathBuf), CliError> {
-    let plan = crate::spec::from_file(&dir.join("config.toml"))?;
+    let plan = crate::resolve::from_file(&dir.join("config.toml"))?;
     let ckpt = checkpoint.map_or_else(|| dir.join("checkpoints/final.safetensors"), Path::to_path_buf);
     let bytes = std::fs::read(&ckpt).map_err(|e| CliError::input(format!("cannot read checkpoint {}: {e}", ckpt.display())))?;
     let (map, meta) = crest_nn::checkpoint::decode_with(&bytes).map_err(|e| CliError::input(format!("{}: {e}", ckpt.display())))?;
-    crate::spec::check_unchanged(&dir.join("config.toml"), &plan, &meta, &ckpt)?;
+    crate::resolve::check_unchanged(&dir.join("config.toml"), &plan, &meta, &ckpt)?;
     if let Some((name, _)) = map.iter().find(|(n, t)| {
         (n.ends_with(".weight") || n.ends_with(".bias") || n.contains("log_std"))
             && t.f32s().is_some_and(|d| d.iter().any(|v| !v.is_finite()))

@@ -23,7 +23,7 @@
 
 use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
-use crate::nets::{Actor, Critic, EmbedScratch, Trained, last_layer_embedding, td_errors_into, td_loss};
+use crate::nets::{Actor, Critic, EmbedScratch, OnlineAndTarget, last_layer_embedding, td_errors_into, td_loss};
 use crate::{Agent, CoresetCritic, Policy, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::{CheckpointError, TensorMap, loss};
@@ -63,8 +63,8 @@ impl DdpgConfig {
 /// DDPG's networks and optimisers.
 pub struct Ddpg {
     cfg: DdpgConfig,
-    actor: Trained<Actor>,
-    critic: Trained<Critic>,
+    actor: OnlineAndTarget<Actor>,
+    critic: OnlineAndTarget<Critic>,
     updates: u64,
     y: Vec<f32>,
     /// The last update's TD errors `Q(s, a) − y`, before its critic step.
@@ -80,8 +80,8 @@ impl Ddpg {
         let actor = Actor::new(obs_dim, &cfg.hidden, action_space, rng);
         let critic = Critic::new(obs_dim, action_space.dim(), &cfg.hidden, rng);
         Self {
-            actor: Trained::new(actor, cfg.actor_lr),
-            critic: Trained::new(critic, cfg.critic_lr),
+            actor: OnlineAndTarget::new(actor, cfg.actor_lr),
+            critic: OnlineAndTarget::new(critic, cfg.critic_lr),
             cfg,
             updates: 0,
             y: Vec::new(),

@@ -23,7 +23,7 @@
 
 use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
-use crate::nets::{Critic, EmbeddingRows, Trained, critic_step, td_errors_into, td_loss, write_embedding_rows};
+use crate::nets::{Critic, EmbeddingRows, OnlineAndTarget, critic_step, td_errors_into, td_loss, write_embedding_rows};
 use crate::nets_gaussian::SquashedGaussianActor;
 use crate::{Agent, CoresetCritic, Policy, UpdateStats, mean};
 use crest_env::BoxSpace;
@@ -122,8 +122,8 @@ pub struct Sac {
     actor: SquashedGaussianActor,
     actor_opt: Adam,
     actor_grads: Vec<f32>,
-    q1: Trained<Critic>,
-    q2: Trained<Critic>,
+    q1: OnlineAndTarget<Critic>,
+    q2: OnlineAndTarget<Critic>,
     log_alpha: f32,
     alpha_opt: Adam,
     target_entropy: f32,
@@ -142,8 +142,8 @@ impl Sac {
             actor_opt: Adam::new(AdamConfig::with_lr(cfg.actor_lr), n),
             actor_grads: vec![0.0; n],
             actor,
-            q1: Trained::new(Critic::new(obs_dim, a, &cfg.hidden, rng), cfg.critic_lr),
-            q2: Trained::new(Critic::new(obs_dim, a, &cfg.hidden, rng), cfg.critic_lr),
+            q1: OnlineAndTarget::new(Critic::new(obs_dim, a, &cfg.hidden, rng), cfg.critic_lr),
+            q2: OnlineAndTarget::new(Critic::new(obs_dim, a, &cfg.hidden, rng), cfg.critic_lr),
             log_alpha: cfg.alpha.max(1e-8).ln(),
             alpha_opt: Adam::new(AdamConfig::with_lr(cfg.alpha_lr), 1),
             target_entropy: cfg.target_entropy_per_dim * a as f32,

@@ -8,7 +8,7 @@
 
 use crate::buffer::Batch;
 use crate::config::{ConfigError, check_common};
-use crate::nets::{Actor, Critic, EmbedScratch, Trained, critic_step, last_layer_embedding, td_errors_into, td_loss};
+use crate::nets::{Actor, Critic, EmbedScratch, OnlineAndTarget, critic_step, last_layer_embedding, td_errors_into, td_loss};
 use crate::{Agent, CoresetCritic, Policy, UpdateStats, mean};
 use crest_env::BoxSpace;
 use crest_nn::{CheckpointError, TensorMap, loss};
@@ -59,9 +59,9 @@ impl Td3Config {
 /// TD3's networks and optimisers.
 pub struct Td3 {
     cfg: Td3Config,
-    actor: Trained<Actor>,
-    q1: Trained<Critic>,
-    q2: Trained<Critic>,
+    actor: OnlineAndTarget<Actor>,
+    q1: OnlineAndTarget<Critic>,
+    q2: OnlineAndTarget<Critic>,
     space: BoxSpace,
     updates: u64,
     next_act: Vec<f32>,
@@ -95,9 +95,9 @@ impl Td3 {
     pub fn new(cfg: Td3Config, obs_dim: usize, action_space: &BoxSpace, rng: &mut ChaCha8Rng) -> Self {
         let a = action_space.dim();
         Self {
-            actor: Trained::new(Actor::new(obs_dim, &cfg.hidden, action_space, rng), cfg.actor_lr),
-            q1: Trained::new(Critic::new(obs_dim, a, &cfg.hidden, rng), cfg.critic_lr),
-            q2: Trained::new(Critic::new(obs_dim, a, &cfg.hidden, rng), cfg.critic_lr),
+            actor: OnlineAndTarget::new(Actor::new(obs_dim, &cfg.hidden, action_space, rng), cfg.actor_lr),
+            q1: OnlineAndTarget::new(Critic::new(obs_dim, a, &cfg.hidden, rng), cfg.critic_lr),
+            q2: OnlineAndTarget::new(Critic::new(obs_dim, a, &cfg.hidden, rng), cfg.critic_lr),
             space: action_space.clone(),
             cfg,
             updates: 0,

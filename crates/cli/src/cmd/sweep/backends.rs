@@ -2,7 +2,7 @@
 //! per run) and a Slurm job-array script. Both run `crest-rl sweep --task K OUT` per run, the
 //! same code as the local backend.
 
-use super::{RunSpec, SweepPlan};
+use super::{SweepPlan, SweepRun};
 use crate::CliError;
 use crate::args::{RayStorage, SweepArgs};
 use serde::Serialize;
@@ -24,7 +24,7 @@ struct RayTask<'a> {
 
 /// Runs `todo` as Ray tasks through `python/ray_sweep.py` on the cluster at `--ray-address`;
 /// returns the runs that did not finish.
-pub fn run_ray(plan: &SweepPlan, out: &Path, todo: &[RunSpec], a: &SweepArgs) -> Result<Vec<String>, CliError> {
+pub fn run_ray(plan: &SweepPlan, out: &Path, todo: &[SweepRun], a: &SweepArgs) -> Result<Vec<String>, CliError> {
     if todo.is_empty() {
         return Ok(vec![]);
     }

@@ -22,7 +22,7 @@ mod progress;
 pub mod report;
 mod task;
 
-pub use plan::{Comparison, GroupSpec, PaperRow, RunNames, RunOrder, RunSpec, SweepPlan};
+pub use plan::{Comparison, GroupSpec, PaperRow, RunNames, RunOrder, SweepPlan, SweepRun};
 
 use crate::CliError;
 use crate::args::{SweepArgs, SweepBackend};
@@ -95,7 +95,7 @@ pub fn start(plan: &SweepPlan, out: &Path, a: &SweepArgs) -> Result<(), CliError
             .map_err(|e| CliError::runtime(format!("cannot write {}: {e}", out.join("sweep.toml").display())))?;
     }
     let runs = plan.runs();
-    let mut todo: Vec<RunSpec> = runs.iter().filter(|r| !is_finished(out, r)).cloned().collect();
+    let mut todo: Vec<SweepRun> = runs.iter().filter(|r| !is_finished(out, r)).cloned().collect();
     if !a.report_only && a.backend == SweepBackend::Local {
         // Finished runs still missing an evaluation (one that failed before) go through the
         // pool again: their training is skipped, their evaluations retried.

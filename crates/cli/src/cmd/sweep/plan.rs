@@ -129,7 +129,7 @@ pub struct SweepPlan {
 
 /// One run of a sweep: task `index` of the plan.
 #[derive(Debug, Clone, PartialEq)]
-pub struct RunSpec {
+pub struct SweepRun {
     /// Task index (`sweep --task K`, `SLURM_ARRAY_TASK_ID`).
     pub index: usize,
     /// Run-directory name, `<key>[-<env>]-seed<seed>` (`-s<seed>` in sweeps written before).
@@ -151,7 +151,7 @@ impl SweepPlan {
     }
 
     /// Every run, in task order: env-major, then group, then seed.
-    pub fn runs(&self) -> Vec<RunSpec> {
+    pub fn runs(&self) -> Vec<SweepRun> {
         let mut v = Vec::new();
         for env in &self.envs {
             for (g, group) in self.groups.iter().enumerate() {
@@ -161,7 +161,7 @@ impl SweepPlan {
                         RunNames::Short => "s",
                         RunNames::Seed => "seed",
                     };
-                    v.push(RunSpec { index: v.len(), name: format!("{stem}-{tag}{seed}"), group: g, env: env.clone(), seed });
+                    v.push(SweepRun { index: v.len(), name: format!("{stem}-{tag}{seed}"), group: g, env: env.clone(), seed });
                 }
             }
         }
@@ -179,7 +179,7 @@ impl SweepPlan {
     }
 
     /// The config flags of `run`'s `train`.
-    pub fn train_args(&self, run: &RunSpec) -> ConfigFlags {
+    pub fn train_args(&self, run: &SweepRun) -> ConfigFlags {
         let g = &self.groups[run.group];
         ConfigFlags {
             algo: Some(g.algo.clone()),
@@ -193,7 +193,7 @@ impl SweepPlan {
     }
 
     /// The same `train` arguments as a command line (after `crest-rl`).
-    pub(super) fn train_argv(&self, run: &RunSpec, out: &Path) -> Vec<String> {
+    pub(super) fn train_argv(&self, run: &SweepRun, out: &Path) -> Vec<String> {
         let a = self.train_args(run);
         let mut v: Vec<String> = vec!["train".into()];
         let mut push = |k: &str, val: String| {
@@ -263,7 +263,8 @@ impl SweepPlan {
         }
         // One seed per (group, env) resolves the whole config; the seed changes nothing else.
         for run in self.runs().iter().filter(|r| r.seed == 0) {
-            crate::spec::resolve(&self.train_args(run)).map_err(|e| CliError::input(format!("sweep run {}: {}", run.name, e.message)))?;
+            crate::resolve::resolve(&self.train_args(run))
+                .map_err(|e| CliError::input(format!("sweep run {}: {}", run.name, e.message)))?;
         }
         Ok(())
     }

@@ -4,7 +4,7 @@
 //! file, a cluster job): one aggregate line every `every`. The numbers come from each running
 //! run's `work/<name>/progress.csv`, which its `train` process appends to.
 
-use super::{RunSpec, SweepPlan};
+use super::{SweepPlan, SweepRun};
 use std::io::{IsTerminal, Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -12,7 +12,7 @@ use std::time::{Duration, Instant};
 
 /// Relative cost of one env step of a configuration, for the share of the work done (a PPO
 /// step costs far less than an off-policy one, which trains on every step).
-pub(super) fn cost(plan: &SweepPlan, r: &RunSpec) -> f64 {
+pub(super) fn cost(plan: &SweepPlan, r: &SweepRun) -> f64 {
     let g = &plan.groups[r.group];
     let per_step = match g.algo.as_str() {
         "td3" => 1.3,
@@ -66,7 +66,7 @@ fn duration(s: f64) -> String {
 }
 
 struct State {
-    running: Vec<RunSpec>,
+    running: Vec<SweepRun>,
     done: usize,
     cost_done: f64,
     /// Lines of the live block now on the terminal.
@@ -88,7 +88,7 @@ pub(super) struct Progress<'a> {
 
 impl<'a> Progress<'a> {
     /// Progress over the `todo` runs of `plan` in `out`; off a terminal a line every `every`.
-    pub fn new(plan: &'a SweepPlan, out: &Path, todo: &[RunSpec], every: Duration) -> Self {
+    pub fn new(plan: &'a SweepPlan, out: &Path, todo: &[SweepRun], every: Duration) -> Self {
         Progress {
             plan,
             work: out.join("work"),
@@ -108,13 +108,13 @@ impl<'a> Progress<'a> {
     }
 
     /// A worker took `run`.
-    pub fn started(&self, run: &RunSpec) {
+    pub fn started(&self, run: &SweepRun) {
         self.state.lock().expect("progress").running.push(run.clone());
     }
 
     /// A worker finished `run` (or gave up on it): prints `lines(k, total, elapsed)` above the
     /// live block, `k` the run's 1-based place among the runs done.
-    pub fn finished(&self, run: &RunSpec, lines: impl FnOnce(usize, usize, f64) -> Vec<String>) {
+    pub fn finished(&self, run: &SweepRun, lines: impl FnOnce(usize, usize, f64) -> Vec<String>) {
         let mut st = self.state.lock().expect("progress");
         st.running.retain(|r| r.name != run.name);
         st.done += 1;
@@ -157,7 +157,7 @@ impl<'a> Progress<'a> {
         st.drawn = st.running.len() + 1;
     }
 
-    fn run_line(&self, r: &RunSpec) -> String {
+    fn run_line(&self, r: &SweepRun) -> String {
         let planned = self.plan.groups[r.group].steps.map_or(String::new(), |s| format!("/{s}"));
         match latest(&self.work.join(&r.name).join("progress.csv")) {
             Some(l) => {

@@ -3,7 +3,7 @@
 
 use super::plan::RunOrder;
 use super::progress::{Progress, cost};
-use super::{RunSpec, SweepPlan};
+use super::{SweepPlan, SweepRun};
 use crate::CliError;
 use std::collections::VecDeque;
 use std::path::{Path, PathBuf};
@@ -13,7 +13,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 /// Whether `run` has finished (its directory is under `runs/`).
-pub(super) fn is_finished(out: &Path, run: &RunSpec) -> bool {
+pub(super) fn is_finished(out: &Path, run: &SweepRun) -> bool {
     out.join("runs").join(&run.name).join("summary.json").is_file()
 }
 
@@ -43,7 +43,7 @@ impl std::fmt::Display for TaskOutcome {
 /// Runs one task: trains `work/<name>` (resuming it from its last resume checkpoint, if any)
 /// as a `train` child process, then renames it to `runs/<name>`. Holds an exclusive lock on
 /// `work/<name>.lock` meanwhile, so two workers never train the same run.
-pub fn run_task(plan: &SweepPlan, run: &RunSpec, out: &Path, exe: &Path) -> Result<TaskOutcome, CliError> {
+pub fn run_task(plan: &SweepPlan, run: &SweepRun, out: &Path, exe: &Path) -> Result<TaskOutcome, CliError> {
     if is_finished(out, run) {
         return Ok(TaskOutcome::AlreadyFinished);
     }
@@ -121,7 +121,7 @@ pub fn run_task(plan: &SweepPlan, run: &RunSpec, out: &Path, exe: &Path) -> Resu
 /// `runs/<name>/eval-<ID>.json`). A failed evaluation writes nothing, appends its message to
 /// `logs/<name>.log` and is returned as `(id, why)`: the run stays finished, and the next
 /// `sweep --resume` tries again.
-pub fn run_evals(plan: &SweepPlan, run: &RunSpec, out: &Path, exe: &Path) -> Vec<(String, String)> {
+pub fn run_evals(plan: &SweepPlan, run: &SweepRun, out: &Path, exe: &Path) -> Vec<(String, String)> {
     let dir = out.join("runs").join(&run.name);
     let mut failed = Vec::new();
     for id in &plan.evals {
@@ -156,7 +156,7 @@ pub fn run_evals(plan: &SweepPlan, run: &RunSpec, out: &Path, exe: &Path) -> Vec
 }
 
 /// The runs of `todo` whose evaluations are incomplete although their training finished.
-pub(super) fn missing_evals(plan: &SweepPlan, out: &Path, runs: &[RunSpec]) -> Vec<RunSpec> {
+pub(super) fn missing_evals(plan: &SweepPlan, out: &Path, runs: &[SweepRun]) -> Vec<SweepRun> {
     runs.iter()
         .filter(|r| is_finished(out, r))
         .filter(|r| plan.evals.iter().any(|id| !out.join("runs").join(&r.name).join(SweepPlan::eval_file(id)).is_file()))
@@ -189,7 +189,7 @@ fn wait_forwarding_stop(child: &mut std::process::Child) -> std::io::Result<std:
 pub(super) fn run_local(
     plan: &SweepPlan,
     out: &Path,
-    mut todo: Vec<RunSpec>,
+    mut todo: Vec<SweepRun>,
     jobs: usize,
     every: Duration,
 ) -> Result<Vec<String>, CliError> {

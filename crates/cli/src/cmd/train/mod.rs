@@ -26,18 +26,18 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             }
             // Locked first: a run that finishes or is resumed by another process meanwhile is refused.
             let locked = RunDir::open_existing(dir).map_err(|e| CliError::input(e.to_string()))?;
-            let plan = crate::spec::from_file(&dir.join("config.toml"))?;
+            let plan = crate::resolve::from_file(&dir.join("config.toml"))?;
             if dir.join("summary.json").exists() {
                 return Err(CliError::input(format!("{} holds a finished run (summary.json exists)", dir.display())));
             }
             let (step, path) = latest_checkpoint(dir)?;
             let bytes = std::fs::read(&path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
             let (map, meta) = checkpoint::decode_with(&bytes).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
-            crate::spec::check_unchanged(&dir.join("config.toml"), &plan, &meta, &path)?;
+            crate::resolve::check_unchanged(&dir.join("config.toml"), &plan, &meta, &path)?;
             eprintln!("resuming {} from step {step}", dir.display());
             (plan, Some((locked, map)))
         }
-        None => (crate::spec::resolve(&a.cfg)?, None),
+        None => (crate::resolve::resolve(&a.cfg)?, None),
     };
     let init = match &a.load {
         None => None,
@@ -72,7 +72,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         None => {
             let dir = RunDir::create(a.out.as_ref().expect("clap requires --out without --resume"))
                 .map_err(|e| CliError::input(e.to_string()))?;
-            let toml_text = crate::spec::config_toml(&plan.config());
+            let toml_text = crate::resolve::config_toml(&plan.config());
             dir.write_atomic("config.toml", toml_text.as_bytes()).map_err(io)?;
             let files = [
                 dir.csv("progress.csv", &PROGRESS_COLUMNS).map_err(io)?,
@@ -186,7 +186,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
 
 /// `crest-rl config`: the resolved config.toml of train's config flags, on stdout.
 pub fn print_config(a: crate::args::ConfigFlags) -> Result<(), CliError> {
-    print!("{}", crate::spec::config_toml(&crate::spec::resolve(&a)?.config()));
+    print!("{}", crate::resolve::config_toml(&crate::resolve::resolve(&a)?.config()));
     Ok(())
 }
 
@@ -243,7 +243,7 @@ fn probe_first_step(id: &str, keys: &[(&str, &str)]) -> Result<(), CliError> {
 /// [`crest_algo::actor_spec::ActorSpec`] (see docs/checkpoints.md).
 fn checkpoint_metadata(plan: &RunPlan, learner: &Learner, obs_dim: usize, act_dim: usize) -> std::collections::BTreeMap<String, String> {
     let mut m = std::collections::BTreeMap::from([
-        (crate::spec::CONFIG_KEY.to_string(), crate::spec::config_toml(&plan.config())),
+        (crate::resolve::CONFIG_KEY.to_string(), crate::resolve::config_toml(&plan.config())),
         ("crest.algo".to_string(), plan.run.algo.name().to_string()),
         ("crest.env".to_string(), plan.run.env.clone()),
         ("crest.obs_dim".to_string(), obs_dim.to_string()),

@@ -6,7 +6,7 @@
 mod figures;
 mod study;
 
-use super::{RunSpec, SweepPlan};
+use super::{SweepPlan, SweepRun};
 use crate::CliError;
 use crate::cmd::plot::{Group, PALETTE, figures, write_figure, write_intervals};
 use crest_runlog::plot::{IntervalChart, IntervalRow};
@@ -164,7 +164,7 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
     for env in &plan.envs {
         let metrics: &[Metric] = if has_success(env) { &[Metric::Success, Metric::Reward] } else { &[Metric::Reward] };
         let primary = metrics[0];
-        let env_runs: Vec<&RunSpec> = runs.iter().filter(|r| &r.env == env).collect();
+        let env_runs: Vec<&SweepRun> = runs.iter().filter(|r| &r.env == env).collect();
         let summaries: Vec<Vec<RunSummary>> = (0..plan.groups.len())
             .map(|g| {
                 env_runs

@@ -5,7 +5,7 @@
 //! Every sentence is written to hold at any number of runs: below two runs in either arm there
 //! is no interval and no verdict, and the seed counts are always printed.
 
-use super::super::{RunSpec, SweepPlan};
+use super::super::{SweepPlan, SweepRun};
 use super::{GroupStats, ci};
 use crest_runlog::results::RunSummary;
 use crest_runlog::stats::{Aggregate, Bootstrap, Estimate, iqm};
@@ -71,14 +71,14 @@ fn cell(s: &ScoreStats, e: &Option<Estimate>, point: impl Fn(&[f64]) -> f64) -> 
 }
 
 /// The success rate `eval --json` wrote for `run` on `id`, if its file is there and parses.
-fn eval_success(out: &Path, run: &RunSpec, id: &str) -> Option<f64> {
+fn eval_success(out: &Path, run: &SweepRun, id: &str) -> Option<f64> {
     let path = out.join("runs").join(&run.name).join(SweepPlan::eval_file(id));
     let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(path).ok()?).ok()?;
     v.get("success_rate")?.as_f64().filter(|x| x.is_finite())
 }
 
 /// Held-out success of every group on every evaluation env of the plan: a table each.
-pub fn held_out(md: &mut String, plan: &SweepPlan, out: &Path, env_runs: &[&RunSpec], boot: &Bootstrap) -> Vec<HeldOut> {
+pub fn held_out(md: &mut String, plan: &SweepPlan, out: &Path, env_runs: &[&SweepRun], boot: &Bootstrap) -> Vec<HeldOut> {
     let mut all = Vec::new();
     for id in &plan.evals {
         let groups: Vec<ScoreStats> = plan
