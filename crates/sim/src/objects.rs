@@ -173,11 +173,11 @@ impl ObjectDraws<'_> {
     fn broken_down(&mut self) -> (VehicleClass, VehicleParams) {
         match self {
             Self::Own(r) => {
-                let class = crate::traffic::sample_class(r);
+                let class = VehicleClass::sample_own(r);
                 (class, class.sample_params(&mut **r))
             }
             Self::MetaDrive { engine, traffic, .. } => {
-                let class = crate::traffic::metadrive_class(traffic);
+                let class = VehicleClass::sample_metadrive(traffic);
                 (class, class.metadrive_params(engine))
             }
         }

@@ -18,9 +18,6 @@ use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// MetaDrive's `random_vehicle_type` probabilities over `[s, m, l, xl, default]`.
-const METADRIVE_CLASS_P: [f64; 5] = [0.2, 0.3, 0.3, 0.2, 0.0];
-const METADRIVE_CLASSES: [VehicleClass; 5] = [VehicleClass::S, VehicleClass::M, VehicleClass::L, VehicleClass::XL, VehicleClass::Default];
 /// Seeds of per-object streams are `randint(0, MAX_RAND_INT)` (`Randomizable.generate_seed`).
 const MAX_RAND_INT: i64 = 65536;
 
@@ -79,8 +76,8 @@ impl Draws {
     /// A new car's class (`random_vehicle_type`).
     pub(super) fn class(&mut self) -> VehicleClass {
         match self {
-            Draws::Own(r) => super::spawn::sample_class(r),
-            Draws::MetaDrive(d) => metadrive_class(&mut d.traffic),
+            Draws::Own(r) => VehicleClass::sample_own(r),
+            Draws::MetaDrive(d) => VehicleClass::sample_metadrive(&mut d.traffic),
         }
     }
 
@@ -164,11 +161,6 @@ impl Draws {
             Draws::MetaDrive(d) => (d.traffic.randint(0, n as i64) as usize, d.traffic.random_sample()),
         }
     }
-}
-
-/// MetaDrive's `random_vehicle_type`, drawn from the traffic manager's stream `traffic`.
-pub(crate) fn metadrive_class(traffic: &mut RandomState) -> VehicleClass {
-    METADRIVE_CLASSES[traffic.choice_p(&METADRIVE_CLASS_P)]
 }
 
 impl From<&mut ChaCha8Rng> for Draws {

@@ -55,9 +55,7 @@ mod policy;
 mod route;
 mod spawn;
 
-pub(crate) use draws::metadrive_class;
 pub use spawn::block_vehicle_count;
-pub(crate) use spawn::sample_class;
 
 use draws::Draws;
 use policy::{Snap, act};
@@ -75,9 +73,7 @@ use std::fmt;
 
 /// Spacing of candidate spawn slots along a lane [m] (`VEHICLE_GAP`).
 pub const VEHICLE_GAP: f64 = 10.0;
-/// Traffic vehicle classes and their probabilities (`random_vehicle_type`, p = [0.2, 0.3, 0.3, 0.2]).
-pub const TRAFFIC_CLASSES: [(VehicleClass, f64); 4] =
-    [(VehicleClass::S, 0.2), (VehicleClass::M, 0.3), (VehicleClass::L, 0.3), (VehicleClass::XL, 0.2)];
+pub use crate::vehicle::TRAFFIC_CLASSES;
 /// Two lanes connect when the first one's end is this close to the second one's start [m].
 const CONNECT_TOLERANCE: f64 = 0.1;
 /// Env steps a car spawned active spends dropping onto the road, its wheels off the ground:

@@ -7,15 +7,12 @@ use super::idm::Pid;
 use super::policy::Snap;
 use super::route::{LaneGraph, Routes};
 use super::{
-    CarSpec, CarState, LANDING_STEPS, MIN_DENSITY, TRAFFIC_CLASSES, Traffic, TrafficCar, TrafficConfig, TrafficError, TrafficMode,
-    VEHICLE_GAP, idm,
+    CarSpec, CarState, LANDING_STEPS, MIN_DENSITY, Traffic, TrafficCar, TrafficConfig, TrafficError, TrafficMode, VEHICLE_GAP, idm,
 };
 use crate::geom::Vec2;
 use crate::objects::Objects;
 use crate::road::{LaneId, Map, Node, RoadId, RoadKey, RoadNetwork, Socket};
 use crate::vehicle::{Vehicle, VehicleClass, VehicleParams};
-use rand::Rng;
-use rand_chacha::ChaCha8Rng;
 use std::collections::HashMap;
 
 /// Blocks' cars waiting for their trigger road.
@@ -47,18 +44,6 @@ pub(super) fn slots(net: &RoadNetwork, roads: &[RoadId]) -> (Vec<(LaneId, f64)>,
 /// `floor(floor(total_length / 10) * density)` (docs/metadrive-task.md#traffic).
 pub fn block_vehicle_count(total_length: f64, density: f64) -> usize {
     ((total_length / VEHICLE_GAP).floor() * density).floor().max(0.0) as usize
-}
-
-pub(crate) fn sample_class(rng: &mut ChaCha8Rng) -> VehicleClass {
-    let u: f64 = rng.random();
-    let mut acc = 0.0;
-    for (c, p) in TRAFFIC_CLASSES {
-        acc += p;
-        if u < acc {
-            return c;
-        }
-    }
-    VehicleClass::XL
 }
 
 impl Traffic {

@@ -21,6 +21,35 @@ pub enum VehicleClass {
     StaticDefault,
 }
 
+/// Traffic vehicle classes and their probabilities (`random_vehicle_type`, p = [0.2, 0.3, 0.3, 0.2]).
+pub const TRAFFIC_CLASSES: [(VehicleClass, f64); 4] =
+    [(VehicleClass::S, 0.2), (VehicleClass::M, 0.3), (VehicleClass::L, 0.3), (VehicleClass::XL, 0.2)];
+
+/// MetaDrive's `random_vehicle_type` probabilities over `[s, m, l, xl, default]`.
+const METADRIVE_CLASS_P: [f64; 5] = [0.2, 0.3, 0.3, 0.2, 0.0];
+const METADRIVE_CLASSES: [VehicleClass; 5] = [VehicleClass::S, VehicleClass::M, VehicleClass::L, VehicleClass::XL, VehicleClass::Default];
+
+impl VehicleClass {
+    /// A traffic car's (or a broken-down car's) class from the clone's own stream, with
+    /// [`TRAFFIC_CLASSES`]' probabilities.
+    pub(crate) fn sample_own(rng: &mut rand_chacha::ChaCha8Rng) -> VehicleClass {
+        let u: f64 = rng.random();
+        let mut acc = 0.0;
+        for (c, p) in TRAFFIC_CLASSES {
+            acc += p;
+            if u < acc {
+                return c;
+            }
+        }
+        VehicleClass::XL
+    }
+
+    /// MetaDrive's `random_vehicle_type`, drawn from the traffic manager's stream `traffic`.
+    pub(crate) fn sample_metadrive(traffic: &mut RandomState) -> VehicleClass {
+        METADRIVE_CLASSES[traffic.choice_p(&METADRIVE_CLASS_P)]
+    }
+}
+
 /// A closed range `[lo, hi]` of a uniformly sampled parameter.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ParamRange {
