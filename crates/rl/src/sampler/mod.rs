@@ -4,7 +4,8 @@
 //! algorithm differs from the original by the sampler alone (`--sampler crest`).
 //!
 //! - `uniform.rs`: uniform batches (SB3's and CleanRL's default);
-//! - `crest.rs`: CREST coresets (the paper's DDPG-S), with its `SamplerConfig`;
+//! - `crest/`: CREST coresets (the paper's DDPG-S): `mod.rs` the selection path top to bottom,
+//!   `config.rs` its `SamplerConfig`, `adaptive.rs` the adaptive rule, `checkpoint.rs` its state;
 //! - `crest_model.rs`: CREST's quadratic model of the critic loss (its adaptive re-selection);
 //! - `laber.rs`: LaBER, a large uniform batch down-sampled by TD error (Lahire et al. 2022);
 //! - `prioritized.rs`: proportional prioritized replay with a sum tree (Schaul et al. 2016).
