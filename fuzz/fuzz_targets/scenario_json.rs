@@ -1,4 +1,4 @@
-//! A MetaDrive scenario export (`python/export_scenario.py`'s JSON), parsed, imported and
+//! A MetaDrive scenario export (`python/runtime/export_scenario.py`'s JSON), parsed, imported and
 //! built into a world with traffic, as `crest-rl fidelity` does.
 #![no_main]
 use libfuzzer_sys::fuzz_target;

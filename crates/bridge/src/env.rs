@@ -9,7 +9,7 @@ use crest_env::{BoxSpace, DriveInfo, Env, EnvError, Event, EventSet, Info, Step}
 use serde_json::{Map, Value};
 
 /// One Gymnasium or MetaDrive env hosted by a Python worker process
-/// (`python/crest_worker.py`), which it starts and owns: dropping it closes the env and ends
+/// (`python/runtime/crest_worker.py`), which it starts and owns: dropping it closes the env and ends
 /// the process.
 pub struct BridgeEnv {
     id: String,

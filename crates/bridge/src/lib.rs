@@ -1,6 +1,6 @@
 //! `crest-bridge`: Gymnasium and MetaDrive envs, run by Python, behind crest-env's [`Env`].
 //!
-//! Each [`BridgeEnv`] starts one worker process, `python/crest_worker.py` (repo root), that
+//! Each [`BridgeEnv`] starts one worker process, `python/runtime/crest_worker.py` (repo root), that
 //! hosts one env and answers framed binary requests (reset, step, close; `f32` arrays, info
 //! as JSON; see [`protocol`]) on its stdin/stdout. N workers make a vector env:
 //! [`make_vec`] (a [`crest_env::VecEnv`] over N boxed [`BridgeEnv`]s, started in parallel).
@@ -50,7 +50,7 @@ use crest_env::{Env, EnvError, VecEnv};
 use std::path::{Path, PathBuf};
 
 /// The worker script, relative to the repo root.
-pub const WORKER_SCRIPT: &str = "python/crest_worker.py";
+pub const WORKER_SCRIPT: &str = "python/runtime/crest_worker.py";
 
 /// The `metadrive:` ids (without the prefix); their configs live in the worker.
 pub const METADRIVE_IDS: [&str; 11] = [

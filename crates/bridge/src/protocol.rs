@@ -1,4 +1,4 @@
-//! The framed binary protocol between [`crate::BridgeEnv`] and `python/crest_worker.py`.
+//! The framed binary protocol between [`crate::BridgeEnv`] and `python/runtime/crest_worker.py`.
 //!
 //! Every message is `u32 length | payload` (little-endian); the payload's first byte names it.
 //! Floats travel as little-endian `f32` arrays, `info` as JSON text. The worker's docstring is

@@ -9,7 +9,7 @@ fn worker_table() -> serde_json::Map<String, Value> {
     let py = common::venv_python();
     let root = crest_bridge::find_root().unwrap();
     let code = "import json, sys; sys.path.insert(0, sys.argv[1]); import crest_worker as w; print(json.dumps(w.METADRIVE_IDS))";
-    let out = std::process::Command::new(py).args(["-c", code]).arg(root.join("python")).output().unwrap();
+    let out = std::process::Command::new(py).args(["-c", code]).arg(root.join("python").join("runtime")).output().unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     serde_json::from_slice::<Value>(&out.stdout).unwrap().as_object().unwrap().clone()
 }

@@ -1,5 +1,5 @@
 //! `crest-rl sweep --backend ray` on a real two-node Ray cluster on loopback, started and stopped
-//! by this test through `python/ray_cluster.py` (each node in its own process group, stopped by
+//! by this test through `python/testing/ray_cluster.py` (each node in its own process group, stopped by
 //! that group, never by name): the same runs as the local backend, byte for byte, in both storage
 //! modes, and a sweep whose second node is killed mid-run still finishes every run.
 
@@ -20,7 +20,7 @@ struct Node {
 impl Node {
     fn start(args: &[&str], pidfile: PathBuf) -> Node {
         let o = Command::new(venv_python())
-            .arg(root().join("python/ray_cluster.py"))
+            .arg(root().join("python/testing/ray_cluster.py"))
             .args(args)
             .arg("--pidfile")
             .arg(&pidfile)
@@ -34,7 +34,7 @@ impl Node {
     /// Stops the node; `grace` 0 = SIGKILL at once, as a crashed machine.
     fn stop(&self, grace: &str) -> Output {
         Command::new(venv_python())
-            .arg(root().join("python/ray_cluster.py"))
+            .arg(root().join("python/testing/ray_cluster.py"))
             .args(["stop", "--grace", grace, "--pidfile"])
             .arg(&self.pidfile)
             .output()

@@ -207,7 +207,7 @@ fn tensorboard_reads_a_runs_event_file_back() {
         dir.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../python/read_tfevents.py");
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../python/testing/read_tfevents.py");
     let r = Command::new(venv_python()).arg(&script).arg(&dir).output().unwrap();
     assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
     let v: serde_json::Value = serde_json::from_slice(&r.stdout).unwrap();

@@ -1,5 +1,5 @@
 //! The classic-control ports against trajectories recorded from Gymnasium 1.0.0
-//! (`tests/fixtures/gen_classic.py`; the files' README describes the columns).
+//! (`python/fixtures/classic_fixtures.py`; the files' README describes the columns).
 
 use crest_env::classic::{MountainCarContinuous, Pendulum};
 use crest_env::{Env, check::check_env};

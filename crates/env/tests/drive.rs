@@ -195,7 +195,7 @@ fn lane_keeping_arrives_on_free_roads() {
     // clone's own maps, but only 8 of MetaDrive's 20 Tut-Hard maps, whose first junctions turn
     // right more often: it leaves the road in the 10 m right turn. Real MetaDrive agrees: the
     // same action streams end the same way there (seeds 1000, 1001, 1002, 1016, 1019 checked
-    // through `python/export_scenario.py`, end steps within one step; docs/fidelity.md).
+    // through `python/runtime/export_scenario.py`, end steps within one step; docs/fidelity.md).
     for (id, exact, fewest) in
         [("MetaDrive-Tut-Easy-v0", "true", 3), ("MetaDrive-Tut-Hard-v0", "false", 15), ("MetaDrive-Tut-Hard-v0", "true", 7)]
     {

@@ -1,5 +1,5 @@
 //! Issue 16 §5: static objects against real MetaDrive 0.4.3, through
-//! `fixtures/metadrive_objects.json` (`python/objects_fixtures.py`): `MetaDrive-v0` with
+//! `fixtures/metadrive_objects.json` (`python/fixtures/objects_fixtures.py`): `MetaDrive-v0` with
 //! `accident_prob = 1.0` and no traffic, seeds 0–29, a lane keeper driving into the first
 //! accident scene.
 //!

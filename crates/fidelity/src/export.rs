@@ -1,4 +1,4 @@
-//! MetaDrive's export (`python/export_scenario.py`) as types, and its conversion into the
+//! MetaDrive's export (`python/runtime/export_scenario.py`) as types, and its conversion into the
 //! simulator's import structs. The field names are the exporter's; its docstring is the schema.
 
 use crate::FidelityError;

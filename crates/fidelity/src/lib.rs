@@ -8,7 +8,7 @@
 //!   replay    MetaDrive's recorded states put into the clone step by step (replay.rs):
 //!             observation per dimension, reward, events, navigation
 //!   study     the whole comparison over a seed range (study.rs), calling MetaDrive through
-//!             the caller's exporter (the CLI runs python/export_scenario.py)
+//!             the caller's exporter (the CLI runs python/runtime/export_scenario.py)
 //!   report    the typed results (Serialize, for --json) and their Markdown (report.rs)
 //! ```
 //!

@@ -1,5 +1,5 @@
 """crest_rl.coreset.facility_location against submodlib-py 0.0.3 on the same data: the same
-indices and weights (fixtures from python/submodlib_fixtures.py; issue 13 §3)."""
+indices and weights (fixtures from python/fixtures/submodlib_fixtures.py; issue 13 §3)."""
 
 import json
 import os

@@ -1,5 +1,5 @@
 //! `crest_runlog::stats` against the `rliable` package (1.2.0, with arch 7.2.0, scipy 1.17.1,
-//! numpy 1.26.4): fixtures generated once by `python/rliable_fixtures.py` and kept in
+//! numpy 1.26.4): fixtures generated once by `python/fixtures/rliable_fixtures.py` and kept in
 //! `tests/fixtures/rliable.json`. Point estimates must agree to 1e-9; interval endpoints (both
 //! sides Monte-Carlo estimates) within 6·√2 of the endpoint's standard deviation over 20 seeds
 //! of rliable's own 2,000-resample interval, or one lattice step of a discrete statistic.

@@ -1,4 +1,4 @@
-//! Maps and traffic imported from MetaDrive (`python/export_scenario.py`), as plain values.
+//! Maps and traffic imported from MetaDrive (`python/runtime/export_scenario.py`), as plain values.
 //!
 //! ```text
 //!   ScenarioSpec (parsed elsewhere, e.g. from JSON)         import(&spec) -> Scenario

@@ -4,7 +4,7 @@
 //! Each method follows numpy 1.26's algorithm draw for draw (`numpy/random/mtrand.pyx`,
 //! `_bounded_integers.pyx`, `src/distributions/distributions.c`, `src/legacy/legacy-distributions.c`,
 //! `src/mt19937/mt19937.c`); `tests/np_random.rs` compares 10^5 draws per method and seed with
-//! numpy's own (fixtures from `python/np_random_fixtures.py`). The code is ours.
+//! numpy's own (fixtures from `python/fixtures/np_random_fixtures.py`). The code is ours.
 //!
 //! | method | numpy's algorithm |
 //! |---|---|

@@ -1,5 +1,5 @@
 //! Issue 16 §5: traffic–traffic contacts against real MetaDrive 0.4.3, through
-//! `fixtures/metadrive_collisions.json` (`python/collision_fixtures.py`): two vehicles driven
+//! `fixtures/metadrive_collisions.json` (`python/fixtures/collision_fixtures.py`): two vehicles driven
 //! into each other by fixed actions (rear-end, side-swipe, T-bone, oblique, head-on) and one
 //! pair that passes by. From MetaDrive's state at the step after the velocities were set, the
 //! clone steps both cars substep by substep with [`resolve_contact`] between substeps, and

@@ -236,7 +236,7 @@ struct BlockDistSampled {
 }
 
 /// Issue 16 §5: MetaDrive 0.4.3's BIG cannot draw the `y`/`Y` bottleneck blocks under any
-/// config (`fixtures/metadrive_block_dist.json`, `python/block_dist_fixture.py`): the only
+/// config (`fixtures/metadrive_block_dist.json`, `python/fixtures/block_dist_fixtures.py`): the only
 /// distribution it accepts ("v2", `blocks_prob_dist.py`; "v1" raises) gives them, and every
 /// other block the clone does not build, probability 0, and its 300 default maps place none.
 /// The clone samples the same distribution, and names those blocks in its error when a block

@@ -1,5 +1,5 @@
 //! issue 16 §1: `crest_sim::np_random::RandomState` against numpy 1.26.4's legacy
-//! `RandomState`, 10^5 draws per method and seed (`python/np_random_fixtures.py` writes the
+//! `RandomState`, 10^5 draws per method and seed (`python/fixtures/np_random_fixtures.py` writes the
 //! fixture: an FNV-1a hash of the draws' little-endian bytes and the first 8 values).
 
 use crest_sim::np_random::RandomState;

@@ -1,5 +1,5 @@
 //! Issue 16 §3: with seed-exact draws a seed gives real MetaDrive 0.4.3's scenario, checked
-//! against `fixtures/metadrive_seed_exact.json` (`python/seed_exact_fixtures.py`, which
+//! against `fixtures/metadrive_seed_exact.json` (`python/fixtures/seed_exact_fixtures.py`, which
 //! documents the description hashed per seed) in six configurations: seeds 0–999 of the
 //! default config, Tut-Hard 1000–1019, Tut-Test 1000–1049, `map=5`, `traffic_density=0.3`
 //! and `random_lane_width=True` (seeds 0–99 each), and beyond the issue's list
@@ -291,7 +291,7 @@ fn clone_respawns(seed: u64, steps: usize) -> Vec<(usize, String, f64, String)> 
 }
 
 /// Respawns draw from the traffic stream as MetaDrive's do (`fixtures/metadrive_respawns.json`,
-/// `python/respawn_fixture.py`: respawn traffic at density 0.3, seeds 0–9, 300 steps, the ego
+/// `python/fixtures/respawn_fixtures.py`: respawn traffic at density 0.3, seeds 0–9, 300 steps, the ego
 /// braking): the k-th respawn's lane and longitude are MetaDrive's k-th, whichever car leaves
 /// and whenever. Which car leaves when depends on the traffic's motion, which drifts from
 /// MetaDrive's (`docs/fidelity.md`), so steps and classes are measured, not required.

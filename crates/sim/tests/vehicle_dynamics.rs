@@ -1,5 +1,5 @@
 //! Vehicle dynamics vs real MetaDrive 0.4.3 traces (`tests/fixtures/dyn_*.csv`, recorded by
-//! `tests/fixtures/record_dynamics.py`), and the measured numbers of
+//! `python/fixtures/dynamics_fixtures.py`), and the measured numbers of
 //! docs/metadrive-task.md#measured-dynamics.
 //!
 //! Each fixture's actions are replayed open loop from the recorded initial pose; the asserted

@@ -1,5 +1,5 @@
 //! `crest-rl fidelity`: the clone against real MetaDrive on the same scenarios
-//! ([`crest_fidelity::study::run`]), with MetaDrive reached through `python/export_scenario.py`
+//! ([`crest_fidelity::study::run`]), with MetaDrive reached through `python/runtime/export_scenario.py`
 //! in the venv. This file holds the process edge; the comparison and the report are the
 //! crest-fidelity crate's.
 
@@ -11,7 +11,7 @@ use crest_fidelity::export::{Export, ExportRequest};
 use std::process::{Command, Stdio};
 
 /// The exporter, relative to the repo root.
-pub const EXPORT_SCRIPT: &str = "python/export_scenario.py";
+pub const EXPORT_SCRIPT: &str = "python/runtime/export_scenario.py";
 
 /// `crest-rl fidelity`.
 pub fn run(a: FidelityArgs) -> Result<(), CliError> {

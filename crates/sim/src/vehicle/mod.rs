@@ -50,7 +50,7 @@
 //! [`PITCH_TRANSFER_GAIN`], [`FRICTION_GAIN`]) were fitted offline in Python with
 //! `scipy.optimize.least_squares` (soft-L1 loss, f_scale 3, from the nominal values
 //! 0.2 / 1 / 1 / 1) to the MetaDrive 0.4.3 traces in `crates/sim/tests/fixtures/dyn_*.csv`
-//! (recorded by `record_dynamics.py` there; all "default"-class traces except the 750/850 N
+//! (recorded by `python/fixtures/dynamics_fixtures.py`; all "default"-class traces except the 750/850 N
 //! throttle runs), replaying each trace's actions open loop and minimising, every third step,
 //! heading error / 0.05 rad, speed error / 1 km/h, position error / 2 m and yaw-rate error /
 //! 0.05 rad/s, each trace weighted by 1/sqrt(length). The nominal constants already give a

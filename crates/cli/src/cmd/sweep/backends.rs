@@ -1,4 +1,4 @@
-//! The cluster backends of `crest-rl sweep`: a Ray driver (`python/ray_sweep.py`, one Ray task
+//! The cluster backends of `crest-rl sweep`: a Ray driver (`python/runtime/ray_sweep.py`, one Ray task
 //! per run) and a Slurm job-array script. Both run `crest-rl sweep --task K OUT` per run, the
 //! same code as the local backend.
 
@@ -22,7 +22,7 @@ struct RayTask<'a> {
     num_cpus: usize,
 }
 
-/// Runs `todo` as Ray tasks through `python/ray_sweep.py` on the cluster at `--ray-address`;
+/// Runs `todo` as Ray tasks through `python/runtime/ray_sweep.py` on the cluster at `--ray-address`;
 /// returns the runs that did not finish.
 pub fn run_ray(plan: &SweepPlan, out: &Path, todo: &[SweepRun], a: &SweepArgs) -> Result<Vec<String>, CliError> {
     if todo.is_empty() {
@@ -40,7 +40,7 @@ pub fn run_ray(plan: &SweepPlan, out: &Path, todo: &[SweepRun], a: &SweepArgs) -
         RayStorage::Archive => "archive",
     };
     let status = Command::new(&python)
-        .arg(root.join("python/ray_sweep.py"))
+        .arg(root.join("python/runtime/ray_sweep.py"))
         .args(["--address", &a.ray_address, "--storage", storage, "--max-retries", &a.ray_max_retries.to_string()])
         .arg("--exe")
         .arg(super::exe()?)
