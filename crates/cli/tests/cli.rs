@@ -620,6 +620,40 @@ fn resume_refuses_what_it_cannot_continue() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("no resume checkpoint"));
     assert_eq!(run(&["train", "--resume", "/nonexistent/run"]).status.code(), Some(2));
     let _ = std::fs::remove_dir_all(&d);
+
+    // issue 27: a run without episodes.csv said "resuming … from step 500" and cut progress.csv
+    // back before its exit 2. Now: one error line, nothing touched.
+    let d = tmp("resume-no-episodes");
+    assert!(train("td3", "1", &d, &["--set", "checkpoint_every=250"]).status.success());
+    std::fs::remove_file(d.join("summary.json")).unwrap();
+    std::fs::remove_file(d.join("episodes.csv")).unwrap();
+    let progress = read(&d.join("progress.csv"));
+    let out = run(&["train", "--resume", d.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.code() == Some(2) && err.lines().count() == 1 && err.contains("it has no episodes.csv"), "{err}");
+    assert_eq!(read(&d.join("progress.csv")), progress);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// issue 27: a refused run prints its one error line, without the warning a valid run with the
+/// same --steps would print first.
+#[test]
+fn a_refused_run_prints_no_warning_before_its_error() {
+    let d = tmp("warn-then-refuse");
+    std::fs::create_dir_all(&d).unwrap();
+    std::fs::write(d.join("other.txt"), "x").unwrap();
+    let args = |out: &Path| {
+        let o = out.to_str().unwrap().to_string();
+        ["train", "--algo", "td3", "--env", "Pendulum-v1", "--steps", "100", "--set", "learning_starts=500", "--out", &o].map(String::from)
+    };
+    let out = bin().args(args(&d)).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.code() == Some(2) && err.lines().count() == 1 && err.starts_with("error:"), "{err}");
+    let fresh = tmp("warn-valid");
+    let out = bin().args(args(&fresh)).output().unwrap();
+    assert!(out.status.success() && String::from_utf8_lossy(&out.stderr).contains("warning: --steps 100"));
+    let _ = std::fs::remove_dir_all(&d);
+    let _ = std::fs::remove_dir_all(&fresh);
 }
 
 /// `bench coreset` on every Gram path this CPU has: one JSON object naming the path that ran,

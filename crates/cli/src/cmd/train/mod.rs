@@ -18,6 +18,8 @@ use std::path::{Path, PathBuf};
 
 /// `crest-rl train`: trains one run (or resumes one) and writes its run directory.
 pub fn run(a: TrainArgs) -> Result<(), CliError> {
+    // Said only once everything is validated: a refused run prints its one error line alone.
+    let mut notes = Vec::new();
     let (plan, resume) = match &a.resume {
         Some(dir) => {
             if !dir.join("config.toml").is_file() {
@@ -34,7 +36,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             let bytes = std::fs::read(&path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
             let (map, meta) = checkpoint::decode_with(&bytes).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
             crate::resolve::check_unchanged(&dir.join("config.toml"), &plan, &meta, &path)?;
-            eprintln!("resuming {} from step {step}", dir.display());
+            notes.push(format!("resuming {} from step {step}", dir.display()));
             (plan, Some((locked, map)))
         }
         None => (crate::resolve::resolve(&a.cfg)?, None),
@@ -49,10 +51,10 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
     if let LearnerPlan::OffPolicy { lp, .. } = &plan.learner
         && plan.run.steps <= lp.learning_starts
     {
-        eprintln!(
+        notes.push(format!(
             "warning: --steps {} ≤ loop.learning_starts {}: the run will only take random actions and never update",
             plan.run.steps, lp.learning_starts
-        );
+        ));
     }
     let env_keys: Vec<(&str, &str)> = plan.env.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
     let (num_envs, threaded, eval_every) = plan.envs();
@@ -84,6 +86,10 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         Some((locked, map)) => {
             let dir = locked.clone();
             let rows = bookkeeping::logged_rows(map).map_err(|e| CliError::input(format!("not a resume checkpoint: {e}")))?;
+            // All three logs must be there before any is cut back to the checkpoint's rows.
+            if let Some(missing) = ["progress.csv", "episodes.csv", "eval.csv"].into_iter().find(|f| !dir.file(f).is_file()) {
+                return Err(CliError::input(format!("cannot resume {}: it has no {missing}", dir.path().display())));
+            }
             let reopen = |name: &str, header: &[&str], n: u64| {
                 CsvWriter::resume(&dir.file(name), header, n).map_err(|e| CliError::input(format!("cannot resume {name}: {e}")))
             };
@@ -100,6 +106,9 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             (dir, files)
         }
     };
+    for n in &notes {
+        eprintln!("{n}");
+    }
     let tb = crest_runlog::tfevents::EventWriter::create(dir.path())
         .map_err(|e| CliError::runtime(format!("cannot create the TensorBoard event file: {e}")))?;
     let mut hooks = RunLog {
