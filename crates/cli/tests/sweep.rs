@@ -350,6 +350,16 @@ fn late_failures_and_unbounded_values_are_refused_up_front() {
         assert!(err.contains(needle) && err.lines().count() == 1 && !out.exists(), "{text}: {err}");
     }
     let _ = std::fs::remove_file(&cfg);
+    // issue 27: `config` checks the env's own keys as `train` does.
+    for (env, kv, needle) in [
+        ("MetaDrive-Tut-Hard-v0", "env.trafic_density=0.1", "trafic_density"),
+        ("MetaDrive-Tut-Hard-v0", "env.traffic_density=-5", "traffic_density"),
+        ("Pendulum-v1", "env.g=5", "g"),
+    ] {
+        let r = run(&["config", "--algo", "td3", "--env", env, "--set", kv]);
+        let err = String::from_utf8_lossy(&r.stderr);
+        assert!(r.status.code() == Some(2) && err.contains(needle) && err.lines().count() == 1 && r.stdout.is_empty(), "{kv}: {err}");
+    }
     // `config` resolves what `train` resolves, so it refuses the same sizes.
     let r = run(&["config", "--algo", "ddpg-s", "--env", "Pendulum-v1", "--set", "sampler.set_size=200000"]);
     let err = String::from_utf8_lossy(&r.stderr);

@@ -195,7 +195,14 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
 
 /// `crest-rl config`: the resolved config.toml of train's config flags, on stdout.
 pub fn print_config(a: crate::args::ConfigFlags) -> Result<(), CliError> {
-    print!("{}", crate::resolve::config_toml(&crate::resolve::resolve(&a)?.config()));
+    let plan = crate::resolve::resolve(&a)?;
+    // The env's own keys are checked as `train` checks them (a bridged env would start a worker
+    // process, so its keys are left to the run).
+    if !crest_bridge::is_bridge_id(&plan.run.env) {
+        let keys: Vec<(&str, &str)> = plan.env.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+        make_envs(&plan.run.env, &keys, 1, false)?;
+    }
+    print!("{}", crate::resolve::config_toml(&plan.config()));
     Ok(())
 }
 
