@@ -566,6 +566,11 @@ fn sweep_trace_and_output_bad_inputs_found_by_the_adversarial_sweep_are_refused(
                 .collect(),
             "column `steering` appears twice",
         ),
+        // issue 27: maps, trace and render refused a seed outside the scenarios; bench sim played another scenario.
+        (
+            ["bench", "sim", "--steps", "10", "--seed", "5"].iter().map(|s| s.to_string()).collect(),
+            "--seed 5 lies outside MetaDrive-Tut-Hard-v0's scenarios 1000..1019",
+        ),
         (
             ["bench", "coreset", "--n", "10", "--dim", "4", "--k", "2", "--runs", "1", "--dump", &p("exists.bin")]
                 .iter()

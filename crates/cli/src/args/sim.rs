@@ -180,9 +180,9 @@ pub struct BenchSimArgs {
     /// Env steps to time.
     #[arg(long, default_value_t = 20_000)]
     pub steps: u64,
-    /// Seed of the first reset and of the random actions.
-    #[arg(long, value_parser = clap::value_parser!(u64).range(..=i64::MAX as u64), default_value_t = 0)]
-    pub seed: u64,
+    /// Seed of the first reset and of the random actions (default 0; a driving env's first reset then plays its first scenario, and a given seed must be one of its scenarios).
+    #[arg(long, value_parser = clap::value_parser!(u64).range(..=i64::MAX as u64))]
+    pub seed: Option<u64>,
     /// Override an env config key, e.g. `--set crest_traffic_bodies=false` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,

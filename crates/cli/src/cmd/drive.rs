@@ -139,13 +139,23 @@ pub fn bench_sim(a: BenchSimArgs) -> Result<(), CliError> {
         return Err(CliError::input("--steps must be positive"));
     }
     let keys = crate::cmd::common::parse_sets(&a.set)?;
+    // A driving env's reset seed names a scenario: one outside them is refused, as maps, trace
+    // and render refuse it, and none given means the first.
+    let mut reset_seed = a.seed.unwrap_or(0);
+    if crest_env::drive::DriveConfig::preset(&a.env).is_some() {
+        let drive = drive_env(&a.env, &a.set)?;
+        match a.seed {
+            Some(s) => check_scenarios(&drive, &a.env, &format!("--seed {s}"), s, s)?,
+            None => reset_seed = drive.config().start_seed,
+        }
+    }
     let mut env = crate::cmd::common::open_env(&a.env, &keys)?;
     let (d, k) = (env.observation_space().dim(), env.action_space().dim());
     let space = env.action_space().clone();
     let mut obs = vec![0.0f32; d];
     let mut act = vec![0.0f32; k];
-    let mut rng = rng_stream(a.seed, 1);
-    env.reset(Some(a.seed), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
+    let mut rng = rng_stream(a.seed.unwrap_or(0), 1);
+    env.reset(Some(reset_seed), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
     let (mut episodes, start) = (0u64, Instant::now());
     for _ in 0..a.steps {
         act.iter_mut().zip(space.low.iter().zip(&space.high)).for_each(|(v, (l, h))| *v = rng.random_range(*l..=*h));
