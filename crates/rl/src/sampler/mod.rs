@@ -134,7 +134,7 @@ pub fn make(cfg: &SamplerConfig, batch_size: usize, planned_updates: u64) -> Box
         SamplerKind::Laber => Box::new(Laber::new(cfg.laber_batch_mul, cfg.laber_weights, batch_size)),
         SamplerKind::Per => {
             let horizon = if cfg.per_beta_updates > 0 { cfg.per_beta_updates } else { planned_updates };
-            Box::new(Prioritized::new(cfg.per_alpha, cfg.per_beta0, cfg.per_eps, horizon))
+            Box::new(Prioritized::new(cfg.per_alpha, cfg.per_beta0, cfg.per_eps, horizon).with_weight_norm(cfg.per_weight_norm))
         }
     }
 }

@@ -79,6 +79,19 @@ impl SumTree {
     }
 }
 
+/// What prioritized replay divides its importance weights by.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PerWeightNorm {
+    /// The largest weight any transition of the buffer could get (its smallest priority), as
+    /// OpenAI Baselines reads Schaul et al.'s `max_i w_i`.
+    #[default]
+    Buffer,
+    /// The largest weight in the batch, so every batch has a weight of exactly 1 (the other
+    /// common reading, e.g. Dopamine's `1 / max` over the sampled batch).
+    Batch,
+}
+
 /// The proportional prioritized sampler.
 #[derive(Debug, Clone)]
 pub struct Prioritized {
@@ -94,6 +107,7 @@ pub struct Prioritized {
     synced: u64,
     /// Batches drawn so far (β's clock).
     drawn: u64,
+    norm: PerWeightNorm,
     index: Vec<usize>,
     stats: SamplerStats,
 }
@@ -110,9 +124,15 @@ impl Prioritized {
             max_priority: 1.0,
             synced: 0,
             drawn: 0,
+            norm: PerWeightNorm::Buffer,
             index: Vec::new(),
             stats: SamplerStats::default(),
         }
+    }
+
+    /// The same sampler with its weights normalised as `norm` says.
+    pub fn with_weight_norm(self, norm: PerWeightNorm) -> Self {
+        Self { norm, ..self }
     }
 
     /// β at the current batch: `beta0 + (1 − beta0) · min(1, drawn / beta_updates)`.
@@ -158,8 +178,12 @@ impl BatchSampler for Prioritized {
         }
         buffer.gather(&self.index, batch);
         let beta = self.beta();
-        // w_i / max_j w_j = (P(i) / P_min)^(−β); P_min is the smallest priority in the buffer.
-        let p_min = self.tree.min();
+        // w_i / max_j w_j = (P(i) / P_min)^(−β); P_min is the smallest priority in the buffer
+        // (`Buffer`) or in the batch (`Batch`).
+        let p_min = match self.norm {
+            PerWeightNorm::Buffer => self.tree.min(),
+            PerWeightNorm::Batch => self.index.iter().map(|&i| self.tree.get(i)).filter(|&v| v > 0.0).fold(f64::INFINITY, f64::min),
+        };
         for (w, &i) in batch.weight.iter_mut().zip(&self.index) {
             *w = (self.tree.get(i) / p_min).powf(-beta) as f32;
         }
@@ -290,5 +314,18 @@ mod tests {
             restored.after_update(&bb, Some(&td));
         }
         assert!(ba.weight.iter().any(|&w| w < 1.0), "unequal priorities give weights below 1");
+
+        // Normalised by the batch, the batch's smallest priority has weight exactly 1 and the
+        // others (p_i / p_min,batch)^(−β).
+        let mut per = Prioritized::new(0.5, 0.4, 0.01, 1_000).with_weight_norm(PerWeightNorm::Batch);
+        per.sample(&buffer, 16, &mut a, &mut ba);
+        per.after_update(&ba, Some(&(0..16).map(|k| k as f32).collect::<Vec<_>>()));
+        let beta = per.beta();
+        per.sample(&buffer, 16, &mut a, &mut ba);
+        let p_min = ba.index.iter().map(|&i| per.tree.get(i)).fold(f64::INFINITY, f64::min);
+        assert!(ba.weight.contains(&1.0) && ba.weight.iter().all(|&w| w <= 1.0));
+        for (&i, &w) in ba.index.iter().zip(&ba.weight) {
+            assert!((w as f64 - (per.tree.get(i) / p_min).powf(-beta)).abs() < 1e-6, "weight of {i}");
+        }
     }
 }

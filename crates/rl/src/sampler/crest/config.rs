@@ -3,6 +3,7 @@
 
 use super::super::SamplerKind;
 use super::super::laber::LaberWeights;
+use super::super::prioritized::PerWeightNorm;
 use crate::config::ConfigError;
 use crest_coreset::{DiversityStart, Kernel, Optimizer, SelectConfig, Selector, WeightMode};
 use serde::{Deserialize, Serialize};
@@ -143,6 +144,8 @@ crate::config_struct! {
         pub per_beta_updates: u64 = 0,
         /// Prioritized replay's ε, added to |δ| so that no priority is zero.
         pub per_eps: f64 = 1e-6,
+        /// What prioritized replay divides its importance weights by: buffer (the largest weight any stored transition could get, OpenAI Baselines) or batch (the batch's largest).
+        pub per_weight_norm: PerWeightNorm = PerWeightNorm::Buffer,
     }
 }
 
