@@ -44,3 +44,38 @@ def test_stochastic_greedy_is_seeded():
     b = coreset.facility_location(x, 10, optimizer="stochastic", epsilon=0.1, seed=3)
     assert a[0].tolist() == b[0].tolist()
     assert coreset.facility_location(x, 10, weights=False)[1].tolist() == [1.0] * 10
+
+
+def test_bad_arguments_are_value_errors_naming_them():
+    # issue 27: weights="bogus" selected silently, k=2.9 ran as 2, negative k / sparse_k were an
+    # OverflowError from the native layer.
+    x = np.random.default_rng(1).normal(size=(10, 3)).astype(np.float32)
+    for kwargs, match in [
+        ({"weights": "bogus"}, "weights must be one of"),
+        ({"weights": None}, "weights must be one of"),
+        ({"k": 2.9}, r"k must be an int in \[1, 10\]"),
+        ({"k": True}, r"k must be an int in \[1, 10\]"),
+        ({"k": -1}, r"k must be an int in \[1, 10\]"),
+        ({"k": 0}, r"k must be an int in \[1, 10\]"),
+        ({"sparse_k": -1}, "sparse_k must be an int ≥ 1"),
+        ({"sparse_k": 2.5}, "sparse_k must be an int ≥ 1"),
+        ({"metric": "cosine"}, "metric must be one of"),
+        ({"kernel": "rbf"}, "kernel must be one of"),
+        ({"kernel": "exp"}, "scale must be given with kernel='exp'"),
+        ({"scale": 1.0}, "scale must be given with kernel='exp'"),
+        ({"kernel": "exp", "scale": "1"}, "scale must be a real number"),
+        ({"kernel": "exp", "scale": -1.0}, "kernel scale -1 is not finite and positive"),
+        ({"optimizer": "stochastic", "epsilon": 1.5}, r"epsilon 1.5 is not in \(0, 1\)"),
+        ({"epsilon": "x"}, "epsilon must be a real number"),
+        ({"seed": -1}, r"seed must be an int in \[0, 18446744073709551615\]"),
+        ({"seed": 2**64}, r"seed must be an int in \[0, 18446744073709551615\]"),
+    ]:
+        args = {"k": 2, **kwargs}
+        k = args.pop("k")
+        with pytest.raises(ValueError, match=match):
+            coreset.facility_location(x, k, **args)
+    for X, match in [(np.zeros((0, 3), np.float32), "between 1 and"), (np.zeros((4, 0), np.float32), "feature dimension"), ([[1.0], [2.0, 3.0]], "X must be"), (np.zeros(4, np.float32), "shape")]:
+        with pytest.raises(ValueError, match=match):
+            coreset.facility_location(X, 1)
+    idx, w, _ = coreset.facility_location(x, np.int64(3), weights="raw", seed=np.uint64(2**64 - 1))
+    assert len(idx) == 3 and w.sum() == 10

@@ -29,7 +29,10 @@ def test_every_id_is_registered_under_the_namespace():
 
 @pytest.mark.parametrize("env_id", IDS)
 def test_check_env_passes(env_id):
-    env = gym.make(f"crest_rl/{env_id}")
+    # check_env resets with seeds 123 and 456; a driving env's seed must lie in its scenario
+    # range (issue 27), so the driving envs get a range that holds them.
+    kwargs = {"start_seed": 0, "num_scenarios": 500} if crest_rl.is_driving(env_id) else {}
+    env = gym.make(f"crest_rl/{env_id}", **kwargs)
     check_env(env.unwrapped, skip_render_check=True)
     env.close()
 
@@ -127,3 +130,62 @@ def test_info_has_metadrive_keys_with_metadrive_types():
         got = [isinstance(v, bool), isinstance(v, int), isinstance(v, float)]
         assert got == real[key][1:], f"{key}: crest_rl {type(v).__name__}, MetaDrive {real[key][0]}"
     assert info["episode_length"] == 1 and info["env_seed"] == 1000
+
+
+def test_a_driving_seed_outside_the_scenario_range_is_a_value_error():
+    # issue 27: seed=5 played scenario 1005, 1020 played 1000 and 2**64-1 played 1015; MetaDrive
+    # raises (its seed must lie in [start_seed, start_seed + num_scenarios)), so does the CLI.
+    env = gym.make("crest_rl/MetaDrive-Tut-Hard-v0").unwrapped
+    assert env.scenario_range == (1000, 1020)
+    for bad in [5, 999, 1020, 2**64 - 1, 2**64, -1, 1000.0, True, "1000"]:
+        with pytest.raises(ValueError, match=r"seed must be None or an int in \[1000, 1020\)"):
+            env.reset(seed=bad)
+    for good in [1000, 1019, np.int64(1007)]:
+        assert env.reset(seed=good)[1]["env_seed"] == good
+    # The range follows the config.
+    small = gym.make("crest_rl/MetaDrive-Tut-Hard-v0", start_seed=5, num_scenarios=3).unwrapped
+    assert small.reset(seed=7)[1]["env_seed"] == 7
+    with pytest.raises(ValueError, match=r"\[5, 8\)"):
+        small.reset(seed=8)
+
+
+def test_unseeded_driving_resets_play_scenarios_of_the_range_reproducibly():
+    def seeds(k):
+        env = gym.make("crest_rl/MetaDrive-Tut-Hard-v0", start_seed=5, num_scenarios=3).unwrapped
+        env.np_random = np.random.default_rng(k)
+        return [env.reset()[1]["env_seed"] for _ in range(12)]
+
+    a = seeds(1)
+    assert a == seeds(1) and set(a) <= {5, 6, 7} and len(set(a)) > 1
+    # The same seed gives the same episode.
+    env = gym.make("crest_rl/MetaDrive-Tut-Hard-v0").unwrapped
+    first = [env.reset(seed=1011)[0]] + [env.step(np.array([0.1, 0.6], np.float32))[0] for _ in range(20)]
+    again = [env.reset(seed=1011)[0]] + [env.step(np.array([0.1, 0.6], np.float32))[0] for _ in range(20)]
+    np.testing.assert_array_equal(np.stack(first), np.stack(again))
+
+
+def test_classic_envs_take_any_seed_in_0_to_2_pow_64_as_gymnasium():
+    env = gym.make("crest_rl/Pendulum-v1").unwrapped
+    assert env.scenario_range is None
+    for good in [0, 7, 2**40, 2**64 - 1, np.uint64(2**64 - 1)]:
+        np.testing.assert_array_equal(env.reset(seed=good)[0], env.reset(seed=good)[0])
+    for bad in [-1, 2**64, 1.5, True, "3"]:
+        with pytest.raises(ValueError, match=r"seed must be None or an int in \[0, 2\*\*64\)"):
+            env.reset(seed=bad)
+
+
+def test_an_action_must_have_exactly_the_action_space_shape_and_be_finite():
+    env = gym.make("crest_rl/MetaDrive-Tut-Hard-v0").unwrapped
+    env.reset(seed=1000)
+    for bad in [np.zeros((2, 1), np.float32), np.zeros((1, 2)), np.zeros(3), np.zeros(1), 0.5, [[0.0, 1.0]]]:
+        with pytest.raises(ValueError, match=r"action must have shape \(2,\)"):
+            env.step(bad)
+    for bad in [np.array(["a", "b"]), np.array([1 + 1j, 0]), np.array([True, False]), [None, 1.0], [[1.0], 2.0]]:
+        with pytest.raises(ValueError, match="action must"):
+            env.step(bad)
+    for bad in [[np.nan, 0.0], [0.0, np.inf], [-np.inf, 0.0], [1e300, 0.0]]:
+        with pytest.raises(ValueError, match="invalid action: coordinate"):
+            env.step(bad)
+    # Lists, int arrays, float64 and strided arrays are converted; out-of-box values are clipped.
+    for good in [[0.0, 1.0], np.array([0, 1]), np.array([0.0, 1.0]), np.array([[0.0, 9.0, 1.0]])[0, ::2], np.array([-5.0, 5.0])]:
+        assert env.step(good)[0].shape == env.observation_space.shape

@@ -2,7 +2,10 @@
 
 import numpy as np
 
-from . import _native
+from . import _args, _native
+
+#: The most rows one selection takes (the dense similarity matrix is n² floats).
+MAX_ROWS = 20000
 
 
 def facility_location(X, k, metric="euclidean", sparse_k=None, optimizer="lazy", weights=True, *, kernel="submodlib", scale=None, epsilon=0.01, seed=0):
@@ -15,19 +18,46 @@ def facility_location(X, k, metric="euclidean", sparse_k=None, optimizer="lazy",
     ``optimizer``: ``"lazy"`` (submodlib's ``LazyGreedy``), ``"naive"`` or ``"stochastic"``
     (with ``epsilon``; ``seed`` seeds its sampling).
 
-    Returns ``(indices, weights, gains)``: the selected rows in selection order, each one's
-    weight (the number of rows it is the most similar selected row to, as CREST; ``weights=False``
-    gives ones, ``weights="mean_one"`` normalises to mean 1) and its marginal gain.
+    Returns ``(indices, weights, gains)``: the ``k`` distinct selected rows in selection order,
+    each one's weight (the number of rows it is the most similar selected row to, as CREST: they
+    sum to n when dense; a sparse row with none of the selected among its K neighbours counts
+    for none; ``weights=False`` gives ones, ``weights="mean_one"`` normalises to mean 1) and its
+    marginal gain.
+
+    Arguments are checked first; a bad one is a ``ValueError`` naming it: ``X`` not a 2-D float32
+    array with 1 ≤ n ≤ 20000 rows, d ≥ 1 columns and finite values; ``k`` not an int in [1, n];
+    ``sparse_k`` not None or an int ≥ 1; ``weights`` not True, False, ``"raw"`` or
+    ``"mean_one"``; ``scale`` with a kernel other than ``"exp"`` or not finite and positive;
+    ``epsilon`` (stochastic) not in (0, 1); ``seed`` not an int in [0, 2**64).
     """
-    if metric != "euclidean":
-        raise ValueError(f"metric must be 'euclidean', got {metric!r}")
-    X = np.asarray(X)
+    _args.choice("metric", metric, ("euclidean",))
+    _args.choice("kernel", kernel, ("submodlib", "exp", "craig"))
+    _args.choice("optimizer", optimizer, ("lazy", "naive", "stochastic"))
+    if isinstance(weights, (bool, np.bool_)):
+        mode = "raw" if weights else "ones"
+    else:
+        mode = _args.choice("weights", weights, ("raw", "mean_one"))
+    try:
+        X = np.asarray(X)
+    except Exception as e:  # ragged lists, objects whose __array__ fails
+        raise ValueError(f"X must be a float32 array of shape (n, d): {e}") from None
     if X.ndim != 2:
         raise ValueError(f"X must have shape (n, d), got {X.shape}")
     if X.dtype != np.float32:
         raise ValueError(f"X must be float32, got {X.dtype} (use X.astype(np.float32))")
+    n = X.shape[0]
+    if not 1 <= n <= MAX_ROWS:
+        # The native side says the same for n > 20000; n = 0 has no k to choose.
+        raise ValueError(f"X must have between 1 and at most {MAX_ROWS} rows, got {n}")
+    k = _args.integer("k", k, 1, n)
+    sparse_k = None if sparse_k is None else _args.integer("sparse_k", sparse_k, 1)
+    scale = _args.real("scale", scale, allow_none=True)
+    if (scale is None) != (kernel != "exp"):
+        raise ValueError(f"scale must be given with kernel='exp' and only then, got kernel={kernel!r}, scale={scale!r}")
+    epsilon = _args.real("epsilon", epsilon)
+    seed = _args.integer("seed", seed, 0, _args.U64_MAX)
     X = np.ascontiguousarray(X)
-    mode = "mean_one" if weights == "mean_one" else "raw"
-    idx, w, gains = _native.facility_location(X, int(k), kernel, scale, sparse_k, optimizer, float(epsilon), mode, int(seed))
-    w = np.asarray(w, np.float32) if weights is not False else np.ones(len(idx), np.float32)
+    native_mode = "mean_one" if mode == "mean_one" else "raw"
+    idx, w, gains = _native.facility_location(X, k, kernel, scale, sparse_k, optimizer, epsilon, native_mode, seed)
+    w = np.asarray(w, np.float32) if mode != "ones" else np.ones(len(idx), np.float32)
     return np.asarray(idx, np.int64), w, np.asarray(gains, np.float64)
