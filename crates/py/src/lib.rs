@@ -4,16 +4,21 @@
 //! crest-viz's, the coreset is crest-coreset's. The Python side (`python/crest_rl/`) holds the
 //! Gymnasium and SB3 classes.
 //!
+//! The vector env wraps each copy in a [`Copy_`] so that one `VecEnv` call can also reset only
+//! some copies (with a seed each, or none) and implement Gymnasium's three autoreset modes.
+//!
 //! Errors: an unknown env id is `KeyError`; a bad config key or value, a bad action or a bad
 //! array is `ValueError` (the CLI's one-line messages); an env failure is `RuntimeError`. A
-//! panic becomes PyO3's `PanicException`, never an abort.
+//! panic becomes PyO3's `PanicException`, never an abort. The Python wrappers check argument
+//! types and ranges before calling in (`crest_rl/_args.py`).
 
 use crest_coreset::facility::Optimizer;
 use crest_coreset::similarity::Kernel;
 use crest_coreset::weights::WeightMode;
 use crest_coreset::{SelectConfig, Selector};
 use crest_env::drive::DriveEnv;
-use crest_env::{Env, EnvError, Info, Step, VecEnv};
+use crest_env::{BoxSpace, Env, EnvError, Info, Step, VecEnv};
+use std::sync::{Arc, Mutex};
 use numpy::{
     PyArray1, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods,
 };
@@ -74,12 +79,21 @@ impl Inner {
     }
 }
 
-/// MetaDrive's `info` of a step (its keys and Python types), or `{}` for other envs.
-fn info_dict<'py>(py: Python<'py>, info: &Info) -> PyResult<Bound<'py, PyDict>> {
-    let d = PyDict::new(py);
-    let Some(di) = &info.drive else { return Ok(d) };
+/// One value of MetaDrive's `info`, with its Python type.
+#[derive(Clone, Copy)]
+enum Val {
+    Bool(bool),
+    Int(i64),
+    Float(f64),
+}
+
+/// MetaDrive's `info` of a step as `(key, value)` in MetaDrive's order (its keys and Python
+/// types), or nothing for other envs.
+fn info_pairs(info: &Info) -> Vec<(&'static str, Val)> {
+    let Some(di) = &info.drive else { return Vec::new() };
     let ev = info.events;
     use crest_env::Event;
+    let mut out = Vec::with_capacity(18);
     for e in [
         Event::ArriveDest,
         Event::OutOfRoad,
@@ -89,25 +103,97 @@ fn info_dict<'py>(py: Python<'py>, info: &Info) -> PyResult<Bound<'py, PyDict>> 
         Event::CrashSidewalk,
         Event::MaxStep,
     ] {
-        d.set_item(e.name(), ev.contains(e))?;
+        out.push((e.name(), Val::Bool(ev.contains(e))));
     }
-    d.set_item("crash_human", false)?;
-    d.set_item("crash", di.crash)?;
-    d.set_item("route_completion", di.route_completion)?;
-    d.set_item("velocity", di.velocity)?;
-    d.set_item("steering", di.steering)?;
-    d.set_item("acceleration", di.acceleration)?;
-    d.set_item("step_reward", di.step_reward)?;
+    out.push(("crash_human", Val::Bool(false)));
+    out.push(("crash", Val::Bool(di.crash)));
+    out.push(("route_completion", Val::Float(di.route_completion)));
+    out.push(("velocity", Val::Float(di.velocity)));
+    out.push(("steering", Val::Float(di.steering)));
+    out.push(("acceleration", Val::Float(di.acceleration)));
+    out.push(("step_reward", Val::Float(di.step_reward)));
     // MetaDrive's costs are ints with its default (integer) cost settings.
-    if di.cost.fract() == 0.0 && di.cost.abs() < 1e15 {
-        d.set_item("cost", di.cost as i64)?;
-    } else {
-        d.set_item("cost", di.cost)?;
+    out.push(("cost", if di.cost.fract() == 0.0 && di.cost.abs() < 1e15 { Val::Int(di.cost as i64) } else { Val::Float(di.cost) }));
+    out.push(("episode_reward", Val::Float(di.episode_reward)));
+    out.push(("episode_length", Val::Int(di.episode_length as i64)));
+    out.push(("env_seed", Val::Int(di.env_seed as i64)));
+    out
+}
+
+/// MetaDrive's `info` of a step (its keys and Python types), or `{}` for other envs.
+fn info_dict<'py>(py: Python<'py>, info: &Info) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    for (k, v) in info_pairs(info) {
+        match v {
+            Val::Bool(b) => d.set_item(k, b)?,
+            Val::Int(i) => d.set_item(k, i)?,
+            Val::Float(f) => d.set_item(k, f)?,
+        }
     }
-    d.set_item("episode_reward", di.episode_reward)?;
-    d.set_item("episode_length", di.episode_length)?;
-    d.set_item("env_seed", di.env_seed)?;
     Ok(d)
+}
+
+/// The infos of copies `items` (`(index, info)`, in index order) batched as Gymnasium's
+/// `VectorEnv._add_info` batches them: `d[key]` an array of `n` (dtype from the first copy's
+/// value's Python type: bool, int64 or float64; other rows zero) and `d["_" + key]` the mask of
+/// the copies that have it.
+fn batch_infos<'py>(py: Python<'py>, n: usize, items: &[(usize, Info)]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let pairs: Vec<(usize, Vec<(&'static str, Val)>)> = items.iter().map(|(i, inf)| (*i, info_pairs(inf))).collect();
+    let Some((_, first)) = pairs.iter().find(|(_, p)| !p.is_empty()) else { return Ok(d) };
+    let mut mask = vec![false; n];
+    for (i, p) in &pairs {
+        if !p.is_empty() {
+            mask[*i] = true;
+        }
+    }
+    for (k, (name, v0)) in first.iter().enumerate() {
+        // As numpy's assignment into the array of the first value's type.
+        match v0 {
+            Val::Bool(_) => {
+                let mut a = vec![false; n];
+                for (i, p) in pairs.iter().filter(|(_, p)| !p.is_empty()) {
+                    a[*i] = match p[k].1 {
+                        Val::Bool(b) => b,
+                        Val::Int(x) => x != 0,
+                        Val::Float(x) => x != 0.0,
+                    };
+                }
+                d.set_item(*name, PyArray1::from_vec(py, a))?;
+            }
+            Val::Int(_) => {
+                let mut a = vec![0i64; n];
+                for (i, p) in pairs.iter().filter(|(_, p)| !p.is_empty()) {
+                    a[*i] = match p[k].1 {
+                        Val::Bool(b) => b as i64,
+                        Val::Int(x) => x,
+                        Val::Float(x) => x as i64,
+                    };
+                }
+                d.set_item(*name, PyArray1::from_vec(py, a))?;
+            }
+            Val::Float(_) => {
+                let mut a = vec![0f64; n];
+                for (i, p) in pairs.iter().filter(|(_, p)| !p.is_empty()) {
+                    a[*i] = match p[k].1 {
+                        Val::Bool(b) => b as i64 as f64,
+                        Val::Int(x) => x as f64,
+                        Val::Float(x) => x,
+                    };
+                }
+                d.set_item(*name, PyArray1::from_vec(py, a))?;
+            }
+        }
+        d.set_item(format!("_{name}"), PyArray1::from_slice(py, &mask))?;
+    }
+    Ok(d)
+}
+
+/// `[start_seed, start_seed + num_scenarios)` of a driving env, `None` for other envs.
+fn scenario_range(id: &str, kwargs: &[(String, String)]) -> Result<Option<(u64, u64)>, EnvError> {
+    let Some(cfg) = crest_env::drive::DriveConfig::preset(id) else { return Ok(None) };
+    let cfg = cfg.with_overrides(kwargs.iter().map(|(k, v)| (k.as_str(), v.as_str())))?;
+    Ok(Some((cfg.start_seed, cfg.start_seed + cfg.num_scenarios)))
 }
 
 /// Gymnasium's `(obs, reward, terminated, truncated, info)`.
@@ -118,6 +204,7 @@ type StepTuple<'py> = (Bound<'py, PyArray1<f32>>, f64, bool, bool, Bound<'py, Py
 struct NativeEnv {
     inner: Inner,
     obs: Vec<f32>,
+    scenarios: Option<(u64, u64)>,
 }
 
 #[pymethods]
@@ -126,7 +213,13 @@ impl NativeEnv {
     fn new(id: &str, kwargs: Vec<(String, String)>) -> PyResult<Self> {
         let inner = Inner::open(id, &kwargs).map_err(py_err)?;
         let obs = vec![0.0; inner.env_ref().observation_space().dim()];
-        Ok(Self { inner, obs })
+        let scenarios = scenario_range(id, &kwargs).map_err(py_err)?;
+        Ok(Self { inner, obs, scenarios })
+    }
+
+    /// A driving env's scenario seeds `(start_seed, start_seed + num_scenarios)`; `None` for others.
+    fn scenario_range(&self) -> Option<(u64, u64)> {
+        self.scenarios
     }
 
     /// `(low, high)` of the observation box.
@@ -175,13 +268,113 @@ impl NativeEnv {
     }
 }
 
+/// Gymnasium's autoreset modes (`gymnasium.vector.AutoresetMode`).
+#[derive(Clone, Copy, PartialEq, Eq, Debug)]
+enum Mode {
+    /// A finished copy is reset by its next step (reward 0, flags false, the action unused).
+    NextStep,
+    /// A finished copy is reset in the step that finished it.
+    SameStep,
+    /// A finished copy is reset only by `reset` with a mask.
+    Disabled,
+}
+
+/// What `VecEnv::reset` does to a copy: set by [`NativeVecEnv::reset`] just before it.
+#[derive(Clone, Copy)]
+enum Cmd {
+    /// Leave the copy as it is (a masked reset that does not name it).
+    Keep,
+    /// Reset with this seed.
+    Seed(u64),
+    /// Reset without a seed (continue the copy's own RNG stream).
+    Draw,
+}
+
+/// Shared between [`NativeVecEnv`] and one copy inside its `VecEnv`.
+struct Ctl {
+    cmd: Cmd,
+    /// The `info` of the copy's last reset.
+    reset_info: Info,
+}
+
+/// One copy of a vector env. `VecEnv` resets a finished copy in its step with `reset(None)` and
+/// resets all copies in `VecEnv::reset` with `reset(Some(_))`; this wrapper turns the first into
+/// the autoreset mode's behaviour and the second into [`Ctl::cmd`].
+struct Copy_ {
+    inner: Box<dyn Env>,
+    mode: Mode,
+    /// `NextStep`: the copy's episode ended in the last step; its next step resets it.
+    pending: bool,
+    ctl: Arc<Mutex<Ctl>>,
+}
+
+impl Copy_ {
+    fn ctl(&self) -> std::sync::MutexGuard<'_, Ctl> {
+        // No code panics while holding the lock; a poisoned one still holds valid data.
+        self.ctl.lock().unwrap_or_else(|e| e.into_inner())
+    }
+}
+
+impl Env for Copy_ {
+    fn id(&self) -> &str {
+        self.inner.id()
+    }
+    fn observation_space(&self) -> &BoxSpace {
+        self.inner.observation_space()
+    }
+    fn action_space(&self) -> &BoxSpace {
+        self.inner.action_space()
+    }
+    fn max_episode_steps(&self) -> usize {
+        self.inner.max_episode_steps()
+    }
+
+    fn reset(&mut self, seed: Option<u64>, obs: &mut [f32]) -> Result<Info, EnvError> {
+        let info = match (seed, self.mode) {
+            // VecEnv's autoreset, in the step that finished the episode.
+            (None, Mode::SameStep) => self.inner.reset(None, obs)?,
+            (None, Mode::NextStep) => {
+                self.pending = true;
+                return Ok(Info::default());
+            }
+            (None, Mode::Disabled) => return Ok(Info::default()),
+            // VecEnv::reset: what NativeVecEnv::reset asked for.
+            (Some(_), _) => {
+                let cmd = self.ctl().cmd;
+                let info = match cmd {
+                    Cmd::Keep => return Ok(Info::default()),
+                    Cmd::Seed(s) => self.inner.reset(Some(s), obs)?,
+                    Cmd::Draw => self.inner.reset(None, obs)?,
+                };
+                self.pending = false;
+                info
+            }
+        };
+        self.ctl().reset_info = info;
+        Ok(info)
+    }
+
+    fn step(&mut self, action: &[f32], obs: &mut [f32]) -> Result<Step, EnvError> {
+        if self.pending {
+            self.pending = false;
+            let info = self.inner.reset(None, obs)?;
+            return Ok(Step { reward: 0.0, terminated: false, truncated: false, info });
+        }
+        self.inner.step(action, obs)
+    }
+}
+
 /// `n` copies of an env as crest-env's `VecEnv`: one call steps all of them with the GIL
 /// released (in parallel when `threaded`), writing into the caller's numpy arrays. A finished
-/// copy is reset in the same step: `obs` holds its next episode's start and `final_obs` its
-/// last observation.
+/// copy is handled as the autoreset mode says; `final_obs` holds its last observation.
 #[pyclass(module = "crest_rl._native", unsendable)]
 struct NativeVecEnv {
     venv: VecEnv,
+    mode: Mode,
+    ctls: Vec<Arc<Mutex<Ctl>>>,
+    /// `Disabled`: copies whose episode ended and that were not reset since.
+    ended: Vec<bool>,
+    scenarios: Option<(u64, u64)>,
 }
 
 fn rows<'a, T: numpy::Element>(a: &'a mut PyReadwriteArray2<'_, T>, n: usize, d: usize, what: &str) -> PyResult<&'a mut [T]> {
@@ -198,21 +391,44 @@ fn vector<'a, T: numpy::Element>(a: &'a mut PyReadwriteArray1<'_, T>, n: usize, 
     a.as_slice_mut().map_err(|e| PyValueError::new_err(format!("{what}: {e}")))
 }
 
+fn lock(c: &Arc<Mutex<Ctl>>) -> std::sync::MutexGuard<'_, Ctl> {
+    c.lock().unwrap_or_else(|e| e.into_inner())
+}
+
 #[pymethods]
 impl NativeVecEnv {
     #[new]
-    #[pyo3(signature = (id, kwargs, num_envs, threaded=true))]
-    fn new(id: &str, kwargs: Vec<(String, String)>, num_envs: usize, threaded: bool) -> PyResult<Self> {
+    #[pyo3(signature = (id, kwargs, num_envs, threaded=true, autoreset_mode="NextStep"))]
+    fn new(id: &str, kwargs: Vec<(String, String)>, num_envs: usize, threaded: bool, autoreset_mode: &str) -> PyResult<Self> {
         if !(1..=MAX_ENVS).contains(&num_envs) {
             return Err(PyValueError::new_err(format!("num_envs must lie in 1..={MAX_ENVS}, got {num_envs}")));
         }
+        let mode = match autoreset_mode {
+            "NextStep" => Mode::NextStep,
+            "SameStep" => Mode::SameStep,
+            "Disabled" => Mode::Disabled,
+            m => return Err(PyValueError::new_err(format!("autoreset_mode must be NextStep, SameStep or Disabled, got {m:?}"))),
+        };
         let pairs: Vec<(&str, &str)> = kwargs.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
-        let envs = (0..num_envs).map(|_| crest_env::make_with(id, pairs.iter().copied())).collect::<Result<Vec<_>, _>>().map_err(py_err)?;
-        Ok(Self { venv: VecEnv::new(envs, threaded) })
+        let mut envs: Vec<Box<dyn Env>> = Vec::with_capacity(num_envs);
+        let mut ctls = Vec::with_capacity(num_envs);
+        for _ in 0..num_envs {
+            let inner = crest_env::make_with(id, pairs.iter().copied()).map_err(py_err)?;
+            let ctl = Arc::new(Mutex::new(Ctl { cmd: Cmd::Keep, reset_info: Info::default() }));
+            ctls.push(ctl.clone());
+            envs.push(Box::new(Copy_ { inner, mode, pending: false, ctl }));
+        }
+        let scenarios = scenario_range(id, &kwargs).map_err(py_err)?;
+        Ok(Self { venv: VecEnv::new(envs, threaded), mode, ctls, ended: vec![false; num_envs], scenarios })
     }
 
     fn num_envs(&self) -> usize {
         self.venv.len()
+    }
+
+    /// A driving env's scenario seeds `(start_seed, start_seed + num_scenarios)`; `None` for others.
+    fn scenario_range(&self) -> Option<(u64, u64)> {
+        self.scenarios
     }
 
     /// `(low, high)` of one copy's observation box.
@@ -227,18 +443,36 @@ impl NativeVecEnv {
         (s.low.clone(), s.high.clone())
     }
 
-    /// Resets copy `i` with `seed + i` and writes the observations into `obs` `[n × obs_dim]`.
-    fn reset(&mut self, py: Python<'_>, seed: u64, mut obs: PyReadwriteArray2<'_, f32>) -> PyResult<()> {
+    /// Resets copy `i` with `seeds[i]` (`None`: continues its own RNG stream) where `mask` is
+    /// `None` or `mask[i]`, and writes every copy's current observation into `obs` `[n × obs_dim]`.
+    #[pyo3(signature = (seeds, obs, mask=None))]
+    fn reset(&mut self, py: Python<'_>, seeds: Vec<Option<u64>>, mut obs: PyReadwriteArray2<'_, f32>, mask: Option<Vec<bool>>) -> PyResult<()> {
         let (n, d) = (self.venv.len(), self.venv.obs_dim());
+        if seeds.len() != n || mask.as_ref().is_some_and(|m| m.len() != n) {
+            return Err(PyValueError::new_err(format!("reset needs {n} seeds and a mask of {n}")));
+        }
         let out = rows(&mut obs, n, d, "obs")?;
+        for (i, c) in self.ctls.iter().enumerate() {
+            lock(c).cmd = match (mask.as_ref().is_none_or(|m| m[i]), seeds[i]) {
+                (false, _) => Cmd::Keep,
+                (true, Some(s)) => Cmd::Seed(s),
+                (true, None) => Cmd::Draw,
+            };
+        }
         let venv = &mut self.venv;
-        py.allow_threads(|| venv.reset(seed)).map_err(py_err)?;
+        py.allow_threads(|| venv.reset(0)).map_err(py_err)?;
+        for (i, e) in self.ended.iter_mut().enumerate() {
+            if mask.as_ref().is_none_or(|m| m[i]) {
+                *e = false;
+            }
+        }
         out.copy_from_slice(&self.venv.obs);
         Ok(())
     }
 
     /// Steps every copy with its row of `actions` and writes the results into the arrays;
     /// returns the indices of the copies whose episode ended (their `final_obs` rows are set).
+    /// Every action must be finite (checked before any copy moves).
     #[allow(clippy::too_many_arguments)]
     fn step(
         &mut self,
@@ -255,6 +489,14 @@ impl NativeVecEnv {
             return Err(PyValueError::new_err(format!("actions must have shape ({n}, {k}), got {:?}", actions.shape())));
         }
         let a = actions.as_slice().map_err(|e| PyValueError::new_err(format!("actions: {e}")))?;
+        if let Some(j) = a.iter().position(|v| !v.is_finite()) {
+            return Err(PyValueError::new_err(format!("invalid action: actions[{}, {}] is {} (actions must be finite)", j / k, j % k, a[j])));
+        }
+        if let Some(i) = self.ended.iter().position(|&e| e) {
+            return Err(PyValueError::new_err(format!(
+                "copy {i}'s episode ended: with autoreset_mode Disabled, reset it with reset(options={{\"reset_mask\": mask}}) before the next step"
+            )));
+        }
         let (o, r, te, tr, f) = (
             rows(&mut obs, n, d, "obs")?,
             vector(&mut rewards, n, "rewards")?,
@@ -263,26 +505,46 @@ impl NativeVecEnv {
             rows(&mut final_obs, n, d, "final_obs")?,
         );
         let venv = &mut self.venv;
-        py.allow_threads(|| -> Result<Vec<usize>, EnvError> {
-            venv.step(a)?;
-            o.copy_from_slice(&venv.obs);
-            let mut done = Vec::new();
-            for (i, s) in venv.steps.iter().enumerate() {
-                (r[i], te[i], tr[i]) = (s.reward, s.terminated, s.truncated);
-                if s.done() {
-                    f[i * d..(i + 1) * d].copy_from_slice(&venv.final_obs[i * d..(i + 1) * d]);
-                    done.push(i);
+        let done = py
+            .allow_threads(|| -> Result<Vec<usize>, EnvError> {
+                venv.step(a)?;
+                o.copy_from_slice(&venv.obs);
+                let mut done = Vec::new();
+                for (i, s) in venv.steps.iter().enumerate() {
+                    (r[i], te[i], tr[i]) = (s.reward, s.terminated, s.truncated);
+                    if s.done() {
+                        f[i * d..(i + 1) * d].copy_from_slice(&venv.final_obs[i * d..(i + 1) * d]);
+                        done.push(i);
+                    }
                 }
+                Ok(done)
+            })
+            .map_err(py_err)?;
+        if self.mode == Mode::Disabled {
+            for &i in &done {
+                self.ended[i] = true;
             }
-            Ok(done)
-        })
-        .map_err(py_err)
+        }
+        Ok(done)
     }
 
     /// MetaDrive's `info` of copy `i`'s last step (`{}` for other envs).
     fn info<'py>(&self, py: Python<'py>, i: usize) -> PyResult<Bound<'py, PyDict>> {
         let s = self.venv.steps.get(i).ok_or_else(|| PyValueError::new_err(format!("env index {i} of {}", self.venv.len())))?;
         info_dict(py, &s.info)
+    }
+
+    /// The last step's infos (`reset=False`) or last resets' infos (`reset=True`) of copies
+    /// `indices` (ascending), batched as Gymnasium's vector envs batch them.
+    #[pyo3(signature = (indices, reset=false))]
+    fn infos<'py>(&self, py: Python<'py>, indices: Vec<usize>, reset: bool) -> PyResult<Bound<'py, PyDict>> {
+        let n = self.venv.len();
+        if let Some(i) = indices.iter().find(|&&i| i >= n) {
+            return Err(PyValueError::new_err(format!("env index {i} of {n}")));
+        }
+        let items: Vec<(usize, Info)> =
+            indices.iter().map(|&i| (i, if reset { lock(&self.ctls[i]).reset_info } else { self.venv.steps[i].info })).collect();
+        batch_infos(py, n, &items)
     }
 }
 
