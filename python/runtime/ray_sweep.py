@@ -28,7 +28,8 @@ PLAN.json: {"tasks": [{"index": 0, "name": "td3-Pendulum-v1-seed0", "num_cpus": 
 
 A run whose OUT/runs/NAME already exists is not submitted. Each finished run prints one
 line, `[k/N] NAME finished in X s on node IP (NODE_ID)`, X being the successful
-attempt's own time. Exit status: 0 all runs finished; 1 some failed (their names on
+attempt's own time. A failed run's whole error is appended to OUT/logs/NAME.log, and
+so is the reason when the cluster cannot be reached (no run starts then). Exit status: 0 all runs finished; 1 some failed (their names on
 stderr, one `failed: NAME: why` line each) or the cluster could not be reached; 2 bad
 arguments or no `ray` package (one line on stderr).
 
@@ -318,15 +319,17 @@ def main(argv):
         return 0
 
     why = gcs_unreachable(a.address)
+    if not why:
+        try:
+            ray.init(address=a.address, logging_level="WARNING", log_to_driver=False,
+                     configure_logging=True)
+        except Exception as e:
+            why = first_line(e)
     if why:
-        print("ray_sweep: cannot connect to Ray at %s: %s" % (a.address, why), file=sys.stderr)
-        return 1
-    try:
-        ray.init(address=a.address, logging_level="WARNING", log_to_driver=False,
-                 configure_logging=True)
-    except Exception as e:
-        print("ray_sweep: cannot connect to Ray at %s: %s" % (a.address, first_line(e)),
-              file=sys.stderr)
+        why = "cannot connect to Ray at %s: %s" % (a.address, why)
+        for t in todo:
+            write_log(a.out, t["name"], "=== ray_sweep: not started: %s ===" % why)
+        print("ray_sweep: %s" % why, file=sys.stderr)
         return 1
 
     if a.storage == "shared":
@@ -361,8 +364,9 @@ def main(argv):
             except Exception as e:
                 why = first_line(e)
                 failed.append((name, why))
-                if a.storage == "archive":
-                    write_log(a.out, name, "=== ray_sweep: failed ===\n%s" % e)
+                # The whole error (Ray's traceback, an archive task's log tail) beside the
+                # run's own output, which a shared-storage task has appended already.
+                write_log(a.out, name, "=== ray_sweep: failed: %s ===\n%s" % (why, e))
                 k += 1
                 print("[%d/%d] %s FAILED: %s" % (k, n, name, why), flush=True)
                 continue

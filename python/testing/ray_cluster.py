@@ -14,7 +14,8 @@ Python API:
     stop(worker); stop(head)              # stop(node, grace=0): SIGKILL, a "crash"
 
 CLI (for a Rust test; each command returns once the node is up, or is gone):
-    python ray_cluster.py head   --num-cpus 1 [--temp-dir D] [--ip 127.0.0.2] --pidfile H.json
+    python ray_cluster.py head   --num-cpus 1 [--temp-dir D] [--ip 127.0.0.2] [--home-token]
+                                 --pidfile H.json
     python ray_cluster.py worker --address A --num-cpus 1 [--temp-dir D] [--ip 127.0.0.3]
                                  --token-path P --pidfile W.json
     python ray_cluster.py stop   --pidfile W.json [--grace 5]     (--grace 0: SIGKILL now)
@@ -40,7 +41,8 @@ Why it is done this way (Ray 2.61):
     `requests`, not by Ray's gRPC) at a closed loopback port: no packet leaves.
   * Token authentication is on by default: the head writes a fresh token to
     TEMP_DIR/auth_token (mode 0600); nodes and driver get RAY_AUTH_TOKEN_PATH
-    pointing at it (~/.ray/auth_token is never read nor written).
+    pointing at it (~/.ray/auth_token is never read nor written). With --home-token
+    the head uses $HOME/.ray/auth_token instead, as a cluster set up by hand does.
   * Fixed default ports (dashboard 8265, agent 52365, worker ports 10002-19999) are
     replaced by free or OS-chosen ones, so nodes and clusters can share a machine.
   * Each node has its own short --temp-dir (Unix socket paths must stay under 107
@@ -189,7 +191,10 @@ def _launch(role, args, temp_dir, token_path, address, ip, timeout):
     log = os.path.join(temp_dir, "ray-start-%s.log" % role)
     env = dict(os.environ)
     env.update(QUIET_ENV)
-    env["RAY_AUTH_TOKEN_PATH"] = token_path
+    if token_path:
+        env["RAY_AUTH_TOKEN_PATH"] = token_path
+    else:
+        env.pop("RAY_AUTH_TOKEN_PATH", None)
     for name in ("RAY_ADDRESS", "KUBERNETES_SERVICE_HOST"):
         env.pop(name, None)
     with open(log, "wb") as out:
@@ -210,7 +215,7 @@ def _launch(role, args, temp_dir, token_path, address, ip, timeout):
         temp_dir=temp_dir,
         log=log,
         token_path=token_path,
-        env=dict(QUIET_ENV, RAY_AUTH_TOKEN_PATH=token_path, RAY_ADDRESS=address),
+        env=dict(QUIET_ENV, RAY_ADDRESS=address, **({"RAY_AUTH_TOKEN_PATH": token_path} if token_path else {})),
     )
     deadline = time.monotonic() + timeout
     while True:
@@ -240,13 +245,17 @@ def _common_args(num_cpus, temp_dir, object_store_memory, agent_port, metrics_po
 
 
 def start_head(num_cpus=1, temp_dir=None, ip=HEAD_IP, object_store_memory=80 * 1024 * 1024,
-               timeout=60.0):
-    """Starts a head node on `ip`; returns (address, handle). Address is ip:port."""
+               timeout=60.0, home_token=False):
+    """Starts a head node on `ip`; returns (address, handle). Address is ip:port.
+    home_token: use the token Ray finds itself, $HOME/.ray/auth_token (made by
+    `ray get-auth-token --generate`, as docs/sweeps.md says), instead of a fresh one."""
     temp_dir = _temp_dir(temp_dir, "rayh-")
-    token_path = os.path.join(temp_dir, "auth_token")
-    fd = os.open(token_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "w") as f:
-        f.write(secrets.token_hex(32))
+    token_path = ""
+    if not home_token:
+        token_path = os.path.join(temp_dir, "auth_token")
+        fd = os.open(token_path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with os.fdopen(fd, "w") as f:
+            f.write(secrets.token_hex(32))
     gcs_port, dash_port, agent_port, metrics_port = _free_ports(4)
     address = "%s:%d" % (ip, gcs_port)
     args = ["--head", "--node-ip-address", ip, "--port", str(gcs_port),
@@ -313,6 +322,8 @@ def _main(argv):
     h.add_argument("--temp-dir")
     h.add_argument("--ip", default=HEAD_IP)
     h.add_argument("--pidfile", required=True)
+    h.add_argument("--home-token", action="store_true",
+                   help="use $HOME/.ray/auth_token (ray get-auth-token --generate)")
     w = sub.add_parser("worker")
     w.add_argument("--address", required=True)
     w.add_argument("--num-cpus", type=int, default=1)
@@ -326,7 +337,7 @@ def _main(argv):
     a = p.parse_args(argv)
     try:
         if a.cmd == "head":
-            _, handle = start_head(a.num_cpus, a.temp_dir, a.ip)
+            _, handle = start_head(a.num_cpus, a.temp_dir, a.ip, home_token=a.home_token)
         elif a.cmd == "worker":
             handle = start_worker(a.address, a.num_cpus, a.temp_dir, a.ip, a.token_path)
         else:

@@ -157,30 +157,40 @@ fn merge(base: &mut Value, over: Value, path: &str) -> Result<(), CliError> {
     }
 }
 
+/// The section and field a `--set` key names in `tree`: `section.field` as given, a bare
+/// key in the one section present that has it (`gamma` → `td3.gamma` for TD3).
+fn locate(tree: &Value, key: &str) -> Result<(String, String), CliError> {
+    if let Some((s, f)) = key.split_once('.') {
+        return Ok((s.to_string(), f.to_string()));
+    }
+    let hits: Vec<&str> =
+        SECTIONS.iter().filter(|(s, fields)| tree.get(*s).is_some() && fields.iter().any(|f| f.name == key)).map(|(s, _)| *s).collect();
+    match hits.as_slice() {
+        [s] => Ok((s.to_string(), key.to_string())),
+        [] if crest_env::drive::DriveConfig::knows(key) => {
+            Err(CliError::input(format!("unknown config key `{key}`: env keys take the `env.` prefix (env.{key})")))
+        }
+        [] => Err(CliError::input(format!("unknown config key `{key}` (see `crest-rl train --help`)"))),
+        many => Err(CliError::input(format!(
+            "config key `{key}` is ambiguous: use one of {}",
+            many.iter().map(|s| format!("{s}.{key}")).collect::<Vec<_>>().join(", ")
+        ))),
+    }
+}
+
+/// The `section.field` that `key` names in the run `a` describes, for telling two spellings
+/// of one key apart (`gamma` and `td3.gamma`).
+pub fn canonical_key(a: &ConfigFlags, key: &str) -> Result<String, CliError> {
+    let tree = Value::try_from(resolve(a)?.config()).expect("configs serialise to TOML");
+    let (section, field) = locate(&tree, key.trim())?;
+    Ok(format!("{section}.{field}"))
+}
+
 /// Applies one `key=value`; a bare key is looked up in the sections present.
 fn apply_set(tree: &mut Value, kv: &str) -> Result<(), CliError> {
     let (key, raw) = kv.split_once('=').ok_or_else(|| CliError::input(format!("--set expects KEY=VALUE, got `{kv}`")))?;
     let key = key.trim();
-    let (section, field) = match key.split_once('.') {
-        Some((s, f)) => (s.to_string(), f.to_string()),
-        None => {
-            let hits: Vec<&str> = SECTIONS
-                .iter()
-                .filter(|(s, fields)| tree.get(*s).is_some() && fields.iter().any(|f| f.name == key))
-                .map(|(s, _)| *s)
-                .collect();
-            match hits.as_slice() {
-                [s] => (s.to_string(), key.to_string()),
-                [] => return Err(CliError::input(format!("unknown config key `{key}` (see `crest-rl train --help`)"))),
-                many => {
-                    return Err(CliError::input(format!(
-                        "config key `{key}` is ambiguous: use one of {}",
-                        many.iter().map(|s| format!("{s}.{key}")).collect::<Vec<_>>().join(", ")
-                    )));
-                }
-            }
-        }
-    };
+    let (section, field) = locate(tree, key)?;
     if section == "run" && ["algo", "env", "preset"].contains(&field.as_str()) {
         return Err(CliError::input(format!("--set {key}: give it as --{field} (or [run] {field} in --config)")));
     }
@@ -260,16 +270,9 @@ pub fn check_unchanged(
     let bad = |e: String| CliError::input(format!("{}: its stored config does not parse: {e}", ckpt.display()));
     let mut then_cfg: TrainConfig = toml::from_str(stored).map_err(|e| bad(e.to_string()))?;
     pin_clone_behaviour(&mut then_cfg, false);
-    let now_cfg = plan.config();
-    if then_cfg == now_cfg {
-        return Ok(());
-    }
-    let then = Value::try_from(then_cfg).expect("configs serialise to TOML");
-    let now = Value::try_from(now_cfg).expect("configs serialise to TOML");
-    let mut changed = Vec::new();
-    diff(&then, &now, "", &mut changed);
+    let changed = config_diff(&then_cfg, &plan.config());
     if changed.is_empty() {
-        changed.push("a value below display precision".into());
+        return Ok(());
     }
     Err(CliError::input(format!(
         "{} changed since {} was written: {}; restore it to resume or evaluate this run",
@@ -277,6 +280,21 @@ pub fn check_unchanged(
         ckpt.display(),
         changed.join(", ")
     )))
+}
+
+/// Every key whose value differs between two configs, as `key (old → new)`; empty when they
+/// are equal.
+pub fn config_diff(then: &TrainConfig, now: &TrainConfig) -> Vec<String> {
+    if then == now {
+        return vec![];
+    }
+    let mut changed = Vec::new();
+    let as_toml = |c: &TrainConfig| Value::try_from(c).expect("configs serialise to TOML");
+    diff(&as_toml(then), &as_toml(now), "", &mut changed);
+    if changed.is_empty() {
+        changed.push("a value below display precision".into());
+    }
+    changed
 }
 
 /// Appends `key (old → new)` for every leaf that differs between `a` and `b`.

@@ -147,3 +147,83 @@ fn ray_sweeps_equal_local_ones_and_survive_a_killed_node() {
     let _ = std::fs::remove_file(&head.pidfile);
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// The `sh` block of docs/sweeps.md that sets up a Ray cluster.
+fn documented_ray_commands() -> Vec<String> {
+    let doc = read(&root().join("docs/sweeps.md"));
+    let block = doc.split("```sh\n").find(|b| b.contains("--backend ray")).expect("docs/sweeps.md has the Ray block");
+    block.split("```").next().unwrap().lines().map(|l| l.split('#').next().unwrap().trim().to_string()).filter(|l| !l.is_empty()).collect()
+}
+
+/// docs/sweeps.md's Ray commands as written: the token made by `ray get-auth-token --generate`
+/// (in a throwaway HOME, so ~/.ray/auth_token is the test's own), a head that reads it from
+/// there, and a sweep whose driver reads it from there too (no RAY_AUTH_TOKEN_PATH anywhere).
+/// Then a run that fails on Ray: the sweep names it with the reason, and its log keeps its
+/// output and the error.
+#[test]
+fn the_documented_ray_commands_run_a_sweep_and_a_failed_run_says_why() {
+    let cmds = documented_ray_commands();
+    assert_eq!(cmds[0], "ray get-auth-token --generate > /dev/null", "{cmds:?}");
+    assert!(cmds[1].starts_with("ray start --head --port 6379"), "{cmds:?}");
+    let dir = tmp("documented");
+    let home = dir.join("home");
+    std::fs::create_dir_all(&home).unwrap();
+    let ray = venv_python().with_file_name("ray");
+    let generated =
+        Command::new(&ray).args(["get-auth-token", "--generate"]).env("HOME", &home).env_remove("RAY_AUTH_TOKEN_PATH").output().unwrap();
+    assert!(generated.status.success(), "{}", String::from_utf8_lossy(&generated.stderr));
+    assert_eq!(std::fs::read(home.join(".ray/auth_token")).unwrap().len(), 64, "a token in HOME/.ray/auth_token");
+
+    // The head, as `ray start --head --port P` on loopback (ray_cluster.py adds only what keeps it there).
+    std::fs::create_dir_all(dir.join("nodes")).unwrap();
+    let pidfile = dir.join("nodes/head.json");
+    let o = Command::new(venv_python())
+        .arg(root().join("python/testing/ray_cluster.py"))
+        .args(["head", "--num-cpus", "1", "--home-token", "--pidfile"])
+        .arg(&pidfile)
+        .env("HOME", &home)
+        .env_remove("RAY_AUTH_TOKEN_PATH")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let handle: Value = serde_json::from_slice(o.stdout.split(|&b| b == b'\n').find(|l| l.starts_with(b"{")).unwrap()).unwrap();
+    let head = Node { pidfile, handle };
+    assert!(head.handle["env"].get("RAY_AUTH_TOKEN_PATH").is_none());
+    let address = head.handle["address"].as_str().unwrap().to_string();
+    let env = head.handle["env"].clone();
+
+    let out = dir.join("sweep");
+    let o = sweep(&out, &["--backend", "ray", "--ray-address", &address], &env)
+        .env("HOME", &home)
+        .env_remove("RAY_AUTH_TOKEN_PATH")
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert_eq!(entries(&out.join("runs")), RUNS);
+
+    // A run that fails once it starts (a bridged env id is checked when the run opens it).
+    let bad = dir.join("bad");
+    let mut c = Command::new(env!("CARGO_BIN_EXE_crest-rl"));
+    c.args(["sweep", "--algo", "td3", "--env", "gym:NoSuchEnv-v9", "--seeds", "1", "--steps", "300", "--backend", "ray"]);
+    c.args(["--ray-address", &address, "--ray-max-retries", "0", "--out"]).arg(&bad).env("HOME", &home).env_remove("RAY_AUTH_TOKEN_PATH");
+    for (k, v) in env.as_object().unwrap() {
+        c.env(k, v.as_str().unwrap());
+    }
+    let o = c.output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    let last = err.lines().last().unwrap();
+    assert!(last.starts_with("error: 1 runs failed: td3-seed0 (exit status 1 on node ") && last.contains("logs/td3-seed0.log"), "{err}");
+    let log = read(&bad.join("logs/td3-seed0.log"));
+    assert!(log.contains("NoSuchEnv") && log.contains("=== ray_sweep: failed: exit status 1"), "{log}");
+    drop(head);
+
+    // No cluster at all: every run's log says why nothing started.
+    let none = dir.join("none");
+    let o = sweep(&none, &["--backend", "ray", "--ray-address", "127.0.0.1:9"], &Value::Null).env("HOME", &home).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.lines().last().unwrap().contains("td3-seed0 (cannot connect to Ray at 127.0.0.1:9"), "{err}");
+    assert!(read(&none.join("logs/ddpg-seed1.log")).contains("not started: cannot connect to Ray"));
+    let _ = std::fs::remove_dir_all(dir);
+}

@@ -23,7 +23,7 @@ struct RayTask<'a> {
 }
 
 /// Runs `todo` as Ray tasks through `python/runtime/ray_sweep.py` on the cluster at `--ray-address`;
-/// returns the runs that did not finish.
+/// returns the runs that did not finish, each with the driver's reason.
 pub fn run_ray(plan: &SweepPlan, out: &Path, todo: &[SweepRun], a: &SweepArgs) -> Result<Vec<String>, CliError> {
     if todo.is_empty() {
         return Ok(vec![]);
@@ -39,7 +39,7 @@ pub fn run_ray(plan: &SweepPlan, out: &Path, todo: &[SweepRun], a: &SweepArgs) -
         RayStorage::Shared => "shared",
         RayStorage::Archive => "archive",
     };
-    let status = Command::new(&python)
+    let mut child = Command::new(&python)
         .arg(root.join("python/runtime/ray_sweep.py"))
         .args(["--address", &a.ray_address, "--storage", storage, "--max-retries", &a.ray_max_retries.to_string()])
         .arg("--exe")
@@ -48,12 +48,32 @@ pub fn run_ray(plan: &SweepPlan, out: &Path, todo: &[SweepRun], a: &SweepArgs) -
         .arg(&out)
         .arg("--plan")
         .arg(&plan_path)
-        .status()
+        .stderr(std::process::Stdio::piped())
+        .spawn()
         .map_err(|e| CliError::runtime(format!("cannot start the Ray driver with {}: {e}", python.display())))?;
-    if status.code() == Some(2) {
-        return Err(CliError::input("the Ray driver rejected its arguments (see the line above)"));
+    // The driver's stderr passes through; its `failed: NAME: why` lines, and the reason when
+    // it reached no cluster, become the sweep's account of each failed run.
+    let (mut why, mut driver_error) = (std::collections::BTreeMap::new(), None);
+    for line in std::io::BufRead::lines(std::io::BufReader::new(child.stderr.take().expect("piped"))).map_while(Result::ok) {
+        eprintln!("{line}");
+        if let Some((name, reason)) = line.strip_prefix("failed: ").and_then(|l| l.split_once(": ")) {
+            why.insert(name.to_string(), reason.to_string());
+        } else if let Some(reason) = line.strip_prefix("ray_sweep: ") {
+            driver_error = Some(reason.to_string());
+        }
     }
-    Ok(todo.iter().filter(|r| !super::is_finished(&out, r)).map(|r| r.name.clone()).collect())
+    let status = child.wait().map_err(|e| CliError::runtime(format!("the Ray driver: {e}")))?;
+    if status.code() == Some(2) {
+        return Err(CliError::input(format!("the Ray driver refused its arguments: {}", driver_error.unwrap_or_default())));
+    }
+    Ok(todo
+        .iter()
+        .filter(|r| !super::is_finished(&out, r))
+        .map(|r| match why.get(&r.name).or(driver_error.as_ref()) {
+            Some(reason) => format!("{} ({reason})", r.name),
+            None => r.name.clone(),
+        })
+        .collect())
 }
 
 /// Writes `OUT/sweep.sbatch`: a Slurm job array with one index per run, each running

@@ -9,7 +9,9 @@
 //! - `report.rs`: `results.md`, `stats.json` and the figures.
 //!
 //! Layout of a sweep directory `OUT`:
-//! - `sweep.toml`: the [`SweepPlan`], so `sweep --resume OUT` and `sweep --task K OUT` need nothing else;
+//! - `sweep.toml`: the [`SweepPlan`], so `sweep --resume OUT` and `sweep --task K OUT` need nothing
+//!   else; written before anything else;
+//! - `.lock`: held by the sweep that runs there ([`LOCK_FILE`]);
 //! - `work/<name>-seed<seed>/`: runs in progress (resumed from their last resume checkpoint);
 //! - `runs/<name>-seed<seed>/`: finished runs, moved there whole by one rename, so `runs/` never
 //!   holds a half-written run (a sweep.toml without `run_names` names them `<name>-s<seed>`);
@@ -29,7 +31,7 @@ use crate::args::{SweepArgs, SweepBackend};
 use plan::{env_slug, plan_from_args};
 use std::path::Path;
 use std::time::Instant;
-use task::{exe, is_finished, missing_evals, run_evals, run_local, run_task};
+use task::{check_run_dirs, exe, is_finished, missing_evals, run_evals, run_local, run_task};
 
 pub fn run(a: SweepArgs) -> Result<(), CliError> {
     if let Some(k) = a.task {
@@ -49,9 +51,8 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
         (None, Some(out)) => {
             let plan = plan_from_args(&a)?;
             plan.validate()?;
-            let holds_other = std::fs::read_dir(out).is_ok_and(|mut d| d.next().is_some()) && !out.join("sweep.toml").exists();
-            if holds_other {
-                return Err(CliError::input(format!("--out {} is not empty and holds no sweep; choose a new folder", out.display())));
+            if holds_other(out) {
+                return Err(not_a_sweep(out));
             }
             let plan = if out.join("sweep.toml").exists() {
                 plan.continues(SweepPlan::load(out)?).ok_or_else(|| {
@@ -71,6 +72,30 @@ pub fn run(a: SweepArgs) -> Result<(), CliError> {
     start(&plan, &out, &a)
 }
 
+/// The file a sweep locks while it runs, so that a second sweep on one folder is refused.
+pub const LOCK_FILE: &str = ".lock";
+
+/// Whether `out` holds files but no sweep (its lock, and a `sweep.toml` being written under
+/// the lock, do not count).
+fn holds_other(out: &Path) -> bool {
+    let of_a_sweep = |name: &std::ffi::OsStr| name == LOCK_FILE || name.to_string_lossy().starts_with("sweep.toml.");
+    !out.join("sweep.toml").exists() && std::fs::read_dir(out).is_ok_and(|d| d.flatten().any(|e| !of_a_sweep(&e.file_name())))
+}
+
+fn not_a_sweep(out: &Path) -> CliError {
+    CliError::input(format!("--out {} is not empty and holds no sweep; choose a new folder", out.display()))
+}
+
+/// Creates `out` if needed and takes its sweep lock ([`LOCK_FILE`]); exit 2 while another
+/// sweep holds it.
+fn lock(out: &Path) -> Result<crest_runlog::DirLock, CliError> {
+    std::fs::create_dir_all(out).map_err(|e| CliError::runtime(format!("cannot create {}: {e}", out.display())))?;
+    crest_runlog::DirLock::acquire(&out.join(LOCK_FILE)).map_err(|e| match e.kind() {
+        std::io::ErrorKind::WouldBlock => CliError::input(format!("another sweep runs in {}: {e}", out.display())),
+        _ => CliError::runtime(format!("cannot lock {}: {e}", out.display())),
+    })
+}
+
 /// Writes `sweep.toml` (if new), runs what is left on the chosen backend, and writes the report.
 pub fn start(plan: &SweepPlan, out: &Path, a: &SweepArgs) -> Result<(), CliError> {
     if a.jobs == Some(0) {
@@ -86,13 +111,23 @@ pub fn start(plan: &SweepPlan, out: &Path, a: &SweepArgs) -> Result<(), CliError
     if a.report_only && !plan.runs().iter().any(|r| is_finished(out, r)) {
         return Err(CliError::input(format!("--report-only: {} holds no finished run of this sweep", out.display())));
     }
-    for d in ["runs", "work", "logs"] {
-        std::fs::create_dir_all(out.join(d)).map_err(|e| CliError::input(format!("cannot create {}: {e}", out.join(d).display())))?;
-    }
-    if !out.join("sweep.toml").exists() {
+    let _lock = lock(out)?;
+    // Checked again under the lock: another sweep may have started here since.
+    if out.join("sweep.toml").exists() {
+        if SweepPlan::load(out)? != *plan {
+            return Err(CliError::input(format!("{} holds a different sweep (its sweep.toml); choose another --out", out.display())));
+        }
+    } else if holds_other(out) {
+        return Err(not_a_sweep(out));
+    } else {
+        // sweep.toml first: a folder that holds anything of a sweep holds its plan.
         let text = toml::to_string(plan).expect("sweep plans serialise to TOML");
         crest_runlog::write_atomic(&out.join("sweep.toml"), text.as_bytes())
             .map_err(|e| CliError::runtime(format!("cannot write {}: {e}", out.join("sweep.toml").display())))?;
+    }
+    check_run_dirs(plan, out)?;
+    for d in ["runs", "work", "logs"] {
+        std::fs::create_dir_all(out.join(d)).map_err(|e| CliError::runtime(format!("cannot create {}: {e}", out.join(d).display())))?;
     }
     let runs = plan.runs();
     let mut todo: Vec<SweepRun> = runs.iter().filter(|r| !is_finished(out, r)).cloned().collect();
@@ -144,5 +179,13 @@ pub fn start(plan: &SweepPlan, out: &Path, a: &SweepArgs) -> Result<(), CliError
     }
     let md = report::write(plan, out, &refs, start.elapsed().as_secs_f64(), a.bootstrap_reps)?;
     println!("{md}");
-    if failed.is_empty() { Ok(()) } else { Err(CliError::runtime(format!("{} runs failed: {}", failed.len(), failed.join(", ")))) }
+    if failed.is_empty() {
+        return Ok(());
+    }
+    Err(CliError::runtime(format!(
+        "{} runs failed: {}; each run's log is in {}",
+        failed.len(),
+        failed.join(", "),
+        out.join("logs").display()
+    )))
 }

@@ -281,6 +281,56 @@ impl SweepPlan {
     }
 }
 
+/// Refuses a grid with two spellings of one key (`gamma` and `td3.gamma`, for each algorithm)
+/// or of one value (`0.9` and `0.90`): each would run one configuration twice under two labels.
+fn check_grid(
+    grid: &[(String, Vec<String>)],
+    algos: &[String],
+    env: &str,
+    preset: &Option<String>,
+    sets: &[String],
+) -> Result<(), CliError> {
+    for (k, vals) in grid {
+        let ids: Vec<String> = vals.iter().map(|v| value_identity(v)).collect();
+        if let Some(j) = (1..ids.len()).find(|&j| ids[..j].contains(&ids[j])) {
+            let i = ids.iter().position(|x| *x == ids[j]).expect("found above");
+            return Err(CliError::input(format!("--grid {k}: `{}` and `{}` are one value; give it once", vals[i], vals[j])));
+        }
+    }
+    for algo in algos {
+        let flags = ConfigFlags {
+            algo: Some(algo.clone()),
+            env: Some(env.to_string()),
+            preset: preset.clone(),
+            set: sets.to_vec(),
+            ..ConfigFlags::default()
+        };
+        let mut seen: Vec<(String, &str)> = Vec::new();
+        for (k, _) in grid {
+            let key = crate::resolve::canonical_key(&flags, k).map_err(|e| CliError::input(format!("--grid {k}: {}", e.message)))?;
+            if let Some((_, first)) = seen.iter().find(|(c, _)| *c == key) {
+                return Err(CliError::input(format!(
+                    "--grid {first} and --grid {k} name one key ({key} for {algo}); give all its values in one --grid {key}=V1,V2,…"
+                )));
+            }
+            seen.push((key, k));
+        }
+    }
+    Ok(())
+}
+
+/// What a grid value means, for finding two spellings of one value: a TOML number by its
+/// value (`0.9`, `0.90` and `9e-1` are one), anything else by its text.
+fn value_identity(v: &str) -> String {
+    match toml::from_str::<toml::Table>(&format!("v = {v}")).ok().and_then(|mut t| t.remove("v")) {
+        Some(toml::Value::Float(x)) if x.fract() == 0.0 && x.abs() < 2f64.powi(53) => (x as i64).to_string(),
+        Some(toml::Value::Float(x)) => format!("{x:?}"),
+        Some(toml::Value::Integer(i)) => i.to_string(),
+        Some(other) => other.to_string(),
+        None => v.trim().to_string(),
+    }
+}
+
 /// Splits `v1,v2,…` at the commas outside brackets, so list values survive (`[64,64],[256,256]`).
 fn split_values(s: &str) -> Vec<String> {
     let (mut out, mut cur, mut depth) = (Vec::new(), String::new(), 0i32);
@@ -385,6 +435,7 @@ pub(super) fn plan_from_args(a: &SweepArgs) -> Result<SweepPlan, CliError> {
     let preset = a.preset.clone().or(req.preset);
     let mut sets = req.set;
     sets.extend(a.set.iter().cloned());
+    check_grid(&grid, &algos, &envs[0], &preset, &sets)?;
     // The grid's product, first axis slowest.
     let mut combos: Vec<Vec<(String, String)>> = vec![vec![]];
     for (k, vals) in &grid {

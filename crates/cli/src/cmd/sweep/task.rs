@@ -17,6 +17,39 @@ pub(super) fn is_finished(out: &Path, run: &SweepRun) -> bool {
     out.join("runs").join(&run.name).join("summary.json").is_file()
 }
 
+/// Refuses a sweep folder whose run directories disagree with its plan, before anything
+/// runs: a run under `runs/` without a readable `summary.json` (damaged: removing it trains
+/// it again), and a run under `runs/` or `work/` whose `config.toml` differs from the config
+/// the plan gives it (`sweep.toml` edited after the run started).
+pub(super) fn check_run_dirs(plan: &SweepPlan, out: &Path) -> Result<(), CliError> {
+    for run in plan.runs() {
+        let done = out.join("runs").join(&run.name);
+        if done.exists() {
+            crest_runlog::results::RunSummary::read(&done.join("summary.json")).map_err(|why| {
+                CliError::input(format!("{why}; the finished run is damaged: remove {} to train it again", done.display()))
+            })?;
+        }
+        for dir in [done, out.join("work").join(&run.name)] {
+            let path = dir.join("config.toml");
+            if !path.is_file() {
+                continue;
+            }
+            let then = crate::resolve::from_file(&path)?.config();
+            let now = crate::resolve::resolve(&plan.train_args(&run))?.config();
+            let changed = crate::resolve::config_diff(&then, &now);
+            if !changed.is_empty() {
+                return Err(CliError::input(format!(
+                    "{} differs from what {} asks for ({}): restore sweep.toml, or start a new sweep with --out",
+                    path.display(),
+                    out.join("sweep.toml").display(),
+                    changed.join(", ")
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The running `crest-rl` binary.
 pub(super) fn exe() -> Result<PathBuf, CliError> {
     std::env::current_exe().map_err(|e| CliError::runtime(format!("cannot find the crest-rl binary: {e}")))
@@ -56,6 +89,13 @@ pub fn run_task(plan: &SweepPlan, run: &SweepRun, out: &Path, exe: &Path) -> Res
         .map_err(|e| CliError::runtime(format!("run {}: {e}", run.name)))?;
     if is_finished(out, run) {
         return Ok(TaskOutcome::AlreadyFinished);
+    }
+    let done = out.join("runs").join(&run.name);
+    if done.exists() {
+        return Err(CliError::input(format!(
+            "{} has no summary.json: the finished run is damaged; remove it to train it again",
+            done.display()
+        )));
     }
     let work = work_root.join(&run.name);
     let started = Instant::now();
@@ -109,7 +149,6 @@ pub fn run_task(plan: &SweepPlan, run: &SweepRun, out: &Path, exe: &Path) -> Res
             return Err(CliError::runtime(format!("run {} failed ({status}); see {}", run.name, log_path.display())));
         }
     }
-    let done = out.join("runs").join(&run.name);
     std::fs::rename(&work, &done).map_err(|e| io("move the finished run to", &done, e))?;
     // A process that opens the lock file after this still sees the run finished once it locks.
     let _ = std::fs::remove_file(work_root.join(format!("{}.lock", run.name)));
@@ -182,8 +221,6 @@ fn wait_forwarding_stop(child: &mut std::process::Child) -> std::io::Result<std:
     }
 }
 
-/// Relative cost of one env step of an algorithm, from the paper preset's runs on
-/// MetaDrive-Tut-Hard-v0 (DDPG = 1): the longest runs start first.
 /// The local backend: `jobs` runs at a time, each a `train` child process, with live progress
 /// on stderr (off a terminal, a line every `every`). Returns the failed runs.
 pub(super) fn run_local(
