@@ -15,7 +15,7 @@ pub fn resolve(a: &ConfigFlags) -> Result<RunPlan, CliError> {
     match &a.config {
         None => resolve_text(a, None),
         Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| CliError::input(format!("cannot read --config {}: {e}", p.display())))?;
+            let text = crest_runlog::read_text(p).map_err(|e| CliError::input(format!("cannot read --config {}: {e}", p.display())))?;
             resolve_text(a, Some(&text)).map_err(|e| CliError { message: format!("--config {}: {}", p.display(), e.message), ..e })
         }
     }
@@ -320,7 +320,7 @@ fn diff(a: &Value, b: &Value, at: &str, out: &mut Vec<String>) {
 /// Reads a run's fully resolved `config.toml` (a driving env's run written before seed-exact
 /// scenarios existed keeps the clone's own draws, see [`pin_clone_behaviour`]).
 pub fn from_file(path: &std::path::Path) -> Result<RunPlan, CliError> {
-    let text = std::fs::read_to_string(path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
+    let text = crest_runlog::read_text(path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
     let mut cfg: TrainConfig =
         toml::from_str(&text).map_err(|e| CliError::input(format!("{}: {}", path.display(), one_line(&e.to_string()))))?;
     pin_clone_behaviour(&mut cfg, false);

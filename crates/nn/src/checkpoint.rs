@@ -117,12 +117,41 @@ impl fmt::Display for CheckpointError {
 
 impl std::error::Error for CheckpointError {}
 
-/// The `__metadata__` key holding [`checksum`] of the tensors.
+/// The `__metadata__` key holding [`checksum`] of the tensors and the other metadata.
 pub const CHECKSUM_KEY: &str = "crest.checksum";
 
+/// A metadata key that only versions writing [`CHECKSUM_KEY`] write: a file that has it but no
+/// checksum lost its checksum.
+const WRITTEN_WITH_CHECKSUM: &str = "crest.config";
+
+/// [`checksum`]'s prefix; files written before it covered the metadata say `fnv1a64:`, and
+/// their checksum covers the tensors only.
+const CHECKSUM_PREFIX: &str = "fnv1a64+meta:";
+
 /// FNV-1a (64-bit) over every tensor's name, dtype (other than `F32`), shape and little-endian
-/// bytes, in name order, as `fnv1a64:<16 hex digits>`: any flipped bit of the tensor data changes it.
-pub fn checksum(tensors: &TensorMap) -> String {
+/// bytes, in name order, then every metadata entry but the checksum itself (key and value,
+/// in key order), as `fnv1a64+meta:<16 hex digits>`: any flipped bit of the tensor data or of
+/// the metadata (the algorithm, the config) changes it.
+pub fn checksum(tensors: &TensorMap, metadata: &BTreeMap<String, String>) -> String {
+    let h = tensor_hash(tensors);
+    let h = metadata.iter().filter(|(k, _)| *k != CHECKSUM_KEY).fold(h, |h, (k, v)| {
+        let h = fnv1a(h, &(k.len() as u64).to_le_bytes());
+        let h = fnv1a(h, k.as_bytes());
+        let h = fnv1a(h, &(v.len() as u64).to_le_bytes());
+        fnv1a(h, v.as_bytes())
+    });
+    format!("{CHECKSUM_PREFIX}{h:016x}")
+}
+
+fn fnv1a(mut h: u64, bytes: &[u8]) -> u64 {
+    for &b in bytes {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    h
+}
+
+/// The tensors' part of [`checksum`] (all of it in files written before it covered metadata).
+fn tensor_hash(tensors: &TensorMap) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut eat = |bytes: &[u8]| {
         for &b in bytes {
@@ -139,7 +168,7 @@ pub fn checksum(tensors: &TensorMap) -> String {
         }
         eat(&t.data.le_bytes());
     }
-    format!("fnv1a64:{h:016x}")
+    h
 }
 
 /// Encodes tensors as safetensors bytes (little-endian, each in its dtype), with their [`checksum`]
@@ -157,7 +186,7 @@ pub fn encode_with(tensors: &TensorMap, metadata: &BTreeMap<String, String>) -> 
         (k.as_str(), view)
     });
     let mut meta: std::collections::HashMap<String, String> = metadata.iter().map(|(k, v)| (k.clone(), v.clone())).collect();
-    meta.insert(CHECKSUM_KEY.into(), checksum(tensors));
+    meta.insert(CHECKSUM_KEY.into(), checksum(tensors, metadata));
     let bytes = safetensors::serialize(views, Some(meta)).expect("in-memory serialisation of valid views cannot fail");
     canonical_header(bytes)
 }
@@ -218,13 +247,24 @@ pub fn decode_with(bytes: &[u8]) -> Result<(TensorMap, BTreeMap<String, String>)
         };
         out.insert(name.to_string(), Tensor { shape: view.shape().to_vec(), data });
     }
-    if let Some(stored) = meta.get(CHECKSUM_KEY)
-        && *stored != checksum(&out)
-    {
-        return Err(CheckpointError::Corrupt(format!(
-            "checksum mismatch ({stored} stored, {} found): the tensor bytes changed",
-            checksum(&out)
-        )));
+    match meta.get(CHECKSUM_KEY) {
+        None if meta.contains_key(WRITTEN_WITH_CHECKSUM) => {
+            return Err(CheckpointError::Corrupt(format!(
+                "no {CHECKSUM_KEY}, although the crest-rl that wrote it ({WRITTEN_WITH_CHECKSUM} is there) writes one: the file was altered"
+            )));
+        }
+        None => {}
+        Some(stored) => {
+            let found = match stored.strip_prefix("fnv1a64:") {
+                Some(_) => format!("fnv1a64:{:016x}", tensor_hash(&out)),
+                None => checksum(&out, &meta),
+            };
+            if *stored != found {
+                return Err(CheckpointError::Corrupt(format!(
+                    "checksum mismatch ({stored} stored, {found} found): the tensor bytes or the metadata changed"
+                )));
+            }
+        }
     }
     Ok((out, meta))
 }

@@ -93,3 +93,64 @@ fn corrupt_or_mismatched_checkpoints_are_errors_not_panics() {
     assert!(err.to_string().contains("actor.0.weight"), "{err}");
     assert!(bigger.import("critic", &map).is_err());
 }
+
+/// `bytes` with the JSON header rewritten by `edit` (the tensor data untouched).
+fn with_header(bytes: &[u8], edit: impl FnOnce(&mut serde_json::Value)) -> Vec<u8> {
+    let n = u64::from_le_bytes(bytes[..8].try_into().unwrap()) as usize;
+    let mut header: serde_json::Value = serde_json::from_slice(&bytes[8..8 + n]).unwrap();
+    edit(&mut header);
+    let mut text = serde_json::to_vec(&header).unwrap();
+    text.resize(text.len().div_ceil(8) * 8, b' ');
+    [&(text.len() as u64).to_le_bytes()[..], &text, &bytes[8 + n..]].concat()
+}
+
+#[test]
+fn the_checksum_covers_the_metadata_and_a_removed_checksum_is_refused() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let net = Mlp::new(&[3, 4, 2], Activation::Relu, Activation::Tanh, Init::PyTorch, &mut rng);
+    let mut map = TensorMap::new();
+    net.export("actor", &mut map);
+    let meta: std::collections::BTreeMap<String, String> =
+        [("crest.algo", "td3"), ("crest.config", "[run]\nalgo = \"td3\"\n")].iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+    let bytes = checkpoint::encode_with(&map, &meta);
+    let (back, m) = checkpoint::decode_with(&bytes).unwrap();
+    assert_eq!(back, map);
+    assert!(m[checkpoint::CHECKSUM_KEY].starts_with("fnv1a64+meta:"), "{m:?}");
+    // The algorithm's name changed in the header: the checksum no longer matches.
+    let edited = with_header(&bytes, |h| h["__metadata__"]["crest.algo"] = "ddpg".into());
+    let err = checkpoint::decode(&edited).unwrap_err().to_string();
+    assert!(err.contains("checksum mismatch") && err.contains("metadata"), "{err}");
+    // The checksum removed from a file whose writer writes one.
+    let stripped = with_header(&bytes, |h| {
+        h["__metadata__"].as_object_mut().unwrap().remove(checkpoint::CHECKSUM_KEY);
+    });
+    let err = checkpoint::decode(&stripped).unwrap_err().to_string();
+    assert!(err.contains("no crest.checksum") && err.contains("altered"), "{err}");
+    // A safetensors file of another writer (no crest metadata) needs none.
+    let foreign = with_header(&checkpoint::encode(&map), |h| {
+        h.as_object_mut().unwrap().remove("__metadata__");
+    });
+    assert_eq!(checkpoint::decode(&foreign).unwrap(), map);
+}
+
+/// Checkpoints written before the checksum covered the metadata (`fnv1a64:` over the tensors
+/// only, hashed here by hand as that version did) still load, and a flipped tensor byte in
+/// one is still refused.
+#[test]
+fn checkpoints_with_the_tensor_only_checksum_still_load_and_are_still_checked() {
+    let mut map = TensorMap::new();
+    map.insert("w".into(), crest_nn::checkpoint::Tensor::f32(vec![2], vec![1.0, -2.0]));
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let le: Vec<u8> = [1.0f32, -2.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+    for b in [&b"w"[..], &2u64.to_le_bytes(), &le].concat() {
+        h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+    }
+    let meta = [("crest.config".to_string(), "x".to_string())].into_iter().collect();
+    let old = with_header(&checkpoint::encode_with(&map, &meta), |hd| {
+        hd["__metadata__"][checkpoint::CHECKSUM_KEY] = format!("fnv1a64:{h:016x}").into();
+    });
+    assert_eq!(checkpoint::decode(&old).unwrap(), map);
+    let mut flipped = old.clone();
+    *flipped.last_mut().unwrap() ^= 1;
+    assert!(checkpoint::decode(&flipped).unwrap_err().to_string().contains("checksum mismatch"));
+}

@@ -200,6 +200,8 @@ impl Recent {
 /// Rows of each log file a resume checkpoint covers (the CLI truncates the files to them).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct LoggedRows {
+    /// Env steps taken when the checkpoint was written.
+    pub step: u64,
     /// Rows of `episodes.csv`.
     pub episodes: u64,
     /// Rows of `progress.csv`.
@@ -211,7 +213,7 @@ pub struct LoggedRows {
 /// The log rows a resume checkpoint of either loop covers.
 pub fn logged_rows(resume: &TensorMap) -> Result<LoggedRows, crest_nn::CheckpointError> {
     let c = resume::get_u64s(resume, "loop.counters", COUNTERS)?;
-    Ok(LoggedRows { episodes: c[1], progress: c[6], eval: c[7] })
+    Ok(LoggedRows { step: c[0], episodes: c[1], progress: c[6], eval: c[7] })
 }
 
 /// Number of `u64` counters in a resume checkpoint.

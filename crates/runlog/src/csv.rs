@@ -67,10 +67,26 @@ impl CsvWriter {
         Ok(w)
     }
 
+    /// Checks, before [`CsvWriter::resume`] cuts any file, that `path` is a readable log with
+    /// at least `rows` data rows.
+    pub fn check_rows(path: &Path, rows: u64) -> io::Result<()> {
+        if !path.is_file() {
+            return Err(io::Error::new(io::ErrorKind::NotFound, format!("it has no {}", path.display())));
+        }
+        let found = crate::read_text(path)?.lines().skip(1).count() as u64;
+        if found < rows {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidData,
+                format!("{} has {found} rows, the checkpoint expects {rows}", path.display()),
+            ));
+        }
+        Ok(())
+    }
+
     /// Reopens `path` to continue a run: checks the header, keeps the first `rows` data rows
     /// (dropping any written after the checkpoint being resumed), and appends from there.
     pub fn resume(path: &Path, header: &[&str], rows: u64) -> io::Result<Self> {
-        let text = std::fs::read_to_string(path)?;
+        let text = crate::read_text(path)?;
         let mut lines = text.lines();
         let want = header.join(",");
         if lines.next() != Some(want.as_str()) {

@@ -150,6 +150,52 @@ impl RunDir {
     }
 }
 
+/// The largest text file (config, CSV, JSON, actions) any command reads [bytes].
+pub const MAX_TEXT_BYTES: u64 = 1 << 30;
+
+/// Reads the regular file `path` whole, if it holds at most `max_bytes` bytes. A device (such
+/// as `/dev/zero`, which never ends), a FIFO, a directory, or a larger file is an error before
+/// anything is read, so no input can make a command read forever or run out of memory.
+pub fn read_bounded(path: &Path, max_bytes: u64) -> io::Result<Vec<u8>> {
+    use std::io::Read;
+    // `metadata` first: opening a FIFO to read would block until something writes to it.
+    let kind = fs::metadata(path)?.file_type();
+    if !kind.is_file() {
+        let what = if kind.is_dir() { "a directory" } else { "not a regular file (a device, FIFO or socket)" };
+        return Err(io::Error::new(io::ErrorKind::InvalidInput, format!("{} is {what}", path.display())));
+    }
+    let file = fs::File::open(path)?;
+    let len = file.metadata()?.len();
+    if len > max_bytes {
+        return Err(io::Error::new(
+            io::ErrorKind::InvalidInput,
+            format!("{} holds {len} bytes, more than the {max_bytes} this reads", path.display()),
+        ));
+    }
+    let mut bytes = Vec::with_capacity(len as usize);
+    file.take(max_bytes).read_to_end(&mut bytes)?;
+    Ok(bytes)
+}
+
+/// [`read_bounded`] to [`MAX_TEXT_BYTES`], as UTF-8 text.
+pub fn read_text(path: &Path) -> io::Result<String> {
+    String::from_utf8(read_bounded(path, MAX_TEXT_BYTES)?)
+        .map_err(|_| io::Error::new(io::ErrorKind::InvalidData, format!("{} is not UTF-8 text", path.display())))
+}
+
+/// Memory the kernel says is available for a new allocation [bytes] (`MemAvailable` of
+/// `/proc/meminfo`); `None` where that is not known.
+pub fn available_memory() -> Option<u64> {
+    let m = fs::read_to_string("/proc/meminfo").ok()?;
+    m.lines().find_map(|l| l.strip_prefix("MemAvailable:")?.trim().trim_end_matches("kB").trim().parse::<u64>().ok()).map(|kb| kb * 1024)
+}
+
+/// The largest checkpoint a command reads [bytes]: the memory available now, whose whole
+/// file must fit beside what is decoded from it.
+pub fn max_checkpoint_bytes() -> u64 {
+    available_memory().map_or(u64::MAX, |b| b / 2)
+}
+
 /// Writes `bytes` to `path` through `<path>.<pid>.tmp`, synced to disk, and a rename; the
 /// temporary file is removed when writing fails (a full disk leaves nothing behind).
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> io::Result<()> {

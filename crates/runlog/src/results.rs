@@ -47,7 +47,7 @@ pub struct RunSummary {
 impl RunSummary {
     /// Reads a `summary.json`.
     pub fn read(path: &Path) -> Result<RunSummary, String> {
-        let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+        let text = crate::read_text(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
         serde_json::from_str(&text).map_err(|e| format!("{}: {e}", path.display()))
     }
 }
@@ -70,7 +70,7 @@ pub struct Curve {
 
 /// Reads a `progress.csv` in our schema or the paper's (see [`parse_curve`]).
 pub fn read_curve(path: &Path) -> Result<Curve, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let text = crate::read_text(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     parse_curve(&text, &path.display().to_string())
 }
 
@@ -90,7 +90,11 @@ pub fn parse_curve(text: &str, name: &str) -> Result<Curve, String> {
             let cell = f.get(i).ok_or_else(|| format!("{name} row {} is short", k + 1))?;
             if cell.is_empty() { Ok(f64::NAN) } else { cell.parse().map_err(|_| format!("{name} row {}: `{cell}` is not a number", k + 1)) }
         };
-        c.steps.push(num(si)?);
+        let steps = num(si)?;
+        if !(steps.is_finite() && steps >= 0.0) {
+            return Err(format!("{name} row {}: total_steps `{}` must be a finite number ≥ 0", k + 1, f[si]));
+        }
+        c.steps.push(steps);
         c.reward.push(num(ri)?);
         c.success.push(num(ci)?);
         c.updates.push(ui.map_or(Ok(f64::NAN), num)?);

@@ -22,6 +22,28 @@ pub fn check_new_file(flag: &str, path: &std::path::Path) -> Result<(), CliError
     Ok(())
 }
 
+/// Writes the new file `path` ([`check_new_file`] first) through `write` into
+/// `<path>.<pid>.tmp`, renamed to `path` once `write` succeeds; on any failure (a full disk, a
+/// bad input row) the temporary file is removed, so nothing half-written blocks a rerun.
+pub fn write_new_file<T>(
+    flag: &str,
+    path: &std::path::Path,
+    write: impl FnOnce(&std::path::Path) -> Result<T, CliError>,
+) -> Result<T, CliError> {
+    check_new_file(flag, path)?;
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(format!(".{}.tmp", std::process::id()));
+    let tmp = std::path::PathBuf::from(tmp);
+    let result = write(&tmp).and_then(|v| {
+        std::fs::rename(&tmp, path).map_err(|e| CliError::runtime(format!("cannot write {}: {e}", path.display())))?;
+        Ok(v)
+    });
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result
+}
+
 /// Parses `A..B` (inclusive, as in "seeds 1000..1019"), `A..=B`, or a single seed.
 pub fn parse_seeds(text: &str) -> Result<std::ops::RangeInclusive<u64>, CliError> {
     let bad = || CliError::input(format!("--seeds expects A..B (inclusive) or a single seed, got `{text}`"));

@@ -72,7 +72,7 @@ pub fn maps(a: MapsArgs) -> Result<(), CliError> {
 pub fn trace(a: TraceArgs) -> Result<(), CliError> {
     let mut env = drive_env(&a.env, &a.set)?;
     let text =
-        std::fs::read_to_string(&a.actions).map_err(|e| CliError::input(format!("cannot read --actions {}: {e}", a.actions.display())))?;
+        crest_runlog::read_text(&a.actions).map_err(|e| CliError::input(format!("cannot read --actions {}: {e}", a.actions.display())))?;
     let actions = parse_actions(&text).map_err(|e| CliError::input(format!("--actions {}: {e}", a.actions.display())))?;
     crate::cmd::check_new_file("--out", &a.out)?;
     check_scenarios(&env, &a.env, &format!("--seed {}", a.seed), a.seed, a.seed)?;
@@ -80,9 +80,6 @@ pub fn trace(a: TraceArgs) -> Result<(), CliError> {
     env.reset(Some(a.seed), &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
     let mut header = vec!["step", "x", "y", "heading", "speed_km_h", "reward", "terminated", "truncated"];
     header.extend(Event::ALL.iter().map(|e| e.name()));
-    let mut w = crest_runlog::CsvWriter::create(&a.out, &header).map_err(|e| CliError::runtime(format!("{}: {e}", a.out.display())))?;
-    let write =
-        |w: &mut crest_runlog::CsvWriter, cells: &[Cell]| w.row(cells).map_err(|e| CliError::runtime(format!("{}: {e}", a.out.display())));
     let ego_row = |env: &DriveEnv, step: u64, s: Option<crest_env::Step>| -> Vec<Cell> {
         let v = env.ego().expect("reset builds a world");
         let p = v.position();
@@ -93,15 +90,19 @@ pub fn trace(a: TraceArgs) -> Result<(), CliError> {
         row.extend(Event::ALL.iter().map(|e| s.map(|s| s.info.events.contains(*e)).into()));
         row
     };
-    write(&mut w, &ego_row(&env, 0, None))?;
-    for (k, act) in actions.iter().enumerate() {
-        let s = env.step(act, &mut obs).map_err(|e| CliError::input(format!("--actions row {}: {e}", k + 1)))?;
-        write(&mut w, &ego_row(&env, k as u64 + 1, Some(s)))?;
-        if s.done() {
-            break;
+    crate::cmd::common::write_new_file("--out", &a.out, |tmp| {
+        let io = |e: std::io::Error| CliError::runtime(format!("{}: {e}", a.out.display()));
+        let mut w = crest_runlog::CsvWriter::create(tmp, &header).map_err(io)?;
+        w.row(&ego_row(&env, 0, None)).map_err(io)?;
+        for (k, act) in actions.iter().enumerate() {
+            let s = env.step(act, &mut obs).map_err(|e| CliError::input(format!("--actions row {}: {e}", k + 1)))?;
+            w.row(&ego_row(&env, k as u64 + 1, Some(s))).map_err(io)?;
+            if s.done() {
+                break;
+            }
         }
-    }
-    Ok(())
+        Ok(())
+    })
 }
 
 /// Reads a CSV with a `steering,throttle` header into actions.

@@ -60,7 +60,8 @@ struct EpisodeScore {
 pub fn load_checkpoint(dir: &Path, checkpoint: Option<&Path>) -> Result<(RunPlan, TensorMap, PathBuf), CliError> {
     let plan = crate::resolve::from_file(&dir.join("config.toml"))?;
     let ckpt = checkpoint.map_or_else(|| dir.join("checkpoints/final.safetensors"), Path::to_path_buf);
-    let bytes = std::fs::read(&ckpt).map_err(|e| CliError::input(format!("cannot read checkpoint {}: {e}", ckpt.display())))?;
+    let bytes = crest_runlog::read_bounded(&ckpt, crest_runlog::max_checkpoint_bytes())
+        .map_err(|e| CliError::input(format!("cannot read checkpoint {}: {e}", ckpt.display())))?;
     let (map, meta) = crest_nn::checkpoint::decode_with(&bytes).map_err(|e| CliError::input(format!("{}: {e}", ckpt.display())))?;
     crate::resolve::check_unchanged(&dir.join("config.toml"), &plan, &meta, &ckpt)?;
     if let Some((name, _)) = map.iter().find(|(n, t)| {

@@ -15,10 +15,14 @@ pub const EXPORT_SCRIPT: &str = "python/runtime/export_scenario.py";
 
 /// `crest-rl fidelity`.
 pub fn run(a: FidelityArgs) -> Result<(), CliError> {
-    let seeds: Vec<u64> = parse_seeds(&a.seeds)?.collect();
+    let range = parse_seeds(&a.seeds)?;
     if a.steps == 0 {
         return Err(CliError::input("--steps must be positive"));
     }
+    // The scenarios MetaDrive can export: checked here, not by a traceback of the exporter.
+    let env = crate::cmd::common::drive_env(crest_fidelity::ENV_ID, &[])?;
+    crate::cmd::common::check_scenarios(&env, crest_fidelity::ENV_ID, &format!("--seeds {}", a.seeds), *range.start(), *range.end())?;
+    let seeds: Vec<u64> = range.collect();
     crate::cmd::check_new_file("--out", &a.out)?;
     let mut export = |r: &ExportRequest| run_exporter(r).map_err(|e| FidelityError::Exporter(e.message));
     let report = crest_fidelity::study::run(&seeds, a.steps as usize, &mut export, &mut |line| eprintln!("fidelity: {line}"))

@@ -274,9 +274,28 @@ pub fn run(a: PlotArgs) -> Result<(), CliError> {
         let curve = read_curve(&file).map_err(CliError::input)?;
         groups.entry(label.clone()).or_insert_with(|| Group { label, curves: vec![], reference }).curves.push(curve);
     }
-    std::fs::create_dir_all(&a.out).map_err(|e| CliError::input(format!("cannot create --out {}: {e}", a.out.display())))?;
     let groups: Vec<Group> = groups.into_values().collect();
-    let names = write_figures(&a.out, "curves", &figures(&groups, &a.title))?;
+    let figs = figures(&groups, &a.title);
+    // A new folder is written beside its final name and renamed once whole, so a failed plot
+    // (a full disk) leaves no empty or half-filled folder behind.
+    let names = if a.out.exists() {
+        write_figures(&a.out, "curves", &figs)?
+    } else {
+        let mut tmp = a.out.as_os_str().to_owned();
+        tmp.push(format!(".{}.tmp", std::process::id()));
+        let tmp = PathBuf::from(tmp);
+        let written = std::fs::create_dir_all(&tmp)
+            .map_err(|e| CliError::input(format!("cannot create --out {}: {e}", a.out.display())))
+            .and_then(|_| write_figures(&tmp, "curves", &figs))
+            .and_then(|names| {
+                std::fs::rename(&tmp, &a.out).map_err(|e| CliError::runtime(format!("cannot write {}: {e}", a.out.display())))?;
+                Ok(names)
+            });
+        if written.is_err() {
+            let _ = std::fs::remove_dir_all(&tmp);
+        }
+        written?
+    };
     println!("wrote {} in {}", names.join(", "), a.out.display());
     Ok(())
 }

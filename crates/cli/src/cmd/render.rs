@@ -62,6 +62,9 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
     if a.long_side == 0 || a.frame_every == 0 {
         return Err(CliError::input("--long-side and --frame-every must be positive"));
     }
+    if a.long_side > crest_viz::canvas::MAX_SIDE {
+        return Err(CliError::input(format!("--long-side must be at most {} [px], got {}", crest_viz::canvas::MAX_SIDE, a.long_side)));
+    }
     if a.run.is_some() && !a.episode {
         return Err(CliError::input("--run drives an --episode (a .gif); a picture of the first frame needs no policy"));
     }
@@ -104,7 +107,9 @@ pub fn run(a: RenderArgs) -> Result<(), CliError> {
         };
         animate(&mut env, &mut obs, &mut driver, &a, &opts)?
     };
-    std::fs::write(&a.out, bytes).map_err(|e| CliError::runtime(format!("cannot write {}: {e}", a.out.display())))
+    crate::cmd::common::write_new_file("--out", &a.out, |tmp| {
+        std::fs::write(tmp, bytes).map_err(|e| CliError::runtime(format!("cannot write {}: {e}", a.out.display())))
+    })
 }
 
 /// One episode as a GIF, a frame every `a.frame_every` steps, each with the overlay.

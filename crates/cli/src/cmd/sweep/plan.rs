@@ -272,7 +272,7 @@ impl SweepPlan {
     /// Reads `OUT/sweep.toml`.
     pub fn load(dir: &Path) -> Result<SweepPlan, CliError> {
         let path = dir.join("sweep.toml");
-        let text = std::fs::read_to_string(&path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
+        let text = crest_runlog::read_text(&path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
         let plan: SweepPlan = toml::from_str(&text).map_err(|e| {
             CliError::input(format!("{}: {}", path.display(), e.to_string().split_whitespace().collect::<Vec<_>>().join(" ")))
         })?;
@@ -394,7 +394,7 @@ struct SweepRequest {
 pub(super) fn plan_from_args(a: &SweepArgs) -> Result<SweepPlan, CliError> {
     let mut req = match &a.file {
         Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|e| CliError::input(format!("cannot read --file {}: {e}", p.display())))?;
+            let text = crest_runlog::read_text(p).map_err(|e| CliError::input(format!("cannot read --file {}: {e}", p.display())))?;
             toml::from_str::<SweepRequest>(&text).map_err(|e| {
                 CliError::input(format!("--file {}: {}", p.display(), e.to_string().split_whitespace().collect::<Vec<_>>().join(" ")))
             })?

@@ -33,9 +33,23 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
                 return Err(CliError::input(format!("{} holds a finished run (summary.json exists)", dir.display())));
             }
             let (step, path) = latest_checkpoint(dir)?;
-            let bytes = std::fs::read(&path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
+            let bytes = crest_runlog::read_bounded(&path, crest_runlog::max_checkpoint_bytes())
+                .map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
             let (map, meta) = checkpoint::decode_with(&bytes).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
             crate::resolve::check_unchanged(&dir.join("config.toml"), &plan, &meta, &path)?;
+            let rows =
+                bookkeeping::logged_rows(&map).map_err(|e| CliError::input(format!("{}: not a resume checkpoint: {e}", path.display())))?;
+            if rows.step != step {
+                return Err(CliError::input(format!(
+                    "{} holds step {}, not the step {step} its name says; restore its name to resume",
+                    path.display(),
+                    rows.step
+                )));
+            }
+            // All three logs must be whole before any is cut back to the checkpoint's rows.
+            for (name, n) in [("progress.csv", rows.progress), ("episodes.csv", rows.episodes), ("eval.csv", rows.eval)] {
+                CsvWriter::check_rows(&dir.join(name), n).map_err(|e| CliError::input(format!("cannot resume {}: {e}", dir.display())))?;
+            }
             notes.push(format!("resuming {} from step {step}", dir.display()));
             (plan, Some((locked, map)))
         }
@@ -44,7 +58,8 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
     let init = match &a.load {
         None => None,
         Some(p) => {
-            let bytes = std::fs::read(p).map_err(|e| CliError::input(format!("cannot read --load {}: {e}", p.display())))?;
+            let bytes = crest_runlog::read_bounded(p, crest_runlog::max_checkpoint_bytes())
+                .map_err(|e| CliError::input(format!("cannot read --load {}: {e}", p.display())))?;
             Some(checkpoint::decode(&bytes).map_err(|e| CliError::input(format!("--load {}: {e}", p.display())))?)
         }
     };
@@ -86,10 +101,6 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         Some((locked, map)) => {
             let dir = locked.clone();
             let rows = bookkeeping::logged_rows(map).map_err(|e| CliError::input(format!("not a resume checkpoint: {e}")))?;
-            // All three logs must be there before any is cut back to the checkpoint's rows.
-            if let Some(missing) = ["progress.csv", "episodes.csv", "eval.csv"].into_iter().find(|f| !dir.file(f).is_file()) {
-                return Err(CliError::input(format!("cannot resume {}: it has no {missing}", dir.path().display())));
-            }
             let reopen = |name: &str, header: &[&str], n: u64| {
                 CsvWriter::resume(&dir.file(name), header, n).map_err(|e| CliError::input(format!("cannot resume {name}: {e}")))
             };
@@ -219,14 +230,11 @@ fn check_memory(plan: &RunPlan, obs_dim: usize, act_dim: usize) -> Result<(), Cl
         }
     };
     let need = (rows as u128) * (width as u128) * 4;
-    let available = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
-        m.lines().find_map(|l| l.strip_prefix("MemAvailable:").and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u128>().ok()))
-    });
-    match available {
-        Some(kb) if need > kb * 1024 => Err(CliError::input(format!(
+    match crest_runlog::available_memory() {
+        Some(bytes) if need > bytes as u128 => Err(CliError::input(format!(
             "the {what} needs {:.1} GB, more than the {:.1} GB of memory available",
             need as f64 / 1e9,
-            (kb * 1024) as f64 / 1e9
+            bytes as f64 / 1e9
         ))),
         _ => Ok(()),
     }
