@@ -18,7 +18,6 @@ use crest_coreset::weights::WeightMode;
 use crest_coreset::{SelectConfig, Selector};
 use crest_env::drive::DriveEnv;
 use crest_env::{BoxSpace, Env, EnvError, Info, Step, VecEnv};
-use std::sync::{Arc, Mutex};
 use numpy::{
     PyArray1, PyArray3, PyArrayMethods, PyReadonlyArray1, PyReadonlyArray2, PyReadwriteArray1, PyReadwriteArray2, PyUntypedArrayMethods,
 };
@@ -26,6 +25,7 @@ use pyo3::exceptions::{PyKeyError, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rand::SeedableRng;
+use std::sync::{Arc, Mutex};
 
 /// The most copies one vector env holds (as `loop.num_envs` in the CLI).
 const MAX_ENVS: usize = 1024;
@@ -189,11 +189,22 @@ fn batch_infos<'py>(py: Python<'py>, n: usize, items: &[(usize, Info)]) -> PyRes
     Ok(d)
 }
 
-/// `[start_seed, start_seed + num_scenarios)` of a driving env, `None` for other envs.
+/// The longest `map_config.exit_length` [m] the Python API takes. crest-env checks only its
+/// lower bound, and the lane grid of a map grows with it: 1e8 m took 4 s, 1e12 m asked for
+/// 12 TB and aborted the interpreter, 1e20 m panicked (fuzz finding, issue 27). MetaDrive's
+/// default is 50 m.
+const MAX_EXIT_LENGTH: f64 = 100_000.0;
+
+/// `[start_seed, start_seed + num_scenarios)` of a driving env, `None` for other envs; also
+/// refuses the configs that crest-env takes but cannot build (see [`MAX_EXIT_LENGTH`]).
 fn scenario_range(id: &str, kwargs: &[(String, String)]) -> Result<Option<(u64, u64)>, EnvError> {
     let Some(cfg) = crest_env::drive::DriveConfig::preset(id) else { return Ok(None) };
     let cfg = cfg.with_overrides(kwargs.iter().map(|(k, v)| (k.as_str(), v.as_str())))?;
-    Ok(Some((cfg.start_seed, cfg.start_seed + cfg.num_scenarios)))
+    let exit = cfg.map_config.exit_length;
+    if !(exit <= MAX_EXIT_LENGTH) {
+        return Err(EnvError::Config(format!("map_config.exit_length must be at most {MAX_EXIT_LENGTH} m, got {exit}")));
+    }
+    Ok(Some((cfg.start_seed, cfg.start_seed.saturating_add(cfg.num_scenarios))))
 }
 
 /// Gymnasium's `(obs, reward, terminated, truncated, info)`.
@@ -446,7 +457,13 @@ impl NativeVecEnv {
     /// Resets copy `i` with `seeds[i]` (`None`: continues its own RNG stream) where `mask` is
     /// `None` or `mask[i]`, and writes every copy's current observation into `obs` `[n × obs_dim]`.
     #[pyo3(signature = (seeds, obs, mask=None))]
-    fn reset(&mut self, py: Python<'_>, seeds: Vec<Option<u64>>, mut obs: PyReadwriteArray2<'_, f32>, mask: Option<Vec<bool>>) -> PyResult<()> {
+    fn reset(
+        &mut self,
+        py: Python<'_>,
+        seeds: Vec<Option<u64>>,
+        mut obs: PyReadwriteArray2<'_, f32>,
+        mask: Option<Vec<bool>>,
+    ) -> PyResult<()> {
         let (n, d) = (self.venv.len(), self.venv.obs_dim());
         if seeds.len() != n || mask.as_ref().is_some_and(|m| m.len() != n) {
             return Err(PyValueError::new_err(format!("reset needs {n} seeds and a mask of {n}")));
@@ -490,7 +507,12 @@ impl NativeVecEnv {
         }
         let a = actions.as_slice().map_err(|e| PyValueError::new_err(format!("actions: {e}")))?;
         if let Some(j) = a.iter().position(|v| !v.is_finite()) {
-            return Err(PyValueError::new_err(format!("invalid action: actions[{}, {}] is {} (actions must be finite)", j / k, j % k, a[j])));
+            return Err(PyValueError::new_err(format!(
+                "invalid action: actions[{}, {}] is {} (actions must be finite)",
+                j / k,
+                j % k,
+                a[j]
+            )));
         }
         if let Some(i) = self.ended.iter().position(|&e| e) {
             return Err(PyValueError::new_err(format!(

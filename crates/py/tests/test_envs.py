@@ -189,3 +189,37 @@ def test_an_action_must_have_exactly_the_action_space_shape_and_be_finite():
     # Lists, int arrays, float64 and strided arrays are converted; out-of-box values are clipped.
     for good in [[0.0, 1.0], np.array([0, 1]), np.array([0.0, 1.0]), np.array([[0.0, 9.0, 1.0]])[0, ::2], np.array([-5.0, 5.0])]:
         assert env.step(good)[0].shape == env.observation_space.shape
+
+
+def test_a_0_d_action_is_refused_for_a_1_d_action_space():
+    # Fuzz finding (issue 27): np.ascontiguousarray made a 0-d float64 action shape (1,), so
+    # Pendulum took `np.array(0.5)` and `0.5` for its (1,) box.
+    env = gym.make("crest_rl/Pendulum-v1").unwrapped
+    env.reset(seed=0)
+    for bad in [np.array(0.5), 0.5, np.float64(0.5), np.array(0.5, np.float32)]:
+        with pytest.raises(ValueError, match=r"action must have shape \(1,\), got \(\)"):
+            env.step(bad)
+    assert env.step(np.array([0.5]))[0].shape == (3,)
+
+
+def test_a_map_too_long_to_build_is_a_value_error_not_an_abort():
+    # Fuzz finding (issue 27): map_config.exit_length=1e12 made reset() allocate 12 TB and abort
+    # the interpreter (1e20: a Rust panic). In a subprocess, so that a regression fails this
+    # test instead of killing the run.
+    code = (
+        "import crest_rl\n"
+        "for v in (1e12, 1e20, 1e300):\n"
+        "    try:\n"
+        "        crest_rl.CrestEnv('MetaDrive-Tut-Hard-v0', map_config={'exit_length': v}).reset(seed=1000)\n"
+        "    except ValueError as e:\n"
+        "        assert 'map_config.exit_length must be at most 100000 m' in str(e), e\n"
+        "    else:\n"
+        "        raise SystemExit('accepted %r' % v)\n"
+        "crest_rl.CrestVectorEnv('MetaDrive-Tut-Hard-v0', num_envs=2, map_config={'exit_length': 1e5}).reset(seed=1000)\n"
+        "try:\n"
+        "    crest_rl.CrestVectorEnv('MetaDrive-Tut-Hard-v0', num_envs=2, map_config={'exit_length': 1e12})\n"
+        "except ValueError:\n"
+        "    print('ok')\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", (out.returncode, out.stdout, out.stderr[-2000:])

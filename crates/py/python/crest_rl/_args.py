@@ -83,8 +83,11 @@ def actions(name, value, shape):
             raise ValueError(f"{name} must be an array of shape {shape} of real numbers: {e}") from None
         if a.dtype.kind not in "iuf":
             raise ValueError(f"{name} must hold real numbers (int or float), got dtype {a.dtype}")
+        if a.shape != shape:
+            raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+        # astype keeps a 0-d array 0-d (np.ascontiguousarray made it (1,): fuzz finding).
         with np.errstate(over="ignore", invalid="ignore"):
-            a = np.ascontiguousarray(a, dtype=np.float32)
+            a = a.astype(np.float32, order="C")
     if a.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
     return a
