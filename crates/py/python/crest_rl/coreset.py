@@ -19,10 +19,12 @@ def facility_location(X, k, metric="euclidean", sparse_k=None, optimizer="lazy",
     (with ``epsilon``; ``seed`` seeds its sampling).
 
     Returns ``(indices, weights, gains)``: the ``k`` distinct selected rows in selection order,
-    each one's weight (the number of rows it is the most similar selected row to, as CREST: they
-    sum to n when dense; a sparse row with none of the selected among its K neighbours counts
-    for none; ``weights=False`` gives ones, ``weights="mean_one"`` normalises to mean 1) and its
-    marginal gain.
+    each one's weight (the number of rows it is the most similar selected row to, ties to the
+    earliest selected, as CREST; a row with no positive similarity to the selected, e.g. in
+    sparse mode none of them among its K neighbours, counts for none; an empty count becomes 1,
+    so the raw weights are integers ≥ 1 summing to at most n + k, and to n when every row counts
+    and no cluster is empty; ``weights=False`` gives ones, ``weights="mean_one"`` normalises to
+    mean 1) and its marginal gain (≥ 0).
 
     Arguments are checked first; a bad one is a ``ValueError`` naming it: ``X`` not a 2-D float32
     array with 1 ≤ n ≤ 20000 rows, d ≥ 1 columns and finite values; ``k`` not an int in [1, n];
