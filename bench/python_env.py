@@ -4,7 +4,7 @@ MetaDrive 0.4.3, in one command (issue 13 §4). Not a test; run it on a quiet ma
     .venv/bin/python bench/python_env.py [--steps 20000] [--json]
 
 Each figure is env steps per second over `--steps` steps (the vector env's: steps of all its
-copies), with actions drawn beforehand (uniform in the action box, throttle forward-biased so
+copies; Gymnasium's default NextStep autoreset), with actions drawn beforehand (uniform in the action box, throttle forward-biased so
 episodes last), resets included, after `--warmup` untimed steps (the steady state of a long run:
 the 20 Tut-Hard maps are built once per process, on first use). The vector env runs on `--threads` Rust threads
 (RAYON_NUM_THREADS, set before crest_rl is imported). Real MetaDrive runs in a subprocess (it
@@ -47,7 +47,7 @@ def single(steps, warmup):
 
     env = gym.make("crest_rl/MetaDrive-Tut-Hard-v0").unwrapped  # no checker wrappers: the raw loop
     acts = actions(steps, 1)[:, 0]
-    env.reset(seed=0)
+    env.reset(seed=1000)  # a seed of Tut-Hard's scenario range [1000, 1020)
     for k in range(warmup):
         _, _, te, tr, _ = env.step(acts[k % steps])
         if te or tr:
@@ -60,13 +60,17 @@ def single(steps, warmup):
     return steps / (time.perf_counter() - t)
 
 
-def vector(n, steps, warmup):
+def vector(n, steps, warmup, copy=True):
+    import numpy as np
+
     import crest_rl
 
-    venv = crest_rl.CrestVectorEnv("MetaDrive-Tut-Hard-v0", num_envs=n)
+    venv = crest_rl.CrestVectorEnv("MetaDrive-Tut-Hard-v0", num_envs=n, copy=copy)
     iters = max(1, steps // n)
     acts = actions(iters, n)
-    venv.reset(seed=0)
+    # Seeds s + i must lie in the scenario range (20 seeds): unseeded copies draw from np_random.
+    venv.np_random = np.random.default_rng(0)
+    venv.reset()
     for k in range(max(1, warmup // n)):
         venv.step(acts[k % iters])
     t = time.perf_counter()
@@ -108,6 +112,8 @@ def main():
     rows = [("single env.step loop (clone)", single(a.steps, a.warmup))]
     for n in (8, 64, 256):
         rows.append((f"vector env, {n} envs, {a.threads} threads (clone)", vector(n, a.steps * 4, a.warmup)))
+        if n == 64:
+            rows.append((f"vector env, {n} envs, {a.threads} threads, copy=False", vector(n, a.steps * 4, a.warmup, copy=False)))
     if a.metadrive_steps > 0:
         out = subprocess.run([sys.executable, "-c", METADRIVE, str(a.metadrive_steps)], capture_output=True, text=True, check=True)
         rows.append(("single env.step loop (MetaDrive 0.4.3)", float(out.stdout.strip().splitlines()[-1])))
