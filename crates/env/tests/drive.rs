@@ -273,6 +273,7 @@ fn horizon_truncates_or_terminates_as_configured() {
     };
     assert_eq!(run(HorizonAs::Truncated), (false, true));
     assert_eq!(run(HorizonAs::Terminated), (true, false));
+    assert_eq!(run(HorizonAs::Both), (true, true));
     assert_eq!(make("MetaDrive-Tut-Hard-v0").unwrap().max_episode_steps(), 1000);
     assert_eq!(make("MetaDrive-Tut-Easy-v0").unwrap().max_episode_steps(), 200);
 }

@@ -195,6 +195,9 @@ pub enum HorizonAs {
     Terminated,
     /// md-0.4.3: the horizon sets `truncated`, not `terminated`.
     Truncated,
+    /// md-0.4.3 with `truncate_as_terminate=True`: the horizon sets both flags
+    /// (`MetaDriveEnv.done_function` and `BaseEnv._get_step_return`).
+    Both,
 }
 
 impl Leaf for HorizonAs {
@@ -202,7 +205,8 @@ impl Leaf for HorizonAs {
         match v.trim().trim_matches('"') {
             "terminated" => Ok(Self::Terminated),
             "truncated" => Ok(Self::Truncated),
-            o => Err(format!("expected terminated or truncated, got `{o}`")),
+            "both" => Ok(Self::Both),
+            o => Err(format!("expected terminated, truncated or both, got `{o}`")),
         }
     }
 }
@@ -280,8 +284,8 @@ metadrive_keys! {
     /// plus `horizon_as`.
     ///
     /// `environment_num` (≤ 0.4.1.x) is accepted as an alias of `num_scenarios`, the top-level
-    /// `lane_width` / `lane_num` as aliases of `map_config.*`, and `truncate_as_terminate=true`
-    /// (0.4.3) as `horizon_as=terminated`.
+    /// `lane_width` / `lane_num` as aliases of `map_config.*`, and `truncate_as_terminate` (0.4.3)
+    /// as `horizon_as=both` (true) or `horizon_as=truncated` (false).
     pub struct DriveConfig {
         /// Number of scenarios: seeds `[start_seed, start_seed + num_scenarios)` [count].
         #[serde(alias = "environment_num")]
@@ -290,7 +294,8 @@ metadrive_keys! {
         start_seed: u64 = 0,
         /// Episode step limit [env steps of 0.1 s]; `None` = no limit (md-0.4.3 default).
         horizon: Option<usize> = None,
-        /// Whether the horizon terminates (0.4.1.2) or truncates (0.4.3) the episode.
+        /// Whether the horizon terminates (0.4.1.2), truncates (0.4.3) or both (0.4.3 with
+        /// `truncate_as_terminate`).
         horizon_as: HorizonAs = HorizonAs::Truncated,
         /// Block count or block string after the first block.
         map: MapArg = MapArg::Blocks(3),
@@ -440,7 +445,7 @@ impl DriveConfig {
             "crest_seed_exact_map" => self.set_dotted(SEED_EXACT_KEY, value),
             "lane_width" | "lane_num" | "exit_length" => self.set_dotted(&format!("map_config.{key}"), value),
             "truncate_as_terminate" => <bool as Leaf>::parse(value).map(|t| {
-                self.horizon_as = if t { HorizonAs::Terminated } else { HorizonAs::Truncated };
+                self.horizon_as = if t { HorizonAs::Both } else { HorizonAs::Truncated };
             }),
             _ => self.set_dotted(key, value),
         };
@@ -661,7 +666,10 @@ mod tests {
         c.set("use_lateral_reward", "True").unwrap();
         assert_eq!((c.num_scenarios, c.vehicle_config.lidar.num_lasers, c.horizon), (20, 120, Some(500)));
         assert_eq!((c.map.clone(), c.map_config.lane_width, c.traffic_mode), (MapArg::Sequence("SCX".into()), 4.0, TrafficMode::Respawn));
-        assert_eq!(c.horizon_as, HorizonAs::Terminated);
+        // MetaDrive 0.4.3's truncate_as_terminate sets both flags at the horizon.
+        assert_eq!(c.horizon_as, HorizonAs::Both);
+        c.set("truncate_as_terminate", "false").unwrap();
+        assert_eq!(c.horizon_as, HorizonAs::Truncated);
         assert!(c.use_lateral_reward);
         c.set("map", "5").unwrap();
         c.set("horizon", "none").unwrap();

@@ -94,8 +94,8 @@ pub fn cost(events: EventSet, cfg: &DriveConfig) -> f64 {
 
 /// `(terminated, truncated)` of a step with these events (#events-and-termination). `MaxStep`
 /// terminates under [`HorizonAs::Terminated`] (md-0.4.1.2) and truncates under
-/// [`HorizonAs::Truncated`] (md-0.4.3); both flags can be set when an episode fails on its last
-/// step.
+/// [`HorizonAs::Truncated`] (md-0.4.3), and sets both under [`HorizonAs::Both`] (md-0.4.3 with
+/// `truncate_as_terminate`); both flags can also be set when an episode fails on its last step.
 pub fn done(events: EventSet, cfg: &DriveConfig) -> (bool, bool) {
     let mut terminated = events.contains(Event::ArriveDest)
         || (events.contains(Event::OutOfRoad) && cfg.out_of_road_done)
@@ -107,6 +107,7 @@ pub fn done(events: EventSet, cfg: &DriveConfig) -> (bool, bool) {
         match cfg.horizon_as {
             HorizonAs::Terminated => terminated = true,
             HorizonAs::Truncated => truncated = true,
+            HorizonAs::Both => (terminated, truncated) = (true, true),
         }
     }
     (terminated, truncated)
@@ -200,6 +201,9 @@ mod tests {
         assert_eq!(done(ev(&[Event::MaxStep]), &c), (false, true));
         let old = DriveConfig { horizon_as: HorizonAs::Terminated, ..c.clone() };
         assert_eq!(done(ev(&[Event::MaxStep]), &old), (true, false));
+        // 0.4.3 with truncate_as_terminate: both (metadrive_env.py done_function, base_env.py _get_step_return).
+        let both = DriveConfig { horizon_as: HorizonAs::Both, ..c.clone() };
+        assert_eq!(done(ev(&[Event::MaxStep]), &both), (true, true));
         assert_eq!(done(ev(&[Event::MaxStep, Event::OutOfRoad]), &c), (true, true));
     }
 }

@@ -106,7 +106,6 @@ class MetaDriveEnv(gymnasium.Env):
         self.action_space = self._env.action_space
         self.start_seed = self.start_index = int(final["start_seed"])
         self.num_scenarios = self.env_num = int(final["num_scenarios"])
-        self._truncate_as_terminate = bool(final["truncate_as_terminate"])
         self._entropy = np.random.default_rng()
         self._current_seed = None
 
@@ -137,8 +136,6 @@ class MetaDriveEnv(gymnasium.Env):
             raise TypeError("a dict of actions is for MetaDrive's multi-agent envs; give one action")
         a = np.asarray(actions, dtype=np.float32).reshape(-1)
         obs, reward, terminated, truncated, info = self._env.step(a)
-        if self._truncate_as_terminate and info["max_step"]:
-            truncated = True  # 0.4.3 sets both; the clone's truncate_as_terminate only `terminated`
         clipped = [-1.0 if x < -1.0 else 1.0 if x > 1.0 else x for x in a.tolist()]
         info.update(_EXTRA_INFO)
         info["action"] = clipped
