@@ -401,6 +401,23 @@ fn eval_runs_a_trained_run_and_the_expert() {
     std::fs::write(&bad, b"nope").unwrap();
     let out = run(&["eval", "--run", d.to_str().unwrap(), "--checkpoint", bad.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(2));
+    // --action-noise: 0 is the deterministic evaluation; a draw is reproducible by its seed and
+    // moves the returns; out-of-range values are refused.
+    let per_episode = |extra: &[&str]| {
+        let o = bin().args(["eval", "--run", d.to_str().unwrap(), "--episodes", "3", "--json"]).args(extra).output().unwrap();
+        assert!(o.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["per_episode"].clone()
+    };
+    let plain = per_episode(&[]);
+    assert_eq!(per_episode(&["--action-noise", "0"]), plain);
+    let noisy = per_episode(&["--action-noise", "0.1", "--noise-seed", "3"]);
+    assert_ne!(noisy, plain);
+    assert_eq!(per_episode(&["--action-noise", "0.1", "--noise-seed", "3"]), noisy);
+    assert_ne!(per_episode(&["--action-noise", "0.1", "--noise-seed", "4"]), noisy);
+    for bad in ["-1", "nan", "2"] {
+        let o = run(&["eval", "--run", d.to_str().unwrap(), "--action-noise", bad]);
+        assert_eq!(o.status.code(), Some(2), "--action-noise {bad}");
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
 

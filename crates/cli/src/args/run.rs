@@ -26,6 +26,14 @@ pub struct EvalArgs {
     /// Print one JSON object (success_rate, mean_return, std_return, terminations).
     #[arg(long)]
     pub json: bool,
+    /// Standard deviation of Gaussian noise added to each action component before it is
+    /// stepped (then clipped to the action space) [action units]; 0 = deterministic. Measures how
+    /// far closed-loop outcomes move under perturbations far below any simulator difference.
+    #[arg(long, default_value_t = 0.0)]
+    pub action_noise: f64,
+    /// Seed of the action noise's generator (with --action-noise).
+    #[arg(long, default_value_t = 0)]
+    pub noise_seed: u64,
 }
 
 /// The flags that resolve a run's config (shared by `train` and `config`).

@@ -78,6 +78,10 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
     if a.episodes == Some(0) {
         return Err(CliError::input("--episodes must be positive"));
     }
+    if !(a.action_noise.is_finite() && (0.0..=1.0).contains(&a.action_noise)) {
+        return Err(CliError::input(format!("--action-noise must lie in [0, 1], got {}", a.action_noise)));
+    }
+    let mut noise = ActionNoise { sigma: a.action_noise as f32, rng: crest_algo::rng_stream(a.noise_seed, 0) };
     // A run being trained (or resumed) holds its directory's lock: evaluate it once it is done.
     let _lock = match &a.run {
         Some(dir) => Some(crest_runlog::ReadLock::acquire(dir).map_err(|e| CliError::input(e.to_string()))?),
@@ -107,9 +111,9 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
         let id = env.strip_prefix("metadrive:").unwrap_or(env);
         a.episodes.or_else(|| crest_env::drive::DriveConfig::preset(id).map(|c| c.num_scenarios as usize)).unwrap_or(20)
     };
-    let held = episodes(&env_id, &keys, &mut driver, count(&env_id), a.seed)?;
+    let held = episodes(&env_id, &keys, &mut driver, count(&env_id), a.seed, &mut noise)?;
     let training = match &train_env {
-        Some(t) => Some(episodes(t, &keys, &mut driver, count(t), 0)?),
+        Some(t) => Some(episodes(t, &keys, &mut driver, count(t), 0, &mut noise)?),
         None => None,
     };
     let describe = |s: &Scores| match scenarios(&s.env) {
@@ -147,9 +151,37 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
     Ok(())
 }
 
-/// Runs `n` deterministic episodes on `env_id`; episode `k` resets with seed `seed + k`, which a
-/// driving env maps into its scenario range.
-fn episodes(env_id: &str, keys: &[(&str, &str)], driver: &mut Driver, n: usize, seed: u64) -> Result<Scores, CliError> {
+/// Gaussian noise on evaluation actions (`--action-noise`), from its own seeded generator.
+struct ActionNoise {
+    /// Standard deviation [action units]; 0 draws nothing.
+    sigma: f32,
+    rng: rand_chacha::ChaCha8Rng,
+}
+
+impl ActionNoise {
+    /// Adds the noise to `act` and clips it to `[lo, hi]` per component.
+    fn apply(&mut self, act: &mut [f32], lo: &[f32], hi: &[f32]) {
+        use rand_distr::Distribution;
+        if self.sigma == 0.0 {
+            return;
+        }
+        let normal = rand_distr::Normal::new(0.0f32, self.sigma).expect("sigma is finite and non-negative");
+        for ((x, l), h) in act.iter_mut().zip(lo).zip(hi) {
+            *x = (*x + normal.sample(&mut self.rng)).clamp(*l, *h);
+        }
+    }
+}
+
+/// Runs `n` episodes on `env_id` (deterministic unless `noise` draws); episode `k` resets with
+/// seed `seed + k`, which a driving env maps into its scenario range.
+fn episodes(
+    env_id: &str,
+    keys: &[(&str, &str)],
+    driver: &mut Driver,
+    n: usize,
+    seed: u64,
+    noise: &mut ActionNoise,
+) -> Result<Scores, CliError> {
     let mut env = if crest_env::drive::DriveConfig::preset(env_id).is_some() {
         EvalEnv::Drive(Box::new(
             crest_env::drive::DriveEnv::from_id(env_id, keys.iter().copied()).map_err(|e| CliError::input(e.to_string()))?,
@@ -161,6 +193,7 @@ fn episodes(env_id: &str, keys: &[(&str, &str)], driver: &mut Driver, n: usize, 
     };
     let (d, k) = (env.get().observation_space().dim(), env.get().action_space().dim());
     let (mut obs, mut act) = (vec![0.0f32; d], vec![0.0f32; k]);
+    let (lo, hi) = (env.get().action_space().low.clone(), env.get().action_space().high.clone());
     let (mut returns, mut successes, mut reasons) = (Vec::new(), 0usize, BTreeMap::<String, usize>::new());
     let mut each = Vec::with_capacity(n);
     for ep in 0..n {
@@ -180,6 +213,7 @@ fn episodes(env_id: &str, keys: &[(&str, &str)], driver: &mut Driver, n: usize, 
                 }
                 (Driver::Expert(_), EvalEnv::Other(_)) => unreachable!("rejected above"),
             }
+            noise.apply(&mut act, &lo, &hi);
             let s = env.get().step(&act, &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
             ret += s.reward;
             steps += 1;
