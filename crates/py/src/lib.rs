@@ -13,9 +13,10 @@
 //! types and ranges before calling in (`crest_rl/_args.py`).
 
 use crest_coreset::facility::Optimizer;
+use crest_coreset::gram::KernelPath;
 use crest_coreset::similarity::Kernel;
 use crest_coreset::weights::WeightMode;
-use crest_coreset::{SelectConfig, Selector};
+use crest_coreset::{SelectConfig, Selector, Workspace};
 use crest_env::drive::DriveEnv;
 use crest_env::{BoxSpace, Env, EnvError, Info, Step, VecEnv};
 use numpy::{
@@ -608,9 +609,14 @@ fn facility_location(
     };
     let cfg = SelectConfig { kernel, sparse_k, optimizer, weights, selector: Selector::FacilityLocation };
     let data = x.as_slice().map_err(|e| PyValueError::new_err(format!("x must be C-contiguous: {e}")))?;
+    // crest-coreset's fused AVX-512 Gram kernel asserts `c.len() > …` where the last full 8 × 48
+    // tile needs exactly `c.len()`, so every n that is a multiple of 48 panicked (fuzz finding,
+    // issue 27; crates/coreset/src/gram.rs should say `>=`). AVX2 gives bit-identical results
+    // (gram.rs), so those n run there.
+    let mut ws = if n % 48 == 0 && KernelPath::detect() == KernelPath::Avx512 { Workspace::with_path(KernelPath::Avx2) } else { Workspace::new() };
     let sel = py.allow_threads(|| {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        crest_coreset::select(data, n, d, k, &cfg, &mut rng)
+        ws.select(data, n, d, k, &cfg, &mut rng)
     });
     let sel = sel.map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok((sel.indices, sel.weights, sel.gains))

@@ -79,3 +79,37 @@ def test_bad_arguments_are_value_errors_naming_them():
             coreset.facility_location(X, 1)
     idx, w, _ = coreset.facility_location(x, np.int64(3), weights="raw", seed=np.uint64(2**64 - 1))
     assert len(idx) == 3 and w.sum() == 10
+
+
+def test_a_sparse_k_beyond_n_is_the_same_selection_as_k_equal_n():
+    # Fuzz finding (issue 27): sparse_k=2**64 leaked an OverflowError from the native layer.
+    x = np.random.default_rng(2).normal(size=(30, 4)).astype(np.float32)
+    ref = coreset.facility_location(x, 5, sparse_k=30)
+    for big in [31, 10**6, 2**64, 2**100]:
+        got = coreset.facility_location(x, 5, sparse_k=big)
+        assert got[0].tolist() == ref[0].tolist() and got[1].tolist() == ref[1].tolist()
+
+
+def greedy_reference(x, k):
+    """Naive facility-location greedy in float64 with submodlib's kernel exp(-|x_i - x_j| / d)."""
+    dist = np.sqrt(((x[:, None, :].astype(np.float64) - x[None, :, :]) ** 2).sum(-1))
+    sim = np.exp(-dist / x.shape[1])
+    best, picked = np.zeros(len(x)), []
+    for _ in range(k):
+        gains = np.maximum(sim, best[:, None]).sum(0) - best.sum()
+        gains[picked] = -1
+        j = int(np.argmax(gains))
+        picked.append(j)
+        best = np.maximum(best, sim[:, j])
+    return picked
+
+
+@pytest.mark.parametrize("n", [48, 96, 432, 2976])
+def test_a_multiple_of_48_rows_selects_as_other_sizes(n):
+    # Fuzz finding (issue 27): every n that is a multiple of 48 raised a PanicException on
+    # AVX-512 (an off-by-one assert on the Gram kernel's last full 8 × 48 tile).
+    x = np.random.default_rng(n).normal(size=(n, 6)).astype(np.float32)
+    for sparse_k in (None, 16):
+        idx, w, gains = coreset.facility_location(x, 6, sparse_k=sparse_k)
+        assert len(set(idx.tolist())) == 6 and (w >= 1).all() and np.isfinite(gains).all()
+    assert coreset.facility_location(x, 6)[0].tolist() == greedy_reference(x, 6)

@@ -52,7 +52,9 @@ def facility_location(X, k, metric="euclidean", sparse_k=None, optimizer="lazy",
         # The native side says the same for n > 20000; n = 0 has no k to choose.
         raise ValueError(f"X must have between 1 and at most {MAX_ROWS} rows, got {n}")
     k = _args.integer("k", k, 1, n)
-    sparse_k = None if sparse_k is None else _args.integer("sparse_k", sparse_k, 1)
+    # K ≥ n keeps every entry (crest-coreset takes min(K, n)); passing min(K, n) keeps a huge K
+    # (2**64: an OverflowError from the native layer, fuzz finding) the same selection.
+    sparse_k = None if sparse_k is None else min(_args.integer("sparse_k", sparse_k, 1), n)
     scale = _args.real("scale", scale, allow_none=True)
     if (scale is None) != (kernel != "exp"):
         raise ValueError(f"scale must be given with kernel='exp' and only then, got kernel={kernel!r}, scale={scale!r}")
