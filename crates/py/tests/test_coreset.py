@@ -92,7 +92,9 @@ def test_a_sparse_k_beyond_n_is_the_same_selection_as_k_equal_n():
 
 def greedy_reference(x, k):
     """Naive facility-location greedy in float64 with submodlib's kernel exp(-|x_i - x_j| / d)."""
-    dist = np.sqrt(((x[:, None, :].astype(np.float64) - x[None, :, :]) ** 2).sum(-1))
+    x = x.astype(np.float64)
+    sq = (x * x).sum(1)
+    dist = np.sqrt(np.maximum(sq[:, None] + sq[None, :] - 2 * x @ x.T, 0))
     sim = np.exp(-dist / x.shape[1])
     best, picked = np.zeros(len(x)), []
     for _ in range(k):
