@@ -84,7 +84,8 @@ def main():
     rb_obs, rb_next = np.zeros((n, d), np.float32), np.zeros((n, d), np.float32)
     rb_act, rb_rew, rb_done = np.zeros((n, k), np.float32), np.zeros(n, np.float32), np.zeros(n, np.float32)
     start, successes = time.time(), []
-    obs, _ = env.reset(seed=args.seed)
+    # A driving env's seed names a scenario (MetaDrive's rule): count from its first one.
+    obs, _ = env.reset(seed=(env.unwrapped.scenario_range or (0, 0))[0] + args.seed)
     for step in range(args.total_timesteps):
         if step < args.learning_starts:
             action = env.action_space.sample()

@@ -23,7 +23,10 @@ def main():
     env = gym.make(a.env_id)
     n = env.action_space.shape[0]
     noise = NormalActionNoise(np.zeros(n), 0.1 * np.ones(n))
-    model = TD3("MlpPolicy", env, action_noise=noise, learning_starts=a.learning_starts, seed=a.seed, verbose=1)
+    # SB3 resets the env with its seed; a driving env's seed names a scenario (MetaDrive's rule),
+    # so count from its first one.
+    first = (env.unwrapped.scenario_range or (0, 0))[0]
+    model = TD3("MlpPolicy", env, action_noise=noise, learning_starts=a.learning_starts, seed=first + a.seed, verbose=1)
     model.learn(total_timesteps=a.total_timesteps, log_interval=10)
     model.save(f"td3-{a.env_id.replace('/', '_')}-s{a.seed}")
 

@@ -229,7 +229,7 @@ pub(crate) fn gram_upper_into(
                 {
                     // Full tile with the epilogue fused into the kernel's stores.
                     let c = &mut out[i0 * n + j0..];
-                    assert!(c.len() > (mr - 1) * n + nr && ap.len() >= mr * d && bp.len() >= nr * d && nu.len() >= j0 + nr);
+                    assert!(c.len() >= (mr - 1) * n + nr && ap.len() >= mr * d && bp.len() >= nr * d && nu.len() >= j0 + nr);
                     // SAFETY: this path is only taken when AVX-512F is available; the assert
                     // keeps every access inside `ap`, `bp`, `c` and `nu`.
                     unsafe {
@@ -591,7 +591,9 @@ mod tests {
     #[test]
     fn norms_match_diagonal_and_fused_epilogue_matches() {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
-        for &(n, d) in &[(1, 1), (9, 3), (17, 800), (61, 33)] {
+        // 48 and 96: the last full AVX-512 tile (8 × 48) ends exactly at the end of the matrix
+        // (an off-by-one assert panicked there, found by fuzzing the Python API).
+        for &(n, d) in &[(1, 1), (9, 3), (17, 800), (61, 33), (48, 5), (96, 17)] {
             let x: Vec<f32> = (0..n * d).map(|_| rng.random_range(-1.0..1.0)).collect();
             for path in [KernelPath::Amx, KernelPath::Avx512, KernelPath::Avx2, KernelPath::Portable] {
                 if !path.available() {

@@ -13,10 +13,9 @@
 //! types and ranges before calling in (`crest_rl/_args.py`).
 
 use crest_coreset::facility::Optimizer;
-use crest_coreset::gram::KernelPath;
 use crest_coreset::similarity::Kernel;
 use crest_coreset::weights::WeightMode;
-use crest_coreset::{SelectConfig, Selector, Workspace};
+use crest_coreset::{SelectConfig, Selector};
 use crest_env::drive::DriveEnv;
 use crest_env::{BoxSpace, Env, EnvError, Info, Step, VecEnv};
 use numpy::{
@@ -190,21 +189,10 @@ fn batch_infos<'py>(py: Python<'py>, n: usize, items: &[(usize, Info)]) -> PyRes
     Ok(d)
 }
 
-/// The longest `map_config.exit_length` [m] the Python API takes. crest-env checks only its
-/// lower bound, and the lane grid of a map grows with it: 1e8 m took 4 s, 1e12 m asked for
-/// 12 TB and aborted the interpreter, 1e20 m panicked (fuzz finding, issue 27). MetaDrive's
-/// default is 50 m.
-const MAX_EXIT_LENGTH: f64 = 100_000.0;
-
-/// `[start_seed, start_seed + num_scenarios)` of a driving env, `None` for other envs; also
-/// refuses the configs that crest-env takes but cannot build (see [`MAX_EXIT_LENGTH`]).
+/// `[start_seed, start_seed + num_scenarios)` of a driving env, `None` for other envs.
 fn scenario_range(id: &str, kwargs: &[(String, String)]) -> Result<Option<(u64, u64)>, EnvError> {
     let Some(cfg) = crest_env::drive::DriveConfig::preset(id) else { return Ok(None) };
     let cfg = cfg.with_overrides(kwargs.iter().map(|(k, v)| (k.as_str(), v.as_str())))?;
-    let exit = cfg.map_config.exit_length;
-    if !(exit <= MAX_EXIT_LENGTH) {
-        return Err(EnvError::Config(format!("map_config.exit_length must be at most {MAX_EXIT_LENGTH} m, got {exit}")));
-    }
     Ok(Some((cfg.start_seed, cfg.start_seed.saturating_add(cfg.num_scenarios))))
 }
 
@@ -609,14 +597,9 @@ fn facility_location(
     };
     let cfg = SelectConfig { kernel, sparse_k, optimizer, weights, selector: Selector::FacilityLocation };
     let data = x.as_slice().map_err(|e| PyValueError::new_err(format!("x must be C-contiguous: {e}")))?;
-    // crest-coreset's fused AVX-512 Gram kernel asserts `c.len() > …` where the last full 8 × 48
-    // tile needs exactly `c.len()`, so every n that is a multiple of 48 panicked (fuzz finding,
-    // issue 27; crates/coreset/src/gram.rs should say `>=`). AVX2 gives bit-identical results
-    // (gram.rs), so those n run there.
-    let mut ws = if n % 48 == 0 && KernelPath::detect() == KernelPath::Avx512 { Workspace::with_path(KernelPath::Avx2) } else { Workspace::new() };
     let sel = py.allow_threads(|| {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-        ws.select(data, n, d, k, &cfg, &mut rng)
+        crest_coreset::select(data, n, d, k, &cfg, &mut rng)
     });
     let sel = sel.map_err(|e| PyValueError::new_err(e.to_string()))?;
     Ok((sel.indices, sel.weights, sel.gains))

@@ -212,7 +212,7 @@ def test_a_map_too_long_to_build_is_a_value_error_not_an_abort():
         "    try:\n"
         "        crest_rl.CrestEnv('MetaDrive-Tut-Hard-v0', map_config={'exit_length': v}).reset(seed=1000)\n"
         "    except ValueError as e:\n"
-        "        assert 'map_config.exit_length must be at most 100000 m' in str(e), e\n"
+        "        assert 'map_config.exit_length must exceed 10 m and be at most 100000 m' in str(e), e\n"
         "    else:\n"
         "        raise SystemExit('accepted %r' % v)\n"
         "crest_rl.CrestVectorEnv('MetaDrive-Tut-Hard-v0', num_envs=2, map_config={'exit_length': 1e5}).reset(seed=1000)\n"

@@ -571,8 +571,11 @@ impl DriveConfig {
         if !(m.lane_width > 0.0 && m.lane_width <= 10.0) {
             return bad(format!("map_config.lane_width must be in (0, 10] m, got {}", m.lane_width));
         }
-        if m.exit_length <= crest_sim::road::block::ENTRANCE_LENGTH {
-            return bad(format!("map_config.exit_length must exceed 10 m, got {}", m.exit_length));
+        // A map's lane grid grows with the exit length: 1e8 m took 4 s to build, 1e12 m asked
+        // for 12 TB (found by fuzzing the Python API). MetaDrive's default is 50 m.
+        const MAX_EXIT_LENGTH: f64 = 100_000.0;
+        if !(m.exit_length > crest_sim::road::block::ENTRANCE_LENGTH && m.exit_length <= MAX_EXIT_LENGTH) {
+            return bad(format!("map_config.exit_length must exceed 10 m and be at most {MAX_EXIT_LENGTH} m, got {}", m.exit_length));
         }
         if !(0.0..=1.0).contains(&self.traffic_density) {
             return bad(format!("traffic_density must be in [0, 1], got {}", self.traffic_density));
@@ -705,6 +708,9 @@ mod tests {
             ("vehicle_config.lidar.num_others", "5000"),
             ("random_agent_model", "true"),
             ("vehicle_config.vehicle_model", "xl"),
+            ("exit_length", "5"),
+            ("exit_length", "1e12"),
+            ("exit_length", "inf"),
         ] {
             assert!(ok.clone().with_overrides([(k, v)]).is_err(), "{k}={v} passed validation");
         }
