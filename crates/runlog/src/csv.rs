@@ -71,7 +71,8 @@ impl CsvWriter {
     /// at least `rows` data rows.
     pub fn check_rows(path: &Path, rows: u64) -> io::Result<()> {
         if !path.is_file() {
-            return Err(io::Error::new(io::ErrorKind::NotFound, format!("it has no {}", path.display())));
+            let name = path.file_name().map_or_else(|| path.display().to_string(), |n| n.to_string_lossy().into_owned());
+            return Err(io::Error::new(io::ErrorKind::NotFound, format!("it has no {name}")));
         }
         let found = crate::read_text(path)?.lines().skip(1).count() as u64;
         if found < rows {
