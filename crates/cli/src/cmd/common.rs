@@ -22,6 +22,18 @@ pub fn check_new_file(flag: &str, path: &std::path::Path) -> Result<(), CliError
     Ok(())
 }
 
+/// Reads and decodes the checkpoint `path` (a regular file of at most
+/// [`crest_runlog::max_checkpoint_bytes`], its checksum checked); `what` names it in errors
+/// (`"checkpoint"`, `"--load"`).
+pub fn read_checkpoint(
+    what: &str,
+    path: &std::path::Path,
+) -> Result<(crest_nn::TensorMap, std::collections::BTreeMap<String, String>), CliError> {
+    let bytes = crest_runlog::read_bounded(path, crest_runlog::max_checkpoint_bytes())
+        .map_err(|e| CliError::input(format!("cannot read {what} {}: {e}", path.display())))?;
+    crest_nn::checkpoint::decode_with(&bytes).map_err(|e| CliError::input(format!("{what} {}: {e}", path.display())))
+}
+
 /// Writes the new file `path` ([`check_new_file`] first) through `write` into
 /// `<path>.<pid>.tmp`, renamed to `path` once `write` succeeds; on any failure (a full disk, a
 /// bad input row) the temporary file is removed, so nothing half-written blocks a rerun.

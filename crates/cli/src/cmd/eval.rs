@@ -60,9 +60,7 @@ struct EpisodeScore {
 pub fn load_checkpoint(dir: &Path, checkpoint: Option<&Path>) -> Result<(RunPlan, TensorMap, PathBuf), CliError> {
     let plan = crate::resolve::from_file(&dir.join("config.toml"))?;
     let ckpt = checkpoint.map_or_else(|| dir.join("checkpoints/final.safetensors"), Path::to_path_buf);
-    let bytes = crest_runlog::read_bounded(&ckpt, crest_runlog::max_checkpoint_bytes())
-        .map_err(|e| CliError::input(format!("cannot read checkpoint {}: {e}", ckpt.display())))?;
-    let (map, meta) = crest_nn::checkpoint::decode_with(&bytes).map_err(|e| CliError::input(format!("{}: {e}", ckpt.display())))?;
+    let (map, meta) = crate::cmd::common::read_checkpoint("checkpoint", &ckpt)?;
     crate::resolve::check_unchanged(&dir.join("config.toml"), &plan, &meta, &ckpt)?;
     if let Some((name, _)) = map.iter().find(|(n, t)| {
         (n.ends_with(".weight") || n.ends_with(".bias") || n.contains("log_std"))
@@ -81,7 +79,7 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
     if !(a.action_noise.is_finite() && (0.0..=1.0).contains(&a.action_noise)) {
         return Err(CliError::input(format!("--action-noise must lie in [0, 1], got {}", a.action_noise)));
     }
-    let mut noise = ActionNoise { sigma: a.action_noise as f32, rng: crest_algo::rng_stream(a.noise_seed, 0) };
+    let mut noise = ActionNoise::new(a.action_noise as f32, a.noise_seed);
     // A run being trained (or resumed) holds its directory's lock: evaluate it once it is done.
     let _lock = match &a.run {
         Some(dir) => Some(crest_runlog::ReadLock::acquire(dir).map_err(|e| CliError::input(e.to_string()))?),
@@ -153,19 +151,22 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
 
 /// Gaussian noise on evaluation actions (`--action-noise`), from its own seeded generator.
 struct ActionNoise {
-    /// Standard deviation [action units]; 0 draws nothing.
-    sigma: f32,
+    /// N(0, sigma²) per component; `None` for sigma 0 (nothing drawn).
+    normal: Option<rand_distr::Normal<f32>>,
     rng: rand_chacha::ChaCha8Rng,
 }
 
 impl ActionNoise {
+    /// Noise of standard deviation `sigma` [action units] (checked finite and ≥ 0 by the caller).
+    fn new(sigma: f32, seed: u64) -> Self {
+        let normal = (sigma > 0.0).then(|| rand_distr::Normal::new(0.0, sigma).expect("sigma is finite and positive"));
+        ActionNoise { normal, rng: crest_algo::rng_stream(seed, 0) }
+    }
+
     /// Adds the noise to `act` and clips it to `[lo, hi]` per component.
     fn apply(&mut self, act: &mut [f32], lo: &[f32], hi: &[f32]) {
         use rand_distr::Distribution;
-        if self.sigma == 0.0 {
-            return;
-        }
-        let normal = rand_distr::Normal::new(0.0f32, self.sigma).expect("sigma is finite and non-negative");
+        let Some(normal) = &self.normal else { return };
         for ((x, l), h) in act.iter_mut().zip(lo).zip(hi) {
             *x = (*x + normal.sample(&mut self.rng)).clamp(*l, *h);
         }

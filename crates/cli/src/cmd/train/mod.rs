@@ -11,7 +11,6 @@ use crest_algo::bookkeeping::{self, LoopError};
 use crest_algo::off_policy::{self, LoopParts};
 use crest_algo::on_policy::{self, OnPolicyParts};
 use crest_algo::presets::{LearnerPlan, RunPlan};
-use crest_nn::checkpoint;
 use crest_runlog::{CsvWriter, ProgressBar, RunDir};
 use log::RunLog;
 use std::path::{Path, PathBuf};
@@ -33,9 +32,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
                 return Err(CliError::input(format!("{} holds a finished run (summary.json exists)", dir.display())));
             }
             let (step, path) = latest_checkpoint(dir)?;
-            let bytes = crest_runlog::read_bounded(&path, crest_runlog::max_checkpoint_bytes())
-                .map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
-            let (map, meta) = checkpoint::decode_with(&bytes).map_err(|e| CliError::input(format!("{}: {e}", path.display())))?;
+            let (map, meta) = crate::cmd::common::read_checkpoint("checkpoint", &path)?;
             crate::resolve::check_unchanged(&dir.join("config.toml"), &plan, &meta, &path)?;
             let rows =
                 bookkeeping::logged_rows(&map).map_err(|e| CliError::input(format!("{}: not a resume checkpoint: {e}", path.display())))?;
@@ -51,17 +48,13 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
                 CsvWriter::check_rows(&dir.join(name), n).map_err(|e| CliError::input(format!("cannot resume {}: {e}", dir.display())))?;
             }
             notes.push(format!("resuming {} from step {step}", dir.display()));
-            (plan, Some((locked, map)))
+            (plan, Some((locked, map, rows)))
         }
         None => (crate::resolve::resolve(&a.cfg)?, None),
     };
     let init = match &a.load {
         None => None,
-        Some(p) => {
-            let bytes = crest_runlog::read_bounded(p, crest_runlog::max_checkpoint_bytes())
-                .map_err(|e| CliError::input(format!("cannot read --load {}: {e}", p.display())))?;
-            Some(checkpoint::decode(&bytes).map_err(|e| CliError::input(format!("--load {}: {e}", p.display())))?)
-        }
+        Some(p) => Some(crate::cmd::common::read_checkpoint("--load", p)?.0),
     };
     if let LearnerPlan::OffPolicy { lp, .. } = &plan.learner
         && plan.run.steps <= lp.learning_starts
@@ -98,9 +91,8 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             ];
             (dir, files)
         }
-        Some((locked, map)) => {
+        Some((locked, _, rows)) => {
             let dir = locked.clone();
-            let rows = bookkeeping::logged_rows(map).map_err(|e| CliError::input(format!("not a resume checkpoint: {e}")))?;
             let reopen = |name: &str, header: &[&str], n: u64| {
                 CsvWriter::resume(&dir.file(name), header, n).map_err(|e| CliError::input(format!("cannot resume {name}: {e}")))
             };
@@ -134,7 +126,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         meta: checkpoint_metadata(&plan, &learner, envs.obs_dim(), envs.act_dim()),
         dir: dir.clone(),
     };
-    let (steps, seed, from) = (plan.run.steps, plan.run.seed, resume.as_ref().map(|(_, m)| m));
+    let (steps, seed, from) = (plan.run.steps, plan.run.seed, resume.as_ref().map(|(_, m, _)| m));
     let result = match (&mut learner, &plan.learner) {
         (Learner::Off(agent), LearnerPlan::OffPolicy { lp, sampler, .. }) => {
             let mut sampler = crest_algo::sampler::make(sampler, lp.batch_size, lp.planned_updates(steps));
