@@ -406,15 +406,15 @@ def run(name, profile, minutes):
     until `minutes` are up (long). The settings are loaded as the default profile (a test
     decorated with settings once cannot be decorated again for the next round)."""
     long = profile == "long"
-    test = targets(long)[name]
     common = dict(deadline=None, database=None, suppress_health_check=list(HealthCheck), print_blob=True)
     if not long:
-        settings.register_profile(f"ci-{name}", derandomize=True, max_examples=CI_EXAMPLES[name], **common)
-        settings.load_profile(f"ci-{name}")
-        test()
+        # Applied to the test itself, so neither the seed nor the health checks depend on how
+        # a profile is looked up (a cold first draw once tripped the too-slow check).
+        settings(derandomize=True, max_examples=CI_EXAMPLES[name], **common)(targets(long)[name])()
         return
     settings.register_profile("long", derandomize=False, max_examples=200, **common)
     settings.load_profile("long")
+    test = targets(long)[name]
     end = time.monotonic() + 60 * minutes
     while time.monotonic() < end:
         test()

@@ -115,3 +115,14 @@ def test_a_multiple_of_48_rows_selects_as_other_sizes(n):
         idx, w, gains = coreset.facility_location(x, 6, sparse_k=sparse_k)
         assert len(set(idx.tolist())) == 6 and (w >= 1).all() and np.isfinite(gains).all()
     assert coreset.facility_location(x, 6)[0].tolist() == greedy_reference(x, 6)
+
+
+def test_entries_too_large_for_float32_distances_are_a_value_error():
+    # Fuzz finding (issue 27): entries near 1e19 overflowed the squared distances, so the gains
+    # came back infinite. Entries a little smaller still select normally.
+    x = np.array([[3.4558420e18, 8.2161815e18], [3.3043708e18, -1.3031572e19]], np.float32)
+    for kernel in ["submodlib", "craig"]:
+        with pytest.raises(ValueError, match="entries are too large"):
+            coreset.facility_location(x, 1, kernel=kernel)
+    idx, w, gains = coreset.facility_location(x / np.float32(1e5), 1, kernel="craig")
+    assert len(idx) == 1 and np.isfinite(gains).all() and w.sum() >= 1

@@ -1,11 +1,17 @@
 """Facility-location coreset selection (crest-coreset, in Rust, with the GIL released)."""
 
+import math
+
 import numpy as np
 
 from . import _args, _native
 
 #: The most rows one selection takes (the dense similarity matrix is n² floats).
 MAX_ROWS = 20000
+
+#: The largest d · max|x|² a selection takes, far inside float32's range (3.4e38), so that
+#: squared distances (at most 4 d · max|x|²) and the sums of similarities stay finite.
+MAX_SQUARED_SCALE = 1e30
 
 
 def facility_location(X, k, metric="euclidean", sparse_k=None, optimizer="lazy", weights=True, *, kernel="submodlib", scale=None, epsilon=0.01, seed=0):
@@ -27,7 +33,8 @@ def facility_location(X, k, metric="euclidean", sparse_k=None, optimizer="lazy",
     mean 1) and its marginal gain (≥ 0).
 
     Arguments are checked first; a bad one is a ``ValueError`` naming it: ``X`` not a 2-D float32
-    array with 1 ≤ n ≤ 20000 rows, d ≥ 1 columns and finite values; ``k`` not an int in [1, n];
+    array with 1 ≤ n ≤ 20000 rows, d ≥ 1 columns and finite values with d · max|x|² ≤ 1e30;
+    ``k`` not an int in [1, n];
     ``sparse_k`` not None or an int ≥ 1; ``weights`` not True, False, ``"raw"`` or
     ``"mean_one"``; ``scale`` with a kernel other than ``"exp"`` or not finite and positive;
     ``epsilon`` (stochastic) not in (0, 1); ``seed`` not an int in [0, 2**64).
@@ -51,6 +58,14 @@ def facility_location(X, k, metric="euclidean", sparse_k=None, optimizer="lazy",
     if not 1 <= n <= MAX_ROWS:
         # The native side says the same for n > 20000; n = 0 has no k to choose.
         raise ValueError(f"X must have between 1 and at most {MAX_ROWS} rows, got {n}")
+    # Squared distances and the gains summed from them must fit in float32: entries near 1e19
+    # gave infinite gains (fuzz finding). Non-finite entries are the native side's error.
+    amax = float(np.abs(X).max()) if X.size else 0.0
+    if math.isfinite(amax) and X.shape[1] * amax * amax > MAX_SQUARED_SCALE:
+        raise ValueError(
+            f"X's entries are too large: d · max|x|² = {X.shape[1] * amax * amax:.3g} passes {MAX_SQUARED_SCALE:g}, "
+            "so squared distances would overflow float32 (rescale X)"
+        )
     k = _args.integer("k", k, 1, n)
     # K ≥ n keeps every entry (crest-coreset takes min(K, n)); passing min(K, n) keeps a huge K
     # (2**64: an OverflowError from the native layer, fuzz finding) the same selection.
