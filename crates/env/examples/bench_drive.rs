@@ -2,7 +2,8 @@
 //!
 //! `cargo run --release -p crest-env --example bench_drive -- [ID] [STEPS]`
 //! (default `MetaDrive-Tut-Hard-v0`, 200000 steps). Two policies: uniform random actions
-//! (short episodes, many resets) and a lane keeper (long episodes).
+//! (short episodes, many resets) and a lane keeper (long episodes); then resets alone (the
+//! scenarios in turn, maps cached), in microseconds per reset.
 
 use crest_env::Env;
 use crest_env::drive::DriveEnv;
@@ -49,4 +50,17 @@ fn main() {
             env.config().vehicle_config.lidar.num_lasers
         );
     }
+    let mut env = DriveEnv::from_id(&id, []).expect("drive id");
+    let mut obs = vec![0.0f32; env.observation_space().dim()];
+    let n = env.config().num_scenarios;
+    for s in 0..n {
+        env.reset(Some(s), &mut obs).unwrap();
+    }
+    let resets = 20 * n as usize;
+    let t = Instant::now();
+    for k in 0..resets {
+        env.reset(Some(k as u64 % n), &mut obs).unwrap();
+    }
+    let dt = t.elapsed().as_secs_f64();
+    println!("{id} resets     : {resets} in {dt:.3} s = {:.1} µs per reset (1 thread, maps cached)", dt / resets as f64 * 1e6);
 }

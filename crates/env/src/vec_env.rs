@@ -5,7 +5,8 @@
 //! observation. Bootstrapping a truncated transition must use `final_obs`, never `obs`.
 
 use crate::api::{Env, EnvError, Step};
-use rayon::prelude::*;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, PoisonError};
 
 /// N envs with auto-reset.
 pub struct VecEnv {
@@ -92,25 +93,49 @@ impl VecEnv {
     /// Steps every env with its row of `actions` `[n × act_dim]`; finished envs auto-reset.
     pub fn step(&mut self, actions: &[f32]) -> Result<&[Step], EnvError> {
         assert_eq!(actions.len(), self.envs.len() * self.act_dim, "one action row per env");
-        let (d, a) = (self.obs_dim, self.act_dim);
-        if self.threaded && self.envs.len() > 1 {
-            // Indexed parallel iterators: rayon splits the copies into halves recursively, so
-            // each thread steps a contiguous run of them.
-            self.envs
-                .par_iter_mut()
-                .zip(actions.par_chunks_exact(a))
-                .zip(self.obs.par_chunks_exact_mut(d).zip(self.final_obs.par_chunks_exact_mut(d)))
-                .zip(self.steps.par_iter_mut())
-                .try_for_each(|(((env, act), (obs, fin)), out)| Slot { env, act, obs, fin, out }.step())?;
-        } else {
-            self.envs
-                .iter_mut()
-                .zip(actions.chunks_exact(a))
-                .zip(self.obs.chunks_exact_mut(d).zip(self.final_obs.chunks_exact_mut(d)))
-                .zip(self.steps.iter_mut())
-                .try_for_each(|(((env, act), (obs, fin)), out)| Slot { env, act, obs, fin, out }.step())?;
+        let (d, a, n) = (self.obs_dim, self.act_dim, self.envs.len());
+        let helpers = if self.threaded { rayon::current_num_threads().min(n) - 1 } else { 0 };
+        let slots = self
+            .envs
+            .iter_mut()
+            .zip(actions.chunks_exact(a))
+            .zip(self.obs.chunks_exact_mut(d).zip(self.final_obs.chunks_exact_mut(d)))
+            .zip(self.steps.iter_mut())
+            .map(|(((env, act), (obs, fin)), out)| Slot { env, act, obs, fin, out });
+        if helpers == 0 {
+            return slots.into_iter().try_for_each(Slot::step).map(|()| self.steps.as_slice());
         }
-        Ok(&self.steps)
+        // The calling thread steps copies too, beside `helpers` pool threads: it does not sleep
+        // while the pool wakes up (a wake-up costs about a tenth of a 64-copy step), and copies
+        // are taken one at a time from a shared counter, so a copy that resets does not hold
+        // back a whole share.
+        let slots: Vec<Mutex<Option<Slot>>> = slots.map(|s| Mutex::new(Some(s))).collect();
+        let next = AtomicUsize::new(0);
+        let failed: Mutex<Option<(usize, EnvError)>> = Mutex::new(None);
+        let work = || {
+            loop {
+                let i = next.fetch_add(1, Ordering::Relaxed);
+                let Some(slot) = slots.get(i) else { break };
+                let slot = slot.lock().unwrap_or_else(PoisonError::into_inner).take();
+                if let Some(Err(e)) = slot.map(Slot::step) {
+                    let mut first = failed.lock().unwrap_or_else(PoisonError::into_inner);
+                    if first.as_ref().is_none_or(|(j, _)| i < *j) {
+                        *first = Some((i, e));
+                    }
+                }
+            }
+        };
+        rayon::in_place_scope(|s| {
+            for _ in 0..helpers {
+                s.spawn(|_| work());
+            }
+            work();
+        });
+        drop(slots);
+        match failed.into_inner().unwrap_or_else(PoisonError::into_inner) {
+            Some((_, e)) => Err(e),
+            None => Ok(&self.steps),
+        }
     }
 }
 

@@ -562,3 +562,36 @@ fn a_snapshot_in_the_format_before_mid_episode_snapshots_still_restores() {
     back.restore(&old.0, &mut obs_b).unwrap();
     assert_eq!((back.scenario(), &obs_b), (Some(1005), &obs));
 }
+
+/// The clone's episodes bit for bit as of commit 4459e0e (the simulator the study's clone
+/// columns were evaluated with): an FNV-1a digest of every observation and reward of 60,000
+/// steps on Tut-Hard and 60,000 on the held-out maps, resets included, under seeded random
+/// forward-biased actions. A speed-up must keep it; a change of the clone's behaviour changes
+/// it on purpose and says so in CHANGELOG.md.
+#[test]
+fn the_clones_episodes_are_unchanged_bit_for_bit() {
+    use rand::Rng;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |b: &[u8]| {
+        for &x in b {
+            h = (h ^ x as u64).wrapping_mul(0x100_0000_01b3);
+        }
+    };
+    for id in ["MetaDrive-Tut-Hard-v0", "MetaDrive-Tut-HeldOut-v0"] {
+        let mut env = DriveEnv::from_id(id, []).unwrap();
+        let mut obs = vec![0.0f32; env.observation_space().dim()];
+        env.reset(Some(0), &mut obs).unwrap();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        for _ in 0..60_000 {
+            let a = [rng.random_range(-0.3f32..=0.3), rng.random_range(0.0f32..=1.0)];
+            let s = env.step(&a, &mut obs).unwrap();
+            obs.iter().for_each(|o| eat(&o.to_le_bytes()));
+            eat(&s.reward.to_le_bytes());
+            if s.done() {
+                env.reset(None, &mut obs).unwrap();
+                obs.iter().for_each(|o| eat(&o.to_le_bytes()));
+            }
+        }
+    }
+    assert_eq!(format!("{h:016x}"), "87d076bbab4bb44b");
+}

@@ -150,6 +150,12 @@ impl Obb {
     /// Whether the two rectangles overlap (touching counts), by the separating-axis test.
     pub fn overlaps(&self, o: &Obb) -> bool {
         let d = o.center - self.center;
+        // First against an upper bound of the circumradii's sum (cheaper; it rejects what the
+        // exact bounding-circle test below rejects, never more).
+        let far = self.half_length + self.half_width + o.half_length + o.half_width;
+        if d.dot(d) > far * far * (1.0 + 1e-9) {
+            return false;
+        }
         let r = self.half_length.hypot(self.half_width) + o.half_length.hypot(o.half_width);
         if d.dot(d) > r * r {
             return false;

@@ -28,6 +28,13 @@ pub struct RandomState {
 }
 
 const N: usize = 624;
+/// Slots of [`RandomState::metadrive`]'s per-thread cache [count] (2.5 KB each).
+pub const SEEDED_CACHE_LEN: usize = 1 << SEEDED_CACHE_BITS;
+const SEEDED_CACHE_BITS: u32 = 11;
+
+thread_local! {
+    static SEEDED: std::cell::RefCell<Vec<Option<(u64, RandomState)>>> = const { std::cell::RefCell::new(Vec::new()) };
+}
 const M: usize = 397;
 
 impl RandomState {
@@ -74,9 +81,37 @@ impl RandomState {
     }
 
     /// MetaDrive's `get_np_random(seed)` (`metadrive/utils/random_utils.py`), which seeds every
-    /// manager and the map generator of a scenario.
+    /// manager and the map generator of a scenario, and each traffic car's streams.
+    ///
+    /// A reset seeds dozens of these, and the same seeds come back whenever a scenario does, so
+    /// seeded states are kept in a per-thread cache of [`SEEDED_CACHE_LEN`] slots (direct
+    /// mapped: a seed replaces what its slot held; allocated once, at a thread's first call),
+    /// already twisted: a copy draws exactly what a freshly seeded state draws
+    /// (`tests/np_random.rs`), at the cost of a 2.5 KB copy instead of seeding and twisting.
     pub fn metadrive(seed: u64) -> Self {
+        SEEDED.with_borrow_mut(|cache| {
+            if cache.is_empty() {
+                *cache = vec![None; SEEDED_CACHE_LEN];
+            }
+            let slot = &mut cache[(seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) >> (64 - SEEDED_CACHE_BITS)) as usize];
+            match slot {
+                Some((s, state)) if *s == seed => state.clone(),
+                _ => slot.insert((seed, Self::metadrive_uncached(seed).twisted())).1.clone(),
+            }
+        })
+    }
+
+    /// [`RandomState::metadrive`] without the cache: seeds a new state.
+    pub fn metadrive_uncached(seed: u64) -> Self {
         Self::from_key(metadrive_key(seed).as_slice())
+    }
+
+    /// The same stream with its first block of outputs generated (what the first draw does).
+    fn twisted(mut self) -> Self {
+        if self.pos >= N {
+            self.twist();
+        }
+        self
     }
 
     fn twist(&mut self) {

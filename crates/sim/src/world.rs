@@ -23,7 +23,7 @@
 use crate::geom::{Obb, Vec2, wrap_angle};
 use crate::np_random::RandomState;
 use crate::objects::{Footprint, ObjectConfig, ObjectDraws, Objects};
-use crate::road::{LaneId, Map, MapConfig, MapError, RoadNetwork, generate, line_contacts};
+use crate::road::{LaneId, LineContacts, Map, MapConfig, MapError, RoadNetwork, generate, line_contacts};
 use crate::traffic::{EgoView, Traffic, TrafficConfig, TrafficError};
 use crate::vehicle::{KinematicState, Vehicle, VehicleClass, VehicleParams};
 use rand::{Rng, SeedableRng};
@@ -155,6 +155,8 @@ pub struct Contacts {
     pub on_yellow_line: bool,
     /// The footprint touches a broken line.
     pub on_broken_line: bool,
+    /// The line and sidewalk contacts the three fields above are read from.
+    pub lines: LineContacts,
 }
 
 impl Contacts {
@@ -459,6 +461,7 @@ impl World {
         c.on_yellow_line = l.solid_yellow;
         c.on_broken_line = l.broken;
         c.crash_sidewalk = l.sidewalk;
+        c.lines = l;
         c
     }
 

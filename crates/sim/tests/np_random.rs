@@ -114,10 +114,32 @@ fn metadrive_seeding_matches_get_np_random() {
         let seed: u64 = seed.parse().unwrap();
         let key: Vec<u32> = want["key"].as_array().unwrap().iter().map(|x| x.as_u64().unwrap() as u32).collect();
         assert_eq!(crest_sim::np_random::metadrive_key(seed).as_slice(), key.as_slice(), "seed {seed}: key");
-        let mut rs = RandomState::metadrive(seed);
-        let v: Vec<i64> = (0..10_000).map(|_| rs.randint(0, 10_000)).collect();
-        let head: Vec<i64> = want["head"].as_array().unwrap().iter().map(|x| x.as_i64().unwrap()).collect();
-        assert_eq!(v[..8], head[..], "seed {seed}: first draws");
-        assert_eq!(fnv(v.iter().flat_map(|x| x.to_le_bytes())), want["fnv"].as_str().unwrap(), "seed {seed}: all draws");
+        // Twice: the first call seeds the per-thread cache, the second copies from it.
+        for mut rs in [RandomState::metadrive(seed), RandomState::metadrive(seed)] {
+            let v: Vec<i64> = (0..10_000).map(|_| rs.randint(0, 10_000)).collect();
+            let head: Vec<i64> = want["head"].as_array().unwrap().iter().map(|x| x.as_i64().unwrap()).collect();
+            assert_eq!(v[..8], head[..], "seed {seed}: first draws");
+            assert_eq!(fnv(v.iter().flat_map(|x| x.to_le_bytes())), want["fnv"].as_str().unwrap(), "seed {seed}: all draws");
+        }
+    }
+}
+
+/// `RandomState::metadrive` (a copy from the per-thread cache of seeded states) draws exactly
+/// what a newly seeded state draws, also after other seeds took their slots, and a
+/// copy drawn from does not change what the next copy draws.
+#[test]
+fn cached_metadrive_states_draw_as_newly_seeded_ones() {
+    let draws = |mut rs: RandomState| -> Vec<u64> { (0..1_500).map(|_| rs.next_u64()).collect() };
+    let seeds: Vec<u64> = (0..(crest_sim::np_random::SEEDED_CACHE_LEN as u64 + 300)).map(|k| k * 7_919 + 3).collect();
+    for round in 0..2 {
+        for (i, &seed) in seeds.iter().enumerate() {
+            if i % 97 == 0 || i + 1 == seeds.len() {
+                let want = draws(RandomState::metadrive_uncached(seed));
+                assert_eq!(draws(RandomState::metadrive(seed)), want, "seed {seed}, round {round}");
+                assert_eq!(draws(RandomState::metadrive(seed)), want, "seed {seed}, round {round}, again");
+            } else {
+                RandomState::metadrive(seed);
+            }
+        }
     }
 }

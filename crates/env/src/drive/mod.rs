@@ -329,18 +329,18 @@ impl DriveEnv {
 }
 
 /// This step's events (docs/metadrive-task.md#events-and-termination) from the state after the
-/// step: vehicle / object crashes from the world, lines and sidewalks from [`events::contacts`],
-/// the rest from the navigation. The events of a step: what `DriveEnv::step` reports, for callers
-/// that drive a `World` and `Navigation` themselves (e.g. `crest-rl fidelity`).
+/// step: vehicle / object crashes and lines and sidewalks ([`events::contacts`]) from the
+/// world's contacts `crash` of that state, the rest from the navigation. The events of a step:
+/// what `DriveEnv::step` reports, for callers that drive a `World` and `Navigation` themselves
+/// (e.g. `crest-rl fidelity`).
 pub fn step_events(world: &World, nav: &Navigation, crash: &SimContacts, cfg: &DriveConfig) -> EventSet {
     let map = world.map();
-    let fp = world.ego_obb();
-    let pos = fp.center;
+    let pos = world.ego_obb().center;
     let mut ev = EventSet::EMPTY;
     if nav.arrived(map, pos) {
         ev.insert(Event::ArriveDest);
     }
-    let contacts = events::contacts(&map.network, &fp);
+    let contacts = crash.lines;
     let mut out = !nav.on_lane();
     if cfg.out_of_route_done {
         let (l, r) = nav.dist_to_left_right(map, pos);

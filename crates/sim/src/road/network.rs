@@ -17,6 +17,7 @@ use super::lane::{Lane, LineType};
 use crate::geom::{Aabb, Vec2};
 use std::collections::{HashMap, HashSet, VecDeque};
 use std::fmt;
+use std::hash::{BuildHasherDefault, Hasher};
 
 /// Width of a sidewalk beyond a `Side` road edge [m] (`PGDrivableAreaProperty.SIDEWALK_WIDTH`).
 pub const SIDEWALK_WIDTH: f64 = 2.0;
@@ -92,8 +93,14 @@ fn convex_hull(mut pts: Vec<Vec2>) -> Vec<Vec2> {
     lower
 }
 
-/// Whether `p` lies in the convex polygon `hull` (counter-clockwise) grown by `margin`.
-fn in_grown_hull(hull: &[Vec2], p: Vec2, margin: f64) -> bool {
+/// Lengths [m] of the edges of `hull`, edge `i` from point `i` to point `i + 1` (cyclic).
+fn edge_lengths(hull: &[Vec2]) -> impl Iterator<Item = f64> + '_ {
+    (0..hull.len()).map(|i| (hull[(i + 1) % hull.len()] - hull[i]).norm())
+}
+
+/// Whether `p` lies in the convex polygon `hull` (counter-clockwise) grown by `margin`;
+/// `edge_len` is [`edge_lengths`] of `hull`.
+fn in_grown_hull(hull: &[Vec2], edge_len: &[f64], p: Vec2, margin: f64) -> bool {
     let n = hull.len();
     if n < 3 {
         return false;
@@ -102,7 +109,7 @@ fn in_grown_hull(hull: &[Vec2], p: Vec2, margin: f64) -> bool {
     for i in 0..n {
         let (a, b) = (hull[i], hull[(i + 1) % n]);
         let e = b - a;
-        let d = e.cross(p - a) / e.norm();
+        let d = e.cross(p - a) / edge_len[i];
         if d < -margin {
             return false;
         }
@@ -118,6 +125,46 @@ fn in_grown_hull(hull: &[Vec2], p: Vec2, margin: f64) -> bool {
         let t = ((p - a).dot(e) / e.dot(e)).clamp(0.0, 1.0);
         (p - (a + e * t)).norm() <= margin
     })
+}
+
+/// A hash map keyed by the road graph's small keys ([`Node`], [`RoadKey`]), with
+/// [`GraphHasher`]: std's SipHash was a fifth of a reset (routes are searched at every reset).
+/// Nothing iterates these maps, so their order does not matter.
+type GraphMap<K, V> = HashMap<K, V, BuildHasherDefault<GraphHasher>>;
+
+/// A multiply-rotate hasher (the Fx hash of rustc) for keys of a few bytes; not for keys an
+/// adversary chooses.
+#[derive(Debug, Clone, Copy, Default)]
+struct GraphHasher(u64);
+
+impl GraphHasher {
+    fn mix(&mut self, x: u64) {
+        self.0 = (self.0.rotate_left(5) ^ x).wrapping_mul(0x517c_c1b7_2722_0a95);
+    }
+}
+
+impl Hasher for GraphHasher {
+    fn write(&mut self, bytes: &[u8]) {
+        bytes.iter().for_each(|&b| self.mix(b as u64));
+    }
+    fn write_u8(&mut self, x: u8) {
+        self.mix(x as u64);
+    }
+    fn write_u16(&mut self, x: u16) {
+        self.mix(x as u64);
+    }
+    fn write_u32(&mut self, x: u32) {
+        self.mix(x as u64);
+    }
+    fn write_u64(&mut self, x: u64) {
+        self.mix(x);
+    }
+    fn write_usize(&mut self, x: usize) {
+        self.mix(x as u64);
+    }
+    fn finish(&self) -> u64 {
+        self.0
+    }
 }
 
 /// A road-graph node. Named like MetaDrive's node strings: `>`, `>>`, `>>>` for the first
@@ -272,9 +319,11 @@ pub struct RoadNetwork {
     /// Convex hulls of MetaDrive's lane polygons (localisation bodies), flat, and each lane's
     /// range in it.
     hull_points: Vec<Vec2>,
+    /// Length [m] of the hull edge starting at each point of `hull_points`.
+    hull_edge_len: Vec<f64>,
     hull_range: Vec<(u32, u32)>,
-    lookup: HashMap<RoadKey, RoadId>,
-    out_edges: HashMap<Node, Vec<RoadId>>,
+    lookup: GraphMap<RoadKey, RoadId>,
+    out_edges: GraphMap<Node, Vec<RoadId>>,
     /// Lanes of decoration roads ([`Node::decoration`]: seed-exact and imported ramp tapers).
     decoration_lanes: Vec<LaneId>,
     bounds: Option<Aabb>,
@@ -420,7 +469,9 @@ impl RoadNetwork {
             let wide = b.expand(0.5 * l.width + SIDEWALK_GAP + SIDEWALK_WIDTH);
             self.lane_box_wide.push(wide);
             let a = self.hull_points.len() as u32;
-            self.hull_points.extend(convex_hull(lane_polygon_points(l)));
+            let hull = convex_hull(lane_polygon_points(l));
+            self.hull_edge_len.extend(edge_lengths(&hull));
+            self.hull_points.extend(hull);
             self.hull_range.push((a, self.hull_points.len() as u32));
             self.bounds = Some(self.bounds.map_or(wide, |x| x.union(wide)));
         }
@@ -574,7 +625,8 @@ impl RoadNetwork {
                 continue;
             }
             let (a, b) = self.hull_range[i];
-            if in_grown_hull(&self.hull_points[a as usize..b as usize], p, LANE_BODY_MARGIN) {
+            let (a, b) = (a as usize, b as usize);
+            if in_grown_hull(&self.hull_points[a..b], &self.hull_edge_len[a..b], p, LANE_BODY_MARGIN) {
                 let (s, r) = self.lanes[i].local_coordinates(p);
                 f(LaneId(i as u32), s, r);
             }
@@ -610,8 +662,9 @@ impl RoadNetwork {
     /// of visited nodes including both ends (MetaDrive's `shortest_path`). Ties are broken by
     /// road insertion order. `None` if unreachable; `Some(vec![from])` if `from == to`.
     pub fn shortest_path(&self, from: Node, to: Node) -> Option<Vec<Node>> {
-        let mut parent: HashMap<Node, Node> = HashMap::new();
-        let mut seen: HashSet<Node> = HashSet::from([from]);
+        let mut parent: GraphMap<Node, Node> = GraphMap::default();
+        let mut seen: HashSet<Node, BuildHasherDefault<GraphHasher>> = HashSet::default();
+        seen.insert(from);
         let mut queue = VecDeque::from([from]);
         while let Some(n) = queue.pop_front() {
             if n == to {

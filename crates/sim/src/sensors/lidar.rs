@@ -76,6 +76,12 @@ impl Lidar {
         let inv_range = 1.0 / range;
         for b in boxes {
             let p = b.center - origin;
+            // Boxes beyond `range` plus an upper bound of their radius are skipped before the
+            // exact test below (which would skip them too): most boxes are out of range.
+            let far = range + b.half_length + b.half_width;
+            if p.dot(p) > far * far * (1.0 + 1e-9) {
+                continue;
+            }
             let d = p.norm();
             let radius = b.half_length.hypot(b.half_width);
             if (d - radius).is_nan() || d - radius > range {

@@ -431,7 +431,10 @@ impl Vehicle {
         // Integrate the pose, then compute wheel impulses on the new pose (Bullet order).
         self.body_pos = self.body_pos + self.vel * dt;
         self.body_heading += self.yaw_rate * dt;
-        let u = self.vel.rotate(-self.body_heading);
+        // Body-frame velocity: `vel.rotate(-body_heading)`, with the sine and cosine shared
+        // with the rotation back below (sin is odd and cos even, exactly, in libm).
+        let (sn, cs) = self.body_heading.sin_cos();
+        let u = Vec2::new(cs * self.vel.x + sn * self.vel.y, cs * self.vel.y - sn * self.vel.x);
         let r = self.yaw_rate;
 
         // Quasi-static wheel loads [N].
@@ -481,6 +484,6 @@ impl Vehicle {
         self.yaw_rate += mz / d.i_yaw;
         self.pitch_moment = (pf.x * d.h + ps.x * d.h * ROLL_INFLUENCE) / dt;
         self.roll_moment = (pf.y * d.h + ps.y * d.h * ROLL_INFLUENCE) / dt;
-        self.vel = u.rotate(self.body_heading);
+        self.vel = Vec2::new(cs * u.x - sn * u.y, sn * u.x + cs * u.y);
     }
 }

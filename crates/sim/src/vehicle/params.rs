@@ -3,6 +3,7 @@
 
 use crate::np_random::RandomState;
 use rand::Rng;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 /// The MetaDrive vehicle classes.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -187,9 +188,7 @@ impl VehicleClass {
     /// min)` is built with the bounds swapped, so each force is `float32(hi + (lo − hi)·u)`
     /// (`docs/metadrive-draws.md` §3).
     pub fn metadrive_params(self, engine: &mut RandomState) -> VehicleParams {
-        let v = engine.randint(0, 65536) as u64;
-        let r = RandomState::metadrive(v).randint(0, 1_000_000) as u64;
-        let u = RandomState::metadrive(r).random_sample();
+        let u = metadrive_param_draw(engine.randint(0, 65536) as usize);
         let draw = |range: ParamRange| (range.hi + (range.lo - range.hi) * u) as f32 as f64;
         self.params_with(draw(self.engine_force_range()), draw(self.brake_force_range()))
     }
@@ -222,6 +221,40 @@ impl VehicleClass {
             wheel_friction: mu,
             max_steering_deg: steer,
             max_speed_km_h: 80.0,
+        }
+    }
+}
+
+/// `u` of [`VehicleClass::metadrive_params`] for each vehicle seed `v` in `[0, 65536)`, kept
+/// once computed (`u64::MAX`, a NaN, until then): every traffic car of every reset draws one,
+/// and seeding two generators for it costs more than the rest of the car's spawn.
+static PARAM_DRAWS: [AtomicU64; 65536] = [const { AtomicU64::new(u64::MAX) }; 65536];
+
+/// `get_np_random(get_np_random(v).randint(0, 10^6)).random_sample()`, through [`PARAM_DRAWS`].
+fn metadrive_param_draw(v: usize) -> f64 {
+    let kept = PARAM_DRAWS[v].load(Ordering::Relaxed);
+    if kept != u64::MAX {
+        return f64::from_bits(kept);
+    }
+    let r = RandomState::metadrive_uncached(v as u64).randint(0, 1_000_000) as u64;
+    let u = RandomState::metadrive_uncached(r).random_sample();
+    PARAM_DRAWS[v].store(u.to_bits(), Ordering::Relaxed);
+    u
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The kept draw is the two seeded generators' draw (MetaDrive's `get_np_random` chain),
+    /// the first time and every time after.
+    #[test]
+    fn kept_parameter_draws_equal_fresh_ones() {
+        for v in [0usize, 1, 2, 77, 4_096, 31_337, 65_535] {
+            let r = RandomState::metadrive_uncached(v as u64).randint(0, 1_000_000) as u64;
+            let want = RandomState::metadrive_uncached(r).random_sample();
+            assert_eq!(metadrive_param_draw(v).to_bits(), want.to_bits(), "v {v}");
+            assert_eq!(metadrive_param_draw(v).to_bits(), want.to_bits(), "v {v}, kept");
         }
     }
 }
