@@ -56,6 +56,11 @@ METADRIVE_IDS = {
 }
 for _n in (1, 5, 10, 20, 50, 100):
     METADRIVE_IDS["MetaDrive-Tut-%dEnv-v0" % _n] = dict(_TUT, start_seed=0, num_scenarios=_n, horizon=1000)
+# SafeMetaDriveEnv (its own defaults: 100 scenarios, accident_prob 0.8, traffic 0.05, crashes
+# that do not end the episode) with md-HEAD's horizon, as MetaDrive-v0.
+METADRIVE_IDS["MetaDrive-Safe-v0"] = {"horizon": 1000}
+# The ids built from SafeMetaDriveEnv instead of MetaDriveEnv.
+SAFE_IDS = {"MetaDrive-Safe-v0"}
 
 # Short keys accepted as crest-env's `DriveConfig::set` accepts them.
 _ALIASES = {
@@ -201,14 +206,17 @@ class Hosted:
         drop_clone_keys(cfg)
         self.used = False
         try:
-            from metadrive.envs.metadrive_env import MetaDriveEnv
+            if env_id in SAFE_IDS:
+                from metadrive.envs.safe_metadrive_env import SafeMetaDriveEnv as cls
+            else:
+                from metadrive.envs.metadrive_env import MetaDriveEnv as cls
         except ModuleNotFoundError as e:
             raise WorkerError(MISSING_PACKAGE, "Python package `%s` is not installed (%s)" % (e.name, e))
-        self.build = lambda: MetaDriveEnv(json.loads(json.dumps(cfg)))
+        self.build = lambda: cls(json.loads(json.dumps(cfg)))
         try:
             env = self.build()
         except (KeyError, ValueError, TypeError, AssertionError) as e:
-            raise WorkerError(BAD_CONFIG, "MetaDriveEnv(%r): %s" % (cfg, e))
+            raise WorkerError(BAD_CONFIG, "%s(%r): %s" % (cls.__name__, cfg, e))
         c = env.config
         self.truncate_as_terminate = bool(c["truncate_as_terminate"])
         self.start_seed, self.num_scenarios = int(c["start_seed"]), int(c["num_scenarios"])

@@ -240,6 +240,7 @@ pub fn drive_info(info: &Map<String, Value>) -> DriveInfo {
         episode_reward: f("episode_reward"),
         episode_length: u("episode_length"),
         crash: info.get("crash").and_then(Value::as_bool).unwrap_or(false),
+        total_cost: info.get("total_cost").and_then(Value::as_f64),
     }
 }
 

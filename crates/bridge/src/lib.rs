@@ -53,7 +53,7 @@ use std::path::{Path, PathBuf};
 pub const WORKER_SCRIPT: &str = "python/runtime/crest_worker.py";
 
 /// The `metadrive:` ids (without the prefix); their configs live in the worker.
-pub const METADRIVE_IDS: [&str; 11] = [
+pub const METADRIVE_IDS: [&str; 12] = [
     "MetaDrive-v0",
     "MetaDrive-Tut-Easy-v0",
     "MetaDrive-Tut-Hard-v0",
@@ -65,6 +65,7 @@ pub const METADRIVE_IDS: [&str; 11] = [
     "MetaDrive-Tut-20Env-v0",
     "MetaDrive-Tut-50Env-v0",
     "MetaDrive-Tut-100Env-v0",
+    "MetaDrive-Safe-v0",
 ];
 
 /// Which Python env family an id names.

@@ -38,9 +38,9 @@ fn a_training_run_writes_the_whole_run_directory() {
         ));
         assert!(progress.lines().count() >= 3, "{progress}");
         let episodes = read(&d.join("episodes.csv"));
-        assert!(episodes.starts_with("episode,total_steps,return,length,success,termination\n"));
+        assert!(episodes.starts_with("episode,total_steps,return,length,success,termination,cost\n"));
         assert_eq!(episodes.lines().count(), 1 + 5, "1000 steps are five 200-step episodes");
-        assert!(episodes.lines().nth(1).unwrap().ends_with(",200,0,max_step"));
+        assert!(episodes.lines().nth(1).unwrap().ends_with(",200,0,max_step,0"), "Pendulum has no cost");
         let summary: serde_json::Value = serde_json::from_str(&read(&d.join("summary.json"))).unwrap();
         for k in ["total_steps", "episodes", "episode_reward", "success_rate", "wall_s", "steps_per_s"] {
             assert!(summary.get(k).is_some(), "summary lacks {k}");

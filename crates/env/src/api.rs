@@ -163,6 +163,9 @@ pub struct DriveInfo {
     pub episode_length: u64,
     /// Any crash flag (`crash`: vehicle, object, building, human or sidewalk).
     pub crash: bool,
+    /// The episode's cost so far, this step's included: `SafeMetaDriveEnv`'s `total_cost`,
+    /// `None` in the envs whose MetaDrive class does not report it [-].
+    pub total_cost: Option<f64>,
 }
 
 /// The outcome of one [`Env::step`].

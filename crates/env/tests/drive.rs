@@ -595,3 +595,48 @@ fn the_clones_episodes_are_unchanged_bit_for_bit() {
     }
     assert_eq!(format!("{h:016x}"), "87d076bbab4bb44b");
 }
+
+/// `MetaDrive-Safe-v0` is MetaDrive 0.4.3's `SafeMetaDriveEnv` (`safe_metadrive_env.py`,
+/// `default_config`): 100 scenarios, accident_prob 0.8, traffic 0.05, cost 1 per crash or
+/// leaving the road, and crashes that do not end the episode; `info` carries the episode's
+/// `total_cost` (`cost_function`), the running sum of the steps' costs. A lane keeper meets
+/// the accident scenes on its lane and drives on after hitting them.
+#[test]
+fn the_safe_env_costs_crashes_without_ending_the_episode() {
+    let c = DriveConfig::preset(crest_env::drive::SAFE_ID).unwrap();
+    assert_eq!((c.num_scenarios, c.start_seed, c.accident_prob, c.traffic_density), (100, 0, 0.8, 0.05));
+    assert!(!c.crash_vehicle_done && !c.crash_object_done && c.out_of_road_done);
+    assert_eq!((c.crash_vehicle_cost, c.crash_object_cost, c.out_of_road_cost), (1.0, 1.0, 1.0));
+    assert_eq!(c.cost_to_reward, Some(false));
+    assert!(c.reports_total_cost() && !DriveConfig::preset("MetaDrive-v0").unwrap().reports_total_cost());
+    let mut env = DriveEnv::from_id(crest_env::drive::SAFE_ID, []).unwrap();
+    let mut obs = vec![0.0; env.observation_space().dim()];
+    let (mut crashes_survived, mut costly_episodes) = (0, 0);
+    for seed in 0..30 {
+        env.reset(Some(seed), &mut obs).unwrap();
+        let mut sum = 0.0;
+        for _ in 0..400 {
+            let s = env.step(&keep_lane(&env, 40.0), &mut obs).unwrap();
+            let d = s.info.drive.unwrap();
+            let crash = s.info.events.contains(Event::CrashVehicle) || s.info.events.contains(Event::CrashObject);
+            let out = s.info.events.contains(Event::OutOfRoad);
+            // MetaDrive's cost_function: out of road first, then vehicle, then object.
+            assert_eq!(d.cost, if out || crash { 1.0 } else { 0.0 }, "seed {seed}");
+            sum += d.cost;
+            assert_eq!(d.total_cost, Some(sum), "seed {seed}");
+            if crash && !out {
+                assert!(!s.terminated, "seed {seed}: a crash does not end the episode");
+                crashes_survived += 1;
+            }
+            if s.done() {
+                break;
+            }
+        }
+        costly_episodes += usize::from(sum > 0.0);
+    }
+    assert!(crashes_survived >= 10 && costly_episodes >= 5, "{crashes_survived} crash steps survived, {costly_episodes} costly episodes");
+    // The other ids do not report total_cost, as MetaDrive's other classes do not.
+    let mut env = DriveEnv::from_id("MetaDrive-Tut-Hard-v0", []).unwrap();
+    env.reset(Some(0), &mut obs).unwrap();
+    assert_eq!(env.step(&[0.0, 0.5], &mut obs).unwrap().info.drive.unwrap().total_cost, None);
+}

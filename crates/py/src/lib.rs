@@ -112,8 +112,14 @@ fn info_pairs(info: &Info) -> Vec<(&'static str, Val)> {
     out.push(("steering", Val::Float(di.steering)));
     out.push(("acceleration", Val::Float(di.acceleration)));
     out.push(("step_reward", Val::Float(di.step_reward)));
-    // MetaDrive's costs are ints with its default (integer) cost settings.
-    out.push(("cost", if di.cost.fract() == 0.0 && di.cost.abs() < 1e15 { Val::Int(di.cost as i64) } else { Val::Float(di.cost) }));
+    // Integral costs are ints. (MetaDrive's is the int 0 without a cost and the config's float
+    // 1.0 with one; ints keep the vector env's batched `cost` array one dtype whichever copy
+    // comes first, docs/python.md.)
+    let num = |x: f64| if x.fract() == 0.0 && x.abs() < 1e15 { Val::Int(x as i64) } else { Val::Float(x) };
+    out.push(("cost", num(di.cost)));
+    if let Some(total) = di.total_cost {
+        out.push(("total_cost", num(total)));
+    }
     out.push(("episode_reward", Val::Float(di.episode_reward)));
     out.push(("episode_length", Val::Int(di.episode_length as i64)));
     out.push(("env_seed", Val::Int(di.env_seed as i64)));

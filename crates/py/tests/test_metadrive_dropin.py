@@ -324,13 +324,17 @@ def test_install_is_idempotent_and_uninstall_restores():
         from metadrive.version import VERSION
 
         assert A is B is metadrive.envs.metadrive_env.MetaDriveEnv is MetaDriveEnv
+        from metadrive.envs import SafeMetaDriveEnv
+        from metadrive.envs.safe_metadrive_env import SafeMetaDriveEnv as S
+
+        assert SafeMetaDriveEnv is S is metadrive.SafeMetaDriveEnv is cm.SafeMetaDriveEnv
         assert VERSION == "0.4.3" and metadrive.CREST_RL_CLONE
         assert merge_config_with_unknown_keys({"a": {"b": 1}}, {"a": {"c": 2}}).get_dict() == {"a": {"b": 1, "c": 2}}
         assert importlib.util.find_spec("metadrive") is not None
         with pytest.raises(ModuleNotFoundError, match="provides only"):
             import metadrive.component.vehicle  # noqa: F401
         with pytest.raises(ImportError):
-            from metadrive import SafeMetaDriveEnv  # noqa: F401
+            from metadrive import ScenarioEnv  # noqa: F401
     finally:
         cm.uninstall()
     cm.uninstall()

@@ -28,6 +28,8 @@ pub struct EpisodeRecord {
     pub success: bool,
     /// Why it ended: an event name (`arrive_dest`, `out_of_road`, `max_step`, …) or `terminated`.
     pub termination: String,
+    /// Summed safe-RL cost of its steps (MetaDrive's `cost`; 0 for envs without one) [-].
+    pub cost: f64,
 }
 
 /// One row of `progress.csv` (the paper's columns; losses are `None` before training starts).
@@ -45,6 +47,8 @@ pub struct ProgressRow {
     pub total_time: f64,
     /// Success rate over the last ≤ 100 episodes.
     pub success_rate: f64,
+    /// Mean episode cost over the last ≤ 100 episodes ([`EpisodeRecord::cost`]).
+    pub episode_cost: f64,
     /// Statistics of the latest update.
     pub update: Option<UpdateStats>,
     /// Gradient updates so far.
@@ -180,16 +184,19 @@ pub fn termination_reason(events: crest_env::EventSet, terminated: bool) -> Stri
 struct Recent {
     returns: VecDeque<f64>,
     successes: VecDeque<f64>,
+    costs: VecDeque<f64>,
 }
 
 impl Recent {
-    fn push(&mut self, ret: f64, success: bool) {
+    fn push(&mut self, ret: f64, success: bool, cost: f64) {
         if self.returns.len() == 100 {
             self.returns.pop_front();
             self.successes.pop_front();
+            self.costs.pop_front();
         }
         self.returns.push_back(ret);
         self.successes.push_back(success as u8 as f64);
+        self.costs.push_back(cost);
     }
     fn mean(v: &VecDeque<f64>, last: usize) -> f64 {
         let n = v.len().min(last);
@@ -228,9 +235,10 @@ struct LoopState {
     update_credit: f64,
     /// Wall time of the run so far [s].
     elapsed: f64,
-    /// Each env's running episode: return and length.
+    /// Each env's running episode: return, length and cost.
     ep_return: Vec<f64>,
     ep_len: Vec<u64>,
+    ep_cost: Vec<f64>,
     recent: Recent,
     last_stats: Option<UpdateStats>,
 }
@@ -247,6 +255,8 @@ impl LoopState {
         resume::put_u64s(m, "loop.ep_len", &self.ep_len);
         resume::put_f64s(m, "loop.recent_returns", &self.recent.returns.iter().copied().collect::<Vec<_>>());
         resume::put_f64s(m, "loop.recent_successes", &self.recent.successes.iter().copied().collect::<Vec<_>>());
+        resume::put_f64s(m, "loop.ep_cost", &self.ep_cost);
+        resume::put_f64s(m, "loop.recent_costs", &self.recent.costs.iter().copied().collect::<Vec<_>>());
         resume::put_f64s(m, "loop.last_stats", &self.last_stats.map(|s| s.to_f64s()).unwrap_or_default());
     }
 
@@ -259,16 +269,30 @@ impl LoopState {
         if f.len() != 2 + n {
             return Err(LoopError::Resume(format!("the checkpoint was written with {} envs, this run has {n}", f.len().saturating_sub(2))));
         }
-        let recent = Recent {
-            returns: resume::get_f64s(m, "loop.recent_returns").map_err(bad)?.into(),
-            successes: resume::get_f64s(m, "loop.recent_successes").map_err(bad)?.into(),
+        let returns: VecDeque<f64> = resume::get_f64s(m, "loop.recent_returns").map_err(bad)?.into();
+        // Checkpoints written before episode costs were logged hold none: their costs read 0.
+        let optional = |name: &str, len: usize| -> Result<Vec<f64>, LoopError> {
+            match m.contains_key(name) {
+                true => resume::get_f64s(m, name).map_err(bad),
+                false => Ok(vec![0.0; len]),
+            }
         };
+        let recent = Recent {
+            successes: resume::get_f64s(m, "loop.recent_successes").map_err(bad)?.into(),
+            costs: optional("loop.recent_costs", returns.len())?.into(),
+            returns,
+        };
+        let ep_cost = optional("loop.ep_cost", n)?;
+        if ep_cost.len() != n || recent.costs.len() != recent.returns.len() {
+            return Err(LoopError::Resume("the checkpoint's episode costs do not match its episodes".into()));
+        }
         let state = LoopState {
             counters: c.try_into().expect("COUNTERS values"),
             update_credit: f[0],
             elapsed: f[1],
             ep_return: f[2..].to_vec(),
             ep_len: resume::get_u64s(m, "loop.ep_len", n).map_err(bad)?,
+            ep_cost,
             recent,
             last_stats: UpdateStats::from_f64s(&resume::get_f64s(m, "loop.last_stats").map_err(bad)?),
         };
@@ -310,6 +334,7 @@ pub struct RunLedger {
     eval_rows: u64,
     ep_return: Vec<f64>,
     ep_len: Vec<u64>,
+    ep_cost: Vec<f64>,
     recent: Recent,
     elapsed_before: f64,
     start: Instant,
@@ -332,6 +357,7 @@ impl RunLedger {
             eval_rows: 0,
             ep_return: vec![0.0; n],
             ep_len: vec![0; n],
+            ep_cost: vec![0.0; n],
             recent: Recent::default(),
             elapsed_before: 0.0,
             start: Instant::now(),
@@ -356,6 +382,7 @@ impl RunLedger {
             eval_rows,
             ep_return: st.ep_return,
             ep_len: st.ep_len,
+            ep_cost: st.ep_cost,
             recent: st.recent,
             elapsed_before: st.elapsed,
             start: Instant::now(),
@@ -380,12 +407,13 @@ impl RunLedger {
         self.t += 1;
         self.ep_return[i] += s.reward;
         self.ep_len[i] += 1;
+        self.ep_cost[i] += s.info.drive.map_or(0.0, |d| d.cost);
         if !s.done() {
             return Ok(());
         }
         self.episodes += 1;
         let success = s.info.events.is_success();
-        self.recent.push(self.ep_return[i], success);
+        self.recent.push(self.ep_return[i], success, self.ep_cost[i]);
         let ep = EpisodeRecord {
             episode: self.episodes,
             total_steps: self.t,
@@ -393,10 +421,12 @@ impl RunLedger {
             length: self.ep_len[i],
             success,
             termination: termination_reason(s.info.events, s.terminated),
+            cost: self.ep_cost[i],
         };
         hooks.on_episode(&ep).map_err(|e| LoopError::Hook(e.to_string()))?;
         self.ep_return[i] = 0.0;
         self.ep_len[i] = 0;
+        self.ep_cost[i] = 0.0;
         let log_freq = self.sched.log_freq;
         if self.t.saturating_sub(self.log_count * log_freq) > log_freq {
             self.log_count = self.t / log_freq.max(1);
@@ -409,6 +439,7 @@ impl RunLedger {
                 total_episodes: self.episodes,
                 total_time: elapsed,
                 success_rate: Recent::mean(&self.recent.successes, 100),
+                episode_cost: Recent::mean(&self.recent.costs, 100),
                 update: self.last_stats,
                 updates: self.updates,
                 sampler,
@@ -487,6 +518,7 @@ impl RunLedger {
             elapsed: self.elapsed(),
             ep_return: self.ep_return.clone(),
             ep_len: self.ep_len.clone(),
+            ep_cost: self.ep_cost.clone(),
             recent: self.recent.clone(),
             last_stats: self.last_stats,
         };

@@ -24,7 +24,7 @@ use crate::geom::{Obb, Vec2, wrap_angle};
 use crate::np_random::RandomState;
 use crate::objects::{Footprint, ObjectConfig, ObjectDraws, Objects};
 use crate::road::{LaneId, LineContacts, Map, MapConfig, MapError, RoadNetwork, generate, line_contacts};
-use crate::traffic::{EgoView, Traffic, TrafficConfig, TrafficError};
+use crate::traffic::{Collider, EgoView, Traffic, TrafficConfig, TrafficError};
 use crate::vehicle::{KinematicState, Vehicle, VehicleClass, VehicleParams};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -50,6 +50,12 @@ pub struct EgoConfig {
     pub spawn_longitude: f64,
     /// Spawn lateral offset (+ right) [m] (default 0).
     pub spawn_lateral: f64,
+    /// The ego is a body: it touches traffic cars and broken-down cars through the contact
+    /// model of car pairs (`vehicle::resolve_contact`) instead of passing through them, as in
+    /// MetaDrive, where that shows once a crash does not end the episode (default false).
+    /// Static objects (cones, tripods, barriers) stay crash flags only, as in MetaDrive 0.4.3,
+    /// whose ego drives through them.
+    pub contacts: bool,
 }
 
 impl Default for EgoConfig {
@@ -62,6 +68,7 @@ impl Default for EgoConfig {
             spawn_lane_index: 0,
             spawn_longitude: 5.0,
             spawn_lateral: 0.0,
+            contacts: false,
         }
     }
 }
@@ -183,7 +190,15 @@ pub struct World {
     steps: u64,
     on_route: Vec<bool>,
     contacts: Contacts,
+    /// [`EgoConfig::contacts`]: the broken-down cars' boxes the ego can touch, else `None`.
+    ego_bodies: Option<Vec<Obb>>,
+    /// The boxes of `ego_bodies` near the ego this step (reused buffer).
+    near_boxes: Vec<Obb>,
 }
+
+/// How close [m] a broken-down car's centre must be to the ego's for them to touch within
+/// one step: both half diagonals (at most 3.1 m for a truck) plus 0.1 s at 100 m/s, rounded up.
+const BOX_REACH: f64 = 20.0;
 
 impl World {
     /// Generates the map of `scenario_seed` and builds the scenario (ego spawn, traffic) from
@@ -255,7 +270,26 @@ impl World {
                 Traffic::with_objects(&map, &cfg.traffic, &mut traffic_rng, &objects)?
             }
         };
-        Ok(Self::assemble(map, &ego, traffic, objects))
+        let mut w = Self::assemble(map, &ego, traffic, objects);
+        w.set_ego_contacts(cfg.ego.contacts);
+        Ok(w)
+    }
+
+    /// Turns the ego's contacts with cars on or off ([`EgoConfig::contacts`]; off in a world
+    /// built by [`World::from_parts`]).
+    pub fn set_ego_contacts(&mut self, on: bool) {
+        self.ego_bodies = on.then(|| {
+            self.objects
+                .all()
+                .iter()
+                .filter(|o| o.is_vehicle())
+                .filter_map(|o| match o.footprint() {
+                    Footprint::Box(b) => Some(b),
+                    Footprint::Circle(..) => None,
+                })
+                .collect()
+        });
+        self.near_boxes = Vec::with_capacity(self.ego_bodies.as_ref().map_or(0, Vec::len));
     }
 
     /// Builds a scenario from explicit parts: a map, the ego's start state and traffic built
@@ -282,6 +316,8 @@ impl World {
             steps: 0,
             on_route,
             contacts: Contacts::default(),
+            ego_bodies: None,
+            near_boxes: Vec::new(),
         };
         w.ego_lane = w.locate_ego();
         w.contacts = w.compute_contacts();
@@ -294,8 +330,19 @@ impl World {
     pub fn step(&mut self, action: [f64; 2]) -> Contacts {
         let view = EgoView { position: self.ego.position(), velocity: self.ego.velocity(), lane: self.ego_lane };
         let map = Arc::clone(&self.map);
-        self.traffic.step(&map.network, &view);
-        self.ego.step(action);
+        match &self.ego_bodies {
+            Some(boxes) => {
+                let pe = self.ego.body_position();
+                self.near_boxes.clear();
+                self.near_boxes.extend(boxes.iter().filter(|b| (b.center - pe).dot(b.center - pe) < BOX_REACH * BOX_REACH));
+                let ego = Collider { vehicle: &mut self.ego, action, fixed: &self.near_boxes };
+                self.traffic.step_with(&map.network, &view, Some(ego));
+            }
+            None => {
+                self.traffic.step(&map.network, &view);
+                self.ego.step(action);
+            }
+        }
         self.ego_lane = self.locate_ego();
         self.steps += 1;
         self.contacts = self.compute_contacts();

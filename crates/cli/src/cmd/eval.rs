@@ -51,6 +51,8 @@ struct EpisodeScore {
     scenario: Option<u64>,
     #[serde(rename = "return")]
     ret: f64,
+    /// Summed safe-RL cost (MetaDrive's per-step `cost`; 0 for envs without one).
+    cost: f64,
     termination: String,
     steps: usize,
 }
@@ -204,7 +206,7 @@ fn episodes(
             EvalEnv::Drive(de) => de.scenario(),
             EvalEnv::Other(_) => None,
         };
-        let (mut ret, mut steps) = (0.0, 0usize);
+        let (mut ret, mut cost, mut steps) = (0.0, 0.0, 0usize);
         let termination = loop {
             match (&mut *driver, &env) {
                 (Driver::Trained(l), _) => l.act(&obs, 1, &mut act),
@@ -217,6 +219,7 @@ fn episodes(
             noise.apply(&mut act, &lo, &hi);
             let s = env.get().step(&act, &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
             ret += s.reward;
+            cost += s.info.drive.map_or(0.0, |d| d.cost);
             steps += 1;
             if s.done() {
                 successes += s.info.events.is_success() as usize;
@@ -229,7 +232,7 @@ fn episodes(
             x.reset();
         }
         returns.push(ret);
-        each.push(EpisodeScore { reset_seed: seed + ep as u64, scenario, ret, termination, steps });
+        each.push(EpisodeScore { reset_seed: seed + ep as u64, scenario, ret, cost, termination, steps });
     }
     let count = returns.len() as f64;
     let mean = returns.iter().sum::<f64>() / count;

@@ -86,7 +86,7 @@ impl<T: Leaf> Leaf for Option<T> {
         }
     }
 }
-leaf_field!(bool, f64, u64, usize, String, Option<usize>, MapArg, TrafficMode, HorizonAs);
+leaf_field!(bool, f64, u64, usize, String, Option<usize>, Option<bool>, MapArg, TrafficMode, HorizonAs, EgoContacts);
 
 /// Defines a struct of MetaDrive-style config keys once (the learners' structs use
 /// `crest_algo::config_struct!`): fields with docs and serde attributes, `Default`, the list of
@@ -211,6 +211,34 @@ impl Leaf for HorizonAs {
     }
 }
 
+/// Whether the ego is a body that traffic cars and broken-down cars stop
+/// ([`DriveConfig`]'s `crest_ego_contacts`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum EgoContacts {
+    /// On exactly when a crash does not end the episode (`crash_vehicle_done` or
+    /// `crash_object_done` false). With crashes ending it, contacts would change only an
+    /// episode's last observation, so the default keeps the episodes of earlier versions.
+    #[serde(rename = "auto")]
+    Auto,
+    /// Always.
+    #[serde(rename = "true")]
+    On,
+    /// Never: the ego passes through cars (the only behaviour before, see CHANGELOG.md).
+    #[serde(rename = "false")]
+    Off,
+}
+
+impl Leaf for EgoContacts {
+    fn parse(v: &str) -> Result<Self, String> {
+        match v.trim().trim_matches('"') {
+            "auto" => Ok(Self::Auto),
+            "true" | "True" | "1" => Ok(Self::On),
+            "false" | "False" | "0" => Ok(Self::Off),
+            o => Err(format!("expected auto, true or false, got `{o}`")),
+        }
+    }
+}
+
 metadrive_keys! {
     /// `map_config` (docs/metadrive-task.md#configuration).
     pub struct MapKeys {
@@ -309,6 +337,8 @@ metadrive_keys! {
         crest_seed_exact: bool = true,
         /// crest-rl's key: traffic cars behave as MetaDrive's Bullet bodies: they collide with each other, chassis against chassis, and a car spawned active drops onto the road for 2 steps before it moves; false: they pass through each other and move at once (the only behaviour before traffic bodies, see CHANGELOG.md).
         crest_traffic_bodies: bool = true,
+        /// crest-rl's key: the ego is a body that traffic cars and broken-down cars stop, through the contact model of traffic pairs, as in MetaDrive (whose cones, tripods and barriers the ego drives through: those stay crash flags); `auto` (default) turns it on exactly when a crash does not end the episode (`crash_vehicle_done` or `crash_object_done` false); false: the ego passes through everything (see CHANGELOG.md).
+        crest_ego_contacts: EgoContacts = EgoContacts::Auto,
         /// Cache generated maps per seed.
         store_map: bool = true,
         /// Fraction of 10 m lane slots that get a traffic vehicle, in [0, 1] [-]
@@ -367,6 +397,10 @@ metadrive_keys! {
         crash_object_done: bool = true,
         /// Hitting a pedestrian ends the episode.
         crash_human_done: bool = true,
+        /// `SafeMetaDriveEnv`'s key (`None` = absent: the other MetaDrive classes lack it); it
+        /// also makes `info` carry `total_cost`, as that class's does. MetaDrive 0.4.3 reads
+        /// its value nowhere, so neither true nor false changes the reward here either.
+        cost_to_reward: Option<bool> = None,
     }
 }
 
@@ -393,7 +427,7 @@ pub const SEED_EXACT_KEY: &str = "crest_seed_exact";
 pub const TRAFFIC_BODIES_KEY: &str = "crest_traffic_bodies";
 
 /// The drive env ids, in the order `crest-rl envs` lists them, with one line each.
-pub const DRIVE_IDS: [(&str, &str); 11] = [
+pub const DRIVE_IDS: [(&str, &str); 12] = [
     ("MetaDrive-v0", "MetaDriveEnv defaults (3 random blocks, traffic 0.1), horizon 1000 truncates (md-0.4.3/HEAD)"),
     ("MetaDrive-Tut-Easy-v0", "course env: one Straight block, seed 1000, horizon 200 (CS260R-23F)"),
     ("MetaDrive-Tut-Hard-v0", "course env: 20 scenarios from seed 1000, horizon 1000 (CS260R-23F)"),
@@ -405,7 +439,14 @@ pub const DRIVE_IDS: [(&str, &str); 11] = [
     ("MetaDrive-Tut-20Env-v0", "course env: 20 scenarios from seed 0, horizon 1000 (CS260R-23F)"),
     ("MetaDrive-Tut-50Env-v0", "course env: 50 scenarios from seed 0, horizon 1000 (CS260R-23F)"),
     ("MetaDrive-Tut-100Env-v0", "course env: 100 scenarios from seed 0, horizon 1000 (CS260R-23F)"),
+    (
+        SAFE_ID,
+        "SafeMetaDriveEnv defaults: 100 scenarios, accident_prob 0.8, traffic 0.05, crashes cost 1 and do not end the episode; horizon 1000 truncates (md-0.4.3/HEAD)",
+    ),
 ];
+
+/// The id of MetaDrive's safe-RL env (`SafeMetaDriveEnv`).
+pub const SAFE_ID: &str = "MetaDrive-Safe-v0";
 
 impl DriveConfig {
     /// The preset of a registered drive id (docs/metadrive-task.md#env-ids; `MetaDrive-v0` =
@@ -432,8 +473,26 @@ impl DriveConfig {
             "MetaDrive-Tut-20Env-v0" => tut(0, 20, 1000),
             "MetaDrive-Tut-50Env-v0" => tut(0, 50, 1000),
             "MetaDrive-Tut-100Env-v0" => tut(0, 100, 1000),
+            // `SafeMetaDriveEnv.default_config` over MetaDriveEnv's, with md-HEAD's horizon as
+            // for MetaDrive-v0 (0.4.3 has none, and a car that stops never ends its episode).
+            SAFE_ID => Self {
+                num_scenarios: 100,
+                accident_prob: 0.8,
+                traffic_density: 0.05,
+                crash_vehicle_done: false,
+                crash_object_done: false,
+                cost_to_reward: Some(false),
+                horizon: Some(1000),
+                ..d
+            },
             _ => return None,
         })
+    }
+
+    /// Whether `info` carries the episode's `total_cost` (`SafeMetaDriveEnv`'s, whose config
+    /// alone has `cost_to_reward`).
+    pub fn reports_total_cost(&self) -> bool {
+        self.cost_to_reward.is_some()
     }
 
     /// Sets one key from text, e.g. `set("vehicle_config.lidar.num_lasers", "120")`;

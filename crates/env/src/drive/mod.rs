@@ -28,7 +28,7 @@ pub mod events;
 pub mod obs;
 pub mod reward;
 
-pub use config::{DRIVE_IDS, DriveConfig, HorizonAs, MapArg, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY, TrafficMode};
+pub use config::{DRIVE_IDS, DriveConfig, EgoContacts, HorizonAs, MapArg, SAFE_ID, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY, TrafficMode};
 pub use reward::RewardTerms;
 
 use crate::api::{BoxSpace, DriveInfo, Env, EnvError, Event, EventSet, Info, Step, validate_action};
@@ -84,6 +84,8 @@ struct Episode {
     /// The cones and warning tripods at their lidar radii, the lidar's round targets.
     circles: Vec<(Vec2, f64)>,
     episode_reward: f64,
+    /// Sum of the steps' costs.
+    episode_cost: f64,
     last_action: [f64; 2],
     last_heading: f64,
     /// The two RNGs as they were before the episode's first observation, and every action
@@ -167,6 +169,11 @@ impl DriveEnv {
             spawn_lane_index: v.spawn_lane_index,
             spawn_longitude: v.spawn_longitude,
             spawn_lateral: v.spawn_lateral,
+            contacts: match cfg.crest_ego_contacts {
+                EgoContacts::Auto => !(cfg.crash_vehicle_done && cfg.crash_object_done),
+                EgoContacts::On => true,
+                EgoContacts::Off => false,
+            },
         };
         let world_cfg = WorldConfig { map: map_cfg, traffic, ego, objects: ObjectConfig { accident_prob: cfg.accident_prob } };
         let l = &cfg.vehicle_config.lidar;
@@ -535,6 +542,7 @@ impl DriveEnv {
         let r = reward::reward(s_now - s_last, ego.speed_km_h(), ego.params().max_speed_km_h, f_lat, ep.nav.reward_sign(map), events, cfg);
         let (terminated, truncated) = reward::done(events, cfg);
         ep.episode_reward += r.total;
+        ep.episode_cost += r.cost;
         let crash =
             [Event::CrashVehicle, Event::CrashObject, Event::CrashBuilding, Event::CrashSidewalk].iter().any(|&e| events.contains(e));
         let drive = DriveInfo {
@@ -548,6 +556,7 @@ impl DriveEnv {
             episode_reward: ep.episode_reward,
             episode_length: ep.world.steps(),
             crash,
+            total_cost: cfg.reports_total_cost().then_some(ep.episode_cost),
         };
         self.observe(obs);
         Step { reward: r.total, terminated, truncated, info: Info { events, drive: Some(drive) } }
@@ -593,6 +602,7 @@ impl DriveEnv {
             boxes,
             circles,
             episode_reward: 0.0,
+            episode_cost: 0.0,
             last_action: [0.0, 0.0],
             last_heading,
             start_rngs,

@@ -1,10 +1,11 @@
 """MetaDrive 0.4.3's configuration for ``crest_rl.metadrive``: ``MetaDriveEnv.default_config()``
-as data, the merge rules and errors of MetaDrive's ``Config``, the post-processing its
-constructor applies, which keys crest-rl's clone simulates, and the translation of a merged
-config into the clone's keys.
+and ``SafeMetaDriveEnv.default_config()`` as data, the merge rules and errors of MetaDrive's
+``Config``, the post-processing its constructor applies, which keys crest-rl's clone simulates,
+and the translation of a merged config into the clone's keys.
 
 Written from MetaDrive 0.4.3's behaviour (``metadrive/utils/config.py``, ``envs/base_env.py``,
-``envs/metadrive_env.py``, ``component/map/pg_map.py``); nothing here imports MetaDrive.
+``envs/metadrive_env.py``, ``envs/safe_metadrive_env.py``, ``component/map/pg_map.py``); nothing
+here imports MetaDrive.
 
 Key policy (docs/python.md, "For MetaDrive users"):
 
@@ -14,6 +15,7 @@ Key policy (docs/python.md, "For MetaDrive users"):
 * inert: ``INERT`` and ``INERT_VEHICLE`` (also under ``traffic_vehicle_config``): any value; they
   only change what a window would draw or what MetaDrive logs, so they change nothing in an env
   without a window, in MetaDrive as in the clone;
+* ``UNREAD``: ``SafeMetaDriveEnv``'s ``cost_to_reward``, any value: MetaDrive 0.4.3 reads it nowhere;
 * every other key MetaDrive knows is accepted only at its default; another value raises
   ``UnsupportedConfigError`` naming the key;
 * a key MetaDrive does not know raises MetaDrive's own ``KeyError``; a value of the wrong type
@@ -246,6 +248,17 @@ _METADRIVE_ENV = dict(
     crash_human_done=True,
 )
 
+#: ``SafeMetaDriveEnv.default_config()`` of MetaDrive 0.4.3: MetaDriveEnv's, updated with these
+#: (``allow_add_new_key=True``: ``cost_to_reward`` is new, so it comes last).
+_SAFE_METADRIVE_ENV = dict(
+    num_scenarios=100,
+    accident_prob=0.8,
+    traffic_density=0.05,
+    crash_vehicle_done=False,
+    crash_object_done=False,
+    cost_to_reward=False,
+)
+
 # ---------------------------------------------------------------------------------------------
 # Which keys the clone simulates.
 
@@ -283,6 +296,11 @@ INERT_VEHICLE = frozenset(
     side_detector.gaussian_noise side_detector.dropout_prob lane_line_detector.gaussian_noise
     lane_line_detector.dropout_prob""".split()
 )
+
+#: Top-level keys MetaDrive 0.4.3 has in a config but reads nowhere: any value. Only
+#: ``SafeMetaDriveEnv``'s config has ``cost_to_reward`` (``MetaDriveEnv``'s merge refuses it as
+#: unknown); the clone passes it on so that ``info`` carries ``total_cost``, as that class's does.
+UNREAD = frozenset({"cost_to_reward"})
 
 #: The clone's minimum accident probability (objects appear at all), MetaDrive's 1e-2.
 _MIN_ACCIDENT_PROB = 1e-2
@@ -507,27 +525,35 @@ def default_config():
     return c
 
 
+def safe_default_config():
+    """``SafeMetaDriveEnv.default_config()`` of MetaDrive 0.4.3, as a ``Config``."""
+    c = default_config()
+    c.update(_SAFE_METADRIVE_ENV, allow_add_new_key=True)
+    return c
+
+
 # ---------------------------------------------------------------------------------------------
 # MetaDriveEnv's constructor: merge, post-process, check the keys, translate.
 
 
-def merge(user_config):
+def merge(user_config, defaults=default_config):
     """``MetaDriveEnv.default_config().update(config, False, ["agent_configs", "sensors"])``,
-    then the constructor's post-processing: MetaDrive's ``env.config``."""
-    merged = default_config().update(user_config or {}, False, ["agent_configs", "sensors"])
-    return _post_process(merged)
+    then the constructor's post-processing: MetaDrive's ``env.config``. ``defaults``: the env
+    class's ``default_config`` (``safe_default_config`` for ``SafeMetaDriveEnv``)."""
+    merged = defaults().update(user_config or {}, False, ["agent_configs", "sensors"])
+    return _post_process(merged, defaults)
 
 
-def _post_process(c):
+def _post_process(c, defaults=default_config):
     # BaseEnv: without a window or cameras there is no interface panel and no main camera.
     if not c["use_render"] and not c["image_observation"]:
         c["interface_panel"] = []
-    sensors = default_config()["sensors"]
+    sensors = defaults()["sensors"]
     sensors.update(c["sensors"])
     c["sensors"] = sensors
     c["_render_mode"] = "onscreen" if c["use_render"] else "none"
     # MetaDriveEnv: `map` fills map_config unless map_config was given (then `map` must be left alone).
-    default = default_config()
+    default = defaults()
     mc = c["map_config"]
     if c["map"] is None or not default["map_config"].is_identical(mc):
         mc = default["map_config"].copy(unchangeable=False).update(mc)
@@ -554,14 +580,14 @@ def _post_process(c):
     return c
 
 
-_DEFAULT_FINAL = None
+_DEFAULT_FINAL = {}
 
 
-def _default_final():
-    global _DEFAULT_FINAL
-    if _DEFAULT_FINAL is None:
-        _DEFAULT_FINAL = merge({})
-    return _DEFAULT_FINAL
+def _default_final(defaults=default_config):
+    final = _DEFAULT_FINAL.get(defaults)
+    if final is None:
+        final = _DEFAULT_FINAL[defaults] = merge({}, defaults)
+    return final
 
 
 def _leaves(c, prefix=()):
@@ -603,7 +629,7 @@ def _equal(a, b):
 def _allowed(path):
     head, rest = path[0], ".".join(path[1:])
     if len(path) == 1:
-        return head in SIMULATED or head in INERT
+        return head in SIMULATED or head in INERT or head in UNREAD
     if head == "map_config":
         return rest in SIMULATED_MAP
     if head == "vehicle_config":
@@ -616,10 +642,10 @@ def _allowed(path):
     return False
 
 
-def check_supported(user_config, final):
+def check_supported(user_config, final, defaults=default_config):
     """Raises ``UnsupportedConfigError`` naming every key the clone does not simulate that
-    ``final`` (``merge(user_config)``) holds at a value other than MetaDrive's default."""
-    default = _default_final()
+    ``final`` (``merge(user_config, defaults)``) holds at a value other than MetaDrive's default."""
+    default = _default_final(defaults)
     offenders = []
     # `_render_mode` is recomputed by the post-processing; MetaDrive says never to set it.
     if "_render_mode" in (user_config or {}) and not _same(user_config["_render_mode"], "none"):
@@ -681,6 +707,8 @@ def clone_kwargs(final):
     for dotted in sorted(SIMULATED_VEHICLE):
         kw[f"vehicle_config.{dotted}"] = _lookup(ego, tuple(dotted.split(".")))
     kw["vehicle_config.spawn_lane_index"] = _spawn_lane(ego["spawn_lane_index"]) - 1
+    if "cost_to_reward" in c:  # SafeMetaDriveEnv's config: info carries total_cost
+        kw["cost_to_reward"] = bool(c["cost_to_reward"])
     kw["crest_seed_exact"] = True
     kw["crest_traffic_bodies"] = True
     return kw

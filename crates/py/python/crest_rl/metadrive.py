@@ -1,5 +1,5 @@
-"""MetaDrive's classes on crest-rl's clone: ``MetaDriveEnv(config)`` as MetaDrive 0.4.3 has it,
-and ``install()``, which makes ``import metadrive`` give these classes.
+"""MetaDrive's classes on crest-rl's clone: ``MetaDriveEnv(config)`` and ``SafeMetaDriveEnv(config)``
+as MetaDrive 0.4.3 has them, and ``install()``, which makes ``import metadrive`` give these classes.
 
 One line changes a MetaDrive script::
 
@@ -9,7 +9,8 @@ One line changes a MetaDrive script::
     obs, info = env.reset(seed=1000)
     obs, reward, terminated, truncated, info = env.step([0.0, 1.0])
 
-or, for a script that cannot be edited, before it runs::
+(``SafeMetaDriveEnv`` likewise, for ``from metadrive.envs import SafeMetaDriveEnv``), or, for a
+script that cannot be edited, before it runs::
 
     import crest_rl.metadrive
     crest_rl.metadrive.install()                       # `import metadrive` now gives the clone
@@ -37,6 +38,7 @@ from .envs import CrestEnv
 
 __all__ = [
     "MetaDriveEnv",
+    "SafeMetaDriveEnv",
     "Config",
     "UnsupportedConfigError",
     "SeedOutOfRangeError",
@@ -87,6 +89,9 @@ class MetaDriveEnv(gymnasium.Env):
     ``env.agent``, ``env.current_map``) do not exist.
     """
 
+    #: The clone's env id this class runs (every simulated key is passed explicitly).
+    _NATIVE_ID = "MetaDrive-v0"
+
     @classmethod
     def default_config(cls):
         """MetaDrive 0.4.3's ``MetaDriveEnv.default_config()``: a fresh ``Config``."""
@@ -96,10 +101,10 @@ class MetaDriveEnv(gymnasium.Env):
         user = {} if config is None else _cfg._plain(config)
         if not isinstance(user, dict):
             raise TypeError(f"config must be a dict, got {type(config).__name__}")
-        final = _cfg.merge(user)
-        _cfg.check_supported(user, final)
+        final = _cfg.merge(user, self.default_config)
+        _cfg.check_supported(user, final, self.default_config)
         kwargs = _cfg.clone_kwargs(final)
-        self._env = CrestEnv("MetaDrive-v0", render_mode="rgb_array", **kwargs)
+        self._env = CrestEnv(self._NATIVE_ID, render_mode="rgb_array", **kwargs)
         final.set_unchangeable(True)
         self.config = final
         self.observation_space = self._env.observation_space
@@ -157,13 +162,61 @@ class MetaDriveEnv(gymnasium.Env):
         self._env.close()
 
 
+class SafeMetaDriveEnv(MetaDriveEnv):
+    """MetaDrive 0.4.3's ``SafeMetaDriveEnv`` (safe RL: crashes cost and do not end the episode),
+    simulated by crest-rl's clone: ``MetaDriveEnv`` with other defaults and the episode's cost.
+
+    ``default_config()``: ``MetaDriveEnv.default_config()`` updated with ``num_scenarios=100``,
+    ``accident_prob=0.8``, ``traffic_density=0.05``, ``crash_vehicle_done=False``,
+    ``crash_object_done=False`` and the new key ``cost_to_reward=False`` (last, as in MetaDrive).
+    ``cost_to_reward`` is accepted at any value MetaDrive's type check lets through: MetaDrive
+    0.4.3 reads it nowhere (the reward never includes the cost), and neither does the clone.
+    ``horizon`` stays ``None`` as in 0.4.3 (crest_rl's ``MetaDrive-Safe-v0`` id has 1000).
+
+    ``info`` has ``MetaDriveEnv``'s keys plus ``total_cost``, the episode's summed ``cost`` (this
+    step's included; in the reset's info the reset's cost, 0); ``episode_cost`` is the same sum,
+    set to 0 by ``reset()``. Everything else is ``MetaDriveEnv``'s, and the episodes are crest_rl's
+    ``MetaDrive-Safe-v0`` env's with the same keys.
+
+    Difference: ``default_config`` is also a classmethod (``SafeMetaDriveEnv.default_config()``);
+    MetaDrive 0.4.3 defines it on instances only, so there the class call is a ``TypeError``.
+    """
+
+    _NATIVE_ID = "MetaDrive-Safe-v0"
+
+    @classmethod
+    def default_config(cls):
+        """MetaDrive 0.4.3's ``SafeMetaDriveEnv().default_config()``: a fresh ``Config``."""
+        return _cfg.safe_default_config()
+
+    def __init__(self, config=None):
+        super().__init__(config)
+        self.episode_cost = 0
+
+    def reset(self, seed=None, *, options=None):
+        """Starts the episode of scenario ``seed``, ``episode_cost`` at 0; returns ``(obs, info)``."""
+        self.episode_cost = 0
+        obs, info = super().reset(seed, options=options)
+        # MetaDrive computes the reset's cost too (0 unless the ego starts in a crash) and adds it.
+        self.episode_cost += info["cost"]
+        info["total_cost"] = self.episode_cost
+        return obs, info
+
+    def step(self, actions):
+        """One step of 0.1 s; returns ``(obs, reward, terminated, truncated, info)``."""
+        obs, reward, terminated, truncated, info = super().step(actions)
+        self.episode_cost = info["total_cost"]
+        return obs, reward, terminated, truncated, info
+
+
 # ---------------------------------------------------------------------------------------------
 # install(): `import metadrive` gives the clone.
 
 _PROVIDED = {
-    "metadrive": ("MetaDriveEnv",),
-    "metadrive.envs": ("MetaDriveEnv",),
+    "metadrive": ("MetaDriveEnv", "SafeMetaDriveEnv"),
+    "metadrive.envs": ("MetaDriveEnv", "SafeMetaDriveEnv"),
     "metadrive.envs.metadrive_env": ("MetaDriveEnv",),
+    "metadrive.envs.safe_metadrive_env": ("SafeMetaDriveEnv",),
     "metadrive.utils": ("Config", "merge_config", "merge_config_with_unknown_keys"),
     "metadrive.utils.config": ("Config", "merge_config", "merge_config_with_unknown_keys"),
     "metadrive.version": ("VERSION",),
@@ -205,6 +258,7 @@ def _module_getattr(modname):
 def _build_modules():
     objects = {
         "MetaDriveEnv": MetaDriveEnv,
+        "SafeMetaDriveEnv": SafeMetaDriveEnv,
         "Config": Config,
         "merge_config": merge_config,
         "merge_config_with_unknown_keys": merge_config_with_unknown_keys,
@@ -239,15 +293,19 @@ def install():
     """Makes ``import metadrive`` give crest-rl's clone in this process, for scripts that cannot
     be edited. Idempotent; ``uninstall()`` undoes it.
 
-    Replaces (as ``sys.modules`` entries of a small stand-in package): ``metadrive``,
-    ``metadrive.envs``, ``metadrive.envs.metadrive_env`` (each with ``MetaDriveEnv``, this
-    module's), ``metadrive.utils`` and ``metadrive.utils.config`` (``Config``, ``merge_config``,
-    ``merge_config_with_unknown_keys``), and ``metadrive.version`` (``VERSION = "0.4.3"``). So
-    ``from metadrive.envs import MetaDriveEnv``, ``from metadrive import MetaDriveEnv`` and
-    ``metadrive.envs.metadrive_env.MetaDriveEnv`` are ``crest_rl.metadrive.MetaDriveEnv``.
+    Replaces (as ``sys.modules`` entries of a small stand-in package): ``metadrive`` and
+    ``metadrive.envs`` (each with ``MetaDriveEnv`` and ``SafeMetaDriveEnv``, this module's),
+    ``metadrive.envs.metadrive_env`` (``MetaDriveEnv``), ``metadrive.envs.safe_metadrive_env``
+    (``SafeMetaDriveEnv``), ``metadrive.utils`` and ``metadrive.utils.config`` (``Config``,
+    ``merge_config``, ``merge_config_with_unknown_keys``), and ``metadrive.version``
+    (``VERSION = "0.4.3"``). So ``from metadrive.envs import MetaDriveEnv``, ``from metadrive
+    import MetaDriveEnv`` and ``metadrive.envs.metadrive_env.MetaDriveEnv`` are
+    ``crest_rl.metadrive.MetaDriveEnv``, and ``from metadrive.envs import SafeMetaDriveEnv`` (or
+    ``from metadrive.envs.safe_metadrive_env import SafeMetaDriveEnv``) is
+    ``crest_rl.metadrive.SafeMetaDriveEnv``.
 
     Does not replace anything else: every other ``metadrive.*`` module (other envs such as
-    ``SafeMetaDriveEnv`` or ``ScenarioEnv``, policies, ``metadrive.constants``, the engine, the
+    ``ScenarioEnv`` or the multi-agent ones, policies, ``metadrive.constants``, the engine, the
     sensors) is a ``ModuleNotFoundError`` saying so, and a name the stand-in lacks an
     ``AttributeError``; real MetaDrive is never imported. Modules that had already imported real
     MetaDrive keep their references to it; its ``sys.modules`` entries are set aside and
@@ -268,7 +326,8 @@ def install():
 
 
 def uninstall():
-    """Undoes ``install()``: removes the stand-in's modules and puts back whatever ``metadrive``
+    """Undoes ``install()``: removes the stand-in's modules (all of ``install()``'s, from
+    ``metadrive`` to ``metadrive.envs.safe_metadrive_env``) and puts back whatever ``metadrive``
     modules were there before. Idempotent."""
     saved = _state["saved"]
     if saved is None:

@@ -66,7 +66,9 @@ use crate::geom::{Obb, Vec2};
 use crate::np_random::RandomState;
 use crate::objects::Objects;
 use crate::road::{LaneId, Map, RoadId, RoadNetwork};
-use crate::vehicle::{DECISION_REPEAT, KinematicState, StepControls, Vehicle, VehicleClass, VehicleParams, resolve_contact};
+use crate::vehicle::{
+    DECISION_REPEAT, KinematicState, StepControls, Vehicle, VehicleClass, VehicleParams, resolve_contact, resolve_static_contact,
+};
 use idm::Pid;
 use rand_chacha::ChaCha8Rng;
 use std::fmt;
@@ -272,6 +274,16 @@ pub struct CarSpec {
     pub params: VehicleParams,
 }
 
+/// The ego as a body of the traffic's physics step ([`Traffic::step_with`]).
+pub struct Collider<'a> {
+    /// The ego.
+    pub vehicle: &'a mut Vehicle,
+    /// Its action this step, `[steering, throttle_brake]`.
+    pub action: [f64; 2],
+    /// Immovable boxes it can touch this step [m, rad] (e.g. broken-down cars).
+    pub fixed: &'a [Obb],
+}
+
 /// All traffic cars of one scenario.
 #[derive(Debug, Clone)]
 pub struct Traffic {
@@ -297,6 +309,9 @@ pub struct Traffic {
     /// controls for the step (reused buffers).
     pairs: Vec<(usize, usize, bool)>,
     controls: Vec<Option<StepControls>>,
+    /// This step's cars close enough to touch the ego (`(j, j cannot move this step)`; with a
+    /// [`Collider`] only; reused buffer).
+    ego_pairs: Vec<(usize, bool)>,
     /// With MetaDrive's draws, the active cars in the order of MetaDrive's
     /// `_traffic_vehicles` (spawn order as they join, a respawned car moved to the end), the
     /// order in which cars leaving in the same step respawn and draw; and this step's leavers.
@@ -430,40 +445,81 @@ impl Traffic {
     /// removal / respawn. `ego` is the ego's state *before* its step (MetaDrive decides all
     /// actions in `before_step`). Does not allocate.
     pub fn step(&mut self, net: &RoadNetwork, ego: &EgoView) {
+        self.step_with(net, ego, None);
+    }
+
+    /// [`Traffic::step`] with the ego's physics inside it when `collider` is given: the ego
+    /// takes its action and is stepped substep by substep with the cars, and touches every
+    /// present car near it and the immovable boxes `collider.fixed` through the contact model
+    /// of car pairs ([`resolve_contact`], [`resolve_static_contact`]) between substeps, as
+    /// Bullet steps every body of the world together. Parked and landing cars do not move
+    /// for the ego either. Without a car or box near the ego this is `step` followed by the
+    /// ego's own step, bit for bit. Does not allocate.
+    pub fn step_with(&mut self, net: &RoadNetwork, ego: &EgoView, mut collider: Option<Collider>) {
         self.before_step(net, ego);
         self.find_pairs();
+        self.ego_pairs.clear();
+        if let Some(c) = &collider {
+            let pe = c.vehicle.body_position();
+            for (j, b) in self.cars.iter().enumerate() {
+                let d = b.vehicle.body_position() - pe;
+                if b.is_present() && d.dot(d) < PAIR_DISTANCE * PAIR_DISTANCE {
+                    let fixed = b.state == CarState::Parked || b.landing > 0;
+                    self.ego_pairs.push((j, fixed));
+                }
+            }
+        }
         // Moving this step: active cars on their wheels (a landing car counts down instead).
         let moving = |c: &mut TrafficCar| {
             let landed = c.landing == 0;
             c.landing = c.landing.saturating_sub(1);
             c.state == CarState::Active && landed
         };
-        if self.pairs.is_empty() {
+        let ego_touches = collider.as_ref().is_some_and(|c| !self.ego_pairs.is_empty() || !c.fixed.is_empty());
+        if self.pairs.is_empty() && !ego_touches {
             for c in self.cars.iter_mut().filter(|c| c.state == CarState::Active) {
                 if moving(c) {
                     c.vehicle.step(c.action);
                 }
+            }
+            if let Some(c) = collider {
+                c.vehicle.step(c.action);
             }
         } else {
             // Substep by substep, contacts resolved between substeps (as Bullet's world step).
             for (c, ctl) in self.cars.iter_mut().zip(self.controls.iter_mut()) {
                 *ctl = (c.state == CarState::Active && moving(c)).then(|| c.vehicle.begin_step(c.action));
             }
+            let ego_ctl = collider.as_mut().map(|c| c.vehicle.begin_step(c.action));
             for _ in 0..DECISION_REPEAT {
                 for (c, ctl) in self.cars.iter_mut().zip(&self.controls) {
                     if let Some(ctl) = ctl {
                         c.vehicle.substep(ctl);
                     }
                 }
+                if let (Some(c), Some(ctl)) = (collider.as_mut(), &ego_ctl) {
+                    c.vehicle.substep(ctl);
+                }
                 for &(i, j, parked) in &self.pairs {
                     let [a, b] = self.cars.get_disjoint_mut([i, j]).expect("pairs are of two distinct cars");
                     resolve_contact(&mut a.vehicle, &mut b.vehicle, parked);
+                }
+                if let Some(c) = collider.as_mut() {
+                    for &(j, fixed) in &self.ego_pairs {
+                        resolve_contact(c.vehicle, &mut self.cars[j].vehicle, fixed);
+                    }
+                    for b in c.fixed {
+                        resolve_static_contact(c.vehicle, b);
+                    }
                 }
             }
             for (c, ctl) in self.cars.iter_mut().zip(&self.controls) {
                 if ctl.is_some() {
                     c.vehicle.end_step();
                 }
+            }
+            if let Some(c) = collider {
+                c.vehicle.end_step();
             }
         }
         self.after_step(net);

@@ -79,6 +79,7 @@ impl Traffic {
             bodies: cfg.bodies,
             pairs: Vec::new(),
             controls: Vec::new(),
+            ego_pairs: Vec::new(),
             metadrive_order: Vec::new(),
             leavers: Vec::new(),
         };
@@ -87,6 +88,7 @@ impl Traffic {
             t.snaps = Vec::with_capacity(n + 1 + t.object_snaps.len());
             t.controls = vec![None; n];
             t.pairs = Vec::with_capacity(8 * n);
+            t.ego_pairs = Vec::with_capacity(n);
             t.leavers = Vec::with_capacity(n);
             t.metadrive_order = Vec::with_capacity(n);
             // MetaDrive's list starts with the cars active from the start, in spawn order.

@@ -40,45 +40,83 @@ pub fn resolve_contact(a: &mut Vehicle, b: &mut Vehicle, b_fixed: bool) -> bool 
     let (pa, pb) = (a.params, b.params);
     let oa = Obb::new(a.body_pos, a.body_heading, pa.length, pa.width);
     let ob = Obb::new(b.body_pos, b.body_heading, pb.length, pb.width);
+    let (ima, iia) = (1.0 / a.d.mass, 1.0 / a.d.i_yaw);
+    let (imb, iib) = if b_fixed { (0.0, 0.0) } else { (1.0 / b.d.mass, 1.0 / b.d.i_yaw) };
+    solve(
+        Rigid { pos: &mut a.body_pos, vel: &mut a.vel, yaw_rate: &mut a.yaw_rate, inv_mass: ima, inv_inertia: iia },
+        &oa,
+        Rigid { pos: &mut b.body_pos, vel: &mut b.vel, yaw_rate: &mut b.yaw_rate, inv_mass: imb, inv_inertia: iib },
+        &ob,
+    )
+}
+
+/// Resolves a contact between the chassis of `a` and an immovable box `fixed` [m, rad] (a
+/// static object: MetaDrive's `static_traffic_object`), as [`resolve_contact`] with a parked
+/// car. Returns whether they touched. Does not allocate.
+pub fn resolve_static_contact(a: &mut Vehicle, fixed: &Obb) -> bool {
+    let pa = a.params;
+    let oa = Obb::new(a.body_pos, a.body_heading, pa.length, pa.width);
+    let (ima, iia) = (1.0 / a.d.mass, 1.0 / a.d.i_yaw);
+    let (mut pos, mut vel, mut yaw_rate) = (fixed.center, Vec2::default(), 0.0);
+    solve(
+        Rigid { pos: &mut a.body_pos, vel: &mut a.vel, yaw_rate: &mut a.yaw_rate, inv_mass: ima, inv_inertia: iia },
+        &oa,
+        Rigid { pos: &mut pos, vel: &mut vel, yaw_rate: &mut yaw_rate, inv_mass: 0.0, inv_inertia: 0.0 },
+        fixed,
+    )
+}
+
+/// One body of a contact: its body position [m], velocity [m/s] and yaw rate [rad/s], and its
+/// inverse mass [1/kg] and inverse yaw inertia [1/(kg m²)] (0 for an immovable body).
+struct Rigid<'a> {
+    pos: &'a mut Vec2,
+    vel: &'a mut Vec2,
+    yaw_rate: &'a mut f64,
+    inv_mass: f64,
+    inv_inertia: f64,
+}
+
+/// The contact of `a` (footprint `oa`) and `b` (footprint `ob`), as the module docs say.
+fn solve(a: Rigid, oa: &Obb, b: Rigid, ob: &Obb) -> bool {
     let d = ob.center - oa.center;
     // A bound on the two circumradii without square roots (hypot(l, w) <= l + w).
-    let reach = (pa.length + pa.width + pb.length + pb.width) / 2.0;
+    let reach = oa.half_length + oa.half_width + ob.half_length + ob.half_width;
     if d.dot(d) > reach * reach {
         return false;
     }
-    let Some((n, depth, point)) = penetration(&oa, &ob) else { return false };
-    let (ima, iia) = (1.0 / a.d.mass, 1.0 / a.d.i_yaw);
-    let (imb, iib) = if b_fixed { (0.0, 0.0) } else { (1.0 / b.d.mass, 1.0 / b.d.i_yaw) };
+    let Some((n, depth, point)) = penetration(oa, ob) else { return false };
+    let (ima, iia, imb, iib) = (a.inv_mass, a.inv_inertia, b.inv_mass, b.inv_inertia);
     let (ra, rb) = (point - oa.center, point - ob.center);
-    let at = |v: &Vehicle, r: Vec2| v.vel + Vec2::new(-v.yaw_rate * r.y, v.yaw_rate * r.x);
-    let rel = at(b, rb) - at(a, ra);
+    let at = |vel: Vec2, yaw_rate: f64, r: Vec2| vel + Vec2::new(-yaw_rate * r.y, yaw_rate * r.x);
+    let (va, wa, vb, wb) = (a.vel, a.yaw_rate, b.vel, b.yaw_rate);
+    let rel = at(*vb, *wb, rb) - at(*va, *wa, ra);
     let tangent = rel - n * rel.dot(n);
     let t = if tangent.norm() > 1e-9 { tangent * (1.0 / tangent.norm()) } else { n.perp() };
     let k = |dir: Vec2| ima + imb + ra.cross(dir).powi(2) * iia + rb.cross(dir).powi(2) * iib;
     let (kn, kt) = (k(n), k(t));
-    let apply = |a: &mut Vehicle, b: &mut Vehicle, j: Vec2| {
-        a.vel = a.vel - j * ima;
-        a.yaw_rate -= ra.cross(j) * iia;
-        b.vel = b.vel + j * imb;
-        b.yaw_rate += rb.cross(j) * iib;
+    let apply = |va: &mut Vec2, wa: &mut f64, vb: &mut Vec2, wb: &mut f64, j: Vec2| {
+        *va = *va - j * ima;
+        *wa -= ra.cross(j) * iia;
+        *vb = *vb + j * imb;
+        *wb += rb.cross(j) * iib;
     };
     // Bullet's sequential impulses with accumulated clamping: the normal impulse stays >= 0
     // (restitution 0), the friction impulse within CHASSIS_FRICTION of it.
     let (mut jn, mut jt) = (0.0f64, 0.0f64);
     for _ in 0..SOLVER_ITERATIONS {
-        let vn = (at(b, rb) - at(a, ra)).dot(n);
+        let vn = (at(*vb, *wb, rb) - at(*va, *wa, ra)).dot(n);
         let new = (jn - vn / kn).max(0.0);
-        apply(a, b, n * (new - jn));
+        apply(va, wa, vb, wb, n * (new - jn));
         jn = new;
-        let vt = (at(b, rb) - at(a, ra)).dot(t);
+        let vt = (at(*vb, *wb, rb) - at(*va, *wa, ra)).dot(t);
         let new = (jt - vt / kt).clamp(-CHASSIS_FRICTION * jn, CHASSIS_FRICTION * jn);
-        apply(a, b, t * (new - jt));
+        apply(va, wa, vb, wb, t * (new - jt));
         jt = new;
     }
     let share = ima / (ima + imb);
     let push = n * (SPLIT_ERP * depth);
-    a.body_pos = a.body_pos - push * share;
-    b.body_pos = b.body_pos + push * (1.0 - share);
+    *a.pos = *a.pos - push * share;
+    *b.pos = *b.pos + push * (1.0 - share);
     true
 }
 

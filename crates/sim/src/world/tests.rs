@@ -198,3 +198,43 @@ fn roundabout_entry_arc_is_not_out_of_road_regression() {
     // The old (unclipped) test does report a solid line at some of these poses.
     assert!(old_false_hits > 0, "the regression scene does not exercise the bug");
 }
+
+/// `EgoConfig::contacts`: the ego driven at 10 m/s into a broken-down car stops behind it and
+/// pushes it nowhere (immovable, as parked cars are for traffic), where without contacts it
+/// passes through; its crash flag is raised either way. Traffic cars stop it the same way
+/// (`tests/ego_contacts.rs` measures that against MetaDrive).
+#[test]
+fn with_contacts_the_ego_stops_at_a_broken_down_car() {
+    use crate::objects::{ObjectConfig, ObjectKind};
+    use crate::vehicle::KinematicState;
+    let map = MapConfig { map: crate::road::MapSpec::Sequence("SSSS".into()), ..MapConfig::default() };
+    let traffic = TrafficConfig { density: 0.0, ..TrafficConfig::default() };
+    let mut checked = 0;
+    for seed in 0..40 {
+        for contacts in [true, false] {
+            let ego = EgoConfig { contacts, ..EgoConfig::default() };
+            let cfg = WorldConfig { map: map.clone(), traffic: traffic.clone(), ego, objects: ObjectConfig { accident_prob: 1.0 } };
+            let mut w = World::new(seed, &cfg).unwrap();
+            let Some(car) = w.objects().all().iter().find(|o| matches!(o.kind, ObjectKind::BrokenDown(..))).cloned() else { break };
+            // 15 m behind it, heading for it at 10 m/s.
+            let dir = Vec2::from_heading(car.heading);
+            let start = car.position - dir * 15.0;
+            w.step_placed(&KinematicState::from_reported(start, car.heading, dir * 10.0, 0.0, 0.0, 0.0), &[]);
+            let mut crashed = false;
+            for _ in 0..30 {
+                crashed |= w.step([0.0, 0.0]).crash_vehicle;
+            }
+            let along = (w.ego().position() - car.position).dot(dir);
+            assert!(crashed, "seed {seed}, contacts {contacts}: the crash is flagged");
+            if contacts {
+                let gap = w.ego().params().length / 2.0 + 2.0;
+                assert!(along < -gap, "seed {seed}: the ego stops behind the car ({along:.2} m along)");
+                assert!(w.ego().speed() < 1.0, "seed {seed}: and stays there ({:.2} m/s)", w.ego().speed());
+                checked += 1;
+            } else {
+                assert!(along > 5.0, "seed {seed}: without contacts it drives through ({along:.2} m along)");
+            }
+        }
+    }
+    assert!(checked >= 3, "broken-down cars in {checked} of 40 seeds");
+}

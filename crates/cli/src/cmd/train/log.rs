@@ -8,7 +8,7 @@ use crest_runlog::{CsvWriter, ProgressBar, RunDir};
 
 /// The paper's progress.csv columns, in its order, then ours: the sampler's, then an on-policy
 /// run's per-iteration diagnostics (empty for off-policy runs; [`crest_algo::OnPolicyDiagnostics`]).
-pub const PROGRESS_COLUMNS: [&str; 27] = [
+pub const PROGRESS_COLUMNS: [&str; 28] = [
     "log_dir",
     "frame_per_second",
     "episode_reward",
@@ -36,14 +36,19 @@ pub const PROGRESS_COLUMNS: [&str; 27] = [
     "adv_std",
     "grad_norm",
     "action_outside",
+    "episode_cost",
 ];
-/// The columns of runs started before the PPO diagnostics (issue 14): such a run is resumed
-/// with its own header, and its rows stay that wide.
-pub const PROGRESS_COLUMNS_BEFORE_DIAGNOSTICS: usize = 17;
+/// The widths of progress.csv's header in earlier versions, each a prefix of [`PROGRESS_COLUMNS`]:
+/// before the PPO diagnostics (issue 14) and before `episode_cost`. Such a run is resumed with
+/// its own header, and its rows stay that wide.
+pub const PROGRESS_WIDTHS_BEFORE: [usize; 2] = [17, 27];
 /// eval.csv columns.
 pub const EVAL_COLUMNS: [&str; 3] = ["total_steps", "mean_return", "success_rate"];
 /// episodes.csv columns.
-pub const EPISODE_COLUMNS: [&str; 6] = ["episode", "total_steps", "return", "length", "success", "termination"];
+pub const EPISODE_COLUMNS: [&str; 7] = ["episode", "total_steps", "return", "length", "success", "termination", "cost"];
+/// The width of episodes.csv's header before `cost`, a prefix of [`EPISODE_COLUMNS`] (resumed as
+/// progress.csv's older widths are).
+pub const EPISODE_WIDTHS_BEFORE: [usize; 1] = [6];
 
 /// The loop's hooks, writing the run directory.
 pub(super) struct RunLog {
@@ -51,6 +56,8 @@ pub(super) struct RunLog {
     pub(super) progress: CsvWriter,
     /// Cells per progress.csv row (the file's header width).
     pub(super) progress_width: usize,
+    /// Cells per episodes.csv row (the file's header width).
+    pub(super) episodes_width: usize,
     pub(super) episodes: CsvWriter,
     pub(super) eval: CsvWriter,
     /// TensorBoard events: the progress rows' numbers and the evaluations.
@@ -66,14 +73,17 @@ pub(super) struct RunLog {
 impl Hooks for RunLog {
     fn on_episode(&mut self, ep: &EpisodeRecord) -> Result<(), HookError> {
         self.episodes
-            .row(&[
-                ep.episode.into(),
-                ep.total_steps.into(),
-                ep.ret.into(),
-                ep.length.into(),
-                ep.success.into(),
-                ep.termination.as_str().into(),
-            ])
+            .row(
+                &[
+                    ep.episode.into(),
+                    ep.total_steps.into(),
+                    ep.ret.into(),
+                    ep.length.into(),
+                    ep.success.into(),
+                    ep.termination.as_str().into(),
+                    ep.cost.into(),
+                ][..self.episodes_width],
+            )
             .map_err(|e| HookError::from(format!("episodes.csv: {e}")))
     }
 
@@ -88,6 +98,7 @@ impl Hooks for RunLog {
                 &[
                     ("rollout/episode_reward", r.episode_reward),
                     ("rollout/success_rate", r.success_rate),
+                    ("rollout/episode_cost", r.episode_cost),
                     ("time/frame_per_second", r.frame_per_second),
                     ("train/target_q", f(u.map(|u| u.target_q))),
                     ("train/actor_loss", f(u.and_then(|u| u.actor_loss))),
@@ -149,8 +160,9 @@ impl Hooks for RunLog {
             d.map(|d| d.adv_std).into(),
             d.map(|d| d.grad_norm).into(),
             d.map(|d| d.action_outside).into(),
+            r.episode_cost.into(),
         ];
-        // A run started before the diagnostics columns keeps its narrower file when resumed.
+        // A run started before the newer columns keeps its narrower file when resumed.
         self.progress.row(&cells[..self.progress_width]).map_err(|e| HookError::from(format!("progress.csv: {e}")))
     }
 

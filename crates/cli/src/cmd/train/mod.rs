@@ -2,7 +2,7 @@
 
 mod log;
 
-pub use log::{EPISODE_COLUMNS, EVAL_COLUMNS, PROGRESS_COLUMNS, PROGRESS_COLUMNS_BEFORE_DIAGNOSTICS};
+pub use log::{EPISODE_COLUMNS, EPISODE_WIDTHS_BEFORE, EVAL_COLUMNS, PROGRESS_COLUMNS, PROGRESS_WIDTHS_BEFORE};
 
 use crate::CliError;
 use crate::args::TrainArgs;
@@ -77,7 +77,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
 
     // Everything is validated: only now is anything written.
     let io = |e: crest_runlog::RunDirError| CliError::runtime(e.to_string());
-    let mut progress_width = PROGRESS_COLUMNS.len();
+    let (mut progress_width, mut episodes_width) = (PROGRESS_COLUMNS.len(), EPISODE_COLUMNS.len());
     let (dir, [progress, episodes, eval]) = match &resume {
         None => {
             let dir = RunDir::create(a.out.as_ref().expect("clap requires --out without --resume"))
@@ -96,14 +96,11 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
             let reopen = |name: &str, header: &[&str], n: u64| {
                 CsvWriter::resume(&dir.file(name), header, n).map_err(|e| CliError::input(format!("cannot resume {name}: {e}")))
             };
-            let old = PROGRESS_COLUMNS[..PROGRESS_COLUMNS_BEFORE_DIAGNOSTICS].join(",");
-            let first = std::fs::read_to_string(dir.file("progress.csv")).ok().and_then(|t| t.lines().next().map(str::to_string));
-            if first.as_deref() == Some(old.as_str()) {
-                progress_width = PROGRESS_COLUMNS_BEFORE_DIAGNOSTICS;
-            }
+            progress_width = header_width(&dir.file("progress.csv"), &PROGRESS_COLUMNS, &PROGRESS_WIDTHS_BEFORE);
+            episodes_width = header_width(&dir.file("episodes.csv"), &EPISODE_COLUMNS, &EPISODE_WIDTHS_BEFORE);
             let files = [
                 reopen("progress.csv", &PROGRESS_COLUMNS[..progress_width], rows.progress)?,
-                reopen("episodes.csv", &EPISODE_COLUMNS, rows.episodes)?,
+                reopen("episodes.csv", &EPISODE_COLUMNS[..episodes_width], rows.episodes)?,
                 reopen("eval.csv", &EVAL_COLUMNS, rows.eval)?,
             ];
             (dir, files)
@@ -118,6 +115,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         progress,
         progress_width,
         episodes,
+        episodes_width,
         eval,
         tb,
         log_dir: plan.run.env.clone(),
@@ -307,4 +305,12 @@ fn latest_checkpoint_before(dir: &Path, step: u64) -> Result<(u64, PathBuf), ()>
 /// The step of a run directory's newest resume checkpoint, if it has one.
 pub fn latest_step(dir: &Path) -> Option<u64> {
     step_checkpoints(dir).pop().map(|(n, _)| n)
+}
+
+/// The width of the log `path`'s header: one of the `older` widths when its header is that
+/// prefix of `columns` (a run started by an earlier version), else all of `columns` (a header
+/// that is neither is refused when the file is reopened).
+fn header_width(path: &std::path::Path, columns: &[&str], older: &[usize]) -> usize {
+    let first = crest_runlog::read_text(path).ok().and_then(|t| t.lines().next().map(str::to_string));
+    older.iter().copied().find(|&w| first.as_deref() == Some(columns[..w].join(",").as_str())).unwrap_or(columns.len())
 }
