@@ -93,12 +93,17 @@ REAL = (
 )
 
 
+def run_real(script):
+    """The JSON that `script` (run on real MetaDrive 0.4.3 in a subprocess) prints after `JSON`."""
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300, check=True)
+    line = [l for l in out.stdout.splitlines() if l.startswith("JSON")][-1]
+    return json.loads(line[4:])
+
+
 @pytest.fixture(scope="module")
 def real():
     """What real MetaDrive 0.4.3 says (one subprocess, a few seconds)."""
-    out = subprocess.run([sys.executable, "-c", REAL], capture_output=True, text=True, timeout=300, check=True)
-    line = [l for l in out.stdout.splitlines() if l.startswith("JSON")][-1]
-    return json.loads(line[4:])
+    return run_real(REAL)
 
 
 def _err(make):

@@ -4,9 +4,6 @@ As in test_metadrive_dropin.py, real MetaDrive runs only in one subprocess, whic
 everything compared against it.
 """
 
-import json
-import subprocess
-import sys
 import textwrap
 
 import gymnasium as gym
@@ -14,7 +11,7 @@ import numpy as np
 import pytest
 
 from crest_rl.metadrive import MetaDriveEnv, SafeMetaDriveEnv, UnsupportedConfigError
-from test_metadrive_dropin import NOT_REPORTED, SER, _err, _kind, _run_installed, ser
+from test_metadrive_dropin import NOT_REPORTED, SER, _err, _kind, _run_installed, run_real, ser
 
 # User configs whose merged env.config is compared with real SafeMetaDriveEnv's.
 CONFIGS = [
@@ -81,9 +78,7 @@ REAL = (
 @pytest.fixture(scope="module")
 def real():
     """What real MetaDrive 0.4.3's SafeMetaDriveEnv says (one subprocess, a few seconds)."""
-    out = subprocess.run([sys.executable, "-c", REAL], capture_output=True, text=True, timeout=300, check=True)
-    line = [l for l in out.stdout.splitlines() if l.startswith("JSON")][-1]
-    return json.loads(line[4:])
+    return run_real(REAL)
 
 
 # --- the config --------------------------------------------------------------------------------

@@ -31,21 +31,12 @@ fn fixture() -> Fixture {
     serde_json::from_str(include_str!("fixtures/metadrive_collisions.json")).unwrap()
 }
 
-fn class(key: &str) -> VehicleClass {
-    match key {
-        "s" => VehicleClass::S,
-        "m" => VehicleClass::M,
-        "l" => VehicleClass::L,
-        _ => VehicleClass::XL,
-    }
-}
-
 /// The clone's run of a case: per step, both cars' (position, velocity); and the steps with a contact.
 fn run(c: &Case, contacts: bool) -> (Vec<[(Vec2, Vec2); 2]>, Vec<usize>) {
     let mut cars: Vec<Vehicle> = (0..2)
         .map(|i| {
             let s = c.states[0][i];
-            let params = class(&c.classes[i]).params_with(c.forces[i][0], c.forces[i][1]);
+            let params = VehicleClass::from_key(&c.classes[i]).unwrap().params_with(c.forces[i][0], c.forces[i][1]);
             let mut v = Vehicle::new(params, Vec2::new(s[0], s[1]), s[2]);
             v.set_state(&KinematicState::from_reported(Vec2::new(s[0], s[1]), s[2], Vec2::new(s[3], s[4]), s[5], 0.0, 0.0));
             v

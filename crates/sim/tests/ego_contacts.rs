@@ -47,15 +47,6 @@ fn fixture() -> Fixture {
     serde_json::from_str(include_str!("fixtures/metadrive_ego_contacts.json")).unwrap()
 }
 
-fn class(key: &str) -> VehicleClass {
-    match key {
-        "s" => VehicleClass::S,
-        "m" => VehicleClass::M,
-        "l" => VehicleClass::L,
-        _ => VehicleClass::XL,
-    }
-}
-
 fn vehicle(class: VehicleClass, forces: [f64; 2], s: [f64; 6]) -> Vehicle {
     let mut v = Vehicle::new(class.params_with(forces[0], forces[1]), Vec2::new(s[0], s[1]), s[2]);
     v.set_state(&KinematicState::from_reported(Vec2::new(s[0], s[1]), s[2], Vec2::new(s[3], s[4]), s[5], 0.0, 0.0));
@@ -67,7 +58,8 @@ fn vehicle(class: VehicleClass, forces: [f64; 2], s: [f64; 6]) -> Vehicle {
 fn run(c: &Case, contacts: bool) -> (Vec<[Vec2; 2]>, Vec<usize>) {
     let s0 = c.states[0];
     let mut ego = vehicle(VehicleClass::Default, c.ego_forces, s0[0]);
-    let mut car = (c.other.kind == "vehicle").then(|| vehicle(class(c.other.class.as_deref().unwrap()), c.other.forces.unwrap(), s0[1]));
+    let mut car = (c.other.kind == "vehicle")
+        .then(|| vehicle(VehicleClass::from_key(c.other.class.as_deref().unwrap()).unwrap(), c.other.forces.unwrap(), s0[1]));
     // The object's footprint as `World` tests it: a barrier lies across the lane (MetaDrive's
     // `TrafficBarrier.LENGTH` is its size across), cones and tripods are discs.
     let centre = Vec2::new(s0[1][0], s0[1][1]);
