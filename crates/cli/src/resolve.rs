@@ -94,24 +94,32 @@ pub fn resolve_text(a: &ConfigFlags, config_text: Option<&str>) -> Result<RunPla
     RunPlan::new(cfg).map_err(|e| CliError::input(e.to_string()))
 }
 
-/// Writes a driving env's clone-behaviour settings, seed-exact scenarios ([`SEED_EXACT_KEY`])
-/// and traffic collisions ([`TRAFFIC_BODIES_KEY`]), into the run's config where they are
-/// not set there: `default` for a new run (the current defaults, so that a later change of a
-/// default never changes the run), `false` for a run directory written before a key existed,
-/// when the clone behaved as `false` does.
+/// Writes a driving env's clone-behaviour settings into the run's config where they are not
+/// set there: seed-exact scenarios ([`SEED_EXACT_KEY`]), traffic collisions
+/// ([`TRAFFIC_BODIES_KEY`]), MetaDrive's traffic routing ([`TRAFFIC_ROUTING_KEY`]) and the ego's
+/// contacts ([`EGO_CONTACTS_KEY`]). With `default`, the current defaults (a new run: a later
+/// change of a default never changes it); without, the values for a run directory written
+/// before a key existed, when the clone behaved as they do.
 ///
 /// [`SEED_EXACT_KEY`]: crest_env::drive::SEED_EXACT_KEY
 /// [`TRAFFIC_BODIES_KEY`]: crest_env::drive::TRAFFIC_BODIES_KEY
+/// [`TRAFFIC_ROUTING_KEY`]: crest_env::drive::TRAFFIC_ROUTING_KEY
+/// [`EGO_CONTACTS_KEY`]: crest_env::drive::EGO_CONTACTS_KEY
 fn pin_clone_behaviour(cfg: &mut TrainConfig, default: bool) {
-    use crest_env::drive::{DriveConfig, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY};
+    use crest_env::drive::{DriveConfig, EGO_CONTACTS_KEY, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY, TRAFFIC_ROUTING_KEY};
     if DriveConfig::preset(&cfg.run.env).is_none() {
         return;
     }
     if !cfg.env.keys().any(|k| DriveConfig::is_seed_exact_key(k)) {
         cfg.env.insert(SEED_EXACT_KEY.into(), default.to_string());
     }
-    if !cfg.env.keys().any(|k| k.trim() == TRAFFIC_BODIES_KEY) {
-        cfg.env.insert(TRAFFIC_BODIES_KEY.into(), default.to_string());
+    // (key, a new run's value, an earlier run's value)
+    for (key, now, before) in
+        [(TRAFFIC_BODIES_KEY, "true", "false"), (TRAFFIC_ROUTING_KEY, "true", "false"), (EGO_CONTACTS_KEY, "auto", "false")]
+    {
+        if !cfg.env.keys().any(|k| k.trim() == key) {
+            cfg.env.insert(key.into(), if default { now } else { before }.into());
+        }
     }
 }
 

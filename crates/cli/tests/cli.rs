@@ -394,6 +394,21 @@ fn eval_runs_a_trained_run_and_the_expert() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert!(v["success_rate"].as_f64().unwrap() > 0.0, "{v}");
+    // --set changes the evaluation env's keys: the expert's Safe episodes go on after a crash
+    // unless crashes end them again; each episode reports its summed cost.
+    let safe = |extra: &[&str]| {
+        let o = bin().args(["eval", "--expert", "--env", "MetaDrive-Safe-v0", "--episodes", "6", "--json"]).args(extra).output().unwrap();
+        assert!(o.status.success(), "{extra:?}: {}", String::from_utf8_lossy(&o.stderr));
+        serde_json::from_slice::<serde_json::Value>(&o.stdout).unwrap()["per_episode"].clone()
+    };
+    let (goes_on, ends) = (safe(&[]), safe(&["--set", "crash_vehicle_done=true", "--set", "crash_object_done=true"]));
+    assert_ne!(goes_on, ends);
+    assert!(goes_on.as_array().unwrap().iter().all(|e| e["cost"].as_f64().is_some()), "{goes_on}");
+    for (kv, what) in [("crash_vehicle_done", "KEY=VALUE"), ("crest_ego_contacts=maybe", "crest_ego_contacts")] {
+        let o = run(&["eval", "--expert", "--env", "MetaDrive-Safe-v0", "--set", kv]);
+        assert_eq!(o.status.code(), Some(2), "{kv}");
+        assert!(String::from_utf8_lossy(&o.stderr).contains(what), "{kv}: {}", String::from_utf8_lossy(&o.stderr));
+    }
     // Bad input: neither source, a missing run, a corrupt checkpoint.
     assert_eq!(run(&["eval", "--episodes", "1"]).status.code(), Some(2));
     assert_eq!(run(&["eval", "--run", "/nonexistent/run"]).status.code(), Some(2));

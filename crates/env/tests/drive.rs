@@ -563,13 +563,9 @@ fn a_snapshot_in_the_format_before_mid_episode_snapshots_still_restores() {
     assert_eq!((back.scenario(), &obs_b), (Some(1005), &obs));
 }
 
-/// The clone's episodes bit for bit as of commit 4459e0e (the simulator the study's clone
-/// columns were evaluated with): an FNV-1a digest of every observation and reward of 60,000
-/// steps on Tut-Hard and 60,000 on the held-out maps, resets included, under seeded random
-/// forward-biased actions. A speed-up must keep it; a change of the clone's behaviour changes
-/// it on purpose and says so in CHANGELOG.md.
-#[test]
-fn the_clones_episodes_are_unchanged_bit_for_bit() {
+/// An FNV-1a digest of every observation and reward of 60,000 steps on Tut-Hard and 60,000
+/// on the held-out maps, resets included, under seeded random forward-biased actions.
+fn episode_digest(keys: &[(&str, &str)]) -> String {
     use rand::Rng;
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     let mut eat = |b: &[u8]| {
@@ -578,7 +574,7 @@ fn the_clones_episodes_are_unchanged_bit_for_bit() {
         }
     };
     for id in ["MetaDrive-Tut-Hard-v0", "MetaDrive-Tut-HeldOut-v0"] {
-        let mut env = DriveEnv::from_id(id, []).unwrap();
+        let mut env = DriveEnv::from_id(id, keys.iter().copied()).unwrap();
         let mut obs = vec![0.0f32; env.observation_space().dim()];
         env.reset(Some(0), &mut obs).unwrap();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
@@ -593,7 +589,19 @@ fn the_clones_episodes_are_unchanged_bit_for_bit() {
             }
         }
     }
-    assert_eq!(format!("{h:016x}"), "87d076bbab4bb44b");
+    format!("{h:016x}")
+}
+
+/// The clone's episodes bit for bit: with the keys a run directory written before
+/// `crest_traffic_routing` is resumed with (`pin_clone_behaviour`), those of commit 4459e0e (the
+/// simulator the study's clone columns were evaluated with); with the defaults, those of the
+/// commit that made MetaDrive's traffic routing the default. A speed-up must keep both; a change
+/// of the clone's behaviour changes the second on purpose, says so in CHANGELOG.md, and comes
+/// with a key whose old value keeps the first.
+#[test]
+fn the_clones_episodes_are_unchanged_bit_for_bit() {
+    assert_eq!(episode_digest(&[("crest_traffic_routing", "false")]), "87d076bbab4bb44b");
+    assert_eq!(episode_digest(&[]), "55b750dde3097785");
 }
 
 /// `MetaDrive-Safe-v0` is MetaDrive 0.4.3's `SafeMetaDriveEnv` (`safe_metadrive_env.py`,
@@ -624,8 +632,12 @@ fn the_safe_env_costs_crashes_without_ending_the_episode() {
             assert_eq!(d.cost, if out || crash { 1.0 } else { 0.0 }, "seed {seed}");
             sum += d.cost;
             assert_eq!(d.total_cost, Some(sum), "seed {seed}");
-            if crash && !out {
-                assert!(!s.terminated, "seed {seed}: a crash does not end the episode");
+            if crash && !out && !s.info.events.contains(Event::ArriveDest) {
+                assert!(
+                    !s.terminated,
+                    "seed {seed}: a crash does not end the episode ({:?})",
+                    s.info.events.iter().map(|e| e.name()).collect::<Vec<_>>()
+                );
                 crashes_survived += 1;
             }
             if s.done() {

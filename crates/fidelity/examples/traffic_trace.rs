@@ -10,6 +10,9 @@
 //!     (without TRACE_REQUEST the `actions` mode is left out)
 //! ```
 //!
+//! `TRACE_KEYS=key=value,…` sets env keys of the clone's scenarios in both steps (e.g.
+//! `crest_traffic_routing=false` for the traffic routing before 2026-12-25).
+//!
 //! `compare` runs each seed's clone scenario three ways and compares every traffic car with
 //! MetaDrive's, step by step:
 //! - `actions`: `World::step` with the recorded ego actions (the closed loop);
@@ -23,7 +26,7 @@
 //! around it, and the largest distance overall and over the first 300 steps.
 
 use crest_env::Env;
-use crest_env::drive::{DriveConfig, DriveEnv};
+use crest_env::drive::DriveEnv;
 use crest_fidelity::ENV_ID;
 use crest_fidelity::open_loop::run_clone;
 use crest_sim::geom::{Vec2, wrap_angle};
@@ -49,6 +52,13 @@ fn main() -> Res<()> {
     }
 }
 
+/// The env of the clone's scenarios, with the keys of `TRACE_KEYS`.
+fn trace_env() -> Res<DriveEnv> {
+    let keys = std::env::var("TRACE_KEYS").unwrap_or_default();
+    let pairs: Vec<(&str, &str)> = keys.split(',').filter(|k| !k.is_empty()).filter_map(|kv| kv.split_once('=')).collect();
+    Ok(DriveEnv::from_id(ENV_ID, pairs)?)
+}
+
 fn own_world(env: &mut DriveEnv, seed: u64) -> Res<World> {
     let mut obs = vec![0.0f32; env.observation_space().dim()];
     env.reset(Some(seed), &mut obs)?;
@@ -56,8 +66,8 @@ fn own_world(env: &mut DriveEnv, seed: u64) -> Res<World> {
 }
 
 fn actions(path: &str, first: u64, n: u64, steps: usize) -> Res<()> {
-    let mut env = DriveEnv::from_id(ENV_ID, [])?;
-    let cfg = DriveConfig::preset(ENV_ID).ok_or("preset")?;
+    let mut env = trace_env()?;
+    let cfg = env.config().clone();
     let mut rollouts = BTreeMap::new();
     let seeds: Vec<u64> = (first..first + n).collect();
     for &seed in &seeds {
@@ -187,7 +197,7 @@ fn md_ego_lane(step: &Value, names: &BTreeMap<String, crest_sim::road::LaneId>) 
 /// The clone's car states per step (index 0 = reset) under `mode`, and (placed modes) the steps
 /// where `World::ego_lane`, resp. `Navigation::current_lane`, differ from MetaDrive's ego lane.
 type ModeRun = (Vec<Vec<Option<CarStep>>>, Vec<usize>, Vec<usize>);
-fn run_mode(world0: &World, steps: &[Value], slot: &[Option<usize>], n_md: usize, mode: Mode) -> ModeRun {
+fn run_mode(world0: &World, steps: &[Value], slot: &[Option<usize>], n_md: usize, mode: Mode, routing: bool) -> ModeRun {
     let mut w = world0.clone();
     let mut t = world0.traffic().clone();
     let mut out = vec![clone_cars(&w, &t, slot, n_md)];
@@ -202,8 +212,13 @@ fn run_mode(world0: &World, steps: &[Value], slot: &[Option<usize>], n_md: usize
     for k in 1..steps.len() {
         match mode {
             Mode::Actions => {
+                // As `DriveEnv::step` with `crest_traffic_routing`: the traffic sees the ego's navigation lane.
                 let a = f64s(&steps[k]["action"]);
+                if routing {
+                    w.set_traffic_ego_lane(nav.current_lane());
+                }
                 w.step([a[0], a[1]]);
+                nav.update(w.map(), w.ego().position(), w.ego().heading());
                 out.push(clone_cars(&w, w.traffic(), slot, n_md));
                 continue;
             }
@@ -397,7 +412,7 @@ fn compare(trace: &str, out: &str) -> Res<()> {
         Ok(p) => Some(serde_json::from_str(&std::fs::read_to_string(p)?)?),
         Err(_) => None,
     };
-    let mut env = DriveEnv::from_id(ENV_ID, [])?;
+    let mut env = trace_env()?;
     let mut result = serde_json::Map::new();
     let seeds = tr["seeds"].as_object().ok_or("no seeds")?;
     for (seed_s, rec) in seeds {
@@ -447,7 +462,7 @@ fn compare(trace: &str, out: &str) -> Res<()> {
             if mode == Mode::Actions && req_actions.is_none() {
                 continue;
             }
-            let (cl, lane_mis, nav_mis) = run_mode(&world, &steps, &slot, init.len(), mode);
+            let (cl, lane_mis, nav_mis) = run_mode(&world, &steps, &slot, init.len(), mode, env.config().crest_traffic_routing);
             let cars: Vec<Value> = (0..init.len()).map(|m| compare_car(&md, &cl, m)).collect();
             modes.insert(name.into(), Value::Array(cars));
             if mode == Mode::Placed {

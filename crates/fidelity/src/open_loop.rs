@@ -92,6 +92,9 @@ pub fn run_clone(mut world: World, actions: Option<&[[f64; 2]]>, steps: usize, c
             },
             None => expert.act(&world, &nav),
         };
+        if cfg.crest_traffic_routing {
+            world.set_traffic_ego_lane(nav.current_lane());
+        }
         let crash = world.step(a);
         nav.update(world.map(), world.ego().position(), world.ego().heading());
         t.actions.push(a);

@@ -194,6 +194,9 @@ pub struct World {
     ego_bodies: Option<Vec<Obb>>,
     /// The boxes of `ego_bodies` near the ego this step (reused buffer).
     near_boxes: Vec<Obb>,
+    /// The ego's lane as the traffic sees it in the next step, if the caller gave one
+    /// ([`World::set_traffic_ego_lane`]); else `ego_lane`.
+    traffic_ego_lane: Option<LaneId>,
 }
 
 /// How close [m] a broken-down car's centre must be to the ego's for them to touch within
@@ -275,6 +278,15 @@ impl World {
         Ok(w)
     }
 
+    /// The ego's lane as the traffic sees it in the next [`World::step`] (its triggers and
+    /// front searches), in place of [`World::ego_lane`]: MetaDrive's traffic sees the ego's
+    /// navigation lane, localised on the lanes' bodies (`Navigation::current_lane`), which stays
+    /// on a road until the body ends, 1–2 m past the exact surface (docs/fidelity.md, "Traffic
+    /// divergence, traced", cause 1). Holds for one step.
+    pub fn set_traffic_ego_lane(&mut self, lane: LaneId) {
+        self.traffic_ego_lane = Some(lane);
+    }
+
     /// Turns the ego's contacts with cars on or off ([`EgoConfig::contacts`]; off in a world
     /// built by [`World::from_parts`]).
     pub fn set_ego_contacts(&mut self, on: bool) {
@@ -318,6 +330,7 @@ impl World {
             contacts: Contacts::default(),
             ego_bodies: None,
             near_boxes: Vec::new(),
+            traffic_ego_lane: None,
         };
         w.ego_lane = w.locate_ego();
         w.contacts = w.compute_contacts();
@@ -328,7 +341,8 @@ impl World {
     /// `[steering, throttle_brake]` (clipped to [-1, 1]) and returns this step's contacts.
     /// Does not allocate.
     pub fn step(&mut self, action: [f64; 2]) -> Contacts {
-        let view = EgoView { position: self.ego.position(), velocity: self.ego.velocity(), lane: self.ego_lane };
+        let lane = self.traffic_ego_lane.take().or(self.ego_lane);
+        let view = EgoView { position: self.ego.position(), velocity: self.ego.velocity(), lane };
         let map = Arc::clone(&self.map);
         match &self.ego_bodies {
             Some(boxes) => {
@@ -359,6 +373,7 @@ impl World {
     /// If a car index is out of range.
     pub fn step_placed(&mut self, ego: &KinematicState, traffic: &[(usize, Option<KinematicState>)]) -> Contacts {
         let map = Arc::clone(&self.map);
+        self.traffic_ego_lane = None;
         for (i, pose) in traffic {
             self.traffic.set_car_state(&map.network, *i, pose.as_ref());
         }

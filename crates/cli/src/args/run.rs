@@ -34,6 +34,11 @@ pub struct EvalArgs {
     /// Seed of the action noise's generator (with --action-noise).
     #[arg(long, default_value_t = 0)]
     pub noise_seed: u64,
+    /// Override an env config key of the evaluation env, over the run's own keys (repeatable),
+    /// e.g. `--set crest_ego_contacts=auto` to score a run trained before a key existed on
+    /// today's default.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 /// The flags that resolve a run's config (shared by `train` and `config`).

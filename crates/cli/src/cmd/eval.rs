@@ -104,6 +104,10 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
         }
         _ => return Err(CliError::input("give exactly one of --run DIR and --expert")),
     };
+    let mut env_keys = env_keys;
+    for (k, v) in crate::cmd::common::parse_sets(&a.set)? {
+        env_keys.insert(k.trim().to_string(), v.trim().to_string());
+    }
     let keys: Vec<(&str, &str)> = env_keys.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
     // By default one episode per scenario of a driving env (its whole set, real MetaDrive's
     // `metadrive:ID` as ID's), else 20.

@@ -339,6 +339,8 @@ metadrive_keys! {
         crest_traffic_bodies: bool = true,
         /// crest-rl's key: the ego is a body that traffic cars and broken-down cars stop, through the contact model of traffic pairs, as in MetaDrive (whose cones, tripods and barriers the ego drives through: those stay crash flags); `auto` (default) turns it on exactly when a crash does not end the episode (`crash_vehicle_done` or `crash_object_done` false); false: the ego passes through everything (see CHANGELOG.md).
         crest_ego_contacts: EgoContacts = EgoContacts::Auto,
+        /// crest-rl's key: traffic decides when and where to go as MetaDrive 0.4.3's does: its triggers see the ego's navigation lane (localised on the lanes' bodies, as MetaDrive's `vehicle.lane`), and a car whose route moves on to the next road first targets that road's lane 0 (`IDMPolicy.move_to_next_road`), then its own lane with a new lane-change timer; false: the ego's exact-surface lane and the successor lane (the only behaviour before, see CHANGELOG.md).
+        crest_traffic_routing: bool = true,
         /// Cache generated maps per seed.
         store_map: bool = true,
         /// Fraction of 10 m lane slots that get a traffic vehicle, in [0, 1] [-]
@@ -425,6 +427,10 @@ impl fmt::Display for DriveConfig {
 pub const SEED_EXACT_KEY: &str = "crest_seed_exact";
 /// The env key of traffic cars as Bullet bodies: collisions and landing ([`DriveConfig`]'s `crest_traffic_bodies`).
 pub const TRAFFIC_BODIES_KEY: &str = "crest_traffic_bodies";
+/// The env key of the ego as a body ([`DriveConfig`]'s `crest_ego_contacts`).
+pub const EGO_CONTACTS_KEY: &str = "crest_ego_contacts";
+/// The env key of MetaDrive's traffic routing ([`DriveConfig`]'s `crest_traffic_routing`).
+pub const TRAFFIC_ROUTING_KEY: &str = "crest_traffic_routing";
 
 /// The drive env ids, in the order `crest-rl envs` lists them, with one line each.
 pub const DRIVE_IDS: [(&str, &str); 12] = [

@@ -28,7 +28,10 @@ pub mod events;
 pub mod obs;
 pub mod reward;
 
-pub use config::{DRIVE_IDS, DriveConfig, EgoContacts, HorizonAs, MapArg, SAFE_ID, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY, TrafficMode};
+pub use config::{
+    DRIVE_IDS, DriveConfig, EGO_CONTACTS_KEY, EgoContacts, HorizonAs, MapArg, SAFE_ID, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY,
+    TRAFFIC_ROUTING_KEY, TrafficMode,
+};
 pub use reward::RewardTerms;
 
 use crate::api::{BoxSpace, DriveInfo, Env, EnvError, Event, EventSet, Info, Step, validate_action};
@@ -160,6 +163,7 @@ impl DriveEnv {
             need_inverse_traffic: cfg.need_inverse_traffic,
             random_params: true,
             bodies: cfg.crest_traffic_bodies,
+            metadrive_routing: cfg.crest_traffic_routing,
         };
         let v = &cfg.vehicle_config;
         let ego = EgoConfig {
@@ -467,6 +471,9 @@ impl Env for DriveEnv {
         ep.actions.push([action[0], action[1]]);
         let a = [(action[0] as f64).clamp(-1.0, 1.0), (action[1] as f64).clamp(-1.0, 1.0)];
         let (last_pos, last_heading) = (ep.world.ego().position(), ep.world.ego().heading());
+        if self.cfg.crest_traffic_routing {
+            ep.world.set_traffic_ego_lane(ep.nav.current_lane());
+        }
         let crash = ep.world.step(a);
         Ok(self.finish_step(a, last_pos, last_heading, &crash, obs))
     }

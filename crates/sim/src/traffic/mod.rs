@@ -123,12 +123,25 @@ pub struct TrafficConfig {
     /// through each other and grip at once (the only behaviour before traffic bodies, see CHANGELOG.md). Default
     /// true.
     pub bodies: bool,
+    /// A car whose route moves on to the next road targets that road's first lane, as
+    /// MetaDrive's `IDMPolicy.move_to_next_road` does (every lane of a road starting at the old
+    /// road's end "has a connection"), steers towards it for a step, then takes its own lane
+    /// with a new lane-change timer. False: it targets the successor lane of its lane at once
+    /// (before 2026-12-25, see CHANGELOG.md). Default true.
+    pub metadrive_routing: bool,
 }
 
 impl Default for TrafficConfig {
     /// MetaDriveEnv defaults: density 0.1, trigger mode, no inverse traffic, random forces.
     fn default() -> Self {
-        Self { density: 0.1, mode: TrafficMode::Trigger, need_inverse_traffic: false, random_params: true, bodies: true }
+        Self {
+            density: 0.1,
+            mode: TrafficMode::Trigger,
+            need_inverse_traffic: false,
+            random_params: true,
+            bodies: true,
+            metadrive_routing: true,
+        }
     }
 }
 
@@ -305,6 +318,8 @@ pub struct Traffic {
     object_snaps: Vec<Snap>,
     /// [`TrafficConfig::bodies`].
     bodies: bool,
+    /// [`TrafficConfig::metadrive_routing`].
+    metadrive_routing: bool,
     /// This step's car pairs close enough to touch (`(i, j, j cannot move this step)`), and every car's
     /// controls for the step (reused buffers).
     pairs: Vec<(usize, usize, bool)>,
@@ -587,7 +602,7 @@ impl Traffic {
             }
             let route = self.routes.get(self.cars[i].route);
             let merge = self.routes.merge_road(self.cars[i].route, self.cars[i].route_pos as usize);
-            let a = act(&mut self.cars[i], i, net, &self.graph, (route, merge), &self.snaps, &mut self.draws);
+            let a = act(&mut self.cars[i], i, net, &self.graph, (route, merge, self.metadrive_routing), &self.snaps, &mut self.draws);
             self.cars[i].action = a;
         }
     }
@@ -604,7 +619,7 @@ impl Traffic {
                 continue;
             }
             let route = self.routes.get(self.cars[i].route);
-            if !localize(&mut self.cars[i], net, &self.graph, route) {
+            if !localize(&mut self.cars[i], net, &self.graph, route, self.metadrive_routing) {
                 self.leavers.push(i);
             }
         }

@@ -111,7 +111,7 @@ pub(super) fn act(
     me: usize,
     net: &RoadNetwork,
     g: &LaneGraph,
-    (route, merge): (&[RoadId], Option<RoadId>),
+    (route, merge, metadrive_routing): (&[RoadId], Option<RoadId>, bool),
     snaps: &[Snap],
     draws: &mut Draws,
 ) -> [f64; 2] {
@@ -147,8 +147,13 @@ pub(super) fn act(
     let success = if merge.is_some() {
         true
     } else if net.lane_road(car.target) != cur_road {
-        match g.succ(car.target).iter().find(|&&l| net.lane_road(l) == cur_road) {
-            Some(&l) => {
+        // MetaDrive takes the first lane of the road that `is_previous_lane_of` or "has a
+        // connection" (the road starts where the target's road ends): always lane 0 there.
+        let road = net.road(cur_road);
+        let connected = metadrive_routing && net.road(net.lane_road(car.target)).key.to == road.key.from;
+        let first = connected.then(|| road.lane_id(0));
+        match first.or_else(|| g.succ(car.target).iter().copied().find(|&l| net.lane_road(l) == cur_road)) {
+            Some(l) => {
                 car.target = l;
                 true
             }

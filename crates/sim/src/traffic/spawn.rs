@@ -77,6 +77,7 @@ impl Traffic {
                 .map(|o| Snap { pos: o.position, vel: Vec2::default(), speed_kmh: 0.0, lane: Some(o.lane), s: o.lane_s })
                 .collect(),
             bodies: cfg.bodies,
+            metadrive_routing: cfg.metadrive_routing,
             pairs: Vec::new(),
             controls: Vec::new(),
             ego_pairs: Vec::new(),

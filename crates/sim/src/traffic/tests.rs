@@ -150,8 +150,11 @@ fn run_all_active(seed: u64, steps: usize, cfg: &TrafficConfig) -> (Map, Traffic
 fn active_traffic_drives_its_route_on_the_lanes() {
     // Every block's cars at once is more than MetaDrive ever drives together; their contacts
     // at junctions shove cars off their lanes, which is not what this test is about
-    // (`tests/collisions.rs` is).
-    let cfg = TrafficConfig { bodies: false, ..TrafficConfig::default() };
+    // (`tests/collisions.rs` is). MetaDrive's routing localises cars on the lanes' bodies, which
+    // near a curve's end can hold a car on a neighbouring lane for a step (its lateral
+    // coordinate there says nothing of how it drives); this test is about lane following, the
+    // routing's faithfulness is `crest-env`'s `tests/traffic_replay.rs`.
+    let cfg = TrafficConfig { bodies: false, metadrive_routing: false, ..TrafficConfig::default() };
     let mut cruising = 0;
     let mut total = 0;
     for seed in 1000..1020u64 {
