@@ -90,36 +90,59 @@ pub fn resolve_text(a: &ConfigFlags, config_text: Option<&str>) -> Result<RunPla
     }
     let mut cfg: TrainConfig =
         tree.try_into().map_err(|e: toml::de::Error| CliError::input(format!("invalid config: {}", one_line(&e.to_string()))))?;
-    pin_clone_behaviour(&mut cfg, true);
+    pin_clone_behaviour(&mut cfg, Pin::New);
     RunPlan::new(cfg).map_err(|e| CliError::input(e.to_string()))
+}
+
+/// Which values [`pin_clone_behaviour`] writes for the clone-behaviour keys a config lacks.
+#[derive(Clone, Copy)]
+pub enum Pin<'a> {
+    /// The current defaults: a new run (a later change of a default never changes it).
+    New,
+    /// The values for a run directory written before a key existed, when the clone behaved
+    /// as they do.
+    Old,
+    /// Those of another (pinned) config: to compare a run written before a key existed with a
+    /// plan, without counting the key as an edit.
+    Like(&'a TrainConfig),
 }
 
 /// Writes a driving env's clone-behaviour settings into the run's config where they are not
 /// set there: seed-exact scenarios ([`SEED_EXACT_KEY`]), traffic collisions
 /// ([`TRAFFIC_BODIES_KEY`]), MetaDrive's traffic routing ([`TRAFFIC_ROUTING_KEY`]) and the ego's
-/// contacts ([`EGO_CONTACTS_KEY`]). With `default`, the current defaults (a new run: a later
-/// change of a default never changes it); without, the values for a run directory written
-/// before a key existed, when the clone behaved as they do.
+/// contacts ([`EGO_CONTACTS_KEY`]), as `pin` says.
 ///
 /// [`SEED_EXACT_KEY`]: crest_env::drive::SEED_EXACT_KEY
 /// [`TRAFFIC_BODIES_KEY`]: crest_env::drive::TRAFFIC_BODIES_KEY
 /// [`TRAFFIC_ROUTING_KEY`]: crest_env::drive::TRAFFIC_ROUTING_KEY
 /// [`EGO_CONTACTS_KEY`]: crest_env::drive::EGO_CONTACTS_KEY
-fn pin_clone_behaviour(cfg: &mut TrainConfig, default: bool) {
+fn pin_clone_behaviour(cfg: &mut TrainConfig, pin: Pin) {
     use crest_env::drive::{DriveConfig, EGO_CONTACTS_KEY, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY, TRAFFIC_ROUTING_KEY};
     if DriveConfig::preset(&cfg.run.env).is_none() {
         return;
     }
-    if !cfg.env.keys().any(|k| DriveConfig::is_seed_exact_key(k)) {
-        cfg.env.insert(SEED_EXACT_KEY.into(), default.to_string());
-    }
+    // A config names a key by itself (seed-exact scenarios also by their older alias).
+    let names = |key: &str, k: &str| if key == SEED_EXACT_KEY { DriveConfig::is_seed_exact_key(k) } else { k.trim() == key };
     // (key, a new run's value, an earlier run's value)
-    for (key, now, before) in
-        [(TRAFFIC_BODIES_KEY, "true", "false"), (TRAFFIC_ROUTING_KEY, "true", "false"), (EGO_CONTACTS_KEY, "auto", "false")]
-    {
-        if !cfg.env.keys().any(|k| k.trim() == key) {
-            cfg.env.insert(key.into(), if default { now } else { before }.into());
+    let keys = [
+        (SEED_EXACT_KEY, "true", "false"),
+        (TRAFFIC_BODIES_KEY, "true", "false"),
+        (TRAFFIC_ROUTING_KEY, "true", "false"),
+        (EGO_CONTACTS_KEY, "auto", "false"),
+    ];
+    for (key, now, before) in keys {
+        if cfg.env.keys().any(|k| names(key, k)) {
+            continue;
         }
+        let value = match pin {
+            Pin::New => now.to_string(),
+            Pin::Old => before.to_string(),
+            Pin::Like(other) => match other.env.iter().find(|(k, _)| names(key, k)) {
+                Some((_, v)) => v.clone(),
+                None => continue,
+            },
+        };
+        cfg.env.insert(key.into(), value);
     }
 }
 
@@ -277,7 +300,7 @@ pub fn check_unchanged(
     let Some(stored) = meta.get(CONFIG_KEY) else { return Ok(()) };
     let bad = |e: String| CliError::input(format!("{}: its stored config does not parse: {e}", ckpt.display()));
     let mut then_cfg: TrainConfig = toml::from_str(stored).map_err(|e| bad(e.to_string()))?;
-    pin_clone_behaviour(&mut then_cfg, false);
+    pin_clone_behaviour(&mut then_cfg, Pin::Old);
     let changed = config_diff(&then_cfg, &plan.config());
     if changed.is_empty() {
         return Ok(());
@@ -328,9 +351,15 @@ fn diff(a: &Value, b: &Value, at: &str, out: &mut Vec<String>) {
 /// Reads a run's fully resolved `config.toml` (a driving env's run written before seed-exact
 /// scenarios existed keeps the clone's own draws, see [`pin_clone_behaviour`]).
 pub fn from_file(path: &std::path::Path) -> Result<RunPlan, CliError> {
+    from_file_pinned(path, Pin::Old)
+}
+
+/// A run directory's `config.toml` as [`from_file`] reads it, its missing clone-behaviour keys
+/// written as `pin` says.
+pub fn from_file_pinned(path: &std::path::Path, pin: Pin) -> Result<RunPlan, CliError> {
     let text = crest_runlog::read_text(path).map_err(|e| CliError::input(format!("cannot read {}: {e}", path.display())))?;
     let mut cfg: TrainConfig =
         toml::from_str(&text).map_err(|e| CliError::input(format!("{}: {}", path.display(), one_line(&e.to_string()))))?;
-    pin_clone_behaviour(&mut cfg, false);
+    pin_clone_behaviour(&mut cfg, pin);
     RunPlan::new(cfg).map_err(|e| CliError::input(format!("{}: {e}", path.display())))
 }

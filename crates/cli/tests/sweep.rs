@@ -635,6 +635,7 @@ fn the_study_at_smoke_size_writes_every_section_and_scores_on_real_metadrive() {
         "### Cost per configuration",
         "iqm_success_samples.png",
         "iqm_success_time.png",
+        "IQM episode cost [95% CI]",
     ] {
         assert!(md.contains(needle), "results.md lacks `{needle}`:\n{md}");
     }
@@ -646,6 +647,10 @@ fn the_study_at_smoke_size_writes_every_section_and_scores_on_real_metadrive() {
     // Five controls × (training success + two held-out envs).
     assert_eq!(env["versus"].as_array().unwrap().len(), 15, "{env}");
     assert!(env["power"]["settled"].as_str().unwrap().starts_with("not settled"), "{env}");
+    // Every arm's final episode cost: a run's mean over its last 100 episodes, 0 or more.
+    for g in env["groups"].as_array().unwrap() {
+        assert!(g["cost_iqm"]["point"].as_f64().is_some_and(|c| c >= 0.0), "{g}");
+    }
     for f in ["iqm_success_samples.png", "iqm_success_time.png", "profile_success.png"] {
         assert!(out.join(f).is_file(), "{f}");
     }

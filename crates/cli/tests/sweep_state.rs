@@ -159,3 +159,33 @@ fn a_finished_run_without_a_readable_summary_is_refused_not_retrained() {
     assert!(String::from_utf8_lossy(&r.stderr).contains("0 runs to do"));
     let _ = std::fs::remove_dir_all(out);
 }
+
+/// Issue 23: the committed study regenerates its `stats.json` byte for byte with `--report-only`,
+/// although its runs' configs were written before `crest_traffic_routing` and
+/// `crest_ego_contacts` existed: a key a run's config lacks is not an edit of `sweep.toml`.
+#[test]
+fn the_committed_study_report_regenerates_byte_for_byte() {
+    fn copy(from: &Path, to: &Path) {
+        std::fs::create_dir_all(to).unwrap();
+        for e in std::fs::read_dir(from).unwrap() {
+            let e = e.unwrap();
+            let name = e.file_name().to_string_lossy().into_owned();
+            // Local checkpoints and TensorBoard files are not committed and not read.
+            if name == "checkpoints" || name.starts_with("events.out") {
+                continue;
+            }
+            if e.file_type().unwrap().is_dir() {
+                copy(&e.path(), &to.join(&name));
+            } else {
+                std::fs::copy(e.path(), to.join(&name)).unwrap();
+            }
+        }
+    }
+    let study = root().join("docs/study");
+    let out = tmp("study-report");
+    copy(&study, &out);
+    let o = run(&["reproduce", "--preset", "study", "--report-only", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(read(&out.join("stats.json")) == read(&study.join("stats.json")), "stats.json changed");
+    let _ = std::fs::remove_dir_all(out);
+}

@@ -162,6 +162,8 @@ pub struct RunSummary {
     pub success_rate: f64,
     /// Mean return over the last ≤ 10 episodes.
     pub last10_reward: f64,
+    /// Mean episode cost over the last ≤ 100 episodes ([`EpisodeRecord::cost`]).
+    pub episode_cost: f64,
     /// Gradient updates.
     pub updates: u64,
     /// Wall time [s].
@@ -536,6 +538,7 @@ impl RunLedger {
             episode_reward: Recent::mean(&self.recent.returns, 100),
             success_rate: Recent::mean(&self.recent.successes, 100),
             last10_reward: Recent::mean(&self.recent.returns, 10),
+            episode_cost: Recent::mean(&self.recent.costs, 100),
             updates: self.updates,
             wall_s: self.elapsed(),
             sampler,

@@ -23,6 +23,10 @@ pub struct RunSummary {
     pub success_rate: Option<f64>,
     /// Mean return of the last 10 training episodes.
     pub last10_reward: Option<f64>,
+    /// Mean safe-RL cost of the last 100 training episodes at the end (absent in runs written
+    /// before episode costs were logged).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub episode_cost: Option<f64>,
     /// Gradient updates.
     pub updates: u64,
     /// Wall time of the run [s] (this process's part, for a resumed run).

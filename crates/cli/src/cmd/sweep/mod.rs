@@ -79,7 +79,10 @@ pub const LOCK_FILE: &str = ".lock";
 /// the lock, do not count).
 fn holds_other(out: &Path) -> bool {
     let of_a_sweep = |name: &std::ffi::OsStr| name == LOCK_FILE || name.to_string_lossy().starts_with("sweep.toml.");
-    !out.join("sweep.toml").exists() && std::fs::read_dir(out).is_ok_and(|d| d.flatten().any(|e| !of_a_sweep(&e.file_name())))
+    // Listed before `sweep.toml` is looked for: a sweep writes its plan before anything else, so
+    // a folder whose listing showed another sweep's `runs/` has its `sweep.toml` by now.
+    let other = std::fs::read_dir(out).is_ok_and(|d| d.flatten().any(|e| !of_a_sweep(&e.file_name())));
+    other && !out.join("sweep.toml").exists()
 }
 
 fn not_a_sweep(out: &Path) -> CliError {

@@ -34,8 +34,9 @@ pub(super) fn check_run_dirs(plan: &SweepPlan, out: &Path) -> Result<(), CliErro
             if !path.is_file() {
                 continue;
             }
-            let then = crate::resolve::from_file(&path)?.config();
+            // A key the run's config lacks (written before the key existed) is not an edit.
             let now = crate::resolve::resolve(&plan.train_args(&run))?.config();
+            let then = crate::resolve::from_file_pinned(&path, crate::resolve::Pin::Like(&now))?.config();
             let changed = crate::resolve::config_diff(&then, &now);
             if !changed.is_empty() {
                 return Err(CliError::input(format!(

@@ -172,6 +172,7 @@ pub fn run(a: TrainArgs) -> Result<(), CliError> {
         episode_reward: fin(s.episode_reward),
         success_rate: fin(s.success_rate),
         last10_reward: fin(s.last10_reward),
+        episode_cost: fin(s.episode_cost),
         updates: s.updates,
         wall_s: s.wall_s,
         steps_per_s: s.total_steps as f64 / s.wall_s.max(1e-9),

@@ -77,6 +77,9 @@ struct GroupStats {
     iqm: Estimate,
     mean: Estimate,
     median: Estimate,
+    /// IQM of the final episode cost (driving envs whose runs all logged costs).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    cost_iqm: Option<Estimate>,
 }
 
 /// P(row > column) on one env.
@@ -181,6 +184,11 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
         if metrics.len() > 1 {
             head.push_str(" IQM episode reward [95% CI] |");
         }
+        // Safe-RL cost beside return, for runs that logged it (written since costs are logged).
+        let with_cost = metrics.len() > 1 && summaries.iter().flatten().any(|s| s.episode_cost.is_some());
+        if with_cost {
+            head.push_str(" IQM episode cost [95% CI] |");
+        }
         head.push_str(" wall time per run [s] | steps/s |");
         if with_paper {
             head.push_str(" paper: success | paper: reward |");
@@ -190,6 +198,7 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
         for (g, sums) in plan.groups.iter().zip(&summaries) {
             let scores: Vec<f64> = sums.iter().filter_map(|s| primary.of(s)).filter(|v| v.is_finite()).collect();
             let est = |m: Aggregate| estimate(&boot, m, &scores);
+            let costs: Vec<f64> = sums.iter().filter_map(|s| s.episode_cost).filter(|v| v.is_finite()).collect();
             let gs = GroupStats {
                 label: g.label.clone(),
                 runs: scores.len(),
@@ -198,6 +207,7 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
                 mean: est(Aggregate::Mean),
                 median: est(Aggregate::Median),
                 scores: scores.clone(),
+                cost_iqm: with_cost.then(|| estimate(&boot, Aggregate::Iqm, &costs)),
             };
             let d = primary.digits();
             let median = if gs.median.point.is_nan() { "–".into() } else { format!("{:.d$}", gs.median.point) };
@@ -206,6 +216,9 @@ pub fn write(plan: &SweepPlan, out: &Path, refs: &[Group], elapsed: f64, reps: u
                 let r: Vec<f64> = sums.iter().filter_map(|s| s.episode_reward).filter(|v| v.is_finite()).collect();
                 let cell = ci(&estimate(&boot, Aggregate::Iqm, &r), 1);
                 row.push_str(&format!(" {cell} |"));
+            }
+            if let Some(c) = &gs.cost_iqm {
+                row.push_str(&format!(" {} |", ci(c, 2)));
             }
             let wall: Vec<f64> = sums.iter().map(|s| s.wall_s).collect();
             let sps: Vec<f64> = sums.iter().map(|s| s.steps_per_s).collect();
