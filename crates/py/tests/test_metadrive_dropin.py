@@ -21,7 +21,9 @@ from crest_rl.metadrive import MetaDriveEnv, SeedOutOfRangeError, UnsupportedCon
 
 TUT_HARD = dict(num_scenarios=20, start_seed=1000, horizon=1000)
 
-# Serialises a config the same way on both sides: tuples and MetaDrive's classes tagged.
+# Serialises a config the same way on both sides (tuples and MetaDrive's classes tagged), and
+# describes an error (`err`) and an info dict's types (`kind`) the same way: the prelude of the
+# real-MetaDrive scripts, and this module's own helpers.
 SER = textwrap.dedent(
     """
     def ser(v):
@@ -36,11 +38,19 @@ SER = textwrap.dedent(
         if isinstance(v, list):
             return [ser(x) for x in v]
         return v
+
+    def err(make):
+        try:
+            make()
+        except BaseException as e:
+            return [type(e).__name__, str(e)]
+
+    kind = lambda d: {k: [type(v).__name__, isinstance(v, bool), isinstance(v, int), isinstance(v, float)] for k, v in d.items()}
     """
 )
 ns = {}
 exec(SER, ns)
-ser = ns["ser"]
+ser, _err, _kind = ns["ser"], ns["err"], ns["kind"]
 
 # User configs whose merged env.config is compared with MetaDrive's.
 CONFIGS = [
@@ -66,18 +76,12 @@ REAL = (
     + textwrap.dedent(
         f"""
         from metadrive.envs.metadrive_env import MetaDriveEnv
-        def err(make):
-            try:
-                make()
-            except BaseException as e:
-                return [type(e).__name__, str(e)]
         out = dict(default=ser(MetaDriveEnv.default_config()),
                    configs=[ser(MetaDriveEnv(c).config) for c in {CONFIGS!r}],
                    bad=[err(lambda: MetaDriveEnv(eval(b))) for b in {BAD!r}])
         env = MetaDriveEnv(dict({TUT_HARD!r}, log_level=50))
         out["seed"] = [err(lambda: env.reset(seed=s)) for s in (999, 1020)]
         env.close()
-        kind = lambda d: {{k: [type(v).__name__, isinstance(v, bool), isinstance(v, int), isinstance(v, float)] for k, v in d.items()}}
         for tat in (False, True):
             env = MetaDriveEnv(dict({TUT_HARD!r}, horizon=5, truncate_as_terminate=tat, log_level=50))
             _, info = env.reset(seed=1000)
@@ -104,14 +108,6 @@ def run_real(script):
 def real():
     """What real MetaDrive 0.4.3 says (one subprocess, a few seconds)."""
     return run_real(REAL)
-
-
-def _err(make):
-    try:
-        make()
-    except BaseException as e:  # noqa: BLE001 (compared with MetaDrive's)
-        return [type(e).__name__, str(e)]
-    return None
 
 
 # --- (c) the config merge ----------------------------------------------------------------------
@@ -259,10 +255,6 @@ def test_spaces_info_and_horizon_as_metadrive_0_4_3():
 # Info keys of MetaDrive's that the clone does not report (it does not model fuel or the
 # navigation arrow); every other key is there with MetaDrive's type.
 NOT_REPORTED = {"step_energy", "episode_energy", "navigation_command", "navigation_forward", "navigation_left", "navigation_right"}
-
-
-def _kind(d):
-    return {k: [type(v).__name__, isinstance(v, bool), isinstance(v, int), isinstance(v, float)] for k, v in d.items()}
 
 
 def test_info_keys_and_types_are_metadrives(real):

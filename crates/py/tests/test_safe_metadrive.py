@@ -47,12 +47,6 @@ REAL = (
         f"""
         from metadrive.envs.metadrive_env import MetaDriveEnv
         from metadrive.envs.safe_metadrive_env import SafeMetaDriveEnv
-        def err(make):
-            try:
-                make()
-            except BaseException as e:
-                return [type(e).__name__, str(e)]
-        kind = lambda d: {{k: [type(v).__name__, isinstance(v, bool), isinstance(v, int), isinstance(v, float)] for k, v in d.items()}}
         out = dict(default=ser(SafeMetaDriveEnv(dict(log_level=50)).default_config()),
                    configs=[ser(SafeMetaDriveEnv(c).config) for c in {CONFIGS!r}],
                    bad=[err(lambda: eval(k)(eval(b))) for k, b in {BAD!r}])

@@ -18,7 +18,7 @@
 //! `update` never allocates.
 
 use crate::geom::Vec2;
-use crate::road::{Lane, LaneId, LaneShape, Map, Node, RoadId};
+use crate::road::{Lane, LaneId, LaneShape, Map, Node, RoadId, RoadNetwork};
 
 /// Farthest a checkpoint is represented [m]: longer offsets are rescaled to this length
 /// (`BaseNavigation.NAVI_POINT_DIST`).
@@ -183,39 +183,9 @@ impl Navigation {
 
     /// MetaDrive `_get_current_lane` / `_update_current_lane`.
     fn localize(&mut self, map: &Map, p: Vec2, heading: f64) {
-        let net = &map.network;
-        let fwd = Vec2::from_heading(heading);
-        let (cur, next) = (self.current_road, self.next_road);
-        let mut on_lane = false;
-        let mut best_cur: Option<(LaneId, f64)> = None;
-        let mut best_next: Option<(LaneId, f64)> = None;
-        let mut best_any: Option<(LaneId, f64)> = None;
-        let keep = |b: &mut Option<(LaneId, f64)>, id: LaneId, d: f64| {
-            if b.is_none_or(|(_, bd)| d < bd) {
-                *b = Some((id, d));
-            }
-        };
-        // MetaDrive's vertical ray hits the lanes' localisation bodies (convex hulls of the
-        // lane polygons, reaching beyond the lane ends), then sorts by lane distance.
-        net.for_each_lane_body_at(p, |id, s, r| {
-            on_lane = true;
-            // ray_localization's heading filter: lane direction at s · ego heading > 0.
-            let lane = net.lane(id);
-            if Vec2::from_heading(lane.heading_at(s)).dot(fwd) <= 0.0 {
-                return;
-            }
-            let d = r.abs() + (s - lane.length).max(0.0) + (-s).max(0.0);
-            let road = net.lane_road(id);
-            if road == cur {
-                keep(&mut best_cur, id, d);
-            }
-            if Some(road) == next {
-                keep(&mut best_next, id, d);
-            }
-            keep(&mut best_any, id, d);
-        });
+        let (lane, on_lane) = body_lane(&map.network, p, Vec2::from_heading(heading), self.current_road, self.next_road);
         self.on_lane = on_lane;
-        if let Some((id, _)) = best_cur.or(best_next).or(best_any) {
+        if let Some(id) = lane {
             self.current_lane = id;
         }
     }
@@ -440,4 +410,30 @@ fn checkpoint_values(ref_lane: &Lane, lat: f64, norm: f64, pos: Vec2, fwd: Vec2)
         clip01((dir + 1.0) / 2.0),
         clip01((angle.to_degrees() / CURVE_ANGLE_MAX_DEG + 1.0) / 2.0),
     ]
+}
+
+/// The lane MetaDrive's navigation puts a vehicle at `p` [m] heading along `fwd` on
+/// (`_get_current_lane`), and whether any lane body lies under `p` (`on_lane`). MetaDrive's
+/// vertical ray hits the lanes' localisation bodies (convex hulls of the lane polygons, reaching
+/// beyond the lane ends); of those whose direction agrees with the heading (`ray_localization`'s
+/// heading filter), the closest by lane distance (lateral offset plus the overshoot past an end)
+/// of road `cur`, else of road `next`, else of any road.
+pub fn body_lane(net: &RoadNetwork, p: Vec2, fwd: Vec2, cur: RoadId, next: Option<RoadId>) -> (Option<LaneId>, bool) {
+    let mut on_lane = false;
+    let mut best: [Option<(LaneId, f64)>; 3] = [None; 3];
+    net.for_each_lane_body_at(p, |id, s, r| {
+        on_lane = true;
+        let lane = net.lane(id);
+        if Vec2::from_heading(lane.heading_at(s)).dot(fwd) <= 0.0 {
+            return;
+        }
+        let d = r.abs() + (s - lane.length).max(0.0) + (-s).max(0.0);
+        let road = net.lane_road(id);
+        for (k, hit) in [road == cur, Some(road) == next, true].into_iter().enumerate() {
+            if hit && best[k].is_none_or(|(_, bd)| d < bd) {
+                best[k] = Some((id, d));
+            }
+        }
+    });
+    (best.into_iter().flatten().next().map(|(id, _)| id), on_lane)
 }

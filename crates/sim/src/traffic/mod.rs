@@ -123,11 +123,13 @@ pub struct TrafficConfig {
     /// through each other and grip at once (the only behaviour before traffic bodies, see CHANGELOG.md). Default
     /// true.
     pub bodies: bool,
-    /// A car whose route moves on to the next road targets that road's first lane, as
-    /// MetaDrive's `IDMPolicy.move_to_next_road` does (every lane of a road starting at the old
-    /// road's end "has a connection"), steers towards it for a step, then takes its own lane
-    /// with a new lane-change timer. False: it targets the successor lane of its lane at once
-    /// (before 2026-12-25, see CHANGELOG.md). Default true.
+    /// Cars route as MetaDrive's: a car is localised as its navigation localises it, on the
+    /// lanes' bodies, a lane of its road while one covers it (`navigation::body_lane`); and a car
+    /// whose route moves on to the next road targets that road's first lane, as
+    /// `IDMPolicy.move_to_next_road` does (every lane of a road starting at the old road's end
+    /// "has a connection"), steers towards it for a step, then takes its own lane with a new
+    /// lane-change timer. False: exact lane surfaces, moving on at a lane's end, and the
+    /// successor lane at once (before 2026-12-25, see CHANGELOG.md). Default true.
     pub metadrive_routing: bool,
 }
 

@@ -2,7 +2,7 @@
 //! and the localisation after each physics step.
 
 use super::{CONNECT_TOLERANCE, TrafficCar};
-use crate::geom::Vec2;
+use crate::navigation::body_lane;
 use crate::road::{LaneId, RoadId, RoadNetwork};
 
 /// Lane successor graph in CSR form: lanes of successor roads starting at a lane's end.
@@ -88,12 +88,12 @@ impl Routes {
 /// whether its centre is on some lane surface (MetaDrive `on_lane`). With `bodies` (MetaDrive's
 /// routing, [`super::TrafficConfig::metadrive_routing`]) the car is localised as its
 /// navigation localises it, on the lanes' bodies, which reach 1–2 m past a lane's end: a lane
-/// of its road while one covers it, else of its route's next road ([`body_lane`]); otherwise,
+/// of its road while one covers it, else of its route's next road (`navigation::body_lane`); otherwise,
 /// or where no body covers it, by the exact lane surfaces, moving on at the lane's end.
 pub(super) fn localize(car: &mut TrafficCar, net: &RoadNetwork, g: &LaneGraph, route: &[RoadId], bodies: bool) -> bool {
     let p = car.vehicle.position();
     let next_road = route.get(car.route_pos as usize + 1).copied();
-    if bodies && let Some(lane) = body_lane(net, p, car.vehicle.heading_dir(), net.lane_road(car.lane), next_road) {
+    if bodies && let (Some(lane), _) = body_lane(net, p, car.vehicle.heading_dir(), net.lane_road(car.lane), next_road) {
         let (s, r) = net.lane(lane).local_coordinates(p);
         (car.lane, car.lane_s, car.lane_r) = (lane, s, r);
         if next_road == Some(net.lane_road(lane)) {
@@ -144,26 +144,4 @@ pub(super) fn localize(car: &mut TrafficCar, net: &RoadNetwork, g: &LaneGraph, r
         car.route_pos += 1;
     }
     net.lane(lane).contains_local(s, r) || net.on_road(p)
-}
-
-/// The lane MetaDrive's navigation puts a vehicle at `p` [m] heading along `fwd` on
-/// (`_get_current_lane`, as [`crate::navigation::Navigation`] does for the ego): among the lane
-/// bodies under `p` whose direction agrees with the heading, the closest (lateral offset plus
-/// the overshoot past an end) of road `cur`, else of road `next`, else of any road.
-pub(super) fn body_lane(net: &RoadNetwork, p: Vec2, fwd: Vec2, cur: RoadId, next: Option<RoadId>) -> Option<LaneId> {
-    let mut best: [Option<(LaneId, f64)>; 3] = [None; 3];
-    net.for_each_lane_body_at(p, |id, s, r| {
-        let lane = net.lane(id);
-        if Vec2::from_heading(lane.heading_at(s)).dot(fwd) <= 0.0 {
-            return;
-        }
-        let d = r.abs() + (s - lane.length).max(0.0) + (-s).max(0.0);
-        let road = net.lane_road(id);
-        for (k, hit) in [road == cur, Some(road) == next, true].into_iter().enumerate() {
-            if hit && best[k].is_none_or(|(_, bd)| d < bd) {
-                best[k] = Some((id, d));
-            }
-        }
-    });
-    best.into_iter().flatten().next().map(|(id, _)| id)
 }

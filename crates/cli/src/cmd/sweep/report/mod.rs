@@ -77,7 +77,7 @@ struct GroupStats {
     iqm: Estimate,
     mean: Estimate,
     median: Estimate,
-    /// IQM of the final episode cost (driving envs whose runs all logged costs).
+    /// IQM of the final episode cost over the runs that logged one (driving envs).
     #[serde(skip_serializing_if = "Option::is_none")]
     cost_iqm: Option<Estimate>,
 }
