@@ -329,19 +329,22 @@ impl Adam {
     }
 }
 
+/// Writes `flat` (laid out as `net.params`) with every weight in PyTorch's `[out × in]` layout.
 fn export_flat(net: &Mlp, prefix: &str, suffix: &str, flat: &[f32], map: &mut TensorMap) {
     for (l, s) in net.layers().iter().enumerate() {
         let (w, b) = layer_names(prefix, l);
-        map.insert(w + suffix, Tensor::f32(vec![s.out, s.inp], flat[s.w..s.b].to_vec()));
+        map.insert(w + suffix, Tensor::f32(vec![s.out, s.inp], crate::mlp::transpose(&flat[s.w..s.b], s.inp, s.out)));
         map.insert(b + suffix, Tensor::f32(vec![s.out], flat[s.b..s.b + s.out].to_vec()));
     }
 }
 
+/// Reads what [`export_flat`] wrote, back into the layout of `net.params`.
 fn import_flat(net: &Mlp, prefix: &str, suffix: &str, map: &TensorMap) -> Result<Vec<f32>, CheckpointError> {
     let mut flat = vec![0.0; net.num_params()];
     for (l, s) in net.layers().iter().enumerate() {
         let (w, b) = layer_names(prefix, l);
-        flat[s.w..s.b].copy_from_slice(&take(map, &(w + suffix), &[s.out, s.inp])?);
+        let pytorch = take(map, &(w + suffix), &[s.out, s.inp])?;
+        flat[s.w..s.b].copy_from_slice(&crate::mlp::transpose(&pytorch, s.out, s.inp));
         flat[s.b..s.b + s.out].copy_from_slice(&take(map, &(b + suffix), &[s.out])?);
     }
     Ok(flat)

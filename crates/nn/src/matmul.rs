@@ -60,11 +60,11 @@ pub fn flops() -> u64 {
 pub fn sgemm_peak(n: usize, reps: usize) -> f64 {
     let a: Vec<f32> = (0..n * n).map(|i| ((i * 7919 % 1000) as f32 - 500.0) / 1000.0).collect();
     let mut out = vec![0.0f32; n * n];
-    x_wt(n, n, n, &a, &a, &mut out);
+    x_w(n, n, n, &a, &a, &mut out);
     let best = (0..reps.max(1))
         .map(|_| {
             let t = std::time::Instant::now();
-            x_wt(n, n, n, &a, &a, &mut out);
+            x_w(n, n, n, &a, &a, &mut out);
             t.elapsed().as_secs_f64()
         })
         .fold(f64::INFINITY, f64::min);
@@ -163,24 +163,29 @@ fn kernel(m: usize, n: usize, k: usize, dst: Dst, dst_rs: usize, accumulate: boo
     }
 }
 
-/// `out[b×n] = x[b×k] · w[n×k]ᵀ` (a linear layer's forward, PyTorch weight layout).
-pub fn x_wt(b: usize, k: usize, n: usize, x: &[f32], w: &[f32], out: &mut [f32]) {
-    product(b, n, k, out, false, View { data: x, rs: k, cs: 1 }, View { data: w, rs: 1, cs: k });
+/// `out[b×n] = x[b×k] · w[k×n]` (a linear layer's forward; `w` is the weight in the
+/// `[in × out]` layout of [`crate::Mlp`]).
+///
+/// gemm computes the transposed product and needs its left operand, here `w`, with unit row
+/// stride; in this layout it reads `w` in place instead of repacking it at every call, which at
+/// training batch sizes cost as much as a quarter of an update (docs/nn-engine.md).
+pub fn x_w(b: usize, k: usize, n: usize, x: &[f32], w: &[f32], out: &mut [f32]) {
+    product(b, n, k, out, false, View { data: x, rs: k, cs: 1 }, View { data: w, rs: n, cs: 1 });
 }
 
-/// `out[n×k] (=|+=) dy[b×n]ᵀ · x[b×k]` (a linear layer's weight gradient).
-pub fn dyt_x(b: usize, n: usize, k: usize, dy: &[f32], x: &[f32], out: &mut [f32], accumulate: bool) {
-    product(n, k, b, out, accumulate, View { data: dy, rs: 1, cs: n }, View { data: x, rs: k, cs: 1 });
+/// `out[k×n] (=|+=) x[b×k]ᵀ · dy[b×n]` (a linear layer's weight gradient, `[in × out]`).
+pub fn xt_dy(b: usize, k: usize, n: usize, x: &[f32], dy: &[f32], out: &mut [f32], accumulate: bool) {
+    product(k, n, b, out, accumulate, View { data: x, rs: 1, cs: k }, View { data: dy, rs: n, cs: 1 });
 }
 
-/// `out[b×k] = dy[b×n] · w[n×k]` (a linear layer's input gradient).
-pub fn dy_w(b: usize, n: usize, k: usize, dy: &[f32], w: &[f32], out: &mut [f32]) {
-    product(b, k, n, out, false, View { data: dy, rs: n, cs: 1 }, View { data: w, rs: k, cs: 1 });
+/// `out[b×k] = dy[b×n] · w[k×n]ᵀ` (a linear layer's input gradient).
+pub fn dy_wt(b: usize, n: usize, k: usize, dy: &[f32], w: &[f32], out: &mut [f32]) {
+    product(b, k, n, out, false, View { data: dy, rs: n, cs: 1 }, View { data: w, rs: 1, cs: n });
 }
 
-/// `out[b×(k−c0)] = dy[b×n] · w[n×k][:, c0..]` (the input gradient of the columns `c0..k` only).
-pub fn dy_w_cols(b: usize, n: usize, k: usize, c0: usize, dy: &[f32], w: &[f32], out: &mut [f32]) {
-    product(b, k - c0, n, out, false, View { data: dy, rs: n, cs: 1 }, View { data: &w[c0..], rs: k, cs: 1 });
+/// `out[b×(k−r0)] = dy[b×n] · w[r0..k, :]ᵀ` (the input gradient of the inputs `r0..k` only).
+pub fn dy_wt_rows(b: usize, n: usize, k: usize, r0: usize, dy: &[f32], w: &[f32], out: &mut [f32]) {
+    dy_wt(b, n, k - r0, dy, &w[r0 * n..], out);
 }
 
 #[cfg(test)]
@@ -208,26 +213,27 @@ mod tests {
     fn the_three_products_match_naive_loops() {
         let (b, k, n) = (7, 5, 3);
         let x: Vec<f32> = (0..b * k).map(|i| (i as f32 * 0.37).sin()).collect();
-        let w: Vec<f32> = (0..n * k).map(|i| (i as f32 * 0.11).cos()).collect();
+        // The weight in the [in × out] layout: w[p * n + j] is input p's weight to output j.
+        let w: Vec<f32> = (0..k * n).map(|i| (i as f32 * 0.11).cos()).collect();
         let dy: Vec<f32> = (0..b * n).map(|i| (i as f32 * 0.53).sin()).collect();
 
         let mut out = vec![0.0; b * n];
-        x_wt(b, k, n, &x, &w, &mut out);
-        close(&out, &naive(b, n, k, |i, p| x[i * k + p], |p, j| w[j * k + p]));
+        x_w(b, k, n, &x, &w, &mut out);
+        close(&out, &naive(b, n, k, |i, p| x[i * k + p], |p, j| w[p * n + j]));
 
-        let mut gw = vec![1.0; n * k];
-        dyt_x(b, n, k, &dy, &x, &mut gw, false);
-        let want = naive(n, k, b, |i, p| dy[p * n + i], |p, j| x[p * k + j]);
+        let mut gw = vec![1.0; k * n];
+        xt_dy(b, k, n, &x, &dy, &mut gw, false);
+        let want = naive(k, n, b, |i, p| x[p * k + i], |p, j| dy[p * n + j]);
         close(&gw, &want);
-        dyt_x(b, n, k, &dy, &x, &mut gw, true);
+        xt_dy(b, k, n, &x, &dy, &mut gw, true);
         close(&gw, &want.iter().map(|v| 2.0 * v).collect::<Vec<_>>());
 
         let mut gx = vec![0.0; b * k];
-        dy_w(b, n, k, &dy, &w, &mut gx);
-        close(&gx, &naive(b, k, n, |i, p| dy[i * n + p], |p, j| w[p * k + j]));
+        dy_wt(b, n, k, &dy, &w, &mut gx);
+        close(&gx, &naive(b, k, n, |i, p| dy[i * n + p], |p, j| w[j * n + p]));
         let mut tail = vec![0.0; b * 2];
-        dy_w_cols(b, n, k, 3, &dy, &w, &mut tail);
-        close(&tail, &naive(b, 2, n, |i, p| dy[i * n + p], |p, j| w[p * k + 3 + j]));
+        dy_wt_rows(b, n, k, 3, &dy, &w, &mut tail);
+        close(&tail, &naive(b, 2, n, |i, p| dy[i * n + p], |p, j| w[(3 + j) * n + p]));
     }
 
     /// Splitting a product across two threads must not change a single bit.
@@ -240,16 +246,16 @@ mod tests {
         let run = |threads: usize| {
             set_threads(threads);
             let (mut y, mut gw, mut gx) = (vec![0.0; b * n], vec![0.5; n * k], vec![0.0; b * k]);
-            x_wt(b, k, n, &x, &w, &mut y);
-            dyt_x(b, n, k, &dy, &x, &mut gw, true);
-            dy_w(b, n, k, &dy, &w, &mut gx);
+            x_w(b, k, n, &x, &w, &mut y);
+            xt_dy(b, k, n, &x, &dy, &mut gw, true);
+            dy_wt(b, n, k, &dy, &w, &mut gx);
             set_threads(1);
             (y, gw, gx)
         };
         let (one, two) = (run(1), run(2));
         assert!(one.0 == two.0 && one.1 == two.1 && one.2 == two.2);
         let mut y = vec![0.0; b * n];
-        x_wt(b, k, n, &x, &w, &mut y);
+        x_w(b, k, n, &x, &w, &mut y);
         assert_eq!(y, one.0);
         // Few columns and many rows: the rows are cut instead.
         let (b2, n2) = (2 * b, 40);
@@ -257,7 +263,7 @@ mod tests {
         let row_cut = |threads: usize| {
             set_threads(threads);
             let mut y = vec![0.0; b2 * n2];
-            x_wt(b2, k, n2, &x2, &w[..n2 * k], &mut y);
+            x_w(b2, k, n2, &x2, &w[..n2 * k], &mut y);
             set_threads(1);
             y
         };

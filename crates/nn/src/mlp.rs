@@ -1,9 +1,11 @@
 //! Multi-layer perceptrons: a stack of `Linear` layers with an activation between them.
 //!
 //! All parameters of one network live in one flat `Vec<f32>`, layer after layer,
-//! each layer as its weight `[out × in]` (PyTorch layout) followed by its bias `[out]`.
-//! Gradients use the same layout, so Adam, Polyak averaging, gradient clipping and
-//! checkpoints are single loops over flat slices.
+//! each layer as its weight `[in × out]` followed by its bias `[out]`. The weight is the
+//! transpose of PyTorch's `[out × in]`: the forward pass then reads it in place, where
+//! PyTorch's layout made the matrix backend repack it at every call (docs/nn-engine.md).
+//! Checkpoints and [`Mlp::weight`] give PyTorch's layout. Gradients use the same layout as
+//! `params`, so Adam, Polyak averaging and gradient clipping are single loops over flat slices.
 //!
 //! # Shapes
 //! - input: `[batch × in_dim]`, row-major;
@@ -77,7 +79,7 @@ pub struct LayerShape {
     pub inp: usize,
     /// Output width.
     pub out: usize,
-    /// Offset of the weight `[out × inp]` in the flat parameters.
+    /// Offset of the weight `[inp × out]` in the flat parameters (see the module docs).
     pub w: usize,
     /// Offset of the bias `[out]` in the flat parameters.
     pub b: usize,
@@ -114,12 +116,13 @@ impl Mlp {
         std::iter::once(self.layers[0].inp).chain(self.layers.iter().map(|l| l.out)).collect()
     }
 
-    /// Re-initialises every parameter.
+    /// Re-initialises every parameter. The draws are made in PyTorch's `[out × in]` order, so
+    /// a seed gives the same network whatever the storage layout.
     pub fn init(&mut self, init: Init, rng: &mut impl Rng) {
         let last = self.layers.len() - 1;
         for (l, s) in self.layers.clone().into_iter().enumerate() {
-            let (w, rest) = self.params[s.w..].split_at_mut(s.inp * s.out);
-            let b = &mut rest[..s.out];
+            let mut w = vec![0.0; s.inp * s.out];
+            let mut b = vec![0.0; s.out];
             match init {
                 Init::PyTorch => {
                     let bound = 1.0 / (s.inp as f32).sqrt();
@@ -127,8 +130,7 @@ impl Mlp {
                     b.iter_mut().for_each(|v| *v = rng.random_range(-bound..bound));
                 }
                 Init::Orthogonal { gain, last_gain } => {
-                    orthogonal(w, s.out, s.inp, if l == last { last_gain } else { gain }, rng);
-                    b.fill(0.0);
+                    orthogonal(&mut w, s.out, s.inp, if l == last { last_gain } else { gain }, rng);
                 }
                 Init::Normc { std, last_std } => {
                     let std = if l == last { last_std } else { std };
@@ -137,10 +139,27 @@ impl Mlp {
                         let norm = row.iter().map(|v| v * v).sum::<f32>().sqrt().max(1e-12);
                         row.iter_mut().for_each(|v| *v *= std / norm);
                     }
-                    b.fill(0.0);
                 }
             }
+            self.set_weight(l, &w);
+            self.params[s.b..s.b + s.out].copy_from_slice(&b);
         }
+    }
+
+    /// Layer `l`'s weight in PyTorch's `[out × in]` layout, row-major.
+    pub fn weight(&self, l: usize) -> Vec<f32> {
+        let s = self.layers[l];
+        transpose(&self.params[s.w..s.b], s.inp, s.out)
+    }
+
+    /// Sets layer `l`'s weight from PyTorch's `[out × in]` layout, row-major.
+    ///
+    /// # Panics
+    /// If `w` does not hold `out × in` values.
+    pub fn set_weight(&mut self, l: usize, w: &[f32]) {
+        let s = self.layers[l];
+        assert_eq!(w.len(), s.out * s.inp, "weight has the wrong size");
+        self.params[s.w..s.b].copy_from_slice(&transpose(w, s.out, s.inp));
     }
 
     /// Input width.
@@ -174,7 +193,7 @@ impl Mlp {
             let (prev, rest) = cache.acts.split_at_mut(l);
             let inp: &[f32] = if l == 0 { &cache.input[..batch * s.inp] } else { &prev[l - 1][..batch * s.inp] };
             let y = &mut rest[0][..batch * s.out];
-            matmul::x_wt(batch, s.inp, s.out, inp, &self.params[s.w..s.b], y);
+            matmul::x_w(batch, s.inp, s.out, inp, &self.params[s.w..s.b], y);
             let act = if l == last { self.out_act } else { self.hidden_act };
             act.bias_apply(y, &self.params[s.b..s.b + s.out]);
         }
@@ -214,20 +233,32 @@ impl Mlp {
             act.backprop(&acts[l][..batch * s.out], dz);
             let inp: &[f32] = if l == 0 { &input[..batch * s.inp] } else { &acts[l - 1][..batch * s.inp] };
             if let Some(g) = grads.as_deref_mut() {
-                matmul::dyt_x(batch, s.out, s.inp, dz, inp, &mut g[s.w..s.b], false);
+                matmul::xt_dy(batch, s.inp, s.out, inp, dz, &mut g[s.w..s.b], false);
                 simd::column_sums(dz, &mut g[s.b..s.b + s.out]);
             }
             if l > 0 {
-                matmul::dy_w(batch, s.out, s.inp, dz, &self.params[s.w..s.b], &mut delta2[..batch * s.inp]);
+                matmul::dy_wt(batch, s.out, s.inp, dz, &self.params[s.w..s.b], &mut delta2[..batch * s.inp]);
                 std::mem::swap(delta, delta2);
             } else if let Some(d_in) = d_in {
                 let cols = s.inp - first_col;
                 assert_eq!(d_in.len(), batch * cols, "d_in has the wrong size");
-                matmul::dy_w_cols(batch, s.out, s.inp, first_col, dz, &self.params[s.w..s.b], d_in);
+                matmul::dy_wt_rows(batch, s.out, s.inp, first_col, dz, &self.params[s.w..s.b], d_in);
                 return;
             }
         }
     }
+}
+
+/// The transpose `[cols × rows]` of the row-major `rows × cols` matrix `m`.
+pub(crate) fn transpose(m: &[f32], rows: usize, cols: usize) -> Vec<f32> {
+    assert_eq!(m.len(), rows * cols, "matrix has the wrong size");
+    let mut t = vec![0.0; m.len()];
+    for i in 0..rows {
+        for j in 0..cols {
+            t[j * rows + i] = m[i * cols + j];
+        }
+    }
+    t
 }
 
 /// Fills the `rows × cols` matrix `w` with a scaled (semi-)orthogonal matrix, as `torch.nn.init.orthogonal_`.

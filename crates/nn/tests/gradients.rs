@@ -166,8 +166,10 @@ fn per_sample_last_layer_gradients_match_finite_differences() {
         o.iter().zip(&y[b * 2..(b + 1) * 2]).map(|(o, t)| (o - t) * (o - t)).sum()
     };
     for b in 0..batch {
-        // Weights then biases of the last layer, in the embedding's order.
-        let idx: Vec<usize> = (last.w..last.b).chain(last.b..last.b + last.out).collect();
+        // Weights (PyTorch's [out × hidden] order; `params` holds them [hidden × out]) then
+        // biases of the last layer, in the embedding's order.
+        let weights = (0..last.out).flat_map(|j| (0..last.inp).map(move |h| last.w + h * last.out + j));
+        let idx: Vec<usize> = weights.chain(last.b..last.b + last.out).collect();
         for (k, &i) in idx.iter().enumerate() {
             let p = net.params[i];
             net.params[i] = p + EPS;

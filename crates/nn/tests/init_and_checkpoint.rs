@@ -8,8 +8,7 @@ use rand_chacha::ChaCha8Rng;
 fn pytorch_default_init_is_uniform_within_one_over_sqrt_fan_in() {
     let mut rng = ChaCha8Rng::seed_from_u64(0);
     let net = Mlp::new(&[100, 50, 1], Activation::Relu, Activation::Identity, Init::PyTorch, &mut rng);
-    let s = net.layers()[0];
-    let w = &net.params[s.w..s.b];
+    let w = net.weight(0);
     let bound = 0.1;
     assert!(w.iter().all(|v| v.abs() <= bound));
     // Uniform(-a, a) has variance a²/3.
@@ -21,8 +20,7 @@ fn pytorch_default_init_is_uniform_within_one_over_sqrt_fan_in() {
 fn orthogonal_init_has_orthonormal_rows_times_gain() {
     let mut rng = ChaCha8Rng::seed_from_u64(1);
     let net = Mlp::new(&[8, 4, 16], Activation::Tanh, Activation::Identity, Init::Orthogonal { gain: 2.0, last_gain: 1.0 }, &mut rng);
-    let s = net.layers()[0]; // 4 x 8: rows orthogonal
-    let w = &net.params[s.w..s.b];
+    let w = net.weight(0); // 4 x 8: rows orthogonal
     for i in 0..4 {
         for j in 0..4 {
             let d: f32 = (0..8).map(|k| w[i * 8 + k] * w[j * 8 + k]).sum();
@@ -30,8 +28,8 @@ fn orthogonal_init_has_orthonormal_rows_times_gain() {
             assert!((d - want).abs() < 1e-4, "({i},{j}) = {d}");
         }
     }
-    let s = net.layers()[1]; // 16 x 4: columns orthonormal
-    let w = &net.params[s.w..s.b];
+    let s = net.layers()[1];
+    let w = net.weight(1); // 16 x 4: columns orthonormal
     for i in 0..4 {
         for j in 0..4 {
             let d: f32 = (0..16).map(|k| w[k * 4 + i] * w[k * 4 + j]).sum();
@@ -45,8 +43,8 @@ fn orthogonal_init_has_orthonormal_rows_times_gain() {
 fn normc_init_gives_each_unit_the_requested_norm() {
     let mut rng = ChaCha8Rng::seed_from_u64(2);
     let net = Mlp::new(&[10, 5, 2], Activation::Relu, Activation::Identity, Init::Normc { std: 1.0, last_std: 0.01 }, &mut rng);
-    for (s, want) in net.layers().iter().zip([1.0f32, 0.01]) {
-        for row in net.params[s.w..s.b].chunks(s.inp) {
+    for (l, (s, want)) in net.layers().iter().zip([1.0f32, 0.01]).enumerate() {
+        for row in net.weight(l).chunks(s.inp) {
             let n = row.iter().map(|v| v * v).sum::<f32>().sqrt();
             assert!((n - want).abs() < 1e-5 * want.max(1.0), "row norm {n}");
         }
@@ -67,6 +65,8 @@ fn checkpoint_round_trips_parameters_and_adam_state_under_pytorch_names() {
     let names: Vec<&str> = map.keys().map(|k| k.as_str()).collect();
     assert!(names.contains(&"actor.0.weight") && names.contains(&"actor.2.bias"), "{names:?}");
     assert_eq!(map["actor.0.weight"].shape, vec![4, 3]);
+    // The file holds PyTorch's [out × in] layout, whatever `params` holds.
+    assert_eq!(map["actor.0.weight"].f32s().unwrap(), &net.weight(0)[..]);
 
     let bytes = checkpoint::encode(&map);
     let back = checkpoint::decode(&bytes).unwrap();
@@ -77,6 +77,23 @@ fn checkpoint_round_trips_parameters_and_adam_state_under_pytorch_names() {
     let mut adam2 = Adam::new(AdamConfig::with_lr(1e-3), net.num_params());
     adam2.import(&net, "actor_opt", &back).unwrap();
     assert_eq!(adam2, adam);
+}
+
+/// A layer computes `y = x Wᵀ + b` with `W` in PyTorch's `[out × in]` layout, as
+/// `torch.nn.Linear`; `set_weight` and `weight` speak that layout.
+#[test]
+fn forward_is_x_times_the_pytorch_weight_transposed_plus_bias() {
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let mut net = Mlp::new(&[3, 2], Activation::Identity, Activation::Identity, Init::PyTorch, &mut rng);
+    let w = [1.0, 2.0, 3.0, -1.0, 0.5, 4.0]; // [2 × 3]
+    net.set_weight(0, &w);
+    assert_eq!(net.weight(0), w);
+    let b = net.layers()[0].b;
+    net.params[b..b + 2].copy_from_slice(&[0.25, -0.5]);
+    let x = [1.0, -2.0, 0.5, 2.0, 0.0, 1.0]; // two rows
+    let mut cache = crest_nn::MlpCache::new(&net, 2);
+    let y = net.forward(&x, 2, &mut cache);
+    assert_eq!(y, [1.0 - 4.0 + 1.5 + 0.25, -1.0 - 1.0 + 2.0 - 0.5, 2.0 + 3.0 + 0.25, -2.0 + 4.0 - 0.5]);
 }
 
 #[test]

@@ -75,7 +75,8 @@ fn embeddings_match_finite_differences_of_the_per_sample_losses() {
             -c.forward(s, &pi, 1)[0]
         };
         for k in 0..act * 6 {
-            let p = actor_last.w + k;
+            // The embedding is PyTorch's [act × hidden] order; `params` holds [hidden × act].
+            let p = actor_last.w + (k % 6) * act + k / 6;
             let orig = actor.net.params[p];
             actor.net.params[p] = orig + EPS;
             let up = actor_loss(&mut actor, &mut critic);

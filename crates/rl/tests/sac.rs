@@ -176,18 +176,21 @@ fn embeddings_match_finite_differences_of_the_per_sample_losses() {
         (((up - base) - (base - down)).abs() <= 1e-2 * H as f64 + 1e-6).then_some((up - down) / (2.0 * H as f64))
     }
     let critic_w = sac.critic_params().len() - (width_h + 1);
-    let actor_w = sac.actor().net.layers().last().unwrap().w;
+    let actor_last = *sac.actor().net.layers().last().unwrap();
+    // Embedding coordinate k of a block is PyTorch's [out × hidden] entry (k / h, k % h); `params`
+    // holds each weight [hidden × out]. The critic's head has one output, where both agree.
+    let param_of = |actor: bool, k: usize| if actor { actor_last.w + (k % width_h) * actor_last.out + k / width_h } else { critic_w + k };
     let (mut checked, mut kinks) = (0, 0);
     for i in 0..n {
         let bi = one(&b, i, obs, act);
         let yi = [y[i]];
         let mut critic_loss = |s: &mut Sac| s.critic_loss(&bi, &yi, None).unwrap() as f64;
         let mut actor_loss = |s: &mut Sac| s.actor_loss(&bi.obs, &[1.0], &[0.0; 2]) as f64;
-        let blocks = [(false, critic_w, 0, width_h), (true, actor_w, width_h, act * width_h)];
-        for (actor, w0, col, len) in blocks {
+        let blocks = [(false, 0, width_h), (true, width_h, act * width_h)];
+        for (actor, col, len) in blocks {
             for k in 0..len {
                 let loss: &mut dyn FnMut(&mut Sac) -> f64 = if actor { &mut actor_loss } else { &mut critic_loss };
-                let Some(fd) = slope(&mut sac, actor, w0 + k, loss) else {
+                let Some(fd) = slope(&mut sac, actor, param_of(actor, k), loss) else {
                     kinks += 1;
                     continue;
                 };
