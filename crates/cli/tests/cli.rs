@@ -766,6 +766,31 @@ fn a_run_trained_on_the_clone_evaluates_on_real_metadrive() {
 }
 
 #[test]
+fn the_expert_on_real_metadrive_replays_its_clone_actions() {
+    // issue 26 §3: the expert reads the clone's world, so on `metadrive:ID` it drives the clone's
+    // ID and the real env replays its actions. The clone side is the plain expert evaluation,
+    // and a replayed episode never outlives the actions it was given.
+    common::venv_python();
+    let args = |env: &str| ["eval", "--expert", "--env", env, "--episodes", "2", "--seed", "3", "--json"].map(String::from);
+    let out = run(&args("metadrive:MetaDrive-Safe-v0").iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let real: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let plain = run(&args("MetaDrive-Safe-v0").iter().map(String::as_str).collect::<Vec<_>>());
+    let plain: serde_json::Value = serde_json::from_slice(&plain.stdout).unwrap();
+    let clone = &real["expert_on_clone"];
+    assert_eq!(clone["per_episode"], plain["per_episode"], "{real}");
+    assert!(plain.get("expert_on_clone").is_none());
+    for (r, c) in real["per_episode"].as_array().unwrap().iter().zip(clone["per_episode"].as_array().unwrap()) {
+        assert_eq!(r["reset_seed"], c["reset_seed"]);
+        let (rs, cs) = (r["steps"].as_u64().unwrap(), c["steps"].as_u64().unwrap());
+        assert!(rs <= cs, "the real episode ran {rs} steps on {cs} actions: {real}");
+        if r["termination"] == "actions_ended" {
+            assert_eq!(rs, cs, "{real}");
+        }
+    }
+}
+
+#[test]
 fn envs_names_the_bridged_families_and_the_driving_config_keys() {
     let out = run(&["envs"]);
     let text = String::from_utf8_lossy(&out.stdout);

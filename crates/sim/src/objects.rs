@@ -280,6 +280,16 @@ impl Objects {
         &self.objects
     }
 
+    /// Moves object `i` to `position` [m] and `heading` [rad], at longitude `lane_s` [m] on its
+    /// lane (a broken-down car the ego pushed).
+    ///
+    /// # Panics
+    /// If `i` is out of range.
+    pub(crate) fn move_object(&mut self, i: usize, position: Vec2, heading: f64, lane_s: f64) {
+        let o = &mut self.objects[i];
+        (o.position, o.heading, o.lane_s) = (position, heading, lane_s);
+    }
+
     /// Lanes that got an object; trigger and hybrid traffic does not spawn on them.
     pub fn accident_lanes(&self) -> &[LaneId] {
         &self.accident_lanes

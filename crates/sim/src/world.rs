@@ -22,7 +22,7 @@
 
 use crate::geom::{Obb, Vec2, wrap_angle};
 use crate::np_random::RandomState;
-use crate::objects::{Footprint, ObjectConfig, ObjectDraws, Objects};
+use crate::objects::{Footprint, ObjectConfig, ObjectDraws, ObjectKind, Objects};
 use crate::road::{LaneId, LineContacts, Map, MapConfig, MapError, RoadNetwork, generate, line_contacts};
 use crate::traffic::{Collider, EgoView, Traffic, TrafficConfig, TrafficError};
 use crate::vehicle::{KinematicState, Vehicle, VehicleClass, VehicleParams};
@@ -52,7 +52,8 @@ pub struct EgoConfig {
     pub spawn_lateral: f64,
     /// The ego is a body: it touches traffic cars and broken-down cars through the contact
     /// model of car pairs (`vehicle::resolve_contact`) instead of passing through them, as in
-    /// MetaDrive, where that shows once a crash does not end the episode (default false).
+    /// MetaDrive, where that shows once a crash does not end the episode (default false). It
+    /// can push broken-down cars, which are driverless bodies in MetaDrive 0.4.3.
     /// Static objects (cones, tripods, barriers) stay crash flags only, as in MetaDrive 0.4.3,
     /// whose ego drives through them.
     pub contacts: bool,
@@ -190,18 +191,20 @@ pub struct World {
     steps: u64,
     on_route: Vec<bool>,
     contacts: Contacts,
-    /// [`EgoConfig::contacts`]: the broken-down cars' boxes the ego can touch, else `None`.
-    ego_bodies: Option<Vec<Obb>>,
-    /// The boxes of `ego_bodies` near the ego this step (reused buffer).
-    near_boxes: Vec<Obb>,
+    /// [`EgoConfig::contacts`]: the broken-down cars as bodies the ego can push, else `None`.
+    loose: Option<LooseCars>,
     /// The ego's lane as the traffic sees it in the next step, if the caller gave one
     /// ([`World::set_traffic_ego_lane`]); else `ego_lane`.
     traffic_ego_lane: Option<LaneId>,
 }
 
-/// How close [m] a broken-down car's centre must be to the ego's for them to touch within
-/// one step: both half diagonals (at most 3.1 m for a truck) plus 0.1 s at 100 m/s, rounded up.
-const BOX_REACH: f64 = 20.0;
+/// The broken-down cars as bodies ([`EgoConfig::contacts`]): one [`Vehicle`] per broken-down
+/// car, and the index in [`Objects::all`] of the object whose pose it moves.
+#[derive(Debug, Clone)]
+struct LooseCars {
+    cars: Vec<Vehicle>,
+    objects: Vec<usize>,
+}
 
 impl World {
     /// Generates the map of `scenario_seed` and builds the scenario (ego spawn, traffic) from
@@ -289,19 +292,20 @@ impl World {
 
     /// Turns the ego's contacts with cars on or off ([`EgoConfig::contacts`]; off in a world
     /// built by [`World::from_parts`]).
+    /// Broken-down cars start at rest where they were placed; once pushed, their objects (and
+    /// so the crash flags, the lidar and the traffic's front search) follow them.
     pub fn set_ego_contacts(&mut self, on: bool) {
-        self.ego_bodies = on.then(|| {
-            self.objects
-                .all()
-                .iter()
-                .filter(|o| o.is_vehicle())
-                .filter_map(|o| match o.footprint() {
-                    Footprint::Box(b) => Some(b),
-                    Footprint::Circle(..) => None,
-                })
-                .collect()
+        self.loose = on.then(|| {
+            let (mut cars, mut objects) = (Vec::new(), Vec::new());
+            for (i, o) in self.objects.all().iter().enumerate() {
+                if let ObjectKind::BrokenDown(_, params) = o.kind {
+                    cars.push(Vehicle::new(params, o.position, o.heading));
+                    objects.push(i);
+                }
+            }
+            LooseCars { cars, objects }
         });
-        self.near_boxes = Vec::with_capacity(self.ego_bodies.as_ref().map_or(0, Vec::len));
+        self.traffic.reserve_loose(self.loose.as_ref().map_or(0, |l| l.cars.len()));
     }
 
     /// Builds a scenario from explicit parts: a map, the ego's start state and traffic built
@@ -328,8 +332,7 @@ impl World {
             steps: 0,
             on_route,
             contacts: Contacts::default(),
-            ego_bodies: None,
-            near_boxes: Vec::new(),
+            loose: None,
             traffic_ego_lane: None,
         };
         w.ego_lane = w.locate_ego();
@@ -344,13 +347,18 @@ impl World {
         let lane = self.traffic_ego_lane.take().or(self.ego_lane);
         let view = EgoView { position: self.ego.position(), velocity: self.ego.velocity(), lane };
         let map = Arc::clone(&self.map);
-        match &self.ego_bodies {
-            Some(boxes) => {
-                let pe = self.ego.body_position();
-                self.near_boxes.clear();
-                self.near_boxes.extend(boxes.iter().filter(|b| (b.center - pe).dot(b.center - pe) < BOX_REACH * BOX_REACH));
-                let ego = Collider { vehicle: &mut self.ego, action, fixed: &self.near_boxes };
+        match &mut self.loose {
+            Some(loose) => {
+                let ego = Collider { vehicle: &mut self.ego, action, loose: &mut loose.cars };
                 self.traffic.step_with(&map.network, &view, Some(ego));
+                for (car, &i) in loose.cars.iter().zip(&loose.objects) {
+                    let o = &self.objects.all()[i];
+                    if (car.position(), car.heading()) != (o.position, o.heading) {
+                        let s = map.network.lane(o.lane).local_coordinates(car.position()).0;
+                        self.objects.move_object(i, car.position(), car.heading(), s);
+                        self.traffic.move_object(i, car.position(), car.velocity(), s);
+                    }
+                }
             }
             None => {
                 self.traffic.step(&map.network, &view);

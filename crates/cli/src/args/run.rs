@@ -11,7 +11,9 @@ pub struct EvalArgs {
     /// A checkpoint other than the run's final one.
     #[arg(long)]
     pub checkpoint: Option<PathBuf>,
-    /// Drive with the scripted expert instead of a trained run (needs --env).
+    /// Drive with the scripted expert instead of a trained run (needs --env). On real MetaDrive
+    /// (`metadrive:ID`) the expert drives the clone's ID and its actions are replayed on the real
+    /// env, open loop; both are reported.
     #[arg(long)]
     pub expert: bool,
     /// Env id (default for a run: a held-out set disjoint from its training scenarios, MetaDrive-Tut-HeldOut-v0 for Tut-Hard and Tut-Test for the Tut-NEnv ids, reported beside the training set; else the run's env).

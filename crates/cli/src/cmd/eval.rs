@@ -1,4 +1,8 @@
 //! `crest-rl eval`: deterministic episodes of a trained run's policy, or of the scripted expert.
+//!
+//! The expert reads the clone's world, so on real MetaDrive (`--expert --env metadrive:ID`) it
+//! drives the clone's `ID` and its actions are then replayed, step for step, on the real env:
+//! the same ego actions on both simulators, open loop (docs/fidelity.md).
 
 use crate::CliError;
 use crate::args::EvalArgs;
@@ -40,6 +44,10 @@ struct Scores {
     /// Every episode, in order (`--json` only), for per-scenario comparisons.
     #[serde(rename = "per_episode")]
     each: Vec<EpisodeScore>,
+    /// With `--expert` on `metadrive:ID`: the expert's own episodes on the clone's `ID`, whose
+    /// actions the real episodes replay.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    expert_on_clone: Option<Box<Scores>>,
 }
 
 /// One evaluation episode.
@@ -115,9 +123,23 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
         let id = env.strip_prefix("metadrive:").unwrap_or(env);
         a.episodes.or_else(|| crest_env::drive::DriveConfig::preset(id).map(|c| c.num_scenarios as usize)).unwrap_or(20)
     };
-    let held = episodes(&env_id, &keys, &mut driver, count(&env_id), a.seed, &mut noise)?;
+    let held = match (&driver, env_id.strip_prefix("metadrive:")) {
+        (Driver::Expert(_), Some(clone_id)) => {
+            if crest_env::drive::DriveConfig::preset(clone_id).is_none() {
+                return Err(CliError::input(format!("the expert drives only driving envs, not {clone_id}")));
+            }
+            let mut recorded = Vec::new();
+            let n = count(&env_id);
+            let on_clone = episodes(clone_id, &keys, &mut driver, n, a.seed, &mut noise, Some(&mut recorded))?;
+            let mut replay = Driver::Replay(recorded);
+            let mut real = episodes(&env_id, &keys, &mut replay, n, a.seed, &mut noise, None)?;
+            real.expert_on_clone = Some(Box::new(on_clone));
+            real
+        }
+        _ => episodes(&env_id, &keys, &mut driver, count(&env_id), a.seed, &mut noise, None)?,
+    };
     let training = match &train_env {
-        Some(t) => Some(episodes(t, &keys, &mut driver, count(t), 0, &mut noise)?),
+        Some(t) => Some(episodes(t, &keys, &mut driver, count(t), 0, &mut noise, None)?),
         None => None,
     };
     let describe = |s: &Scores| match scenarios(&s.env) {
@@ -141,7 +163,18 @@ pub fn run(a: EvalArgs) -> Result<(), CliError> {
                 s.std_return
             )
         };
-        line(if training.is_some() { "held-out" } else { "eval on" }, &held);
+        if let Some(c) = &held.expert_on_clone {
+            line("expert on the clone's", c);
+            for (r, n) in &c.terminations {
+                println!("  {r:<16} {n}");
+            }
+        }
+        let what = match (&held.expert_on_clone, training.is_some()) {
+            (Some(_), _) => "its actions replayed on",
+            (None, true) => "held-out",
+            (None, false) => "eval on",
+        };
+        line(what, &held);
         for (r, c) in &held.terminations {
             println!("  {r:<16} {c}");
         }
@@ -180,7 +213,10 @@ impl ActionNoise {
 }
 
 /// Runs `n` episodes on `env_id` (deterministic unless `noise` draws); episode `k` resets with
-/// seed `seed + k`, which a driving env maps into its scenario range.
+/// seed `seed + k`, which a driving env maps into its scenario range. With `record`, each
+/// episode's stepped actions (after the noise) are appended to it, one `Vec` per episode.
+/// A replayed episode gets no noise of its own, and one that outlives its actions ends there
+/// (termination `actions_ended`).
 fn episodes(
     env_id: &str,
     keys: &[(&str, &str)],
@@ -188,6 +224,7 @@ fn episodes(
     n: usize,
     seed: u64,
     noise: &mut ActionNoise,
+    mut record: Option<&mut Vec<Vec<f32>>>,
 ) -> Result<Scores, CliError> {
     let mut env = if crest_env::drive::DriveConfig::preset(env_id).is_some() {
         EvalEnv::Drive(Box::new(
@@ -211,6 +248,9 @@ fn episodes(
             EvalEnv::Other(_) => None,
         };
         let (mut ret, mut cost, mut steps) = (0.0, 0.0, 0usize);
+        if let Some(r) = record.as_deref_mut() {
+            r.push(Vec::new());
+        }
         let termination = loop {
             match (&mut *driver, &env) {
                 (Driver::Trained(l), _) => l.act(&obs, 1, &mut act),
@@ -219,8 +259,20 @@ fn episodes(
                     act.copy_from_slice(&[v[0] as f32, v[1] as f32]);
                 }
                 (Driver::Expert(_), EvalEnv::Other(_)) => unreachable!("rejected above"),
+                (Driver::Replay(all), _) => match all.get(ep).and_then(|e| e.get(steps * k..(steps + 1) * k)) {
+                    Some(a) => act.copy_from_slice(a),
+                    None => {
+                        *reasons.entry("actions_ended".into()).or_default() += 1;
+                        break "actions_ended".to_string();
+                    }
+                },
             }
-            noise.apply(&mut act, &lo, &hi);
+            if !matches!(driver, Driver::Replay(_)) {
+                noise.apply(&mut act, &lo, &hi);
+            }
+            if let Some(r) = record.as_deref_mut() {
+                r.last_mut().expect("pushed above").extend_from_slice(&act);
+            }
             let s = env.get().step(&act, &mut obs).map_err(|e| CliError::runtime(e.to_string()))?;
             ret += s.reward;
             cost += s.info.drive.map_or(0.0, |d| d.cost);
@@ -249,6 +301,7 @@ fn episodes(
         std_return: sd,
         terminations: reasons,
         each,
+        expert_on_clone: None,
     })
 }
 
@@ -267,8 +320,10 @@ impl EvalEnv {
     }
 }
 
-/// Who drives: a trained run's deterministic policy, or the scripted expert.
+/// Who drives: a trained run's deterministic policy, the scripted expert, or recorded actions
+/// (`[steps × action_dim]` per episode).
 enum Driver {
     Trained(Learner),
     Expert(Box<Expert>),
+    Replay(Vec<Vec<f32>>),
 }

@@ -66,9 +66,7 @@ use crate::geom::{Obb, Vec2};
 use crate::np_random::RandomState;
 use crate::objects::Objects;
 use crate::road::{LaneId, Map, RoadId, RoadNetwork};
-use crate::vehicle::{
-    DECISION_REPEAT, KinematicState, StepControls, Vehicle, VehicleClass, VehicleParams, resolve_contact, resolve_static_contact,
-};
+use crate::vehicle::{DECISION_REPEAT, KinematicState, StepControls, Vehicle, VehicleClass, VehicleParams, resolve_contact};
 use idm::Pid;
 use rand_chacha::ChaCha8Rng;
 use std::fmt;
@@ -295,8 +293,10 @@ pub struct Collider<'a> {
     pub vehicle: &'a mut Vehicle,
     /// Its action this step, `[steering, throttle_brake]`.
     pub action: [f64; 2],
-    /// Immovable boxes it can touch this step [m, rad] (e.g. broken-down cars).
-    pub fixed: &'a [Obb],
+    /// Broken-down cars: bodies without a driver (action `[0, 0]`, so only the idle brake)
+    /// that the ego can push. One takes part in a step while it is near the ego or moving;
+    /// at rest and far away it sleeps, and its pose stays exactly as it is.
+    pub loose: &'a mut [Vehicle],
 }
 
 /// All traffic cars of one scenario.
@@ -329,6 +329,8 @@ pub struct Traffic {
     /// This step's cars close enough to touch the ego (`(j, j cannot move this step)`; with a
     /// [`Collider`] only; reused buffer).
     ego_pairs: Vec<(usize, bool)>,
+    /// This step's [`Collider::loose`] cars that take part, with their controls (reused buffer).
+    loose_controls: Vec<(usize, StepControls)>,
     /// With MetaDrive's draws, the active cars in the order of MetaDrive's
     /// `_traffic_vehicles` (spawn order as they join, a respawned car moved to the end), the
     /// order in which cars leaving in the same step respawn and draw; and this step's leavers.
@@ -465,24 +467,51 @@ impl Traffic {
         self.step_with(net, ego, None);
     }
 
+    /// Grows the buffers of [`Traffic::step_with`] for `n` broken-down cars, so that stepping
+    /// with them does not allocate.
+    pub(crate) fn reserve_loose(&mut self, n: usize) {
+        self.loose_controls.reserve(n);
+    }
+
+    /// Moves the front search's view of static object `i` (a pushed broken-down car) to
+    /// `pos` [m], moving at `vel` [m/s], at longitude `s` [m] on its lane.
+    ///
+    /// # Panics
+    /// If `i` is out of range.
+    pub(crate) fn move_object(&mut self, i: usize, pos: Vec2, vel: Vec2, s: f64) {
+        let o = &mut self.object_snaps[i];
+        (o.pos, o.vel, o.speed_kmh, o.s) = (pos, vel, vel.norm() * 3.6, s);
+    }
+
     /// [`Traffic::step`] with the ego's physics inside it when `collider` is given: the ego
     /// takes its action and is stepped substep by substep with the cars, and touches every
-    /// present car near it and the immovable boxes `collider.fixed` through the contact model
-    /// of car pairs ([`resolve_contact`], [`resolve_static_contact`]) between substeps, as
-    /// Bullet steps every body of the world together. Parked and landing cars do not move
-    /// for the ego either. Without a car or box near the ego this is `step` followed by the
-    /// ego's own step, bit for bit. Does not allocate.
+    /// present car near it and the broken-down cars `collider.loose` through the contact model
+    /// of car pairs ([`resolve_contact`]) between substeps, as Bullet steps every body of the
+    /// world together. Parked and landing cars do not move for the ego; broken-down cars do
+    /// (MetaDrive 0.4.3's `set_break_down` leaves them dynamic), but traffic cars do not touch
+    /// them (their IDM stops first). Without a car near the ego and no broken-down car moving,
+    /// this is `step` followed by the ego's own step, bit for bit. Does not allocate once the
+    /// buffers have grown to the number of broken-down cars.
     pub fn step_with(&mut self, net: &RoadNetwork, ego: &EgoView, mut collider: Option<Collider>) {
         self.before_step(net, ego);
         self.find_pairs();
         self.ego_pairs.clear();
-        if let Some(c) = &collider {
+        self.loose_controls.clear();
+        if let Some(c) = &mut collider {
             let pe = c.vehicle.body_position();
+            let near = |v: &Vehicle| {
+                let d = v.body_position() - pe;
+                d.dot(d) < PAIR_DISTANCE * PAIR_DISTANCE
+            };
             for (j, b) in self.cars.iter().enumerate() {
-                let d = b.vehicle.body_position() - pe;
-                if b.is_present() && d.dot(d) < PAIR_DISTANCE * PAIR_DISTANCE {
+                if b.is_present() && near(&b.vehicle) {
                     let fixed = b.state == CarState::Parked || b.landing > 0;
                     self.ego_pairs.push((j, fixed));
+                }
+            }
+            for (k, v) in c.loose.iter_mut().enumerate() {
+                if near(v) || v.velocity() != Vec2::default() || v.yaw_rate() != 0.0 {
+                    self.loose_controls.push((k, v.begin_step([0.0, 0.0])));
                 }
             }
         }
@@ -492,7 +521,7 @@ impl Traffic {
             c.landing = c.landing.saturating_sub(1);
             c.state == CarState::Active && landed
         };
-        let ego_touches = collider.as_ref().is_some_and(|c| !self.ego_pairs.is_empty() || !c.fixed.is_empty());
+        let ego_touches = collider.is_some() && !(self.ego_pairs.is_empty() && self.loose_controls.is_empty());
         if self.pairs.is_empty() && !ego_touches {
             for c in self.cars.iter_mut().filter(|c| c.state == CarState::Active) {
                 if moving(c) {
@@ -522,11 +551,14 @@ impl Traffic {
                     resolve_contact(&mut a.vehicle, &mut b.vehicle, parked);
                 }
                 if let Some(c) = collider.as_mut() {
+                    for (k, ctl) in &self.loose_controls {
+                        c.loose[*k].substep(ctl);
+                    }
                     for &(j, fixed) in &self.ego_pairs {
                         resolve_contact(c.vehicle, &mut self.cars[j].vehicle, fixed);
                     }
-                    for b in c.fixed {
-                        resolve_static_contact(c.vehicle, b);
+                    for &(k, _) in &self.loose_controls {
+                        resolve_contact(c.vehicle, &mut c.loose[k], false);
                     }
                 }
             }
@@ -537,6 +569,9 @@ impl Traffic {
             }
             if let Some(c) = collider {
                 c.vehicle.end_step();
+                for &(k, _) in &self.loose_controls {
+                    c.loose[k].end_step();
+                }
             }
         }
         self.after_step(net);

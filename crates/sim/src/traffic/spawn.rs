@@ -81,6 +81,7 @@ impl Traffic {
             pairs: Vec::new(),
             controls: Vec::new(),
             ego_pairs: Vec::new(),
+            loose_controls: Vec::new(),
             metadrive_order: Vec::new(),
             leavers: Vec::new(),
         };

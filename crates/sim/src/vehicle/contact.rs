@@ -50,22 +50,6 @@ pub fn resolve_contact(a: &mut Vehicle, b: &mut Vehicle, b_fixed: bool) -> bool 
     )
 }
 
-/// Resolves a contact between the chassis of `a` and an immovable box `fixed` [m, rad] (a
-/// static object: MetaDrive's `static_traffic_object`), as [`resolve_contact`] with a parked
-/// car. Returns whether they touched. Does not allocate.
-pub fn resolve_static_contact(a: &mut Vehicle, fixed: &Obb) -> bool {
-    let pa = a.params;
-    let oa = Obb::new(a.body_pos, a.body_heading, pa.length, pa.width);
-    let (ima, iia) = (1.0 / a.d.mass, 1.0 / a.d.i_yaw);
-    let (mut pos, mut vel, mut yaw_rate) = (fixed.center, Vec2::default(), 0.0);
-    solve(
-        Rigid { pos: &mut a.body_pos, vel: &mut a.vel, yaw_rate: &mut a.yaw_rate, inv_mass: ima, inv_inertia: iia },
-        &oa,
-        Rigid { pos: &mut pos, vel: &mut vel, yaw_rate: &mut yaw_rate, inv_mass: 0.0, inv_inertia: 0.0 },
-        fixed,
-    )
-}
-
 /// One body of a contact: its body position [m], velocity [m/s] and yaw rate [rad/s], and its
 /// inverse mass [1/kg] and inverse yaw inertia [1/(kg m²)] (0 for an immovable body).
 struct Rigid<'a> {

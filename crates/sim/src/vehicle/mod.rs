@@ -60,7 +60,7 @@
 mod contact;
 mod params;
 
-pub use contact::{CHASSIS_FRICTION, resolve_contact, resolve_static_contact};
+pub use contact::{CHASSIS_FRICTION, resolve_contact};
 pub use params::{ParamRange, TRAFFIC_CLASSES, VehicleClass, VehicleParams};
 
 use crate::geom::{Vec2, wrap_angle};

@@ -199,12 +199,14 @@ fn roundabout_entry_arc_is_not_out_of_road_regression() {
     assert!(old_false_hits > 0, "the regression scene does not exercise the bug");
 }
 
-/// `EgoConfig::contacts`: the ego driven at 10 m/s into a broken-down car stops behind it and
-/// pushes it nowhere (immovable, as parked cars are for traffic), where without contacts it
-/// passes through; its crash flag is raised either way. Traffic cars stop it the same way
-/// (`tests/ego_contacts.rs` measures that against MetaDrive).
+/// `EgoConfig::contacts`: the ego driven at 10 m/s into a broken-down car pushes it ahead and
+/// stays behind it, where without contacts it passes through and the car stays; its crash flag
+/// is raised either way. An untouched broken-down car does not move at all.
 #[test]
-fn with_contacts_the_ego_stops_at_a_broken_down_car() {
+fn with_contacts_the_ego_pushes_a_broken_down_car() {
+    // MetaDrive 0.4.3's broken-down car is a driverless vehicle (`set_break_down` leaves it
+    // dynamic), so the ego pushes it as it pushes a stopped traffic car
+    // (`crates/sim/tests/ego_contacts.rs`); without contacts it drives through it.
     use crate::objects::{ObjectConfig, ObjectKind};
     use crate::vehicle::KinematicState;
     let map = MapConfig { map: crate::road::MapSpec::Sequence("SSSS".into()), ..MapConfig::default() };
@@ -215,26 +217,47 @@ fn with_contacts_the_ego_stops_at_a_broken_down_car() {
             let ego = EgoConfig { contacts, ..EgoConfig::default() };
             let cfg = WorldConfig { map: map.clone(), traffic: traffic.clone(), ego, objects: ObjectConfig { accident_prob: 1.0 } };
             let mut w = World::new(seed, &cfg).unwrap();
-            let Some(car) = w.objects().all().iter().find(|o| matches!(o.kind, ObjectKind::BrokenDown(..))).cloned() else { break };
-            // 15 m behind it, heading for it at 10 m/s.
+            let Some((i, car)) = w.objects().all().iter().enumerate().find(|(_, o)| matches!(o.kind, ObjectKind::BrokenDown(..))) else {
+                break;
+            };
+            let car = *car;
             let dir = Vec2::from_heading(car.heading);
+            // Parked 8 m behind it, the ego leaves it exactly where it is.
+            let still = KinematicState::from_reported(car.position - dir * 8.0, car.heading, Vec2::default(), 0.0, 0.0, 0.0);
+            w.step_placed(&still, &[]);
+            for _ in 0..10 {
+                w.step([0.0, -1.0]);
+            }
+            assert_eq!(w.objects().all()[i], car, "seed {seed}: an untouched broken-down car does not move");
+            // 15 m behind it, heading for it at 10 m/s.
             let start = car.position - dir * 15.0;
             w.step_placed(&KinematicState::from_reported(start, car.heading, dir * 10.0, 0.0, 0.0, 0.0), &[]);
             let mut crashed = false;
             for _ in 0..30 {
                 crashed |= w.step([0.0, 0.0]).crash_vehicle;
             }
+            let moved = (w.objects().all()[i].position - car.position).dot(dir);
             let along = (w.ego().position() - car.position).dot(dir);
             assert!(crashed, "seed {seed}, contacts {contacts}: the crash is flagged");
             if contacts {
-                let gap = w.ego().params().length / 2.0 + 2.0;
-                assert!(along < -gap, "seed {seed}: the ego stops behind the car ({along:.2} m along)");
-                assert!(w.ego().speed() < 1.0, "seed {seed}: and stays there ({:.2} m/s)", w.ego().speed());
+                assert!(moved > 1.0, "seed {seed}: the ego pushes the car ahead ({moved:.2} m)");
+                let gap = (w.ego().params().length + car_length(&car)) / 2.0;
+                let apart = w.objects().all()[i].position - w.ego().position();
+                assert!(apart.dot(dir) > gap - 0.3, "seed {seed}: the ego stays behind it ({:.2} m apart)", apart.dot(dir));
+                assert!(w.ego().speed() < 9.0, "seed {seed}: and lost speed to it ({:.2} m/s)", w.ego().speed());
                 checked += 1;
             } else {
+                assert_eq!(moved, 0.0, "seed {seed}: without contacts the car stays");
                 assert!(along > 5.0, "seed {seed}: without contacts it drives through ({along:.2} m along)");
             }
         }
     }
     assert!(checked >= 3, "broken-down cars in {checked} of 40 seeds");
+}
+
+fn car_length(o: &crate::objects::TrafficObject) -> f64 {
+    match o.kind {
+        crate::objects::ObjectKind::BrokenDown(_, p) => p.length,
+        _ => unreachable!("a broken-down car"),
+    }
 }
