@@ -57,6 +57,11 @@ pub struct EgoConfig {
     /// Static objects (cones, tripods, barriers) stay crash flags only, as in MetaDrive 0.4.3,
     /// whose ego drives through them.
     pub contacts: bool,
+    /// Test the ego's line and sidewalk contacts on its body pose (Bullet's chassis transform,
+    /// one 0.02 s substep ahead of the reported pose), as MetaDrive's `contactTest` of the
+    /// chassis does (default true); false: on the reported pose. Crashes with cars and objects
+    /// are tested on the reported pose either way.
+    pub body_line_contacts: bool,
 }
 
 impl Default for EgoConfig {
@@ -70,6 +75,7 @@ impl Default for EgoConfig {
             spawn_longitude: 5.0,
             spawn_lateral: 0.0,
             contacts: false,
+            body_line_contacts: true,
         }
     }
 }
@@ -193,6 +199,8 @@ pub struct World {
     contacts: Contacts,
     /// [`EgoConfig::contacts`]: the broken-down cars as bodies the ego can push, else `None`.
     loose: Option<LooseCars>,
+    /// [`EgoConfig::body_line_contacts`].
+    body_line_contacts: bool,
     /// The ego's lane as the traffic sees it in the next step, if the caller gave one
     /// ([`World::set_traffic_ego_lane`]); else `ego_lane`.
     traffic_ego_lane: Option<LaneId>,
@@ -278,6 +286,7 @@ impl World {
         };
         let mut w = Self::assemble(map, &ego, traffic, objects);
         w.set_ego_contacts(cfg.ego.contacts);
+        w.set_body_line_contacts(cfg.ego.body_line_contacts);
         Ok(w)
     }
 
@@ -288,6 +297,13 @@ impl World {
     /// divergence, traced", cause 1). Holds for one step.
     pub fn set_traffic_ego_lane(&mut self, lane: LaneId) {
         self.traffic_ego_lane = Some(lane);
+    }
+
+    /// Where the ego's line and sidewalk contacts are tested ([`EgoConfig::body_line_contacts`];
+    /// on in a world built by [`World::from_parts`]); recomputes the current contacts.
+    pub fn set_body_line_contacts(&mut self, on: bool) {
+        self.body_line_contacts = on;
+        self.contacts = self.compute_contacts();
     }
 
     /// Turns the ego's contacts with cars on or off ([`EgoConfig::contacts`]; off in a world
@@ -333,6 +349,7 @@ impl World {
             on_route,
             contacts: Contacts::default(),
             loose: None,
+            body_line_contacts: true,
             traffic_ego_lane: None,
         };
         w.ego_lane = w.locate_ego();
@@ -526,7 +543,12 @@ impl World {
         c.on_lane = net.on_road(obb.center);
         // Lines and sidewalks: the exact test shared with the env, each band clipped to its
         // lane's [0, length] (a lane's lines do not extend beyond its ends).
-        let l = line_contacts(net, &obb);
+        let l = if self.body_line_contacts {
+            let p = self.ego.params();
+            line_contacts(net, &Obb::new(self.ego.body_position(), self.ego.body_heading(), p.length, p.width))
+        } else {
+            line_contacts(net, &obb)
+        };
         c.on_solid_line = l.solid_yellow || l.solid_white;
         c.on_yellow_line = l.solid_yellow;
         c.on_broken_line = l.broken;

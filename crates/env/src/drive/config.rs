@@ -341,6 +341,8 @@ metadrive_keys! {
         crest_ego_contacts: EgoContacts = EgoContacts::Auto,
         /// crest-rl's key: traffic decides when and where to go as MetaDrive 0.4.3's does: its triggers see the ego's navigation lane (localised on the lanes' bodies, as MetaDrive's `vehicle.lane`), and a car whose route moves on to the next road first targets that road's lane 0 (`IDMPolicy.move_to_next_road`), then its own lane with a new lane-change timer; false: the ego's exact-surface lane and the successor lane (the only behaviour before, see CHANGELOG.md).
         crest_traffic_routing: bool = true,
+        /// crest-rl's key: the ego's line and sidewalk contacts (and so `out_of_road`) are tested on its body pose, Bullet's chassis transform one 0.02 s substep ahead of the reported pose, as MetaDrive's contact test of the chassis does; false: on the reported pose (the only behaviour before, see CHANGELOG.md).
+        crest_body_line_contacts: bool = true,
         /// Cache generated maps per seed.
         store_map: bool = true,
         /// Fraction of 10 m lane slots that get a traffic vehicle, in [0, 1] [-]
@@ -431,6 +433,8 @@ pub const TRAFFIC_BODIES_KEY: &str = "crest_traffic_bodies";
 pub const EGO_CONTACTS_KEY: &str = "crest_ego_contacts";
 /// The env key of MetaDrive's traffic routing ([`DriveConfig`]'s `crest_traffic_routing`).
 pub const TRAFFIC_ROUTING_KEY: &str = "crest_traffic_routing";
+/// The env key of line contacts on the ego's body pose ([`DriveConfig`]'s `crest_body_line_contacts`).
+pub const BODY_LINE_CONTACTS_KEY: &str = "crest_body_line_contacts";
 
 /// The drive env ids, in the order `crest-rl envs` lists them, with one line each.
 pub const DRIVE_IDS: [(&str, &str); 12] = [

@@ -29,8 +29,8 @@ pub mod obs;
 pub mod reward;
 
 pub use config::{
-    DRIVE_IDS, DriveConfig, EGO_CONTACTS_KEY, EgoContacts, HorizonAs, MapArg, SAFE_ID, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY,
-    TRAFFIC_ROUTING_KEY, TrafficMode,
+    BODY_LINE_CONTACTS_KEY, DRIVE_IDS, DriveConfig, EGO_CONTACTS_KEY, EgoContacts, HorizonAs, MapArg, SAFE_ID, SEED_EXACT_KEY,
+    TRAFFIC_BODIES_KEY, TRAFFIC_ROUTING_KEY, TrafficMode,
 };
 pub use reward::RewardTerms;
 
@@ -178,6 +178,7 @@ impl DriveEnv {
                 EgoContacts::On => true,
                 EgoContacts::Off => false,
             },
+            body_line_contacts: cfg.crest_body_line_contacts,
         };
         let world_cfg = WorldConfig { map: map_cfg, traffic, ego, objects: ObjectConfig { accident_prob: cfg.accident_prob } };
         let l = &cfg.vehicle_config.lidar;
