@@ -767,6 +767,9 @@ fn a_run_trained_on_the_clone_evaluates_on_real_metadrive() {
 
 #[test]
 fn the_expert_on_real_metadrive_replays_its_clone_actions() {
+    // A bridged id without a clone twin is one clear error, before any MetaDrive starts.
+    let none = tmp("expert-bad");
+    rejects(&["eval", "--expert", "--env", "metadrive:CartPole-v1"], &none, "the expert drives only driving envs, not CartPole-v1");
     // issue 26 §3: the expert reads the clone's world, so on `metadrive:ID` it drives the clone's
     // ID and the real env replays its actions. The clone side is the plain expert evaluation,
     // and a replayed episode never outlives the actions it was given.
