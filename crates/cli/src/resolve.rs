@@ -110,17 +110,18 @@ pub enum Pin<'a> {
 /// Writes a driving env's clone-behaviour settings into the run's config where they are not
 /// set there: seed-exact scenarios ([`SEED_EXACT_KEY`]), traffic collisions
 /// ([`TRAFFIC_BODIES_KEY`]), MetaDrive's traffic routing ([`TRAFFIC_ROUTING_KEY`]), the ego's
-/// contacts ([`EGO_CONTACTS_KEY`]) and its line contacts on the body pose
-/// ([`BODY_LINE_CONTACTS_KEY`]), as `pin` says.
+/// contacts ([`EGO_CONTACTS_KEY`]), its line contacts on the body pose
+/// ([`BODY_LINE_CONTACTS_KEY`]) and its raycast dynamics ([`RAYCAST_EGO_KEY`]), as `pin` says.
 ///
 /// [`SEED_EXACT_KEY`]: crest_env::drive::SEED_EXACT_KEY
 /// [`TRAFFIC_BODIES_KEY`]: crest_env::drive::TRAFFIC_BODIES_KEY
 /// [`TRAFFIC_ROUTING_KEY`]: crest_env::drive::TRAFFIC_ROUTING_KEY
 /// [`EGO_CONTACTS_KEY`]: crest_env::drive::EGO_CONTACTS_KEY
 /// [`BODY_LINE_CONTACTS_KEY`]: crest_env::drive::BODY_LINE_CONTACTS_KEY
+/// [`RAYCAST_EGO_KEY`]: crest_env::drive::RAYCAST_EGO_KEY
 fn pin_clone_behaviour(cfg: &mut TrainConfig, pin: Pin) {
     use crest_env::drive::{
-        BODY_LINE_CONTACTS_KEY, DriveConfig, EGO_CONTACTS_KEY, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY, TRAFFIC_ROUTING_KEY,
+        BODY_LINE_CONTACTS_KEY, DriveConfig, EGO_CONTACTS_KEY, RAYCAST_EGO_KEY, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY, TRAFFIC_ROUTING_KEY,
     };
     if DriveConfig::preset(&cfg.run.env).is_none() {
         return;
@@ -134,6 +135,7 @@ fn pin_clone_behaviour(cfg: &mut TrainConfig, pin: Pin) {
         (TRAFFIC_ROUTING_KEY, "true", "false"),
         (EGO_CONTACTS_KEY, "auto", "false"),
         (BODY_LINE_CONTACTS_KEY, "true", "false"),
+        (RAYCAST_EGO_KEY, "true", "false"),
     ];
     for (key, now, before) in keys {
         if cfg.env.keys().any(|k| names(key, k)) {

@@ -25,7 +25,7 @@ use crate::np_random::RandomState;
 use crate::objects::{Footprint, ObjectConfig, ObjectDraws, ObjectKind, Objects};
 use crate::road::{LaneId, LineContacts, Map, MapConfig, MapError, RoadNetwork, generate, line_contacts};
 use crate::traffic::{Collider, EgoView, Traffic, TrafficConfig, TrafficError};
-use crate::vehicle::{KinematicState, Vehicle, VehicleClass, VehicleParams};
+use crate::vehicle::{KinematicState, Vehicle, VehicleClass, VehicleModel, VehicleParams};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::fmt;
@@ -62,6 +62,9 @@ pub struct EgoConfig {
     /// chassis does (default true); false: on the reported pose. Crashes with cars and objects
     /// are tested on the reported pose either way.
     pub body_line_contacts: bool,
+    /// The ego's dynamics (default [`VehicleModel::Raycast`], Bullet's raycast vehicle in
+    /// 3D; [`VehicleModel::Planar`]: the planar approximation with fitted constants).
+    pub model: VehicleModel,
 }
 
 impl Default for EgoConfig {
@@ -76,6 +79,7 @@ impl Default for EgoConfig {
             spawn_lateral: 0.0,
             contacts: false,
             body_line_contacts: true,
+            model: VehicleModel::Raycast,
         }
     }
 }
@@ -287,6 +291,7 @@ impl World {
         let mut w = Self::assemble(map, &ego, traffic, objects);
         w.set_ego_contacts(cfg.ego.contacts);
         w.set_body_line_contacts(cfg.ego.body_line_contacts);
+        w.set_ego_model(cfg.ego.model);
         Ok(w)
     }
 
@@ -304,6 +309,15 @@ impl World {
     pub fn set_body_line_contacts(&mut self, on: bool) {
         self.body_line_contacts = on;
         self.contacts = self.compute_contacts();
+    }
+
+    /// The ego's dynamics ([`EgoConfig::model`]; [`VehicleModel::Raycast`] in a world built
+    /// by [`World::from_parts`]). Call it before the first step: the ego starts again at rest
+    /// where it stands.
+    pub fn set_ego_model(&mut self, model: VehicleModel) {
+        if self.ego.model() != model {
+            self.ego = Vehicle::with_model(*self.ego.params(), self.ego.position(), self.ego.heading(), model);
+        }
     }
 
     /// Turns the ego's contacts with cars on or off ([`EgoConfig::contacts`]; off in a world
@@ -336,7 +350,7 @@ impl World {
         for r in &map.route.roads {
             on_route[r.0 as usize] = true;
         }
-        let vehicle = Vehicle::new(ego.params, ego.position, ego.heading);
+        let vehicle = Vehicle::with_model(ego.params, ego.position, ego.heading, VehicleModel::Raycast);
         let spawn_lane = ego.lane;
         let mut w = World {
             map,

@@ -6,7 +6,7 @@
 //! tolerances are the measured gaps rounded up (roughly +25 %), so a regression shows.
 
 use crest_sim::geom::{Vec2, wrap_angle};
-use crest_sim::vehicle::{Vehicle, VehicleClass, VehicleParams};
+use crest_sim::vehicle::{Vehicle, VehicleClass, VehicleModel, VehicleParams};
 
 /// One recorded row: action applied at this step and the state after it.
 #[derive(Debug, Clone, Copy)]
@@ -100,8 +100,12 @@ struct Gaps {
 }
 
 fn replay(t: &Trace) -> (Gaps, Vec<Vehicle>) {
+    replay_with(t, VehicleModel::Planar)
+}
+
+fn replay_with(t: &Trace, model: VehicleModel) -> (Gaps, Vec<Vehicle>) {
     let r0 = t.rows[0];
-    let mut v = Vehicle::new(t.params(), Vec2::new(r0.x, r0.y), r0.heading);
+    let mut v = Vehicle::with_model(t.params(), Vec2::new(r0.x, r0.y), r0.heading, model);
     let mut g = Gaps::default();
     let mut states = vec![v.clone()];
     for r in &t.rows[1..] {
@@ -128,7 +132,11 @@ macro_rules! fixture {
 
 /// Tolerances: (max position [m], max speed [km/h], max heading [rad]).
 fn check(t: &Trace, tol: (f64, f64, f64)) -> Gaps {
-    let (g, _) = replay(t);
+    check_with(t, VehicleModel::Planar, tol)
+}
+
+fn check_with(t: &Trace, model: VehicleModel, tol: (f64, f64, f64)) -> Gaps {
+    let (g, _) = replay_with(t, model);
     println!(
         "{:<18} steps {:4}  pos max {:6.3} final {:6.3} m  speed max {:5.3} mean {:5.3} km/h  heading max {:5.3} rad  yaw rate max {:5.3} rad/s",
         t.name,
@@ -414,4 +422,76 @@ fn parameter_sampling() {
     assert_eq!(VehicleClass::Default.sample_params(&mut r1), VehicleClass::Default.sample_params(&mut r2));
     let p = VehicleClass::StaticDefault.sample_params(&mut r1);
     assert_eq!((p.max_engine_force, p.max_brake_force), (800.0, 150.0));
+}
+
+/// The raycast model (`crest_sim::vehicle::VehicleModel::Raycast`: Bullet's raycast vehicle in
+/// 3D, stepped in Bullet 2.84's order) against every trace. It retraces MetaDrive to
+/// millimetres except after a stop under the brake, where Bullet limit-cycles (a creep
+/// backwards at 0.065 m/s, the reported speed alternating 0.39 / 0.86 km/h) and the model
+/// rests, and the tall L and XL cars' drop from their spawn height onto the ground and capped
+/// springs (a chassis–ground contact approximated by four corners).
+#[test]
+fn the_raycast_model_retraces_every_trace() {
+    for (t, tol) in [
+        (fixture!("throttle_e750"), (0.03, 0.01, 1e-4)),
+        (fixture!("throttle_e800"), (0.04, 0.01, 1e-4)),
+        (fixture!("throttle_e850"), (0.055, 0.015, 1e-4)),
+        (fixture!("brake_b80"), (0.25, 0.9, 1e-4)),
+        (fixture!("brake_b130"), (0.35, 1.1, 1e-4)),
+        (fixture!("brake_b180"), (0.38, 1.1, 1e-4)),
+        (fixture!("brake_b130_t50"), (0.12, 0.65, 1e-4)),
+        (fixture!("brake_b130_t20"), (0.08, 0.24, 1e-4)),
+        (fixture!("brake_b130_t05"), (0.004, 0.002, 1e-4)),
+        (fixture!("coast"), (0.007, 0.005, 1e-4)),
+        (fixture!("coast_turn"), (0.002, 0.002, 1e-3)),
+        (fixture!("steer_v10_s01"), (0.003, 0.003, 1e-3)),
+        (fixture!("steer_v10_s03"), (0.003, 0.003, 1e-3)),
+        (fixture!("steer_v10_s06"), (0.003, 0.003, 1e-3)),
+        (fixture!("steer_v10_s10"), (0.003, 0.003, 1e-3)),
+        (fixture!("steer_v30_s01"), (0.004, 0.003, 1e-3)),
+        (fixture!("steer_v30_s03"), (0.003, 0.003, 1e-3)),
+        (fixture!("steer_v30_sm03"), (0.003, 0.003, 1e-3)),
+        (fixture!("steer_v30_s06"), (0.003, 0.003, 1e-3)),
+        (fixture!("steer_v30_s10"), (0.003, 0.003, 1e-3)),
+        (fixture!("steer_v60_s01"), (0.003, 0.003, 1e-3)),
+        (fixture!("steer_v60_s03"), (0.003, 0.003, 1e-3)),
+        (fixture!("steer_v60_s06"), (0.003, 0.003, 1e-3)),
+        (fixture!("steer_v60_s10"), (0.003, 0.003, 1e-3)),
+        (fixture!("random_smooth"), (0.03, 0.003, 1e-3)),
+        (fixture!("random_uniform"), (0.35, 0.36, 0.022)),
+        (fixture!("random_smooth_s"), (0.008, 0.003, 1e-3)),
+        (fixture!("random_smooth_m"), (0.025, 0.003, 1e-3)),
+        (fixture!("random_smooth_l"), (2.4, 1.3, 0.075)),
+        (fixture!("random_smooth_xl"), (1.9, 0.65, 0.03)),
+    ] {
+        check_with(&t, VehicleModel::Raycast, tol);
+    }
+}
+
+/// The raycast model's steady yaw rate equals MetaDrive's within 0.05 % on every
+/// constant-steering trace (the planar model's is off by up to 2.1 %).
+#[test]
+fn the_raycast_model_turns_at_metadrive_s_yaw_rate() {
+    for t in [
+        fixture!("steer_v10_s01"),
+        fixture!("steer_v10_s03"),
+        fixture!("steer_v10_s06"),
+        fixture!("steer_v10_s10"),
+        fixture!("steer_v30_s01"),
+        fixture!("steer_v30_s03"),
+        fixture!("steer_v30_s06"),
+        fixture!("steer_v30_s10"),
+        fixture!("steer_v60_s01"),
+        fixture!("steer_v60_s03"),
+        fixture!("steer_v60_s06"),
+        fixture!("steer_v60_s10"),
+    ] {
+        let (_, states) = replay_with(&t, VehicleModel::Raycast);
+        let n = t.rows.len();
+        let real: f64 = t.rows[n - 30..].iter().map(|r| r.yaw_rate).sum::<f64>() / 30.0;
+        let ours: f64 = states[n - 30..].iter().map(|v| v.yaw_rate()).sum::<f64>() / 30.0;
+        let rel = (ours - real).abs() / real.abs();
+        println!("{:<18} steady yaw rate: MetaDrive {real:.5}, raycast {ours:.5} rad/s ({:.3} %)", t.name, rel * 100.0);
+        assert!(rel < 5e-4, "{}: {real} vs {ours}", t.name);
+    }
 }

@@ -343,6 +343,8 @@ metadrive_keys! {
         crest_traffic_routing: bool = true,
         /// crest-rl's key: the ego's line and sidewalk contacts (and so `out_of_road`) are tested on its body pose, Bullet's chassis transform one 0.02 s substep ahead of the reported pose, as MetaDrive's contact test of the chassis does; false: on the reported pose (the only behaviour before, see CHANGELOG.md).
         crest_body_line_contacts: bool = true,
+        /// crest-rl's key: the ego is Bullet's raycast vehicle in 3D (the chassis on four sprung wheel rays, rolling and pitching, stepped as Bullet 2.84 steps it), which retraces MetaDrive's recorded dynamics to millimetres where the planar model drifts by metres; false: the planar model with fitted constants (the only one before, see CHANGELOG.md). Traffic cars drive the planar model either way.
+        crest_raycast_ego: bool = true,
         /// Cache generated maps per seed.
         store_map: bool = true,
         /// Fraction of 10 m lane slots that get a traffic vehicle, in [0, 1] [-]
@@ -435,6 +437,9 @@ pub const EGO_CONTACTS_KEY: &str = "crest_ego_contacts";
 pub const TRAFFIC_ROUTING_KEY: &str = "crest_traffic_routing";
 /// The env key of line contacts on the ego's body pose ([`DriveConfig`]'s `crest_body_line_contacts`).
 pub const BODY_LINE_CONTACTS_KEY: &str = "crest_body_line_contacts";
+
+/// The env key of the ego's raycast dynamics ([`DriveConfig`]'s `crest_raycast_ego`).
+pub const RAYCAST_EGO_KEY: &str = "crest_raycast_ego";
 
 /// The drive env ids, in the order `crest-rl envs` lists them, with one line each.
 pub const DRIVE_IDS: [(&str, &str); 12] = [

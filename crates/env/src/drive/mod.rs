@@ -29,8 +29,8 @@ pub mod obs;
 pub mod reward;
 
 pub use config::{
-    BODY_LINE_CONTACTS_KEY, DRIVE_IDS, DriveConfig, EGO_CONTACTS_KEY, EgoContacts, HorizonAs, MapArg, SAFE_ID, SEED_EXACT_KEY,
-    TRAFFIC_BODIES_KEY, TRAFFIC_ROUTING_KEY, TrafficMode,
+    BODY_LINE_CONTACTS_KEY, DRIVE_IDS, DriveConfig, EGO_CONTACTS_KEY, EgoContacts, HorizonAs, MapArg, RAYCAST_EGO_KEY, SAFE_ID,
+    SEED_EXACT_KEY, TRAFFIC_BODIES_KEY, TRAFFIC_ROUTING_KEY, TrafficMode,
 };
 pub use reward::RewardTerms;
 
@@ -42,7 +42,7 @@ use crest_sim::road::{Map, MapConfig, MapSpec, generate};
 use crest_sim::sensors::lidar::{Lidar, LidarConfig, add_noise};
 use crest_sim::sensors::{LaneLineDetector, RoadLines, SideDetector};
 use crest_sim::traffic::TrafficConfig;
-use crest_sim::vehicle::{KinematicState, Vehicle, VehicleClass};
+use crest_sim::vehicle::{KinematicState, Vehicle, VehicleClass, VehicleModel};
 use crest_sim::world::{Contacts as SimContacts, EgoConfig, World, WorldConfig};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -179,6 +179,7 @@ impl DriveEnv {
                 EgoContacts::Off => false,
             },
             body_line_contacts: cfg.crest_body_line_contacts,
+            model: if cfg.crest_raycast_ego { VehicleModel::Raycast } else { VehicleModel::Planar },
         };
         let world_cfg = WorldConfig { map: map_cfg, traffic, ego, objects: ObjectConfig { accident_prob: cfg.accident_prob } };
         let l = &cfg.vehicle_config.lidar;

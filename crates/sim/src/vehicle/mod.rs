@@ -59,9 +59,22 @@
 
 mod contact;
 mod params;
+mod raycast;
 
 pub use contact::{CHASSIS_FRICTION, resolve_contact};
 pub use params::{ParamRange, TRAFFIC_CLASSES, VehicleClass, VehicleParams};
+pub use raycast::{DAMPING_COMPRESSION, DAMPING_RELAXATION, MAX_SUSPENSION_FORCE, MAX_SUSPENSION_TRAVEL};
+
+/// Which dynamics a [`Vehicle`] integrates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VehicleModel {
+    /// The planar approximation with quasi-static load transfer and fitted constants (this
+    /// module's docs); traffic cars drive it.
+    Planar,
+    /// The chassis in 3D on four sprung wheel rays, as Bullet's raycast vehicle
+    /// (`raycast.rs`); the ego's default.
+    Raycast,
+}
 
 use crate::geom::{Vec2, wrap_angle};
 
@@ -221,6 +234,17 @@ pub struct Vehicle {
     roll_moment: f64,
     steering: f64,
     throttle_brake: f64,
+    /// The 3D chassis of [`VehicleModel::Raycast`]; `None` for the planar model.
+    chassis: Option<Chassis>,
+}
+
+/// The raycast model's rig and body, and the planar heading last written from it (to see
+/// when a caller turned the vehicle).
+#[derive(Debug, Clone, Copy)]
+struct Chassis {
+    rig: raycast::Rig,
+    body: raycast::Body,
+    yaw_written: f64,
 }
 
 /// What every substep of one env step applies ([`Vehicle::begin_step`]): the engine force
@@ -228,6 +252,8 @@ pub struct Vehicle {
 /// effective masses.
 #[derive(Debug, Clone, Copy)]
 pub struct StepControls {
+    /// Front-wheel angle [rad].
+    steer: f64,
     engine: f64,
     brake: f64,
     dirs: [(Vec2, Vec2); 4],
@@ -240,8 +266,20 @@ fn clip_action(a: f64) -> f64 {
 }
 
 impl Vehicle {
-    /// A vehicle at rest at `position` [m] with `heading` [rad].
+    /// A vehicle at rest at `position` [m] with `heading` [rad], with the planar model.
     pub fn new(params: VehicleParams, position: Vec2, heading: f64) -> Self {
+        Self::with_model(params, position, heading, VehicleModel::Planar)
+    }
+
+    /// A vehicle at rest at `position` [m] with `heading` [rad], integrating `model`.
+    pub fn with_model(params: VehicleParams, position: Vec2, heading: f64, model: VehicleModel) -> Self {
+        let chassis = match model {
+            VehicleModel::Planar => None,
+            VehicleModel::Raycast => {
+                let rig = raycast::Rig::new(&params);
+                Some(Chassis { rig, body: raycast::Body::at_rest(position, 0.0, heading), yaw_written: 0.0 })
+            }
+        };
         let mut v = Self {
             params,
             d: Derived::new(&params),
@@ -255,14 +293,26 @@ impl Vehicle {
             roll_moment: 0.0,
             steering: 0.0,
             throttle_brake: 0.0,
+            chassis,
         };
         v.reset(position, heading);
         v
     }
 
-    /// Puts the vehicle at rest at `position` [m] with `heading` [rad] (MetaDrive spawn).
+    /// The dynamics this vehicle integrates.
+    pub fn model(&self) -> VehicleModel {
+        if self.chassis.is_some() { VehicleModel::Raycast } else { VehicleModel::Planar }
+    }
+
+    /// Puts the vehicle at rest at `position` [m] with `heading` [rad] (MetaDrive spawn: with
+    /// the raycast model, level and half the chassis height above the ground, from where it
+    /// settles on its springs).
     pub fn reset(&mut self, position: Vec2, heading: f64) {
         let heading = wrap_angle(heading);
+        if let Some(ch) = &mut self.chassis {
+            ch.body = raycast::Body::at_rest(position, 0.5 * self.params.height, heading);
+            ch.yaw_written = heading;
+        }
         self.body_pos = position;
         self.body_heading = heading;
         self.pos = position;
@@ -276,8 +326,17 @@ impl Vehicle {
     }
 
     /// Puts the vehicle in `state` (reported and body pose, velocities, commands);
-    /// load-transfer moments are cleared. The next [`Vehicle::step`] integrates from there.
+    /// load-transfer moments are cleared, and the raycast model's chassis is level at its rest
+    /// height without vertical, roll or pitch motion. The next [`Vehicle::step`] integrates
+    /// from there.
     pub fn set_state(&mut self, state: &KinematicState) {
+        if let Some(ch) = &mut self.chassis {
+            let heading = wrap_angle(state.body_heading);
+            ch.body = raycast::Body::at_rest(state.body_position, ch.rig.rest_height(), heading);
+            ch.body.vel = raycast::V3::new(state.velocity.x, state.velocity.y, 0.0);
+            ch.body.ang = raycast::V3::new(0.0, 0.0, state.yaw_rate);
+            ch.yaw_written = heading;
+        }
         self.body_pos = state.body_position;
         self.body_heading = wrap_angle(state.body_heading);
         self.pos = state.position;
@@ -411,13 +470,16 @@ impl Vehicle {
                 self.d.inv_m_rear[k - 2]
             };
         }
-        StepControls { engine, brake, dirs, inv_m }
+        StepControls { steer: delta, engine, brake, dirs, inv_m }
     }
 
     /// The end of [`Vehicle::step`], after its substeps.
     pub fn end_step(&mut self) {
         self.body_heading = wrap_angle(self.body_heading);
         self.heading = wrap_angle(self.heading);
+        if let Some(ch) = &mut self.chassis {
+            ch.yaw_written = self.body_heading;
+        }
     }
 
     /// One physics substep ([`PHYSICS_DT`]) under `c` (from [`Vehicle::begin_step`]).
@@ -428,6 +490,22 @@ impl Vehicle {
         // Reported pose lags one substep (motion-state interpolation latency).
         self.pos = self.body_pos;
         self.heading = self.body_heading;
+        if let Some(ch) = &mut self.chassis {
+            // The planar state is the caller's: contacts between substeps change it.
+            let b = &mut ch.body;
+            (b.pos.x, b.pos.y, b.vel.x, b.vel.y, b.ang.z) = (self.body_pos.x, self.body_pos.y, self.vel.x, self.vel.y, self.yaw_rate);
+            let turned = wrap_angle(self.body_heading - ch.yaw_written);
+            if turned != 0.0 {
+                b.turn(turned);
+            }
+            b.substep(&ch.rig, &raycast::Controls { steer: c.steer, engine: c.engine, brake: c.brake });
+            self.body_pos = Vec2::new(b.pos.x, b.pos.y);
+            self.body_heading = b.yaw();
+            ch.yaw_written = self.body_heading;
+            self.vel = Vec2::new(b.vel.x, b.vel.y);
+            self.yaw_rate = b.ang.z;
+            return;
+        }
         // Integrate the pose, then compute wheel impulses on the new pose (Bullet order).
         self.body_pos = self.body_pos + self.vel * dt;
         self.body_heading += self.yaw_rate * dt;

@@ -1,0 +1,451 @@
+//! The raycast vehicle in three dimensions: the chassis as a rigid body with six degrees of
+//! freedom on four sprung wheel rays, stepped in the order of Bullet 2.84 (the version in
+//! Panda3D 1.10.13, which MetaDrive 0.4.3 drives) — `btDiscreteDynamicsWorld::
+//! internalSingleStepSimulation` with one `btRaycastVehicle::updateVehicle` action.
+//!
+//! One substep of [`PHYSICS_DT`](super::PHYSICS_DT):
+//!
+//! ```text
+//!   solver     v += g dt; ω += the implicit gyroscopic correction in the body frame
+//!              (btRigidBody::computeGyroscopicImpulseImplicit_Body, on by default in 2.84)
+//!   integrate  x += v dt; q = exp(ω dt / 2) q   (btTransformUtil::integrateTransform)
+//!   rays       per wheel: from the hard point along the chassis' down axis, rest length +
+//!              tyre radius long, against the ground plane z = 0; suspension length clamped
+//!              to rest ± max travel (btRaycastVehicle::rayCast)
+//!   springs    F = m [k (rest − len) − c v_rel] / cos, c = compression or relaxation
+//!              damping by the sign of the contact point's velocity along the ray, F ≥ 0;
+//!              impulse F dt (capped at the tuning's max suspension force) at the contact
+//!              point (updateSuspension)
+//!   friction   side: −0.2 (a·v_c) / K_a with K the impulse denominator at the contact
+//!              (resolveSingleBilateral); forward: engine force · dt, or the rolling
+//!              brake −(f·v_c) / K_f / wheels on the ground, clamped to ±brake; both scaled
+//!              into the friction ellipse (F/2)² + S² ≤ (μ F_susp dt)²; the side impulse
+//!              acts at the contact point with its height along the chassis' up axis
+//!              scaled by the roll influence 0.5 (updateFriction, ROLLING_INFLUENCE_FIX)
+//! ```
+//!
+//! The ground is flat (z = 0), as under MetaDrive's roads and its infinite plane. The body
+//! frame is x forward, y left, z up (Panda3D's is x right, y forward); the centre of mass is
+//! the chassis origin, at the bottom of the chassis box, and the inertia is a solid box of the
+//! chassis' extents about it, as `btCompoundShape::calculateLocalInertia` computes it.
+//! Arithmetic is f64, Bullet's f32.
+
+use super::params::VehicleParams;
+use super::{GRAVITY, PHYSICS_DT, ROLL_INFLUENCE, SUSPENSION_REST_LENGTH, SUSPENSION_STIFFNESS};
+use crate::geom::Vec2;
+use std::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
+
+/// Maximum suspension travel either side of the rest length (MetaDrive
+/// `SUSPENSION_LENGTH` = 15 cm) [m].
+pub const MAX_SUSPENSION_TRAVEL: f64 = 0.15;
+/// Suspension damping while the spring extends (MetaDrive `setWheelsDampingRelaxation`)
+/// [1/s, per unit mass].
+pub const DAMPING_RELAXATION: f64 = 4.8;
+/// Suspension damping while the spring compresses (`setWheelsDampingCompression`)
+/// [1/s, per unit mass].
+pub const DAMPING_COMPRESSION: f64 = 1.2;
+/// Cap on each wheel's applied suspension force (`btVehicleTuning` default; MetaDrive
+/// leaves it) [N].
+pub const MAX_SUSPENSION_FORCE: f64 = 6000.0;
+/// Contact damping of the side impulse (`resolveSingleBilateral`) [-].
+const CONTACT_DAMPING: f64 = 0.2;
+/// Bullet's weight of the forward impulse in the friction ellipse (`fwdFactor`) [-].
+const FORWARD_FACTOR: f64 = 0.5;
+/// Bullet's limit on the rotation of one integration step (`ANGULAR_MOTION_THRESHOLD`) [rad].
+const ANGULAR_MOTION_THRESHOLD: f64 = 0.5 * std::f64::consts::FRAC_PI_2;
+/// Friction of the chassis on the ground: Bullet multiplies the chassis' 0.5 by the
+/// terrain's 0.9 (`btManifoldResult::calculateCombinedFriction`) [-].
+const GROUND_FRICTION: f64 = 0.45;
+/// Passes of Bullet's contact solver (`btContactSolverInfo::m_numIterations`).
+const SOLVER_ITERATIONS: usize = 10;
+/// Bullet's Baumgarte factor for shallow penetrations (`m_erp`) [-].
+const ERP: f64 = 0.2;
+/// Bullet's split-impulse factor for deep penetrations (`m_erp2`) [-].
+const SPLIT_ERP: f64 = 0.8;
+/// Penetration beyond which Bullet corrects positions by split impulse instead of velocity
+/// (`m_splitImpulsePenetrationThreshold`) [m].
+const SPLIT_THRESHOLD: f64 = 0.04;
+
+/// A vector in 3D [m, m/s, rad/s, …].
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub(crate) struct V3 {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+impl V3 {
+    pub const fn new(x: f64, y: f64, z: f64) -> Self {
+        Self { x, y, z }
+    }
+    fn dot(self, o: Self) -> f64 {
+        self.x * o.x + self.y * o.y + self.z * o.z
+    }
+    fn cross(self, o: Self) -> Self {
+        Self::new(self.y * o.z - self.z * o.y, self.z * o.x - self.x * o.z, self.x * o.y - self.y * o.x)
+    }
+    fn normalized(self) -> Self {
+        self * (1.0 / self.dot(self).sqrt())
+    }
+    fn mul_elem(self, o: Self) -> Self {
+        Self::new(self.x * o.x, self.y * o.y, self.z * o.z)
+    }
+}
+
+impl Add for V3 {
+    type Output = V3;
+    fn add(self, o: V3) -> V3 {
+        V3::new(self.x + o.x, self.y + o.y, self.z + o.z)
+    }
+}
+impl Sub for V3 {
+    type Output = V3;
+    fn sub(self, o: V3) -> V3 {
+        V3::new(self.x - o.x, self.y - o.y, self.z - o.z)
+    }
+}
+impl Mul<f64> for V3 {
+    type Output = V3;
+    fn mul(self, s: f64) -> V3 {
+        V3::new(self.x * s, self.y * s, self.z * s)
+    }
+}
+impl Neg for V3 {
+    type Output = V3;
+    fn neg(self) -> V3 {
+        V3::new(-self.x, -self.y, -self.z)
+    }
+}
+impl AddAssign for V3 {
+    fn add_assign(&mut self, o: V3) {
+        *self = *self + o;
+    }
+}
+impl SubAssign for V3 {
+    fn sub_assign(&mut self, o: V3) {
+        *self = *self - o;
+    }
+}
+
+/// A rotation matrix, by rows.
+#[derive(Debug, Clone, Copy)]
+struct M3([V3; 3]);
+
+impl M3 {
+    fn mul(&self, v: V3) -> V3 {
+        V3::new(self.0[0].dot(v), self.0[1].dot(v), self.0[2].dot(v))
+    }
+    fn mul_t(&self, v: V3) -> V3 {
+        self.0[0] * v.x + self.0[1] * v.y + self.0[2] * v.z
+    }
+    fn col(&self, k: usize) -> V3 {
+        let c = |r: V3| [r.x, r.y, r.z][k];
+        V3::new(c(self.0[0]), c(self.0[1]), c(self.0[2]))
+    }
+}
+
+/// A unit quaternion `w + xi + yj + zk`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Quat {
+    w: f64,
+    v: V3,
+}
+
+impl Quat {
+    /// The rotation by `yaw` [rad] about the world's up axis.
+    pub fn from_yaw(yaw: f64) -> Self {
+        let (s, c) = (0.5 * yaw).sin_cos();
+        Self { w: c, v: V3::new(0.0, 0.0, s) }
+    }
+    fn mul(self, o: Self) -> Self {
+        Self { w: self.w * o.w - self.v.dot(o.v), v: o.v * self.w + self.v * o.w + self.v.cross(o.v) }
+    }
+    fn normalized(self) -> Self {
+        let n = 1.0 / (self.w * self.w + self.v.dot(self.v)).sqrt();
+        Self { w: self.w * n, v: self.v * n }
+    }
+    fn matrix(self) -> M3 {
+        let (w, x, y, z) = (self.w, self.v.x, self.v.y, self.v.z);
+        M3([
+            V3::new(1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)),
+            V3::new(2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)),
+            V3::new(2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)),
+        ])
+    }
+}
+
+/// The constants of one vehicle's rig, derived once from its [`VehicleParams`].
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Rig {
+    mass: f64,
+    /// Half the chassis' length and width: the corners of its bottom face [m].
+    half_length: f64,
+    half_width: f64,
+    /// Principal moments about the body axes (roll, pitch, yaw) [kg m²].
+    inertia: V3,
+    inv_inertia: V3,
+    /// Wheel hard points in the body frame: front left, front right, rear left, rear right [m].
+    hard_points: [V3; 4],
+    tire_radius: f64,
+    friction: f64,
+}
+
+impl Rig {
+    pub fn new(p: &VehicleParams) -> Self {
+        let (l, w, h) = (p.length, p.width, p.height);
+        let m = p.mass;
+        let inertia = V3::new(m / 12.0 * (w * w + h * h), m / 12.0 * (l * l + h * h), m / 12.0 * (l * l + w * w));
+        let z = p.tire_radius - p.chassis_to_wheel_axis;
+        let (lf, lr, t) = (p.front_wheelbase, p.rear_wheelbase, p.half_track);
+        Self {
+            mass: m,
+            half_length: 0.5 * l,
+            half_width: 0.5 * w,
+            inertia,
+            inv_inertia: V3::new(1.0 / inertia.x, 1.0 / inertia.y, 1.0 / inertia.z),
+            hard_points: [V3::new(lf, t, z), V3::new(lf, -t, z), V3::new(-lr, t, z), V3::new(-lr, -t, z)],
+            tire_radius: p.tire_radius,
+            friction: p.wheel_friction,
+        }
+    }
+
+    /// Height of the centre of mass above the ground at rest, all springs at their static
+    /// compression `g / (4 k)` [m].
+    pub fn rest_height(&self) -> f64 {
+        let compression = GRAVITY / (4.0 * SUSPENSION_STIFFNESS);
+        SUSPENSION_REST_LENGTH - compression + self.tire_radius - self.hard_points[0].z
+    }
+}
+
+/// The chassis' state: the centre of mass, orientation and velocities in the world frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Body {
+    pub pos: V3,
+    rot: Quat,
+    pub vel: V3,
+    /// Angular velocity [rad/s].
+    pub ang: V3,
+}
+
+/// What one substep applies per wheel: the front-wheel angle [rad], the engine force [N] and
+/// the brake impulse limit [N s].
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Controls {
+    pub steer: f64,
+    pub engine: f64,
+    pub brake: f64,
+}
+
+/// One wheel's ray contact.
+#[derive(Debug, Clone, Copy, Default)]
+struct Contact {
+    /// Relative position of the contact from the centre of mass [m].
+    rel: V3,
+    /// Suspension force before the cap [N].
+    force: f64,
+}
+
+impl Body {
+    /// At rest, level, with the centre of mass at `position` and `height` [m], heading `yaw`.
+    pub fn at_rest(position: Vec2, height: f64, yaw: f64) -> Self {
+        Self { pos: V3::new(position.x, position.y, height), rot: Quat::from_yaw(yaw), vel: V3::default(), ang: V3::default() }
+    }
+
+    /// The heading of the chassis' forward axis projected on the ground [rad].
+    pub fn yaw(&self) -> f64 {
+        let f = self.rot.matrix().col(0);
+        f.y.atan2(f.x)
+    }
+
+    /// Turns the body about the world's up axis by `delta` [rad] (a planar caller set the
+    /// heading).
+    pub fn turn(&mut self, delta: f64) {
+        self.rot = Quat::from_yaw(delta).mul(self.rot).normalized();
+    }
+
+    fn apply_impulse(&mut self, rig: &Rig, inv_i: &impl Fn(V3) -> V3, j: V3, rel: V3) {
+        self.vel += j * (1.0 / rig.mass);
+        self.ang += inv_i(rel.cross(j));
+    }
+
+    /// Bullet's implicit gyroscopic correction of the angular velocity over `dt`, in the body
+    /// frame: one Newton step of `I (ω' − ω) + dt ω' × I ω' = 0`.
+    fn gyroscopic(&self, rig: &Rig, dt: f64) -> V3 {
+        let r = self.rot.matrix();
+        let wb = r.mul_t(self.ang);
+        let i = rig.inertia;
+        let iw = wb.mul_elem(i);
+        let f = wb.cross(iw) * dt;
+        // J = I + (skew(ω) I − skew(I ω)) dt, by rows.
+        let skew = |v: V3| [V3::new(0.0, -v.z, v.y), V3::new(v.z, 0.0, -v.x), V3::new(-v.y, v.x, 0.0)];
+        let (s0, s1) = (skew(wb), skew(iw));
+        let diag = [V3::new(i.x, 0.0, 0.0), V3::new(0.0, i.y, 0.0), V3::new(0.0, 0.0, i.z)];
+        let j: [V3; 3] = std::array::from_fn(|k| diag[k] + (s0[k].mul_elem(i) - s1[k]) * dt);
+        let det = j[0].dot(j[1].cross(j[2]));
+        if det.abs() < f64::EPSILON {
+            return V3::default();
+        }
+        // Cramer's rule, as btMatrix3x3::solve33.
+        let cols = M3(j);
+        let (c0, c1, c2) = (cols.col(0), cols.col(1), cols.col(2));
+        let x = V3::new(f.dot(c1.cross(c2)), c0.dot(f.cross(c2)), c0.dot(c1.cross(f))) * (1.0 / det);
+        r.mul(wb - x) - self.ang
+    }
+
+    /// One physics substep under `c`.
+    pub fn substep(&mut self, rig: &Rig, c: &Controls) {
+        let dt = PHYSICS_DT;
+        // The solver: gravity, the gyroscopic term, and the chassis' contact with the ground.
+        let gyro = self.gyroscopic(rig, dt);
+        self.vel.z -= GRAVITY * dt;
+        self.ang += gyro;
+        self.ground_contact(rig, dt);
+        // Integrate the transform (exponential map).
+        self.pos += self.vel * dt;
+        self.rot = integrate(self.rot, self.ang, dt);
+
+        // The vehicle action, on the new transform.
+        let r = self.rot.matrix();
+        let inv_i = |v: V3| r.mul(r.mul_t(v).mul_elem(rig.inv_inertia));
+        let down = -r.col(2);
+        let up = r.col(2);
+        let normal = V3::new(0.0, 0.0, 1.0);
+        let ray_len = SUSPENSION_REST_LENGTH + rig.tire_radius;
+        let mut contacts: [Option<Contact>; 4] = [None; 4];
+        for (k, hp) in rig.hard_points.iter().enumerate() {
+            let source = self.pos + r.mul(*hp);
+            // The ray against the ground plane.
+            if source.z < 0.0 || down.z >= 0.0 {
+                continue;
+            }
+            let dist = source.z / -down.z;
+            if dist > ray_len {
+                continue;
+            }
+            let point = source + down * dist;
+            let len = (dist - rig.tire_radius)
+                .clamp(SUSPENSION_REST_LENGTH - MAX_SUSPENSION_TRAVEL, SUSPENSION_REST_LENGTH + MAX_SUSPENSION_TRAVEL);
+            let rel = point - self.pos;
+            let denominator = normal.dot(down);
+            let (rel_vel, inv_cos) = if denominator >= -0.1 {
+                (0.0, 10.0)
+            } else {
+                let inv = -1.0 / denominator;
+                (normal.dot(self.vel + self.ang.cross(rel)) * inv, inv)
+            };
+            let damping = if rel_vel < 0.0 { DAMPING_COMPRESSION } else { DAMPING_RELAXATION };
+            let spring = SUSPENSION_STIFFNESS * (SUSPENSION_REST_LENGTH - len) * inv_cos - damping * rel_vel;
+            contacts[k] = Some(Contact { rel, force: (spring * rig.mass).max(0.0) });
+        }
+        for ct in contacts.iter().flatten() {
+            self.apply_impulse(rig, &inv_i, normal * (ct.force.min(MAX_SUSPENSION_FORCE) * dt), ct.rel);
+        }
+
+        // Friction, from the velocities after the springs.
+        let on_ground = contacts.iter().flatten().count() as f64;
+        let right = -r.col(1);
+        let (ss, cs) = c.steer.sin_cos();
+        let mut impulses = [(V3::default(), 0.0, V3::default(), 0.0, V3::default()); 4];
+        let mut sliding = false;
+        let mut skid = [1.0; 4];
+        for k in 0..4 {
+            let Some(ct) = contacts[k] else { continue };
+            // The axle: the chassis' right axis, turned by the steering about the up axis
+            // (front wheels), projected on the ground.
+            let steer = if k < 2 { (ss, cs) } else { (0.0, 1.0) };
+            let axle = right * steer.1 + up.cross(right) * steer.0;
+            let axle = (axle - normal * axle.dot(normal)).normalized();
+            let fwd = normal.cross(axle).normalized();
+            let v_c = self.vel + self.ang.cross(ct.rel);
+            let denom = |n: V3| 1.0 / rig.mass + ct.rel.cross(n).dot(inv_i(ct.rel.cross(n)));
+            let side = -CONTACT_DAMPING * axle.dot(v_c) / denom(axle);
+            let forward = if c.engine != 0.0 { c.engine * dt } else { (-fwd.dot(v_c) / denom(fwd) / on_ground).clamp(-c.brake, c.brake) };
+            let max_imp = ct.force * dt * rig.friction;
+            let x = forward * FORWARD_FACTOR;
+            let imp2 = x * x + side * side;
+            if imp2 > max_imp * max_imp {
+                sliding = true;
+                skid[k] = max_imp / imp2.sqrt();
+            }
+            impulses[k] = (fwd, forward, axle, side, ct.rel);
+        }
+        for k in 0..4 {
+            let (fwd, mut forward, axle, mut side, rel) = impulses[k];
+            // Bullet scales only wheels whose side impulse is not exactly zero; in its f32
+            // arithmetic a rolling wheel's never is, so the guard is left out.
+            if sliding && skid[k] < 1.0 {
+                forward *= skid[k];
+                side *= skid[k];
+            }
+            if forward != 0.0 {
+                self.apply_impulse(rig, &inv_i, fwd * forward, rel);
+            }
+            if side != 0.0 {
+                let rel = rel - up * (up.dot(rel) * (1.0 - ROLL_INFLUENCE));
+                self.apply_impulse(rig, &inv_i, axle * side, rel);
+            }
+        }
+    }
+}
+
+impl Body {
+    /// The chassis box against the ground, as Bullet's solver treats a contact: the bottom
+    /// face's corners below the ground, each an inelastic contact with Coulomb friction, in
+    /// [`SOLVER_ITERATIONS`] passes of accumulated sequential impulses; a shallow penetration
+    /// is pushed out through the velocity ([`ERP`]), a deep one by a position correction
+    /// ([`SPLIT_ERP`]). Approximated: the corners stand for Bullet's contact manifold, and the
+    /// split correction is a translation. Only tall vehicles reach the ground, as they fall
+    /// from their spawn height onto capped springs.
+    fn ground_contact(&mut self, rig: &Rig, dt: f64) {
+        let r = self.rot.matrix();
+        let mut points = [(V3::default(), 0.0); 4];
+        let mut n = 0;
+        let mut deepest: f64 = 0.0;
+        for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+            let rel = r.mul(V3::new(sx * rig.half_length, sy * rig.half_width, 0.0));
+            let depth = -(self.pos.z + rel.z);
+            if depth > 0.0 {
+                points[n] = (rel, depth);
+                n += 1;
+                deepest = deepest.max(depth);
+            }
+        }
+        if n == 0 {
+            return;
+        }
+        let inv_i = |v: V3| r.mul(r.mul_t(v).mul_elem(rig.inv_inertia));
+        let denom = |rel: V3, d: V3| 1.0 / rig.mass + rel.cross(d).dot(inv_i(rel.cross(d)));
+        let dirs = [V3::new(0.0, 0.0, 1.0), V3::new(1.0, 0.0, 0.0), V3::new(0.0, 1.0, 0.0)];
+        let mut acc = [[0.0; 3]; 4];
+        for _ in 0..SOLVER_ITERATIONS {
+            for (k, &(rel, depth)) in points[..n].iter().enumerate() {
+                let target = if depth < SPLIT_THRESHOLD { ERP * depth / dt } else { 0.0 };
+                for (a, d) in dirs.iter().enumerate() {
+                    let v = (self.vel + self.ang.cross(rel)).dot(*d);
+                    let want = if a == 0 { target - v } else { -v } / denom(rel, *d);
+                    let limit = GROUND_FRICTION * acc[k][0];
+                    let new = if a == 0 { (acc[k][0] + want).max(0.0) } else { (acc[k][a] + want).clamp(-limit, limit) };
+                    let delta = new - acc[k][a];
+                    acc[k][a] = new;
+                    self.apply_impulse(rig, &inv_i, *d * delta, rel);
+                }
+            }
+        }
+        if deepest >= SPLIT_THRESHOLD {
+            self.pos.z += SPLIT_ERP * deepest;
+        }
+    }
+}
+
+/// `btTransformUtil::integrateTransform`'s rotation: `q` turned by the world-frame angular
+/// velocity `w` [rad/s] over `dt` [s].
+fn integrate(q: Quat, w: V3, dt: f64) -> Quat {
+    let mut angle = w.dot(w).sqrt();
+    if angle * dt > ANGULAR_MOTION_THRESHOLD {
+        angle = ANGULAR_MOTION_THRESHOLD / dt;
+    }
+    let axis =
+        if angle < 0.001 { w * (0.5 * dt - dt * dt * dt * 0.020833333333 * angle * angle) } else { w * ((0.5 * angle * dt).sin() / angle) };
+    let dq = Quat { w: (0.5 * angle * dt).cos(), v: axis };
+    dq.mul(q).normalized()
+}
