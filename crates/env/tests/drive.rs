@@ -595,16 +595,17 @@ fn episode_digest(keys: &[(&str, &str)]) -> String {
 /// The clone's episodes bit for bit: with the keys a run directory written before
 /// `crest_traffic_routing` is resumed with (`pin_clone_behaviour`), those of commit 4459e0e (the
 /// simulator the study's clone columns were evaluated with); with line contacts on the reported
-/// pose, those of the commit that made MetaDrive's traffic routing the default; with the
-/// defaults, those of the commit that moved line contacts to the body pose. A speed-up must
-/// keep all three; a change of the clone's behaviour changes the last on purpose, says so in
+/// pose, those of the commit that made MetaDrive's traffic routing the default; with the planar
+/// ego, those of the commit that moved line contacts to the body pose; with the defaults, those
+/// of the commit that made the ego Bullet's raycast vehicle. A speed-up must keep all four; a change of the clone's behaviour changes the last on purpose, says so in
 /// CHANGELOG.md, and comes with a key whose old value keeps the others.
 #[test]
 fn the_clones_episodes_are_unchanged_bit_for_bit() {
-    let old_lines = ("crest_body_line_contacts", "false");
-    assert_eq!(episode_digest(&[("crest_traffic_routing", "false"), old_lines]), "87d076bbab4bb44b");
-    assert_eq!(episode_digest(&[old_lines]), "55b750dde3097785");
-    assert_eq!(episode_digest(&[]), "1dffc4eb6cd36a6b");
+    let (old_lines, planar) = (("crest_body_line_contacts", "false"), ("crest_raycast_ego", "false"));
+    assert_eq!(episode_digest(&[("crest_traffic_routing", "false"), old_lines, planar]), "87d076bbab4bb44b");
+    assert_eq!(episode_digest(&[old_lines, planar]), "55b750dde3097785");
+    assert_eq!(episode_digest(&[planar]), "1dffc4eb6cd36a6b");
+    assert_eq!(episode_digest(&[]), "f8671d9ce554c62b");
 }
 
 /// `MetaDrive-Safe-v0` is MetaDrive 0.4.3's `SafeMetaDriveEnv` (`safe_metadrive_env.py`,

@@ -425,22 +425,22 @@ fn parameter_sampling() {
 }
 
 /// The raycast model (`crest_sim::vehicle::VehicleModel::Raycast`: Bullet's raycast vehicle in
-/// 3D, stepped in Bullet 2.84's order) against every trace. It retraces MetaDrive to
-/// millimetres except after a stop under the brake, where Bullet limit-cycles (a creep
-/// backwards at 0.065 m/s, the reported speed alternating 0.39 / 0.86 km/h) and the model
-/// rests, and the tall L and XL cars' drop from their spawn height onto the ground and capped
-/// springs (a chassis–ground contact approximated by four corners).
+/// 3D, stepped in Bullet 2.84's order) against every trace, with the measured gaps rounded up.
+/// It retraces MetaDrive to millimetres, Bullet's limit cycle after a stop under the brake
+/// included (a creep backwards at 0.065 m/s, the reported speed alternating 0.39 / 0.86 km/h),
+/// except the tall L and XL cars' drop from their spawn height, whose chassis reaches the
+/// ground (Bullet's contact manifold there is approximated by the bottom face's corners).
 #[test]
 fn the_raycast_model_retraces_every_trace() {
     for (t, tol) in [
         (fixture!("throttle_e750"), (0.03, 0.01, 1e-4)),
         (fixture!("throttle_e800"), (0.04, 0.01, 1e-4)),
         (fixture!("throttle_e850"), (0.055, 0.015, 1e-4)),
-        (fixture!("brake_b80"), (0.25, 0.9, 1e-4)),
-        (fixture!("brake_b130"), (0.35, 1.1, 1e-4)),
-        (fixture!("brake_b180"), (0.38, 1.1, 1e-4)),
-        (fixture!("brake_b130_t50"), (0.12, 0.65, 1e-4)),
-        (fixture!("brake_b130_t20"), (0.08, 0.24, 1e-4)),
+        (fixture!("brake_b80"), (0.003, 0.11, 1e-4)),
+        (fixture!("brake_b130"), (0.002, 0.002, 1e-4)),
+        (fixture!("brake_b180"), (0.002, 0.002, 1e-4)),
+        (fixture!("brake_b130_t50"), (0.002, 0.002, 1e-4)),
+        (fixture!("brake_b130_t20"), (0.012, 0.004, 1e-4)),
         (fixture!("brake_b130_t05"), (0.004, 0.002, 1e-4)),
         (fixture!("coast"), (0.007, 0.005, 1e-4)),
         (fixture!("coast_turn"), (0.002, 0.002, 1e-3)),
@@ -458,7 +458,7 @@ fn the_raycast_model_retraces_every_trace() {
         (fixture!("steer_v60_s06"), (0.003, 0.003, 1e-3)),
         (fixture!("steer_v60_s10"), (0.003, 0.003, 1e-3)),
         (fixture!("random_smooth"), (0.03, 0.003, 1e-3)),
-        (fixture!("random_uniform"), (0.35, 0.36, 0.022)),
+        (fixture!("random_uniform"), (0.004, 0.02, 1e-3)),
         (fixture!("random_smooth_s"), (0.008, 0.003, 1e-3)),
         (fixture!("random_smooth_m"), (0.025, 0.003, 1e-3)),
         (fixture!("random_smooth_l"), (2.4, 1.3, 0.075)),

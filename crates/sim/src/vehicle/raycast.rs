@@ -18,7 +18,8 @@
 //!              point (updateSuspension)
 //!   friction   side: −0.2 (a·v_c) / K_a with K the impulse denominator at the contact
 //!              (resolveSingleBilateral); forward: engine force · dt, or the rolling
-//!              brake −(f·v_c) / K_f / wheels on the ground, clamped to ±brake; both scaled
+//!              brake −(f·v_c) / K_f, clamped to ±brake (2.84's calcRollingFriction: later
+//!              versions divide by the wheels on the ground); both scaled
 //!              into the friction ellipse (F/2)² + S² ≤ (μ F_susp dt)²; the side impulse
 //!              acts at the contact point with its height along the chassis' up axis
 //!              scaled by the roll influence 0.5 (updateFriction, ROLLING_INFLUENCE_FIX)
@@ -342,7 +343,6 @@ impl Body {
         }
 
         // Friction, from the velocities after the springs.
-        let on_ground = contacts.iter().flatten().count() as f64;
         let right = -r.col(1);
         let (ss, cs) = c.steer.sin_cos();
         let mut impulses = [(V3::default(), 0.0, V3::default(), 0.0, V3::default()); 4];
@@ -359,7 +359,7 @@ impl Body {
             let v_c = self.vel + self.ang.cross(ct.rel);
             let denom = |n: V3| 1.0 / rig.mass + ct.rel.cross(n).dot(inv_i(ct.rel.cross(n)));
             let side = -CONTACT_DAMPING * axle.dot(v_c) / denom(axle);
-            let forward = if c.engine != 0.0 { c.engine * dt } else { (-fwd.dot(v_c) / denom(fwd) / on_ground).clamp(-c.brake, c.brake) };
+            let forward = if c.engine != 0.0 { c.engine * dt } else { (-fwd.dot(v_c) / denom(fwd)).clamp(-c.brake, c.brake) };
             let max_imp = ct.force * dt * rig.friction;
             let x = forward * FORWARD_FACTOR;
             let imp2 = x * x + side * side;
@@ -448,4 +448,75 @@ fn integrate(q: Quat, w: V3, dt: f64) -> Quat {
         if angle < 0.001 { w * (0.5 * dt - dt * dt * dt * 0.020833333333 * angle * angle) } else { w * ((0.5 * angle * dt).sin() / angle) };
     let dq = Quat { w: (0.5 * angle * dt).cos(), v: axis };
     dq.mul(q).normalized()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::vehicle::VehicleClass;
+
+    /// Bullet's springs carry the weight: dropped from its spawn height and free to roll (no
+    /// brake), the chassis comes to rest with the springs' impulse per substep equal to gravity's
+    /// (so the velocity after a substep is `g dt` upwards, as MetaDrive reports at rest), and the
+    /// centre of mass within 2 mm of the level rest height `g / (4 k)` below the springs' rest
+    /// length (the axles carry unequal loads, so the chassis pitches slightly).
+    #[test]
+    fn the_chassis_settles_on_its_springs() {
+        for class in [VehicleClass::Default, VehicleClass::S, VehicleClass::M] {
+            let p = class.nominal_params();
+            let rig = Rig::new(&p);
+            let mut b = Body::at_rest(Vec2::default(), 0.5 * p.height, 0.3);
+            let free = Controls { steer: 0.0, engine: 0.0, brake: 0.0 };
+            for _ in 0..3000 {
+                b.substep(&rig, &free);
+            }
+            assert!((b.pos.z - rig.rest_height()).abs() < 2e-3, "{class:?}: {} vs {}", b.pos.z, rig.rest_height());
+            assert!((b.vel.z - GRAVITY * PHYSICS_DT).abs() < 1e-9, "{class:?}: {:?}", b.vel);
+            assert!(b.vel.x.hypot(b.vel.y) < 1e-9 && b.ang.dot(b.ang).sqrt() < 1e-9, "{class:?} still moves");
+            assert!((b.yaw() - 0.3).abs() < 1e-9, "{class:?}");
+        }
+    }
+
+    /// With the wheels off the ground the chassis falls freely: `v_z = −g t`.
+    #[test]
+    fn a_chassis_off_the_ground_falls_freely() {
+        let p = VehicleClass::Default.nominal_params();
+        let rig = Rig::new(&p);
+        let mut b = Body::at_rest(Vec2::default(), 10.0, 0.0);
+        let c = Controls { steer: 0.0, engine: 800.0, brake: 0.0 };
+        for k in 1..=20 {
+            b.substep(&rig, &c);
+            assert!((b.vel.z + GRAVITY * PHYSICS_DT * k as f64).abs() < 1e-12);
+            assert_eq!((b.vel.x, b.vel.y), (0.0, 0.0));
+        }
+    }
+
+    /// `btTransformUtil::integrateTransform`: a constant angular velocity turns the body by
+    /// `|ω| dt` per substep about `ω`, through both branches of the exponential map.
+    #[test]
+    fn the_exponential_map_turns_by_the_angular_velocity() {
+        for w in [0.01, 0.04, 1.3] {
+            let q = integrate(Quat::from_yaw(0.2), V3::new(0.0, 0.0, w), PHYSICS_DT);
+            let f = q.matrix().col(0);
+            assert!((f.y.atan2(f.x) - (0.2 + w * PHYSICS_DT)).abs() < 1e-12, "{w}");
+        }
+    }
+
+    /// Bullet's gyroscopic correction vanishes for a spin about a principal axis and, for a
+    /// tumbling body, is Euler's equation `I dω/dt = −ω × I ω` to first order in `dt`.
+    #[test]
+    fn the_gyroscopic_step_follows_euler_s_equation() {
+        let rig = Rig::new(&VehicleClass::Default.nominal_params());
+        let mut b = Body::at_rest(Vec2::default(), 10.0, 0.0);
+        b.ang = V3::new(0.0, 0.0, 2.0);
+        let g = b.gyroscopic(&rig, PHYSICS_DT);
+        assert!(g.dot(g).sqrt() < 1e-15, "{g:?}");
+        b.ang = V3::new(0.3, -0.2, 1.0);
+        let euler = -b.ang.cross(b.ang.mul_elem(rig.inertia));
+        for dt in [1e-3, 1e-4] {
+            let rate = b.gyroscopic(&rig, dt).mul_elem(rig.inertia) * (1.0 / dt);
+            let err = (rate - euler).dot(rate - euler).sqrt() / euler.dot(euler).sqrt();
+            assert!(err < 20.0 * dt, "dt {dt}: {rate:?} vs {euler:?}");
+        }
+    }
 }
