@@ -252,8 +252,8 @@ struct Chassis {
 /// effective masses.
 #[derive(Debug, Clone, Copy)]
 pub struct StepControls {
-    /// Front-wheel angle [rad].
-    steer: f64,
+    /// Sine and cosine of the front-wheel angle.
+    steer_sin_cos: (f64, f64),
     engine: f64,
     brake: f64,
     dirs: [(Vec2, Vec2); 4],
@@ -470,7 +470,7 @@ impl Vehicle {
                 self.d.inv_m_rear[k - 2]
             };
         }
-        StepControls { steer: delta, engine, brake, dirs, inv_m }
+        StepControls { steer_sin_cos: (sd, cd), engine, brake, dirs, inv_m }
     }
 
     /// The end of [`Vehicle::step`], after its substeps.
@@ -498,7 +498,7 @@ impl Vehicle {
             if turned != 0.0 {
                 b.turn(turned);
             }
-            b.substep(&ch.rig, &raycast::Controls { steer: c.steer, engine: c.engine, brake: c.brake });
+            b.substep(&ch.rig, &raycast::Controls { steer_sin_cos: c.steer_sin_cos, engine: c.engine, brake: c.brake });
             self.body_pos = Vec2::new(b.pos.x, b.pos.y);
             self.body_heading = b.yaw();
             ch.yaw_written = self.body_heading;

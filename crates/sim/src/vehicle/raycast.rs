@@ -228,11 +228,11 @@ pub(crate) struct Body {
     pub ang: V3,
 }
 
-/// What one substep applies per wheel: the front-wheel angle [rad], the engine force [N] and
-/// the brake impulse limit [N s].
+/// What one substep applies per wheel: the sine and cosine of the front-wheel angle, the
+/// engine force [N] and the brake impulse limit [N s].
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Controls {
-    pub steer: f64,
+    pub steer_sin_cos: (f64, f64),
     pub engine: f64,
     pub brake: f64,
 }
@@ -307,7 +307,8 @@ impl Body {
 
         // The vehicle action, on the new transform.
         let r = self.rot.matrix();
-        let inv_i = |v: V3| r.mul(r.mul_t(v).mul_elem(rig.inv_inertia));
+        let inv_i = world_inverse_inertia(&r, rig.inv_inertia);
+        let inv_i = |v: V3| inv_i.mul(v);
         let down = -r.col(2);
         let up = r.col(2);
         let normal = V3::new(0.0, 0.0, 1.0);
@@ -344,7 +345,6 @@ impl Body {
 
         // Friction, from the velocities after the springs.
         let right = -r.col(1);
-        let (ss, cs) = c.steer.sin_cos();
         let mut impulses = [(V3::default(), 0.0, V3::default(), 0.0, V3::default()); 4];
         let mut sliding = false;
         let mut skid = [1.0; 4];
@@ -352,7 +352,7 @@ impl Body {
             let Some(ct) = contacts[k] else { continue };
             // The axle: the chassis' right axis, turned by the steering about the up axis
             // (front wheels), projected on the ground.
-            let steer = if k < 2 { (ss, cs) } else { (0.0, 1.0) };
+            let steer = if k < 2 { c.steer_sin_cos } else { (0.0, 1.0) };
             let axle = right * steer.1 + up.cross(right) * steer.0;
             let axle = (axle - normal * axle.dot(normal)).normalized();
             let fwd = normal.cross(axle).normalized();
@@ -413,7 +413,8 @@ impl Body {
         if n == 0 {
             return;
         }
-        let inv_i = |v: V3| r.mul(r.mul_t(v).mul_elem(rig.inv_inertia));
+        let inv_i = world_inverse_inertia(&r, rig.inv_inertia);
+        let inv_i = |v: V3| inv_i.mul(v);
         let denom = |rel: V3, d: V3| 1.0 / rig.mass + rel.cross(d).dot(inv_i(rel.cross(d)));
         let dirs = [V3::new(0.0, 0.0, 1.0), V3::new(1.0, 0.0, 0.0), V3::new(0.0, 1.0, 0.0)];
         let mut acc = [[0.0; 3]; 4];
@@ -435,6 +436,16 @@ impl Body {
             self.pos.z += SPLIT_ERP * deepest;
         }
     }
+}
+
+/// The inverse inertia tensor in the world frame, `R diag(inv) Rᵀ` (Bullet's
+/// `m_invInertiaTensorWorld`, updated with the transform).
+fn world_inverse_inertia(r: &M3, inv: V3) -> M3 {
+    let row = |i: usize| {
+        let ri = r.0[i].mul_elem(inv);
+        V3::new(ri.dot(r.0[0]), ri.dot(r.0[1]), ri.dot(r.0[2]))
+    };
+    M3([row(0), row(1), row(2)])
 }
 
 /// `btTransformUtil::integrateTransform`'s rotation: `q` turned by the world-frame angular
@@ -466,7 +477,7 @@ mod tests {
             let p = class.nominal_params();
             let rig = Rig::new(&p);
             let mut b = Body::at_rest(Vec2::default(), 0.5 * p.height, 0.3);
-            let free = Controls { steer: 0.0, engine: 0.0, brake: 0.0 };
+            let free = Controls { steer_sin_cos: (0.0, 1.0), engine: 0.0, brake: 0.0 };
             for _ in 0..3000 {
                 b.substep(&rig, &free);
             }
@@ -483,7 +494,7 @@ mod tests {
         let p = VehicleClass::Default.nominal_params();
         let rig = Rig::new(&p);
         let mut b = Body::at_rest(Vec2::default(), 10.0, 0.0);
-        let c = Controls { steer: 0.0, engine: 800.0, brake: 0.0 };
+        let c = Controls { steer_sin_cos: (0.0, 1.0), engine: 800.0, brake: 0.0 };
         for k in 1..=20 {
             b.substep(&rig, &c);
             assert!((b.vel.z + GRAVITY * PHYSICS_DT * k as f64).abs() < 1e-12);
