@@ -428,8 +428,9 @@ fn parameter_sampling() {
 /// 3D, stepped in Bullet 2.84's order) against every trace, with the measured gaps rounded up.
 /// It retraces MetaDrive to millimetres, Bullet's limit cycle after a stop under the brake
 /// included (a creep backwards at 0.065 m/s, the reported speed alternating 0.39 / 0.86 km/h),
-/// except the tall L and XL cars' drop from their spawn height, whose chassis reaches the
-/// ground (Bullet's contact manifold there is approximated by the bottom face's corners).
+/// except the tall L and XL cars after their drop from the spawn height, whose chassis lands
+/// on the ground: their contact with it follows Bullet's manifold and solver, and its friction
+/// impulses come out about 10% off Bullet's on the first contact (not traced).
 #[test]
 fn the_raycast_model_retraces_every_trace() {
     for (t, tol) in [
@@ -461,8 +462,8 @@ fn the_raycast_model_retraces_every_trace() {
         (fixture!("random_uniform"), (0.004, 0.02, 1e-3)),
         (fixture!("random_smooth_s"), (0.008, 0.003, 1e-3)),
         (fixture!("random_smooth_m"), (0.025, 0.003, 1e-3)),
-        (fixture!("random_smooth_l"), (2.4, 1.3, 0.075)),
-        (fixture!("random_smooth_xl"), (1.9, 0.65, 0.03)),
+        (fixture!("random_smooth_l"), (0.45, 0.06, 0.008)),
+        (fixture!("random_smooth_xl"), (2.5, 0.3, 0.022)),
     ] {
         check_with(&t, VehicleModel::Raycast, tol);
     }

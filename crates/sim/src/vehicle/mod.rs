@@ -1,7 +1,18 @@
-//! Vehicle dynamics: a planar approximation of the Bullet raycast vehicle that MetaDrive
-//! 0.4.3 drives (docs/metadrive-task.md#time-and-actions).
+//! Vehicle dynamics of the Bullet raycast vehicle that MetaDrive 0.4.3 drives
+//! (docs/metadrive-task.md#time-and-actions), in two models ([`VehicleModel`]):
 //!
-//! # Model
+//! * **raycast** (`raycast.rs`, the ego's default): the chassis in 3D on four sprung wheel
+//!   rays, stepped in Bullet 2.84's order with Bullet's formulas and constants, nothing fitted.
+//!   It retraces MetaDrive's recorded traces to millimetres
+//!   (`crates/sim/tests/vehicle_dynamics.rs`).
+//! * **planar** (below; traffic cars, and the ego with `crest_raycast_ego=false`): the same
+//!   impulses reduced to the plane, with quasi-static load transfer and four fitted constants.
+//!   About 1.6× cheaper per substep; it drifts by metres over a few hundred steps of turning.
+//!
+//! A [`Vehicle`] keeps the planar view (pose, velocity, yaw rate) for its callers either way:
+//! contacts between substeps change it, and the raycast model's chassis follows.
+//!
+//! # The planar model
 //!
 //! The chassis is a rigid body in the plane (position, heading, velocity, yaw rate) with
 //! four wheel contacts at `(+front_wheelbase | -rear_wheelbase, ±half_track)` in the body frame

@@ -59,13 +59,19 @@ const ANGULAR_MOTION_THRESHOLD: f64 = 0.5 * std::f64::consts::FRAC_PI_2;
 const GROUND_FRICTION: f64 = 0.45;
 /// Passes of Bullet's contact solver (`btContactSolverInfo::m_numIterations`).
 const SOLVER_ITERATIONS: usize = 10;
-/// Bullet's Baumgarte factor for shallow penetrations (`m_erp`) [-].
-const ERP: f64 = 0.2;
-/// Bullet's split-impulse factor for deep penetrations (`m_erp2`) [-].
-const SPLIT_ERP: f64 = 0.8;
+/// Bullet 2.84's positional correction factor of a contact (`m_erp2`, used for both the
+/// velocity and the split correction) [-].
+const CONTACT_ERP: f64 = 0.8;
 /// Penetration beyond which Bullet corrects positions by split impulse instead of velocity
 /// (`m_splitImpulsePenetrationThreshold`) [m].
 const SPLIT_THRESHOLD: f64 = 0.04;
+/// Share of the split impulse's angular push that turns the body (`m_splitImpulseTurnErp`) [-].
+const SPLIT_TURN_ERP: f64 = 0.1;
+/// Share of last substep's contact impulses applied first (`m_warmstartingFactor`) [-].
+const WARMSTART: f64 = 0.85;
+/// Bullet's default contact breaking threshold, scaled by a shape's angular motion disc
+/// (`gContactBreakingThreshold`) [m per m].
+const CONTACT_BREAKING: f64 = 0.02;
 
 /// A vector in 3D [m, m/s, rad/s, …].
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -182,6 +188,10 @@ pub(crate) struct Rig {
     /// Half the chassis' length and width: the corners of its bottom face [m].
     half_length: f64,
     half_width: f64,
+    /// Distance below which the chassis' contact with the ground is kept: Bullet's breaking
+    /// threshold times the compound shape's angular motion disc (its box's centre distance
+    /// plus its bounding radius) [m].
+    breaking: f64,
     /// Principal moments about the body axes (roll, pitch, yaw) [kg m²].
     inertia: V3,
     inv_inertia: V3,
@@ -202,6 +212,7 @@ impl Rig {
             mass: m,
             half_length: 0.5 * l,
             half_width: 0.5 * w,
+            breaking: CONTACT_BREAKING * (0.5 * h + 0.5 * (l * l + w * w + h * h).sqrt()),
             inertia,
             inv_inertia: V3::new(1.0 / inertia.x, 1.0 / inertia.y, 1.0 / inertia.z),
             hard_points: [V3::new(lf, t, z), V3::new(lf, -t, z), V3::new(-lr, t, z), V3::new(-lr, -t, z)],
@@ -226,6 +237,19 @@ pub(crate) struct Body {
     pub vel: V3,
     /// Angular velocity [rad/s].
     pub ang: V3,
+    /// The chassis' contact manifold with the ground, by corner of the bottom face.
+    ground: [Option<GroundPoint>; 4],
+}
+
+/// A point of the chassis' contact manifold with the ground (`btManifoldPoint`): a corner of
+/// the bottom face, where on the ground it touched, and the impulses of its last solve (warm
+/// start).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct GroundPoint {
+    /// The point on the ground, fixed when the corner was (re)added [m].
+    on_ground: V3,
+    normal: f64,
+    lateral: f64,
 }
 
 /// What one substep applies per wheel: the sine and cosine of the front-wheel angle, the
@@ -249,7 +273,13 @@ struct Contact {
 impl Body {
     /// At rest, level, with the centre of mass at `position` and `height` [m], heading `yaw`.
     pub fn at_rest(position: Vec2, height: f64, yaw: f64) -> Self {
-        Self { pos: V3::new(position.x, position.y, height), rot: Quat::from_yaw(yaw), vel: V3::default(), ang: V3::default() }
+        Self {
+            pos: V3::new(position.x, position.y, height),
+            rot: Quat::from_yaw(yaw),
+            vel: V3::default(),
+            ang: V3::default(),
+            ground: [None; 4],
+        }
     }
 
     /// The heading of the chassis' forward axis projected on the ground [rad].
@@ -389,52 +419,126 @@ impl Body {
 }
 
 impl Body {
-    /// The chassis box against the ground, as Bullet's solver treats a contact: the bottom
-    /// face's corners below the ground, each an inelastic contact with Coulomb friction, in
-    /// [`SOLVER_ITERATIONS`] passes of accumulated sequential impulses; a shallow penetration
-    /// is pushed out through the velocity ([`ERP`]), a deep one by a position correction
-    /// ([`SPLIT_ERP`]). Approximated: the corners stand for Bullet's contact manifold, and the
-    /// split correction is a translation. Only tall vehicles reach the ground, as they fall
-    /// from their spawn height onto capped springs.
+    /// The chassis box against the ground, as Bullet's collision pipeline and sequential-impulse
+    /// solver treat it (`btConvexPlaneCollisionAlgorithm`, `btPersistentManifold`,
+    /// `btSequentialImpulseConstraintSolver`, 2.84 defaults):
+    ///
+    /// ```text
+    ///   manifold  each substep the lowest corner of the bottom face joins (or replaces its own
+    ///             point in) the manifold if it is within the breaking threshold of the ground;
+    ///             points whose corner rose past the threshold or slid as far are dropped
+    ///   setup     per point, the last solve's impulses × 0.85 (warm start); the normal row's
+    ///             target: no approach faster than the gap closes (a speculative contact), or a
+    ///             push-out of 0.8 of a penetration per substep, through the velocity while it
+    ///             is shallower than 4 cm, else as a split impulse that moves without velocity;
+    ///             one friction row along the point's sliding direction, limited to 0.45 × the
+    ///             normal impulse
+    ///   solve     10 passes: all normal rows (accumulated ≥ 0), then all friction rows
+    /// ```
+    ///
+    /// Only tall vehicles reach the ground, as they fall from their spawn height onto capped
+    /// springs.
     fn ground_contact(&mut self, rig: &Rig, dt: f64) {
         let r = self.rot.matrix();
-        let mut points = [(V3::default(), 0.0); 4];
-        let mut n = 0;
-        let mut deepest: f64 = 0.0;
-        for (sx, sy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
-            let rel = r.mul(V3::new(sx * rig.half_length, sy * rig.half_width, 0.0));
-            let depth = -(self.pos.z + rel.z);
-            if depth > 0.0 {
-                points[n] = (rel, depth);
-                n += 1;
-                deepest = deepest.max(depth);
-            }
+        let corner = |k: usize| {
+            let (sx, sy) = ([1.0, 1.0, -1.0, -1.0][k], [1.0, -1.0, 1.0, -1.0][k]);
+            r.mul(V3::new(sx * rig.half_length, sy * rig.half_width, 0.0))
+        };
+        // Collision detection: add the deepest corner, then refresh the manifold.
+        let deepest = (0..4).min_by(|&a, &b| corner(a).z.total_cmp(&corner(b).z)).unwrap_or(0);
+        let low = self.pos + corner(deepest);
+        if low.z < rig.breaking {
+            let kept = self.ground[deepest].map_or((0.0, 0.0), |g| (g.normal, g.lateral));
+            self.ground[deepest] = Some(GroundPoint { on_ground: V3::new(low.x, low.y, 0.0), normal: kept.0, lateral: kept.1 });
         }
-        if n == 0 {
-            return;
-        }
-        let inv_i = world_inverse_inertia(&r, rig.inv_inertia);
-        let inv_i = |v: V3| inv_i.mul(v);
-        let denom = |rel: V3, d: V3| 1.0 / rig.mass + rel.cross(d).dot(inv_i(rel.cross(d)));
-        let dirs = [V3::new(0.0, 0.0, 1.0), V3::new(1.0, 0.0, 0.0), V3::new(0.0, 1.0, 0.0)];
-        let mut acc = [[0.0; 3]; 4];
-        for _ in 0..SOLVER_ITERATIONS {
-            for (k, &(rel, depth)) in points[..n].iter().enumerate() {
-                let target = if depth < SPLIT_THRESHOLD { ERP * depth / dt } else { 0.0 };
-                for (a, d) in dirs.iter().enumerate() {
-                    let v = (self.vel + self.ang.cross(rel)).dot(*d);
-                    let want = if a == 0 { target - v } else { -v } / denom(rel, *d);
-                    let limit = GROUND_FRICTION * acc[k][0];
-                    let new = if a == 0 { (acc[k][0] + want).max(0.0) } else { (acc[k][a] + want).clamp(-limit, limit) };
-                    let delta = new - acc[k][a];
-                    acc[k][a] = new;
-                    self.apply_impulse(rig, &inv_i, *d * delta, rel);
+        for (k, slot) in self.ground.iter_mut().enumerate() {
+            if let Some(g) = slot {
+                let c = self.pos + corner(k);
+                let (dx, dy) = (c.x - g.on_ground.x, c.y - g.on_ground.y);
+                if c.z > rig.breaking || dx * dx + dy * dy > rig.breaking * rig.breaking {
+                    *slot = None;
                 }
             }
         }
-        if deepest >= SPLIT_THRESHOLD {
-            self.pos.z += SPLIT_ERP * deepest;
+        if self.ground.iter().all(Option::is_none) {
+            return;
         }
+        let inv_i = world_inverse_inertia(&r, rig.inv_inertia);
+        let denom = |rel: V3, d: V3| 1.0 / rig.mass + rel.cross(d).dot(inv_i.mul(rel.cross(d)));
+        let n = V3::new(0.0, 0.0, 1.0);
+        // Setup: (corner, rel, normal target rhs [m/s], split target [m/s], friction direction).
+        let mut rows = [(0usize, V3::default(), 0.0, 0.0, V3::default()); 4];
+        let mut count = 0;
+        for k in 0..4 {
+            let Some(g) = self.ground[k] else { continue };
+            let rel = corner(k);
+            let gap = self.pos.z + rel.z;
+            let v = self.vel + self.ang.cross(rel);
+            let tangential = v - n * v.dot(n);
+            let t2 = tangential.dot(tangential);
+            let dir = if t2 > f32::EPSILON as f64 { tangential * (1.0 / t2.sqrt()) } else { V3::new(0.0, -1.0, 0.0) };
+            let (target, split) = if gap > 0.0 {
+                (-gap / dt, 0.0)
+            } else if gap > -SPLIT_THRESHOLD {
+                (-gap * CONTACT_ERP / dt, 0.0)
+            } else {
+                (0.0, -gap * CONTACT_ERP / dt)
+            };
+            // Warm start.
+            let (wn, wl) = (g.normal * WARMSTART, g.lateral * WARMSTART);
+            self.apply_impulse_with(&inv_i, rig.mass, n * wn + dir * wl, rel);
+            self.ground[k] = Some(GroundPoint { normal: wn, lateral: wl, ..g });
+            rows[count] = (k, rel, target, split, dir);
+            count += 1;
+        }
+        let rows = &rows[..count];
+        for _ in 0..SOLVER_ITERATIONS {
+            for &(k, rel, target, _, _) in rows {
+                let g = self.ground[k].as_mut().expect("a row's point");
+                let vn = (self.vel + self.ang.cross(rel)).dot(n);
+                let new = (g.normal + (target - vn) / denom(rel, n)).max(0.0);
+                let delta = new - g.normal;
+                g.normal = new;
+                self.apply_impulse_with(&inv_i, rig.mass, n * delta, rel);
+            }
+            for &(k, rel, _, _, dir) in rows {
+                let g = self.ground[k].as_mut().expect("a row's point");
+                if g.normal <= 0.0 {
+                    continue;
+                }
+                let limit = GROUND_FRICTION * g.normal;
+                let vt = (self.vel + self.ang.cross(rel)).dot(dir);
+                let new = (g.lateral - vt / denom(rel, dir)).clamp(-limit, limit);
+                let delta = new - g.lateral;
+                g.lateral = new;
+                self.apply_impulse_with(&inv_i, rig.mass, dir * delta, rel);
+            }
+        }
+        // Split impulse: push velocities that move the body this substep without staying.
+        if rows.iter().any(|row| row.3 > 0.0) {
+            let (mut push, mut turn) = (V3::default(), V3::default());
+            let mut acc = [0.0; 4];
+            for _ in 0..SOLVER_ITERATIONS {
+                for (i, &(_, rel, _, split, _)) in rows.iter().enumerate() {
+                    if split <= 0.0 {
+                        continue;
+                    }
+                    let vn = (push + turn.cross(rel)).dot(n);
+                    let new = (acc[i] + (split - vn) / denom(rel, n)).max(0.0);
+                    let j = n * (new - acc[i]);
+                    acc[i] = new;
+                    push += j * (1.0 / rig.mass);
+                    turn += inv_i.mul(rel.cross(j));
+                }
+            }
+            self.pos += push * dt;
+            self.rot = integrate(self.rot, turn * SPLIT_TURN_ERP, dt);
+        }
+    }
+
+    fn apply_impulse_with(&mut self, inv_i: &M3, mass: f64, j: V3, rel: V3) {
+        self.vel += j * (1.0 / mass);
+        self.ang += inv_i.mul(rel.cross(j));
     }
 }
 
