@@ -111,7 +111,8 @@ pub enum Pin<'a> {
 /// set there: seed-exact scenarios ([`SEED_EXACT_KEY`]), traffic collisions
 /// ([`TRAFFIC_BODIES_KEY`]), MetaDrive's traffic routing ([`TRAFFIC_ROUTING_KEY`]), the ego's
 /// contacts ([`EGO_CONTACTS_KEY`]), its line contacts on the body pose
-/// ([`BODY_LINE_CONTACTS_KEY`]) and its raycast dynamics ([`RAYCAST_EGO_KEY`]), as `pin` says.
+/// ([`BODY_LINE_CONTACTS_KEY`]), and the raycast dynamics of the ego ([`RAYCAST_EGO_KEY`]) and
+/// of traffic ([`RAYCAST_TRAFFIC_KEY`]), as `pin` says.
 ///
 /// [`SEED_EXACT_KEY`]: crest_env::drive::SEED_EXACT_KEY
 /// [`TRAFFIC_BODIES_KEY`]: crest_env::drive::TRAFFIC_BODIES_KEY
@@ -119,9 +120,11 @@ pub enum Pin<'a> {
 /// [`EGO_CONTACTS_KEY`]: crest_env::drive::EGO_CONTACTS_KEY
 /// [`BODY_LINE_CONTACTS_KEY`]: crest_env::drive::BODY_LINE_CONTACTS_KEY
 /// [`RAYCAST_EGO_KEY`]: crest_env::drive::RAYCAST_EGO_KEY
+/// [`RAYCAST_TRAFFIC_KEY`]: crest_env::drive::RAYCAST_TRAFFIC_KEY
 fn pin_clone_behaviour(cfg: &mut TrainConfig, pin: Pin) {
     use crest_env::drive::{
-        BODY_LINE_CONTACTS_KEY, DriveConfig, EGO_CONTACTS_KEY, RAYCAST_EGO_KEY, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY, TRAFFIC_ROUTING_KEY,
+        BODY_LINE_CONTACTS_KEY, DriveConfig, EGO_CONTACTS_KEY, RAYCAST_EGO_KEY, RAYCAST_TRAFFIC_KEY, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY,
+        TRAFFIC_ROUTING_KEY,
     };
     if DriveConfig::preset(&cfg.run.env).is_none() {
         return;
@@ -136,6 +139,7 @@ fn pin_clone_behaviour(cfg: &mut TrainConfig, pin: Pin) {
         (EGO_CONTACTS_KEY, "auto", "false"),
         (BODY_LINE_CONTACTS_KEY, "true", "false"),
         (RAYCAST_EGO_KEY, "true", "false"),
+        (RAYCAST_TRAFFIC_KEY, "true", "false"),
     ];
     for (key, now, before) in keys {
         if cfg.env.keys().any(|k| names(key, k)) {

@@ -596,16 +596,19 @@ fn episode_digest(keys: &[(&str, &str)]) -> String {
 /// `crest_traffic_routing` is resumed with (`pin_clone_behaviour`), those of commit 4459e0e (the
 /// simulator the study's clone columns were evaluated with); with line contacts on the reported
 /// pose, those of the commit that made MetaDrive's traffic routing the default; with the planar
-/// ego, those of the commit that moved line contacts to the body pose; with the defaults, those
-/// of the commit that made the ego Bullet's raycast vehicle. A speed-up must keep all four; a change of the clone's behaviour changes the last on purpose, says so in
+/// ego, those of the commit that moved line contacts to the body pose; with planar traffic,
+/// those of the commit that made the ego Bullet's raycast vehicle; with the defaults, those of
+/// the commit that made traffic cars raycast vehicles too. A speed-up must keep all five; a change of the clone's behaviour changes the last on purpose, says so in
 /// CHANGELOG.md, and comes with a key whose old value keeps the others.
 #[test]
 fn the_clones_episodes_are_unchanged_bit_for_bit() {
-    let (old_lines, planar) = (("crest_body_line_contacts", "false"), ("crest_raycast_ego", "false"));
-    assert_eq!(episode_digest(&[("crest_traffic_routing", "false"), old_lines, planar]), "87d076bbab4bb44b");
-    assert_eq!(episode_digest(&[old_lines, planar]), "55b750dde3097785");
-    assert_eq!(episode_digest(&[planar]), "1dffc4eb6cd36a6b");
-    assert_eq!(episode_digest(&[]), "5e5c825281a880f8");
+    let (old_lines, planar, planar_traffic) =
+        (("crest_body_line_contacts", "false"), ("crest_raycast_ego", "false"), ("crest_raycast_traffic", "false"));
+    assert_eq!(episode_digest(&[("crest_traffic_routing", "false"), old_lines, planar, planar_traffic]), "87d076bbab4bb44b");
+    assert_eq!(episode_digest(&[old_lines, planar, planar_traffic]), "55b750dde3097785");
+    assert_eq!(episode_digest(&[planar, planar_traffic]), "1dffc4eb6cd36a6b");
+    assert_eq!(episode_digest(&[planar_traffic]), "5e5c825281a880f8");
+    assert_eq!(episode_digest(&[]), "b2090b1acc8753b9");
 }
 
 /// `MetaDrive-Safe-v0` is MetaDrive 0.4.3's `SafeMetaDriveEnv` (`safe_metadrive_env.py`,

@@ -73,17 +73,23 @@ fn follow(fx: &Fixture, keys: &[(&str, &str)]) -> (usize, usize, usize) {
 /// With MetaDrive's routing (triggers on the ego's navigation lane, `move_to_next_road`'s lane
 /// 0, cars localised on lane bodies) the clone's traffic follows MetaDrive's far more often
 /// than with the routing of before, when most cars parted from MetaDrive's within a few
-/// steps of their trigger. Not yet the goal (95% of cars within 0.5 m over the episode).
+/// steps of their trigger; and with the ego and the cars as Bullet's raycast vehicles more
+/// often than with the planar model. Not yet the goal (95% of cars within 0.5 m over the
+/// episode).
 #[test]
 fn traffic_follows_metadrives_in_the_closed_loop() {
     let fx: Fixture = serde_json::from_str(include_str!("fixtures/metadrive_traffic_replay.json")).unwrap();
     assert_eq!(fx.metadrive_version, "0.4.3");
     let now = follow(&fx, &[]);
     let before = follow(&fx, &[("crest_traffic_routing", "false")]);
-    eprintln!("cars within 0.5 m of MetaDrive's (moving, whole episode, first 300 steps): now {now:?}, before {before:?}");
-    assert!(now.0 >= 40 && now.0 == before.0, "{now:?} {before:?}");
+    let planar = follow(&fx, &[("crest_raycast_ego", "false"), ("crest_raycast_traffic", "false")]);
+    eprintln!(
+        "cars within 0.5 m of MetaDrive's (moving, whole episode, first 300 steps): now {now:?}, old routing {before:?}, planar {planar:?}"
+    );
+    assert!(now.0 >= 40 && now.0 == before.0 && now.0 == planar.0, "{now:?} {before:?} {planar:?}");
     let share = |(n, k): (usize, usize)| k as f64 / n as f64;
-    assert!(share((now.0, now.1)) >= 0.35, "{now:?}");
+    assert!(share((now.0, now.1)) >= 0.6, "{now:?}");
     assert!(share((now.0, now.1)) >= share((before.0, before.1)) + 0.2, "{now:?} vs {before:?}");
     assert!(share((now.0, now.2)) >= share((before.0, before.2)) + 0.2, "{now:?} vs {before:?}");
+    assert!(share((now.0, now.1)) >= share((planar.0, planar.1)) + 0.15, "{now:?} vs {planar:?}");
 }

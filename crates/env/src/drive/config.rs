@@ -345,6 +345,8 @@ metadrive_keys! {
         crest_body_line_contacts: bool = true,
         /// crest-rl's key: the ego is Bullet's raycast vehicle in 3D (the chassis on four sprung wheel rays, rolling and pitching, stepped as Bullet 2.84 steps it), which retraces MetaDrive's recorded dynamics to millimetres where the planar model drifts by metres; false: the planar model with fitted constants (the only one before, see CHANGELOG.md). Traffic cars drive the planar model either way.
         crest_raycast_ego: bool = true,
+        /// crest-rl's key: traffic cars drive Bullet's raycast vehicle too: they drop onto their springs at spawn, and a parked car settles under the idle brake for 3 s before it waits for its trigger; false: the planar model, parked cars at rest where they spawned (the only behaviour before, see CHANGELOG.md).
+        crest_raycast_traffic: bool = true,
         /// Cache generated maps per seed.
         store_map: bool = true,
         /// Fraction of 10 m lane slots that get a traffic vehicle, in [0, 1] [-]
@@ -440,6 +442,8 @@ pub const BODY_LINE_CONTACTS_KEY: &str = "crest_body_line_contacts";
 
 /// The env key of the ego's raycast dynamics ([`DriveConfig`]'s `crest_raycast_ego`).
 pub const RAYCAST_EGO_KEY: &str = "crest_raycast_ego";
+/// The env key of the traffic's raycast dynamics ([`DriveConfig`]'s `crest_raycast_traffic`).
+pub const RAYCAST_TRAFFIC_KEY: &str = "crest_raycast_traffic";
 
 /// The drive env ids, in the order `crest-rl envs` lists them, with one line each.
 pub const DRIVE_IDS: [(&str, &str); 12] = [

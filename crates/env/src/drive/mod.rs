@@ -29,8 +29,8 @@ pub mod obs;
 pub mod reward;
 
 pub use config::{
-    BODY_LINE_CONTACTS_KEY, DRIVE_IDS, DriveConfig, EGO_CONTACTS_KEY, EgoContacts, HorizonAs, MapArg, RAYCAST_EGO_KEY, SAFE_ID,
-    SEED_EXACT_KEY, TRAFFIC_BODIES_KEY, TRAFFIC_ROUTING_KEY, TrafficMode,
+    BODY_LINE_CONTACTS_KEY, DRIVE_IDS, DriveConfig, EGO_CONTACTS_KEY, EgoContacts, HorizonAs, MapArg, RAYCAST_EGO_KEY, RAYCAST_TRAFFIC_KEY,
+    SAFE_ID, SEED_EXACT_KEY, TRAFFIC_BODIES_KEY, TRAFFIC_ROUTING_KEY, TrafficMode,
 };
 pub use reward::RewardTerms;
 
@@ -164,6 +164,7 @@ impl DriveEnv {
             random_params: true,
             bodies: cfg.crest_traffic_bodies,
             metadrive_routing: cfg.crest_traffic_routing,
+            raycast: cfg.crest_raycast_traffic,
         };
         let v = &cfg.vehicle_config;
         let ego = EgoConfig {

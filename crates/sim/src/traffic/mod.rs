@@ -25,16 +25,18 @@
 //!
 //! # Dynamics choice
 //!
-//! Traffic cars run the calibrated [`Vehicle`] model, as MetaDrive drives them with the
-//! same Bullet physics as the ego. Parked cars are not stepped (at rest under the idle brake
-//! the model stays exactly at rest), so only triggered cars cost anything; a kinematic
-//! lane-following model would save too little to lose the shared dynamics (the measurements
-//! are in `bench/README.md`).
+//! Traffic cars run the ego's [`Vehicle`] dynamics, as MetaDrive drives them with the same
+//! Bullet physics: by default the raycast model ([`TrafficConfig::raycast`]), in which a car
+//! drops from its spawn height onto its springs; a parked car is stepped under the idle brake
+//! for [`PARKED_SETTLE_STEPS`] after its spawn and then left at rest until its trigger, so
+//! that a long wait costs nothing (MetaDrive steps it throughout, and Bullet's brake cycle
+//! moves it by millimetres per second). A kinematic lane-following model would save too little
+//! to lose the shared dynamics (the measurements are in `bench/README.md`).
 //! Cars are MetaDrive's Bullet bodies ([`TrafficConfig::bodies`]). They collide with each
 //! other: when two can touch within a step, all cars are stepped substep by substep with a
 //! chassis contact between substeps ([`crate::vehicle::resolve_contact`]); otherwise each car
-//! steps on its own, the same arithmetic. And a car spawned active drops onto the road for
-//! [`LANDING_STEPS`] steps before it moves. The ego's contacts are facts reported by
+//! steps on its own, the same arithmetic. With the planar model a car spawned active is held
+//! for [`LANDING_STEPS`] steps, its drop onto the road, before it moves. The ego's contacts are facts reported by
 //! [`crate::world::World`]; the ego does not push or get pushed.
 //!
 //! With MetaDrive's draws, cars leaving the road in the same step respawn in the order of
@@ -66,7 +68,7 @@ use crate::geom::{Obb, Vec2};
 use crate::np_random::RandomState;
 use crate::objects::Objects;
 use crate::road::{LaneId, Map, RoadId, RoadNetwork};
-use crate::vehicle::{DECISION_REPEAT, KinematicState, StepControls, Vehicle, VehicleClass, VehicleParams, resolve_contact};
+use crate::vehicle::{DECISION_REPEAT, KinematicState, StepControls, Vehicle, VehicleClass, VehicleModel, VehicleParams, resolve_contact};
 use idm::Pid;
 use rand_chacha::ChaCha8Rng;
 use std::fmt;
@@ -76,10 +78,13 @@ pub const VEHICLE_GAP: f64 = 10.0;
 pub use crate::vehicle::TRAFFIC_CLASSES;
 /// Two lanes connect when the first one's end is this close to the second one's start [m].
 const CONNECT_TOLERANCE: f64 = 0.1;
-/// Env steps a car spawned active spends dropping onto the road, its wheels off the ground:
-/// MetaDrive spawns traffic 0.85 m up and its speed stays 0 for two steps (measured,
-/// `docs/fidelity.md`).
+/// Env steps a car spawned active spends dropping onto the road with the planar model, its
+/// wheels off the ground: MetaDrive spawns traffic half its height up and its speed stays 0
+/// for two steps (measured, `docs/fidelity.md`). The raycast model falls by itself.
 pub const LANDING_STEPS: u8 = 2;
+/// Steps a parked car of the raycast model is stepped after its spawn, under the idle brake,
+/// before it is left at rest until its trigger ([`TrafficConfig::raycast`]) [env steps of 0.1 s].
+pub const PARKED_SETTLE_STEPS: u8 = 30;
 /// Two cars whose centres are closer than this at the start of a step may touch during it:
 /// both circumradii (3.1 m for XL), what both can travel in 0.1 s below 90 km/h, and 1 m to
 /// spare [m].
@@ -117,7 +122,8 @@ pub struct TrafficConfig {
     /// Cars behave as MetaDrive's Bullet bodies: they collide with each other, chassis
     /// against chassis ([`crate::vehicle::resolve_contact`] after every substep; a parked or
     /// landing car is immovable), and a car spawned active (respawn mode, respawns) drops
-    /// onto the road for [`LANDING_STEPS`] steps before its wheels grip. False: cars pass
+    /// onto the road before its wheels grip (with the planar model: for [`LANDING_STEPS`]
+    /// steps). False: cars pass
     /// through each other and grip at once (the only behaviour before traffic bodies, see CHANGELOG.md). Default
     /// true.
     pub bodies: bool,
@@ -129,6 +135,13 @@ pub struct TrafficConfig {
     /// lane-change timer. False: exact lane surfaces, moving on at a lane's end, and the
     /// successor lane at once (before 2026-12-25, see CHANGELOG.md). Default true.
     pub metadrive_routing: bool,
+    /// Cars drive Bullet's raycast vehicle in 3D ([`VehicleModel::Raycast`]), as the ego: a car
+    /// spawns half its height above the road and drops onto its springs (no
+    /// [`LANDING_STEPS`]); a parked car settles under the idle brake for
+    /// [`PARKED_SETTLE_STEPS`] and then waits at rest (MetaDrive keeps stepping it, and it
+    /// creeps by millimetres per second in Bullet's brake cycle). False: the planar model,
+    /// parked cars at rest where they spawned. Default true.
+    pub raycast: bool,
 }
 
 impl Default for TrafficConfig {
@@ -141,6 +154,7 @@ impl Default for TrafficConfig {
             random_params: true,
             bodies: true,
             metadrive_routing: true,
+            raycast: true,
         }
     }
 }
@@ -190,7 +204,8 @@ pub struct TrafficCar {
     vehicle: Vehicle,
     class: VehicleClass,
     state: CarState,
-    /// Steps left before a freshly spawned car's wheels grip ([`LANDING_STEPS`]).
+    /// Steps left before a freshly spawned car's wheels grip ([`LANDING_STEPS`]), or, for a
+    /// parked raycast car, of its settling ([`PARKED_SETTLE_STEPS`]).
     landing: u8,
     block: u16,
     /// Current lane (localisation) and the car's `(s, r)` on it [m].
@@ -322,6 +337,8 @@ pub struct Traffic {
     bodies: bool,
     /// [`TrafficConfig::metadrive_routing`].
     metadrive_routing: bool,
+    /// [`TrafficConfig::raycast`].
+    raycast: bool,
     /// This step's car pairs close enough to touch (`(i, j, j cannot move this step)`), and every car's
     /// controls for the step (reused buffers).
     pairs: Vec<(usize, usize, bool)>,
@@ -515,17 +532,19 @@ impl Traffic {
                 }
             }
         }
-        // Moving this step: active cars on their wheels (a landing car counts down instead).
+        // Moving this step: active cars on their wheels (a landing car counts down instead),
+        // and, with the raycast model, parked cars still settling under the idle brake.
+        let raycast = self.raycast;
         let moving = |c: &mut TrafficCar| {
             let landed = c.landing == 0;
             c.landing = c.landing.saturating_sub(1);
-            c.state == CarState::Active && landed
+            (c.state == CarState::Active && landed) || (raycast && c.state == CarState::Parked && !landed)
         };
         let ego_touches = collider.is_some() && !(self.ego_pairs.is_empty() && self.loose_controls.is_empty());
         if self.pairs.is_empty() && !ego_touches {
-            for c in self.cars.iter_mut().filter(|c| c.state == CarState::Active) {
+            for c in self.cars.iter_mut().filter(|c| c.state == CarState::Active || c.state == CarState::Parked) {
                 if moving(c) {
-                    c.vehicle.step(c.action);
+                    c.vehicle.step(if c.state == CarState::Parked { [0.0; 2] } else { c.action });
                 }
             }
             if let Some(c) = collider {
@@ -534,7 +553,8 @@ impl Traffic {
         } else {
             // Substep by substep, contacts resolved between substeps (as Bullet's world step).
             for (c, ctl) in self.cars.iter_mut().zip(self.controls.iter_mut()) {
-                *ctl = (c.state == CarState::Active && moving(c)).then(|| c.vehicle.begin_step(c.action));
+                let action = if c.state == CarState::Parked { [0.0; 2] } else { c.action };
+                *ctl = moving(c).then(|| c.vehicle.begin_step(action));
             }
             let ego_ctl = collider.as_mut().map(|c| c.vehicle.begin_step(c.action));
             for _ in 0..DECISION_REPEAT {
@@ -612,6 +632,7 @@ impl Traffic {
             for i in tr.cars.0 as usize..tr.cars.1 as usize {
                 if self.cars[i].state == CarState::Parked {
                     self.cars[i].state = CarState::Active;
+                    self.cars[i].landing = 0;
                     if self.draws.is_metadrive() {
                         self.metadrive_order.push(i);
                     }
@@ -684,9 +705,10 @@ impl Traffic {
         let route = self.respawn_route_ids[self.draws.respawn_route(a, b) as usize];
         let params = self.draws.respawn_params(self.cars[i].class, self.random_params);
         let timer = self.draws.spawn_timer(i);
+        let model = self.model();
         let c = &mut self.cars[i];
         match params {
-            Some(p) => c.vehicle = Vehicle::new(p, l.position(long, 0.0), l.heading_at(long)),
+            Some(p) => c.vehicle = Vehicle::with_model(p, l.position(long, 0.0), l.heading_at(long), model),
             None => c.vehicle.reset(l.position(long, 0.0), l.heading_at(long)),
         }
         c.lane = lane;
@@ -701,7 +723,12 @@ impl Traffic {
         c.overtake_timer = timer;
         c.action = [0.0; 2];
         c.state = CarState::Active;
-        c.landing = if self.bodies { LANDING_STEPS } else { 0 };
+        c.landing = if self.bodies && !self.raycast { LANDING_STEPS } else { 0 };
+    }
+
+    /// The cars' dynamics ([`TrafficConfig::raycast`]).
+    fn model(&self) -> VehicleModel {
+        if self.raycast { VehicleModel::Raycast } else { VehicleModel::Planar }
     }
 }
 

@@ -7,12 +7,13 @@ use super::idm::Pid;
 use super::policy::Snap;
 use super::route::{LaneGraph, Routes};
 use super::{
-    CarSpec, CarState, LANDING_STEPS, MIN_DENSITY, Traffic, TrafficCar, TrafficConfig, TrafficError, TrafficMode, VEHICLE_GAP, idm,
+    CarSpec, CarState, LANDING_STEPS, MIN_DENSITY, PARKED_SETTLE_STEPS, Traffic, TrafficCar, TrafficConfig, TrafficError, TrafficMode,
+    VEHICLE_GAP, idm,
 };
 use crate::geom::Vec2;
 use crate::objects::Objects;
 use crate::road::{LaneId, Map, Node, RoadId, RoadKey, RoadNetwork, Socket};
-use crate::vehicle::{Vehicle, VehicleClass, VehicleParams};
+use crate::vehicle::{Vehicle, VehicleClass, VehicleModel, VehicleParams};
 use std::collections::HashMap;
 
 /// Blocks' cars waiting for their trigger road.
@@ -78,6 +79,7 @@ impl Traffic {
                 .collect(),
             bodies: cfg.bodies,
             metadrive_routing: cfg.metadrive_routing,
+            raycast: cfg.raycast,
             pairs: Vec::new(),
             controls: Vec::new(),
             ego_pairs: Vec::new(),
@@ -180,9 +182,17 @@ impl Traffic {
                 let timer = t.draws.spawn_timer(t.cars.len());
                 // A sampled car spawned active drops onto the road first (given cars carry
                 // their recorded state).
-                let landing = if cfg.bodies && state == CarState::Active && cp.is_none() { LANDING_STEPS } else { 0 };
+                // (A raycast car falls on its own; a parked one settles first.)
+                let landing = if cfg.bodies && !cfg.raycast && state == CarState::Active && cp.is_none() {
+                    LANDING_STEPS
+                } else if cfg.raycast && state == CarState::Parked {
+                    PARKED_SETTLE_STEPS
+                } else {
+                    0
+                };
+                let model = if cfg.raycast { VehicleModel::Raycast } else { VehicleModel::Planar };
                 t.cars.push(TrafficCar {
-                    vehicle: Vehicle::new(params, l.position(long, lat), l.heading_at(long)),
+                    vehicle: Vehicle::with_model(params, l.position(long, lat), l.heading_at(long), model),
                     class,
                     state,
                     landing,

@@ -101,14 +101,21 @@ fn trigger_mode_parks_until_triggered() {
     let net = &map.network;
     let spawn = net.road(map.spawn_road()).lane_id(0);
     let ego = |lane: LaneId| EgoView { position: net.lane(lane).position(1.0, 0.0), velocity: Vec2::default(), lane: Some(lane) };
-    for _ in 0..50 {
+    // Parked raycast cars settle on their springs for PARKED_SETTLE_STEPS, then wait at rest.
+    for _ in 0..PARKED_SETTLE_STEPS {
+        t.step(net, &ego(spawn));
+    }
+    let settled: Vec<Vec2> = t.all_cars().iter().map(|c| c.position()).collect();
+    for _ in PARKED_SETTLE_STEPS..50 {
         t.step(net, &ego(spawn));
     }
     assert_eq!(t.triggered_blocks(), 0);
-    for (c, p) in t.all_cars().iter().zip(&start) {
+    for ((c, p), q) in t.all_cars().iter().zip(&start).zip(&settled) {
         assert_eq!(c.state(), CarState::Parked);
-        assert_eq!(c.position(), *p);
+        assert!((c.position() - *p).norm() < 0.05, "a parked car moved {} m while settling", (c.position() - *p).norm());
+        assert_eq!(c.position(), *q);
     }
+    let start = settled;
     // Ego on (>>, >>>): block 1 wakes up, block 2 stays parked.
     let exit = net.road(net.road_id(RoadKey::new(Node::first(1), Node::first(2))).unwrap()).lane_id(0);
     for _ in 0..30 {
