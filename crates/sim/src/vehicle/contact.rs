@@ -28,9 +28,9 @@ use crate::geom::{Obb, Vec2};
 /// default (`btManifoldResult::calculateCombinedFriction`) [-].
 pub const CHASSIS_FRICTION: f64 = 0.25;
 /// Share of the penetration removed per substep by Bullet's split impulse (`erp2`) [-].
-const SPLIT_ERP: f64 = 0.8;
+pub(super) const SPLIT_ERP: f64 = 0.8;
 /// Passes of the contact solver per substep (`btContactSolverInfo::m_numIterations`).
-const SOLVER_ITERATIONS: usize = 10;
+pub(super) const SOLVER_ITERATIONS: usize = 10;
 
 /// Resolves a contact between the chassis of `a` and `b` (at their body poses, the ones
 /// Bullet collides) if they overlap: velocities change by the contact impulse and the bodies

@@ -7,7 +7,9 @@
 //!
 //! ```text
 //!   solver     v += g dt; ω += the implicit gyroscopic correction in the body frame
-//!              (btRigidBody::computeGyroscopicImpulseImplicit_Body, on by default in 2.84)
+//!              (btRigidBody::computeGyroscopicImpulseImplicit_Body, on by default in 2.84);
+//!              the chassis box's contact with the ground, for cars tall enough to reach
+//!              it (`Body::ground_contact`)
 //!   integrate  x += v dt; q = exp(ω dt / 2) q   (btTransformUtil::integrateTransform)
 //!   rays       per wheel: from the hard point along the chassis' down axis, rest length +
 //!              tyre radius long, against the ground plane z = 0; suspension length clamped
@@ -20,7 +22,8 @@
 //!              (resolveSingleBilateral); forward: engine force · dt, or the rolling
 //!              brake −(f·v_c) / K_f, clamped to ±brake (2.84's calcRollingFriction: later
 //!              versions divide by the wheels on the ground); both scaled
-//!              into the friction ellipse (F/2)² + S² ≤ (μ F_susp dt)²; the side impulse
+//!              into the friction ellipse (F/2)² + S² ≤ (μ F_susp dt)², on every wheel
+//!              once one slides; the side impulse
 //!              acts at the contact point with its height along the chassis' up axis
 //!              scaled by the roll influence 0.5 (updateFriction, ROLLING_INFLUENCE_FIX)
 //! ```
@@ -31,8 +34,9 @@
 //! chassis' extents about it, as `btCompoundShape::calculateLocalInertia` computes it.
 //! Arithmetic is f64, Bullet's f32.
 
+use super::contact::{SOLVER_ITERATIONS, SPLIT_ERP};
 use super::params::VehicleParams;
-use super::{GRAVITY, PHYSICS_DT, ROLL_INFLUENCE, SUSPENSION_REST_LENGTH, SUSPENSION_STIFFNESS};
+use super::{FORWARD_FRICTION_FACTOR, GRAVITY, PHYSICS_DT, ROLL_INFLUENCE, SUSPENSION_REST_LENGTH, SUSPENSION_STIFFNESS};
 use crate::geom::Vec2;
 use std::ops::{Add, AddAssign, Mul, Neg, Sub, SubAssign};
 
@@ -50,18 +54,11 @@ pub const DAMPING_COMPRESSION: f64 = 1.2;
 pub const MAX_SUSPENSION_FORCE: f64 = 6000.0;
 /// Contact damping of the side impulse (`resolveSingleBilateral`) [-].
 const CONTACT_DAMPING: f64 = 0.2;
-/// Bullet's weight of the forward impulse in the friction ellipse (`fwdFactor`) [-].
-const FORWARD_FACTOR: f64 = 0.5;
 /// Bullet's limit on the rotation of one integration step (`ANGULAR_MOTION_THRESHOLD`) [rad].
 const ANGULAR_MOTION_THRESHOLD: f64 = 0.5 * std::f64::consts::FRAC_PI_2;
 /// Friction of the chassis on the ground: Bullet multiplies the chassis' 0.5 by the
 /// terrain's 0.9 (`btManifoldResult::calculateCombinedFriction`) [-].
 const GROUND_FRICTION: f64 = 0.45;
-/// Passes of Bullet's contact solver (`btContactSolverInfo::m_numIterations`).
-const SOLVER_ITERATIONS: usize = 10;
-/// Bullet 2.84's positional correction factor of a contact (`m_erp2`, used for both the
-/// velocity and the split correction) [-].
-const CONTACT_ERP: f64 = 0.8;
 /// Penetration beyond which Bullet corrects positions by split impulse instead of velocity
 /// (`m_splitImpulsePenetrationThreshold`) [m].
 const SPLIT_THRESHOLD: f64 = 0.04;
@@ -391,7 +388,7 @@ impl Body {
             let side = -CONTACT_DAMPING * axle.dot(v_c) / denom(axle);
             let forward = if c.engine != 0.0 { c.engine * dt } else { (-fwd.dot(v_c) / denom(fwd)).clamp(-c.brake, c.brake) };
             let max_imp = ct.force * dt * rig.friction;
-            let x = forward * FORWARD_FACTOR;
+            let x = forward * FORWARD_FRICTION_FACTOR;
             let imp2 = x * x + side * side;
             if imp2 > max_imp * max_imp {
                 sliding = true;
@@ -480,9 +477,9 @@ impl Body {
             let (target, split) = if gap > 0.0 {
                 (-gap / dt, 0.0)
             } else if gap > -SPLIT_THRESHOLD {
-                (-gap * CONTACT_ERP / dt, 0.0)
+                (-gap * SPLIT_ERP / dt, 0.0)
             } else {
-                (0.0, -gap * CONTACT_ERP / dt)
+                (0.0, -gap * SPLIT_ERP / dt)
             };
             // Warm start.
             let (wn, wl) = (g.normal * WARMSTART, g.lateral * WARMSTART);
