@@ -343,7 +343,7 @@ metadrive_keys! {
         crest_traffic_routing: bool = true,
         /// crest-rl's key: the ego's line and sidewalk contacts (and so `out_of_road`) are tested on its body pose, Bullet's chassis transform one 0.02 s substep ahead of the reported pose, as MetaDrive's contact test of the chassis does; false: on the reported pose (the only behaviour before, see CHANGELOG.md).
         crest_body_line_contacts: bool = true,
-        /// crest-rl's key: the ego is Bullet's raycast vehicle in 3D (the chassis on four sprung wheel rays, rolling and pitching, stepped as Bullet 2.84 steps it), which retraces MetaDrive's recorded dynamics to millimetres where the planar model drifts by metres; false: the planar model with fitted constants (the only one before, see CHANGELOG.md). Traffic cars drive the planar model either way.
+        /// crest-rl's key: the ego is Bullet's raycast vehicle in 3D (the chassis on four sprung wheel rays, rolling and pitching, stepped as Bullet 2.84 steps it), which retraces MetaDrive's recorded dynamics to millimetres where the planar model drifts by metres; false: the planar model with fitted constants (the only one before, see CHANGELOG.md).
         crest_raycast_ego: bool = true,
         /// crest-rl's key: traffic cars drive Bullet's raycast vehicle too: they drop onto their springs at spawn, and a parked car settles under the idle brake for 3 s before it waits for its trigger; false: the planar model, parked cars at rest where they spawned (the only behaviour before, see CHANGELOG.md).
         crest_raycast_traffic: bool = true,

@@ -1,13 +1,14 @@
 //! Vehicle dynamics of the Bullet raycast vehicle that MetaDrive 0.4.3 drives
 //! (docs/metadrive-task.md#time-and-actions), in two models ([`VehicleModel`]):
 //!
-//! * **raycast** (`raycast.rs`, the ego's default): the chassis in 3D on four sprung wheel
-//!   rays, stepped in Bullet 2.84's order with Bullet's formulas and constants, nothing fitted.
-//!   It retraces MetaDrive's recorded traces to millimetres
+//! * **raycast** (`raycast.rs`, the default for the ego and traffic): the chassis in 3D on four
+//!   sprung wheel rays, stepped in Bullet 2.84's order with Bullet's formulas and constants,
+//!   nothing fitted. It retraces MetaDrive's recorded traces to millimetres
 //!   (`crates/sim/tests/vehicle_dynamics.rs`).
-//! * **planar** (below; traffic cars, and the ego with `crest_raycast_ego=false`): the same
-//!   impulses reduced to the plane, with quasi-static load transfer and four fitted constants.
-//!   About 1.6× cheaper per substep; it drifts by metres over a few hundred steps of turning.
+//! * **planar** (below; with `crest_raycast_ego` / `crest_raycast_traffic` false, and for
+//!   pushed broken-down cars): the same impulses reduced to the plane, with quasi-static load
+//!   transfer and four fitted constants. Cheaper per substep; it drifts by metres over a few
+//!   hundred steps of turning.
 //!
 //! A [`Vehicle`] keeps the planar view (pose, velocity, yaw rate) for its callers either way:
 //! contacts between substeps change it, and the raycast model's chassis follows.
@@ -80,7 +81,7 @@ pub use raycast::{DAMPING_COMPRESSION, DAMPING_RELAXATION, MAX_SUSPENSION_FORCE,
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum VehicleModel {
     /// The planar approximation with quasi-static load transfer and fitted constants (this
-    /// module's docs); traffic cars drive it.
+    /// module's docs); the fallback of the env keys `crest_raycast_ego` and `crest_raycast_traffic`.
     Planar,
     /// The chassis in 3D on four sprung wheel rays, as Bullet's raycast vehicle
     /// (`raycast.rs`); the ego's default.
