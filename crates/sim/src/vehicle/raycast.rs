@@ -291,9 +291,11 @@ impl Body {
         self.rot = Quat::from_yaw(delta).mul(self.rot).normalized();
     }
 
-    fn apply_impulse(&mut self, rig: &Rig, inv_i: &impl Fn(V3) -> V3, j: V3, rel: V3) {
+    /// Bullet's `applyImpulse`: the impulse `j` [N s] at `rel` from the centre of mass, with the
+    /// world inverse inertia `inv_i`.
+    fn apply_impulse(&mut self, rig: &Rig, inv_i: &M3, j: V3, rel: V3) {
         self.vel += j * (1.0 / rig.mass);
-        self.ang += inv_i(rel.cross(j));
+        self.ang += inv_i.mul(rel.cross(j));
     }
 
     /// Bullet's implicit gyroscopic correction of the angular velocity over `dt`, in the body
@@ -335,7 +337,6 @@ impl Body {
         // The vehicle action, on the new transform.
         let r = self.rot.matrix();
         let inv_i = world_inverse_inertia(&r, rig.inv_inertia);
-        let inv_i = |v: V3| inv_i.mul(v);
         let down = -r.col(2);
         let up = r.col(2);
         let normal = V3::new(0.0, 0.0, 1.0);
@@ -384,7 +385,7 @@ impl Body {
             let axle = (axle - normal * axle.dot(normal)).normalized();
             let fwd = normal.cross(axle).normalized();
             let v_c = self.vel + self.ang.cross(ct.rel);
-            let denom = |n: V3| 1.0 / rig.mass + ct.rel.cross(n).dot(inv_i(ct.rel.cross(n)));
+            let denom = |n: V3| 1.0 / rig.mass + ct.rel.cross(n).dot(inv_i.mul(ct.rel.cross(n)));
             let side = -CONTACT_DAMPING * axle.dot(v_c) / denom(axle);
             let forward = if c.engine != 0.0 { c.engine * dt } else { (-fwd.dot(v_c) / denom(fwd)).clamp(-c.brake, c.brake) };
             let max_imp = ct.force * dt * rig.friction;
@@ -483,7 +484,7 @@ impl Body {
             };
             // Warm start.
             let (wn, wl) = (g.normal * WARMSTART, g.lateral * WARMSTART);
-            self.apply_impulse_with(&inv_i, rig.mass, n * wn + dir * wl, rel);
+            self.apply_impulse(rig, &inv_i, n * wn + dir * wl, rel);
             self.ground[k] = Some(GroundPoint { normal: wn, lateral: wl, ..g });
             rows[count] = (k, rel, target, split, dir);
             count += 1;
@@ -496,7 +497,7 @@ impl Body {
                 let new = (g.normal + (target - vn) / denom(rel, n)).max(0.0);
                 let delta = new - g.normal;
                 g.normal = new;
-                self.apply_impulse_with(&inv_i, rig.mass, n * delta, rel);
+                self.apply_impulse(rig, &inv_i, n * delta, rel);
             }
             for &(k, rel, _, _, dir) in rows {
                 let g = self.ground[k].as_mut().expect("a row's point");
@@ -508,7 +509,7 @@ impl Body {
                 let new = (g.lateral - vt / denom(rel, dir)).clamp(-limit, limit);
                 let delta = new - g.lateral;
                 g.lateral = new;
-                self.apply_impulse_with(&inv_i, rig.mass, dir * delta, rel);
+                self.apply_impulse(rig, &inv_i, dir * delta, rel);
             }
         }
         // Split impulse: push velocities that move the body this substep without staying.
@@ -531,11 +532,6 @@ impl Body {
             self.pos += push * dt;
             self.rot = integrate(self.rot, turn * SPLIT_TURN_ERP, dt);
         }
-    }
-
-    fn apply_impulse_with(&mut self, inv_i: &M3, mass: f64, j: V3, rel: V3) {
-        self.vel += j * (1.0 / mass);
-        self.ang += inv_i.mul(rel.cross(j));
     }
 }
 
