@@ -339,13 +339,14 @@ impl Vehicle {
 
     /// Puts the vehicle in `state` (reported and body pose, velocities, commands);
     /// load-transfer moments are cleared, and the raycast model's chassis is level at its rest
-    /// height without vertical, roll or pitch motion. The next [`Vehicle::step`] integrates
-    /// from there.
+    /// height without roll or pitch motion, its vertical velocity the `g dt` a resting chassis
+    /// carries after a substep (its springs' impulse meets the next substep's gravity). The
+    /// next [`Vehicle::step`] integrates from there.
     pub fn set_state(&mut self, state: &KinematicState) {
         if let Some(ch) = &mut self.chassis {
             let heading = wrap_angle(state.body_heading);
             ch.body = raycast::Body::at_rest(state.body_position, ch.rig.rest_height(), heading);
-            ch.body.vel = raycast::V3::new(state.velocity.x, state.velocity.y, 0.0);
+            ch.body.vel = raycast::V3::new(state.velocity.x, state.velocity.y, GRAVITY * PHYSICS_DT);
             ch.body.ang = raycast::V3::new(0.0, 0.0, state.yaw_rate);
             ch.yaw_written = heading;
         }
