@@ -219,10 +219,9 @@ fn constant_steering() {
     }
 }
 
-/// Steady-state yaw rate (mean over the last 3 s of each constant-steering trace).
-#[test]
-fn steady_state_yaw_rate() {
-    for t in [
+/// The constant-steering traces of the steady yaw-rate checks.
+fn steady_turns() -> [Trace; 12] {
+    [
         fixture!("steer_v10_s01"),
         fixture!("steer_v10_s03"),
         fixture!("steer_v10_s06"),
@@ -235,15 +234,27 @@ fn steady_state_yaw_rate() {
         fixture!("steer_v60_s03"),
         fixture!("steer_v60_s06"),
         fixture!("steer_v60_s10"),
-    ] {
-        let (_, states) = replay(&t);
+    ]
+}
+
+/// Asserts `model`'s steady-state yaw rate (mean over the last 3 s of each constant-steering
+/// trace) within `tol` of MetaDrive's, relative.
+fn check_steady_yaw_rate(model: VehicleModel, tol: f64) {
+    for t in steady_turns() {
+        let (_, states) = replay_with(&t, model);
         let n = t.rows.len();
         let real: f64 = t.rows[n - 30..].iter().map(|r| r.yaw_rate).sum::<f64>() / 30.0;
         let ours: f64 = states[n - 30..].iter().map(|v| v.yaw_rate()).sum::<f64>() / 30.0;
         let rel = (ours - real).abs() / real.abs();
-        println!("{:<18} steady yaw rate: MetaDrive {real:.4}, model {ours:.4} rad/s ({:.1} %)", t.name, rel * 100.0);
-        assert!(rel < 0.04, "{}: {real} vs {ours}", t.name);
+        println!("{:<18} steady yaw rate: MetaDrive {real:.5}, {model:?} {ours:.5} rad/s ({:.3} %)", t.name, rel * 100.0);
+        assert!(rel < tol, "{}: {real} vs {ours}", t.name);
     }
+}
+
+/// The planar model's steady yaw rate, within 4 % of MetaDrive's.
+#[test]
+fn steady_state_yaw_rate() {
+    check_steady_yaw_rate(VehicleModel::Planar, 0.04);
 }
 
 #[test]
@@ -473,26 +484,5 @@ fn the_raycast_model_retraces_every_trace() {
 /// constant-steering trace (the planar model's is off by up to 2.1 %).
 #[test]
 fn the_raycast_model_turns_at_metadrive_s_yaw_rate() {
-    for t in [
-        fixture!("steer_v10_s01"),
-        fixture!("steer_v10_s03"),
-        fixture!("steer_v10_s06"),
-        fixture!("steer_v10_s10"),
-        fixture!("steer_v30_s01"),
-        fixture!("steer_v30_s03"),
-        fixture!("steer_v30_s06"),
-        fixture!("steer_v30_s10"),
-        fixture!("steer_v60_s01"),
-        fixture!("steer_v60_s03"),
-        fixture!("steer_v60_s06"),
-        fixture!("steer_v60_s10"),
-    ] {
-        let (_, states) = replay_with(&t, VehicleModel::Raycast);
-        let n = t.rows.len();
-        let real: f64 = t.rows[n - 30..].iter().map(|r| r.yaw_rate).sum::<f64>() / 30.0;
-        let ours: f64 = states[n - 30..].iter().map(|v| v.yaw_rate()).sum::<f64>() / 30.0;
-        let rel = (ours - real).abs() / real.abs();
-        println!("{:<18} steady yaw rate: MetaDrive {real:.5}, raycast {ours:.5} rad/s ({:.3} %)", t.name, rel * 100.0);
-        assert!(rel < 5e-4, "{}: {real} vs {ours}", t.name);
-    }
+    check_steady_yaw_rate(VehicleModel::Raycast, 5e-4);
 }
