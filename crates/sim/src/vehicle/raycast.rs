@@ -300,8 +300,7 @@ impl Body {
 
     /// Bullet's implicit gyroscopic correction of the angular velocity over `dt`, in the body
     /// frame: one Newton step of `I (ω' − ω) + dt ω' × I ω' = 0`.
-    fn gyroscopic(&self, rig: &Rig, dt: f64) -> V3 {
-        let r = self.rot.matrix();
+    fn gyroscopic(&self, rig: &Rig, r: &M3, dt: f64) -> V3 {
         let wb = r.mul_t(self.ang);
         let i = rig.inertia;
         let iw = wb.mul_elem(i);
@@ -326,10 +325,11 @@ impl Body {
     pub fn substep(&mut self, rig: &Rig, c: &Controls) {
         let dt = PHYSICS_DT;
         // The solver: gravity, the gyroscopic term, and the chassis' contact with the ground.
-        let gyro = self.gyroscopic(rig, dt);
+        let r0 = self.rot.matrix();
+        let gyro = self.gyroscopic(rig, &r0, dt);
         self.vel.z -= GRAVITY * dt;
         self.ang += gyro;
-        self.ground_contact(rig, dt);
+        self.ground_contact(rig, &r0, dt);
         // Integrate the transform (exponential map).
         self.pos += self.vel * dt;
         self.rot = integrate(self.rot, self.ang, dt);
@@ -436,14 +436,15 @@ impl Body {
     ///
     /// Only tall vehicles reach the ground, as they fall from their spawn height onto capped
     /// springs.
-    fn ground_contact(&mut self, rig: &Rig, dt: f64) {
-        let r = self.rot.matrix();
-        let corner = |k: usize| {
+    fn ground_contact(&mut self, rig: &Rig, r: &M3, dt: f64) {
+        // The bottom face's corners relative to the centre of mass.
+        let corners: [V3; 4] = std::array::from_fn(|k| {
             let (sx, sy) = ([1.0, 1.0, -1.0, -1.0][k], [1.0, -1.0, 1.0, -1.0][k]);
             r.mul(V3::new(sx * rig.half_length, sy * rig.half_width, 0.0))
-        };
+        });
+        let corner = |k: usize| corners[k];
         // Collision detection: add the deepest corner, then refresh the manifold.
-        let deepest = (0..4).min_by(|&a, &b| corner(a).z.total_cmp(&corner(b).z)).unwrap_or(0);
+        let deepest = (0..4).min_by(|&a, &b| corners[a].z.total_cmp(&corners[b].z)).unwrap_or(0);
         let low = self.pos + corner(deepest);
         if low.z < rig.breaking {
             let kept = self.ground[deepest].map_or((0.0, 0.0), |g| (g.normal, g.lateral));
@@ -461,7 +462,7 @@ impl Body {
         if self.ground.iter().all(Option::is_none) {
             return;
         }
-        let inv_i = world_inverse_inertia(&r, rig.inv_inertia);
+        let inv_i = world_inverse_inertia(r, rig.inv_inertia);
         let denom = |rel: V3, d: V3| 1.0 / rig.mass + rel.cross(d).dot(inv_i.mul(rel.cross(d)));
         let n = V3::new(0.0, 0.0, 1.0);
         // Setup: (corner, rel, normal target rhs [m/s], split target [m/s], friction direction).
@@ -617,12 +618,12 @@ mod tests {
         let rig = Rig::new(&VehicleClass::Default.nominal_params());
         let mut b = Body::at_rest(Vec2::default(), 10.0, 0.0);
         b.ang = V3::new(0.0, 0.0, 2.0);
-        let g = b.gyroscopic(&rig, PHYSICS_DT);
+        let g = b.gyroscopic(&rig, &b.rot.matrix(), PHYSICS_DT);
         assert!(g.dot(g).sqrt() < 1e-15, "{g:?}");
         b.ang = V3::new(0.3, -0.2, 1.0);
         let euler = -b.ang.cross(b.ang.mul_elem(rig.inertia));
         for dt in [1e-3, 1e-4] {
-            let rate = b.gyroscopic(&rig, dt).mul_elem(rig.inertia) * (1.0 / dt);
+            let rate = b.gyroscopic(&rig, &b.rot.matrix(), dt).mul_elem(rig.inertia) * (1.0 / dt);
             let err = (rate - euler).dot(rate - euler).sqrt() / euler.dot(euler).sqrt();
             assert!(err < 20.0 * dt, "dt {dt}: {rate:?} vs {euler:?}");
         }
